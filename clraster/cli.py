@@ -1,0 +1,103 @@
+"""Command line: `clraster render SCENE.toml -o OUT.png`, `clraster info`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from . import validate
+from .binning import CULL_MODES
+from .context import Context, list_devices
+from .io import FORMATS
+from .render import render
+from .scene import load_scene
+from .variant import INTERPOLATIONS, SHADINGS, SPECULAR_MODELS
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    """'WxH' -> (H, W)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 1920x1080, "
+                                         f"got '{text}'") from None
+    try:
+        return validate.resolution((h, w))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="clraster", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("render", help="render a TOML scene to an image")
+    r.add_argument("scene", help="scene file (.toml)")
+    r.add_argument("-o", "--output", required=True,
+                   help=f"output image ({', '.join(FORMATS)})")
+    r.add_argument("--resolution", type=_resolution, default=(540, 960), metavar="WxH",
+                   help="image size, width x height (default 960x540)")
+    r.add_argument("--shading", choices=SHADINGS, default="phong")
+    r.add_argument("--interpolation", choices=INTERPOLATIONS, default="perspective")
+    r.add_argument("--specular-model", choices=SPECULAR_MODELS, default="phong")
+    r.add_argument("--cull", choices=CULL_MODES, default="none")
+    r.add_argument("--spp", type=int, default=1, help="samples per pixel, a square number")
+    r.add_argument("--tile-size", type=int, default=16, choices=validate.TILE_SIZES)
+    r.add_argument("--device", default=None,
+                   help="OpenCL device: index or name substring (default: CLRASTER_DEVICE "
+                        "or the first)")
+    r.add_argument("--verbose", "-v", action="store_true",
+                   help="print the kernel variant, builds and per-stage times")
+
+    sub.add_parser("info", help="list OpenCL devices and the one chosen")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "info":
+            return _info()
+        return _render(args)
+    except (ValueError, TypeError, FileNotFoundError, MemoryError) as exc:
+        print(f"clraster: error: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:  # no OpenCL platform, kernel build failures
+        print(f"clraster: {exc}", file=sys.stderr)
+        return 1
+
+
+def _info() -> int:
+    for dev in list_devices():
+        print(dev.describe())
+    print(f"chosen: {Context().name}")
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    if not any(args.output.lower().endswith(s) for s in FORMATS):
+        raise ValueError(f"--output: '{args.output}' must end in one of {', '.join(FORMATS)}")
+    scene = load_scene(args.scene)
+    ctx = Context(args.device)
+    start = time.perf_counter()
+    frame = render(ctx, scene, resolution=args.resolution, shading=args.shading,
+                   interpolation=args.interpolation, spp=args.spp, tile_size=args.tile_size,
+                   cull=args.cull, specular_model=args.specular_model)
+    elapsed = time.perf_counter() - start
+    frame.write(args.output)
+    h, w = args.resolution
+    print(f"wrote {args.output} ({w}x{h}, {args.shading}, {elapsed * 1000:.1f} ms)")
+    if args.verbose:
+        print(f"device: {ctx.name}")
+        print(f"variant: {frame.variant}")
+        for build in ctx.builds:
+            print(f"built {build.kernel_file} {' '.join(build.options)} "
+                  f"in {build.seconds * 1000:.0f} ms")
+        for stage, seconds in frame.timings.items():
+            print(f"  {stage:>18}: {seconds * 1000:8.2f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,166 @@
+"""OpenCL device selection and the per-context cache of built kernel programs."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyopencl as cl
+
+KERNEL_DIR = Path(__file__).resolve().parent / "kernels"
+
+INSTALL_HINT = (
+    "no OpenCL platform was found. Install one: `pip install \"pyopencl[pocl]\"` brings "
+    "PoCL, a CPU OpenCL that needs nothing else; a GPU driver's OpenCL (an ICD) works too."
+)
+
+
+@dataclass(frozen=True)
+class DeviceInfo:
+    """One OpenCL device as `clraster info` lists it."""
+
+    index: int
+    platform: str
+    name: str
+    kind: str
+    compute_units: int
+    global_mem_bytes: int
+    max_alloc_bytes: int
+
+    def describe(self) -> str:
+        gib = self.global_mem_bytes / 2**30
+        return (f"[{self.index}] {self.platform} / {self.name} ({self.kind}, "
+                f"{self.compute_units} compute units, {gib:.1f} GiB)")
+
+
+def _all_devices() -> list[cl.Device]:
+    try:
+        platforms = cl.get_platforms()
+    except cl.Error as exc:  # pyopencl raises when the ICD loader finds no platform
+        raise RuntimeError(f"clraster: {INSTALL_HINT} ({exc})") from exc
+    devices = [d for p in platforms for d in p.get_devices()]
+    if not devices:
+        raise RuntimeError(f"clraster: {INSTALL_HINT}")
+    return devices
+
+
+def list_devices() -> list[DeviceInfo]:
+    """Every OpenCL device of every platform, in the order `CLRASTER_DEVICE` indexes them."""
+    return [
+        DeviceInfo(
+            index=i,
+            platform=d.platform.name.strip(),
+            name=d.name.strip(),
+            kind=cl.device_type.to_string(d.type),
+            compute_units=d.max_compute_units,
+            global_mem_bytes=d.global_mem_size,
+            max_alloc_bytes=d.max_mem_alloc_size,
+        )
+        for i, d in enumerate(_all_devices())
+    ]
+
+
+def _pick_device(selector: str | int | None) -> cl.Device:
+    devices = _all_devices()
+    if selector is None:
+        selector = os.environ.get("CLRASTER_DEVICE") or None
+    if selector is None:
+        return devices[0]
+    if isinstance(selector, int) or (isinstance(selector, str) and selector.isdigit()):
+        index = int(selector)
+        if not 0 <= index < len(devices):
+            raise ValueError(f"device: index {index} is out of range; "
+                             f"there are {len(devices)} devices (see `clraster info`)")
+        return devices[index]
+    if not isinstance(selector, str):
+        raise TypeError(f"device: expected None, an index or a name substring, "
+                        f"got {type(selector).__name__}")
+    wanted = selector.lower()
+    for d in devices:
+        if wanted in f"{d.platform.name} {d.name}".lower():
+            return d
+    names = ", ".join(f"'{d.platform.name.strip()} / {d.name.strip()}'" for d in devices)
+    raise ValueError(f"device: no OpenCL device matches '{selector}'; available: {names}")
+
+
+@dataclass(frozen=True)
+class BuildRecord:
+    """How one program came to be: its options and the seconds the build call took."""
+
+    kernel_file: str
+    options: tuple[str, ...]
+    seconds: float
+
+
+class Context:
+    """An OpenCL context and queue on one device, with memoized kernel programs.
+
+    `device` is None (the `CLRASTER_DEVICE` environment variable, else the first
+    device), an index into `list_devices()`, or a substring of "platform device".
+    """
+
+    def __init__(self, device: str | int | cl.Device | None = None) -> None:
+        self.device = device if isinstance(device, cl.Device) else _pick_device(device)
+        self.cl_context = cl.Context([self.device])
+        self.queue = cl.CommandQueue(self.cl_context)
+        self._programs: dict[tuple[str, tuple[str, ...]], cl.Program] = {}
+        self._kernels: dict[tuple[str, tuple[str, ...], str], cl.Kernel] = {}
+        self.builds: list[BuildRecord] = []
+
+    @property
+    def name(self) -> str:
+        return f"{self.device.platform.name.strip()} / {self.device.name.strip()}"
+
+    def program(self, kernel_file: str, options: tuple[str, ...]) -> cl.Program:
+        """The program built from `kernels/<kernel_file>` with `options`, built once.
+
+        pyopencl keeps built binaries on disk keyed by source, included headers,
+        options and device, so a second process reuses them.
+        """
+        key = (kernel_file, options)
+        program = self._programs.get(key)
+        if program is None:
+            source = (KERNEL_DIR / kernel_file).read_text()
+            start = time.perf_counter()
+            program = cl.Program(self.cl_context, source).build(
+                options=[*options, "-I", str(KERNEL_DIR)])
+            self.builds.append(BuildRecord(kernel_file, options, time.perf_counter() - start))
+            self._programs[key] = program
+        return program
+
+    def kernel(self, kernel_file: str, options: tuple[str, ...], name: str) -> cl.Kernel:
+        """Kernel `name` of `program(kernel_file, options)`, made once and reused."""
+        key = (kernel_file, options, name)
+        kernel = self._kernels.get(key)
+        if kernel is None:
+            kernel = cl.Kernel(self.program(kernel_file, options), name)
+            self._kernels[key] = kernel
+        return kernel
+
+    def upload(self, array: np.ndarray) -> cl.Buffer:
+        """A read-only device copy of `array`."""
+        # A zero-size buffer is invalid in OpenCL; one spare element is harmless.
+        data = np.ascontiguousarray(array if array.size else np.zeros(1, array.dtype))
+        return cl.Buffer(self.cl_context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                         hostbuf=data)
+
+    def buffer(self, nbytes: int) -> cl.Buffer:
+        """An uninitialized read-write device buffer."""
+        return cl.Buffer(self.cl_context, cl.mem_flags.READ_WRITE, max(int(nbytes), 1))
+
+    def __repr__(self) -> str:
+        return f"Context({self.name!r})"
+
+
+_default: Context | None = None
+
+
+def default_context() -> Context:
+    """A process-wide Context, made on first use (for the CLI and quick scripts)."""
+    global _default
+    if _default is None:
+        _default = Context()
+    return _default

@@ -1,0 +1,162 @@
+"""Vertex stage: camera transforms and vertex normals."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import validate
+
+WEIGHTINGS = ("mean", "area", "angle")
+# Where even the face normal is undefined (a zero-area face), shade as facing +z.
+FALLBACK_NORMAL = np.array([0.0, 0.0, 1.0])
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """World-to-view matrix (4, 4): the eye at the origin looking down -z, y up."""
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    forward = target - eye
+    if np.linalg.norm(forward) == 0:
+        raise ValueError("camera: eye and target must differ")
+    f = forward / np.linalg.norm(forward)
+    s = np.cross(f, up)
+    if np.linalg.norm(s) < 1e-12 * np.linalg.norm(up):
+        raise ValueError("camera: up must not be parallel to the viewing direction")
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = s, u, -f
+    view[:3, 3] = -view[:3, :3] @ eye
+    return view
+
+
+def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL projection (4, 4): view space to clip space, z in [-w, w] from near to far."""
+    f = 1.0 / np.tan(np.radians(fov_y_deg) / 2.0)
+    proj = np.zeros((4, 4))
+    proj[0, 0] = f / aspect
+    proj[1, 1] = f
+    proj[2, 2] = (far + near) / (near - far)
+    proj[2, 3] = 2.0 * far * near / (near - far)
+    proj[3, 2] = -1.0
+    return proj
+
+
+def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
+    """World points (N, 3) to clip space (N, 4), float64."""
+    return vertices @ view_proj[:, :3].T + view_proj[:, 3]
+
+
+@dataclass(frozen=True)
+class VertexNormals:
+    """Unit vertex normals, with vertices split where one vertex needs several.
+
+    normals: (K, 3) float64 unit normals of the output vertices.
+    faces: (M, 3) int32 faces indexing the output vertices.
+    source: (K,) int32 input vertex each output vertex copies (positions, UVs, ...).
+    Without splits K equals the input vertex count and source is arange(K).
+    """
+
+    normals: np.ndarray
+    faces: np.ndarray
+    source: np.ndarray
+
+
+def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unnormalized face normals (M, 3): length twice the area, counter-clockwise out."""
+    p = vertices[faces]
+    return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+
+
+def unit_vectors(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """v (..., 3) scaled to unit length, and where that was possible (finite, non-zero)."""
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    ok = (length > 0) & np.isfinite(length)
+    return np.where(ok, v / np.where(ok, length, 1.0), 0.0), ok[..., 0]
+
+
+def vertex_normals(vertices: object, faces: object, weighting: str = "mean",
+                   crease_angle: float | None = None) -> VertexNormals:
+    """Vertex normals averaged from the adjacent faces.
+
+    weighting: "mean" is the lecture's plain average of the unit normals of the
+        adjacent faces; "area" weights each by its area, "angle" by the face's
+        corner angle at the vertex.
+    crease_angle: in degrees; a vertex is split so that each of its corners
+        averages only the adjacent faces whose normals lie within this angle of its
+        own face's normal (the remedy for corrugated surfaces, lecture Fig. 7).
+    Where an average is zero or not finite the corner takes its face's normal.
+    """
+    vertices = validate.float_array("vertices", vertices, (None, 3), dtype=np.float64)
+    faces = validate.index_array("faces", faces, (None, 3), vertices.shape[0])
+    validate.choice("weighting", weighting, WEIGHTINGS)
+    if crease_angle is not None and not (0 <= float(crease_angle) <= 180):
+        raise ValueError(f"crease_angle: {crease_angle!r} must be from 0 to 180 degrees")
+    n_vert = vertices.shape[0]
+    fn = face_normals(vertices, faces)
+    unit_fn, face_ok = unit_vectors(fn)
+    unit_fn[~face_ok] = FALLBACK_NORMAL
+
+    if weighting == "mean":
+        weight = np.repeat(unit_fn[:, None, :], 3, axis=1)
+    elif weighting == "area":
+        weight = np.repeat(np.where(face_ok[:, None], fn, 0.0)[:, None, :], 3, axis=1)
+    else:
+        weight = _corner_angles(vertices, faces)[..., None] * unit_fn[:, None, :]
+    weight = np.where(face_ok[:, None, None], weight, 0.0)  # a zero-area face adds nothing
+
+    corner_vertex = faces.reshape(-1)
+    corner_weight = weight.reshape(-1, 3)
+    if crease_angle is None:
+        vertex_sum = _scatter_sum(corner_vertex, corner_weight, n_vert)
+        corner_sum = vertex_sum[corner_vertex]
+    else:
+        corner_sum = _crease_sums(corner_vertex, corner_weight,
+                                  np.repeat(unit_fn, 3, axis=0), n_vert,
+                                  np.cos(np.radians(float(crease_angle))))
+    corner_normal, ok = unit_vectors(corner_sum)
+    fallback = ~ok
+    corner_normal[fallback] = np.repeat(unit_fn, 3, axis=0)[fallback]
+
+    if crease_angle is None and not fallback.any():
+        normals, _ = unit_vectors(vertex_sum)
+        normals[np.bincount(corner_vertex, minlength=n_vert) == 0] = FALLBACK_NORMAL
+        return VertexNormals(normals=normals, faces=faces,
+                             source=np.arange(n_vert, dtype=np.int32))
+    # Corners of one vertex with the same normal become one output vertex.
+    keys = np.concatenate([corner_vertex[:, None].astype(np.float64), corner_normal], axis=1)
+    unique, inverse = np.unique(keys, axis=0, return_inverse=True)
+    return VertexNormals(normals=unique[:, 1:], faces=inverse.reshape(-1, 3).astype(np.int32),
+                         source=unique[:, 0].astype(np.int32))
+
+
+def _scatter_sum(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
+    return np.stack([np.bincount(index, weights=values[:, i], minlength=size)
+                     for i in range(values.shape[1])], axis=1)
+
+
+def _corner_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    p = vertices[faces]
+    angles = np.empty(faces.shape)
+    for i in range(3):
+        e1, _ = unit_vectors(p[:, (i + 1) % 3] - p[:, i])
+        e2, _ = unit_vectors(p[:, (i + 2) % 3] - p[:, i])
+        angles[:, i] = np.arccos(np.clip((e1 * e2).sum(axis=1), -1.0, 1.0))
+    return angles
+
+
+def _crease_sums(corner_vertex, corner_weight, corner_face_normal, n_vert, cos_limit):
+    """For each corner, the sum of weights of the corners at the same vertex whose
+    face normal lies within the crease angle of this corner's face normal."""
+    order = np.argsort(corner_vertex, kind="stable")
+    degree = np.bincount(corner_vertex, minlength=n_vert)
+    start = np.cumsum(degree) - degree
+    deg_of = degree[corner_vertex[order]]
+    # Pairs (corner, partner) over every two corners that share a vertex.
+    this = np.repeat(order, deg_of)
+    first = np.repeat(start[corner_vertex[order]], deg_of)
+    step = np.arange(this.size) - np.repeat(np.cumsum(deg_of) - deg_of, deg_of)
+    partner = order[first + step]
+    close = (corner_face_normal[this] * corner_face_normal[partner]).sum(axis=1) >= cos_limit
+    return _scatter_sum(this[close], corner_weight[partner[close]], corner_vertex.size)

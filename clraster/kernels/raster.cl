@@ -1,0 +1,98 @@
+/* Tile rasterizer: one work-group per (non-empty tile, GROUP x GROUP block of it),
+ * one work-item per pixel. Each pixel walks its tile's triangle list in submission
+ * order, keeps the nearest depth (ties keep the earlier triangle) and writes a
+ * visibility buffer: triangle id, barycentric weights, depth.
+ *
+ * Build options: TILE_SIZE (power of two); SCREEN_WEIGHTS to write screen-space
+ * instead of perspective-correct weights (the lecture's interpolation). */
+#include "raster_common.h"
+
+#ifndef TILE_SIZE
+#error "TILE_SIZE must be defined"
+#endif
+#define GROUP (TILE_SIZE < 16 ? TILE_SIZE : 16)
+#define GROUPS_PER_SIDE (TILE_SIZE / GROUP)
+
+__kernel __attribute__((reqd_work_group_size(GROUP, GROUP, 1)))
+void raster_tiles(__global const int *tiles,
+                  __global const int *tile_offsets,
+                  __global const int *tile_tris,
+                  __global const RasterTri *tris,
+                  __global const float *clip_weights,
+                  const int tiles_x, const int width, const int height,
+                  __global int *out_id, __global float *out_depth, __global float2 *out_bary)
+{
+    const int group = get_group_id(0);
+    const int tile = tiles[group / (GROUPS_PER_SIDE * GROUPS_PER_SIDE)];
+    const int sub = group % (GROUPS_PER_SIDE * GROUPS_PER_SIDE);
+    const int px = (tile % tiles_x) * TILE_SIZE + (sub % GROUPS_PER_SIDE) * GROUP
+                   + (int)get_local_id(0);
+    const int py = (tile / tiles_x) * TILE_SIZE + (sub / GROUPS_PER_SIDE) * GROUP
+                   + (int)get_local_id(1);
+    if (px >= width || py >= height)
+        return;
+    const long fx = (long)px * SUBPIXEL + HALF_PIXEL;
+    const long fy = (long)py * SUBPIXEL + HALF_PIXEL;
+
+    float best_z = INFINITY;
+    int best = -1;
+    const int end = tile_offsets[tile + 1];
+    for (int i = tile_offsets[tile]; i < end; ++i) {
+        const int t = tile_tris[i];
+        __global const RasterTri *r = &tris[t];
+        if (px < r->bbox[0] || px > r->bbox[2] || py < r->bbox[1] || py > r->bbox[3])
+            continue;
+        const int tl = r->top_left;
+        const long e0 = r->a[0] * fx + r->b[0] * fy + r->c[0];
+        const long e1 = r->a[1] * fx + r->b[1] * fy + r->c[1];
+        const long e2 = r->a[2] * fx + r->b[2] * fy + r->c[2];
+        /* Inside: e > 0, or e == 0 on an edge that owns its pixels (top-left rule). */
+        if (e0 + (tl & 1) <= 0 || e1 + ((tl >> 1) & 1) <= 0 || e2 + ((tl >> 2) & 1) <= 0)
+            continue;
+        const float z = r->z0 + (float)e1 * r->inv_area * r->dz1
+                              + (float)e2 * r->inv_area * r->dz2;
+        if (z < best_z && z <= 1.0f) {
+            best_z = z;
+            best = t;
+        }
+    }
+    if (best < 0)
+        return;  /* the frame was cleared before the launch */
+
+    __global const RasterTri *r = &tris[best];
+    float w0 = (float)(r->a[0] * fx + r->b[0] * fy + r->c[0]) * r->inv_area;
+    float w1 = (float)(r->a[1] * fx + r->b[1] * fy + r->c[1]) * r->inv_area;
+    float w2 = (float)(r->a[2] * fx + r->b[2] * fy + r->c[2]) * r->inv_area;
+#ifndef SCREEN_WEIGHTS
+    w0 *= r->inv_w[0];
+    w1 *= r->inv_w[1];
+    w2 *= r->inv_w[2];
+    const float norm = 1.0f / (w0 + w1 + w2);
+    w0 *= norm;
+    w1 *= norm;
+    w2 *= norm;
+#endif
+    float2 bary = (float2)(w1, w2);
+    if (r->clip_index >= 0) {
+        /* Weights of the clipped piece's vertices -> weights of the input triangle. */
+        __global const float *m = clip_weights + 9 * r->clip_index;
+        bary = (float2)(w0 * m[1] + w1 * m[4] + w2 * m[7], w0 * m[2] + w1 * m[5] + w2 * m[8]);
+    }
+    const int p = py * width + px;
+    out_id[p] = r->orig_id;
+    out_depth[p] = fmax(best_z, 0.0f);
+    out_bary[p] = bary;
+}
+
+/* The layout check for RasterTri: sizes and offsets as the host sees them. */
+__kernel void raster_tri_layout(__global int *out)
+{
+    RasterTri r;
+    __private char *base = (__private char *)&r;
+    out[0] = sizeof(RasterTri);
+    out[1] = (__private char *)&r.a - base;
+    out[2] = (__private char *)&r.bbox - base;
+    out[3] = (__private char *)&r.z0 - base;
+    out[4] = (__private char *)&r.inv_w - base;
+    out[5] = (__private char *)&r.top_left - base;
+}

@@ -1,0 +1,131 @@
+"""The rasterizer alone: clip-space triangles in, a visibility buffer out."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyopencl as cl
+
+from . import validate
+from .binning import (
+    CULL_MODES,
+    TileBins,
+    bin_triangles,
+    screen_triangles,
+    setup_triangles,
+)
+from .context import Context
+from .variant import raster_options
+
+# Every buffer the raster kernel writes, per pixel: id, depth, two weights.
+RASTER_BYTES_PER_PIXEL = 4 + 4 + 8
+
+
+@dataclass(frozen=True)
+class Fragments:
+    """What covers each pixel centre.
+
+    tri_id: (H, W) int32 index of the covering input triangle; -1 where none does.
+    bary: (H, W, 2) float32 perspective-correct barycentric weights of vertices 1
+        and 2 of that triangle (vertex 0's is 1 - b1 - b2); 0 where empty.
+    depth: (H, W) float32 NDC z mapped to [0, 1]; +inf where empty.
+    """
+
+    tri_id: np.ndarray
+    bary: np.ndarray
+    depth: np.ndarray
+
+
+@dataclass
+class DeviceFragments:
+    """The visibility buffer left on the device for the shade stage (same layout)."""
+
+    height: int
+    width: int
+    tri_id: cl.Buffer
+    bary: cl.Buffer
+    depth: cl.Buffer
+    bins: TileBins
+    n_setup: int
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def read(self, queue: cl.CommandQueue) -> Fragments:
+        h, w = self.height, self.width
+        tri_id = np.empty((h, w), np.int32)
+        bary = np.empty((h, w, 2), np.float32)
+        depth = np.empty((h, w), np.float32)
+        cl.enqueue_copy(queue, tri_id, self.tri_id)
+        cl.enqueue_copy(queue, bary, self.bary)
+        cl.enqueue_copy(queue, depth, self.depth)
+        return Fragments(tri_id=tri_id, bary=bary, depth=depth)
+
+
+def check_geometry(pos: object, tris: object) -> tuple[np.ndarray, np.ndarray]:
+    """pos (N, 4) finite floats and tris (M, 3) indices into pos, as float32 / int32."""
+    pos = validate.float_array("pos", pos, (None, 4))
+    tris = validate.index_array("tris", tris, (None, 3), pos.shape[0])
+    return pos, tris
+
+
+def rasterize(ctx: Context, pos: object, tris: object, resolution: tuple[int, int], *,
+              tile_size: int = 16, cull: str = "none") -> Fragments:
+    """Rasterize clip-space triangles (OpenGL conventions) into a visibility buffer.
+
+    pos: (N, 4) float32 clip-space positions, x, y, z in [-w, w] inside the view.
+    tris: (M, 3) int32 vertex indices; counter-clockwise in NDC is front-facing.
+    resolution: (H, W); image row 0 is the top, pixel centres at (x + 0.5, y + 0.5).
+    cull: "none", "back" or "front".
+    """
+    pos, tris = check_geometry(pos, tris)
+    height, width = validate.resolution(resolution)
+    tile_size = validate.tile_size(tile_size)
+    validate.choice("cull", cull, CULL_MODES)
+    frags = rasterize_to_device(ctx, pos, tris, height, width, tile_size=tile_size, cull=cull)
+    return frags.read(ctx.queue)
+
+
+def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height: int,
+                        width: int, *, tile_size: int, cull: str,
+                        options: tuple[str, ...] | None = None) -> DeviceFragments:
+    """Clip, set up, bin on the host; rasterize on the device; leave results there.
+
+    Arguments must already be checked. `options` are raster.cl's build options
+    (variant.raster_options); by default perspective-correct weights.
+    """
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    st = screen_triangles(pos, tris, height, width)
+    timings["clip"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    setup = setup_triangles(st, height, width, cull)
+    bins = bin_triangles(setup, height, width, tile_size)
+    timings["bin"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    n_pixels = height * width
+    out_id = ctx.buffer(4 * n_pixels)
+    out_depth = ctx.buffer(4 * n_pixels)
+    out_bary = ctx.buffer(8 * n_pixels)
+    q = ctx.queue
+    cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
+    cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
+    cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
+
+    if bins.nonempty.size:
+        group = min(tile_size, 16)
+        per_tile = (tile_size // group) ** 2
+        kernel = ctx.kernel("raster.cl", options or raster_options(tile_size, False),
+                            "raster_tiles")
+        kernel(q, (group * per_tile * bins.nonempty.size, group), (group, group),
+               ctx.upload(bins.nonempty), ctx.upload(bins.offsets), ctx.upload(bins.tri_index),
+               ctx.upload(setup), ctx.upload(st.clip_weights.reshape(-1)),
+               np.int32(bins.tiles_x), np.int32(width), np.int32(height),
+               out_id, out_depth, out_bary)
+    q.finish()
+    timings["raster"] = time.perf_counter() - t
+    return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
+                           depth=out_depth, bins=bins, n_setup=setup.size, timings=timings)
+
