@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import time
 
@@ -47,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--device", default=None,
                    help="OpenCL device: index or name substring (default: CLRASTER_DEVICE "
                         "or the first)")
+    r.add_argument("--repeat", type=int, default=1, metavar="N",
+                   help="after a warm-up frame, render N frames and report the median, "
+                        "min and max frame time (default 1: a single frame, no warm-up)")
     r.add_argument("--verbose", "-v", action="store_true",
                    help="print the kernel variant, builds and per-stage times")
 
@@ -78,24 +82,43 @@ def _info() -> int:
 def _render(args: argparse.Namespace) -> int:
     if not any(args.output.lower().endswith(s) for s in FORMATS):
         raise ValueError(f"--output: '{args.output}' must end in one of {', '.join(FORMATS)}")
+    repeat = validate.positive_int("--repeat", args.repeat)
     scene = load_scene(args.scene)
     ctx = Context(args.device)
-    start = time.perf_counter()
-    frame = render(ctx, scene, resolution=args.resolution, shading=args.shading,
-                   interpolation=args.interpolation, spp=args.spp, tile_size=args.tile_size,
-                   cull=args.cull, specular_model=args.specular_model)
-    elapsed = time.perf_counter() - start
+
+    def one_frame():
+        start = time.perf_counter()
+        frame = render(ctx, scene, resolution=args.resolution, shading=args.shading,
+                       interpolation=args.interpolation, spp=args.spp,
+                       tile_size=args.tile_size, cull=args.cull,
+                       specular_model=args.specular_model)
+        return frame, time.perf_counter() - start
+
+    frame, first = one_frame()
+    frames = [one_frame() for _ in range(repeat)] if repeat > 1 else [(frame, first)]
+    frame = frames[-1][0]
     frame.write(args.output)
     h, w = args.resolution
-    print(f"wrote {args.output} ({w}x{h}, {args.shading}, {elapsed * 1000:.1f} ms)")
+    times = sorted(t for _, t in frames)
+    print(f"wrote {args.output} ({w}x{h}, {args.shading}, {args.spp} spp)")
+    if repeat > 1:
+        print(f"frame time over {repeat} frames after a warm-up: median "
+              f"{statistics.median(times) * 1000:.1f} ms, min {times[0] * 1000:.1f} ms, "
+              f"max {times[-1] * 1000:.1f} ms (first frame {first * 1000:.1f} ms)")
+    else:
+        print(f"frame time: {first * 1000:.1f} ms (first frame: includes kernel builds)")
     if args.verbose:
         print(f"device: {ctx.name}")
         print(f"variant: {frame.variant}")
         for build in ctx.builds:
             print(f"built {build.kernel_file} {' '.join(build.options)} "
                   f"in {build.seconds * 1000:.0f} ms")
-        for stage, seconds in frame.timings.items():
-            print(f"  {stage:>18}: {seconds * 1000:8.2f} ms")
+        stages = frames[0][0].timings.keys()
+        label = "median per stage" if repeat > 1 else "per stage"
+        print(f"{label}:")
+        for stage in stages:
+            median = statistics.median(f.timings[stage] for f, _ in frames)
+            print(f"  {stage:>18}: {median * 1000:8.2f} ms")
     return 0
 
 

@@ -66,19 +66,24 @@ def load_mesh(path: str | Path) -> MeshData:
     if not path.is_file():
         raise FileNotFoundError(f"mesh file not found: {path}")
     try:
-        loaded = trimesh.load(path, process=False, maintain_order=True)
+        loaded = trimesh.load(path, process=False)
     except Exception as exc:
         raise ValueError(f"{path}: cannot be read as a mesh ({exc})") from exc
     if isinstance(loaded, trimesh.Scene):
-        parts = [m for m in loaded.dump() if isinstance(m, trimesh.Trimesh)]
+        # Walk the scene graph rather than Scene.dump(), which drops file normals.
+        parts = []
+        for node in loaded.graph.nodes_geometry:
+            matrix, name = loaded.graph[node]
+            geom = loaded.geometry[name]
+            if isinstance(geom, trimesh.Trimesh):
+                parts.append(_from_trimesh(geom, path).transformed(matrix))
     elif isinstance(loaded, trimesh.Trimesh):
-        parts = [loaded]
+        parts = [_from_trimesh(loaded, path)]
     else:
         parts = []
     if not parts:
         raise ValueError(f"{path}: holds no triangle mesh")
-    datas = [_from_trimesh(m, path) for m in parts]
-    return datas[0] if len(datas) == 1 else concatenate(datas)
+    return parts[0] if len(parts) == 1 else concatenate(parts)
 
 
 def _from_trimesh(mesh: trimesh.Trimesh, path: Path) -> MeshData:

@@ -1,0 +1,63 @@
+"""The command line, run in-process and as an installed script."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from clraster import io
+from clraster.cli import main
+
+
+def test_render_png_and_exr(tmp_path, capsys):
+    png = tmp_path / "spot.png"
+    assert main(["render", "configs/scenes/spot.toml", "-o", str(png),
+                 "--resolution", "64x48", "--shading", "gouraud", "--spp", "4", "-v"]) == 0
+    out = capsys.readouterr().out
+    assert "wrote" in out and "variant: VariantKey(shading='gouraud'" in out
+    pixels, _ = io.read_image(png)
+    assert pixels.shape == (48, 64, 4) and pixels[..., 3].max() == 1.0
+    exr = tmp_path / "spot.exr"
+    assert main(["render", "configs/scenes/spot.toml", "-o", str(exr),
+                 "--resolution", "32x24", "--tile-size", "8"]) == 0
+    pixels, names = io.read_image(exr)
+    assert names[-1] == "Z" and np.isfinite(pixels[..., 4][pixels[..., 3] > 0]).all()
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--resolution", "64"], "expected WIDTHxHEIGHT"),
+    (["--resolution", "0x10"], "height and width must be from 1"),
+    (["--shading", "toon"], "invalid choice: 'toon'"),
+    (["--tile-size", "12"], "invalid choice: 12"),
+    (["--spp", "2"], "spp: 2 is not a square number"),
+    (["-o", "out.jpg"], "must end in one of .exr, .png"),
+])
+def test_bad_arguments_exit_2(tmp_path, capsys, args, message):
+    base = ["render", "configs/scenes/spot.toml", "-o", str(tmp_path / "x.png")]
+    with pytest.raises(SystemExit) as exc:
+        code = main(base + args)
+        raise SystemExit(code)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_missing_scene_exits_2(tmp_path, capsys):
+    assert main(["render", str(tmp_path / "none.toml"), "-o", str(tmp_path / "x.png")]) == 2
+    assert "scene file not found" in capsys.readouterr().err
+
+
+def test_info_lists_devices(capsys):
+    assert main(["info"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("[0] ") and "chosen: " in out
+
+
+def test_installed_script_runs():
+    result = subprocess.run([sys.executable, "-m", "clraster", "info"], capture_output=True,
+                            text=True, check=False)
+    assert result.returncode == 0, result.stderr
+    assert "chosen:" in result.stdout
