@@ -127,13 +127,14 @@ def test_fan_is_watertight(ctx):
     counts = hit_counts(ctx, pos, tris, res)
     assert counts.max() == 1
     covered = counts == 1
-    # Every pixel strictly inside the rim polygon is covered.
-    from matplotlib.path import Path
+    # Every pixel centre strictly inside the (convex, counter-clockwise on screen)
+    # rim polygon is covered.
     cy, cx = np.mgrid[0:64, 0:64] + 0.5
-    poly = Path(rim)
-    pts_c = np.column_stack([cx.ravel(), cy.ravel()])
-    strictly_in = poly.contains_points(pts_c, radius=-1e-6).reshape(res) & \
-        poly.contains_points(pts_c, radius=1e-6).reshape(res)
+    edge = np.roll(rim, -1, axis=0) - rim
+    cross = (edge[:, 0, None, None] * (cy[None] - rim[:, 1, None, None])
+             - edge[:, 1, None, None] * (cx[None] - rim[:, 0, None, None]))
+    strictly_in = (cross > 1e-9).all(axis=0)
+    assert strictly_in.sum() > 1000
     assert covered[strictly_in].all()
 
 
