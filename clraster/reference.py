@@ -7,7 +7,10 @@ rasterization (Olano and Greer 1997): with V the 3x3 matrix of the vertices' cli
 positive for all three vertices exactly when the sample sees the triangle in front of
 the eye; beta / sum(beta) are the perspective-correct weights and 1 / sum(beta) the
 w there. Near and far are tested per sample on the interpolated depth. Shading is the
-lighting model of kernels/lighting.h, written again in numpy.
+lighting model of kernels/lighting.h, written again in numpy. Textures are point
+sampled per sample with bilinear reconstruction of level 0 (no pyramid): with many
+samples per pixel that is the pixel's true average, the ground truth every filter
+is measured against.
 """
 
 from __future__ import annotations
@@ -18,8 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import geometry
-from .render import SceneArrays, _light_buffer, scene_arrays, variant_for
+from .assemble import FrameArrays, assemble, light_rows, variant_for
+from .mapping import map_points
 from .scene import Scene
+from .textures import Texture, wrap_index
 
 
 @dataclass(frozen=True)
@@ -97,8 +102,11 @@ def _candidate_region(v: np.ndarray, height: int, width: int) -> tuple[slice, sl
 
 
 def light(points: np.ndarray, normals: np.ndarray, eye: np.ndarray, material: np.ndarray,
-          lights: np.ndarray, n_point: int, specular: str) -> np.ndarray:
-    """The lighting model (lighting.h) for K points; material (K, 8) rows; -> (K, 3)."""
+          lights: np.ndarray, n_point: int, specular: str) -> tuple[np.ndarray, np.ndarray]:
+    """The lighting model (lighting.h) for K points; material (K, 8) rows.
+
+    Returns the two terms (K, 3) of colour = texture * first + second.
+    """
     base = material[:, 0:3]
     diffuse = np.repeat(material[:, 3:4], 3, axis=1).astype(np.float64)
     spec = np.zeros_like(diffuse)
@@ -126,7 +134,7 @@ def light(points: np.ndarray, normals: np.ndarray, eye: np.ndarray, material: np
         with np.errstate(divide="ignore"):
             term = material[:, 5] * s ** material[:, 6]
         spec += np.where(lit[:, None], radiance * term[:, None], 0.0)
-    return base * diffuse + spec
+    return base * diffuse, spec
 
 
 @dataclass(frozen=True)
@@ -144,7 +152,7 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
     factor = math.isqrt(spp)
     key = variant_for(scene, shading=shading, interpolation=interpolation,
                       specular_model=specular_model, cull=cull, tile_size=16, spp=spp)
-    arrays = scene_arrays(scene, key.needs_normals)
+    arrays = assemble(scene, key)
     clip = geometry.to_clip(arrays.positions, scene.camera.view_proj(width / height))
     frags = rasterize(clip, arrays.faces, (height * factor, width * factor), cull)
     rgb = _shade(scene, arrays, clip, frags, key)
@@ -157,7 +165,50 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
                           tri_id=frags.tri_id[centre::factor, centre::factor])
 
 
-def _shade(scene: Scene, arrays: SceneArrays, clip: np.ndarray, frags: ReferenceFragments,
+def bilinear(texture: Texture, st: np.ndarray) -> np.ndarray:
+    """Level 0 of `texture` at (K, 2) points, bilinear, with its wrap modes; (K, 4)."""
+    from .textures import as_rgba
+
+    level = texture.levels[0].astype(np.float64)
+    h, w = level.shape[:2]
+    x = st[:, 0] * w - 0.5
+    y = st[:, 1] * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    xs = [wrap_index(x0.astype(np.int64) + k, w, texture.wrap[0]) for k in (0, 1)]
+    ys = [wrap_index(y0.astype(np.int64) + k, h, texture.wrap[1]) for k in (0, 1)]
+    top = (1 - fx) * level[ys[0], xs[0]] + fx * level[ys[0], xs[1]]
+    bottom = (1 - fx) * level[ys[1], xs[0]] + fx * level[ys[1], xs[1]]
+    return as_rgba((1 - fy) * top + fy * bottom)
+
+
+def _albedo(scene: Scene, arrays: FrameArrays, t: np.ndarray, weights: np.ndarray
+            ) -> np.ndarray:
+    """The texture factor of each covered sample (K, 3); 1 where untextured."""
+    out = np.ones((len(t), 3))
+    mesh_of = arrays.face_material[t]
+    for i, mesh in enumerate(scene.meshes):
+        material = mesh.material
+        here = mesh_of == i
+        if material.texture is None or not here.any():
+            continue
+        face = arrays.faces[t[here]]
+        w = weights[here][..., None]
+        mapping = material.mapping
+        if mapping is not None and mapping.per_pixel:
+            p = (w * arrays.obj_positions[face]).sum(axis=1)
+            n, _ = geometry.unit_vectors((w * arrays.obj_normals[face]).sum(axis=1))
+            inv = np.linalg.inv(mesh.transform)
+            eye = inv[:3, :3] @ np.asarray(scene.camera.eye) + inv[:3, 3]
+            rows = arrays.mappings[7 * i: 7 * i + 7]
+            st = map_points(mapping, p, n, eye=eye, centroid=rows[5, :3].astype(np.float64))
+        else:
+            st = (w * arrays.uv[face]).sum(axis=1)
+        out[here] = bilinear(material.texture, st)[:, :3]
+    return out
+
+
+def _shade(scene: Scene, arrays: FrameArrays, clip: np.ndarray, frags: ReferenceFragments,
            key) -> np.ndarray:
     h, w = frags.tri_id.shape
     rgb = np.zeros((h, w, 3))
@@ -172,7 +223,7 @@ def _shade(scene: Scene, arrays: SceneArrays, clip: np.ndarray, frags: Reference
         weights = weights * clip[face, 3]
         weights /= weights.sum(axis=1, keepdims=True)
     eye = np.asarray(scene.camera.eye)
-    lights = _light_buffer(scene).astype(np.float64)
+    lights = light_rows(scene).astype(np.float64)
     n_point = key.point_lights
     materials = arrays.materials.astype(np.float64)
     p = arrays.positions[face]                                  # (K, 3, 3)
@@ -183,22 +234,25 @@ def _shade(scene: Scene, arrays: SceneArrays, clip: np.ndarray, frags: Reference
     def lit(points, normals, mat_index):
         return light(points, normals, eye, materials[mat_index], lights, n_point, key.specular)
 
+    albedo = _albedo(scene, arrays, t, weights) if key.textured else 1.0
     if key.shading == "flat":
         centroid = p.mean(axis=1)
         n, _ = geometry.unit_vectors(geo_n)
         n = np.where(((eye - centroid) * n).sum(axis=1, keepdims=True) >= 0, n, -n)
-        rgb[covered] = lit(centroid, n, arrays.face_material[t])
+        diffuse, spec = lit(centroid, n, arrays.face_material[t])
     elif key.shading == "gouraud":
         vn = arrays.normals[face]                                # (K, 3, 3)
         sign = np.where(back, -1.0, 1.0)[:, None, None]
-        corner = lit(p.reshape(-1, 3), (vn * sign).reshape(-1, 3),
-                     np.repeat(arrays.face_material[t], 3)).reshape(-1, 3, 3)
-        rgb[covered] = (weights[..., None] * corner).sum(axis=1)
+        corner_d, corner_s = lit(p.reshape(-1, 3), (vn * sign).reshape(-1, 3),
+                                 np.repeat(arrays.face_material[t], 3))
+        diffuse = (weights[..., None] * corner_d.reshape(-1, 3, 3)).sum(axis=1)
+        spec = (weights[..., None] * corner_s.reshape(-1, 3, 3)).sum(axis=1)
     else:
         n = (weights[..., None] * arrays.normals[face]).sum(axis=1)
         n, ok = geometry.unit_vectors(n)
         fallback, _ = geometry.unit_vectors(geo_n)
         n = np.where(ok[:, None], n, fallback)
         n = np.where(back[:, None], -n, n)
-        rgb[covered] = lit(point, n, arrays.face_material[t])
+        diffuse, spec = lit(point, n, arrays.face_material[t])
+    rgb[covered] = albedo * diffuse + spec
     return rgb

@@ -11,11 +11,13 @@ import numpy as np
 import pyopencl as cl
 
 from . import geometry, validate
+from .assemble import FrameArrays, assemble, light_rows, variant_for
 from .binning import CULL_MODES
 from .context import Context
 from .io import write_image
 from .raster import RASTER_BYTES_PER_PIXEL, DeviceFragments, rasterize_to_device
 from .scene import Scene
+from .textures import FILTERS
 from .variant import INTERPOLATIONS, SHADINGS, SPECULAR_MODELS, VariantKey
 
 # Device bytes per sample beyond the visibility buffer: the shaded colour.
@@ -44,83 +46,6 @@ class Frame:
         write_image(path, self.color, self.depth)
 
 
-@dataclass(frozen=True)
-class SceneArrays:
-    """The scene's meshes joined into one set of arrays (world space).
-
-    positions: (N, 3) float64; normals: (N, 3) float64 unit, or None (flat shading).
-    faces: (M, 3) int32. face_material, vertex_material: indices into materials.
-    materials: (K, 8) float32 rows base rgb, ambient, diffuse, specular, shininess, 0.
-    """
-
-    positions: np.ndarray
-    normals: np.ndarray | None
-    faces: np.ndarray
-    face_material: np.ndarray
-    vertex_material: np.ndarray
-    materials: np.ndarray
-
-
-def scene_arrays(scene: Scene, with_normals: bool) -> SceneArrays:
-    positions, normals, faces, face_mat, vert_mat, materials = [], [], [], [], [], []
-    offset = 0
-    for i, mesh in enumerate(scene.meshes):
-        if with_normals:
-            vn = mesh.normals()
-            p, f = mesh.data.vertices[vn.source], vn.faces
-            normals.append(vn.normals)
-        else:
-            p, f = mesh.data.vertices, mesh.data.faces
-        positions.append(p)
-        faces.append(f + offset)
-        face_mat.append(np.full(len(f), i, np.int32))
-        vert_mat.append(np.full(len(p), i, np.int32))
-        m = mesh.material
-        materials.append([*m.base_color, m.ambient, m.diffuse, m.specular, m.shininess, 0.0])
-        offset += len(p)
-
-    def join(parts, shape, dtype):
-        return np.concatenate(parts).astype(dtype) if parts else np.zeros(shape, dtype)
-
-    return SceneArrays(
-        positions=join(positions, (0, 3), np.float64),
-        normals=join(normals, (0, 3), np.float64) if with_normals else None,
-        faces=join(faces, (0, 3), np.int32),
-        face_material=join(face_mat, (0,), np.int32),
-        vertex_material=join(vert_mat, (0,), np.int32),
-        materials=np.array(materials or [[0.0] * 8], np.float32))
-
-
-def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_model: str,
-                cull: str, tile_size: int, spp: int) -> VariantKey:
-    lights = scene.lights
-    specular_used = any(m.material.specular > 0 for m in scene.meshes) and any(
-        light.intensity > 0 for light in lights)
-    return VariantKey(
-        shading=shading, interpolation=interpolation,
-        specular=specular_model if specular_used else "none",
-        point_lights=sum(light.kind == "point" for light in lights),
-        directional_lights=sum(light.kind == "directional" for light in lights),
-        lit_sides={"none": 3, "back": 1, "front": 2}[cull],
-        tile_size=tile_size, spp=spp)
-
-
-def _light_buffer(scene: Scene) -> np.ndarray:
-    """Two float4 per light, point lights first (lighting.h)."""
-    rows = []
-    for kind in ("point", "directional"):
-        for light in scene.lights:
-            if light.kind != kind:
-                continue
-            if kind == "point":
-                vec = np.asarray(light.position)
-            else:
-                vec = -np.asarray(light.direction) / np.linalg.norm(light.direction)
-            rows.append([*vec, 0.0])
-            rows.append([*(np.asarray(light.color) * light.intensity), 0.0])
-    return np.array(rows or [[0.0] * 4], np.float32)
-
-
 def check_memory(ctx: Context, height: int, width: int, spp: int) -> None:
     """Refuse, with the estimate, a frame whose buffers the device cannot hold."""
     samples = height * width * spp
@@ -139,7 +64,8 @@ def check_memory(ctx: Context, height: int, width: int, spp: int) -> None:
 
 def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 512),
            shading: str = "phong", interpolation: str = "perspective", spp: int = 1,
-           tile_size: int = 16, cull: str = "none", specular_model: str = "phong") -> Frame:
+           tile_size: int = 16, cull: str = "none", specular_model: str = "phong",
+           filter: str | None = None) -> Frame:
     """Render `scene` at resolution (H, W).
 
     shading: "flat" (lit once per face), "gouraud" (lit per vertex, colours
@@ -147,6 +73,7 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     interpolation: "perspective" (correct) or "screen" (affine in screen space).
     spp: samples per pixel, a square number (1, 4, 9, 16, ...): a regular grid.
     cull: "none", "back" or "front". specular_model: "phong" (R.V) or "blinn" (N.H).
+    filter: a texture filter for every textured material (None: each its own).
     """
     if not isinstance(scene, Scene):
         raise TypeError(f"scene: expected a clraster.Scene, got {type(scene).__name__}")
@@ -155,6 +82,8 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     validate.choice("interpolation", interpolation, INTERPOLATIONS)
     validate.choice("cull", cull, CULL_MODES)
     validate.choice("specular_model", specular_model, SPECULAR_MODELS)
+    if filter is not None:
+        validate.choice("filter", filter, FILTERS)
     spp = validate.positive_int("spp", spp, maximum=256)
     factor = math.isqrt(spp)
     if factor * factor != spp:
@@ -163,10 +92,11 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     check_memory(ctx, height, width, spp)
 
     key = variant_for(scene, shading=shading, interpolation=interpolation,
-                      specular_model=specular_model, cull=cull, tile_size=tile_size, spp=spp)
+                      specular_model=specular_model, cull=cull, tile_size=tile_size, spp=spp,
+                      filter=filter)
     timings: dict[str, float] = {}
     t = time.perf_counter()
-    arrays = scene_arrays(scene, key.needs_normals)
+    arrays = assemble(scene, key, filter)
     view_proj = scene.camera.view_proj(width / height)
     clip = geometry.to_clip(arrays.positions, view_proj)
     timings["vertex"] = time.perf_counter() - t
@@ -177,7 +107,7 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     timings.update(frags.timings)
 
     t = time.perf_counter()
-    color = _shade(ctx, scene, arrays, frags, key)
+    color = _shade(ctx, scene, arrays, frags, key, clip)
     ctx.queue.finish()
     timings["shade"] = time.perf_counter() - t
 
@@ -203,29 +133,30 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     return Frame(color=rgba, depth=depth, tri_id=tri_id, variant=key, timings=timings)
 
 
-def _shade(ctx: Context, scene: Scene, arrays: SceneArrays, frags: DeviceFragments,
-           key: VariantKey) -> cl.Buffer:
+def _shade(ctx: Context, scene: Scene, arrays: FrameArrays, frags: DeviceFragments,
+           key: VariantKey, clip: np.ndarray) -> cl.Buffer:
     """Shade the visibility buffer; returns the colour buffer (float4 per sample)."""
     options = key.shade_options()
     q = ctx.queue
     eye = np.array([*scene.camera.eye, 0.0], np.float32)
-    lights = ctx.upload(_light_buffer(scene))
+    lights = ctx.upload(light_rows(scene))
     materials = ctx.upload(arrays.materials)
     f32 = np.float32
+    lit_floats = 6 if key.textured else 3
 
     def light_points(points: np.ndarray, normals: np.ndarray, material: np.ndarray) -> np.ndarray:
-        out = ctx.buffer(12 * len(points))
+        out = ctx.buffer(4 * lit_floats * len(points))
         if len(points):
             kernel = ctx.kernel("shade.cl", options, "light_points")
             kernel(q, (len(points),), None, ctx.upload(points.astype(f32)),
                    ctx.upload(normals.astype(f32)), ctx.upload(material),
                    materials, lights, eye, np.int32(len(points)), out)
-        result = np.empty((len(points), 3), f32)
+        result = np.empty((len(points), lit_floats), f32)
         cl.enqueue_copy(q, result, out)
         return result
 
-    empty = np.zeros(1, f32)
-    positions = normals = colors = empty
+    placeholder = np.zeros(1, f32)
+    positions = normals = lit = placeholder
     if key.shading == "flat":
         p = arrays.positions[arrays.faces]
         centroid = p.mean(axis=1)
@@ -233,24 +164,35 @@ def _shade(ctx: Context, scene: Scene, arrays: SceneArrays, frags: DeviceFragmen
         # Light the side the eye sees (only that side of a face can be visible).
         toward_eye = ((np.asarray(scene.camera.eye) - centroid) * n).sum(axis=1) >= 0
         n = np.where(toward_eye[:, None], n, -n)
-        colors = light_points(centroid, n, arrays.face_material)
+        lit = light_points(centroid, n, arrays.face_material)
     elif key.shading == "gouraud":
         sides = []
         if key.lit_sides & 1:
             sides.append(light_points(arrays.positions, arrays.normals, arrays.vertex_material))
         if key.lit_sides & 2:
             sides.append(light_points(arrays.positions, -arrays.normals, arrays.vertex_material))
-        colors = np.concatenate(sides, axis=1)  # front rgb then back rgb per vertex
+        lit = np.concatenate(sides, axis=1)  # per vertex: front record, then back record
         positions = arrays.positions
     else:
         positions, normals = arrays.positions, arrays.normals
 
+    if key.textured:
+        atlas = arrays.atlas
+        texturing = [atlas.texels, atlas.levels, atlas.textures, arrays.material_texture,
+                     arrays.material_sampling, arrays.uv,
+                     arrays.obj_positions if arrays.obj_positions is not None else placeholder,
+                     arrays.obj_normals if arrays.obj_normals is not None else placeholder,
+                     clip.astype(f32), arrays.mappings, arrays.mapping_kinds]
+    else:
+        texturing = [placeholder] * 11
     n_pixels = frags.height * frags.width
     out = ctx.buffer(16 * n_pixels)
     shade_pixels = ctx.kernel("shade.cl", options, "shade_pixels")
     shade_pixels(q, (n_pixels,), None, frags.tri_id, frags.bary,
                  ctx.upload(arrays.faces), ctx.upload(positions.astype(f32)),
-                 ctx.upload(normals.astype(f32)), ctx.upload(colors.astype(f32)),
+                 ctx.upload(normals.astype(f32)), ctx.upload(lit.astype(f32)),
                  ctx.upload(arrays.face_material), materials, lights, eye,
-                 np.array(scene.background, f32), np.int32(n_pixels), out)
+                 np.array(scene.background, f32), np.int32(frags.width), np.int32(n_pixels),
+                 *(ctx.upload(np.ascontiguousarray(a)) for a in texturing),
+                 np.array([2.0 / frags.width, -2.0 / frags.height], f32), out)
     return out

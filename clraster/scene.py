@@ -10,7 +10,9 @@ from typing import Any
 import numpy as np
 
 from . import geometry, validate
+from .mapping import PROJECTIONS, Mapping
 from .meshes import PRIMITIVES, MeshData, load_mesh
+from .textures import FILTERS, Texture
 
 
 def _vec(name: str, value: object, n: int) -> tuple[float, ...]:
@@ -27,19 +29,46 @@ def _nonneg(name: str, value: object) -> float:
 
 @dataclass(frozen=True)
 class Material:
-    """Phong material: colour = ambient * base + sum over lights of
-    light * (diffuse * base * max(N.L, 0) + specular * max(R.V, 0) ** shininess)."""
+    """Phong material: colour = albedo * (ambient + sum over lights of
+    light * diffuse * max(N.L, 0)) + sum over lights of light * specular * s ** shininess,
+    with albedo = base_color times the texture's colour where there is a texture.
+
+    texture: a Texture, or None. mapping: where its coordinates come from (a
+    Mapping), or None for the mesh's own UVs. filter: the texture lookup (one of
+    textures.FILTERS); max_aniso: the most probes of "aniso" (1 to 64); lod_bias:
+    added to the level of detail.
+    """
 
     base_color: tuple[float, float, float] = (0.8, 0.8, 0.8)
     ambient: float = 0.1
     diffuse: float = 0.8
     specular: float = 0.3
     shininess: float = 32.0
+    texture: Texture | None = None
+    mapping: Mapping | None = None
+    filter: str = "trilinear"
+    max_aniso: float = 16.0
+    lod_bias: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "base_color", _vec("material.base_color", self.base_color, 3))
         for name in ("ambient", "diffuse", "specular", "shininess"):
             object.__setattr__(self, name, _nonneg(f"material.{name}", getattr(self, name)))
+        if self.texture is not None and not isinstance(self.texture, Texture):
+            raise TypeError(f"material.texture: expected a clraster.Texture, "
+                            f"got {type(self.texture).__name__}")
+        if self.mapping is not None and not isinstance(self.mapping, Mapping):
+            raise TypeError(f"material.mapping: expected a clraster.Mapping, "
+                            f"got {type(self.mapping).__name__}")
+        validate.choice("material.filter", self.filter, FILTERS)
+        aniso = _nonneg("material.max_aniso", self.max_aniso)
+        if not 1 <= aniso <= 64:
+            raise ValueError(f"material.max_aniso: {aniso} must be from 1 to 64")
+        object.__setattr__(self, "max_aniso", aniso)
+        bias = self.lod_bias
+        if isinstance(bias, bool) or not isinstance(bias, int | float) or not np.isfinite(bias):
+            raise ValueError(f"material.lod_bias: expected a finite number, got {bias!r}")
+        object.__setattr__(self, "lod_bias", float(bias))
 
 
 LIGHT_KINDS = ("point", "directional")
@@ -98,16 +127,27 @@ class Camera:
 
 @dataclass(frozen=True)
 class Mesh:
-    """A mesh placed in the world with its material and how its normals are made."""
+    """A mesh placed in the world by `transform` (4x4 affine, object to world), with
+    its material and how its normals are made. Mappings work in object space."""
 
     data: MeshData
     material: Material = field(default_factory=Material)
     normal_weighting: str = "area"
     crease_angle: float | None = None
     name: str = ""
+    transform: np.ndarray = field(default_factory=lambda: np.eye(4))
 
     def __post_init__(self) -> None:
         validate.choice("normal_weighting", self.normal_weighting, geometry.WEIGHTINGS)
+        matrix = validate.float_array("mesh.transform", self.transform, (4, 4), dtype=np.float64)
+        if not np.allclose(matrix[3], [0, 0, 0, 1]) or abs(np.linalg.det(matrix[:3, :3])) < 1e-300:
+            raise ValueError("mesh.transform: must be an invertible affine matrix "
+                             "(last row 0, 0, 0, 1)")
+        object.__setattr__(self, "transform", matrix)
+        material = self.material
+        if material.texture is not None and material.mapping is None and self.data.uv is None:
+            raise ValueError(f"mesh '{self.name}': its material has a texture but the mesh has "
+                             "no texture coordinates; give the material a mapping")
 
     def normals(self) -> geometry.VertexNormals:
         """The file's normals if it had usable ones, else averaged ones (memoized).
@@ -208,6 +248,41 @@ def _build(cls, table: dict[str, Any], where: str, rename: dict[str, str] | None
         raise ValueError(f"{where}: {exc}") from exc
 
 
+def _material(table: dict[str, Any], where: str, base: Path) -> Material:
+    """A material table; `texture` and `mapping` are sub-tables."""
+    _check_keys(table, {f.name for f in fields(Material)}, where)
+    table = dict(table)
+    if "texture" in table:
+        tex = table["texture"]
+        _check_keys(tex, {"file", "wrap", "mip_filter", "colorspace"}, f"{where}.texture")
+        if "file" not in tex:
+            raise ValueError(f"{where}.texture: 'file' is required")
+        tex_path = (base / tex["file"]).resolve()
+        if not tex_path.is_file():
+            raise FileNotFoundError(f"{where}.texture.file: texture file not found: {tex_path}")
+        try:
+            table["texture"] = Texture.from_file(
+                tex_path, wrap=tex.get("wrap", "repeat"), mip_filter=tex.get("mip_filter", "box"),
+                colorspace=tex.get("colorspace"))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}.texture: {exc}") from exc
+    if "mapping" in table:
+        mapping = dict(table["mapping"]) if isinstance(table["mapping"], dict) else table["mapping"]
+        _check_keys(mapping, {f.name for f in fields(Mapping)} | {"projection"},
+                    f"{where}.mapping")
+        if "projection" in mapping:
+            kind = validate.choice(f"{where}.mapping.projection", mapping.pop("projection"),
+                                   PROJECTIONS)
+            if "surface" in mapping or "ray" in mapping:
+                raise ValueError(f"{where}.mapping: 'projection' replaces 'surface' and 'ray'")
+            mapping["surface"], mapping["ray"] = PROJECTIONS[kind], "surface_normal"
+        table["mapping"] = _build(Mapping, mapping, f"{where}.mapping")
+    try:
+        return Material(**table)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from exc
+
+
 def load_scene(path: str | Path) -> Scene:
     """A scene from a TOML file; relative mesh paths are relative to the file.
 
@@ -245,14 +320,14 @@ def load_scene(path: str | Path) -> Scene:
                 data = PRIMITIVES[kind](**table.get("params", {}))
             except TypeError as exc:
                 raise ValueError(f"{where}.params: {exc}") from exc
-        if "transform" in table:
-            data = data.transformed(_transform(table["transform"], f"{where}.transform"))
-        material = _build(Material, table.get("material", {}), f"{where}.material")
+        transform = (_transform(table["transform"], f"{where}.transform")
+                     if "transform" in table else np.eye(4))
+        material = _material(table.get("material", {}), f"{where}.material", path.parent)
         try:
             meshes.append(Mesh(data, material,
                                normal_weighting=table.get("normal_weighting", "area"),
                                crease_angle=table.get("crease_angle"),
-                               name=table.get("name", f"mesh{i}")))
+                               name=table.get("name", f"mesh{i}"), transform=transform))
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from exc
     kwargs: dict[str, Any] = {"meshes": tuple(meshes), "camera": camera}

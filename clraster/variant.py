@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .textures import FILTERS
+
 SHADINGS = ("flat", "gouraud", "phong")
 INTERPOLATIONS = ("perspective", "screen")
 SPECULAR_MODELS = ("phong", "blinn")
@@ -26,6 +28,10 @@ class VariantKey:
         3 both, facing decided per pixel.
     tile_size: binning tile side in pixels.
     spp: samples per pixel (a square number; a regular grid).
+    filters: the texture filters the scene's textured materials use (empty: no
+        texture code at all); one filter is compiled alone.
+    vertex_uv: some textured material interpolates per-vertex texture coordinates.
+    pixel_mappings: (surface, ray) of each per-pixel mapping in use.
     """
 
     shading: str
@@ -36,10 +42,17 @@ class VariantKey:
     lit_sides: int
     tile_size: int
     spp: int
+    filters: tuple[str, ...] = ()
+    vertex_uv: bool = False
+    pixel_mappings: tuple[tuple[str, str], ...] = ()
 
     @property
     def needs_normals(self) -> bool:
         return self.shading != "flat"
+
+    @property
+    def textured(self) -> bool:
+        return bool(self.filters)
 
     def raster_options(self) -> tuple[str, ...]:
         # Flat colours are per face: how weights are interpolated does not matter.
@@ -53,9 +66,21 @@ class VariantKey:
             options.append(f"-DSPECULAR_{self.specular.upper()}")
         return tuple(options)
 
+    def texture_options(self) -> tuple[str, ...]:
+        if not self.textured:
+            return ()
+        options = ["-DTEXTURED"]
+        if len(self.filters) == 1:
+            options.append(f"-DTEX_FILTER={FILTERS.index(self.filters[0])}")
+        if self.vertex_uv:
+            options.append("-DVERTEX_UV")
+        if self.pixel_mappings:
+            options.append("-DPIXEL_MAPPING")
+        return tuple(options)
+
     def shade_options(self) -> tuple[str, ...]:
         return (f"-DSHADING_{self.shading.upper()}", f"-DLIT_SIDES={self.lit_sides}",
-                *self.lighting_options())
+                *self.lighting_options(), *self.texture_options())
 
 
 def raster_options(tile_size: int, screen_weights: bool) -> tuple[str, ...]:

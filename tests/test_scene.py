@@ -9,6 +9,7 @@ import pytest
 import trimesh
 
 import clraster as cr
+from clraster.assemble import assemble, variant_for
 
 SCENES = sorted(Path("configs/scenes").glob("*.toml"))
 
@@ -128,9 +129,12 @@ def test_malformed_mesh_files_fail_clearly(tmp_path, content):
 def test_transform_places_and_mirrors(tmp_path):
     scene = cr.load_scene(write(tmp_path, MESH + 'transform = { scale = [-2, 1, 1], '
                                 'rotate = [0, 1, 0, 90], translate = [0, 5, 0] }\n'))
-    data = scene.meshes[0].data
-    assert np.allclose(data.vertices.mean(axis=0), [0, 5, 0])
-    assert np.allclose(np.ptp(data.vertices, axis=0), [2, 2, 4])
-    fn = cr.geometry.face_normals(data.vertices, data.faces)
-    centroid = data.vertices[data.faces].mean(axis=1) - [0, 5, 0]
+    arrays = assemble(scene, variant_for(scene, shading="flat", interpolation="perspective",
+                                         specular_model="phong", cull="none", tile_size=16,
+                                         spp=1))
+    verts, faces = arrays.positions, arrays.faces
+    assert np.allclose(verts.mean(axis=0), [0, 5, 0])
+    assert np.allclose(np.ptp(verts, axis=0), [2, 2, 4])
+    fn = cr.geometry.face_normals(verts, faces)
+    centroid = verts[faces].mean(axis=1) - [0, 5, 0]
     assert ((fn * centroid).sum(axis=1) > 0).all()  # the mirror kept faces outward

@@ -1,6 +1,7 @@
 /* The lighting model, shared by every shading mode:
- *   colour = base * (ambient + sum_l radiance_l * diffuse * max(N.L, 0))
+ *   colour = albedo * (ambient + sum_l radiance_l * diffuse * max(N.L, 0))
  *          + sum_l radiance_l * specular * s ** shininess        (only where N.L > 0)
+ * albedo = base colour, times the texture where there is one.
  * with s = max(R.V, 0) (Phong, SPECULAR_PHONG) or max(N.H, 0) (Blinn-Phong,
  * SPECULAR_BLINN); neither defined: no specular term is compiled in.
  *
@@ -19,11 +20,16 @@
 #endif
 #define N_LIGHTS (N_POINT_LIGHTS + N_DIR_LIGHTS)
 
+/* The two terms of the colour: colour = albedo * diffuse + specular. */
+typedef struct {
+    float3 diffuse;
+    float3 specular;
+} Lit;
+
 /* n: unit normal, already turned towards the side being lit. */
-inline float3 light_point(const float3 p, const float3 n, const float3 eye, const float8 m,
-                          __global const float4 *lights)
+inline Lit light_point(const float3 p, const float3 n, const float3 eye, const float8 m,
+                       __global const float4 *lights)
 {
-    const float3 base = m.s012;
     float3 diffuse = (float3)(m.s3);
     float3 specular = (float3)(0.0f);
 #if defined(SPECULAR_PHONG) || defined(SPECULAR_BLINN)
@@ -46,7 +52,8 @@ inline float3 light_point(const float3 p, const float3 n, const float3 eye, cons
         specular += radiance * (m.s5 * pow(s, m.s6));
 #endif
     }
-    return base * diffuse + specular;
+    Lit lit = {diffuse, specular};
+    return lit;
 }
 
 #endif

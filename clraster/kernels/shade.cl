@@ -2,13 +2,48 @@
  *
  * Build options: SHADING_FLAT, SHADING_GOURAUD or SHADING_PHONG; LIT_SIDES (1: only
  * front faces are visible, 2: only back faces, 3: both, the facing tested per
- * pixel); and the lighting options of lighting.h. */
+ * pixel); the lighting options of lighting.h; TEXTURED (with TEX_FILTER as in
+ * texture.h, VERTEX_UV when some material interpolates per-vertex coordinates,
+ * PIXEL_MAPPING when some material maps per pixel). */
 #include "lighting.h"
+#ifdef TEXTURED
+#include "texture.h"
+#include "mapping.h"
+#endif
+
+/* Per-point lighting results: with a texture the two terms stay apart, so the
+ * texture can scale the diffuse one (colour = albedo * diffuse + specular). */
+#ifdef TEXTURED
+#define LIT_FLOATS 6
+#else
+#define LIT_FLOATS 3
+#endif
+#define SIDES_STORED (LIT_SIDES == 3 ? 2 : 1)
 
 inline float3 load3(__global const float *a, const int i) { return vload3(i, a); }
 
-/* Lights K points: (positions, unit normals, material index) -> rgb. Gouraud uses it
- * per vertex, flat shading per face (at the centroid, with the face normal). */
+inline void store_lit(const Lit lit, const float3 base, const int i, __global float *out)
+{
+#ifdef TEXTURED
+    vstore3(base * lit.diffuse, 2 * i, out);
+    vstore3(lit.specular, 2 * i + 1, out);
+#else
+    vstore3(base * lit.diffuse + lit.specular, i, out);
+#endif
+}
+
+/* Colour of a stored lighting record (interpolated or not) under an albedo factor. */
+inline float3 lit_colour(__global const float *lit, const int i, const float3 albedo_scale)
+{
+#ifdef TEXTURED
+    return albedo_scale * load3(lit, 2 * i) + load3(lit, 2 * i + 1);
+#else
+    return load3(lit, i);
+#endif
+}
+
+/* Lights K points: (positions, unit normals, material index) -> LIT_FLOATS each.
+ * Gouraud uses it per vertex, flat shading per face (centroid and face normal). */
 __kernel void light_points(__global const float *positions, __global const float *normals,
                            __global const int *material_index,
                            __global const float8 *materials, __global const float4 *lights,
@@ -17,9 +52,9 @@ __kernel void light_points(__global const float *positions, __global const float
     const int i = get_global_id(0);
     if (i >= count)
         return;
-    const float3 c = light_point(load3(positions, i), load3(normals, i), eye.xyz,
-                                 materials[material_index[i]], lights);
-    vstore3(c, i, out);
+    const float8 m = materials[material_index[i]];
+    store_lit(light_point(load3(positions, i), load3(normals, i), eye.xyz, m, lights), m.s012,
+              i, out);
 }
 
 #if LIT_SIDES == 3
@@ -31,14 +66,52 @@ inline bool back_facing(const float3 p0, const float3 p1, const float3 p2, const
 }
 #endif
 
+#ifdef TEXTURED
+/* Screen-space derivatives of the perspective-correct weights b of the triangle with
+ * clip-space vertices c0, c1, c2 at NDC point ndc (2D homogeneous: the rows r_i of
+ * adj(V) give b_i ~ r_i . (x, y, 1)); valid for vertices behind the eye too. */
+inline void weight_derivatives(const float4 c0, const float4 c1, const float4 c2,
+                               const float2 ndc, const float2 ndc_per_pixel,
+                               const float3 b, float3 *db_dx, float3 *db_dy)
+{
+    const float3 v0 = c0.xyw, v1 = c1.xyw, v2 = c2.xyw;
+    const float3 r0 = cross(v1, v2), r1 = cross(v2, v0), r2 = cross(v0, v1);
+    const float3 pt = (float3)(ndc, 1.0f);
+    const float sum = dot(r0, pt) + dot(r1, pt) + dot(r2, pt);
+    const float3 rx = (float3)(r0.x, r1.x, r2.x), ry = (float3)(r0.y, r1.y, r2.y);
+    const float inv = sum != 0.0f ? 1.0f / sum : 0.0f;
+    *db_dx = (rx - b * (rx.x + rx.y + rx.z)) * (inv * ndc_per_pixel.x);
+    *db_dy = (ry - b * (ry.x + ry.y + ry.z)) * (inv * ndc_per_pixel.y);
+}
+
+inline float3 interp3(__global const float *a, const int3 f, const float3 w)
+{
+    return w.x * load3(a, f.x) + w.y * load3(a, f.y) + w.z * load3(a, f.z);
+}
+
+inline float2 interp2(__global const float2 *a, const int3 f, const float3 w)
+{
+    return w.x * a[f.x] + w.y * a[f.y] + w.z * a[f.z];
+}
+#endif
+
 __kernel void shade_pixels(__global const int *tri_id, __global const float2 *bary,
                            __global const int *faces,
                            __global const float *positions,
                            __global const float *normals,
-                           __global const float *colors,
+                           __global const float *lit,
                            __global const int *face_material,
                            __global const float8 *materials, __global const float4 *lights,
-                           const float4 eye, const float4 background, const int n_pixels,
+                           const float4 eye, const float4 background, const int width,
+                           const int n_pixels,
+                           /* texturing; 1-element placeholders when unused */
+                           __global const float4 *texels, __global const int4 *tex_levels,
+                           __global const int4 *textures, __global const int4 *mat_texture,
+                           __global const float4 *mat_sampling, __global const float2 *uvs,
+                           __global const float *obj_positions,
+                           __global const float *obj_normals,
+                           __global const float4 *clip, __global const float4 *mappings,
+                           __global const int4 *mapping_kinds, const float2 ndc_per_pixel,
                            __global float4 *out)
 {
     const int p = get_global_id(0);
@@ -49,30 +122,75 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
         out[p] = background;
         return;
     }
-#if defined(SHADING_FLAT)
-    out[p] = (float4)(load3(colors, t), 1.0f);
-#else
     const int3 f = vload3(t, faces);
-    const float2 b = bary[p];
-    const float b0 = 1.0f - b.x - b.y;
-#if defined(SHADING_PHONG) || LIT_SIDES == 3
+    const float2 b12 = bary[p];
+    const float3 w = (float3)(1.0f - b12.x - b12.y, b12.x, b12.y);
+    const int mat = face_material[t];
+
+    float3 albedo_scale = (float3)(1.0f);
+#ifdef TEXTURED
+    const int4 mt = mat_texture[mat];
+    if (mt.x >= 0) {
+        const float2 ndc = (float2)(((float)(p % width) + 0.5f) * ndc_per_pixel.x - 1.0f,
+                                    1.0f + ((float)(p / width) + 0.5f) * ndc_per_pixel.y);
+        float3 db_dx, db_dy;
+        weight_derivatives(clip[f.x], clip[f.y], clip[f.z], ndc, ndc_per_pixel, w,
+                           &db_dx, &db_dy);
+        float2 st, dst_dx, dst_dy;
+#if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
+        if (mt.z >= 0) {
+#endif
+#ifdef PIXEL_MAPPING
+            dvec3 pos, nrm;
+            pos.v = interp3(obj_positions, f, w);
+            pos.dx = interp3(obj_positions, f, db_dx);
+            pos.dy = interp3(obj_positions, f, db_dy);
+            nrm.v = interp3(obj_normals, f, w);
+            nrm.dx = interp3(obj_normals, f, db_dx);
+            nrm.dy = interp3(obj_normals, f, db_dy);
+            st = map_pixel(mappings + 7 * mt.z, mapping_kinds[mt.z].xy, pos,
+                           dv_normalize(nrm), &dst_dx, &dst_dy);
+#endif
+#if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
+        } else {
+#endif
+#ifdef VERTEX_UV
+            st = interp2(uvs, f, w);
+            dst_dx = interp2(uvs, f, db_dx);
+            dst_dy = interp2(uvs, f, db_dy);
+#endif
+#if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
+        }
+#endif
+#ifdef TEX_FILTER
+        const int filter = TEX_FILTER;
+#else
+        const int filter = mt.y;
+#endif
+        const float4 ms = mat_sampling[mat];
+        albedo_scale = sample_texture(texels, tex_levels, textures[mt.x], st, dst_dx, dst_dy,
+                                      filter, ms.x, ms.y).xyz;
+    }
+#endif
+
+#if defined(SHADING_FLAT)
+    const float3 c = lit_colour(lit, t, albedo_scale);
+#elif defined(SHADING_GOURAUD)
+#if LIT_SIDES == 3
     const float3 p0 = load3(positions, f.x), p1 = load3(positions, f.y),
                  p2 = load3(positions, f.z);
-    const float3 pos = b0 * p0 + b.x * p1 + b.y * p2;
-#endif
-#if defined(SHADING_GOURAUD)
-#if LIT_SIDES == 3
-    /* colors holds front rgb then back rgb per vertex */
-    const int side = back_facing(p0, p1, p2, pos, eye.xyz) ? 1 : 0;
-    const float3 c = b0 * load3(colors, 2 * f.x + side) + b.x * load3(colors, 2 * f.y + side)
-                   + b.y * load3(colors, 2 * f.z + side);
+    const int side = back_facing(p0, p1, p2, w.x * p0 + w.y * p1 + w.z * p2, eye.xyz) ? 1 : 0;
 #else
-    const float3 c = b0 * load3(colors, f.x) + b.x * load3(colors, f.y)
-                   + b.y * load3(colors, f.z);
+    const int side = 0;
 #endif
-    out[p] = (float4)(c, 1.0f);
+    const float3 c = w.x * lit_colour(lit, SIDES_STORED * f.x + side, albedo_scale)
+                   + w.y * lit_colour(lit, SIDES_STORED * f.y + side, albedo_scale)
+                   + w.z * lit_colour(lit, SIDES_STORED * f.z + side, albedo_scale);
 #else  /* Phong: interpolate the normal, light the pixel */
-    float3 n = b0 * load3(normals, f.x) + b.x * load3(normals, f.y) + b.y * load3(normals, f.z);
+    const float3 p0 = load3(positions, f.x), p1 = load3(positions, f.y),
+                 p2 = load3(positions, f.z);
+    const float3 pos = w.x * p0 + w.y * p1 + w.z * p2;
+    float3 n = w.x * load3(normals, f.x) + w.y * load3(normals, f.y) + w.z * load3(normals, f.z);
     const float len = length(n);
     /* Opposite vertex normals can cancel; the face normal is the defined fallback. */
     n = len > 1e-12f ? n / len : normalize(cross(p1 - p0, p2 - p0));
@@ -82,9 +200,11 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
 #elif LIT_SIDES == 2
     n = -n;
 #endif
-    out[p] = (float4)(light_point(pos, n, eye.xyz, materials[face_material[t]], lights), 1.0f);
+    const float8 m = materials[mat];
+    const Lit l = light_point(pos, n, eye.xyz, m, lights);
+    const float3 c = albedo_scale * m.s012 * l.diffuse + l.specular;
 #endif
-#endif
+    out[p] = (float4)(c, 1.0f);
 }
 
 /* Box filter of FACTOR x FACTOR samples per output pixel (colour, premultiplied alpha);

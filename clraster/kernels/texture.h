@@ -1,0 +1,155 @@
+/* Mip-mapped texture sampling from an atlas buffer (textures.py TextureAtlas).
+ *
+ * Texture coordinates as OpenImageIO: s along columns, t along rows, t = 0 at the
+ * top row, texel centres at (i + 0.5) / size. `tex` is the texture's row of the atlas
+ * (first level row, level count, wrap s, wrap t); `levels` rows are (first texel,
+ * width, height, 0). Derivatives are d(s, t)/dx and d(s, t)/dy per screen pixel.
+ *
+ * Build option TEX_FILTER (one of the FILTER_* numbers) compiles a single filter;
+ * without it every filter is compiled and the `filter` argument picks one. */
+#ifndef CLRASTER_TEXTURE_H
+#define CLRASTER_TEXTURE_H
+
+#define FILTER_NEAREST 0
+#define FILTER_BILINEAR 1
+#define FILTER_NEAREST_MIP 2
+#define FILTER_BILINEAR_MIP 3
+#define FILTER_TRILINEAR 4
+#define FILTER_ANISO 5
+
+#ifdef TEX_FILTER
+#define FILTER_USED(f) (TEX_FILTER == (f))
+#else
+#define FILTER_USED(f) 1
+#endif
+
+#define WRAP_REPEAT 0
+#define WRAP_CLAMP 1
+#define WRAP_MIRROR 2
+
+/* Fold a coordinate (in [0, 1] units) into a range where texel indices cannot
+ * overflow, without changing what it samples. */
+inline float reduce_coord(const float s, const int mode)
+{
+    if (mode == WRAP_REPEAT)
+        return s - floor(s);
+    if (mode == WRAP_MIRROR)
+        return s - 2.0f * floor(0.5f * s);
+    return clamp(s, -1.0f, 2.0f);
+}
+
+inline int wrap_texel(const int i, const int n, const int mode)
+{
+    if (mode == WRAP_CLAMP)
+        return clamp(i, 0, n - 1);
+    if (mode == WRAP_REPEAT) {
+        const int m = i % n;
+        return m < 0 ? m + n : m;
+    }
+    const int p0 = i % (2 * n);
+    const int p = p0 < 0 ? p0 + 2 * n : p0;
+    return p < n ? p : 2 * n - 1 - p;
+}
+
+inline float4 fetch_texel(__global const float4 *texels, const int4 level, const int4 tex,
+                          const int x, const int y)
+{
+    return texels[level.x + wrap_texel(y, level.z, tex.w) * level.y
+                  + wrap_texel(x, level.y, tex.z)];
+}
+
+inline float4 sample_nearest(__global const float4 *texels, const int4 level, const int4 tex,
+                             const float2 st)
+{
+    const float x = reduce_coord(st.x, tex.z) * level.y;
+    const float y = reduce_coord(st.y, tex.w) * level.z;
+    return fetch_texel(texels, level, tex, (int)floor(x), (int)floor(y));
+}
+
+inline float4 sample_bilinear(__global const float4 *texels, const int4 level, const int4 tex,
+                              const float2 st)
+{
+    const float x = reduce_coord(st.x, tex.z) * level.y - 0.5f;
+    const float y = reduce_coord(st.y, tex.w) * level.z - 0.5f;
+    const float fx0 = floor(x), fy0 = floor(y);
+    const int x0 = (int)fx0, y0 = (int)fy0;
+    const float ax = x - fx0, ay = y - fy0;
+    const float4 top = mix(fetch_texel(texels, level, tex, x0, y0),
+                           fetch_texel(texels, level, tex, x0 + 1, y0), ax);
+    const float4 bottom = mix(fetch_texel(texels, level, tex, x0, y0 + 1),
+                              fetch_texel(texels, level, tex, x0 + 1, y0 + 1), ax);
+    return mix(top, bottom, ay);
+}
+
+/* Level of detail in [0, n_levels - 1] from a footprint `rho` in level-0 texels.
+ * Zero, huge and non-finite footprints give a defined level. */
+inline float clamp_lod(const float rho, const float bias, const int n_levels)
+{
+    const float lod = log2(rho) + bias;
+    if (isnan(lod))
+        return (float)(n_levels - 1);
+    return clamp(lod, 0.0f, (float)(n_levels - 1));
+}
+
+inline float4 sample_trilinear(__global const float4 *texels, __global const int4 *levels,
+                               const int4 tex, const float2 st, const float lod)
+{
+    const int l0 = min((int)lod, tex.y - 1);
+    const int l1 = min(l0 + 1, tex.y - 1);
+    const float4 a = sample_bilinear(texels, levels[tex.x + l0], tex, st);
+    if (l1 == l0)
+        return a;
+    return mix(a, sample_bilinear(texels, levels[tex.x + l1], tex, st), lod - (float)l0);
+}
+
+inline float4 sample_texture(__global const float4 *texels, __global const int4 *levels,
+                             const int4 tex, const float2 st, const float2 dst_dx,
+                             const float2 dst_dy, const int filter, const float max_aniso,
+                             const float lod_bias)
+{
+    const int4 base = levels[tex.x];
+    const float2 size = (float2)((float)base.y, (float)base.z);
+    const float2 dx = dst_dx * size, dy = dst_dy * size;   /* level-0 texels per pixel */
+    const float len_x = length(dx), len_y = length(dy);
+#if FILTER_USED(FILTER_NEAREST)
+    if (filter == FILTER_NEAREST)
+        return sample_nearest(texels, base, tex, st);
+#endif
+#if FILTER_USED(FILTER_BILINEAR)
+    if (filter == FILTER_BILINEAR)
+        return sample_bilinear(texels, base, tex, st);
+#endif
+#if FILTER_USED(FILTER_NEAREST_MIP) || FILTER_USED(FILTER_BILINEAR_MIP)
+    if (filter == FILTER_NEAREST_MIP || filter == FILTER_BILINEAR_MIP) {
+        const float lod = clamp_lod(fmax(len_x, len_y), lod_bias, tex.y);
+        const int4 level = levels[tex.x + (int)(lod + 0.5f)];
+        return filter == FILTER_NEAREST_MIP ? sample_nearest(texels, level, tex, st)
+                                            : sample_bilinear(texels, level, tex, st);
+    }
+#endif
+#if FILTER_USED(FILTER_TRILINEAR)
+    if (filter == FILTER_TRILINEAR)
+        return sample_trilinear(texels, levels, tex, st,
+                                clamp_lod(fmax(len_x, len_y), lod_bias, tex.y));
+#endif
+#if FILTER_USED(FILTER_ANISO)
+    if (filter == FILTER_ANISO) {
+        /* Probes along the major axis of the footprint, each trilinear at the level
+         * of the footprint's width across that axis (as EXT_texture_filter_anisotropic). */
+        const float major = fmax(len_x, len_y), minor = fmin(len_x, len_y);
+        const float ratio = minor > 0.0f ? major / minor : max_aniso;
+        const int probes = isnan(ratio) ? 1 : (int)clamp(ceil(ratio), 1.0f, max_aniso);
+        const float lod = clamp_lod(major / (float)probes, lod_bias, tex.y);
+        const float2 axis = len_x >= len_y ? dst_dx : dst_dy;
+        float4 sum = (float4)(0.0f);
+        for (int i = 0; i < probes; ++i) {
+            const float offset = ((float)i + 0.5f) / (float)probes - 0.5f;
+            sum += sample_trilinear(texels, levels, tex, st + offset * axis, lod);
+        }
+        return sum / (float)probes;
+    }
+#endif
+    return (float4)(0.0f);
+}
+
+#endif
