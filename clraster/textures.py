@@ -79,7 +79,7 @@ def _resample_axis(image: np.ndarray, n_out: int, axis: int, mip_filter: str,
         shape[axis:axis + 1] = [n_out, 2]
         return image.reshape(shape).mean(axis=axis + 1, dtype=np.float64).astype(np.float32)
     index, weight = resample_weights(n_in, n_out, mip_filter, wrap)
-    out = np.zeros(image.shape[:axis] + (n_out,) + image.shape[axis + 1:], np.float64)
+    out = np.zeros((*image.shape[:axis], n_out, *image.shape[axis + 1:]), np.float64)
     expand = (slice(None),) + (None,) * (image.ndim - axis - 1)
     for k in range(index.shape[1]):
         out += weight[:, k][expand] * np.take(image, index[:, k], axis=axis)
@@ -144,7 +144,7 @@ class Texture:
         if levels is None:
             levels = build_pyramid(level0, wrap_pair, mip_filter)
         else:
-            levels = (level0,) + tuple(_as_linear_image(lv, colorspace) for lv in levels[1:])
+            levels = (level0, *tuple(_as_linear_image(lv, colorspace) for lv in levels[1:]))
             expected = level_sizes(level0.shape[1], level0.shape[0])
             got = [(lv.shape[1], lv.shape[0]) for lv in levels]
             if got != expected:
