@@ -13,6 +13,7 @@ from .context import Context, list_devices
 from .io import FORMATS
 from .render import render
 from .scene import load_scene
+from .textures import FILTERS
 from .variant import INTERPOLATIONS, SHADINGS, SPECULAR_MODELS
 
 
@@ -43,6 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--interpolation", choices=INTERPOLATIONS, default="perspective")
     r.add_argument("--specular-model", choices=SPECULAR_MODELS, default="phong")
     r.add_argument("--cull", choices=CULL_MODES, default="none")
+    r.add_argument("--filter", choices=FILTERS, default=None,
+                   help="texture filter for every textured material (default: each "
+                        "material's own)")
     r.add_argument("--spp", type=int, default=1, help="samples per pixel, a square number")
     r.add_argument("--tile-size", type=int, default=16, choices=validate.TILE_SIZES)
     r.add_argument("--device", default=None,
@@ -91,7 +95,7 @@ def _render(args: argparse.Namespace) -> int:
         frame = render(ctx, scene, resolution=args.resolution, shading=args.shading,
                        interpolation=args.interpolation, spp=args.spp,
                        tile_size=args.tile_size, cull=args.cull,
-                       specular_model=args.specular_model)
+                       specular_model=args.specular_model, filter=args.filter)
         return frame, time.perf_counter() - start
 
     frame, first = one_frame()

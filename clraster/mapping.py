@@ -145,6 +145,15 @@ def map_points(mapping: Mapping, points: np.ndarray, normals: np.ndarray, *,
 def _map(mapping, points, normals, eye, centroid):
     """(s, t) and whether each hit lies on the axis of a cylinder or sphere (a pole,
     where s is undefined)."""
+    v = _hits(mapping, points, normals, eye, centroid)
+    frame = mapping.frame()
+    across = np.hypot(v @ frame[0], v @ frame[2])
+    on_axis = mapping.periodic_s & (across <= 1e-9 * np.maximum(np.abs(v).max(axis=1), 1e-300))
+    return _parametrize(mapping, v, frame), on_axis
+
+
+def _hits(mapping, points, normals, eye, centroid) -> np.ndarray:
+    """Where each point's ray meets the intermediate surface, relative to its centre."""
     p = np.asarray(points, np.float64)
     n = np.asarray(normals, np.float64)
     frame = mapping.frame()
@@ -158,10 +167,7 @@ def _map(mapping, points, normals, eye, centroid):
         q[missed] = _intersect(mapping, p[missed], fallback, frame)
         still = ~np.isfinite(q).all(axis=1)
         q[still] = p[still]  # a point at the very centre: any finite answer will do
-    v = q - c
-    across = np.hypot(v @ frame[0], v @ frame[2])
-    on_axis = mapping.periodic_s & (across <= 1e-9 * np.maximum(np.abs(v).max(axis=1), 1e-300))
-    return _parametrize(mapping, v, frame), on_axis
+    return q - c
 
 
 @dataclass(frozen=True)
@@ -180,10 +186,21 @@ def vertex_uv(mapping: Mapping, vertices: np.ndarray, normals: np.ndarray, faces
               *, eye: np.ndarray | None = None, centroid: np.ndarray | None = None
               ) -> SplitUV:
     """Per-vertex mapping, split so no face interpolates across the s = 0 / 1 seam of
-    a cylinder or sphere, and with pole vertices given, per face, the mean s of the
-    face's other corners (the pole itself has no longitude)."""
+    a cylinder or sphere, with pole vertices given, per face, the mean s of the face's
+    other corners (the pole itself has no longitude), and, on a box, each face's
+    corners projected onto the box face its centre maps to (a corner of the box
+    belongs to three faces)."""
     st, on_axis = _map(mapping, vertices, normals, eye, centroid)
     corner = st[faces]                                  # (M, 3, 2)
+    if mapping.surface == "box":
+        frame = mapping.frame()
+        centre_hit = _hits(mapping, vertices[faces].mean(axis=1),
+                           normals[faces].mean(axis=1), eye, centroid)
+        corner_hit = _hits(mapping, vertices[faces].reshape(-1, 3),
+                           normals[faces].reshape(-1, 3), eye, centroid)
+        corner = _parametrize(mapping, corner_hit, frame,
+                              box_face=np.repeat(_box_face(mapping, centre_hit, frame), 3,
+                                                 axis=0)).reshape(-1, 3, 2)
     if mapping.periodic_s:
         s = corner[..., 0]
         pole = on_axis[faces]
@@ -274,8 +291,17 @@ def _intersect(mapping, p, d, frame) -> np.ndarray:
     return q
 
 
-def _parametrize(mapping, v, frame) -> np.ndarray:
-    """(s, t) of surface points, given relative to the centre (K, 3)."""
+def _box_face(mapping, v, frame) -> np.ndarray:
+    """(K, 2) face (axis index, sign) of box points relative to the centre."""
+    local = (v @ frame.T) / (np.asarray(mapping.size) / 2)
+    k = np.argmax(np.abs(local), axis=1)
+    sign = np.where(local[np.arange(len(v)), k] >= 0, 1, -1)
+    return np.column_stack([k, sign])
+
+
+def _parametrize(mapping, v, frame, box_face: np.ndarray | None = None) -> np.ndarray:
+    """(s, t) of surface points, given relative to the centre (K, 3). On a box,
+    `box_face` (K, 2) can impose the face instead of the nearest one."""
     x, y, z = v @ frame[2], v @ frame[0], v @ frame[1]  # reference, third, axis
     if mapping.surface == "plane":
         return np.column_stack([0.5 + y / mapping.size[0], 0.5 + x / mapping.size[1]])
@@ -285,8 +311,7 @@ def _parametrize(mapping, v, frame) -> np.ndarray:
             return np.column_stack([s, 0.5 - z / mapping.height])
         return np.column_stack([s, np.arctan2(np.hypot(x, y), z) / np.pi])
     local = (v @ frame.T) / (np.asarray(mapping.size) / 2)
-    k = np.argmax(np.abs(local), axis=1)
-    sign = np.where(local[np.arange(len(v)), k] >= 0, 1, -1)
+    k, sign = (box_face if box_face is not None else _box_face(mapping, v, frame)).T
     st = np.empty((len(v), 2))
     for (axis, face_sign), ((su, ss), (tu, ts)) in BOX_FACES.items():
         on = (k == axis) & (sign == face_sign)

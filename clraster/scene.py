@@ -12,7 +12,7 @@ import numpy as np
 from . import geometry, validate
 from .mapping import PROJECTIONS, Mapping
 from .meshes import PRIMITIVES, MeshData, load_mesh
-from .textures import FILTERS, Texture
+from .textures import FILTERS, PATTERNS, Texture
 
 
 def _vec(name: str, value: object, n: int) -> tuple[float, ...]:
@@ -248,24 +248,33 @@ def _build(cls, table: dict[str, Any], where: str, rename: dict[str, str] | None
         raise ValueError(f"{where}: {exc}") from exc
 
 
+def _texture(tex: dict[str, Any], where: str, base: Path) -> Texture:
+    """A texture table: a `file`, or a procedural `pattern` with its `params`."""
+    _check_keys(tex, {"file", "pattern", "params", "wrap", "mip_filter", "colorspace"}, where)
+    if ("file" in tex) == ("pattern" in tex):
+        raise ValueError(f"{where}: give exactly one of 'file' or 'pattern'")
+    options = {"wrap": tex.get("wrap", "repeat"), "mip_filter": tex.get("mip_filter", "box")}
+    try:
+        if "file" in tex:
+            if "params" in tex:
+                raise ValueError("'params' goes with 'pattern', not 'file'")
+            path = (base / tex["file"]).resolve()
+            if not path.is_file():
+                raise FileNotFoundError(f"{where}.file: texture file not found: {path}")
+            return Texture.from_file(path, colorspace=tex.get("colorspace"), **options)
+        kind = validate.choice("pattern", tex["pattern"], PATTERNS)
+        image = PATTERNS[kind](**tex.get("params", {}))
+        return Texture(image, colorspace=tex.get("colorspace", "linear"), **options)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from exc
+
+
 def _material(table: dict[str, Any], where: str, base: Path) -> Material:
     """A material table; `texture` and `mapping` are sub-tables."""
     _check_keys(table, {f.name for f in fields(Material)}, where)
     table = dict(table)
     if "texture" in table:
-        tex = table["texture"]
-        _check_keys(tex, {"file", "wrap", "mip_filter", "colorspace"}, f"{where}.texture")
-        if "file" not in tex:
-            raise ValueError(f"{where}.texture: 'file' is required")
-        tex_path = (base / tex["file"]).resolve()
-        if not tex_path.is_file():
-            raise FileNotFoundError(f"{where}.texture.file: texture file not found: {tex_path}")
-        try:
-            table["texture"] = Texture.from_file(
-                tex_path, wrap=tex.get("wrap", "repeat"), mip_filter=tex.get("mip_filter", "box"),
-                colorspace=tex.get("colorspace"))
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{where}.texture: {exc}") from exc
+        table["texture"] = _texture(table["texture"], f"{where}.texture", base)
     if "mapping" in table:
         mapping = dict(table["mapping"]) if isinstance(table["mapping"], dict) else table["mapping"]
         _check_keys(mapping, {f.name for f in fields(Mapping)} | {"projection"},

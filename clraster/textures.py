@@ -199,7 +199,7 @@ class Texture:
             space = colorspace or ("srgb" if integer else "linear")
             levels = []
             while inp.seek_subimage(0, len(levels)):
-                pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
+                pixels = inp.read_image(0, len(levels), 0, spec.nchannels, oiio.FLOAT)
                 if pixels is None:
                     raise ValueError(f"{path}: cannot read mip level {len(levels)} "
                                      f"({inp.geterror()})")
@@ -229,6 +229,33 @@ def _as_linear_image(image: object, colorspace: str) -> np.ndarray:
 
 
 FILTERS = ("nearest", "bilinear", "nearest_mip", "bilinear_mip", "trilinear", "aniso")
+
+
+def checkerboard(size: int = 512, cells: int = 16, colors: tuple = ((0.9, 0.9, 0.9),
+                 (0.05, 0.05, 0.05))) -> np.ndarray:
+    """(size, size, 3) linear checkerboard of cells x cells squares."""
+    size = validate.positive_int("size", size, maximum=16384)
+    cells = validate.positive_int("cells", cells, maximum=size)
+    i = (np.arange(size) * cells // size) % 2
+    board = (i[:, None] ^ i[None, :]).astype(bool)
+    return np.where(board[..., None], np.asarray(colors[1], np.float32),
+                    np.asarray(colors[0], np.float32)).astype(np.float32)
+
+
+def zone_plate(size: int = 512, frequency: float | None = None) -> np.ndarray:
+    """(size, size, 3) zone plate cos(k r^2): frequency rising to `frequency` cycles per
+    texel at the corners (default 0.5, the Nyquist limit): every aliasing shows."""
+    size = validate.positive_int("size", size, maximum=16384)
+    top = 0.5 if frequency is None else float(frequency)
+    c = (np.arange(size) + 0.5 - size / 2)
+    r2 = c[:, None] ** 2 + c[None, :] ** 2
+    # phase k r^2 has frequency k r / pi cycles per texel; reach `top` at r = size / sqrt(2)
+    k = np.pi * top / (size / np.sqrt(2))
+    v = (0.5 + 0.5 * np.cos(k * r2)).astype(np.float32)
+    return np.repeat(v[..., None], 3, axis=2)
+
+
+PATTERNS = {"checker": checkerboard, "zone_plate": zone_plate}
 
 
 @dataclass(frozen=True)

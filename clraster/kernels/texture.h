@@ -111,6 +111,10 @@ inline float4 sample_texture(__global const float4 *texels, __global const int4 
     const float2 size = (float2)((float)base.y, (float)base.z);
     const float2 dx = dst_dx * size, dy = dst_dy * size;   /* level-0 texels per pixel */
     const float len_x = length(dx), len_y = length(dy);
+    /* The isotropic filters' footprint: the RMS of the two axes. It equals OpenGL's
+     * max(len_x, len_y) on round footprints and blurs a stretched one sqrt(2) less,
+     * which measures closer to the pixel's true average (tests/test_textures.py). */
+    const float rho = sqrt(0.5f * (len_x * len_x + len_y * len_y));
 #if FILTER_USED(FILTER_NEAREST)
     if (filter == FILTER_NEAREST)
         return sample_nearest(texels, base, tex, st);
@@ -121,7 +125,7 @@ inline float4 sample_texture(__global const float4 *texels, __global const int4 
 #endif
 #if FILTER_USED(FILTER_NEAREST_MIP) || FILTER_USED(FILTER_BILINEAR_MIP)
     if (filter == FILTER_NEAREST_MIP || filter == FILTER_BILINEAR_MIP) {
-        const float lod = clamp_lod(fmax(len_x, len_y), lod_bias, tex.y);
+        const float lod = clamp_lod(rho, lod_bias, tex.y);
         const int4 level = levels[tex.x + (int)(lod + 0.5f)];
         return filter == FILTER_NEAREST_MIP ? sample_nearest(texels, level, tex, st)
                                             : sample_bilinear(texels, level, tex, st);
@@ -129,18 +133,19 @@ inline float4 sample_texture(__global const float4 *texels, __global const int4 
 #endif
 #if FILTER_USED(FILTER_TRILINEAR)
     if (filter == FILTER_TRILINEAR)
-        return sample_trilinear(texels, levels, tex, st,
-                                clamp_lod(fmax(len_x, len_y), lod_bias, tex.y));
+        return sample_trilinear(texels, levels, tex, st, clamp_lod(rho, lod_bias, tex.y));
 #endif
 #if FILTER_USED(FILTER_ANISO)
     if (filter == FILTER_ANISO) {
         /* Probes along the major axis of the footprint, each trilinear at the level
          * of the footprint's width across that axis (as EXT_texture_filter_anisotropic). */
         const float major = fmax(len_x, len_y), minor = fmin(len_x, len_y);
+        /* A non-finite footprint gets one probe at the coarsest level, no offsets. */
+        const bool finite = isfinite(len_x) && isfinite(len_y);
         const float ratio = minor > 0.0f ? major / minor : max_aniso;
-        const int probes = isnan(ratio) ? 1 : (int)clamp(ceil(ratio), 1.0f, max_aniso);
-        const float lod = clamp_lod(major / (float)probes, lod_bias, tex.y);
-        const float2 axis = len_x >= len_y ? dst_dx : dst_dy;
+        const int probes = finite ? (int)clamp(ceil(ratio), 1.0f, max_aniso) : 1;
+        const float lod = clamp_lod(finite ? major / (float)probes : INFINITY, lod_bias, tex.y);
+        const float2 axis = !finite ? (float2)(0.0f) : len_x >= len_y ? dst_dx : dst_dy;
         float4 sum = (float4)(0.0f);
         for (int i = 0; i < probes; ++i) {
             const float offset = ((float)i + 0.5f) / (float)probes - 0.5f;
