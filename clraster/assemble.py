@@ -72,7 +72,10 @@ class FrameArrays:
     atlas: every texture's levels. material_texture: (K, 4) int32 rows (texture index
         or -1, filter, mapping row or -1 for interpolated uv, 0); material_sampling:
         (K, 4) float32 rows (max_aniso, lod_bias, 0, 0).
-    mappings: (K * 7, 4) float32 and mapping_kinds (K, 4) int32 (mapping.device_rows).
+    mappings: (K * 7, 4) float32 and mapping_kinds (K, 4) int32 (mapping.device_rows),
+        with the eye row (6) for the camera of the frame they were assembled for.
+    view_dependent: the arrays depend on the camera (a per-vertex reflected mapping),
+        so they cannot be reused for another frame.
     """
 
     positions: np.ndarray
@@ -89,6 +92,7 @@ class FrameArrays:
     material_sampling: np.ndarray | None = None
     mappings: np.ndarray | None = None
     mapping_kinds: np.ndarray | None = None
+    view_dependent: bool = False
 
 
 def _mapping_needs_normals(mesh: Mesh) -> bool:
@@ -185,7 +189,11 @@ def assemble(scene: Scene, key: VariantKey, filter: str | None = None) -> FrameA
             material_sampling=np.array(mat_samp, np.float32),
             mappings=np.concatenate(map_rows).astype(np.float32),
             mapping_kinds=np.array(map_kinds, np.int32))
+    view_dependent = any(m.material.texture is not None and m.material.mapping is not None
+                         and not m.material.mapping.per_pixel
+                         and m.material.mapping.ray == "reflected" for m in scene.meshes)
     return FrameArrays(
+        view_dependent=view_dependent,
         positions=join("positions", (0, 3), np.float64),
         normals=join("normals", (0, 3), np.float64) if with_normals else None,
         faces=join("faces", (0, 3), np.int32),
@@ -194,3 +202,19 @@ def assemble(scene: Scene, key: VariantKey, filter: str | None = None) -> FrameA
         materials=np.array(materials or [[0.0] * 8], np.float32),
         **texture_arrays)
 
+
+
+def mapping_rows_for_eye(scene: Scene, arrays: FrameArrays) -> np.ndarray:
+    """arrays.mappings with each mesh's eye row (object space) set for scene.camera."""
+    rows = arrays.mappings.copy()
+    eye = np.asarray(scene.camera.eye)
+    for i, mesh in enumerate(scene.meshes):
+        inv = np.linalg.inv(mesh.transform)
+        rows[7 * i + 6, :3] = inv[:3, :3] @ eye + inv[:3, 3]
+    return rows
+
+
+def static_key(scene: Scene, key: VariantKey, filter: str | None) -> tuple:
+    """What assemble()'s result depends on besides the meshes themselves."""
+    return (key.needs_normals, key.textured, bool(key.pixel_mappings), filter,
+            tuple(_mapping_needs_normals(m) for m in scene.meshes))

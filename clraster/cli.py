@@ -116,7 +116,8 @@ def _render(args: argparse.Namespace) -> int:
         print(f"variant: {frame.variant}")
         for build in ctx.builds:
             print(f"built {build.kernel_file} {' '.join(build.options)} "
-                  f"in {build.seconds * 1000:.0f} ms")
+                  f"in {build.seconds * 1000:.0f} ms ({build.source})")
+        print(f"scene buffers reused from an earlier frame: {frame.scene_cached}")
         stages = frames[0][0].timings.keys()
         label = "median per stage" if repeat > 1 else "per stage"
         print(f"{label}:")

@@ -88,11 +88,24 @@ def _pick_device(selector: str | int | None) -> cl.Device:
 
 @dataclass(frozen=True)
 class BuildRecord:
-    """How one program came to be: its options and the seconds the build call took."""
+    """How one program came to be: its options, the seconds the build call took, and
+    where the binary came from: "compiled", "pyopencl cache" or "driver cache" (PoCL's
+    own kernel cache; with another driver that caches internally, "driver")."""
 
     kernel_file: str
     options: tuple[str, ...]
     seconds: float
+    source: str
+
+
+def _pocl_cache_entries() -> int | None:
+    """How many kernels PoCL's on-disk cache holds (None if it has none here)."""
+    root = os.environ.get("POCL_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "pocl", "kcache")
+    try:
+        return sum(len(os.listdir(entry.path)) for entry in os.scandir(root) if entry.is_dir())
+    except OSError:
+        return None
 
 
 class Context:
@@ -124,10 +137,24 @@ class Context:
         program = self._programs.get(key)
         if program is None:
             source = (KERNEL_DIR / kernel_file).read_text()
+            pocl = "portable computing language" in self.device.platform.name.lower()
+            before = _pocl_cache_entries() if pocl else None
             start = time.perf_counter()
             program = cl.Program(self.cl_context, source).build(
                 options=[*options, "-I", str(KERNEL_DIR)])
-            self.builds.append(BuildRecord(kernel_file, options, time.perf_counter() - start))
+            seconds = time.perf_counter() - start
+            # pyopencl records whether its binary cache answered; for drivers that
+            # cache themselves (PoCL) it leaves that to them, so look at PoCL's cache.
+            info = getattr(program, "_build_duration_info", None)
+            if info is not None and info[1]:
+                origin = "pyopencl cache"
+            elif info is not None and "ICD" in info[0]:
+                after = _pocl_cache_entries() if pocl else None
+                origin = "driver" if before is None or after is None else (
+                    "compiled" if after > before else "driver cache")
+            else:
+                origin = "compiled"
+            self.builds.append(BuildRecord(kernel_file, options, seconds, origin))
             self._programs[key] = program
         return program
 

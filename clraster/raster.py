@@ -88,11 +88,13 @@ def rasterize(ctx: Context, pos: object, tris: object, resolution: tuple[int, in
 
 def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height: int,
                         width: int, *, tile_size: int, cull: str,
-                        options: tuple[str, ...] | None = None) -> DeviceFragments:
+                        options: tuple[str, ...] | None = None,
+                        features: np.ndarray | None = None) -> DeviceFragments:
     """Clip, set up, bin on the host; rasterize on the device; leave results there.
 
     Arguments must already be checked. `options` are raster.cl's build options
-    (variant.raster_options); by default perspective-correct weights.
+    (variant.raster_options); by default perspective-correct weights. `features`
+    is VariantKey.runtime_features (read by an ubershader build only).
     """
     timings: dict[str, float] = {}
     t = time.perf_counter()
@@ -123,6 +125,7 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
                ctx.upload(bins.nonempty), ctx.upload(bins.offsets), ctx.upload(bins.tri_index),
                ctx.upload(setup), ctx.upload(st.clip_weights.reshape(-1)),
                np.int32(bins.tiles_x), np.int32(width), np.int32(height),
+               features if features is not None else np.zeros(8, np.int32),
                out_id, out_depth, out_bary)
     q.finish()
     timings["raster"] = time.perf_counter() - t

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -11,7 +12,14 @@ import numpy as np
 import pyopencl as cl
 
 from . import geometry, validate
-from .assemble import FrameArrays, assemble, light_rows, variant_for
+from .assemble import (
+    FrameArrays,
+    assemble,
+    light_rows,
+    mapping_rows_for_eye,
+    static_key,
+    variant_for,
+)
 from .binning import CULL_MODES
 from .context import Context
 from .io import write_image
@@ -33,6 +41,10 @@ class Frame:
     tri_id: (H, W) int32 index into the scene's triangles (meshes in order), -1 empty.
     variant: the VariantKey the kernels were built for.
     timings: seconds per stage of this frame.
+    builds: the kernel programs this frame had to build (none when the context had
+        them already); each says how long it took and where it came from.
+    scene_cached: the scene's arrays and device buffers were reused from an earlier
+        frame (only camera-dependent data travelled).
     """
 
     color: np.ndarray
@@ -40,6 +52,8 @@ class Frame:
     tri_id: np.ndarray
     variant: VariantKey
     timings: dict[str, float] = field(default_factory=dict)
+    builds: tuple = ()
+    scene_cached: bool = False
 
     def write(self, path: str | Path) -> None:
         """`.exr`: float R, G, B, A and Z. `.png`: 8-bit sRGB with alpha."""
@@ -62,10 +76,59 @@ def check_memory(ctx: Context, height: int, width: int, spp: int) -> None:
             f"GiB per buffer")
 
 
+class SceneBuffers:
+    """A scene's assembled arrays and their device copies, kept between frames.
+
+    Rendering the same meshes again (another camera, other lights) reuses both:
+    only the clip-space positions, the lights, the eye and the tile lists travel.
+    The meshes are taken as immutable: a Mesh whose arrays are changed in place
+    after a render must be replaced by a new Mesh to be seen.
+    """
+
+    def __init__(self, ctx: Context, meshes: tuple, arrays: FrameArrays) -> None:
+        self.ctx = ctx
+        self.meshes = meshes      # holds them, so their identities stay valid
+        self.arrays = arrays
+        self._device: dict[str, cl.Buffer] = {}
+        self.uploads: list[str] = []
+
+    def device(self, name: str, array: np.ndarray | None = None) -> cl.Buffer:
+        """The device copy of arrays.<name> (or of `array`, cached under `name`)."""
+        buf = self._device.get(name)
+        if buf is None:
+            data = getattr(self.arrays, name) if array is None else array
+            buf = self.ctx.upload(np.ascontiguousarray(data))
+            self._device[name] = buf
+            self.uploads.append(name)
+        return buf
+
+
+_CACHE_SIZE = 4
+
+
+def scene_buffers(ctx: Context, scene: Scene, key: VariantKey, filter: str | None
+                  ) -> tuple[SceneBuffers, bool]:
+    """The cached SceneBuffers of these meshes for this variant, or new ones; and
+    whether they came from the cache."""
+    cache: dict = ctx.__dict__.setdefault("_scene_cache", {})
+    ident = (tuple(id(m) for m in scene.meshes), static_key(scene, key, filter))
+    entry = cache.get(ident)
+    if entry is not None and all(a is b for a, b in zip(entry.meshes, scene.meshes)):
+        cache[ident] = cache.pop(ident)  # most recently used last
+        return entry, True
+    arrays = assemble(scene, key, filter)
+    entry = SceneBuffers(ctx, scene.meshes, arrays)
+    if not arrays.view_dependent:
+        cache[ident] = entry
+        while len(cache) > _CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+    return entry, False
+
+
 def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 512),
            shading: str = "phong", interpolation: str = "perspective", spp: int = 1,
            tile_size: int = 16, cull: str = "none", specular_model: str = "phong",
-           filter: str | None = None) -> Frame:
+           filter: str | None = None, ubershader: bool = False) -> Frame:
     """Render `scene` at resolution (H, W).
 
     shading: "flat" (lit once per face), "gouraud" (lit per vertex, colours
@@ -74,6 +137,8 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     spp: samples per pixel, a square number (1, 4, 9, 16, ...): a regular grid.
     cull: "none", "back" or "front". specular_model: "phong" (R.V) or "blinn" (N.H).
     filter: a texture filter for every textured material (None: each its own).
+    ubershader: run one program with every feature compiled in, chosen at run time
+        (the benchmarks' baseline for specialized kernels; same image).
     """
     if not isinstance(scene, Scene):
         raise TypeError(f"scene: expected a clraster.Scene, got {type(scene).__name__}")
@@ -94,20 +159,24 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     key = variant_for(scene, shading=shading, interpolation=interpolation,
                       specular_model=specular_model, cull=cull, tile_size=tile_size, spp=spp,
                       filter=filter)
+    if ubershader:
+        key = dataclasses.replace(key, ubershader=True)
+    builds_before = len(ctx.builds)
     timings: dict[str, float] = {}
     t = time.perf_counter()
-    arrays = assemble(scene, key, filter)
-    view_proj = scene.camera.view_proj(width / height)
-    clip = geometry.to_clip(arrays.positions, view_proj)
+    buffers, cached = scene_buffers(ctx, scene, key, filter)
+    arrays = buffers.arrays
+    clip = geometry.to_clip(arrays.positions, scene.camera.view_proj(width / height))
     timings["vertex"] = time.perf_counter() - t
 
     sh, sw = height * factor, width * factor
+    features = key.runtime_features()
     frags = rasterize_to_device(ctx, clip, arrays.faces, sh, sw, tile_size=tile_size,
-                                cull=cull, options=key.raster_options())
+                                cull=cull, options=key.raster_options(), features=features)
     timings.update(frags.timings)
 
     t = time.perf_counter()
-    color = _shade(ctx, scene, arrays, frags, key, clip)
+    color = _shade(ctx, scene, buffers, frags, key, clip, features)
     ctx.queue.finish()
     timings["shade"] = time.perf_counter() - t
 
@@ -130,69 +199,76 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     cl.enqueue_copy(q, tri_id, tri_id_buf)
     q.finish()
     timings["resolve+readback"] = time.perf_counter() - t
-    return Frame(color=rgba, depth=depth, tri_id=tri_id, variant=key, timings=timings)
+    return Frame(color=rgba, depth=depth, tri_id=tri_id, variant=key, timings=timings,
+                 builds=tuple(ctx.builds[builds_before:]), scene_cached=cached)
 
 
-def _shade(ctx: Context, scene: Scene, arrays: FrameArrays, frags: DeviceFragments,
-           key: VariantKey, clip: np.ndarray) -> cl.Buffer:
+def _shade(ctx: Context, scene: Scene, buffers: SceneBuffers, frags: DeviceFragments,
+           key: VariantKey, clip: np.ndarray, features: np.ndarray) -> cl.Buffer:
     """Shade the visibility buffer; returns the colour buffer (float4 per sample)."""
+    arrays = buffers.arrays
     options = key.shade_options()
     q = ctx.queue
-    eye = np.array([*scene.camera.eye, 0.0], np.float32)
-    lights = ctx.upload(light_rows(scene))
-    materials = ctx.upload(arrays.materials)
     f32 = np.float32
-    lit_floats = 6 if key.textured else 3
+    eye = np.array([*scene.camera.eye, 0.0], f32)
+    lights = ctx.upload(light_rows(scene))
+    materials = buffers.device("materials")
+    dev = buffers.device
+    placeholder = dev("placeholder", np.zeros(1, f32))
+    textured = key.textured or key.ubershader
+    lit_floats = 6 if textured else 3
+    both_sides = key.lit_sides == 3
 
-    def light_points(points: np.ndarray, normals: np.ndarray, material: np.ndarray) -> np.ndarray:
-        out = ctx.buffer(4 * lit_floats * len(points))
-        if len(points):
+    def light_points(points: cl.Buffer, normals: cl.Buffer, material: cl.Buffer, count: int,
+                     out: cl.Buffer, stride: int, offset: int, sign: float, orient: bool):
+        if count:
             kernel = ctx.kernel("shade.cl", options, "light_points")
-            kernel(q, (len(points),), None, ctx.upload(points.astype(f32)),
-                   ctx.upload(normals.astype(f32)), ctx.upload(material),
-                   materials, lights, eye, np.int32(len(points)), out)
-        result = np.empty((len(points), lit_floats), f32)
-        cl.enqueue_copy(q, result, out)
-        return result
+            kernel(q, (count,), None, points, normals, material, materials, lights, eye,
+                   np.int32(count), np.int32(stride), np.int32(offset), f32(sign),
+                   np.int32(orient), features, out)
 
-    placeholder = np.zeros(1, f32)
     positions = normals = lit = placeholder
+    n_faces, n_verts = len(arrays.faces), len(arrays.positions)
     if key.shading == "flat":
-        p = arrays.positions[arrays.faces]
-        centroid = p.mean(axis=1)
-        n, _ = geometry.unit_vectors(geometry.face_normals(arrays.positions, arrays.faces))
+        tri = arrays.positions[arrays.faces]
+        lit = ctx.buffer(4 * lit_floats * n_faces)
         # Light the side the eye sees (only that side of a face can be visible).
-        toward_eye = ((np.asarray(scene.camera.eye) - centroid) * n).sum(axis=1) >= 0
-        n = np.where(toward_eye[:, None], n, -n)
-        lit = light_points(centroid, n, arrays.face_material)
-    elif key.shading == "gouraud":
-        sides = []
-        if key.lit_sides & 1:
-            sides.append(light_points(arrays.positions, arrays.normals, arrays.vertex_material))
-        if key.lit_sides & 2:
-            sides.append(light_points(arrays.positions, -arrays.normals, arrays.vertex_material))
-        lit = np.concatenate(sides, axis=1)  # per vertex: front record, then back record
-        positions = arrays.positions
+        face_n, _ = geometry.unit_vectors(geometry.face_normals(arrays.positions, arrays.faces))
+        light_points(dev("centroids", tri.mean(axis=1).astype(f32)),
+                     dev("face_normals", face_n.astype(f32)), dev("face_material"),
+                     n_faces, lit, 1, 0, 1.0, True)
     else:
-        positions, normals = arrays.positions, arrays.normals
+        positions = dev("positions_f32", arrays.positions.astype(f32))
+        normals = dev("normals_f32", arrays.normals.astype(f32))
+        if key.shading == "gouraud":
+            stride = 2 if both_sides else 1
+            lit = ctx.buffer(4 * lit_floats * stride * n_verts)
+            for side, sign in ((1, 1.0), (2, -1.0)):
+                if key.lit_sides & side:
+                    light_points(positions, normals, dev("vertex_material"), n_verts, lit,
+                                 stride, side - 1 if both_sides else 0, sign, False)
 
     if key.textured:
-        atlas = arrays.atlas
-        texturing = [atlas.texels, atlas.levels, atlas.textures, arrays.material_texture,
-                     arrays.material_sampling, arrays.uv,
-                     arrays.obj_positions if arrays.obj_positions is not None else placeholder,
-                     arrays.obj_normals if arrays.obj_normals is not None else placeholder,
-                     clip.astype(f32), arrays.mappings, arrays.mapping_kinds]
+        texturing = [dev("texels", arrays.atlas.texels), dev("levels", arrays.atlas.levels),
+                     dev("textures", arrays.atlas.textures), dev("material_texture"),
+                     dev("material_sampling"), dev("uv"),
+                     dev("obj_positions") if arrays.obj_positions is not None else placeholder,
+                     dev("obj_normals") if arrays.obj_normals is not None else placeholder,
+                     ctx.upload(clip.astype(f32)),
+                     ctx.upload(mapping_rows_for_eye(scene, arrays)), dev("mapping_kinds")]
     else:
-        texturing = [placeholder] * 11
+        texturing = [placeholder] * 8 + [ctx.upload(clip.astype(f32))] if key.ubershader \
+            else [placeholder] * 11
+        texturing += [placeholder] * (11 - len(texturing))
+        if key.ubershader:  # every material untextured: a table saying so
+            texturing[3] = dev("no_texture", np.tile(np.array([-1, 0, -1, 0], np.int32),
+                                                     (len(arrays.materials), 1)))
     n_pixels = frags.height * frags.width
     out = ctx.buffer(16 * n_pixels)
     shade_pixels = ctx.kernel("shade.cl", options, "shade_pixels")
-    shade_pixels(q, (n_pixels,), None, frags.tri_id, frags.bary,
-                 ctx.upload(arrays.faces), ctx.upload(positions.astype(f32)),
-                 ctx.upload(normals.astype(f32)), ctx.upload(lit.astype(f32)),
-                 ctx.upload(arrays.face_material), materials, lights, eye,
+    shade_pixels(q, (n_pixels,), None, frags.tri_id, frags.bary, dev("faces"), positions,
+                 normals, lit, dev("face_material"), materials, lights, eye,
                  np.array(scene.background, f32), np.int32(frags.width), np.int32(n_pixels),
-                 *(ctx.upload(np.ascontiguousarray(a)) for a in texturing),
-                 np.array([2.0 / frags.width, -2.0 / frags.height], f32), out)
+                 *texturing, np.array([2.0 / frags.width, -2.0 / frags.height], f32),
+                 features, out)
     return out

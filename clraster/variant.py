@@ -9,11 +9,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from .textures import FILTERS
 
 SHADINGS = ("flat", "gouraud", "phong")
 INTERPOLATIONS = ("perspective", "screen")
 SPECULAR_MODELS = ("phong", "blinn")
+SPECULARS = ("none", "phong", "blinn")  # the order of features.h's SPEC_* numbers
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,8 @@ class VariantKey:
         texture code at all); one filter is compiled alone.
     vertex_uv: some textured material interpolates per-vertex texture coordinates.
     pixel_mappings: (surface, ray) of each per-pixel mapping in use.
+    ubershader: build one program with every feature and pick them at run time (the
+        benchmark's baseline; the other fields then become run-time values).
     """
 
     shading: str
@@ -45,6 +50,7 @@ class VariantKey:
     filters: tuple[str, ...] = ()
     vertex_uv: bool = False
     pixel_mappings: tuple[tuple[str, str], ...] = ()
+    ubershader: bool = False
 
     @property
     def needs_normals(self) -> bool:
@@ -55,16 +61,14 @@ class VariantKey:
         return bool(self.filters)
 
     def raster_options(self) -> tuple[str, ...]:
-        # Flat colours are per face: how weights are interpolated does not matter.
-        return raster_options(self.tile_size,
-                              self.interpolation == "screen" and self.shading != "flat")
+        if self.ubershader:
+            return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1")
+        return raster_options(self.tile_size, self.screen_weights)
 
-    def lighting_options(self) -> tuple[str, ...]:
-        options = [f"-DN_POINT_LIGHTS={self.point_lights}",
-                   f"-DN_DIR_LIGHTS={self.directional_lights}"]
-        if self.specular != "none":
-            options.append(f"-DSPECULAR_{self.specular.upper()}")
-        return tuple(options)
+    @property
+    def screen_weights(self) -> bool:
+        # Flat colours are per face: how weights are interpolated does not matter.
+        return self.interpolation == "screen" and self.shading != "flat"
 
     def texture_options(self) -> tuple[str, ...]:
         if not self.textured:
@@ -79,9 +83,19 @@ class VariantKey:
         return tuple(options)
 
     def shade_options(self) -> tuple[str, ...]:
-        return (f"-DSHADING_{self.shading.upper()}", f"-DLIT_SIDES={self.lit_sides}",
-                *self.lighting_options(), *self.texture_options())
+        """Build options of kernels/shade.cl (features.h names them)."""
+        if self.ubershader:
+            return ("-DUBERSHADER=1",)
+        return (f"-DSHADING={SHADINGS.index(self.shading)}", f"-DLIT_SIDES={self.lit_sides}",
+                f"-DSPECULAR={SPECULARS.index(self.specular)}",
+                f"-DN_POINT_LIGHTS={self.point_lights}",
+                f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options())
 
+    def runtime_features(self) -> np.ndarray:
+        """The int8 `features` kernel argument: what an ubershader picks at run time."""
+        return np.array([SHADINGS.index(self.shading), self.lit_sides,
+                         SPECULARS.index(self.specular), self.point_lights,
+                         self.directional_lights, int(self.screen_weights), 0, 0], np.int32)
 
 def raster_options(tile_size: int, screen_weights: bool) -> tuple[str, ...]:
     """Build options of kernels/raster.cl."""

@@ -4,8 +4,13 @@
  * visibility buffer: triangle id, barycentric weights, depth.
  *
  * Build options: TILE_SIZE (power of two); SCREEN_WEIGHTS to write screen-space
- * instead of perspective-correct weights (the lecture's interpolation). */
+ * instead of perspective-correct weights (the lecture's interpolation); with
+ * UBERSHADER=1 the `features` argument's s5 chooses that at run time instead. */
 #include "raster_common.h"
+
+#ifndef UBERSHADER
+#define UBERSHADER 0
+#endif
 
 #ifndef TILE_SIZE
 #error "TILE_SIZE must be defined"
@@ -19,7 +24,7 @@ void raster_tiles(__global const int *tiles,
                   __global const int *tile_tris,
                   __global const RasterTri *tris,
                   __global const float *clip_weights,
-                  const int tiles_x, const int width, const int height,
+                  const int tiles_x, const int width, const int height, const int8 features,
                   __global int *out_id, __global float *out_depth, __global float2 *out_bary)
 {
     const int group = get_group_id(0);
@@ -63,14 +68,20 @@ void raster_tiles(__global const int *tiles,
     float w0 = (float)(r->a[0] * fx + r->b[0] * fy + r->c[0]) * r->inv_area;
     float w1 = (float)(r->a[1] * fx + r->b[1] * fy + r->c[1]) * r->inv_area;
     float w2 = (float)(r->a[2] * fx + r->b[2] * fy + r->c[2]) * r->inv_area;
-#ifndef SCREEN_WEIGHTS
-    w0 *= r->inv_w[0];
-    w1 *= r->inv_w[1];
-    w2 *= r->inv_w[2];
-    const float norm = 1.0f / (w0 + w1 + w2);
-    w0 *= norm;
-    w1 *= norm;
-    w2 *= norm;
+#if UBERSHADER
+    if (!features.s5) {
+#endif
+#if UBERSHADER || !defined(SCREEN_WEIGHTS)
+        w0 *= r->inv_w[0];
+        w1 *= r->inv_w[1];
+        w2 *= r->inv_w[2];
+        const float norm = 1.0f / (w0 + w1 + w2);
+        w0 *= norm;
+        w1 *= norm;
+        w2 *= norm;
+#endif
+#if UBERSHADER
+    }
 #endif
     float2 bary = (float2)(w1, w2);
     if (r->clip_index >= 0) {

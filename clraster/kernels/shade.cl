@@ -1,10 +1,9 @@
 /* Shading of the visibility buffer, per-point lighting, and the supersampling resolve.
  *
- * Build options: SHADING_FLAT, SHADING_GOURAUD or SHADING_PHONG; LIT_SIDES (1: only
- * front faces are visible, 2: only back faces, 3: both, the facing tested per
- * pixel); the lighting options of lighting.h; TEXTURED (with TEX_FILTER as in
- * texture.h, VERTEX_UV when some material interpolates per-vertex coordinates,
- * PIXEL_MAPPING when some material maps per pixel). */
+ * Build options: those of features.h (shading, lit sides, specular, lights, or
+ * UBERSHADER); TEXTURED (with TEX_FILTER as in texture.h, VERTEX_UV when some
+ * material interpolates per-vertex coordinates, PIXEL_MAPPING when some material
+ * maps per pixel). */
 #include "lighting.h"
 #ifdef TEXTURED
 #include "texture.h"
@@ -18,7 +17,7 @@
 #else
 #define LIT_FLOATS 3
 #endif
-#define SIDES_STORED (LIT_SIDES == 3 ? 2 : 1)
+#define SIDES_STORED (LIT_SIDES_NOW == 3 ? 2 : 1)
 
 inline float3 load3(__global const float *a, const int i) { return vload3(i, a); }
 
@@ -42,22 +41,30 @@ inline float3 lit_colour(__global const float *lit, const int i, const float3 al
 #endif
 }
 
-/* Lights K points: (positions, unit normals, material index) -> LIT_FLOATS each.
- * Gouraud uses it per vertex, flat shading per face (centroid and face normal). */
+/* Lights K points: (positions, unit normals, material index) -> a record of
+ * LIT_FLOATS at out[i * stride + offset]. Gouraud lights vertices (normal times
+ * `sign`: +1 for the front record, -1 for the back one), flat shading lights face
+ * centroids with face normals turned towards the eye (orient != 0). */
 __kernel void light_points(__global const float *positions, __global const float *normals,
                            __global const int *material_index,
                            __global const float8 *materials, __global const float4 *lights,
-                           const float4 eye, const int count, __global float *out)
+                           const float4 eye, const int count, const int stride,
+                           const int offset, const float sign, const int orient,
+                           const int8 features, __global float *out)
 {
     const int i = get_global_id(0);
     if (i >= count)
         return;
     const float8 m = materials[material_index[i]];
-    store_lit(light_point(load3(positions, i), load3(normals, i), eye.xyz, m, lights), m.s012,
-              i, out);
+    const float3 p = load3(positions, i);
+    float3 n = sign * load3(normals, i);
+    if (orient && dot(n, eye.xyz - p) < 0.0f)
+        n = -n;
+    store_lit(light_point(p, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW, SPECULAR_NOW),
+              m.s012, i * stride + offset, out);
 }
 
-#if LIT_SIDES == 3
+#if HAS_SIDES(3)
 /* Whether the triangle faces away from the eye (as seen through point p on it). */
 inline bool back_facing(const float3 p0, const float3 p1, const float3 p2, const float3 p,
                         const float3 eye)
@@ -112,7 +119,7 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
                            __global const float *obj_normals,
                            __global const float4 *clip, __global const float4 *mappings,
                            __global const int4 *mapping_kinds, const float2 ndc_per_pixel,
-                           __global float4 *out)
+                           const int8 features, __global float4 *out)
 {
     const int p = get_global_id(0);
     if (p >= n_pixels)
@@ -173,36 +180,47 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
     }
 #endif
 
-#if defined(SHADING_FLAT)
-    const float3 c = lit_colour(lit, t, albedo_scale);
-#elif defined(SHADING_GOURAUD)
-#if LIT_SIDES == 3
-    const float3 p0 = load3(positions, f.x), p1 = load3(positions, f.y),
-                 p2 = load3(positions, f.z);
-    const int side = back_facing(p0, p1, p2, w.x * p0 + w.y * p1 + w.z * p2, eye.xyz) ? 1 : 0;
-#else
-    const int side = 0;
+    float3 c = (float3)(0.0f);
+#if HAS_SHADING(SHADE_FLAT)
+    if (SHADING_NOW == SHADE_FLAT)
+        c = lit_colour(lit, t, albedo_scale);
 #endif
-    const float3 c = w.x * lit_colour(lit, SIDES_STORED * f.x + side, albedo_scale)
-                   + w.y * lit_colour(lit, SIDES_STORED * f.y + side, albedo_scale)
-                   + w.z * lit_colour(lit, SIDES_STORED * f.z + side, albedo_scale);
-#else  /* Phong: interpolate the normal, light the pixel */
-    const float3 p0 = load3(positions, f.x), p1 = load3(positions, f.y),
-                 p2 = load3(positions, f.z);
-    const float3 pos = w.x * p0 + w.y * p1 + w.z * p2;
-    float3 n = w.x * load3(normals, f.x) + w.y * load3(normals, f.y) + w.z * load3(normals, f.z);
-    const float len = length(n);
-    /* Opposite vertex normals can cancel; the face normal is the defined fallback. */
-    n = len > 1e-12f ? n / len : normalize(cross(p1 - p0, p2 - p0));
-#if LIT_SIDES == 3
-    if (back_facing(p0, p1, p2, pos, eye.xyz))
-        n = -n;
-#elif LIT_SIDES == 2
-    n = -n;
+#if HAS_SHADING(SHADE_GOURAUD) || HAS_SHADING(SHADE_PHONG)
+    if (SHADING_NOW != SHADE_FLAT) {
+        const float3 p0 = load3(positions, f.x), p1 = load3(positions, f.y),
+                     p2 = load3(positions, f.z);
+        const float3 pos = w.x * p0 + w.y * p1 + w.z * p2;
+        bool back = LIT_SIDES_NOW == 2;
+#if HAS_SIDES(3)
+        if (LIT_SIDES_NOW == 3)
+            back = back_facing(p0, p1, p2, pos, eye.xyz);
 #endif
-    const float8 m = materials[mat];
-    const Lit l = light_point(pos, n, eye.xyz, m, lights);
-    const float3 c = albedo_scale * m.s012 * l.diffuse + l.specular;
+#if HAS_SHADING(SHADE_GOURAUD)
+        if (SHADING_NOW == SHADE_GOURAUD) {
+            /* records: per vertex the front one, then (both sides lit) the back one */
+            const int side = LIT_SIDES_NOW == 3 && back ? 1 : 0;
+            c = w.x * lit_colour(lit, SIDES_STORED * f.x + side, albedo_scale)
+              + w.y * lit_colour(lit, SIDES_STORED * f.y + side, albedo_scale)
+              + w.z * lit_colour(lit, SIDES_STORED * f.z + side, albedo_scale);
+        }
+#endif
+#if HAS_SHADING(SHADE_PHONG)
+        if (SHADING_NOW == SHADE_PHONG) {
+            /* interpolate the normal, light the pixel */
+            float3 n = w.x * load3(normals, f.x) + w.y * load3(normals, f.y)
+                     + w.z * load3(normals, f.z);
+            const float len = length(n);
+            /* Opposite vertex normals can cancel; the face normal is the fallback. */
+            n = len > 1e-12f ? n / len : normalize(cross(p1 - p0, p2 - p0));
+            if (back)
+                n = -n;
+            const float8 m = materials[mat];
+            const Lit l = light_point(pos, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW,
+                                      SPECULAR_NOW);
+            c = albedo_scale * m.s012 * l.diffuse + l.specular;
+        }
+#endif
+    }
 #endif
     out[p] = (float4)(c, 1.0f);
 }
