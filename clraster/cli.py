@@ -6,6 +6,7 @@ import argparse
 import statistics
 import sys
 import time
+from pathlib import Path
 
 from . import validate
 from .binning import CULL_MODES
@@ -59,6 +60,17 @@ def _parser() -> argparse.ArgumentParser:
                    help="print the kernel variant, builds and per-stage times")
 
     sub.add_parser("info", help="list OpenCL devices and the one chosen")
+
+    b = sub.add_parser("bench", help="the benchmark report: error against time, llvmpipe, "
+                                     "scaling")
+    b.add_argument("--quick", action="store_true",
+                   help="a smoke test that finishes in under two minutes")
+    b.add_argument("--config", default=str(Path(__file__).resolve().parents[1] / "configs"
+                                           / "bench.toml"),
+                   help="benchmark config (default: configs/bench.toml)")
+    b.add_argument("--out", default="bench-out", help="folder for the report (default "
+                                                      "bench-out)")
+    b.add_argument("--no-progress", action="store_true", help="no progress bars")
     return parser
 
 
@@ -67,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "info":
             return _info()
+        if args.command == "bench":
+            return _bench(args)
         return _render(args)
     except (ValueError, TypeError, FileNotFoundError, MemoryError) as exc:
         print(f"clraster: error: {exc}", file=sys.stderr)
@@ -74,6 +88,24 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as exc:  # no OpenCL platform, kernel build failures
         print(f"clraster: {exc}", file=sys.stderr)
         return 1
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from . import bench
+
+    for module in ("matplotlib", "tqdm"):
+        try:
+            __import__(module)
+        except ImportError:
+            raise RuntimeError(f"bench needs {module}: pip install \"clraster[bench]\"") from None
+    command = "clraster " + " ".join(sys.argv[1:]) if sys.argv[1:] else "clraster bench"
+    report = bench.run(args.config, quick=args.quick, out=args.out, command=command,
+                       progress_bars=not args.no_progress)
+    print(f"wrote {Path(args.out) / 'report.md'} and report.json "
+          f"({len(report['scenes'])} scenes)")
+    if "unavailable" in report["peer"]:
+        print(f"llvmpipe not measured: {report['peer']['unavailable']}")
+    return 0
 
 
 def _info() -> int:

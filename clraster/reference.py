@@ -44,11 +44,17 @@ def sample_grid(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rasterize(pos: np.ndarray, tris: np.ndarray, resolution: tuple[int, int],
-              cull: str = "none") -> ReferenceFragments:
-    """Visibility at every pixel centre, nearest depth first, ties to the earlier triangle."""
-    height, width = resolution
+              cull: str = "none", rows: tuple[int, int] | None = None) -> ReferenceFragments:
+    """Visibility at every pixel centre, nearest depth first, ties to the earlier triangle.
+
+    rows: only image rows [first, last) (the result then has last - first rows).
+    """
+    full_height, width = resolution
+    first, last = rows if rows is not None else (0, full_height)
+    height = last - first
     pos = np.asarray(pos, dtype=np.float64)
-    sx, sy = sample_grid(height, width)
+    sx, sy = sample_grid(full_height, width)
+    sx, sy = sx[first:last], sy[first:last]
     tri_id = np.full((height, width), -1, np.int64)
     bary = np.zeros((height, width, 2))
     depth = np.full((height, width), np.inf)
@@ -60,7 +66,8 @@ def rasterize(pos: np.ndarray, tris: np.ndarray, resolution: tuple[int, int],
             continue
         if (cull == "back" and det < 0) or (cull == "front" and det > 0):
             continue
-        rows, cols = _candidate_region(v, height, width)
+        rows_all, cols = _candidate_region(v, full_height, width)
+        rows = slice(max(rows_all.start - first, 0), min(rows_all.stop - first, height))
         if rows.stop <= rows.start or cols.stop <= cols.start:
             continue
         px, py = sx[rows, cols], sy[rows, cols]
@@ -146,23 +153,36 @@ class ReferenceFrame:
 
 def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
            interpolation: str = "perspective", spp: int = 1, cull: str = "none",
-           specular_model: str = "phong") -> ReferenceFrame:
-    """The same image as clraster.render, in float64, from `spp` (a square) samples."""
+           specular_model: str = "phong", band_samples: int = 2_000_000) -> ReferenceFrame:
+    """The same image as clraster.render, in float64, from `spp` (a square) samples.
+
+    The frame is made in bands of rows holding at most about `band_samples` samples,
+    which bounds the memory whatever the resolution and spp.
+    """
     height, width = resolution
     factor = math.isqrt(spp)
     key = variant_for(scene, shading=shading, interpolation=interpolation,
                       specular_model=specular_model, cull=cull, tile_size=16, spp=spp)
     arrays = assemble(scene, key)
     clip = geometry.to_clip(arrays.positions, scene.camera.view_proj(width / height))
-    frags = rasterize(clip, arrays.faces, (height * factor, width * factor), cull)
-    rgb = _shade(scene, arrays, clip, frags, key)
-    covered = frags.tri_id >= 0
-    color = np.where(covered[..., None], np.concatenate([rgb, np.ones_like(rgb[..., :1])], 2),
-                     np.asarray(scene.background))
-    color = color.reshape(height, factor, width, factor, 4).mean(axis=(1, 3))
+    band = max(1, band_samples // (width * factor * factor))  # output rows per band
+    color = np.zeros((height, width, 4))
+    depth = np.zeros((height, width))
+    tri_id = np.zeros((height, width), np.int64)
     centre = factor // 2
-    return ReferenceFrame(color=color, depth=frags.depth[centre::factor, centre::factor],
-                          tri_id=frags.tri_id[centre::factor, centre::factor])
+    for y0 in range(0, height, band):
+        y1 = min(y0 + band, height)
+        frags = rasterize(clip, arrays.faces, (height * factor, width * factor), cull,
+                          rows=(y0 * factor, y1 * factor))
+        rgb = _shade(scene, arrays, clip, frags, key)
+        covered = frags.tri_id >= 0
+        samples = np.where(covered[..., None],
+                           np.concatenate([rgb, np.ones_like(rgb[..., :1])], 2),
+                           np.asarray(scene.background))
+        color[y0:y1] = samples.reshape(y1 - y0, factor, width, factor, 4).mean(axis=(1, 3))
+        depth[y0:y1] = frags.depth[centre::factor, centre::factor]
+        tri_id[y0:y1] = frags.tri_id[centre::factor, centre::factor]
+    return ReferenceFrame(color=color, depth=depth, tri_id=tri_id)
 
 
 def bilinear(texture: Texture, st: np.ndarray) -> np.ndarray:

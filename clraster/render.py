@@ -103,7 +103,21 @@ class SceneBuffers:
         return buf
 
 
-_CACHE_SIZE = 4
+# Scenes whose buffers are kept per context, least recently used dropped first, and
+# at most this many bytes of host arrays among them.
+_CACHE_SCENES = 32
+_CACHE_BYTES = 2 * 2**30
+
+
+def _nbytes(arrays: FrameArrays) -> int:
+    total = 0
+    for f in dataclasses.fields(arrays):
+        value = getattr(arrays, f.name)
+        if isinstance(value, np.ndarray):
+            total += value.nbytes
+        elif value is not None and hasattr(value, "texels"):
+            total += value.texels.nbytes
+    return total
 
 
 def scene_buffers(ctx: Context, scene: Scene, key: VariantKey, filter: str | None
@@ -120,7 +134,8 @@ def scene_buffers(ctx: Context, scene: Scene, key: VariantKey, filter: str | Non
     entry = SceneBuffers(ctx, scene.meshes, arrays)
     if not arrays.view_dependent:
         cache[ident] = entry
-        while len(cache) > _CACHE_SIZE:
+        while len(cache) > _CACHE_SCENES or (
+                len(cache) > 1 and sum(_nbytes(e.arrays) for e in cache.values()) > _CACHE_BYTES):
             cache.pop(next(iter(cache)))
     return entry, False
 

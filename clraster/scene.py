@@ -150,12 +150,15 @@ class Mesh:
                              "no texture coordinates; give the material a mapping")
 
     def normals(self) -> geometry.VertexNormals:
-        """The file's normals if it had usable ones, else averaged ones (memoized).
+        """The file's normals if it had usable ones, else averaged ones.
 
         File normals are used only when every one is finite and non-zero and no crease
-        angle is asked for; otherwise all are recomputed from the faces.
+        angle is asked for; otherwise all are recomputed from the faces. Memoized on
+        the MeshData, so copies of a Mesh (other materials, say) share them.
         """
-        cached = self.__dict__.get("_normals")
+        cache = self.data.__dict__.setdefault("_normals", {})
+        key = (self.normal_weighting, self.crease_angle)
+        cached = cache.get(key)
         if cached is None:
             file_normals = self.data.normals
             usable = file_normals is not None and self.crease_angle is None
@@ -168,7 +171,7 @@ class Mesh:
             else:
                 cached = geometry.vertex_normals(self.data.vertices, self.data.faces,
                                                  self.normal_weighting, self.crease_angle)
-            object.__setattr__(self, "_normals", cached)
+            cache[key] = cached
         return cached
 
 

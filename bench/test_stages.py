@@ -1,0 +1,66 @@
+"""Per-stage micro-benchmarks (pytest-benchmark)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import clraster as cr
+from clraster import geometry
+from clraster.binning import bin_triangles, screen_triangles, setup_triangles
+from clraster.raster import rasterize_to_device
+from clraster.render import scene_buffers, variant_for
+
+RES = (1080, 1920)
+SCENES = ["spot_textured", "bunny", "grazing_plane"]
+
+
+def prepared(ctx, name):
+    scene = cr.load_scene(f"configs/scenes/{name}.toml")
+    frame = cr.render(ctx, scene, resolution=RES)   # builds, caches
+    buffers, _ = scene_buffers(ctx, scene, frame.variant, None)
+    clip = geometry.to_clip(buffers.arrays.positions, scene.camera.view_proj(RES[1] / RES[0]))
+    return scene, frame.variant, buffers.arrays, clip
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_clip_and_snap(benchmark, ctx, name):
+    _, _, arrays, clip = prepared(ctx, name)
+    benchmark(screen_triangles, clip, arrays.faces, *RES)
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_setup_and_bin(benchmark, ctx, name):
+    _, _, arrays, clip = prepared(ctx, name)
+    st = screen_triangles(clip, arrays.faces, *RES)
+    benchmark(lambda: bin_triangles(setup_triangles(st, *RES, "none"), *RES, 16))
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_raster_stage(benchmark, ctx, name):
+    _, key, arrays, clip = prepared(ctx, name)
+    benchmark(rasterize_to_device, ctx, clip, arrays.faces, *RES, tile_size=16, cull="none",
+              options=key.raster_options())
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_whole_frame(benchmark, ctx, name):
+    scene = cr.load_scene(f"configs/scenes/{name}.toml")
+    cr.render(ctx, scene, resolution=RES)
+    benchmark(cr.render, ctx, scene, resolution=RES)
+
+
+def test_vertex_normals(benchmark):
+    mesh = cr.load_mesh("data/bunny/stanford-bunny.obj")
+    benchmark(cr.vertex_normals, mesh.vertices, mesh.faces, "angle")
+
+
+def test_pyramid(benchmark):
+    image = np.random.default_rng(0).random((1024, 1024, 3)).astype(np.float32)
+    benchmark(cr.Texture, image, mip_filter="lanczos")
+
+
+def test_variant_for(benchmark):
+    scene = cr.load_scene("configs/scenes/mapped_shapes.toml")
+    benchmark(variant_for, scene, shading="phong", interpolation="perspective",
+              specular_model="phong", cull="none", tile_size=16, spp=1)
