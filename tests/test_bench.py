@@ -54,8 +54,7 @@ variants = [
 [groups.m]
 variants = [
   {{ name = "sphere-normal", mapping = {{ surface = "sphere", ray = "normal" }} }},
-  {{ name = "sphere-normal-per-vertex",
-     mapping = {{ surface = "sphere", ray = "normal", per_pixel = false }} }},
+  {{ name = "sph-n-vertex", mapping = {{ surface = "sphere", ray = "normal", per_pixel = false }} }},
 ]
 """
 
