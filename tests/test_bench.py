@@ -54,7 +54,7 @@ variants = [
 [groups.m]
 variants = [
   {{ name = "sphere-normal", mapping = {{ surface = "sphere", ray = "normal" }} }},
-  {{ name = "sph-n-vertex", mapping = {{ surface = "sphere", ray = "normal", per_pixel = false }} }},
+  {{ name = "sph-vtx", mapping = {{ surface = "sphere", ray = "normal", per_pixel = false }} }},
 ]
 """
 
