@@ -37,17 +37,19 @@ _VIEW_PLANES = np.array([
 
 @dataclass(frozen=True)
 class ScreenTriangles:
-    """Triangles after clipping and snapping, in submission order.
+    """Triangles after clipping and snapping, in submission order. Per-vertex arrays
+    are (3, T), vertex k of every triangle in row k (contiguous columns for numpy).
 
-    xy: (T, 3, 2) int64 fixed-point screen coordinates (y down, 8 fractional bits).
-    depth: (T, 3) float64 NDC z mapped to [0, 1].
-    inv_w: (T, 3) float64 1 / w of each vertex.
+    x, y: (3, T) int64 fixed-point screen coordinates (y down, 8 fractional bits).
+    depth: (3, T) float64 NDC z mapped to [0, 1].
+    inv_w: (3, T) float64 1 / w of each vertex.
     orig_id: (T,) int32 index of the input triangle each one comes from.
     clip_index: (T,) int32, -1 for an unclipped triangle, else its row of clip_weights.
     clip_weights: (P, 3, 3) float32, row k: weights of vertex k w.r.t. the input triangle.
     """
 
-    xy: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
     depth: np.ndarray
     inv_w: np.ndarray
     orig_id: np.ndarray
@@ -56,13 +58,20 @@ class ScreenTriangles:
 
 
 def _project(pos: np.ndarray, height: int, width: int):
-    """Clip-space points (..., 4) with w > 0 to fixed-point xy, depth in [0, 1], 1 / w."""
+    """Clip-space points (..., 4) with w > 0 to fixed-point x, y, depth in [0, 1], 1 / w."""
     inv_w = 1.0 / pos[..., 3]
-    sx = (pos[..., 0] * inv_w + 1.0) * (0.5 * width)
-    sy = (1.0 - pos[..., 1] * inv_w) * (0.5 * height)
-    xy = np.rint(np.stack([sx, sy], axis=-1) * SUBPIXEL).astype(np.int64)
+    x = np.rint((pos[..., 0] * inv_w + 1.0) * (0.5 * width * SUBPIXEL)).astype(np.int64)
+    y = np.rint((1.0 - pos[..., 1] * inv_w) * (0.5 * height * SUBPIXEL)).astype(np.int64)
     depth = pos[..., 2] * inv_w * 0.5 + 0.5
-    return xy, depth, inv_w
+    return x, y, depth, inv_w
+
+
+def _outcodes(pos: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """Per point, bit i set where it lies outside plane i."""
+    code = np.zeros(len(pos), np.uint16)
+    for i, d in enumerate(plane_distances(pos, planes).T):
+        code |= (d < 0).astype(np.uint16) << np.uint16(i)
+    return code
 
 
 def screen_triangles(pos: np.ndarray, tris: np.ndarray, height: int, width: int
@@ -70,37 +79,37 @@ def screen_triangles(pos: np.ndarray, tris: np.ndarray, height: int, width: int
     """Cull what lies wholly outside the view, clip what crosses a plane, snap the rest."""
     planes = clip_planes(height, width)
     pos = pos.astype(np.float64, copy=False)
-    outside_clip = plane_distances(pos, planes) < 0            # (N, 6)
-    outside_view = plane_distances(pos, _VIEW_PLANES) < 0      # (N, 5)
-    culled = (outside_clip[tris].all(axis=1).any(axis=1)
-              | outside_view[tris].all(axis=1).any(axis=1))
-    vertex_needs_clip = outside_clip.any(axis=1)
-    needs_clip = vertex_needs_clip[tris].any(axis=1) & ~culled
+    clip_mask = (1 << len(planes)) - 1
+    code = _outcodes(pos, np.concatenate([planes, _VIEW_PLANES]))
+    corner = tris.T                                             # (3, M)
+    c0, c1, c2 = code[corner[0]], code[corner[1]], code[corner[2]]
+    culled = (c0 & c1 & c2) != 0          # all three outside one plane
+    needs_clip = (((c0 | c1 | c2) & clip_mask) != 0) & ~culled
     plain = np.flatnonzero(~culled & ~needs_clip)
     clipped = np.flatnonzero(needs_clip)
 
-    safe = np.where(vertex_needs_clip[:, None], [0.0, 0.0, 0.0, 1.0], pos)
-    v_xy, v_depth, v_inv_w = _project(safe, height, width)
-    plain_tris = tris[plain]
-    xy, depth, inv_w = v_xy[plain_tris], v_depth[plain_tris], v_inv_w[plain_tris]
+    safe = np.where(((code & clip_mask) != 0)[:, None], [0.0, 0.0, 0.0, 1.0], pos)
+    vx, vy, vdepth, vinv_w = _project(safe, height, width)
+    idx = corner[:, plain]
+    x, y, depth, inv_w = vx[idx], vy[idx], vdepth[idx], vinv_w[idx]
     orig_id = plain
     clip_index = np.full(plain.size, -1, dtype=np.int64)
     clip_weights = np.zeros((0, 3, 3), dtype=np.float32)
 
     if clipped.size:
         pieces = clip_triangles(pos[tris[clipped]], planes)
-        p_xy, p_depth, p_inv_w = _project(pieces.pos, height, width)
-        xy = np.concatenate([xy, p_xy])
-        depth = np.concatenate([depth, p_depth])
-        inv_w = np.concatenate([inv_w, p_inv_w])
+        px, py, pdepth, pinv_w = (a.T for a in _project(pieces.pos, height, width))
+        x, y = np.concatenate([x, px], axis=1), np.concatenate([y, py], axis=1)
+        depth = np.concatenate([depth, pdepth], axis=1)
+        inv_w = np.concatenate([inv_w, pinv_w], axis=1)
         orig_id = np.concatenate([orig_id, clipped[pieces.source]])
         clip_index = np.concatenate([clip_index, np.arange(pieces.source.size)])
         clip_weights = pieces.weights.astype(np.float32)
         order = np.argsort(orig_id, kind="stable")  # back into submission order
-        xy, depth, inv_w = xy[order], depth[order], inv_w[order]
+        x, y, depth, inv_w = x[:, order], y[:, order], depth[:, order], inv_w[:, order]
         orig_id, clip_index = orig_id[order], clip_index[order]
 
-    return ScreenTriangles(xy=xy, depth=depth, inv_w=inv_w,
+    return ScreenTriangles(x=x, y=y, depth=depth, inv_w=inv_w,
                            orig_id=orig_id.astype(np.int32),
                            clip_index=clip_index.astype(np.int32),
                            clip_weights=clip_weights)
@@ -128,40 +137,47 @@ def setup_triangles(st: ScreenTriangles, height: int, width: int, cull: str) -> 
 
     Returns a RASTER_TRI_DTYPE array in submission order.
     """
-    x, y = st.xy[..., 0], st.xy[..., 1]
-    j, k = [1, 2, 0], [2, 0, 1]
-    a = y[:, j] - y[:, k]
-    b = x[:, k] - x[:, j]
-    c = x[:, j] * y[:, k] - x[:, k] * y[:, j]
-    area2 = c.sum(axis=1)  # E0 + E1 + E2 is constant: the a and b terms cancel
+    x, y = st.x, st.y
     # Screen y points down, so a counter-clockwise (front) triangle has area2 < 0.
+    area2 = (x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0])
     keep = {"none": area2 != 0, "back": area2 < 0, "front": area2 > 0}[cull]
-    sign = np.where(area2 < 0, -1, 1)[:, None]
-    a, b, c = a * sign, b * sign, c * sign
-
-    lo, hi = st.xy.min(axis=1), st.xy.max(axis=1)
+    lo_x = np.minimum(np.minimum(x[0], x[1]), x[2])
+    hi_x = np.maximum(np.maximum(x[0], x[1]), x[2])
+    lo_y = np.minimum(np.minimum(y[0], y[1]), y[2])
+    hi_y = np.maximum(np.maximum(y[0], y[1]), y[2])
     # Pixel centres p * 256 + 128 that lie within [lo, hi].
-    p0 = np.maximum(-((HALF_PIXEL - lo) // SUBPIXEL), 0)
-    p1 = np.minimum((hi - HALF_PIXEL) // SUBPIXEL, [width - 1, height - 1])
-    keep &= (p0 <= p1).all(axis=1)
+    px0 = np.maximum(-((HALF_PIXEL - lo_x) // SUBPIXEL), 0)
+    py0 = np.maximum(-((HALF_PIXEL - lo_y) // SUBPIXEL), 0)
+    px1 = np.minimum((hi_x - HALF_PIXEL) // SUBPIXEL, width - 1)
+    py1 = np.minimum((hi_y - HALF_PIXEL) // SUBPIXEL, height - 1)
+    keep &= (px0 <= px1) & (py0 <= py1)
 
     idx = np.flatnonzero(keep)
-    out = np.zeros(idx.size, dtype=RASTER_TRI_DTYPE)
-    out["c"] = c[idx]
-    out["a"] = a[idx]
-    out["b"] = b[idx]
-    out["bbox"] = np.concatenate([p0[idx], p1[idx]], axis=1)
-    depth = st.depth[idx]
-    out["z0"] = depth[:, 0]
-    out["dz1"] = depth[:, 1] - depth[:, 0]
-    out["dz2"] = depth[:, 2] - depth[:, 0]
-    out["inv_area"] = 1.0 / np.abs(area2[idx]).astype(np.float64)
-    inv_w = st.inv_w[idx]
-    out["inv_w"] = inv_w / inv_w.max(axis=1, keepdims=True)
+    x, y, area2 = x[:, idx], y[:, idx], area2[idx]
+    sign = np.where(area2 < 0, -1, 1)
+    out = np.empty(idx.size, dtype=RASTER_TRI_DTYPE)
+    top_left = np.zeros(idx.size, np.int32)
+    for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
+        a = (y[j] - y[k]) * sign
+        b = (x[k] - x[j]) * sign
+        out["a"][:, i] = a
+        out["b"][:, i] = b
+        out["c"][:, i] = (x[j] * y[k] - x[k] * y[j]) * sign
+        top_left |= (((a > 0) | ((a == 0) & (b > 0))).astype(np.int32) << i)
+    out["bbox"][:, 0], out["bbox"][:, 1] = px0[idx], py0[idx]
+    out["bbox"][:, 2], out["bbox"][:, 3] = px1[idx], py1[idx]
+    depth = st.depth[:, idx]
+    out["z0"] = depth[0]
+    out["dz1"] = depth[1] - depth[0]
+    out["dz2"] = depth[2] - depth[0]
+    out["inv_area"] = 1.0 / np.abs(area2).astype(np.float64)
+    inv_w = st.inv_w[:, idx]
+    scale = 1.0 / np.maximum(np.maximum(inv_w[0], inv_w[1]), inv_w[2])
+    for k in range(3):
+        out["inv_w"][:, k] = inv_w[k] * scale
     out["orig_id"] = st.orig_id[idx]
     out["clip_index"] = st.clip_index[idx]
-    top_left = (a[idx] > 0) | ((a[idx] == 0) & (b[idx] > 0))
-    out["top_left"] = top_left @ np.array([1, 2, 4])
+    out["top_left"] = top_left
     return out
 
 

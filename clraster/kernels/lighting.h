@@ -19,6 +19,13 @@ typedef struct {
     float3 specular;
 } Lit;
 
+/* x ** y for x in [0, 1], y >= 0, as exp2(y log2 x): several times faster than pow
+ * on PoCL (whose pow handles every sign and special case). x ** 0 is 1. */
+inline float spec_pow(const float x, const float y)
+{
+    return x > 0.0f ? exp2(y * log2(x)) : (y == 0.0f ? 1.0f : 0.0f);
+}
+
 /* n: unit normal, already turned towards the side being lit. n_point, n_dir and
  * specular are constants in a specialized build. */
 inline Lit light_point(const float3 p, const float3 n, const float3 eye, const float8 m,
@@ -39,11 +46,11 @@ inline Lit light_point(const float3 p, const float3 n, const float3 eye, const f
         diffuse += radiance * (m.s4 * ndl);
 #if HAS_SPECULAR(SPEC_PHONG)
         if (specular == SPEC_PHONG)
-            spec += radiance * (m.s5 * pow(fmax(dot(2.0f * ndl * n - l, v), 0.0f), m.s6));
+            spec += radiance * (m.s5 * spec_pow(fmax(dot(2.0f * ndl * n - l, v), 0.0f), m.s6));
 #endif
 #if HAS_SPECULAR(SPEC_BLINN)
         if (specular == SPEC_BLINN)
-            spec += radiance * (m.s5 * pow(fmax(dot(n, normalize(l + v)), 0.0f), m.s6));
+            spec += radiance * (m.s5 * spec_pow(fmax(dot(n, normalize(l + v)), 0.0f), m.s6));
 #endif
     }
     Lit lit = {diffuse, spec};

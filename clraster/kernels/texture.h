@@ -38,16 +38,15 @@ inline float reduce_coord(const float s, const int mode)
     return clamp(s, -1.0f, 2.0f);
 }
 
+/* A texel index of a coordinate folded by reduce_coord (so i lies in [-n, 2n] for
+ * repeat and in [-1, 2n] for mirror) brought into [0, n): no integer division. */
 inline int wrap_texel(const int i, const int n, const int mode)
 {
     if (mode == WRAP_CLAMP)
         return clamp(i, 0, n - 1);
-    if (mode == WRAP_REPEAT) {
-        const int m = i % n;
-        return m < 0 ? m + n : m;
-    }
-    const int p0 = i % (2 * n);
-    const int p = p0 < 0 ? p0 + 2 * n : p0;
+    if (mode == WRAP_REPEAT)
+        return i < 0 ? i + n : (i >= n ? i - n : i);
+    const int p = i < 0 ? i + 2 * n : (i >= 2 * n ? i - 2 * n : i);
     return p < n ? p : 2 * n - 1 - p;
 }
 
@@ -66,11 +65,17 @@ inline float4 sample_nearest(__global const float4 *texels, const int4 level, co
     return fetch_texel(texels, level, tex, (int)floor(x), (int)floor(y));
 }
 
-inline float4 sample_bilinear(__global const float4 *texels, const int4 level, const int4 tex,
-                              const float2 st)
+inline float2 reduce_st(const float2 st, const int4 tex)
 {
-    const float x = reduce_coord(st.x, tex.z) * level.y - 0.5f;
-    const float y = reduce_coord(st.y, tex.w) * level.z - 0.5f;
+    return (float2)(reduce_coord(st.x, tex.z), reduce_coord(st.y, tex.w));
+}
+
+/* Bilinear in one level at coordinates already folded by reduce_st. */
+inline float4 bilinear_folded(__global const float4 *texels, const int4 level, const int4 tex,
+                              const float2 folded)
+{
+    const float x = folded.x * level.y - 0.5f;
+    const float y = folded.y * level.z - 0.5f;
     const float fx0 = floor(x), fy0 = floor(y);
     const int x0 = (int)fx0, y0 = (int)fy0;
     const float ax = x - fx0, ay = y - fy0;
@@ -79,6 +84,12 @@ inline float4 sample_bilinear(__global const float4 *texels, const int4 level, c
     const float4 bottom = mix(fetch_texel(texels, level, tex, x0, y0 + 1),
                               fetch_texel(texels, level, tex, x0 + 1, y0 + 1), ax);
     return mix(top, bottom, ay);
+}
+
+inline float4 sample_bilinear(__global const float4 *texels, const int4 level, const int4 tex,
+                              const float2 st)
+{
+    return bilinear_folded(texels, level, tex, reduce_st(st, tex));
 }
 
 /* Level of detail in [0, n_levels - 1] from a footprint `rho` in level-0 texels.
@@ -91,15 +102,28 @@ inline float clamp_lod(const float rho, const float bias, const int n_levels)
     return clamp(lod, 0.0f, (float)(n_levels - 1));
 }
 
-inline float4 sample_trilinear(__global const float4 *texels, __global const int4 *levels,
-                               const int4 tex, const float2 st, const float lod)
+/* Trilinear between the two levels around `lod` (in [0, levels - 1]); `probes`
+ * lookups at st + ((i + 0.5) / probes - 1/2) axis, averaged (1 probe: plain
+ * trilinear). The levels are found once for all probes. */
+inline float4 sample_trilinear_probes(__global const float4 *texels,
+                                      __global const int4 *levels, const int4 tex,
+                                      const float2 st, const float lod, const float2 axis,
+                                      const int probes)
 {
     const int l0 = min((int)lod, tex.y - 1);
     const int l1 = min(l0 + 1, tex.y - 1);
-    const float4 a = sample_bilinear(texels, levels[tex.x + l0], tex, st);
-    if (l1 == l0)
-        return a;
-    return mix(a, sample_bilinear(texels, levels[tex.x + l1], tex, st), lod - (float)l0);
+    const float blend = lod - (float)l0;
+    const int4 a = levels[tex.x + l0], b = levels[tex.x + l1];
+    float4 sum = (float4)(0.0f);
+    for (int i = 0; i < probes; ++i) {
+        const float offset = ((float)i + 0.5f) / (float)probes - 0.5f;
+        const float2 folded = reduce_st(st + offset * axis, tex);
+        float4 c = bilinear_folded(texels, a, tex, folded);
+        if (l1 != l0)
+            c = mix(c, bilinear_folded(texels, b, tex, folded), blend);
+        sum += c;
+    }
+    return sum / (float)probes;
 }
 
 inline float4 sample_texture(__global const float4 *texels, __global const int4 *levels,
@@ -133,7 +157,8 @@ inline float4 sample_texture(__global const float4 *texels, __global const int4 
 #endif
 #if FILTER_USED(FILTER_TRILINEAR)
     if (filter == FILTER_TRILINEAR)
-        return sample_trilinear(texels, levels, tex, st, clamp_lod(rho, lod_bias, tex.y));
+        return sample_trilinear_probes(texels, levels, tex, st, clamp_lod(rho, lod_bias, tex.y),
+                                       (float2)(0.0f), 1);
 #endif
 #if FILTER_USED(FILTER_ANISO)
     if (filter == FILTER_ANISO) {
@@ -146,12 +171,7 @@ inline float4 sample_texture(__global const float4 *texels, __global const int4 
         const int probes = finite ? (int)clamp(ceil(ratio), 1.0f, max_aniso) : 1;
         const float lod = clamp_lod(finite ? major / (float)probes : INFINITY, lod_bias, tex.y);
         const float2 axis = !finite ? (float2)(0.0f) : len_x >= len_y ? dst_dx : dst_dy;
-        float4 sum = (float4)(0.0f);
-        for (int i = 0; i < probes; ++i) {
-            const float offset = ((float)i + 0.5f) / (float)probes - 0.5f;
-            sum += sample_trilinear(texels, levels, tex, st + offset * axis, lod);
-        }
-        return sum / (float)probes;
+        return sample_trilinear_probes(texels, levels, tex, st, lod, axis, probes);
     }
 #endif
     return (float4)(0.0f);
