@@ -89,12 +89,16 @@ def rasterize(ctx: Context, pos: object, tris: object, resolution: tuple[int, in
 def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height: int,
                         width: int, *, tile_size: int, cull: str,
                         options: tuple[str, ...] | None = None,
-                        features: np.ndarray | None = None) -> DeviceFragments:
+                        features: np.ndarray | None = None,
+                        serial_tiles: bool | None = None) -> DeviceFragments:
     """Clip, set up, bin on the host; rasterize on the device; leave results there.
 
     Arguments must already be checked. `options` are raster.cl's build options
     (variant.raster_options); by default perspective-correct weights. `features`
     is VariantKey.runtime_features (read by an ubershader build only).
+    `serial_tiles`: one work-item per tile walking each triangle's own pixels (the
+    default on CPU devices, where it visits far fewer pixels) instead of one per pixel
+    (the default on GPUs); both give identical results.
     """
     timings: dict[str, float] = {}
     t = time.perf_counter()
@@ -116,17 +120,26 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
     cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
     cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
 
+    if serial_tiles is None:
+        serial_tiles = bool(ctx.device.type & cl.device_type.CPU)
+    timings["upload"] = 0.0
     if bins.nonempty.size:
-        group = min(tile_size, 16)
-        per_tile = (tile_size // group) ** 2
-        kernel = ctx.kernel("raster.cl", options or raster_options(tile_size, False),
-                            "raster_tiles")
-        kernel(q, (group * per_tile * bins.nonempty.size, group), (group, group),
-               ctx.upload(bins.nonempty), ctx.upload(bins.offsets), ctx.upload(bins.tri_index),
-               ctx.upload(setup), ctx.upload(st.clip_weights.reshape(-1)),
-               np.int32(bins.tiles_x), np.int32(width), np.int32(height),
-               features if features is not None else np.zeros(8, np.int32),
-               out_id, out_depth, out_bary)
+        options = options or raster_options(tile_size, False)
+        args = (ctx.upload(bins.nonempty), ctx.upload(bins.offsets), ctx.upload(bins.tri_index),
+                ctx.upload(setup), ctx.upload(st.clip_weights.reshape(-1)),
+                np.int32(bins.tiles_x), np.int32(width), np.int32(height),
+                features if features is not None else np.zeros(8, np.int32),
+                out_id, out_depth, out_bary)
+        timings["upload"] = time.perf_counter() - t
+        t = time.perf_counter()
+        if serial_tiles:
+            kernel = ctx.kernel("raster.cl", options, "raster_tiles_serial")
+            kernel(q, (bins.nonempty.size,), (1,), *args)
+        else:
+            group = min(tile_size, 16)
+            per_tile = (tile_size // group) ** 2
+            kernel = ctx.kernel("raster.cl", options, "raster_tiles")
+            kernel(q, (group * per_tile * bins.nonempty.size, group), (group, group), *args)
     q.finish()
     timings["raster"] = time.perf_counter() - t
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,

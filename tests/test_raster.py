@@ -274,3 +274,24 @@ def test_bad_input_is_rejected(ctx, kwargs, message):
     extra = {k: args.pop(k) for k in ("tile_size", "cull") if k in args}
     with pytest.raises((ValueError, TypeError), match=message):
         cr.rasterize(ctx, args["pos"], args["tris"], args["resolution"], **extra)
+
+
+@pytest.mark.parametrize("tile_size", (4, *TILE_SIZES, 128))
+def test_serial_and_pixel_parallel_kernels_agree(ctx, tile_size):
+    """The tile-serial kernel (CPU default) and the pixel-parallel one (GPU default)
+    see every pixel's triangles in the same order: identical results."""
+    from clraster.raster import rasterize_to_device
+
+    rng = np.random.default_rng(11)
+    pos, tris = random_scene_triangles(rng, 200)
+    cam = cr.Camera(eye=(0, 1, 0), target=(0, 0.5, -5), near=0.5, far=50.0, fov_y=60)
+    floor = cr.geometry.to_clip(np.array([[-4, 0, 3], [4, 0, 3], [4, 0, -30.0]]),
+                                cam.view_proj(1.4)).astype(np.float32)  # crosses the near plane
+    pos = np.vstack([pos, floor])
+    tris = np.vstack([tris, [[len(pos) - 3, len(pos) - 2, len(pos) - 1]]])
+    frags = [rasterize_to_device(ctx, pos, tris, 100, 140, tile_size=tile_size, cull="none",
+                                 serial_tiles=serial).read(ctx.queue)
+             for serial in (True, False)]
+    assert np.array_equal(frags[0].tri_id, frags[1].tri_id)
+    assert np.array_equal(frags[0].bary, frags[1].bary)
+    assert np.array_equal(frags[0].depth, frags[1].depth)

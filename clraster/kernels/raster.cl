@@ -18,6 +18,54 @@
 #define GROUP (TILE_SIZE < 16 ? TILE_SIZE : 16)
 #define GROUPS_PER_SIDE (TILE_SIZE / GROUP)
 
+/* Weights of the winning triangle at pixel (px, py), mapped back to the input
+ * triangle if it was clipped, and the pixel's outputs. */
+inline void write_fragment(__global const RasterTri *tris, __global const float *clip_weights,
+                           const int best, const float best_z, const int px, const int py,
+                           const int width, const int8 features, __global int *out_id,
+                           __global float *out_depth, __global float2 *out_bary)
+{
+    const long fx = (long)px * SUBPIXEL + HALF_PIXEL;
+    const long fy = (long)py * SUBPIXEL + HALF_PIXEL;
+    __global const RasterTri *r = &tris[best];
+    float w0 = (float)(r->a[0] * fx + r->b[0] * fy + r->c[0]) * r->inv_area;
+    float w1 = (float)(r->a[1] * fx + r->b[1] * fy + r->c[1]) * r->inv_area;
+    float w2 = (float)(r->a[2] * fx + r->b[2] * fy + r->c[2]) * r->inv_area;
+#if UBERSHADER
+    if (!features.s5) {
+#endif
+#if UBERSHADER || !defined(SCREEN_WEIGHTS)
+        w0 *= r->inv_w[0];
+        w1 *= r->inv_w[1];
+        w2 *= r->inv_w[2];
+        const float norm = 1.0f / (w0 + w1 + w2);
+        w0 *= norm;
+        w1 *= norm;
+        w2 *= norm;
+#endif
+#if UBERSHADER
+    }
+#endif
+    float2 bary = (float2)(w1, w2);
+    if (r->clip_index >= 0) {
+        /* Weights of the clipped piece's vertices -> weights of the input triangle. */
+        __global const float *m = clip_weights + 9 * r->clip_index;
+        bary = (float2)(w0 * m[1] + w1 * m[4] + w2 * m[7], w0 * m[2] + w1 * m[5] + w2 * m[8]);
+    }
+    const int p = py * width + px;
+    out_id[p] = r->orig_id;
+    out_depth[p] = fmax(best_z, 0.0f);
+    out_bary[p] = bary;
+}
+
+
+/* The depth of triangle r at a pixel whose edge values are e1, e2 (as in both kernels,
+ * so they agree bit for bit). */
+inline float tri_depth(__global const RasterTri *r, const long e1, const long e2)
+{
+    return r->z0 + (float)e1 * r->inv_area * r->dz1 + (float)e2 * r->inv_area * r->dz2;
+}
+
 __kernel __attribute__((reqd_work_group_size(GROUP, GROUP, 1)))
 void raster_tiles(__global const int *tiles,
                   __global const int *tile_offsets,
@@ -54,8 +102,7 @@ void raster_tiles(__global const int *tiles,
         /* Inside: e > 0, or e == 0 on an edge that owns its pixels (top-left rule). */
         if (e0 + (tl & 1) <= 0 || e1 + ((tl >> 1) & 1) <= 0 || e2 + ((tl >> 2) & 1) <= 0)
             continue;
-        const float z = r->z0 + (float)e1 * r->inv_area * r->dz1
-                              + (float)e2 * r->inv_area * r->dz2;
+        const float z = tri_depth(r, e1, e2);
         if (z < best_z && z <= 1.0f) {
             best_z = z;
             best = t;
@@ -64,35 +111,72 @@ void raster_tiles(__global const int *tiles,
     if (best < 0)
         return;  /* the frame was cleared before the launch */
 
-    __global const RasterTri *r = &tris[best];
-    float w0 = (float)(r->a[0] * fx + r->b[0] * fy + r->c[0]) * r->inv_area;
-    float w1 = (float)(r->a[1] * fx + r->b[1] * fy + r->c[1]) * r->inv_area;
-    float w2 = (float)(r->a[2] * fx + r->b[2] * fy + r->c[2]) * r->inv_area;
-#if UBERSHADER
-    if (!features.s5) {
-#endif
-#if UBERSHADER || !defined(SCREEN_WEIGHTS)
-        w0 *= r->inv_w[0];
-        w1 *= r->inv_w[1];
-        w2 *= r->inv_w[2];
-        const float norm = 1.0f / (w0 + w1 + w2);
-        w0 *= norm;
-        w1 *= norm;
-        w2 *= norm;
-#endif
-#if UBERSHADER
+    write_fragment(tris, clip_weights, best, best_z, px, py, width, features, out_id, out_depth,
+                   out_bary);
+}
+
+/* The same visibility, one work-item per non-empty tile walking each triangle's
+ * pixels inside the tile (its bounding box clipped to the tile): on a CPU this
+ * visits a small triangle's few pixels instead of testing it at all 256, and the
+ * inner loop over a row is plain, vectorizable code. Results are identical to
+ * raster_tiles: every pixel sees the same triangles in the same order. */
+__kernel void raster_tiles_serial(__global const int *tiles,
+                                  __global const int *tile_offsets,
+                                  __global const int *tile_tris,
+                                  __global const RasterTri *tris,
+                                  __global const float *clip_weights,
+                                  const int tiles_x, const int width, const int height,
+                                  const int8 features, __global int *out_id,
+                                  __global float *out_depth, __global float2 *out_bary)
+{
+    const int tile = tiles[get_global_id(0)];
+    const int x0 = (tile % tiles_x) * TILE_SIZE, y0 = (tile / tiles_x) * TILE_SIZE;
+    float depth[TILE_SIZE * TILE_SIZE];
+    int winner[TILE_SIZE * TILE_SIZE];
+    for (int i = 0; i < TILE_SIZE * TILE_SIZE; ++i) {
+        depth[i] = INFINITY;
+        winner[i] = -1;
     }
-#endif
-    float2 bary = (float2)(w1, w2);
-    if (r->clip_index >= 0) {
-        /* Weights of the clipped piece's vertices -> weights of the input triangle. */
-        __global const float *m = clip_weights + 9 * r->clip_index;
-        bary = (float2)(w0 * m[1] + w1 * m[4] + w2 * m[7], w0 * m[2] + w1 * m[5] + w2 * m[8]);
+    const int end = tile_offsets[tile + 1];
+    for (int k = tile_offsets[tile]; k < end; ++k) {
+        const int t = tile_tris[k];
+        __global const RasterTri *r = &tris[t];
+        const int bx0 = max(r->bbox[0], x0), bx1 = min(r->bbox[2], x0 + TILE_SIZE - 1);
+        const int by0 = max(r->bbox[1], y0), by1 = min(r->bbox[3], y0 + TILE_SIZE - 1);
+        const long a0 = r->a[0], a1 = r->a[1], a2 = r->a[2];
+        const int tl = r->top_left;
+        const long t0 = -(long)(tl & 1), t1 = -(long)((tl >> 1) & 1), t2 = -(long)((tl >> 2) & 1);
+        for (int py = by0; py <= by1; ++py) {
+            const long fy = (long)py * SUBPIXEL + HALF_PIXEL;
+            const long fx0 = (long)bx0 * SUBPIXEL + HALF_PIXEL;
+            const long r0 = a0 * fx0 + r->b[0] * fy + r->c[0];
+            const long r1 = a1 * fx0 + r->b[1] * fy + r->c[1];
+            const long r2 = a2 * fx0 + r->b[2] * fy + r->c[2];
+            const int row = (py - y0) * TILE_SIZE - x0;
+            for (int px = bx0; px <= bx1; ++px) {
+                const long step = (long)(px - bx0) * SUBPIXEL;
+                const long e0 = r0 + a0 * step, e1 = r1 + a1 * step, e2 = r2 + a2 * step;
+                /* inside: e > 0, or e == 0 on an owning edge (e > -bit) */
+                if (e0 > t0 && e1 > t1 && e2 > t2) {
+                    const float z = tri_depth(r, e1, e2);
+                    if (z < depth[row + px] && z <= 1.0f) {
+                        depth[row + px] = z;
+                        winner[row + px] = t;
+                    }
+                }
+            }
+        }
     }
-    const int p = py * width + px;
-    out_id[p] = r->orig_id;
-    out_depth[p] = fmax(best_z, 0.0f);
-    out_bary[p] = bary;
+    for (int j = 0; j < TILE_SIZE; ++j) {
+        const int py = y0 + j;
+        for (int i = 0; i < TILE_SIZE; ++i) {
+            const int px = x0 + i;
+            const int best = winner[j * TILE_SIZE + i];
+            if (best >= 0 && px < width && py < height)
+                write_fragment(tris, clip_weights, best, depth[j * TILE_SIZE + i], px, py, width,
+                               features, out_id, out_depth, out_bary);
+        }
+    }
 }
 
 /* The layout check for RasterTri: sizes and offsets as the host sees them. */
