@@ -7,7 +7,7 @@ import pytest
 
 import clraster as cr
 from clraster import geometry
-from clraster.binning import bin_triangles, screen_triangles, setup_triangles
+from clraster.binning import screen_geometry
 from clraster.raster import rasterize_to_device
 from clraster.render import scene_buffers, variant_for
 
@@ -24,20 +24,14 @@ def prepared(ctx, name):
 
 
 @pytest.mark.parametrize("name", SCENES)
-def test_clip_and_snap(benchmark, ctx, name):
+def test_project_cull_clip(benchmark, ctx, name):
     _, _, arrays, clip = prepared(ctx, name)
-    benchmark(screen_triangles, clip, arrays.faces, *RES)
+    benchmark(screen_geometry, clip, arrays.faces, *RES)
 
 
 @pytest.mark.parametrize("name", SCENES)
-def test_setup_and_bin(benchmark, ctx, name):
-    _, _, arrays, clip = prepared(ctx, name)
-    st = screen_triangles(clip, arrays.faces, *RES)
-    benchmark(lambda: bin_triangles(setup_triangles(st, *RES, "none"), *RES, 16))
-
-
-@pytest.mark.parametrize("name", SCENES)
-def test_raster_stage(benchmark, ctx, name):
+def test_setup_bin_raster(benchmark, ctx, name):
+    """Host projection, device setup, host binning and the raster kernel together."""
     _, key, arrays, clip = prepared(ctx, name)
     benchmark(rasterize_to_device, ctx, clip, arrays.faces, *RES, tile_size=16, cull="none",
               options=key.raster_options())

@@ -1,15 +1,17 @@
-"""Triangle setup and tile binning, vectorized on the host.
+"""Projection, culling and tile binning on the host (vectorized numpy); the
+per-triangle setup itself runs on the device (kernels/setup.cl).
 
 Stage boundary types:
-  clip-space pos (N, 4) + tris (M, 3)  ->  ScreenTriangles (clipped, snapped)
-  ScreenTriangles                        ->  RasterSetup (per-triangle edge functions)
-  RasterSetup                            ->  TileBins (per-tile triangle lists, CSR)
+  clip-space pos (N, 4) + tris (M, 3)  ->  ScreenGeometry (snapped vertices, clipped
+                                             pieces appended, faces to drop)
+  ScreenGeometry -> device setup         ->  RasterTri array and pixel bounds (T, 4)
+  pixel bounds (+ edges of big triangles) ->  TileBins (per-tile triangle lists, CSR)
 
 Fixed point: screen coordinates carry SUBPIXEL_BITS = 8 fractional bits. The guard
 band (clipping.py) keeps every snapped coordinate below 2**17 pixels, i.e. 2**25
-fixed-point units, so an edge coefficient a = Yj - Yk is below 2**26 (int32) and an
-edge constant c = Xj Yk - Xk Yj below 2**51; with pixel centres below 2**22 units
-(16384 pixels), a x + b y + c stays below 2**53: int64 never overflows.
+fixed-point units (int32), so an edge coefficient a = Yj - Yk is below 2**26 (int32)
+and an edge constant c = Xj Yk - Xk Yj below 2**51; with pixel centres below 2**22
+units (16384 pixels), a x + b y + c stays below 2**53: int64 never overflows.
 """
 
 from __future__ import annotations
@@ -36,83 +38,90 @@ _VIEW_PLANES = np.array([
 
 
 @dataclass(frozen=True)
-class ScreenTriangles:
-    """Triangles after clipping and snapping, in submission order. Per-vertex arrays
-    are (3, T), vertex k of every triangle in row k (contiguous columns for numpy).
+class ScreenGeometry:
+    """Snapped vertices and the faces the device setup turns into triangles.
 
-    x, y: (3, T) int64 fixed-point screen coordinates (y down, 8 fractional bits).
-    depth: (3, T) float64 NDC z mapped to [0, 1].
-    inv_w: (3, T) float64 1 / w of each vertex.
-    orig_id: (T,) int32 index of the input triangle each one comes from.
-    clip_index: (T,) int32, -1 for an unclipped triangle, else its row of clip_weights.
-    clip_weights: (P, 3, 3) float32, row k: weights of vertex k w.r.t. the input triangle.
+    x, y: (V,) int32 fixed-point screen coordinates (y down, 8 fractional bits) of
+        the N input vertices, then of the 3 vertices of each clipped piece. An input
+        vertex outside a clip plane holds 0: no face that setup keeps uses it.
+    depth_hi, depth_lo: (V,) float32 NDC z mapped to [0, 1], as a float64 split in two
+        float32 (depth = hi + lo), so depth differences keep float64 accuracy.
+    inv_w: (V,) float32 1 / w.
+    faces: (T, 3) int32: the M input faces, then one per clipped piece.
+    skip: (M,) uint8 where setup must drop an input face (wholly outside a plane, or
+        replaced by its pieces), or None when it drops none.
+    piece_orig: (P,) int32 input face of each piece; clip_weights: (P, 3, 3) float32,
+        row k the weights of piece vertex k with respect to that input face.
     """
 
     x: np.ndarray
     y: np.ndarray
-    depth: np.ndarray
+    depth_hi: np.ndarray
+    depth_lo: np.ndarray
     inv_w: np.ndarray
-    orig_id: np.ndarray
-    clip_index: np.ndarray
+    faces: np.ndarray
+    skip: np.ndarray | None
+    piece_orig: np.ndarray
     clip_weights: np.ndarray
+
+    @property
+    def n_input_faces(self) -> int:
+        return self.faces.shape[0] - self.piece_orig.shape[0]
 
 
 def _project(pos: np.ndarray, height: int, width: int):
-    """Clip-space points (..., 4) with w > 0 to fixed-point x, y, depth in [0, 1], 1 / w."""
+    """Clip-space points (..., 4) with w > 0 to fixed-point x, y (int32), depth split
+    in two float32, and 1 / w (float32)."""
     inv_w = 1.0 / pos[..., 3]
-    x = np.rint((pos[..., 0] * inv_w + 1.0) * (0.5 * width * SUBPIXEL)).astype(np.int64)
-    y = np.rint((1.0 - pos[..., 1] * inv_w) * (0.5 * height * SUBPIXEL)).astype(np.int64)
+    x = np.rint((pos[..., 0] * inv_w + 1.0) * (0.5 * width * SUBPIXEL)).astype(np.int32)
+    y = np.rint((1.0 - pos[..., 1] * inv_w) * (0.5 * height * SUBPIXEL)).astype(np.int32)
     depth = pos[..., 2] * inv_w * 0.5 + 0.5
-    return x, y, depth, inv_w
+    hi = depth.astype(np.float32)
+    lo = (depth - hi).astype(np.float32)
+    return x, y, hi, lo, inv_w.astype(np.float32)
 
 
 def _outcodes(pos: np.ndarray, planes: np.ndarray) -> np.ndarray:
-    """Per point, bit i set where it lies outside plane i."""
-    code = np.zeros(len(pos), np.uint16)
-    for i, d in enumerate(plane_distances(pos, planes).T):
-        code |= (d < 0).astype(np.uint16) << np.uint16(i)
-    return code
+    """Per point, bit i set where it lies outside plane i (at most 16 planes)."""
+    outside = plane_distances(pos, planes) < 0
+    return np.packbits(outside, axis=1, bitorder="little").view("<u2")[:, 0] \
+        if planes.shape[0] > 8 else np.packbits(outside, axis=1, bitorder="little")[:, 0]
 
 
-def screen_triangles(pos: np.ndarray, tris: np.ndarray, height: int, width: int
-                     ) -> ScreenTriangles:
-    """Cull what lies wholly outside the view, clip what crosses a plane, snap the rest."""
+def screen_geometry(pos: np.ndarray, tris: np.ndarray, height: int, width: int
+                    ) -> ScreenGeometry:
+    """Snap the vertices; cull faces wholly outside a plane and clip those crossing one
+    (only when some vertex lies outside a clip plane is anything per face done here)."""
     planes = clip_planes(height, width)
     pos = pos.astype(np.float64, copy=False)
     clip_mask = (1 << len(planes)) - 1
-    code = _outcodes(pos, np.concatenate([planes, _VIEW_PLANES]))
-    corner = tris.T                                             # (3, M)
-    c0, c1, c2 = code[corner[0]], code[corner[1]], code[corner[2]]
-    culled = (c0 & c1 & c2) != 0          # all three outside one plane
+    code = _outcodes(pos, np.concatenate([planes, _VIEW_PLANES])).astype(np.uint16)
+    outside_clip = (code & clip_mask) != 0
+    safe = np.where(outside_clip[:, None], [0.0, 0.0, 0.0, 1.0], pos) \
+        if outside_clip.any() else pos
+    x, y, hi, lo, inv_w = _project(safe, height, width)
+    no_pieces = (np.zeros(0, np.int32), np.zeros((0, 3, 3), np.float32))
+    if not outside_clip.any():
+        # Setup culls what lies off the screen itself; nothing needs cutting.
+        return ScreenGeometry(x, y, hi, lo, inv_w, tris, None, *no_pieces)
+    c0, c1, c2 = code[tris[:, 0]], code[tris[:, 1]], code[tris[:, 2]]
+    culled = (c0 & c1 & c2) != 0                      # all three outside one plane
     needs_clip = (((c0 | c1 | c2) & clip_mask) != 0) & ~culled
-    plain = np.flatnonzero(~culled & ~needs_clip)
+    skip = (culled | needs_clip).astype(np.uint8)
     clipped = np.flatnonzero(needs_clip)
-
-    safe = np.where(((code & clip_mask) != 0)[:, None], [0.0, 0.0, 0.0, 1.0], pos)
-    vx, vy, vdepth, vinv_w = _project(safe, height, width)
-    idx = corner[:, plain]
-    x, y, depth, inv_w = vx[idx], vy[idx], vdepth[idx], vinv_w[idx]
-    orig_id = plain
-    clip_index = np.full(plain.size, -1, dtype=np.int64)
-    clip_weights = np.zeros((0, 3, 3), dtype=np.float32)
-
-    if clipped.size:
-        pieces = clip_triangles(pos[tris[clipped]], planes)
-        px, py, pdepth, pinv_w = (a.T for a in _project(pieces.pos, height, width))
-        x, y = np.concatenate([x, px], axis=1), np.concatenate([y, py], axis=1)
-        depth = np.concatenate([depth, pdepth], axis=1)
-        inv_w = np.concatenate([inv_w, pinv_w], axis=1)
-        orig_id = np.concatenate([orig_id, clipped[pieces.source]])
-        clip_index = np.concatenate([clip_index, np.arange(pieces.source.size)])
-        clip_weights = pieces.weights.astype(np.float32)
-        order = np.argsort(orig_id, kind="stable")  # back into submission order
-        x, y, depth, inv_w = x[:, order], y[:, order], depth[:, order], inv_w[:, order]
-        orig_id, clip_index = orig_id[order], clip_index[order]
-
-    return ScreenTriangles(x=x, y=y, depth=depth, inv_w=inv_w,
-                           orig_id=orig_id.astype(np.int32),
-                           clip_index=clip_index.astype(np.int32),
-                           clip_weights=clip_weights)
+    if not clipped.size:
+        return ScreenGeometry(x, y, hi, lo, inv_w, tris, skip, *no_pieces)
+    pieces = clip_triangles(pos[tris[clipped]], planes)
+    px, py, phi, plo, pinv_w = _project(pieces.pos.reshape(-1, 4), height, width)
+    n = len(pos)
+    piece_faces = n + np.arange(3 * len(pieces.source), dtype=np.int32).reshape(-1, 3)
+    return ScreenGeometry(
+        x=np.concatenate([x, px]), y=np.concatenate([y, py]),
+        depth_hi=np.concatenate([hi, phi]), depth_lo=np.concatenate([lo, plo]),
+        inv_w=np.concatenate([inv_w, pinv_w]),
+        faces=np.concatenate([tris, piece_faces]), skip=skip,
+        piece_orig=clipped[pieces.source].astype(np.int32),
+        clip_weights=pieces.weights.astype(np.float32))
 
 
 # The layout of `RasterTri` in kernels/raster_common.h; tests check they agree.
@@ -132,53 +141,18 @@ RASTER_TRI_DTYPE = np.dtype([
 ], align=True)
 
 
-def setup_triangles(st: ScreenTriangles, height: int, width: int, cull: str) -> np.ndarray:
-    """Edge functions, fill-rule bits and pixel bounds; drops culled and empty triangles.
-
-    Returns a RASTER_TRI_DTYPE array in submission order.
-    """
-    x, y = st.x, st.y
-    # Screen y points down, so a counter-clockwise (front) triangle has area2 < 0.
-    area2 = (x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0])
-    keep = {"none": area2 != 0, "back": area2 < 0, "front": area2 > 0}[cull]
-    lo_x = np.minimum(np.minimum(x[0], x[1]), x[2])
-    hi_x = np.maximum(np.maximum(x[0], x[1]), x[2])
-    lo_y = np.minimum(np.minimum(y[0], y[1]), y[2])
-    hi_y = np.maximum(np.maximum(y[0], y[1]), y[2])
-    # Pixel centres p * 256 + 128 that lie within [lo, hi].
-    px0 = np.maximum(-((HALF_PIXEL - lo_x) // SUBPIXEL), 0)
-    py0 = np.maximum(-((HALF_PIXEL - lo_y) // SUBPIXEL), 0)
-    px1 = np.minimum((hi_x - HALF_PIXEL) // SUBPIXEL, width - 1)
-    py1 = np.minimum((hi_y - HALF_PIXEL) // SUBPIXEL, height - 1)
-    keep &= (px0 <= px1) & (py0 <= py1)
-
-    idx = np.flatnonzero(keep)
-    x, y, area2 = x[:, idx], y[:, idx], area2[idx]
+def edge_functions(x: np.ndarray, y: np.ndarray, faces: np.ndarray):
+    """Host mirror of setup.cl's edge functions for some faces, for the tile test:
+    (a, b, c) each (3, K) int64, oriented positive inside, and the top-left bits (3, K)."""
+    fx = x[faces.T].astype(np.int64)
+    fy = y[faces.T].astype(np.int64)
+    area2 = (fx[1] - fx[0]) * (fy[2] - fy[0]) - (fy[1] - fy[0]) * (fx[2] - fx[0])
     sign = np.where(area2 < 0, -1, 1)
-    out = np.empty(idx.size, dtype=RASTER_TRI_DTYPE)
-    top_left = np.zeros(idx.size, np.int32)
-    for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
-        a = (y[j] - y[k]) * sign
-        b = (x[k] - x[j]) * sign
-        out["a"][:, i] = a
-        out["b"][:, i] = b
-        out["c"][:, i] = (x[j] * y[k] - x[k] * y[j]) * sign
-        top_left |= (((a > 0) | ((a == 0) & (b > 0))).astype(np.int32) << i)
-    out["bbox"][:, 0], out["bbox"][:, 1] = px0[idx], py0[idx]
-    out["bbox"][:, 2], out["bbox"][:, 3] = px1[idx], py1[idx]
-    depth = st.depth[:, idx]
-    out["z0"] = depth[0]
-    out["dz1"] = depth[1] - depth[0]
-    out["dz2"] = depth[2] - depth[0]
-    out["inv_area"] = 1.0 / np.abs(area2).astype(np.float64)
-    inv_w = st.inv_w[:, idx]
-    scale = 1.0 / np.maximum(np.maximum(inv_w[0], inv_w[1]), inv_w[2])
-    for k in range(3):
-        out["inv_w"][:, k] = inv_w[k] * scale
-    out["orig_id"] = st.orig_id[idx]
-    out["clip_index"] = st.clip_index[idx]
-    out["top_left"] = top_left
-    return out
+    j, k = [1, 2, 0], [2, 0, 1]
+    a = (fy[j] - fy[k]) * sign
+    b = (fx[k] - fx[j]) * sign
+    c = (fx[j] * fy[k] - fx[k] * fy[j]) * sign
+    return a, b, c, (a > 0) | ((a == 0) & (b > 0))
 
 
 @dataclass(frozen=True)
@@ -200,44 +174,62 @@ class TileBins:
     nonempty: np.ndarray
 
 
-def bin_triangles(setup: np.ndarray, height: int, width: int, tile_size: int) -> TileBins:
+def bin_triangles(bbox: np.ndarray, geometry: ScreenGeometry, height: int, width: int,
+                  tile_size: int) -> TileBins:
     """Every (triangle, tile) pair whose tile holds a pixel centre the triangle may cover.
 
-    Lists are sized by counting first, so no triangle is ever dropped.
+    bbox: (T, 4) int32 inclusive pixel bounds from setup (empty, x0 > x1, when culled).
+    Lists are sized by counting first, so no triangle is ever dropped; a triangle that
+    spans several tiles is also tested against each tile's pixel centres, edge by edge.
     """
     tiles_x = -(-width // tile_size)
     tiles_y = -(-height // tile_size)
     n_tiles = tiles_x * tiles_y
-    bbox = setup["bbox"].astype(np.int64)
-    t0 = bbox[:, :2] // tile_size
-    t1 = bbox[:, 2:] // tile_size
-    span = t1 - t0 + 1
-    count = span[:, 0] * span[:, 1]
+    shift = tile_size.bit_length() - 1
+    tx0, ty0 = bbox[:, 0] >> shift, bbox[:, 1] >> shift
+    span_x = np.maximum((bbox[:, 2] >> shift) - tx0 + 1, 0)
+    span_y = np.maximum((bbox[:, 3] >> shift) - ty0 + 1, 0)
+    span_x[bbox[:, 0] > bbox[:, 2]] = 0
+    count = span_x * span_y
 
-    tri = np.repeat(np.arange(setup.size), count)
-    local = np.arange(tri.size) - np.repeat(np.cumsum(count) - count, count)
-    tx = t0[tri, 0] + local % span[tri, 0]
-    ty = t0[tri, 1] + local // span[tri, 0]
-
-    # Drop tiles that one edge rejects for every pixel centre of the tile: test the
-    # edge at the centre where it is largest (only triangles spanning several tiles).
-    multi = np.flatnonzero(count[tri] > 1)
-    if multi.size:
-        t, x_t, y_t = tri[multi], tx[multi], ty[multi]
-        xs = np.stack([x_t * tile_size, np.minimum(x_t * tile_size + tile_size - 1, width - 1)])
-        ys = np.stack([y_t * tile_size, np.minimum(y_t * tile_size + tile_size - 1, height - 1)])
-        a = setup["a"][t].astype(np.int64)
-        b = setup["b"][t].astype(np.int64)
-        px = np.where(a > 0, xs[1][:, None], xs[0][:, None]) * SUBPIXEL + HALF_PIXEL
-        py = np.where(b > 0, ys[1][:, None], ys[0][:, None]) * SUBPIXEL + HALF_PIXEL
-        e = a * px + b * py + setup["c"][t]
-        bias = (setup["top_left"][t][:, None] >> np.arange(3)) & 1
-        rejected = ((e + bias) <= 0).any(axis=1)
+    single = count == 1                  # the common case of small triangles: no expansion
+    multi_tri = np.flatnonzero(count > 1)
+    tri_single = np.flatnonzero(single)
+    tile_single = ty0[tri_single] * tiles_x + tx0[tri_single]
+    if multi_tri.size:
+        c = count[multi_tri]
+        tri = np.repeat(multi_tri, c)
+        local = np.arange(tri.size) - np.repeat(np.cumsum(c) - c, c)
+        sx = span_x[tri]
+        tx = tx0[tri] + local % sx
+        ty = ty0[tri] + local // sx
+        # Drop tiles that one edge rejects for every pixel centre of the tile: test
+        # the edge at the tile's pixel centre where it is largest.
+        a, b, e_c, top_left = edge_functions(geometry.x, geometry.y, geometry.faces[multi_tri])
+        where = np.repeat(np.arange(multi_tri.size), c)
+        xs0 = tx * tile_size
+        xs1 = np.minimum(xs0 + tile_size - 1, width - 1)
+        ys0 = ty * tile_size
+        ys1 = np.minimum(ys0 + tile_size - 1, height - 1)
         keep = np.ones(tri.size, dtype=bool)
-        keep[multi[rejected]] = False
-        tri, tx, ty = tri[keep], tx[keep], ty[keep]
+        for i in range(3):
+            ai, bi = a[i][where], b[i][where]
+            px = np.where(ai > 0, xs1, xs0).astype(np.int64) * SUBPIXEL + HALF_PIXEL
+            py = np.where(bi > 0, ys1, ys0).astype(np.int64) * SUBPIXEL + HALF_PIXEL
+            keep &= ai * px + bi * py + e_c[i][where] + top_left[i][where] > 0
+        tri = np.concatenate([tri_single, tri[keep]])
+        tile = np.concatenate([tile_single, (ty * tiles_x + tx)[keep]])
+        order = np.argsort(tri, kind="stable")  # back into submission order
+        tri, tile = tri[order], tile[order]
+    else:
+        tri, tile = tri_single, tile_single
+    if geometry.piece_orig.size:
+        # Pieces of a clipped face take its place in submission order.
+        m = geometry.n_input_faces
+        submission = np.where(tri < m, tri, geometry.piece_orig[np.maximum(tri - m, 0)])
+        order = np.argsort(submission, kind="stable")
+        tri, tile = tri[order], tile[order]
 
-    tile = ty * tiles_x + tx
     # A stable sort keeps submission order inside a tile; 16-bit keys sort by radix.
     key = tile.astype(np.uint16 if n_tiles <= 2**16 else np.uint32)
     order = np.argsort(key, kind="stable")

@@ -11,10 +11,10 @@ import pyopencl as cl
 from . import validate
 from .binning import (
     CULL_MODES,
+    RASTER_TRI_DTYPE,
     TileBins,
     bin_triangles,
-    screen_triangles,
-    setup_triangles,
+    screen_geometry,
 )
 from .context import Context
 from .variant import raster_options
@@ -90,7 +90,8 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
                         width: int, *, tile_size: int, cull: str,
                         options: tuple[str, ...] | None = None,
                         features: np.ndarray | None = None,
-                        serial_tiles: bool | None = None) -> DeviceFragments:
+                        serial_tiles: bool | None = None,
+                        faces_buffer: cl.Buffer | None = None) -> DeviceFragments:
     """Clip, set up, bin on the host; rasterize on the device; leave results there.
 
     Arguments must already be checked. `options` are raster.cl's build options
@@ -98,16 +99,35 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
     is VariantKey.runtime_features (read by an ubershader build only).
     `serial_tiles`: one work-item per tile walking each triangle's own pixels (the
     default on CPU devices, where it visits far fewer pixels) instead of one per pixel
-    (the default on GPUs); both give identical results.
+    (the default on GPUs); both give identical results. `faces_buffer`: `tris`
+    already on the device (a scene's cached buffer), used when nothing is clipped.
     """
     timings: dict[str, float] = {}
     t = time.perf_counter()
-    st = screen_triangles(pos, tris, height, width)
+    geo = screen_geometry(pos, tris, height, width)
     timings["clip"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    setup = setup_triangles(st, height, width, cull)
-    bins = bin_triangles(setup, height, width, tile_size)
+    q = ctx.queue
+    n_faces = geo.faces.shape[0]
+    setup = ctx.buffer(RASTER_TRI_DTYPE.itemsize * n_faces)
+    bbox_dev = ctx.buffer(16 * n_faces)
+    bbox = np.empty((n_faces, 4), np.int32)
+    if n_faces:
+        kernel = ctx.kernel("setup.cl", (), "setup_triangles")
+        skip = geo.skip if geo.skip is not None else np.zeros(1, np.uint8)
+        kernel(q, (n_faces,), None, faces_buffer if faces_buffer is not None and
+               geo.faces is tris else ctx.upload(geo.faces), ctx.upload(geo.x),
+               ctx.upload(geo.y), ctx.upload(geo.depth_hi), ctx.upload(geo.depth_lo),
+               ctx.upload(geo.inv_w), ctx.upload(skip), np.int32(geo.skip is not None),
+               ctx.upload(geo.piece_orig), np.int32(geo.n_input_faces), np.int32(n_faces),
+               np.int32(width), np.int32(height), np.int32(CULL_MODES.index(cull)),
+               setup, bbox_dev)
+        cl.enqueue_copy(q, bbox, bbox_dev)
+    timings["setup"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    bins = bin_triangles(bbox, geo, height, width, tile_size)
     timings["bin"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -115,7 +135,6 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
     out_id = ctx.buffer(4 * n_pixels)
     out_depth = ctx.buffer(4 * n_pixels)
     out_bary = ctx.buffer(8 * n_pixels)
-    q = ctx.queue
     cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
     cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
     cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
@@ -126,7 +145,7 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
     if bins.nonempty.size:
         options = options or raster_options(tile_size, False)
         args = (ctx.upload(bins.nonempty), ctx.upload(bins.offsets), ctx.upload(bins.tri_index),
-                ctx.upload(setup), ctx.upload(st.clip_weights.reshape(-1)),
+                setup, ctx.upload(geo.clip_weights.reshape(-1)),
                 np.int32(bins.tiles_x), np.int32(width), np.int32(height),
                 features if features is not None else np.zeros(8, np.int32),
                 out_id, out_depth, out_bary)
@@ -143,5 +162,5 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
     q.finish()
     timings["raster"] = time.perf_counter() - t
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
-                           depth=out_depth, bins=bins, n_setup=setup.size, timings=timings)
+                           depth=out_depth, bins=bins, n_setup=n_faces, timings=timings)
 

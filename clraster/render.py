@@ -187,7 +187,8 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     sh, sw = height * factor, width * factor
     features = key.runtime_features()
     frags = rasterize_to_device(ctx, clip, arrays.faces, sh, sw, tile_size=tile_size,
-                                cull=cull, options=key.raster_options(), features=features)
+                                cull=cull, options=key.raster_options(), features=features,
+                                faces_buffer=buffers.device("faces"))
     timings.update(frags.timings)
 
     t = time.perf_counter()

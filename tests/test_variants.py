@@ -85,7 +85,7 @@ def test_frame_reports_builds_once(ctx):
     scene = sphere_scene()
     ctx2 = cr.Context(ctx.device)
     first = cr.render(ctx2, scene, resolution=(8, 8), tile_size=64)
-    assert {b.kernel_file for b in first.builds} == {"raster.cl", "shade.cl"}
+    assert {b.kernel_file for b in first.builds} >= {"raster.cl", "shade.cl"}
     assert all(b.seconds >= 0 and b.source for b in first.builds)
     again = cr.render(ctx2, scene, resolution=(8, 8), tile_size=64)
     assert again.builds == ()

@@ -1,0 +1,83 @@
+/* Triangle setup, one work-item per face: edge functions in exact integer
+ * arithmetic, the area sign decided after snapping (zero area: culled), culling,
+ * the top-left fill rule as bits, depth and 1/w planes, and the pixel bounds the
+ * host bins with. binning.py explains the fixed point and why int64 never overflows.
+ *
+ * Faces [0, n_input) are the input faces (skip[i] drops one: wholly outside a
+ * plane, or replaced by its clipped pieces); faces [n_input, count) are clipped
+ * pieces, piece k of input face piece_orig[k]. */
+#include "raster_common.h"
+
+#define CULL_NONE 0
+#define CULL_BACK 1
+#define CULL_FRONT 2
+
+__kernel void setup_triangles(__global const int *faces, __global const int *vx,
+                              __global const int *vy, __global const float *depth_hi,
+                              __global const float *depth_lo, __global const float *inv_w,
+                              __global const uchar *skip, const int has_skip,
+                              __global const int *piece_orig, const int n_input,
+                              const int count, const int width, const int height,
+                              const int cull, __global RasterTri *out,
+                              __global int4 *bbox_out)
+{
+    const int i = get_global_id(0);
+    if (i >= count)
+        return;
+    const int4 empty = (int4)(1, 1, 0, 0);
+    if (has_skip && i < n_input && skip[i]) {
+        out[i].bbox[0] = 1;
+        out[i].bbox[2] = 0;
+        bbox_out[i] = empty;
+        return;
+    }
+    const int f0 = faces[3 * i], f1 = faces[3 * i + 1], f2 = faces[3 * i + 2];
+    const long x[3] = {vx[f0], vx[f1], vx[f2]};
+    const long y[3] = {vy[f0], vy[f1], vy[f2]};
+    /* Screen y points down, so a counter-clockwise (front) triangle has area2 < 0. */
+    const long area2 = (x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0]);
+    bool keep = cull == CULL_BACK ? area2 < 0 : cull == CULL_FRONT ? area2 > 0 : area2 != 0;
+    const long lo_x = min(min(x[0], x[1]), x[2]), hi_x = max(max(x[0], x[1]), x[2]);
+    const long lo_y = min(min(y[0], y[1]), y[2]), hi_y = max(max(y[0], y[1]), y[2]);
+    /* Pixel centres p * 256 + 128 within [lo, hi]; >> is floor division here. */
+    const int px0 = (int)max(-((HALF_PIXEL - lo_x) >> 8), 0L);
+    const int py0 = (int)max(-((HALF_PIXEL - lo_y) >> 8), 0L);
+    const int px1 = (int)min((hi_x - HALF_PIXEL) >> 8, (long)(width - 1));
+    const int py1 = (int)min((hi_y - HALF_PIXEL) >> 8, (long)(height - 1));
+    keep = keep && px0 <= px1 && py0 <= py1;
+    if (!keep) {
+        out[i].bbox[0] = 1;
+        out[i].bbox[2] = 0;
+        bbox_out[i] = empty;
+        return;
+    }
+    const long sign = area2 < 0 ? -1 : 1;
+    RasterTri r;
+    int top_left = 0;
+    for (int e = 0; e < 3; ++e) {
+        const int j = (e + 1) % 3, k = (e + 2) % 3;
+        const long a = (y[j] - y[k]) * sign, b = (x[k] - x[j]) * sign;
+        r.a[e] = (int)a;
+        r.b[e] = (int)b;
+        r.c[e] = (x[j] * y[k] - x[k] * y[j]) * sign;
+        top_left |= (a > 0 || (a == 0 && b > 0)) << e;
+    }
+    r.bbox[0] = px0;
+    r.bbox[1] = py0;
+    r.bbox[2] = px1;
+    r.bbox[3] = py1;
+    r.z0 = depth_hi[f0] + depth_lo[f0];
+    r.dz1 = (depth_hi[f1] - depth_hi[f0]) + (depth_lo[f1] - depth_lo[f0]);
+    r.dz2 = (depth_hi[f2] - depth_hi[f0]) + (depth_lo[f2] - depth_lo[f0]);
+    r.inv_area = 1.0f / (float)(area2 < 0 ? -area2 : area2);
+    const float w0 = inv_w[f0], w1 = inv_w[f1], w2 = inv_w[f2];
+    const float scale = 1.0f / fmax(fmax(w0, w1), w2);
+    r.inv_w[0] = w0 * scale;
+    r.inv_w[1] = w1 * scale;
+    r.inv_w[2] = w2 * scale;
+    r.orig_id = i < n_input ? i : piece_orig[i - n_input];
+    r.clip_index = i < n_input ? -1 : i - n_input;
+    r.top_left = top_left;
+    out[i] = r;
+    bbox_out[i] = (int4)(px0, py0, px1, py1);
+}
