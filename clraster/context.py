@@ -174,6 +174,14 @@ class Context:
         return cl.Buffer(self.cl_context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
                          hostbuf=data)
 
+    def read(self, buffer: cl.Buffer, shape: tuple[int, ...], dtype) -> np.ndarray:
+        """The contents of `buffer` as a numpy array, by mapping it: no copy on a CPU
+        device, where device memory is host memory. The array keeps the buffer alive."""
+        array, event = cl.enqueue_map_buffer(
+            self.queue, buffer, cl.map_flags.READ | cl.map_flags.WRITE, 0, shape, dtype)
+        event.wait()
+        return array
+
     def buffer(self, nbytes: int) -> cl.Buffer:
         """An uninitialized read-write device buffer."""
         return cl.Buffer(self.cl_context, cl.mem_flags.READ_WRITE, max(int(nbytes), 1))

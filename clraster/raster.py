@@ -51,15 +51,11 @@ class DeviceFragments:
     n_setup: int
     timings: dict[str, float] = field(default_factory=dict)
 
-    def read(self, queue: cl.CommandQueue) -> Fragments:
+    def read(self, ctx: Context) -> Fragments:
         h, w = self.height, self.width
-        tri_id = np.empty((h, w), np.int32)
-        bary = np.empty((h, w, 2), np.float32)
-        depth = np.empty((h, w), np.float32)
-        cl.enqueue_copy(queue, tri_id, self.tri_id)
-        cl.enqueue_copy(queue, bary, self.bary)
-        cl.enqueue_copy(queue, depth, self.depth)
-        return Fragments(tri_id=tri_id, bary=bary, depth=depth)
+        return Fragments(tri_id=ctx.read(self.tri_id, (h, w), np.int32),
+                         bary=ctx.read(self.bary, (h, w, 2), np.float32),
+                         depth=ctx.read(self.depth, (h, w), np.float32))
 
 
 def check_geometry(pos: object, tris: object) -> tuple[np.ndarray, np.ndarray]:
@@ -83,7 +79,7 @@ def rasterize(ctx: Context, pos: object, tris: object, resolution: tuple[int, in
     tile_size = validate.tile_size(tile_size)
     validate.choice("cull", cull, CULL_MODES)
     frags = rasterize_to_device(ctx, pos, tris, height, width, tile_size=tile_size, cull=cull)
-    return frags.read(ctx.queue)
+    return frags.read(ctx)
 
 
 def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height: int,
@@ -135,16 +131,18 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
     out_id = ctx.buffer(4 * n_pixels)
     out_depth = ctx.buffer(4 * n_pixels)
     out_bary = ctx.buffer(8 * n_pixels)
-    cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
-    cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
-    cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
-
     if serial_tiles is None:
         serial_tiles = bool(ctx.device.type & cl.device_type.CPU)
+    if not serial_tiles or not bins.nonempty.size:  # the serial kernel writes every pixel
+        cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
+        cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
+        cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
     timings["upload"] = 0.0
     if bins.nonempty.size:
         options = options or raster_options(tile_size, False)
-        args = (ctx.upload(bins.nonempty), ctx.upload(bins.offsets), ctx.upload(bins.tri_index),
+        n_tiles = bins.tiles_x * bins.tiles_y
+        tiles = np.arange(n_tiles, dtype=np.int32) if serial_tiles else bins.nonempty
+        args = (ctx.upload(tiles), ctx.upload(bins.offsets), ctx.upload(bins.tri_index),
                 setup, ctx.upload(geo.clip_weights.reshape(-1)),
                 np.int32(bins.tiles_x), np.int32(width), np.int32(height),
                 features if features is not None else np.zeros(8, np.int32),
@@ -153,7 +151,7 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
         t = time.perf_counter()
         if serial_tiles:
             kernel = ctx.kernel("raster.cl", options, "raster_tiles_serial")
-            kernel(q, (bins.nonempty.size,), (1,), *args)
+            kernel(q, (n_tiles,), (1,), *args)
         else:
             group = min(tile_size, 16)
             per_tile = (tile_size // group) ** 2

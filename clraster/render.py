@@ -207,13 +207,9 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
                 np.int32(factor), np.int32(width), np.int32(height),
                 out_color, tri_id_buf, depth_buf)
         color = out_color
-    rgba = np.empty((height, width, 4), np.float32)
-    depth = np.empty((height, width), np.float32)
-    tri_id = np.empty((height, width), np.int32)
-    cl.enqueue_copy(q, rgba, color)
-    cl.enqueue_copy(q, depth, depth_buf)
-    cl.enqueue_copy(q, tri_id, tri_id_buf)
-    q.finish()
+    rgba = ctx.read(color, (height, width, 4), np.float32)
+    depth = ctx.read(depth_buf, (height, width), np.float32)
+    tri_id = ctx.read(tri_id_buf, (height, width), np.int32)
     timings["resolve+readback"] = time.perf_counter() - t
     return Frame(color=rgba, depth=depth, tri_id=tri_id, variant=key, timings=timings,
                  builds=tuple(ctx.builds[builds_before:]), scene_cached=cached)

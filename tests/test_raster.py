@@ -290,7 +290,7 @@ def test_serial_and_pixel_parallel_kernels_agree(ctx, tile_size):
     pos = np.vstack([pos, floor])
     tris = np.vstack([tris, [[len(pos) - 3, len(pos) - 2, len(pos) - 1]]])
     frags = [rasterize_to_device(ctx, pos, tris, 100, 140, tile_size=tile_size, cull="none",
-                                 serial_tiles=serial).read(ctx.queue)
+                                 serial_tiles=serial).read(ctx)
              for serial in (True, False)]
     assert np.array_equal(frags[0].tri_id, frags[1].tri_id)
     assert np.array_equal(frags[0].bary, frags[1].bary)

@@ -115,10 +115,11 @@ void raster_tiles(__global const int *tiles,
                    out_bary);
 }
 
-/* The same visibility, one work-item per non-empty tile walking each triangle's
- * pixels inside the tile (its bounding box clipped to the tile): on a CPU this
- * visits a small triangle's few pixels instead of testing it at all 256, and the
- * inner loop over a row is plain, vectorizable code. Results are identical to
+/* The same visibility, one work-item per tile walking each triangle's pixels inside
+ * the tile (its bounding box clipped to the tile): on a CPU this visits a small
+ * triangle's few pixels instead of testing it at all 256, and the inner loop over a
+ * row is plain, vectorizable code. It runs over every tile and writes every pixel,
+ * empty ones too, so the frame needs no clearing first. Results are identical to
  * raster_tiles: every pixel sees the same triangles in the same order. */
 __kernel void raster_tiles_serial(__global const int *tiles,
                                   __global const int *tile_offsets,
@@ -172,9 +173,17 @@ __kernel void raster_tiles_serial(__global const int *tiles,
         for (int i = 0; i < TILE_SIZE; ++i) {
             const int px = x0 + i;
             const int best = winner[j * TILE_SIZE + i];
-            if (best >= 0 && px < width && py < height)
+            if (px >= width || py >= height)
+                continue;
+            if (best >= 0) {
                 write_fragment(tris, clip_weights, best, depth[j * TILE_SIZE + i], px, py, width,
                                features, out_id, out_depth, out_bary);
+            } else {
+                const int p = py * width + px;
+                out_id[p] = -1;
+                out_depth[p] = INFINITY;
+                out_bary[p] = (float2)(0.0f);
+            }
         }
     }
 }
