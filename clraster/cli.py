@@ -11,6 +11,7 @@ from pathlib import Path
 from . import validate
 from .binning import CULL_MODES
 from .context import Context, list_devices
+from .geometry import find_t_junctions
 from .io import FORMATS
 from .render import render
 from .scene import load_scene
@@ -150,6 +151,11 @@ def _render(args: argparse.Namespace) -> int:
             print(f"built {build.kernel_file} {' '.join(build.options)} "
                   f"in {build.seconds * 1000:.0f} ms ({build.source})")
         print(f"scene buffers reused from an earlier frame: {frame.scene_cached}")
+        for mesh in scene.meshes:
+            junctions = find_t_junctions(mesh.data.vertices, mesh.data.faces)
+            if len(junctions):
+                print(f"mesh '{mesh.name}': {len(junctions)} T-junctions (vertices inside "
+                      "another face's edge: cracks; geometry.split_t_junctions mends them)")
         stages = frames[0][0].timings.keys()
         label = "median per stage" if repeat > 1 else "per stage"
         print(f"{label}:")

@@ -160,3 +160,59 @@ def _crease_sums(corner_vertex, corner_weight, corner_face_normal, n_vert, cos_l
     partner = order[first + step]
     close = (corner_face_normal[this] * corner_face_normal[partner]).sum(axis=1) >= cos_limit
     return _scatter_sum(this[close], corner_weight[partner[close]], corner_vertex.size)
+
+
+def find_t_junctions(vertices: object, faces: object, tolerance: float = 1e-9) -> np.ndarray:
+    """T-junctions (the lecture's Fig. 6): a vertex lying inside an edge of a face it
+    does not belong to. Such an edge is used by one face only, and neighbours that
+    interpolate along it differently leave cracks.
+
+    Returns (K, 3) int rows (vertex, edge start, edge end); `tolerance` is relative to
+    the edge's length. Only boundary edges and vertices are compared, so closed meshes
+    cost almost nothing.
+    """
+    vertices = validate.float_array("vertices", vertices, (None, 3), dtype=np.float64)
+    faces = validate.index_array("faces", faces, (None, 3), vertices.shape[0])
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = unique[counts == 1]
+    candidates = np.unique(boundary)
+    rows = []
+    for start in range(0, len(boundary), 256):  # bounded memory: 256 edges at a time
+        e = boundary[start:start + 256]
+        a, b = vertices[e[:, 0]], vertices[e[:, 1]]
+        p = vertices[candidates]
+        ab = b - a
+        length2 = (ab * ab).sum(axis=1)
+        t = ((p[None] - a[:, None]) @ ab[:, :, None])[..., 0] / np.maximum(length2, 1e-300)[:, None]
+        closest = a[:, None] + t[..., None] * ab[:, None]
+        dist2 = ((p[None] - closest) ** 2).sum(axis=2)
+        on_edge = (t > 1e-9) & (t < 1 - 1e-9) & (dist2 <= (tolerance**2) * length2[:, None])
+        ei, vi = np.nonzero(on_edge)
+        rows.append(np.column_stack([candidates[vi], e[ei, 0], e[ei, 1]]))
+    return np.concatenate(rows) if rows else np.zeros((0, 3), np.int64)
+
+
+def split_t_junctions(vertices: object, faces: object, tolerance: float = 1e-9) -> np.ndarray:
+    """Faces with every T-junction removed: a face whose edge holds another face's
+    vertex is split at that vertex, so both sides share it (the remedy for Fig. 6)."""
+    vertices = validate.float_array("vertices", vertices, (None, 3), dtype=np.float64)
+    faces = [list(f) for f in validate.index_array("faces", faces, (None, 3),
+                                                   vertices.shape[0])]
+    for _ in range(64):  # each pass splits one junction per face; few are needed
+        junctions = find_t_junctions(vertices, np.array(faces), tolerance)
+        if not len(junctions):
+            break
+        done = set()
+        for v, a, b in junctions:
+            for i, f in enumerate(faces):
+                if i in done or v in f:
+                    continue
+                for k in range(3):
+                    if {f[k], f[(k + 1) % 3]} == {a, b}:
+                        c = f[(k + 2) % 3]
+                        faces[i] = [f[k], v, c]
+                        faces.append([v, f[(k + 1) % 3], c])
+                        done.add(i)
+                        break
+    return np.array(faces, dtype=np.int32)
