@@ -1,6 +1,6 @@
 """clraster: an OpenCL tiled rasterizer with flat, Gouraud and Phong shading."""
 
-from . import meshes
+from . import meshes, stability
 from .context import Context, list_devices
 from .geometry import VertexNormals, vertex_normals
 from .mapping import Mapping
@@ -14,5 +14,5 @@ from .variant import VariantKey
 __all__ = [
     "Camera", "Context", "Fragments", "Frame", "Light", "Mapping", "Material", "Mesh",
     "MeshData", "Scene", "Texture", "VariantKey", "VertexNormals", "list_devices", "load_mesh",
-    "load_scene", "meshes", "rasterize", "render", "sample", "vertex_normals",
+    "load_scene", "meshes", "rasterize", "render", "sample", "stability", "vertex_normals",
 ]

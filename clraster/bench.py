@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from . import io, metrics, reference, validate
+from . import io, metrics, reference, stability, validate
 from .mapping import Mapping
 from .scene import Scene, load_scene
 from .textures import Texture
@@ -370,6 +370,7 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
 
     report["peer"]["scenes"] = _peer_section(ctx, gl, settings, progress_bars)
     report["scaling"] = _scaling_section(ctx, gl, settings, out, progress_bars)
+    report["stability"] = [dict(dataclasses.asdict(r), ok=r.ok) for r in stability.run_all(ctx)]
     report["programs_built"] = len({(b.kernel_file, b.options) for b in ctx.builds})
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
     (out / "report.md").write_text(markdown(report))
@@ -648,6 +649,17 @@ def markdown(report: dict) -> str:
             stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
             lines.append(f"| {r['scene']} | {r['triangles']} | {_fmt(r['ours_ms'])} | "
                          f"{_fmt(r.get('llvmpipe_ms'))} | {_fmt(r.get('ratio'))} | {stages} |")
+        lines.append("")
+    if report.get("stability"):
+        lines += ["## Stability", "",
+                  "Stiff and extreme cases (`clraster/stability.py`): the float32 kernels "
+                  "against the float64 reference, for tile sizes 8 to 64.", "",
+                  "| case | measured | worst | 99th percentile | bound | finite | same for "
+                  "every tile size | ok |", "|---|---|---:|---:|---:|---|---|---|"]
+        for r in report["stability"]:
+            lines.append(f"| {r['case']} | {r['metric']} | {r['worst']:.3g} | {r['p99']:.3g} "
+                         f"| {r['bound']:.3g} | {r['finite']} | {r['tile_invariant']} | "
+                         f"{r['ok']} |")
         lines.append("")
     sc = report["scaling"]
     if sc:

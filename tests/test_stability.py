@@ -281,3 +281,12 @@ def test_t_junction_cracks_show_and_the_split_closes_them(ctx):
     assert len(cr.geometry.find_t_junctions(v, f, tolerance=0.05)) == 1
     fixed = cr.geometry.split_t_junctions(v, f, tolerance=0.05)
     assert (hits(fixed)[2:-2, 2:-2][inside] == 1).all()
+
+
+@pytest.mark.parametrize("case", cr.stability.CASES, ids=lambda c: c.__name__)
+def test_benchmark_stability_cases_hold_their_bounds(ctx, case):
+    """The stability section of the benchmark report: each case finite, the same for
+    every tile size, and within its stated bound."""
+    result = case(ctx)
+    assert result.finite and result.tile_invariant, result
+    assert result.worst <= result.bound, result
