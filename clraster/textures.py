@@ -13,6 +13,7 @@ mode deciding what lies beyond the border:
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -109,6 +110,20 @@ def build_pyramid(level0: np.ndarray, wrap: tuple[str, str], mip_filter: str
     return tuple(levels)
 
 
+def check_pyramid_memory(width: int, height: int, channels: int, name: str = "image") -> None:
+    """Refuse, with the estimate, a texture whose level 0 and pyramid (float32, about
+    4/3 of level 0, plus one level of working space) would not fit this machine."""
+    need = width * height * channels * 4 * (4 / 3 + 1)
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return
+    if need > 0.8 * physical:
+        raise MemoryError(f"{name}: a {width}x{height}x{channels} texture needs about "
+                          f"{need / 2**30:.1f} GiB for its pyramid; this machine has "
+                          f"{physical / 2**30:.1f} GiB")
+
+
 def _wrap_pair(wrap: object) -> tuple[str, str]:
     pair = (wrap, wrap) if isinstance(wrap, str) else tuple(wrap)
     if len(pair) != 2:
@@ -195,6 +210,7 @@ class Texture:
             spec = inp.spec()
             if spec.nchannels > 4:
                 raise ValueError(f"{path}: has {spec.nchannels} channels; at most 4 allowed")
+            check_pyramid_memory(spec.width, spec.height, spec.nchannels, str(path))
             integer = spec.format.basetype in (oiio.UINT8, oiio.UINT16, oiio.INT8, oiio.INT16)
             space = colorspace or ("srgb" if integer else "linear")
             levels = []
@@ -218,6 +234,7 @@ def _as_linear_image(image: object, colorspace: str) -> np.ndarray:
         arr = arr[..., None]
     if arr.ndim != 3 or not 1 <= arr.shape[2] <= 4 or arr.shape[0] < 1 or arr.shape[1] < 1:
         raise ValueError(f"image: expected shape (H, W, C) with C from 1 to 4, got {arr.shape}")
+    check_pyramid_memory(arr.shape[1], arr.shape[0], arr.shape[2])
     if arr.dtype.kind in "ui":
         arr = arr.astype(np.float32) / np.iinfo(arr.dtype).max
     elif arr.dtype.kind != "f":

@@ -61,3 +61,28 @@ def test_installed_script_runs():
                             text=True, check=False)
     assert result.returncode == 0, result.stderr
     assert "chosen:" in result.stdout
+
+
+def test_no_opencl_platform_says_how_to_install_one(monkeypatch, capsys):
+    import clraster.context as context
+
+    monkeypatch.setattr(context.cl, "get_platforms", lambda: [])
+    with pytest.raises(RuntimeError, match=r"pip install \"pyopencl\[pocl\]\""):
+        context.Context()
+    assert main(["info"]) == 1
+    assert "no OpenCL platform was found" in capsys.readouterr().err
+
+
+def test_device_selection(monkeypatch):
+    import clraster.context as context
+
+    first = context.list_devices()[0]
+    assert context.Context(0).name == f"{first.platform} / {first.name}"
+    monkeypatch.setenv("CLRASTER_DEVICE", first.name[-6:].upper())  # any case, a substring
+    assert first.name[-6:] in context.Context().name
+    monkeypatch.setenv("CLRASTER_DEVICE", "0")
+    assert context.Context().name == f"{first.platform} / {first.name}"
+    with pytest.raises(ValueError, match="no OpenCL device matches 'nonexistent-gpu'"):
+        context.Context("nonexistent-gpu")
+    with pytest.raises(ValueError, match="index 99 is out of range"):
+        context.Context(99)

@@ -290,3 +290,18 @@ def test_benchmark_stability_cases_hold_their_bounds(ctx, case):
     result = case(ctx)
     assert result.finite and result.tile_invariant, result
     assert result.worst <= result.bound, result
+
+
+def test_twelve_layers_of_overdraw_front_wins(ctx):
+    scene = cr.load_scene("configs/scenes/overdraw.toml")
+    frame = cr.render(ctx, scene, resolution=(36, 64))
+    faces_per_layer = 2 * 48 * 48
+    covered = frame.tri_id >= 0
+    assert covered.mean() > 0.5
+    assert (frame.tri_id[covered] // faces_per_layer == 11).all()  # the nearest, last layer
+
+
+def test_texture_larger_than_memory_is_refused_before_allocating():
+    huge = np.broadcast_to(np.float32(0.5), (2**20, 2**20, 4))  # a view: no memory yet
+    with pytest.raises(MemoryError, match=r"needs about .* GiB for its pyramid"):
+        cr.Texture(huge)
