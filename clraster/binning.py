@@ -72,10 +72,16 @@ class ScreenGeometry:
 def _project(pos: np.ndarray, height: int, width: int):
     """Clip-space points (..., 4) with w > 0 to fixed-point x, y (int32), depth split
     in two float32, and 1 / w (float32)."""
-    inv_w = 1.0 / pos[..., 3]
-    x = np.rint((pos[..., 0] * inv_w + 1.0) * (0.5 * width * SUBPIXEL)).astype(np.int32)
-    y = np.rint((1.0 - pos[..., 1] * inv_w) * (0.5 * height * SUBPIXEL)).astype(np.int32)
-    depth = pos[..., 2] * inv_w * 0.5 + 0.5
+    with np.errstate(all="ignore"):
+        inv_w = 1.0 / pos[..., 3]
+        sx = (pos[..., 0] * inv_w + 1.0) * (0.5 * width * SUBPIXEL)
+        sy = (1.0 - pos[..., 1] * inv_w) * (0.5 * height * SUBPIXEL)
+        depth = pos[..., 2] * inv_w * 0.5 + 0.5
+    # Clipping keeps points inside the guard band (|coordinates| < 2**25); the clamp
+    # only makes sure a point on its boundary can never cast out of the int32 range.
+    limit = 2.0**26
+    x = np.rint(np.clip(np.nan_to_num(sx), -limit, limit)).astype(np.int32)
+    y = np.rint(np.clip(np.nan_to_num(sy), -limit, limit)).astype(np.int32)
     hi = depth.astype(np.float32)
     lo = (depth - hi).astype(np.float32)
     return x, y, hi, lo, inv_w.astype(np.float32)
