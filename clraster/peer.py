@@ -50,9 +50,8 @@ def open_llvmpipe():
     return gl
 
 
-_VERTEX = """
-#version 330
-uniform mat4 view_proj;
+# The lighting model of kernels/lighting.h in GLSL, shared by both shaders.
+_LIGHTING = """
 uniform vec3 eye;
 uniform int shading;            // 0 flat, 1 Gouraud, 2 Phong
 uniform int specular_model;     // 0 none, 1 Phong, 2 Blinn-Phong
@@ -62,16 +61,6 @@ uniform vec4 light_vec[8];
 uniform vec3 light_rgb[8];
 uniform vec3 base;
 uniform vec4 coeffs;            // ambient, diffuse, specular, shininess
-in vec3 in_pos;
-in vec3 in_normal;
-in vec2 in_uv;
-in vec3 in_light_pos;           // flat: the face centroid; else the vertex
-in vec3 in_light_normal;        // flat: the face normal; else the vertex normal
-out vec3 v_pos;
-out vec3 v_normal;
-out vec2 v_uv;
-out vec3 v_front_d; out vec3 v_front_s; out vec3 v_back_d; out vec3 v_back_s;
-flat out vec3 f_d; flat out vec3 f_s;
 
 void light(vec3 p, vec3 n, out vec3 d, out vec3 s) {
     d = vec3(coeffs.x);
@@ -86,8 +75,24 @@ void light(vec3 p, vec3 n, out vec3 d, out vec3 s) {
                                       : max(dot(n, normalize(l + v)), 0.0);
         if (specular_model != 0) s += light_rgb[i] * coeffs.z * pow(x, coeffs.w);
     }
-    d *= base;
 }
+
+"""
+
+_VERTEX = """
+#version 330
+uniform mat4 view_proj;
+""" + _LIGHTING + """
+in vec3 in_pos;
+in vec3 in_normal;
+in vec2 in_uv;
+in vec3 in_light_pos;           // flat: the face centroid; else the vertex
+in vec3 in_light_normal;        // flat: the face normal; else the vertex normal
+out vec3 v_pos;
+out vec3 v_normal;
+out vec2 v_uv;
+out vec3 v_front_d; out vec3 v_front_s; out vec3 v_back_d; out vec3 v_back_s;
+flat out vec3 f_d; flat out vec3 f_s;
 
 void main() {
     gl_Position = view_proj * vec4(in_pos, 1.0);
@@ -98,24 +103,19 @@ void main() {
         vec3 n = in_light_normal;
         if (dot(n, eye - in_light_pos) < 0.0) n = -n;
         light(in_light_pos, n, f_d, f_s);
+        f_d *= base;
     } else if (shading == 1) {
         light(in_pos, in_normal, v_front_d, v_front_s);
         light(in_pos, -in_normal, v_back_d, v_back_s);
+        v_front_d *= base;
+        v_back_d *= base;
     }
 }
 """
 
 _FRAGMENT = """
 #version 330
-uniform vec3 eye;
-uniform int shading;
-uniform int specular_model;
-uniform int n_point;
-uniform int n_lights;
-uniform vec4 light_vec[8];
-uniform vec3 light_rgb[8];
-uniform vec3 base;
-uniform vec4 coeffs;
+""" + _LIGHTING + """
 uniform int textured;
 uniform sampler2D tex;
 in vec3 v_pos;
@@ -135,18 +135,8 @@ void main() {
     } else {
         vec3 n = normalize(v_normal);
         if (!gl_FrontFacing) n = -n;
-        vec3 d = vec3(coeffs.x);
-        vec3 s = vec3(0.0);
-        vec3 v = normalize(eye - v_pos);
-        for (int i = 0; i < n_lights; ++i) {
-            vec3 l = i < n_point ? normalize(light_vec[i].xyz - v_pos) : light_vec[i].xyz;
-            float ndl = dot(n, l);
-            if (ndl <= 0.0) continue;
-            d += light_rgb[i] * coeffs.y * ndl;
-            float x = specular_model == 1 ? max(dot(2.0 * ndl * n - l, v), 0.0)
-                                          : max(dot(n, normalize(l + v)), 0.0);
-            if (specular_model != 0) s += light_rgb[i] * coeffs.z * pow(x, coeffs.w);
-        }
+        vec3 d, s;
+        light(v_pos, n, d, s);
         c = albedo * base * d + s;
     }
     colour = vec4(c, 1.0);

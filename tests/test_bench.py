@@ -136,3 +136,23 @@ def test_bad_config(tmp_path):
     bad.write_text('[[scenes]]\nname = "x"\nfile = "x.toml"\ngroups = ["nope"]\n')
     with pytest.raises(ValueError, match="unknown group 'nope'"):
         bench.load_config(bad, quick=False)
+
+
+@pytest.mark.parametrize(("name", "shading"), [("spot", "phong"), ("highlight", "gouraud"),
+                                               ("spot", "flat")])
+def test_llvmpipe_renders_the_same_scene(ctx, name, shading):
+    """The peer draws what clraster draws: same camera, lights, materials, shading."""
+    from clraster import load_scene, metrics, render
+
+    try:
+        gl = peer.open_llvmpipe()
+    except peer.PeerUnavailable as exc:  # then the benchmark reports it, as tested above
+        assert "apt-get install" in str(exc)
+        return
+    scene = load_scene(ROOT / "configs" / "scenes" / f"{name}.toml")
+    theirs = peer.LlvmpipeRenderer(gl, scene, resolution=(45, 80), shading=shading).render()
+    ours = render(ctx, scene, resolution=(45, 80), shading=shading).color
+    # Both rasterize with 8 sub-pixel bits and light in float32; only edge pixels whose
+    # centre lies within rounding of an edge can differ.
+    assert metrics.rmse(theirs, ours) < 1e-2
+    assert np.median(np.abs(theirs - ours)) < 1e-5
