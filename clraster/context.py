@@ -189,13 +189,3 @@ class Context:
     def __repr__(self) -> str:
         return f"Context({self.name!r})"
 
-
-_default: Context | None = None
-
-
-def default_context() -> Context:
-    """A process-wide Context, made on first use (for the CLI and quick scripts)."""
-    global _default
-    if _default is None:
-        _default = Context()
-    return _default

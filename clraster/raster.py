@@ -12,7 +12,6 @@ from . import validate
 from .binning import (
     CULL_MODES,
     RASTER_TRI_DTYPE,
-    TileBins,
     bin_triangles,
     screen_geometry,
 )
@@ -47,8 +46,6 @@ class DeviceFragments:
     tri_id: cl.Buffer
     bary: cl.Buffer
     depth: cl.Buffer
-    bins: TileBins
-    n_setup: int
     timings: dict[str, float] = field(default_factory=dict)
 
     def read(self, ctx: Context) -> Fragments:
@@ -160,5 +157,5 @@ def rasterize_to_device(ctx: Context, pos: np.ndarray, tris: np.ndarray, height:
     q.finish()
     timings["raster"] = time.perf_counter() - t
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
-                           depth=out_depth, bins=bins, n_setup=n_faces, timings=timings)
+                           depth=out_depth, timings=timings)
 
