@@ -70,20 +70,20 @@ inline float2 reduce_st(const float2 st, const int4 tex)
     return (float2)(reduce_coord(st.x, tex.z), reduce_coord(st.y, tex.w));
 }
 
-/* Bilinear in one level at coordinates already folded by reduce_st. */
+/* Bilinear in one level at coordinates already folded by reduce_st. Each of the two
+ * columns and two rows is wrapped once, not once per tap. */
 inline float4 bilinear_folded(__global const float4 *texels, const int4 level, const int4 tex,
                               const float2 folded)
 {
-    const float x = folded.x * level.y - 0.5f;
-    const float y = folded.y * level.z - 0.5f;
+    const float x = folded.x * (float)level.y - 0.5f;
+    const float y = folded.y * (float)level.z - 0.5f;
     const float fx0 = floor(x), fy0 = floor(y);
     const int x0 = (int)fx0, y0 = (int)fy0;
     const float ax = x - fx0, ay = y - fy0;
-    const float4 top = mix(fetch_texel(texels, level, tex, x0, y0),
-                           fetch_texel(texels, level, tex, x0 + 1, y0), ax);
-    const float4 bottom = mix(fetch_texel(texels, level, tex, x0, y0 + 1),
-                              fetch_texel(texels, level, tex, x0 + 1, y0 + 1), ax);
-    return mix(top, bottom, ay);
+    const int c0 = wrap_texel(x0, level.y, tex.z), c1 = wrap_texel(x0 + 1, level.y, tex.z);
+    __global const float4 *r0 = texels + level.x + wrap_texel(y0, level.z, tex.w) * level.y;
+    __global const float4 *r1 = texels + level.x + wrap_texel(y0 + 1, level.z, tex.w) * level.y;
+    return mix(mix(r0[c0], r0[c1], ax), mix(r1[c0], r1[c1], ax), ay);
 }
 
 inline float4 sample_bilinear(__global const float4 *texels, const int4 level, const int4 tex,
