@@ -20,9 +20,14 @@ typedef struct {
 } Lit;
 
 /* x ** y for x in [0, 1], y >= 0, as exp2(y log2 x): several times faster than pow
- * on PoCL (whose pow handles every sign and special case). x ** 0 is 1. */
+ * on PoCL (whose pow handles every sign and special case). x ** 0 is 1. Since
+ * ln x <= x - 1, x ** y <= exp(-y (1 - x)): past y (1 - x) > 17 the result is below
+ * 5e-8, under a float32 step of any visible colour, and is returned as 0 without
+ * the two transcendental calls (most pixels, away from the highlight). */
 inline float spec_pow(const float x, const float y)
 {
+    if (y * (1.0f - x) > 17.0f)
+        return 0.0f;
     return x > 0.0f ? exp2(y * log2(x)) : (y == 0.0f ? 1.0f : 0.0f);
 }
 
