@@ -147,16 +147,16 @@ __kernel void raster_tiles_serial(__global const int *tiles,
         const long a0 = r->a[0], a1 = r->a[1], a2 = r->a[2];
         const int tl = r->top_left;
         const long t0 = -(long)(tl & 1), t1 = -(long)((tl >> 1) & 1), t2 = -(long)((tl >> 2) & 1);
+        const long s0 = a0 * SUBPIXEL, s1 = a1 * SUBPIXEL, s2 = a2 * SUBPIXEL;
         for (int py = by0; py <= by1; ++py) {
             const long fy = (long)py * SUBPIXEL + HALF_PIXEL;
             const long fx0 = (long)bx0 * SUBPIXEL + HALF_PIXEL;
-            const long r0 = a0 * fx0 + r->b[0] * fy + r->c[0];
-            const long r1 = a1 * fx0 + r->b[1] * fy + r->c[1];
-            const long r2 = a2 * fx0 + r->b[2] * fy + r->c[2];
+            long e0 = a0 * fx0 + r->b[0] * fy + r->c[0];
+            long e1 = a1 * fx0 + r->b[1] * fy + r->c[1];
+            long e2 = a2 * fx0 + r->b[2] * fy + r->c[2];
             const int row = (py - y0) * TILE_SIZE - x0;
-            for (int px = bx0; px <= bx1; ++px) {
-                const long step = (long)(px - bx0) * SUBPIXEL;
-                const long e0 = r0 + a0 * step, e1 = r1 + a1 * step, e2 = r2 + a2 * step;
+            /* one pixel to the right adds a * 256 to each edge function: exact */
+            for (int px = bx0; px <= bx1; ++px, e0 += s0, e1 += s1, e2 += s2) {
                 /* inside: e > 0, or e == 0 on an owning edge (e > -bit) */
                 if (e0 > t0 && e1 > t1 && e2 > t2) {
                     const float z = tri_depth(r, e1, e2);
