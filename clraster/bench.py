@@ -93,6 +93,7 @@ class Settings:
     groups: dict[str, tuple[Variant, ...]]
     peer_resolution: tuple[int, int]
     peer_scenes: tuple[dict, ...]
+    peer_runs: int
     scaling: dict
     config_dir: Path
 
@@ -134,7 +135,9 @@ def load_config(path: str | Path, quick: bool) -> Settings:
         scenes=tuple(scenes), groups=groups,
         peer_resolution=_hw(q.get("peer_resolution", peer.get("resolution", [1920, 1080])),
                             "peer.resolution"),
-        peer_scenes=tuple(peer_scenes), scaling=scaling, config_dir=path.parent)
+        peer_scenes=tuple(peer_scenes),
+        peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
+        scaling=scaling, config_dir=path.parent)
 
 
 # ---------------------------------------------------------------------------------
@@ -398,9 +401,9 @@ def _peer_section(ctx, gl, settings: Settings, progress_bars: bool) -> list[dict
             renderer.render()
         frame = render(ctx, scene, **kwargs)  # warm-up
         ours, theirs = [], []
-        with tqdm(total=settings.runs, desc=f"peer: {ps['name']}", disable=not progress_bars,
-                  file=sys.stderr) as bar:
-            for _ in range(settings.runs):
+        with tqdm(total=settings.peer_runs, desc=f"peer: {ps['name']}",
+                  disable=not progress_bars, file=sys.stderr) as bar:
+            for _ in range(settings.peer_runs):
                 start = time.perf_counter()
                 frame = render(ctx, scene, **kwargs)
                 ours.append(time.perf_counter() - start)
@@ -640,8 +643,9 @@ def markdown(report: dict) -> str:
     if rows:
         pw, ph = rows[0]["resolution"]
         lines += [f"## clraster and llvmpipe at {pw}x{ph}", "",
-                  "Both with the same threads, read-back included; ratio = llvmpipe time / "
-                  "clraster time (above 1: clraster is faster).", "",
+                  "Both with the same threads, read-back included, their frames alternating; "
+                  "medians; ratio = llvmpipe time / clraster time (above 1: clraster is "
+                  "faster).", "",
                   "| scene | triangles | clraster ms | llvmpipe ms | ratio "
                   "| clraster stages (ms) |",
                   "|---|---:|---:|---:|---:|---|"]
