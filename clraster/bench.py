@@ -355,7 +355,11 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
                                       ).max() < 1e-5)})
         entry = {"scene": sc["name"], "file": sc["file"], "rows": rows}
         if gl is not None:
-            renderer = LlvmpipeRenderer(gl, base, resolution=(h, w), shading="phong")
+            textured = [m.material for m in base.meshes if m.material.texture is not None]
+            peer_filter = textured[0].filter if textured else "trilinear"
+            renderer = LlvmpipeRenderer(gl, base, resolution=(h, w), shading="phong",
+                                        filter=peer_filter,
+                                        max_aniso=textured[0].max_aniso if textured else 16)
             with tqdm(total=settings.runs + 1, desc=f"{sc['name']}: llvmpipe",
                       disable=not progress_bars, file=sys.stderr) as bar:
                 p = _time_peer(renderer, settings.runs, bar)
@@ -621,8 +625,8 @@ def markdown(report: dict) -> str:
                 f"{_fmt(r.get('flip'), 4)} | {stages} | {links} |")
         if "llvmpipe" in entry:
             p = entry["llvmpipe"]
-            lines += ["", f"llvmpipe (Phong, trilinear where textured, per-vertex coordinates "
-                      f"for per-pixel mappings): {_fmt(p['median_ms'])} ms "
+            lines += ["", f"llvmpipe (Phong, the scene's own texture filter, per-vertex "
+                      f"coordinates for per-pixel mappings): {_fmt(p['median_ms'])} ms "
                       f"({_fmt(p['min_ms'])}-{_fmt(p['max_ms'])}), RMSE {_fmt(p['rmse'], 5)}, "
                       f"PSNR {_fmt(p['psnr'], 1)} dB; llvmpipe / clraster default frame time: "
                       f"**{_fmt(p['ratio'])}** ([png]({p['images']['png']}))."]
