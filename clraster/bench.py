@@ -650,13 +650,20 @@ def markdown(report: dict) -> str:
                   "Both with the same threads, read-back included, their frames alternating; "
                   "medians; ratio = llvmpipe time / clraster time (above 1: clraster is "
                   "faster).", "",
-                  "| scene | triangles | clraster ms | llvmpipe ms | ratio "
-                  "| clraster stages (ms) |",
-                  "|---|---:|---:|---:|---:|---|"]
+                  "The aim beyond 1 is 2: `of 2x` says how far each scene is from it, and the "
+                  "largest stage says what limits it.", "",
+                  "| scene | triangles | clraster ms | llvmpipe ms | ratio | of 2x | largest "
+                  "stage | clraster stages (ms) |",
+                  "|---|---:|---:|---:|---:|---:|---|---|"]
         for r in rows:
             stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
+            top = max(r["stages_ms"], key=r["stages_ms"].get)
+            share = r["stages_ms"][top] / max(sum(r["stages_ms"].values()), 1e-9)
+            ratio = r.get("ratio")
             lines.append(f"| {r['scene']} | {r['triangles']} | {_fmt(r['ours_ms'])} | "
-                         f"{_fmt(r.get('llvmpipe_ms'))} | {_fmt(r.get('ratio'))} | {stages} |")
+                         f"{_fmt(r.get('llvmpipe_ms'))} | {_fmt(ratio)} | "
+                         f"{_fmt(ratio / 2 if ratio else None)} | {top} ({share:.0%}) | "
+                         f"{stages} |")
         lines.append("")
     if report.get("stability"):
         lines += ["## Stability", "",
