@@ -114,7 +114,6 @@ def load_config(path: str | Path, quick: bool) -> Settings:
               for name, g in doc.get("groups", {}).items()}
     scenes = [sc for sc in doc.get("scenes", []) if not q or sc["name"] in q.get("scenes", [])]
     for sc in scenes:
-        sc = sc
         if q:
             sc["groups"] = [g for g in sc["groups"] if g in q.get("groups", sc["groups"])]
         for g in sc["groups"]:

@@ -103,7 +103,9 @@ def _candidate_region(v: np.ndarray, height: int, width: int) -> tuple[slice, sl
     ndc = v[:, :2] / v[:, 3:4]
     x0, x1 = (ndc[:, 0].min() + 1) * 0.5 * width, (ndc[:, 0].max() + 1) * 0.5 * width
     y0, y1 = (1 - ndc[:, 1].max()) * 0.5 * height, (1 - ndc[:, 1].min()) * 0.5 * height
-    clamp = lambda a, n: int(min(max(a, 0), n))  # noqa: E731
+    def clamp(a: float, n: int) -> int:
+        return int(min(max(a, 0), n))
+
     return (slice(clamp(math.floor(y0 - 1), height), clamp(math.ceil(y1 + 1), height)),
             slice(clamp(math.floor(x0 - 1), width), clamp(math.ceil(x1 + 1), width)))
 
