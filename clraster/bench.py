@@ -536,30 +536,32 @@ def _scaling_chart(out: Path, result: dict) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
-    tri = result["triangles"]
-    ax = axes[0]
-    ax.plot([r["triangles"] for r in tri], [r["ours_ms"] for r in tri], "o-", label="clraster")
-    if tri and tri[0]["llvmpipe_ms"]:
-        ax.plot([r["triangles"] for r in tri], [r["llvmpipe_ms"] for r in tri], "s-",
-                label="llvmpipe")
-    ax.set(xscale="log", yscale="log", xlabel="triangles (icosphere), 1280x720",
-           ylabel="frame time (ms)", title="time against triangles")
-    res = result["resolution"]
-    ax = axes[1]
+    fig, axes = plt.subplots(2, 3, figsize=(14, 8))
+    tri, res, tiles = result["triangles"], result["resolution"], result["tile_size"]
+    n = [r["triangles"] for r in tri]
     px = [r["resolution"][0] * r["resolution"][1] for r in res]
-    ax.plot(px, [r["ours_ms"] for r in res], "o-", label="clraster")
-    if res and res[0]["llvmpipe_ms"]:
-        ax.plot(px, [r["llvmpipe_ms"] for r in res], "s-", label="llvmpipe")
-    ax.set(xscale="log", yscale="log", xlabel="pixels (spot)", ylabel="frame time (ms)",
-           title="time against resolution")
-    tiles = result["tile_size"]
-    ax = axes[2]
+    panels = [
+        (axes[0, 0], n, tri, "ms", "triangles (icosphere), 1280x720", "frame time (ms)",
+         "time against triangles"),
+        (axes[1, 0], n, tri, "mtris", "triangles (icosphere), 1280x720", "Mtriangles/s",
+         "throughput against triangles"),
+        (axes[0, 1], px, res, "ms", "pixels (spot)", "frame time (ms)",
+         "time against resolution"),
+        (axes[1, 1], px, res, "mpix", "pixels (spot)", "Mpixels/s",
+         "throughput against resolution"),
+    ]
+    for ax, x, rows, quantity, xlabel, ylabel, title in panels:
+        ax.plot(x, [r[f"ours_{quantity}"] for r in rows], "o-", label="clraster")
+        if rows and rows[0][f"llvmpipe_{quantity}"]:
+            ax.plot(x, [r[f"llvmpipe_{quantity}"] for r in rows], "s-", label="llvmpipe")
+        ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel, title=title)
+    ax = axes[0, 2]
     ax.plot([r["tile_size"] for r in tiles], [r["ours_ms"] for r in tiles], "o-",
             label="clraster")
     ax.set(xscale="log", xlabel="tile size (px), spot 1920x1080", ylabel="frame time (ms)",
            title="time against tile size")
-    for ax in axes:
+    axes[1, 2].axis("off")
+    for ax in axes.flat[:5]:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
