@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -92,11 +93,12 @@ class SceneBuffers:
         self._device: dict[str, cl.Buffer] = {}
         self.uploads: list[str] = []
 
-    def device(self, name: str, array: np.ndarray | None = None) -> cl.Buffer:
-        """The device copy of arrays.<name> (or of `array`, cached under `name`)."""
+    def device(self, name: str, make: Callable[[], np.ndarray] | None = None) -> cl.Buffer:
+        """The device copy of arrays.<name>, or of what `make()` returns, cached under
+        `name` (make runs only the first time: derived arrays cost nothing later)."""
         buf = self._device.get(name)
         if buf is None:
-            data = getattr(self.arrays, name) if array is None else array
+            data = getattr(self.arrays, name) if make is None else make()
             buf = self.ctx.upload(np.ascontiguousarray(data))
             self._device[name] = buf
             self.uploads.append(name)
@@ -226,7 +228,7 @@ def _shade(ctx: Context, scene: Scene, buffers: SceneBuffers, frags: DeviceFragm
     lights = ctx.upload(light_rows(scene))
     materials = buffers.device("materials")
     dev = buffers.device
-    placeholder = dev("placeholder", np.zeros(1, f32))
+    placeholder = dev("placeholder", lambda: np.zeros(1, f32))
     textured = key.textured or key.ubershader
     lit_floats = 6 if textured else 3
     both_sides = key.lit_sides == 3
@@ -242,16 +244,20 @@ def _shade(ctx: Context, scene: Scene, buffers: SceneBuffers, frags: DeviceFragm
     positions = normals = lit = placeholder
     n_faces, n_verts = len(arrays.faces), len(arrays.positions)
     if key.shading == "flat":
-        tri = arrays.positions[arrays.faces]
         lit = ctx.buffer(4 * lit_floats * n_faces)
-        # Light the side the eye sees (only that side of a face can be visible).
-        face_n, _ = geometry.unit_vectors(geometry.face_normals(arrays.positions, arrays.faces))
-        light_points(dev("centroids", tri.mean(axis=1).astype(f32)),
-                     dev("face_normals", face_n.astype(f32)), dev("face_material"),
+
+        def face_normals() -> np.ndarray:
+            n, _ = geometry.unit_vectors(geometry.face_normals(arrays.positions, arrays.faces))
+            return n.astype(f32)
+
+        # Lit on the side the eye sees (only that side of a face can be visible).
+        light_points(dev("centroids", lambda: arrays.positions[arrays.faces].mean(axis=1)
+                         .astype(f32)),
+                     dev("face_normals", face_normals), dev("face_material"),
                      n_faces, lit, 1, 0, 1.0, True)
     else:
-        positions = dev("positions_f32", arrays.positions.astype(f32))
-        normals = dev("normals_f32", arrays.normals.astype(f32))
+        positions = dev("positions_f32", lambda: arrays.positions.astype(f32))
+        normals = dev("normals_f32", lambda: arrays.normals.astype(f32))
         if key.shading == "gouraud":
             stride = 2 if both_sides else 1
             lit = ctx.buffer(4 * lit_floats * stride * n_verts)
@@ -261,20 +267,19 @@ def _shade(ctx: Context, scene: Scene, buffers: SceneBuffers, frags: DeviceFragm
                                  stride, side - 1 if both_sides else 0, sign, False)
 
     if key.textured:
-        texturing = [dev("texels", arrays.atlas.texels), dev("levels", arrays.atlas.levels),
-                     dev("textures", arrays.atlas.textures), dev("material_texture"),
+        atlas = arrays.atlas
+        texturing = [dev("texels", lambda: atlas.texels), dev("levels", lambda: atlas.levels),
+                     dev("textures", lambda: atlas.textures), dev("material_texture"),
                      dev("material_sampling"), dev("uv"),
                      dev("obj_positions") if arrays.obj_positions is not None else placeholder,
                      dev("obj_normals") if arrays.obj_normals is not None else placeholder,
                      ctx.upload(clip.astype(f32)),
                      ctx.upload(mapping_rows_for_eye(scene, arrays)), dev("mapping_kinds")]
     else:
-        texturing = [placeholder] * 8 + [ctx.upload(clip.astype(f32))] if key.ubershader \
-            else [placeholder] * 11
-        texturing += [placeholder] * (11 - len(texturing))
-        if key.ubershader:  # every material untextured: a table saying so
-            texturing[3] = dev("no_texture", np.tile(np.array([-1, 0, -1, 0], np.int32),
-                                                     (len(arrays.materials), 1)))
+        texturing = [placeholder] * 11
+        if key.ubershader:  # its texture code runs only for materials this table marks
+            texturing[3] = dev("no_texture", lambda: np.tile(
+                np.array([-1, 0, -1, 0], np.int32), (len(arrays.materials), 1)))
     n_pixels = frags.height * frags.width
     out = ctx.buffer(16 * n_pixels)
     shade_pixels = ctx.kernel("shade.cl", options, "shade_pixels")
