@@ -121,6 +121,8 @@ class Context:
         self.queue = cl.CommandQueue(self.cl_context)
         self._programs: dict[tuple[str, tuple[str, ...]], cl.Program] = {}
         self._kernels: dict[tuple[str, tuple[str, ...], str], cl.Kernel] = {}
+        # render.scene_buffers keeps each scene's arrays and device copies here.
+        self.scene_cache: dict = {}
         self.builds: list[BuildRecord] = []
 
     @property

@@ -143,9 +143,6 @@ void main() {
 }
 """
 
-_WRAP = {"repeat": 0x2901, "clamp": 0x812F, "mirror": 0x8370}  # GL_REPEAT, CLAMP_TO_EDGE...
-
-
 class LlvmpipeRenderer:
     """One scene on llvmpipe. Geometry, textures and shaders are uploaded once; each
     `render` sets the camera, draws, and reads the frame back into numpy."""
@@ -210,7 +207,6 @@ class LlvmpipeRenderer:
                 level0 = material.texture.levels[0]
                 rgba = as_rgba(level0.reshape(-1, level0.shape[2]))
                 texture = gl.texture(level0.shape[1::-1], 4, rgba.tobytes(), dtype="f4")
-                texture.repeat_x = texture.repeat_y = True
                 texture.build_mipmaps()
                 nearest = filter in ("nearest", "nearest_mip")
                 mips = filter in ("nearest_mip", "bilinear_mip", "trilinear", "aniso")
@@ -221,6 +217,7 @@ class LlvmpipeRenderer:
                 texture.filter = (minf[("nearest" if nearest else "linear", mips)],
                                   moderngl.NEAREST if nearest else moderngl.LINEAR)
                 texture.anisotropy = max_aniso if filter == "aniso" else 1.0
+                # moderngl offers repeat or clamp per axis: "mirror" is clamped here.
                 wrap_s, wrap_t = material.texture.wrap
                 texture.repeat_x = wrap_s == "repeat"
                 texture.repeat_y = wrap_t == "repeat"

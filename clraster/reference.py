@@ -24,7 +24,7 @@ from . import geometry
 from .assemble import FrameArrays, assemble, light_rows, variant_for
 from .mapping import map_points
 from .scene import Scene
-from .textures import Texture, wrap_index
+from .textures import Texture, as_rgba, wrap_index
 
 
 @dataclass(frozen=True)
@@ -189,8 +189,6 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
 
 def bilinear(texture: Texture, st: np.ndarray) -> np.ndarray:
     """Level 0 of `texture` at (K, 2) points, bilinear, with its wrap modes; (K, 4)."""
-    from .textures import as_rgba
-
     level = texture.levels[0].astype(np.float64)
     h, w = level.shape[:2]
     x = st[:, 0] * w - 0.5

@@ -126,7 +126,7 @@ def scene_buffers(ctx: Context, scene: Scene, key: VariantKey, filter: str | Non
                   ) -> tuple[SceneBuffers, bool]:
     """The cached SceneBuffers of these meshes for this variant, or new ones; and
     whether they came from the cache."""
-    cache: dict = ctx.__dict__.setdefault("_scene_cache", {})
+    cache = ctx.scene_cache
     ident = (tuple(id(m) for m in scene.meshes), static_key(scene, key, filter))
     entry = cache.get(ident)
     if entry is not None and all(a is b for a, b in zip(entry.meshes, scene.meshes)):
