@@ -3,12 +3,11 @@
 python bench/filters_vs_oiio.py   (from the repo root)
 
 The footprints, the ground truth and the OpenImageIO lookup are the ones
-tests/test_textures.py asserts on; this prints the figures."""
+tests/test_frame_sample.py asserts on; this prints the figures."""
 
 from __future__ import annotations
 
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -17,19 +16,18 @@ import numpy as np
 import OpenImageIO as oiio
 
 import clraster as cr
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-import test_textures as T  # the test module holds the shared helpers
+from clraster.bench.filters import grazing_footprints, ground_truth, oiio_lookup
+from clraster.modes import FILTERS
 
 
 def main() -> None:
     ctx = cr.Context()
     img = cr.textures.checkerboard(256, 16)
-    st, dx, dy = T.grazing_footprints()
-    truth = T.ground_truth(img, ("repeat", "repeat"), st, dx, dy)
+    st, dx, dy = grazing_footprints()
+    truth = ground_truth(img, ("repeat", "repeat"), st, dx, dy)
     tex = cr.Texture(img)
     print(f"{len(st)} grazing footprints, 256x256 checkerboard, RMSE against ground truth")
-    for f in cr.textures.FILTERS:
+    for f in FILTERS:
         out = cr.sample(ctx, tex, st, dx, dy, filter=f)
         times = []
         for _ in range(5):
@@ -44,7 +42,7 @@ def main() -> None:
     oiio.ImageBufAlgo.make_texture(oiio.MakeTxTexture, str(src), str(tx), oiio.ImageSpec())
     for name, mode in (("bilinear", oiio.MipMode.NoMIP), ("trilinear", oiio.MipMode.Trilinear),
                        ("aniso", oiio.MipMode.Aniso)):
-        theirs = T._oiio_lookup(tx, st, dx, dy, ("repeat", "repeat"), oiio.InterpMode.Bilinear,
+        theirs = oiio_lookup(tx, st, dx, dy, ("repeat", "repeat"), oiio.InterpMode.Bilinear,
                                 mode, 3)
         print(f"OpenImageIO {name:10s} RMSE {np.sqrt(((theirs - truth) ** 2).mean()):.5f}")
 

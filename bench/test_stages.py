@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 import clraster as cr
-from clraster import geometry
-from clraster.binning import screen_geometry
-from clraster.raster import rasterize_to_device
-from clraster.render import scene_buffers, variant_for
+from clraster.frame.assemble import scene_buffers
+from clraster.frame.clip import screen_geometry
+from clraster.frame.clock import StageClock
+from clraster.frame.raster import rasterize_to_device
+from clraster.frame.variant import variant_for
+from clraster.frame.vertex import run_vertex
 
 RES = (1080, 1920)
 SCENES = ["spot_textured", "bunny", "grazing_plane"]
@@ -18,23 +20,22 @@ SCENES = ["spot_textured", "bunny", "grazing_plane"]
 def prepared(ctx, name):
     scene = cr.load_scene(f"configs/scenes/{name}.toml")
     frame = cr.render(ctx, scene, resolution=RES)   # builds, caches
-    buffers, _ = scene_buffers(ctx, scene, frame.variant, None)
-    clip = geometry.to_clip(buffers.arrays.positions, scene.camera.view_proj(RES[1] / RES[0]))
-    return scene, frame.variant, buffers.arrays, clip
+    buffers, _ = scene_buffers(ctx, scene, frame.variant)
+    clip = run_vertex(scene, buffers.arrays, RES[1] / RES[0]).clip
+    return scene, frame.variant, buffers.arrays.flat, clip
 
 
 @pytest.mark.parametrize("name", SCENES)
 def test_project_cull_clip(benchmark, ctx, name):
-    _, _, arrays, clip = prepared(ctx, name)
-    benchmark(screen_geometry, clip, arrays.faces, *RES)
+    _, _, flat, clip = prepared(ctx, name)
+    benchmark(screen_geometry, clip, flat.faces, *RES)
 
 
 @pytest.mark.parametrize("name", SCENES)
 def test_setup_bin_raster(benchmark, ctx, name):
     """Host projection, device setup, host binning and the raster kernel together."""
-    _, key, arrays, clip = prepared(ctx, name)
-    benchmark(rasterize_to_device, ctx, clip, arrays.faces, *RES, tile_size=16, cull="none",
-              options=key.raster_options())
+    _, key, flat, clip = prepared(ctx, name)
+    benchmark(rasterize_to_device, ctx, clip, flat.faces, *RES, key.raster, StageClock())
 
 
 @pytest.mark.parametrize("name", SCENES)

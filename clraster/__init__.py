@@ -1,18 +1,20 @@
 """clraster: an OpenCL tiled rasterizer with flat, Gouraud and Phong shading."""
 
-from . import meshes, stability
 from .context import Context, list_devices
-from .geometry import VertexNormals, vertex_normals
-from .mapping import Mapping
-from .meshes import MeshData, load_mesh
-from .raster import Fragments, rasterize
-from .render import Frame, render
-from .scene import Camera, Light, Material, Mesh, Scene, load_scene
-from .textures import Texture, sample
-from .variant import VariantKey
+from .frame.raster import Fragments, rasterize
+from .frame.render import Frame, render
+from .frame.sample import sample
+from .frame.variant import VariantKey
+from .scene import meshes, textures
+from .scene.mapping import Mapping
+from .scene.meshes import MeshData, load_mesh
+from .scene.model import Camera, Light, Material, Mesh, Scene
+from .scene.normals import VertexNormals, vertex_normals
+from .scene.textures import Texture
+from .scene.toml import load_scene
 
 __all__ = [
     "Camera", "Context", "Fragments", "Frame", "Light", "Mapping", "Material", "Mesh",
     "MeshData", "Scene", "Texture", "VariantKey", "VertexNormals", "list_devices", "load_mesh",
-    "load_scene", "meshes", "rasterize", "render", "sample", "stability", "vertex_normals",
+    "load_scene", "meshes", "rasterize", "render", "sample", "textures", "vertex_normals",
 ]

@@ -9,14 +9,12 @@ import time
 from pathlib import Path
 
 from . import validate
-from .binning import CULL_MODES
 from .context import Context, list_devices
-from .geometry import find_t_junctions
+from .frame.render import render
 from .io import FORMATS
-from .render import render
-from .scene import load_scene
-from .textures import FILTERS
-from .variant import INTERPOLATIONS, SHADINGS, SPECULAR_MODELS
+from .modes import CULL_MODES, FILTERS, INTERPOLATIONS, SHADINGS, SPECULAR_MODELS
+from .scene.normals import find_t_junctions
+from .scene.toml import load_scene
 
 
 def _resolution(text: str) -> tuple[int, int]:
@@ -92,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from . import bench
+    from .bench import run as bench
 
     for module in ("matplotlib", "tqdm"):
         try:

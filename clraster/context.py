@@ -1,11 +1,15 @@
-"""OpenCL device selection and the per-context cache of built kernel programs."""
+"""OpenCL device selection, the per-context cache of built kernel programs, and kernel
+launches from named argument records."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pyopencl as cl
@@ -87,6 +91,35 @@ def _pick_device(selector: str | int | None) -> cl.Device:
 
 
 @dataclass(frozen=True)
+class KernelArgs:
+    """Base of a kernel's argument record: a frozen dataclass whose fields are, in
+    order and by name, the kernel's parameters (a test checks both against the kernel
+    source). A buffer field left None is passed as the context's one-element
+    placeholder: an argument the variant does not use."""
+
+    kernel_file: ClassVar[str]
+    kernel_name: ClassVar[str]
+
+    def values(self) -> list:
+        return [getattr(self, f.name) for f in dataclasses.fields(self)]
+
+
+# Every argument record class, for the test that checks them against the kernels.
+KERNEL_RECORDS: list[type[KernelArgs]] = []
+
+
+def kernel_args(kernel_file: str, kernel_name: str) -> Callable[[type], type[KernelArgs]]:
+    """Class decorator: `cls` (a KernelArgs subclass) becomes the frozen argument
+    record of kernel `kernel_name` in kernels/<kernel_file>."""
+    def register(cls: type) -> type[KernelArgs]:
+        record = dataclass(frozen=True, kw_only=True)(cls)
+        record.kernel_file, record.kernel_name = kernel_file, kernel_name
+        KERNEL_RECORDS.append(record)
+        return record
+    return register
+
+
+@dataclass(frozen=True)
 class BuildRecord:
     """How one program came to be: its options, the seconds the build call took, and
     where the binary came from: "compiled", "pyopencl cache" or "driver cache" (PoCL's
@@ -124,6 +157,7 @@ class Context:
         # render.scene_buffers keeps each scene's arrays and device copies here.
         self.scene_cache: dict = {}
         self.builds: list[BuildRecord] = []
+        self._placeholder: cl.Buffer | None = None
 
     @property
     def name(self) -> str:
@@ -168,6 +202,20 @@ class Context:
             kernel = cl.Kernel(self.program(kernel_file, options), name)
             self._kernels[key] = kernel
         return kernel
+
+    def launch(self, args: KernelArgs, options: tuple[str, ...], global_size: tuple[int, ...],
+               local_size: tuple[int, ...] | None = None) -> cl.Event:
+        """Enqueue the kernel of `args` (built with `options`) over `global_size`."""
+        kernel = self.kernel(args.kernel_file, options, args.kernel_name)
+        values = [self.placeholder if v is None else v for v in args.values()]
+        return kernel(self.queue, global_size, local_size, *values)
+
+    @property
+    def placeholder(self) -> cl.Buffer:
+        """A one-element buffer passed for buffer arguments a variant does not read."""
+        if self._placeholder is None:
+            self._placeholder = self.upload(np.zeros(4, np.float32))
+        return self._placeholder
 
     def upload(self, array: np.ndarray) -> cl.Buffer:
         """A read-only device copy of `array`."""

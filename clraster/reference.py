@@ -6,7 +6,11 @@ rasterization (Olano and Greer 1997): with V the 3x3 matrix of the vertices' cli
 (x, y, w), the sample's direction p = (x_ndc, y_ndc, 1) gives beta = V^-1 p, which is
 positive for all three vertices exactly when the sample sees the triangle in front of
 the eye; beta / sum(beta) are the perspective-correct weights and 1 / sum(beta) the
-w there. Near and far are tested per sample on the interpolated depth. Shading is the
+w there. Near and far are tested per sample on the interpolated depth.
+
+It imports only scene/: the meshes reach it through scene/flatten.py, the one place
+that places them in the world (shared because it defines what the scene is, not how
+it is drawn); clip space, visibility, lighting and texturing are its own. Shading is the
 lighting model of kernels/lighting.h, written again in numpy. Textures are point
 sampled per sample with bilinear reconstruction of level 0 (no pyramid): with many
 samples per pixel that is the pixel's true average, the ground truth every filter
@@ -20,11 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import geometry
-from .assemble import FrameArrays, assemble, light_rows, variant_for
-from .mapping import map_points
-from .scene import Scene
-from .textures import Texture, as_rgba, wrap_index
+from .scene.flatten import FlatScene, flatten
+from .scene.mapping import map_points
+from .scene.model import Light, Scene
+from .scene.normals import unit_vectors
+from .scene.textures import Texture, as_rgba, wrap_index
 
 
 @dataclass(frozen=True)
@@ -43,7 +47,7 @@ def sample_grid(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     return np.meshgrid(x, y)
 
 
-def rasterize(pos: np.ndarray, tris: np.ndarray, resolution: tuple[int, int],
+def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
               cull: str = "none", rows: tuple[int, int] | None = None) -> ReferenceFragments:
     """Visibility at every pixel centre, nearest depth first, ties to the earlier triangle.
 
@@ -52,14 +56,14 @@ def rasterize(pos: np.ndarray, tris: np.ndarray, resolution: tuple[int, int],
     full_height, width = resolution
     first, last = rows if rows is not None else (0, full_height)
     height = last - first
-    pos = np.asarray(pos, dtype=np.float64)
+    clip = np.asarray(clip, dtype=np.float64)
     sx, sy = sample_grid(full_height, width)
     sx, sy = sx[first:last], sy[first:last]
     tri_id = np.full((height, width), -1, np.int64)
     bary = np.zeros((height, width, 2))
     depth = np.full((height, width), np.inf)
-    for t, face in enumerate(np.asarray(tris)):
-        v = pos[face]                       # (3, 4)
+    for t, face in enumerate(np.asarray(faces)):
+        v = clip[face]                       # (3, 4)
         m = v[:, [0, 1, 3]].T               # columns: vertices; rows: x, y, w
         det = np.linalg.det(m)
         if det == 0 or not np.isfinite(det):
@@ -110,30 +114,28 @@ def _candidate_region(v: np.ndarray, height: int, width: int) -> tuple[slice, sl
             slice(clamp(math.floor(x0 - 1), width), clamp(math.ceil(x1 + 1), width)))
 
 
-def light(points: np.ndarray, normals: np.ndarray, eye: np.ndarray, material: np.ndarray,
-          lights: np.ndarray, n_point: int, specular: str) -> tuple[np.ndarray, np.ndarray]:
-    """The lighting model (lighting.h) for K points; material (K, 8) rows.
+def light(points: np.ndarray, normals: np.ndarray, eye: np.ndarray, materials: Materials,
+          lights: tuple[Light, ...], specular_model: str) -> tuple[np.ndarray, np.ndarray]:
+    """The lighting model (kernels/lighting.h) for K points, each with its material.
 
     Returns the two terms (K, 3) of colour = texture * first + second.
     """
-    base = material[:, 0:3]
-    diffuse = np.repeat(material[:, 3:4], 3, axis=1).astype(np.float64)
+    diffuse = np.repeat(materials.ambient[:, None], 3, axis=1)
     spec = np.zeros_like(diffuse)
     view = eye - points
     view /= np.linalg.norm(view, axis=1, keepdims=True)
-    for i in range(lights.shape[0] // 2):
-        vec, radiance = lights[2 * i, :3].astype(np.float64), lights[2 * i + 1, :3]
-        if i < n_point:
-            to_light = vec - points
+    for lamp in lights:
+        radiance = np.asarray(lamp.color) * lamp.intensity
+        if lamp.kind == "point":
+            to_light = np.asarray(lamp.position) - points
             to_light /= np.linalg.norm(to_light, axis=1, keepdims=True)
         else:
-            to_light = np.broadcast_to(vec, points.shape)
+            towards = -np.asarray(lamp.direction)
+            to_light = np.broadcast_to(towards / np.linalg.norm(towards), points.shape)
         ndl = (normals * to_light).sum(axis=1)
         lit = ndl > 0
-        diffuse += np.where(lit[:, None], radiance * (material[:, 4] * ndl)[:, None], 0.0)
-        if specular == "none":
-            continue
-        if specular == "phong":
+        diffuse += np.where(lit[:, None], radiance * (materials.diffuse * ndl)[:, None], 0.0)
+        if specular_model == "phong":
             reflected = 2 * ndl[:, None] * normals - to_light
             s = np.maximum((reflected * view).sum(axis=1), 0.0)
         else:
@@ -141,9 +143,31 @@ def light(points: np.ndarray, normals: np.ndarray, eye: np.ndarray, material: np
             half /= np.linalg.norm(half, axis=1, keepdims=True)
             s = np.maximum((normals * half).sum(axis=1), 0.0)
         with np.errstate(divide="ignore"):
-            term = material[:, 5] * s ** material[:, 6]
+            term = materials.specular * s ** materials.shininess
         spec += np.where(lit[:, None], radiance * term[:, None], 0.0)
-    return base * diffuse, spec
+    return materials.base * diffuse, spec
+
+
+@dataclass(frozen=True)
+class Materials:
+    """Material coefficients as float64 arrays, one row per point (or per mesh)."""
+
+    base: np.ndarray        # (K, 3)
+    ambient: np.ndarray     # (K,)
+    diffuse: np.ndarray
+    specular: np.ndarray
+    shininess: np.ndarray
+
+    @classmethod
+    def of(cls, scene: Scene) -> Materials:
+        ms = [m.material for m in scene.meshes]
+        return cls(base=np.array([m.base_color for m in ms]).reshape(-1, 3),
+                   **{name: np.array([getattr(m, name) for m in ms], np.float64)
+                      for name in ("ambient", "diffuse", "specular", "shininess")})
+
+    def __getitem__(self, index: np.ndarray) -> Materials:
+        return Materials(self.base[index], self.ambient[index], self.diffuse[index],
+                         self.specular[index], self.shininess[index])
 
 
 @dataclass(frozen=True)
@@ -163,10 +187,10 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
     """
     height, width = resolution
     factor = math.isqrt(spp)
-    key = variant_for(scene, shading=shading, interpolation=interpolation,
-                      specular_model=specular_model, cull=cull, tile_size=16, spp=spp)
-    arrays = assemble(scene, key)
-    clip = geometry.to_clip(arrays.positions, scene.camera.view_proj(width / height))
+    textured = any(m.material.texture is not None for m in scene.meshes)
+    flat = flatten(scene, normals=shading != "flat", uv=textured, object_space=textured)
+    view_proj = scene.camera.view_proj(width / height)
+    clip = np.column_stack([flat.positions, np.ones(len(flat.positions))]) @ view_proj.T
     band = max(1, band_samples // (width * factor * factor))  # output rows per band
     color = np.zeros((height, width, 4))
     depth = np.zeros((height, width))
@@ -174,9 +198,9 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
     centre = factor // 2
     for y0 in range(0, height, band):
         y1 = min(y0 + band, height)
-        frags = rasterize(clip, arrays.faces, (height * factor, width * factor), cull,
+        frags = rasterize(clip, flat.faces, (height * factor, width * factor), cull,
                           rows=(y0 * factor, y1 * factor))
-        rgb = _shade(scene, arrays, clip, frags, key)
+        rgb = _shade(scene, flat, clip, frags, shading, interpolation, specular_model)
         covered = frags.tri_id >= 0
         samples = np.where(covered[..., None],
                            np.concatenate([rgb, np.ones_like(rgb[..., :1])], 2),
@@ -202,34 +226,31 @@ def bilinear(texture: Texture, st: np.ndarray) -> np.ndarray:
     return as_rgba((1 - fy) * top + fy * bottom)
 
 
-def _albedo(scene: Scene, arrays: FrameArrays, t: np.ndarray, weights: np.ndarray
-            ) -> np.ndarray:
+def _albedo(scene: Scene, flat: FlatScene, t: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """The texture factor of each covered sample (K, 3); 1 where untextured."""
     out = np.ones((len(t), 3))
-    mesh_of = arrays.face_material[t]
+    mesh_of = flat.face_mesh[t]
     for i, mesh in enumerate(scene.meshes):
         material = mesh.material
         here = mesh_of == i
         if material.texture is None or not here.any():
             continue
-        face = arrays.faces[t[here]]
+        face = flat.faces[t[here]]
         w = weights[here][..., None]
         mapping = material.mapping
         if mapping is not None and mapping.per_pixel:
-            p = (w * arrays.obj_positions[face]).sum(axis=1)
-            n, _ = geometry.unit_vectors((w * arrays.obj_normals[face]).sum(axis=1))
-            inv = np.linalg.inv(mesh.transform)
-            eye = inv[:3, :3] @ np.asarray(scene.camera.eye) + inv[:3, 3]
-            rows = arrays.mappings[7 * i: 7 * i + 7]
-            st = map_points(mapping, p, n, eye=eye, centroid=rows[5, :3].astype(np.float64))
+            p = (w * flat.obj_positions[face]).sum(axis=1)
+            n, _ = unit_vectors((w * flat.obj_normals[face]).sum(axis=1))
+            st = map_points(mapping, p, n, eye=mesh.to_object(scene.camera.eye),
+                            centroid=flat.centroids[i])
         else:
-            st = (w * arrays.uv[face]).sum(axis=1)
+            st = (w * flat.uv[face]).sum(axis=1)
         out[here] = bilinear(material.texture, st)[:, :3]
     return out
 
 
-def _shade(scene: Scene, arrays: FrameArrays, clip: np.ndarray, frags: ReferenceFragments,
-           key) -> np.ndarray:
+def _shade(scene: Scene, flat: FlatScene, clip: np.ndarray, frags: ReferenceFragments,
+           shading: str, interpolation: str, specular_model: str) -> np.ndarray:
     h, w = frags.tri_id.shape
     rgb = np.zeros((h, w, 3))
     covered = frags.tri_id >= 0
@@ -238,41 +259,38 @@ def _shade(scene: Scene, arrays: FrameArrays, clip: np.ndarray, frags: Reference
     t = frags.tri_id[covered]
     b12 = frags.bary[covered]
     weights = np.column_stack([1 - b12.sum(axis=1), b12])      # (K, 3) perspective
-    face = arrays.faces[t]
-    if key.interpolation == "screen":
+    face = flat.faces[t]
+    if interpolation == "screen":
         weights = weights * clip[face, 3]
         weights /= weights.sum(axis=1, keepdims=True)
     eye = np.asarray(scene.camera.eye)
-    lights = light_rows(scene).astype(np.float64)
-    n_point = key.point_lights
-    materials = arrays.materials.astype(np.float64)
-    p = arrays.positions[face]                                  # (K, 3, 3)
+    materials = Materials.of(scene)[flat.face_mesh[t]]
+    p = flat.positions[face]                                    # (K, 3, 3)
     geo_n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     point = (weights[..., None] * p).sum(axis=1)
     back = (geo_n * (eye - point)).sum(axis=1) < 0
 
-    def lit(points, normals, mat_index):
-        return light(points, normals, eye, materials[mat_index], lights, n_point, key.specular)
+    def lit(points, normals, mats):
+        return light(points, normals, eye, mats, scene.lights, specular_model)
 
-    albedo = _albedo(scene, arrays, t, weights) if key.textured else 1.0
-    if key.shading == "flat":
-        centroid = p.mean(axis=1)
-        n, _ = geometry.unit_vectors(geo_n)
+    albedo = _albedo(scene, flat, t, weights) if flat.uv is not None else 1.0
+    if shading == "flat":
+        centroid, n = flat.face_centroids[t], flat.face_normals[t]
         n = np.where(((eye - centroid) * n).sum(axis=1, keepdims=True) >= 0, n, -n)
-        diffuse, spec = lit(centroid, n, arrays.face_material[t])
-    elif key.shading == "gouraud":
-        vn = arrays.normals[face]                                # (K, 3, 3)
+        diffuse, spec = lit(centroid, n, materials)
+    elif shading == "gouraud":
+        vn = flat.normals[face]                                  # (K, 3, 3)
         sign = np.where(back, -1.0, 1.0)[:, None, None]
         corner_d, corner_s = lit(p.reshape(-1, 3), (vn * sign).reshape(-1, 3),
-                                 np.repeat(arrays.face_material[t], 3))
+                                 materials[np.repeat(np.arange(len(t)), 3)])
         diffuse = (weights[..., None] * corner_d.reshape(-1, 3, 3)).sum(axis=1)
         spec = (weights[..., None] * corner_s.reshape(-1, 3, 3)).sum(axis=1)
     else:
-        n = (weights[..., None] * arrays.normals[face]).sum(axis=1)
-        n, ok = geometry.unit_vectors(n)
-        fallback, _ = geometry.unit_vectors(geo_n)
+        n = (weights[..., None] * flat.normals[face]).sum(axis=1)
+        n, ok = unit_vectors(n)
+        fallback, _ = unit_vectors(geo_n)
         n = np.where(ok[:, None], n, fallback)
         n = np.where(back[:, None], -n, n)
-        diffuse, spec = lit(point, n, arrays.face_material[t])
+        diffuse, spec = lit(point, n, materials)
     rgb[covered] = albedo * diffuse + spec
     return rgb

@@ -14,6 +14,35 @@ MAX_RESOLUTION = 16384
 TILE_SIZES = (4, 8, 16, 32, 64, 128)
 
 
+def vector(name: str, value: object, n: int) -> tuple[float, ...]:
+    """`value` as a tuple of `n` finite floats."""
+    arr = float_array(name, value, (n,), dtype=np.float64)
+    return tuple(float(v) for v in arr)
+
+
+def _real(value: object) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int | float) \
+        and bool(np.isfinite(value))
+
+
+def non_negative(name: str, value: object) -> float:
+    if not _real(value) or value < 0:
+        raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def positive(name: str, value: object) -> float:
+    if not _real(value) or value <= 0:
+        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+    return float(value)
+
+
+def finite(name: str, value: object) -> float:
+    if not _real(value):
+        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+    return float(value)
+
+
 def choice(name: str, value: object, allowed: Iterable[str]) -> str:
     allowed = tuple(allowed)
     if not isinstance(value, str) or value not in allowed:

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import clraster as cr
-from clraster.mapping import RAYS, SURFACES, Mapping, map_points
+from clraster.modes import FILTERS, RAYS, SURFACES
+from clraster.scene.mapping import Mapping, map_points
 
 CTX = cr.Context()
 SETTINGS = settings(max_examples=40, deadline=None,
@@ -53,7 +54,7 @@ def test_rasterize_any_values(pos, seed, cull):
 @SETTINGS
 @given(st_=hnp.arrays(np.float32, st.tuples(st.integers(0, 9), st.just(2)), elements=finite),
        d=hnp.arrays(np.float32, st.tuples(st.just(9), st.just(2)), elements=floats),
-       filter=st.sampled_from(cr.textures.FILTERS), aniso=st.floats(-1, 80),
+       filter=st.sampled_from(FILTERS), aniso=st.floats(-1, 80),
        wrap=st.sampled_from(["repeat", "clamp", "mirror"]), size=st.integers(1, 9))
 def test_sample_any_input(st_, d, filter, aniso, wrap, size):
     img = np.random.default_rng(size).random((size, size + 2, 3)).astype(np.float32)

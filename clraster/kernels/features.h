@@ -13,12 +13,7 @@
 #ifndef CLRASTER_FEATURES_H
 #define CLRASTER_FEATURES_H
 
-#define SHADE_FLAT 0
-#define SHADE_GOURAUD 1
-#define SHADE_PHONG 2
-#define SPEC_NONE 0
-#define SPEC_PHONG 1
-#define SPEC_BLINN 2
+#include "modes.h"
 
 #ifndef UBERSHADER
 #define UBERSHADER 0

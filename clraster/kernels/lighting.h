@@ -6,8 +6,8 @@
  * specular term (features.h).
  *
  * The light buffer holds two float4 per light, point lights first: (position or unit
- * vector towards the light, 0), (radiance rgb, 0). A material is a float8: base rgb,
- * ambient, diffuse, specular, shininess, unused. */
+ * vector towards the light, 0), (radiance rgb, 0). A material is a float8 whose
+ * components modes.h names (MAT_BASE, MAT_AMBIENT, ...). */
 #ifndef CLRASTER_LIGHTING_H
 #define CLRASTER_LIGHTING_H
 
@@ -37,7 +37,7 @@ inline Lit light_point(const float3 p, const float3 n, const float3 eye, const f
                        __global const float4 *lights, const int n_point, const int n_dir,
                        const int specular)
 {
-    float3 diffuse = (float3)(m.s3);
+    float3 diffuse = (float3)(m.MAT_AMBIENT);
     float3 spec = (float3)(0.0f);
 #if HAS_SPECULAR(SPEC_PHONG) || HAS_SPECULAR(SPEC_BLINN)
     const float3 v = normalize(eye - p);
@@ -48,14 +48,14 @@ inline Lit light_point(const float3 p, const float3 n, const float3 eye, const f
         if (ndl <= 0.0f)
             continue;
         const float3 radiance = lights[2 * i + 1].xyz;
-        diffuse += radiance * (m.s4 * ndl);
+        diffuse += radiance * (m.MAT_DIFFUSE * ndl);
 #if HAS_SPECULAR(SPEC_PHONG)
         if (specular == SPEC_PHONG)
-            spec += radiance * (m.s5 * spec_pow(fmax(dot(2.0f * ndl * n - l, v), 0.0f), m.s6));
+            spec += radiance * (m.MAT_SPECULAR * spec_pow(fmax(dot(2.0f * ndl * n - l, v), 0.0f), m.MAT_SHININESS));
 #endif
 #if HAS_SPECULAR(SPEC_BLINN)
         if (specular == SPEC_BLINN)
-            spec += radiance * (m.s5 * spec_pow(fmax(dot(n, normalize(l + v)), 0.0f), m.s6));
+            spec += radiance * (m.MAT_SPECULAR * spec_pow(fmax(dot(n, normalize(l + v)), 0.0f), m.MAT_SHININESS));
 #endif
     }
     Lit lit = {diffuse, spec};

@@ -12,14 +12,7 @@
 #ifndef CLRASTER_MAPPING_H
 #define CLRASTER_MAPPING_H
 
-#define SURFACE_PLANE 0
-#define SURFACE_BOX 1
-#define SURFACE_CYLINDER 2
-#define SURFACE_SPHERE 3
-#define RAY_REFLECTED 0
-#define RAY_NORMAL 1
-#define RAY_CENTROID 2
-#define RAY_SURFACE_NORMAL 3
+#include "modes.h"  /* SURFACE_*, RAY_* */
 #define M_TWO_PI_F 6.28318530717958647692f
 
 /* A vector and its derivatives along screen x and y. */

@@ -187,16 +187,3 @@ __kernel void raster_tiles_serial(__global const int *tiles,
         }
     }
 }
-
-/* The layout check for RasterTri: sizes and offsets as the host sees them. */
-__kernel void raster_tri_layout(__global int *out)
-{
-    RasterTri r;
-    __private char *base = (__private char *)&r;
-    out[0] = sizeof(RasterTri);
-    out[1] = (__private char *)&r.a - base;
-    out[2] = (__private char *)&r.bbox - base;
-    out[3] = (__private char *)&r.z0 - base;
-    out[4] = (__private char *)&r.inv_w - base;
-    out[5] = (__private char *)&r.top_left - base;
-}

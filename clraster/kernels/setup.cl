@@ -1,16 +1,12 @@
 /* Triangle setup, one work-item per face: edge functions in exact integer
  * arithmetic, the area sign decided after snapping (zero area: culled), culling,
  * the top-left fill rule as bits, depth and 1/w planes, and the pixel bounds the
- * host bins with. binning.py explains the fixed point and why int64 never overflows.
+ * host bins with. frame/clip.py explains the fixed point and why int64 never overflows.
  *
  * Faces [0, n_input) are the input faces (skip[i] drops one: wholly outside a
  * plane, or replaced by its clipped pieces); faces [n_input, count) are clipped
  * pieces, piece k of input face piece_orig[k]. */
 #include "raster_common.h"
-
-#define CULL_NONE 0
-#define CULL_BACK 1
-#define CULL_FRONT 2
 
 __kernel void setup_triangles(__global const int *faces, __global const int *vx,
                               __global const int *vy, __global const float *depth_hi,

@@ -13,9 +13,9 @@
 /* Per-point lighting results: with a texture the two terms stay apart, so the
  * texture can scale the diffuse one (colour = albedo * diffuse + specular). */
 #ifdef TEXTURED
-#define LIT_FLOATS 6
+#define LIT_FLOATS LIT_FLOATS_TEXTURED
 #else
-#define LIT_FLOATS 3
+#define LIT_FLOATS LIT_FLOATS_PLAIN
 #endif
 #define SIDES_STORED (LIT_SIDES_NOW == 3 ? 2 : 1)
 
@@ -32,7 +32,7 @@ inline void store_lit(const Lit lit, const float3 base, const int i, __global fl
 }
 
 /* Colour of a stored lighting record (interpolated or not) under an albedo factor. */
-inline float3 lit_colour(__global const float *lit, const int i, const float3 albedo_scale)
+inline float3 lit_color(__global const float *lit, const int i, const float3 albedo_scale)
 {
 #ifdef TEXTURED
     return albedo_scale * load3(lit, 2 * i) + load3(lit, 2 * i + 1);
@@ -61,7 +61,7 @@ __kernel void light_points(__global const float *positions, __global const float
     if (orient && dot(n, eye.xyz - p) < 0.0f)
         n = -n;
     store_lit(light_point(p, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW, SPECULAR_NOW),
-              m.s012, i * stride + offset, out);
+              m.MAT_BASE, i * stride + offset, out);
 }
 
 #if HAS_SIDES(3)
@@ -183,7 +183,7 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
     float3 c = (float3)(0.0f);
 #if HAS_SHADING(SHADE_FLAT)
     if (SHADING_NOW == SHADE_FLAT)
-        c = lit_colour(lit, t, albedo_scale);
+        c = lit_color(lit, t, albedo_scale);
 #endif
 #if HAS_SHADING(SHADE_GOURAUD) || HAS_SHADING(SHADE_PHONG)
     if (SHADING_NOW != SHADE_FLAT) {
@@ -199,9 +199,9 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
         if (SHADING_NOW == SHADE_GOURAUD) {
             /* records: per vertex the front one, then (both sides lit) the back one */
             const int side = LIT_SIDES_NOW == 3 && back ? 1 : 0;
-            c = w.x * lit_colour(lit, SIDES_STORED * f.x + side, albedo_scale)
-              + w.y * lit_colour(lit, SIDES_STORED * f.y + side, albedo_scale)
-              + w.z * lit_colour(lit, SIDES_STORED * f.z + side, albedo_scale);
+            c = w.x * lit_color(lit, SIDES_STORED * f.x + side, albedo_scale)
+              + w.y * lit_color(lit, SIDES_STORED * f.y + side, albedo_scale)
+              + w.z * lit_color(lit, SIDES_STORED * f.z + side, albedo_scale);
         }
 #endif
 #if HAS_SHADING(SHADE_PHONG)
@@ -217,7 +217,7 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
             const float8 m = materials[mat];
             const Lit l = light_point(pos, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW,
                                       SPECULAR_NOW);
-            c = albedo_scale * m.s012 * l.diffuse + l.specular;
+            c = albedo_scale * m.MAT_BASE * l.diffuse + l.specular;
         }
 #endif
     }

@@ -10,22 +10,13 @@
 #ifndef CLRASTER_TEXTURE_H
 #define CLRASTER_TEXTURE_H
 
-#define FILTER_NEAREST 0
-#define FILTER_BILINEAR 1
-#define FILTER_NEAREST_MIP 2
-#define FILTER_BILINEAR_MIP 3
-#define FILTER_TRILINEAR 4
-#define FILTER_ANISO 5
+#include "modes.h"  /* FILTER_*, WRAP_* */
 
 #ifdef TEX_FILTER
 #define FILTER_USED(f) (TEX_FILTER == (f))
 #else
 #define FILTER_USED(f) 1
 #endif
-
-#define WRAP_REPEAT 0
-#define WRAP_CLAMP 1
-#define WRAP_MIRROR 2
 
 /* Fold a coordinate (in [0, 1] units) into a range where texel indices cannot
  * overflow, without changing what it samples. */

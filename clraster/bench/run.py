@@ -1,0 +1,708 @@
+"""`clraster bench`: error against run time for every variant, the ubershader baseline,
+Mesa llvmpipe side by side, and scaling with triangles, resolution and tile size.
+
+Method. Each variant is rendered once to warm up (its kernel builds are timed
+then, apart), then `runs` more times; the runs of a scene's variants interleave (round
+robin, a fresh order each round), so machine noise hits them alike, and the report
+gives medians with min and max. A frame is timed end to end: host stages, uploads,
+kernels and read-back into numpy. Errors are against the float64 reference at
+`reference_spp` samples per pixel (the pixels' true average), cached on disk under a
+key of everything that produced it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import platform
+import random
+import statistics
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import io, reference, validate
+from ..frame.render import render
+from ..scene.mapping import Mapping
+from ..scene.model import Scene
+from ..scene.textures import Texture
+from ..scene.toml import load_scene
+from . import metrics, stability
+
+CONTENT_MAPPING_FIELDS = tuple(f.name for f in dataclasses.fields(Mapping) if f.name != "per_pixel")
+# What a reference image depends on: the oracle and the scene code it reads.
+REFERENCE_SOURCES = ("reference.py", "scene/mapping.py", "scene/textures.py",
+                     "scene/flatten.py", "scene/model.py", "scene/toml.py", "scene/normals.py",
+                     "scene/meshes.py")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One row of a scene's table: overrides of the scene's own settings."""
+
+    name: str
+    group: str
+    render: dict = field(default_factory=dict)
+    material: dict = field(default_factory=dict)
+    mesh: dict = field(default_factory=dict)
+    texture: dict = field(default_factory=dict)
+    mapping: dict = field(default_factory=dict)
+    speed_only: bool = False
+
+    def content(self) -> dict:
+        """The overrides that change what the ideal picture is (its reference)."""
+        return {k: v for k, v in self.mapping.items() if k in CONTENT_MAPPING_FIELDS}
+
+
+BASELINE = Variant("default", "baseline")
+
+
+def apply_variant(scene: Scene, v: Variant, *, for_reference: bool = False) -> Scene:
+    """The scene with the variant's overrides (only its content ones, mappings per pixel,
+    for the reference)."""
+    meshes = []
+    for mesh in scene.meshes:
+        material = mesh.material
+        texture = material.texture
+        if texture is not None and v.texture and not for_reference:
+            texture = Texture(texture.levels[0], wrap=texture.wrap,
+                              mip_filter=v.texture.get("mip_filter", texture.mip_filter),
+                              source=texture.source)
+        mapping = material.mapping
+        if mapping is not None:
+            overrides = v.content() if for_reference else dict(v.mapping)
+            if for_reference:
+                overrides["per_pixel"] = True
+            mapping = dataclasses.replace(mapping, **overrides)
+        material_overrides = {} if for_reference else v.material
+        mesh_overrides = {} if for_reference else v.mesh
+        if (texture is material.texture and mapping == material.mapping
+                and not material_overrides and not mesh_overrides):
+            # Nothing of this mesh changes: keep the object, so variants that differ only
+            # in render options share its cached device buffers (the renderer caches
+            # scenes by mesh identity) and the tables time frames, not cache misses.
+            meshes.append(mesh)
+            continue
+        material = dataclasses.replace(material, texture=texture, mapping=mapping,
+                                       **material_overrides)
+        meshes.append(dataclasses.replace(mesh, material=material, **mesh_overrides))
+    return dataclasses.replace(scene, meshes=tuple(meshes))
+
+
+@dataclass(frozen=True)
+class Settings:
+    resolution: tuple[int, int]          # (H, W)
+    reference_spp: int
+    runs: int
+    threads: int
+    scenes: tuple[dict, ...]
+    groups: dict[str, tuple[Variant, ...]]
+    peer_resolution: tuple[int, int]
+    peer_scenes: tuple[dict, ...]
+    peer_runs: int
+    scaling: dict
+    config_dir: Path
+
+
+def _hw(value: Any, name: str) -> tuple[int, int]:
+    w, h = value
+    return validate.resolution((h, w), name)
+
+
+def load_config(path: str | Path, quick: bool) -> Settings:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"bench config not found: {path}")
+    doc = tomllib.loads(path.read_text())
+    s = dict(doc.get("settings", {}))
+    q = doc.get("quick", {}) if quick else {}
+    groups = {name: tuple(Variant(group=name, **v) for v in g["variants"])
+              for name, g in doc.get("groups", {}).items()}
+    scenes = [sc for sc in doc.get("scenes", []) if not q or sc["name"] in q.get("scenes", [])]
+    for sc in scenes:
+        if q:
+            sc["groups"] = [g for g in sc["groups"] if g in q.get("groups", sc["groups"])]
+        for g in sc["groups"]:
+            if g not in groups:
+                raise ValueError(f"{path}: scene '{sc['name']}' names unknown group '{g}'")
+    peer = doc.get("peer", {})
+    peer_scenes = [p for p in peer.get("scenes", [])
+                   if not q or p["name"] in q.get("peer_scenes", [])]
+    scaling = dict(doc.get("scaling", {}))
+    if q:
+        scaling.update(subdivisions=q["scaling_subdivisions"],
+                       resolutions=q["scaling_resolutions"], tile_sizes=q["scaling_tile_sizes"])
+    return Settings(
+        resolution=_hw(q.get("resolution", s.get("resolution", [480, 270])), "resolution"),
+        reference_spp=int(q.get("reference_spp", s.get("reference_spp", 64))),
+        runs=int(q.get("runs", s.get("runs", 5))),
+        threads=int(s.get("threads", os.cpu_count() or 1)),
+        scenes=tuple(scenes), groups=groups,
+        peer_resolution=_hw(q.get("peer_resolution", peer.get("resolution", [1920, 1080])),
+                            "peer.resolution"),
+        peer_scenes=tuple(peer_scenes),
+        peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
+        scaling=scaling, config_dir=path.parent)
+
+
+# ---------------------------------------------------------------------------------
+# References, cached on disk
+
+def _files_of(scene_path: Path) -> list[Path]:
+    """The scene file and every file it names (meshes, textures)."""
+    found = [scene_path]
+
+    def walk(node):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                if k == "file" and isinstance(v, str):
+                    found.append((scene_path.parent / v).resolve())
+                else:
+                    walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+    walk(tomllib.loads(scene_path.read_text()))
+    return found
+
+
+def reference_key(scene_path: Path, variant: Variant, resolution, spp: int) -> str:
+    h = hashlib.sha256()
+    package = Path(__file__).parent.parent
+    for name in REFERENCE_SOURCES:
+        h.update((package / name).read_bytes())
+    for f in _files_of(scene_path):
+        h.update(f.read_bytes())
+    h.update(json.dumps([variant.content(), list(resolution), spp], sort_keys=True).encode())
+    return h.hexdigest()[:24]
+
+
+def cached_reference(scene_path: Path, scene: Scene, variant: Variant, resolution, spp: int,
+                     cache_dir: Path) -> tuple[np.ndarray, bool]:
+    """The reference colour (H, W, 4), from the cache when it has it; and whether it did."""
+    key = reference_key(scene_path, variant, resolution, spp)
+    path = cache_dir / f"{scene_path.stem}-{key}.exr"
+    if path.is_file():
+        pixels, _ = io.read_image(path)
+        return pixels[..., :4].astype(np.float64), True
+    ref = reference.render(apply_variant(scene, variant, for_reference=True),
+                           resolution=resolution, spp=spp)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    io.write_image(path, ref.color.astype(np.float32))
+    return ref.color, False
+
+
+# ---------------------------------------------------------------------------------
+# Timing
+
+def _time_frames(ctx, jobs: dict[str, tuple[Scene, dict]], runs: int, progress
+                 ) -> dict[str, dict]:
+    """Warm up every job, then `runs` interleaved rounds; medians, min, max, stages."""
+
+    results: dict[str, dict] = {}
+    for name, (scene, kwargs) in jobs.items():
+        builds = len(ctx.builds)
+        frame = render(ctx, scene, **kwargs)
+        results[name] = {"build_s": sum(b.seconds for b in ctx.builds[builds:]),
+                         "builds": len(ctx.builds) - builds, "times": [], "stages": [],
+                         "frame": frame}
+        progress.update(1)
+    order = list(jobs)
+    rng = random.Random(0)
+    for _ in range(runs):
+        rng.shuffle(order)
+        for name in order:
+            scene, kwargs = jobs[name]
+            start = time.perf_counter()
+            frame = render(ctx, scene, **kwargs)
+            results[name]["times"].append(time.perf_counter() - start)
+            results[name]["stages"].append(frame.timings)
+            results[name]["frame"] = frame
+            progress.update(1)
+    for r in results.values():
+        t = r["times"]
+        r["median_s"], r["min_s"], r["max_s"] = statistics.median(t), min(t), max(t)
+        r["stage_median_s"] = {k: statistics.median(s[k] for s in r["stages"])
+                               for k in r["stages"][0]}
+    return results
+
+
+def _time_peer(renderer, runs: int, progress) -> dict:
+    image = renderer.render()  # warm-up: shader compilation, first uploads
+    progress.update(1)
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        image = renderer.render()
+        times.append(time.perf_counter() - start)
+        progress.update(1)
+    return {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
+            "image": image}
+
+
+def pareto_front(points: list[tuple[float, float]]) -> list[int]:
+    """Indices of the points no other point beats on both time and error (sorted by time)."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], float("inf")
+    for i in order:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+# ---------------------------------------------------------------------------------
+# The run
+
+def _set_threads(threads: int) -> None:
+    """Give PoCL and llvmpipe the same number of threads (before either starts)."""
+    os.environ["LP_NUM_THREADS"] = str(threads)
+    os.environ["POCL_MAX_PTHREAD_COUNT"] = str(threads)
+    os.environ["POCL_CPU_MAX_CU_COUNT"] = str(threads)
+
+
+def _machine(ctx) -> dict:
+    import pyopencl as cl
+
+    return {"machine": platform.machine(), "processor": platform.processor() or "unknown",
+            "cpu_count": os.cpu_count(), "system": platform.platform(),
+            "python": platform.python_version(), "pyopencl": cl.VERSION_TEXT,
+            "device": ctx.name, "compute_units": ctx.device.max_compute_units}
+
+
+def _save_images(folder: Path, name: str, color: np.ndarray, ref: np.ndarray | None) -> dict:
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {}
+    for ext in (".png", ".exr"):
+        io.write_image(folder / f"{name}{ext}", color)
+        files[ext[1:]] = f"{folder.name}/{name}{ext}"
+    if ref is not None:
+        diff = np.abs(metrics.composite(color) - metrics.composite(ref))
+        scaled = np.dstack([np.clip(diff * 4, 0, 1), np.ones(diff.shape[:2])]).astype(np.float32)
+        io.write_image(folder / f"{name}-diff.png", scaled)
+        files["diff"] = f"{folder.name}/{name}-diff.png"
+    return files
+
+
+def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
+        progress_bars: bool = True) -> dict:
+    """Run the benchmark and write report.md, report.json, charts and images to `out`."""
+    from tqdm import tqdm
+
+    from ..context import Context
+    from .peer import LlvmpipeRenderer, PeerUnavailable, open_llvmpipe
+
+    settings = load_config(config, quick)
+    _set_threads(settings.threads)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cache_dir = Path(os.environ.get("CLRASTER_REFERENCE_CACHE",
+                                    Path.home() / ".cache" / "clraster" / "references"))
+    ctx = Context()
+    report: dict[str, Any] = {"command": command, "quick": quick, "machine": _machine(ctx),
+                              "settings": {"resolution": settings.resolution,
+                                           "reference_spp": settings.reference_spp,
+                                           "runs": settings.runs, "threads": settings.threads},
+                              "flip": metrics.flip_available(), "scenes": [], "peer": {},
+                              "ubershader": [], "scaling": {}}
+    try:
+        gl = open_llvmpipe()
+        report["peer"]["renderer"] = gl.info["GL_RENDERER"]
+    except PeerUnavailable as exc:
+        gl = None
+        report["peer"]["unavailable"] = str(exc)
+
+    h, w = settings.resolution
+    for sc in settings.scenes:
+        scene_path = (settings.config_dir / sc["file"]).resolve()
+        base = load_scene(scene_path)
+        variants = [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]
+        jobs = {}
+        for v in variants:
+            jobs[v.name] = (apply_variant(base, v), {"resolution": (h, w), **v.render})
+        jobs["default (ubershader)"] = (base, {"resolution": (h, w), "ubershader": True})
+        total = len(jobs) * (settings.runs + 1)
+        with tqdm(total=total, desc=f"{sc['name']}: variants", disable=not progress_bars,
+                  file=sys.stderr) as bar:
+            timed = _time_frames(ctx, jobs, settings.runs, bar)
+        rows = []
+        refs: dict[str, np.ndarray] = {}
+        with tqdm(total=len(variants), desc=f"{sc['name']}: errors", disable=not progress_bars,
+                  file=sys.stderr) as bar:
+            for v in variants:
+                key = json.dumps(v.content(), sort_keys=True)
+                if key not in refs:
+                    refs[key], _ = cached_reference(scene_path, base, v, (h, w),
+                                                    settings.reference_spp, cache_dir)
+                    _save_images(out / sc["name"], f"reference-{len(refs)}", refs[key], None)
+                t = timed[v.name]
+                color = t["frame"].color
+                row = {"variant": v.name, "group": v.group, "speed_only": v.speed_only,
+                       "median_ms": 1e3 * t["median_s"], "min_ms": 1e3 * t["min_s"],
+                       "max_ms": 1e3 * t["max_s"], "build_ms": 1e3 * t["build_s"],
+                       "builds": t["builds"],
+                       "stages_ms": {k: 1e3 * x for k, x in t["stage_median_s"].items()},
+                       "images": _save_images(out / sc["name"], v.name, color, refs[key])}
+                if not v.speed_only:
+                    row.update(rmse=metrics.rmse(color, refs[key]),
+                               psnr=metrics.psnr(color, refs[key]),
+                               flip=metrics.flip(color, refs[key]))
+                rows.append(row)
+                bar.update(1)
+        uber = timed["default (ubershader)"]
+        report["ubershader"].append({
+            "scene": sc["name"], "specialized_ms": rows[0]["median_ms"],
+            "ubershader_ms": 1e3 * uber["median_s"], "specialized_build_ms": rows[0]["build_ms"],
+            "ubershader_build_ms": 1e3 * uber["build_s"],
+            "speedup": 1e3 * uber["median_s"] / rows[0]["median_ms"],
+            "same_image": bool(np.abs(uber["frame"].color - timed["default"]["frame"].color
+                                      ).max() < 1e-5)})
+        entry = {"scene": sc["name"], "file": sc["file"], "rows": rows}
+        if gl is not None:
+            textured = [m.material for m in base.meshes if m.material.texture is not None]
+            peer_filter = textured[0].filter if textured else "trilinear"
+            renderer = LlvmpipeRenderer(gl, base, resolution=(h, w), shading="phong",
+                                        filter=peer_filter,
+                                        max_aniso=textured[0].max_aniso if textured else 16)
+            with tqdm(total=settings.runs + 1, desc=f"{sc['name']}: llvmpipe",
+                      disable=not progress_bars, file=sys.stderr) as bar:
+                p = _time_peer(renderer, settings.runs, bar)
+            renderer.release()
+            ref = refs[json.dumps(BASELINE.content())]
+            entry["llvmpipe"] = {"median_ms": 1e3 * p["median_s"], "min_ms": 1e3 * p["min_s"],
+                                 "max_ms": 1e3 * p["max_s"], "rmse": metrics.rmse(p["image"], ref),
+                                 "psnr": metrics.psnr(p["image"], ref),
+                                 "flip": metrics.flip(p["image"], ref),
+                                 "ratio": 1e3 * p["median_s"] / rows[0]["median_ms"],
+                                 "images": _save_images(out / sc["name"], "llvmpipe", p["image"],
+                                                        ref)}
+        entry["chart"] = _error_chart(out, sc["name"], rows, entry.get("llvmpipe"))
+        report["scenes"].append(entry)
+
+    report["peer"]["scenes"] = _peer_section(ctx, gl, settings, progress_bars)
+    report["scaling"] = _scaling_section(ctx, gl, settings, out, progress_bars)
+    report["stability"] = [dict(dataclasses.asdict(r), ok=r.ok) for r in stability.run_all(ctx)]
+    report["programs_built"] = len({(b.kernel_file, b.options) for b in ctx.builds})
+    (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
+    (out / "report.md").write_text(markdown(report))
+    return report
+
+
+def _peer_section(ctx, gl, settings: Settings, progress_bars: bool) -> list[dict]:
+    """The issue-7 scenes at the peer resolution: both renderers, interleaved runs."""
+    from tqdm import tqdm
+
+    from .peer import LlvmpipeRenderer
+
+    rows = []
+    h, w = settings.peer_resolution
+    for ps in settings.peer_scenes:
+        scene = load_scene((settings.config_dir / ps["file"]).resolve())
+        kwargs = {"resolution": (h, w), "shading": ps.get("shading", "phong")}
+        if "filter" in ps:
+            kwargs["filter"] = ps["filter"]
+        renderer = None
+        if gl is not None:
+            renderer = LlvmpipeRenderer(gl, scene, resolution=(h, w), shading=kwargs["shading"],
+                                        filter=ps.get("filter", "trilinear"))
+            renderer.render()
+        frame = render(ctx, scene, **kwargs)  # warm-up
+        ours, theirs = [], []
+        with tqdm(total=settings.peer_runs, desc=f"peer: {ps['name']}",
+                  disable=not progress_bars, file=sys.stderr) as bar:
+            for _ in range(settings.peer_runs):
+                start = time.perf_counter()
+                frame = render(ctx, scene, **kwargs)
+                ours.append(time.perf_counter() - start)
+                if renderer is not None:
+                    start = time.perf_counter()
+                    renderer.render()
+                    theirs.append(time.perf_counter() - start)
+                bar.update(1)
+        row = {"scene": ps["name"], "resolution": [w, h], "triangles": int(
+                   sum(len(m.data.faces) for m in scene.meshes)),
+               "ours_ms": 1e3 * statistics.median(ours), "ours_min_ms": 1e3 * min(ours),
+               "stages_ms": {k: 1e3 * v for k, v in frame.timings.items()}}
+        if theirs:
+            row.update(llvmpipe_ms=1e3 * statistics.median(theirs),
+                       llvmpipe_min_ms=1e3 * min(theirs),
+                       ratio=statistics.median(theirs) / statistics.median(ours))
+            renderer.release()
+        rows.append(row)
+    return rows
+
+
+def _scaling_section(ctx, gl, settings: Settings, out: Path, progress_bars: bool) -> dict:
+    """Frame time and throughput against triangles, resolution and tile size."""
+    from tqdm import tqdm
+
+    from ..scene import meshes
+    from ..scene.model import Mesh
+    from .peer import LlvmpipeRenderer
+
+    sc = settings.scaling
+    base = load_scene((settings.config_dir / sc["scene"]).resolve())
+    runs = max(2, settings.runs // 2)
+
+    def measure(scene, resolution, tile_size=16):
+        render(ctx, scene, resolution=resolution, tile_size=tile_size)
+        ours = []
+        for _ in range(runs):
+            start = time.perf_counter()
+            render(ctx, scene, resolution=resolution, tile_size=tile_size)
+            ours.append(time.perf_counter() - start)
+        theirs = None
+        if gl is not None and tile_size == 16:
+            renderer = LlvmpipeRenderer(gl, scene, resolution=resolution, shading="phong")
+            theirs = _time_peer(renderer, runs, _NullBar())["median_s"]
+            renderer.release()
+        return statistics.median(ours), theirs
+
+    result: dict[str, list] = {"triangles": [], "resolution": [], "tile_size": []}
+    work = len(sc["subdivisions"]) + len(sc["resolutions"]) + len(sc["tile_sizes"])
+    with tqdm(total=work, desc="scaling", disable=not progress_bars, file=sys.stderr) as bar:
+        material = base.meshes[0].material
+        for sub in sc["subdivisions"]:
+            scene = dataclasses.replace(base, meshes=(Mesh(meshes.icosphere(sub), material),))
+            n = 20 * 4**sub
+            ours, theirs = measure(scene, (720, 1280))
+            result["triangles"].append({"triangles": n, "ours_ms": 1e3 * ours,
+                                        "llvmpipe_ms": theirs and 1e3 * theirs,
+                                        "ours_mtris": n / ours / 1e6,
+                                        "llvmpipe_mtris": theirs and n / theirs / 1e6})
+            bar.update(1)
+        for w, h in sc["resolutions"]:
+            ours, theirs = measure(base, (h, w))
+            px = w * h
+            result["resolution"].append({"resolution": [w, h], "ours_ms": 1e3 * ours,
+                                         "llvmpipe_ms": theirs and 1e3 * theirs,
+                                         "ours_mpix": px / ours / 1e6,
+                                         "llvmpipe_mpix": theirs and px / theirs / 1e6})
+            bar.update(1)
+        for tile in sc["tile_sizes"]:
+            ours, _ = measure(base, (1080, 1920), tile)
+            result["tile_size"].append({"tile_size": tile, "ours_ms": 1e3 * ours})
+            bar.update(1)
+    result["chart"] = _scaling_chart(out, result)
+    return result
+
+
+class _NullBar:
+    def update(self, n: int) -> None:
+        pass
+
+
+# ---------------------------------------------------------------------------------
+# Charts and the report
+
+def _error_chart(out: Path, name: str, rows: list[dict], peer: dict | None) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scored = [r for r in rows if not r["speed_only"] and r["rmse"] > 0]
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    points = [(r["median_ms"], r["rmse"]) for r in scored]
+    groups = sorted({r["group"] for r in scored})
+    for g in groups:
+        sel = [r for r in scored if r["group"] == g]
+        ax.scatter([r["median_ms"] for r in sel], [r["rmse"] for r in sel], label=g, s=28)
+    for r in scored:
+        ax.annotate(r["variant"], (r["median_ms"], r["rmse"]), fontsize=6,
+                    xytext=(3, 2), textcoords="offset points")
+    front = pareto_front(points)
+    ax.plot([points[i][0] for i in front], [points[i][1] for i in front], "k--", lw=1,
+            label="Pareto front")
+    if peer is not None:
+        ax.scatter([peer["median_ms"]], [peer["rmse"]], marker="x", color="red", s=60,
+                   label="llvmpipe (phong)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("median frame time (ms), log")
+    ax.set_ylabel("RMSE against the reference (linear), log")
+    ax.set_title(f"{name}: error against time")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    path = out / f"{name}-error-vs-time.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    for i, r in enumerate(scored):
+        r["pareto"] = i in front
+    return path.name
+
+
+def _scaling_chart(out: Path, result: dict) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(14, 8))
+    tri, res, tiles = result["triangles"], result["resolution"], result["tile_size"]
+    n = [r["triangles"] for r in tri]
+    px = [r["resolution"][0] * r["resolution"][1] for r in res]
+    panels = [
+        (axes[0, 0], n, tri, "ms", "triangles (icosphere), 1280x720", "frame time (ms)",
+         "time against triangles"),
+        (axes[1, 0], n, tri, "mtris", "triangles (icosphere), 1280x720", "Mtriangles/s",
+         "throughput against triangles"),
+        (axes[0, 1], px, res, "ms", "pixels (spot)", "frame time (ms)",
+         "time against resolution"),
+        (axes[1, 1], px, res, "mpix", "pixels (spot)", "Mpixels/s",
+         "throughput against resolution"),
+    ]
+    for ax, x, rows, quantity, xlabel, ylabel, title in panels:
+        ax.plot(x, [r[f"ours_{quantity}"] for r in rows], "o-", label="clraster")
+        if rows and rows[0][f"llvmpipe_{quantity}"]:
+            ax.plot(x, [r[f"llvmpipe_{quantity}"] for r in rows], "s-", label="llvmpipe")
+        ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel, title=title)
+    ax = axes[0, 2]
+    ax.plot([r["tile_size"] for r in tiles], [r["ours_ms"] for r in tiles], "o-",
+            label="clraster")
+    ax.set(xscale="log", xlabel="tile size (px), spot 1920x1080", ylabel="frame time (ms)",
+           title="time against tile size")
+    axes[1, 2].axis("off")
+    for ax in axes.flat[:5]:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "scaling.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path.name
+
+
+def _fmt(x: float | None, digits: int = 2) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float) and not np.isfinite(x):
+        return "inf"
+    return f"{x:.{digits}f}"
+
+
+def markdown(report: dict) -> str:
+    m = report["machine"]
+    s = report["settings"]
+    h, w = s["resolution"]
+    lines = [
+        "# clraster benchmark report", "",
+        f"Command: `{report['command']}`" + (" (quick: a smoke test, not for judging)"
+                                            if report["quick"] else ""), "",
+        f"Machine: {m['processor']} ({m['machine']}, {m['cpu_count']} cores), {m['system']}; "
+        f"Python {m['python']}, pyopencl {m['pyopencl']}.", "",
+        f"OpenCL device: {m['device']} ({m['compute_units']} compute units). Threads given to "
+        f"PoCL and llvmpipe: {s['threads']}.", "",
+        f"Variants at {w}x{h}; frame times are medians of {s['runs']} end-to-end frames "
+        "(host stages, uploads, kernels, read-back) after a warm-up, runs of all variants "
+        "interleaved; build time is the first frame's kernel builds, apart. Errors are "
+        f"against the float64 reference at {s['reference_spp']} spp, in linear light.", ""]
+    if not report["flip"]:
+        lines += ["FLIP: not measured (`pip install flip-evaluator` adds it).", ""]
+    peer = report["peer"]
+    if "unavailable" in peer:
+        lines += [f"**llvmpipe: not measured** - {peer['unavailable']}", ""]
+    else:
+        lines += [f"Peer: {peer['renderer']} through moderngl (EGL).", ""]
+    lines += ["## How to read it", "",
+              "Each scene has a table (one row per variant) and a chart of error against "
+              "time with the Pareto front: the variants no other beats on both. A variant "
+              "is the scene's own settings plus the overrides its name says; `default` is the "
+              "scene unchanged. `*` marks the Pareto front. Images of every variant, the "
+              "reference and the differences (x4) are in each scene's folder.", ""]
+    for entry in report["scenes"]:
+        lines += [f"## {entry['scene']}", "", f"![error against time]({entry['chart']})", "",
+                  "| variant | group | median ms | min-max ms | build ms | RMSE | PSNR dB | FLIP "
+                  "| stages (ms) | images |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---|---|"]
+        for r in entry["rows"]:
+            stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
+            img = r["images"]
+            links = f"[png]({img['png']}) [exr]({img['exr']})" + (
+                f" [diff]({img['diff']})" if "diff" in img else "")
+            mark = "*" if r.get("pareto") else ""
+            lines.append(
+                f"| {r['variant']}{mark} | {r['group']} | {_fmt(r['median_ms'])} | "
+                f"{_fmt(r['min_ms'])}-{_fmt(r['max_ms'])} | {_fmt(r['build_ms'], 0)} | "
+                f"{_fmt(r.get('rmse'), 5)} | {_fmt(r.get('psnr'), 1)} | "
+                f"{_fmt(r.get('flip'), 4)} | {stages} | {links} |")
+        if "llvmpipe" in entry:
+            p = entry["llvmpipe"]
+            lines += ["", f"llvmpipe (Phong, the scene's own texture filter, per-vertex "
+                      f"coordinates for per-pixel mappings): {_fmt(p['median_ms'])} ms "
+                      f"({_fmt(p['min_ms'])}-{_fmt(p['max_ms'])}), RMSE {_fmt(p['rmse'], 5)}, "
+                      f"PSNR {_fmt(p['psnr'], 1)} dB; llvmpipe / clraster default frame time: "
+                      f"**{_fmt(p['ratio'])}** ([png]({p['images']['png']}))."]
+        lines.append("")
+    lines += ["## Specialized kernels against the ubershader", "",
+              "The same default variant of each scene, built for what it needs against one "
+              "program with every feature compiled in and chosen at run time; measured in the "
+              "same interleaved runs.", "",
+              "| scene | specialized ms | ubershader ms | ubershader / specialized | "
+              "build ms (specialized) | build ms (ubershader) | same image |",
+              "|---|---:|---:|---:|---:|---:|---|"]
+    for u in report["ubershader"]:
+        lines.append(f"| {u['scene']} | {_fmt(u['specialized_ms'])} | {_fmt(u['ubershader_ms'])} "
+                     f"| {_fmt(u['speedup'])} | {_fmt(u['specialized_build_ms'], 0)} | "
+                     f"{_fmt(u['ubershader_build_ms'], 0)} | {u['same_image']} |")
+    lines += ["", f"Distinct programs built in this run: {report['programs_built']}.", ""]
+    rows = peer.get("scenes", [])
+    if rows:
+        pw, ph = rows[0]["resolution"]
+        lines += [f"## clraster and llvmpipe at {pw}x{ph}", "",
+                  "Both with the same threads, read-back included, their frames alternating; "
+                  "medians; ratio = llvmpipe time / clraster time (above 1: clraster is "
+                  "faster).", "",
+                  "The aim beyond 1 is 2: `of 2x` says how far each scene is from it, and the "
+                  "largest stage says what limits it.", "",
+                  "| scene | triangles | clraster ms | llvmpipe ms | ratio | of 2x | largest "
+                  "stage | clraster stages (ms) |",
+                  "|---|---:|---:|---:|---:|---:|---|---|"]
+        for r in rows:
+            stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
+            top = max(r["stages_ms"], key=r["stages_ms"].get)
+            share = r["stages_ms"][top] / max(sum(r["stages_ms"].values()), 1e-9)
+            ratio = r.get("ratio")
+            lines.append(f"| {r['scene']} | {r['triangles']} | {_fmt(r['ours_ms'])} | "
+                         f"{_fmt(r.get('llvmpipe_ms'))} | {_fmt(ratio)} | "
+                         f"{_fmt(ratio / 2 if ratio else None)} | {top} ({share:.0%}) | "
+                         f"{stages} |")
+        lines.append("")
+    if report.get("stability"):
+        lines += ["## Stability", "",
+                  "Stiff and extreme cases (`clraster/stability.py`): the float32 kernels "
+                  "against the float64 reference, for tile sizes 8 to 64.", "",
+                  "| case | measured | worst | 99th percentile | bound | finite | same for "
+                  "every tile size | ok |", "|---|---|---:|---:|---:|---|---|---|"]
+        for r in report["stability"]:
+            lines.append(f"| {r['case']} | {r['metric']} | {r['worst']:.3g} | {r['p99']:.3g} "
+                         f"| {r['bound']:.3g} | {r['finite']} | {r['tile_invariant']} | "
+                         f"{r['ok']} |")
+        lines.append("")
+    sc = report["scaling"]
+    if sc:
+        lines += ["## Scaling", "", f"![scaling]({sc['chart']})", "",
+                  "| triangles | clraster ms | llvmpipe ms | clraster Mtri/s | llvmpipe Mtri/s |",
+                  "|---:|---:|---:|---:|---:|"]
+        for r in sc["triangles"]:
+            lines.append(f"| {r['triangles']} | {_fmt(r['ours_ms'])} | {_fmt(r['llvmpipe_ms'])} "
+                         f"| {_fmt(r['ours_mtris'])} | {_fmt(r['llvmpipe_mtris'])} |")
+        lines += ["", "| resolution | clraster ms | llvmpipe ms | clraster Mpix/s | "
+                  "llvmpipe Mpix/s |", "|---|---:|---:|---:|---:|"]
+        for r in sc["resolution"]:
+            lines.append(f"| {r['resolution'][0]}x{r['resolution'][1]} | {_fmt(r['ours_ms'])} | "
+                         f"{_fmt(r['llvmpipe_ms'])} | {_fmt(r['ours_mpix'])} | "
+                         f"{_fmt(r['llvmpipe_mpix'])} |")
+        lines += ["", "| tile size | clraster ms |", "|---:|---:|"]
+        for r in sc["tile_size"]:
+            lines.append(f"| {r['tile_size']} | {_fmt(r['ours_ms'])} |")
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,222 @@
+"""Assemble: a scene in the forms the kernels read, kept on the device between frames.
+
+The scene's meshes are flattened (scene/flatten.py) with only what the variant key
+asks for (no normals for plain flat shading, no texture coordinates or texture tables
+without a texture, no object-space copies without a per-pixel mapping), then joined
+with the kernels' tables: material rows, the texture atlas, mapping rows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl as cl
+
+from ..context import Context
+from ..modes import FILTERS, MATERIAL_FIELDS, RAYS, SURFACES, WRAP_MODES
+from ..scene.flatten import FlatScene, flatten, mapping_needs_normals
+from ..scene.mapping import Mapping
+from ..scene.model import Material, Scene
+from ..scene.textures import Texture, as_rgba
+from .variant import VariantKey
+
+# A mapping is MAPPING_ROWS float4 rows (kernels/mapping.h); the last holds the eye
+# in the mesh's object space, the one row that changes with the camera.
+MAPPING_ROWS = 7
+EYE_ROW = 6
+
+
+@dataclass(frozen=True)
+class TextureAtlas:
+    """Every level of every texture in one device buffer.
+
+    texels: (T, 4) float32 RGBA (missing channels: 0, alpha 1).
+    textures: (n, 4) int32 rows (first level row, level count, wrap s, wrap t).
+    levels: (L, 4) int32 rows (first texel, width, height, 0).
+    """
+
+    texels: np.ndarray
+    textures: np.ndarray
+    levels: np.ndarray
+
+
+def pack(textures: list[Texture]) -> TextureAtlas:
+    texel_rows, tex_rows, level_rows = [], [], []
+    offset = 0
+    for tex in textures:
+        tex_rows.append([len(level_rows), len(tex.levels),
+                         WRAP_MODES.index(tex.wrap[0]), WRAP_MODES.index(tex.wrap[1])])
+        for lv in tex.levels:
+            rgba = as_rgba(lv.reshape(-1, lv.shape[2]))
+            texel_rows.append(rgba)
+            level_rows.append([offset, lv.shape[1], lv.shape[0], 0])
+            offset += rgba.shape[0]
+    return TextureAtlas(
+        texels=np.concatenate(texel_rows) if texel_rows else np.zeros((1, 4), np.float32),
+        textures=np.array(tex_rows or [[0, 0, 0, 0]], np.int32),
+        levels=np.array(level_rows or [[0, 1, 1, 0]], np.int32))
+
+
+def mapping_rows(mapping: Mapping, *, centroid: np.ndarray | None = None,
+                 eye: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The kernels' form of a mapping (kernels/mapping.h): (MAPPING_ROWS, 4) float32
+    rows and the int4 (surface, ray, 0, 0)."""
+    third, axis, reference = mapping.frame()
+    start = mapping.centroid if mapping.centroid is not None else centroid
+    rows = np.zeros((MAPPING_ROWS, 4), np.float32)
+    rows[0] = [*mapping.center, mapping.radius]
+    rows[1] = [*third, mapping.height]
+    rows[2, :3] = axis
+    rows[3, :3] = reference
+    rows[4, :3] = mapping.size
+    rows[5, :3] = start if start is not None else mapping.center
+    rows[EYE_ROW, :3] = eye if eye is not None else mapping.center
+    kind = np.array([SURFACES.index(mapping.surface), RAYS.index(mapping.ray), 0, 0], np.int32)
+    return rows, kind
+
+
+def material_row(material: Material) -> list[float]:
+    """A material as the kernels' float8 (modes.MATERIAL_FIELDS)."""
+    values = {"base_r": material.base_color[0], "base_g": material.base_color[1],
+              "base_b": material.base_color[2], "unused": 0.0}
+    return [values[f] if f in values else getattr(material, f) for f in MATERIAL_FIELDS]
+
+
+@dataclass(frozen=True)
+class FrameArrays:
+    """A scene in the kernels' forms.
+
+    flat: the meshes in world space (scene/flatten.py); face_mesh indexes materials.
+    materials: (K, 8) float32 rows, one per mesh (material_row).
+    Texturing (None without a texture):
+    uv: (N, 2) float32 interpolated texture coordinates (mesh UVs or per-vertex mapping).
+    obj_positions, obj_normals: (N, 3) float32 object space, for per-pixel mappings.
+    atlas: every texture's levels. material_texture: (K, 4) int32 rows (texture index
+        or -1, filter, mapping row or -1 for interpolated uv, 0); material_sampling:
+        (K, 4) float32 rows (max_aniso, lod_bias, 0, 0).
+    mappings: (K * MAPPING_ROWS, 4) float32 and mapping_kinds (K, 4) int32
+        (mapping_rows), with the eye row of the camera they were assembled for.
+    """
+
+    flat: FlatScene
+    materials: np.ndarray
+    uv: np.ndarray | None = None
+    obj_positions: np.ndarray | None = None
+    obj_normals: np.ndarray | None = None
+    atlas: TextureAtlas | None = None
+    material_texture: np.ndarray | None = None
+    material_sampling: np.ndarray | None = None
+    mappings: np.ndarray | None = None
+    mapping_kinds: np.ndarray | None = None
+
+
+def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
+    flat = flatten(scene, normals=key.needs_normals, uv=key.textured,
+                   object_space=key.textured and bool(key.pixel_mappings))
+    materials = np.array([material_row(m.material) for m in scene.meshes] or [[0.0] * 8],
+                         np.float32)
+    if not key.textured:
+        return FrameArrays(flat=flat, materials=materials)
+    textures: list[Texture] = []
+    mat_tex, mat_samp, map_rows, map_kinds = [], [], [], []
+    for i, mesh in enumerate(scene.meshes):
+        material, mapping = mesh.material, mesh.material.mapping
+        tex_index = map_index = -1
+        if material.texture is not None:
+            textures.append(material.texture)
+            tex_index = len(textures) - 1
+            if mapping is not None and mapping.per_pixel:
+                map_index = i
+        rows, kind = mapping_rows(mapping, centroid=flat.centroids[i],
+                                  eye=mesh.to_object(scene.camera.eye)) \
+            if mapping is not None else (np.zeros((MAPPING_ROWS, 4), np.float32),
+                                         np.zeros(4, np.int32))
+        map_rows.append(rows)
+        map_kinds.append(kind)
+        # One filter in the key is every material's (a render's filter override).
+        used = key.filters[0] if len(key.filters) == 1 else material.filter
+        mat_tex.append([tex_index, FILTERS.index(used), map_index, 0])
+        mat_samp.append([material.max_aniso, material.lod_bias, 0.0, 0.0])
+
+    def f32(a: np.ndarray | None) -> np.ndarray | None:
+        return None if a is None else a.astype(np.float32)
+
+    return FrameArrays(
+        flat=flat, materials=materials, uv=f32(flat.uv),
+        obj_positions=f32(flat.obj_positions), obj_normals=f32(flat.obj_normals),
+        atlas=pack(textures), material_texture=np.array(mat_tex, np.int32),
+        material_sampling=np.array(mat_samp, np.float32),
+        mappings=np.concatenate(map_rows).astype(np.float32),
+        mapping_kinds=np.array(map_kinds, np.int32))
+
+
+def _static_key(scene: Scene, key: VariantKey) -> tuple:
+    """What assemble()'s result depends on besides the meshes themselves."""
+    return (key.needs_normals, key.textured, bool(key.pixel_mappings), key.filters,
+            tuple(mapping_needs_normals(m) for m in scene.meshes))
+
+
+class SceneBuffers:
+    """A scene's assembled arrays and their device copies, kept between frames.
+
+    Rendering the same meshes again (another camera, other lights) reuses both:
+    only the clip-space positions, the lights, the eye and the tile lists travel.
+    The meshes are taken as immutable: a Mesh whose arrays are changed in place
+    after a render must be replaced by a new Mesh to be seen.
+    """
+
+    def __init__(self, ctx: Context, meshes: tuple, arrays: FrameArrays) -> None:
+        self.ctx = ctx
+        self.meshes = meshes      # holds them, so their identities stay valid
+        self.arrays = arrays
+        self._device: dict[str, cl.Buffer] = {}
+        self.uploads: list[str] = []
+
+    def device(self, name: str, make: Callable[[], np.ndarray]) -> cl.Buffer:
+        """The device copy of what `make()` returns, cached under `name` (make runs
+        only the first time: derived arrays cost nothing later)."""
+        buf = self._device.get(name)
+        if buf is None:
+            buf = self.ctx.upload(np.ascontiguousarray(make()))
+            self._device[name] = buf
+            self.uploads.append(name)
+        return buf
+
+
+# Scenes whose buffers are kept per context, least recently used dropped first, and
+# at most this many bytes of host arrays among them.
+_CACHE_SCENES = 32
+_CACHE_BYTES = 2 * 2**30
+
+
+def _nbytes(arrays: FrameArrays) -> int:
+    total = 0
+    for record in (arrays, arrays.flat, arrays.atlas):
+        if record is None:
+            continue
+        for f in dataclasses.fields(record):
+            value = getattr(record, f.name)
+            if isinstance(value, np.ndarray):
+                total += value.nbytes
+    return total
+
+
+def scene_buffers(ctx: Context, scene: Scene, key: VariantKey) -> tuple[SceneBuffers, bool]:
+    """The cached SceneBuffers of these meshes for this variant, or new ones; and
+    whether they came from the cache."""
+    cache = ctx.scene_cache
+    ident = (tuple(id(m) for m in scene.meshes), _static_key(scene, key))
+    entry = cache.get(ident)
+    if entry is not None and all(a is b for a, b in zip(entry.meshes, scene.meshes)):
+        cache[ident] = cache.pop(ident)  # most recently used last
+        return entry, True
+    entry = SceneBuffers(ctx, scene.meshes, assemble(scene, key))
+    if not entry.arrays.flat.view_dependent:
+        cache[ident] = entry
+        while len(cache) > _CACHE_SCENES or (
+                len(cache) > 1 and sum(_nbytes(e.arrays) for e in cache.values()) > _CACHE_BYTES):
+            cache.pop(next(iter(cache)))
+    return entry, False

@@ -1,0 +1,127 @@
+"""Bin stage: per-tile triangle lists (CSR) from the pixel bounds setup returns.
+
+Lists are counted before they are filled, so no triangle is ever dropped; triangles
+that span several tiles are also tested edge by edge against each tile.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..modes import HALF_PIXEL, SUBPIXEL
+from .clip import ScreenGeometry
+from .variant import RasterKey
+
+
+def edge_functions(x: np.ndarray, y: np.ndarray, faces: np.ndarray):
+    """Host mirror of setup.cl's edge functions for some faces, for the tile test:
+    (a, b, c) each (3, K) int64, oriented positive inside, and the top-left bits (3, K)."""
+    fx = x[faces.T].astype(np.int64)
+    fy = y[faces.T].astype(np.int64)
+    area2 = (fx[1] - fx[0]) * (fy[2] - fy[0]) - (fy[1] - fy[0]) * (fx[2] - fx[0])
+    sign = np.where(area2 < 0, -1, 1)
+    j, k = [1, 2, 0], [2, 0, 1]
+    a = (fy[j] - fy[k]) * sign
+    b = (fx[k] - fx[j]) * sign
+    c = (fx[j] * fy[k] - fx[k] * fy[j]) * sign
+    return a, b, c, (a > 0) | ((a == 0) & (b > 0))
+
+
+@dataclass(frozen=True)
+class TileBins:
+    """Per-tile triangle lists as CSR, each list in submission order.
+
+    tile_size: pixels per tile side; tiles_x, tiles_y: tiles per row and column.
+    offsets: (tiles_x * tiles_y + 1,) int32; tile t's triangles are
+        tri_index[offsets[t]:offsets[t + 1]], indices into the setup stage's RasterTri array.
+    tri_index: (K,) int32.
+    nonempty: (E,) int32 indices of the tiles with at least one triangle.
+    """
+
+    tile_size: int
+    tiles_x: int
+    tiles_y: int
+    offsets: np.ndarray
+    tri_index: np.ndarray
+    nonempty: np.ndarray
+
+
+def bin_triangles(bbox: np.ndarray, geometry: ScreenGeometry, key: RasterKey, height: int,
+                  width: int) -> TileBins:
+    """Every (triangle, tile) pair whose tile holds a pixel centre the triangle may cover.
+
+    bbox: (T, 4) int32 inclusive pixel bounds from setup (empty, x0 > x1, when culled).
+    Lists are sized by counting first, so no triangle is ever dropped; a triangle that
+    spans several tiles is also tested against each tile's pixel centres, edge by edge.
+    """
+    tile_size = key.tile_size
+    tiles_x = -(-width // tile_size)
+    tiles_y = -(-height // tile_size)
+    n_tiles = tiles_x * tiles_y
+    shift = tile_size.bit_length() - 1
+    tx0, ty0 = bbox[:, 0] >> shift, bbox[:, 1] >> shift
+    span_x = np.maximum((bbox[:, 2] >> shift) - tx0 + 1, 0)
+    span_y = np.maximum((bbox[:, 3] >> shift) - ty0 + 1, 0)
+    span_x[bbox[:, 0] > bbox[:, 2]] = 0
+    count = span_x * span_y
+
+    single = count == 1                  # the common case of small triangles: no expansion
+    multi_tri = np.flatnonzero(count > 1)
+    tri_single = np.flatnonzero(single)
+    tile_single = ty0[tri_single] * tiles_x + tx0[tri_single]
+    if multi_tri.size:
+        tri_multi, tile_multi = _spanning_pairs(multi_tri, count[multi_tri], span_x, tx0, ty0,
+                                                geometry, tile_size, tiles_x, height, width)
+        tri = np.concatenate([tri_single, tri_multi])
+        tile = np.concatenate([tile_single, tile_multi])
+        order = np.argsort(tri, kind="stable")  # back into submission order
+        tri, tile = tri[order], tile[order]
+    else:
+        tri, tile = tri_single, tile_single
+    if geometry.piece_orig.size:
+        # Pieces of a clipped face take its place in submission order.
+        m = geometry.n_input_faces
+        submission = np.where(tri < m, tri, geometry.piece_orig[np.maximum(tri - m, 0)])
+        order = np.argsort(submission, kind="stable")
+        tri, tile = tri[order], tile[order]
+
+    # A stable sort keeps submission order inside a tile; 16-bit keys sort by radix.
+    key = tile.astype(np.uint16 if n_tiles <= 2**16 else np.uint32)
+    order = np.argsort(key, kind="stable")
+    counts = np.bincount(tile, minlength=n_tiles)
+    offsets = np.zeros(n_tiles + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    if offsets[-1] >= 2**31:
+        raise MemoryError(f"binning: {offsets[-1]} triangle/tile pairs exceed the 2**31 "
+                          "that int32 lists address; use a larger tile_size")
+    return TileBins(tile_size=tile_size, tiles_x=tiles_x, tiles_y=tiles_y,
+                    offsets=offsets.astype(np.int32),
+                    tri_index=tri[order].astype(np.int32),
+                    nonempty=np.flatnonzero(counts).astype(np.int32))
+
+
+def _spanning_pairs(multi_tri: np.ndarray, count: np.ndarray, span_x: np.ndarray,
+                    tx0: np.ndarray, ty0: np.ndarray, geometry: ScreenGeometry, tile_size: int,
+                    tiles_x: int, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (triangle, tile) pairs of triangles whose bounds span several tiles, less the
+    tiles that one edge rejects for every pixel centre (tested where it is largest)."""
+    tri = np.repeat(multi_tri, count)
+    local = np.arange(tri.size) - np.repeat(np.cumsum(count) - count, count)
+    sx = span_x[tri]
+    tx = tx0[tri] + local % sx
+    ty = ty0[tri] + local // sx
+    a, b, e_c, top_left = edge_functions(geometry.x, geometry.y, geometry.faces[multi_tri])
+    where = np.repeat(np.arange(multi_tri.size), count)
+    xs0 = tx * tile_size
+    xs1 = np.minimum(xs0 + tile_size - 1, width - 1)
+    ys0 = ty * tile_size
+    ys1 = np.minimum(ys0 + tile_size - 1, height - 1)
+    keep = np.ones(tri.size, dtype=bool)
+    for i in range(3):
+        ai, bi = a[i][where], b[i][where]
+        px = np.where(ai > 0, xs1, xs0).astype(np.int64) * SUBPIXEL + HALF_PIXEL
+        py = np.where(bi > 0, ys1, ys0).astype(np.int64) * SUBPIXEL + HALF_PIXEL
+        keep &= ai * px + bi * py + e_c[i][where] + top_left[i][where] > 0
+    return tri[keep], (ty * tiles_x + tx)[keep]

@@ -1,0 +1,276 @@
+"""Clip stage: snap vertices to fixed point, drop faces wholly outside the view, and
+clip those crossing the near plane, w > 0 or the guard band, in homogeneous space.
+
+The guard band keeps every projected vertex within GUARD_BAND_PX pixels of the
+screen centre, which bounds the fixed-point coordinates the integer edge functions
+see. Clipping is vectorized over all the
+triangles that need it: each is a polygon of at most 3 + len(planes) vertices.
+
+A vertex made by clipping carries its barycentric weights with respect to the
+original triangle, so attributes are interpolated from the original vertices and
+neighbours stay consistent. An edge crossing a plane is always cut from its inside
+end towards its outside end, so two triangles sharing that edge compute bit-identical
+new vertices and the mesh stays watertight.
+
+Fixed point: screen coordinates carry modes.SUBPIXEL_BITS = 8 fractional bits. The
+guard band keeps every snapped coordinate below 2**17 pixels, i.e. 2**25 fixed-point
+units (int32), so an edge coefficient a = Yj - Yk is below 2**26 (int32) and an edge
+constant c = Xj Yk - Xk Yj below 2**51; with pixel centres below 2**22 units (16384
+pixels), a x + b y + c stays below 2**53: int64 never overflows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from ..modes import SUBPIXEL
+
+GUARD_BAND_PX = 2**16
+# Points must stay strictly in front of the eye; this is far below any near plane.
+MIN_W = 1e-20
+# Above this magnitude a float64 cut point loses more than a fixed-point unit to
+# cancellation (a + t (b - a) with |a| huge and the result small): such triangles
+# are clipped in exact rational arithmetic instead.
+EXACT_ABOVE = 2.0**30
+
+
+def clip_planes(height: int, width: int) -> np.ndarray:
+    """(6, 5) rows (a, b, c, d, e): a point is inside where a x + b y + c z + d w + e >= 0."""
+    gx = GUARD_BAND_PX * 2.0 / width
+    gy = GUARD_BAND_PX * 2.0 / height
+    return np.array([
+        [0.0, 0.0, 1.0, 1.0, 0.0],     # near: z >= -w
+        [0.0, 0.0, 0.0, 1.0, -MIN_W],  # in front of the eye
+        [-1.0, 0.0, 0.0, gx, 0.0],     # guard band, right
+        [1.0, 0.0, 0.0, gx, 0.0],      # left
+        [0.0, -1.0, 0.0, gy, 0.0],     # bottom of NDC (top of the image)
+        [0.0, 1.0, 0.0, gy, 0.0],      # top of NDC
+    ])
+
+
+def plane_distances(pos: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """Signed distances (..., P) of clip-space points (..., 4) to `planes` (P, 5)."""
+    return pos @ planes[:, :4].T + planes[:, 4]
+
+
+@dataclass(frozen=True)
+class ClippedPieces:
+    """Triangles cut out of the clipped polygons.
+
+    pos: (P, 3, 4) float64 clip-space vertices of each piece, all inside every plane.
+    weights: (P, 3, 3) float64, row k: barycentric weights of piece vertex k with
+        respect to the vertices of the source triangle.
+    source: (P,) int64 index of the source triangle in the input to `clip_triangles`.
+    """
+
+    pos: np.ndarray
+    weights: np.ndarray
+    source: np.ndarray
+
+
+def clip_triangles(tri_pos: np.ndarray, planes: np.ndarray) -> ClippedPieces:
+    """Clip triangles (M, 3, 4) against every plane and fan-triangulate what is left."""
+    huge = np.abs(tri_pos).max(axis=(1, 2)) > EXACT_ABOVE
+    if huge.any():
+        fast = _clip_float(tri_pos[~huge], planes)
+        exact = [_clip_exact(t, planes) for t in tri_pos[huge]]
+        source = np.concatenate([np.flatnonzero(~huge)[fast.source]]
+                                + [np.full(len(e[0]) // 3, i) for i, e in
+                                   zip(np.flatnonzero(huge), exact)]).astype(np.int64)
+        pos = np.concatenate([fast.pos] + [e[0].reshape(-1, 3, 4) for e in exact])
+        weights = np.concatenate([fast.weights] + [e[1].reshape(-1, 3, 3) for e in exact])
+        order = np.argsort(source, kind="stable")
+        return ClippedPieces(pos=pos[order], weights=weights[order], source=source[order])
+    return _clip_float(tri_pos, planes)
+
+
+def _clip_exact(tri: np.ndarray, planes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One triangle clipped in rationals (float64 values convert exactly); the fan's
+    vertices and weights come back rounded once to float64."""
+    poly = [([Fraction(float(c)) for c in v], [Fraction(int(i == k)) for i in range(3)])
+            for k, v in enumerate(tri)]
+    for plane in planes:
+        coef = [Fraction(float(c)) for c in plane]
+        dist = [sum((c * x for c, x in zip(coef[:4], p)), coef[4]) for p, _ in poly]
+        out = []
+        for i, (p, w) in enumerate(poly):
+            j = (i + 1) % len(poly)
+            if dist[i] >= 0:
+                out.append((p, w))
+            if (dist[i] >= 0) != (dist[j] >= 0):
+                (a, aw, da), (b, bw, db) = sorted(
+                    [(p, w, dist[i]), (poly[j][0], poly[j][1], dist[j])],
+                    key=lambda e: e[2] < 0)  # from the inside end
+                t = da / (da - db)
+                out.append(([x + t * (y - x) for x, y in zip(a, b)],
+                            [x + t * (y - x) for x, y in zip(aw, bw)]))
+        poly = out
+        if not poly:
+            break
+    fans = [(poly[0], poly[k], poly[k + 1]) for k in range(1, len(poly) - 1)]
+    pos = np.array([[[float(c) for c in v[0]] for v in f] for f in fans]).reshape(-1, 4)
+    weights = np.array([[[float(c) for c in v[1]] for v in f] for f in fans]).reshape(-1, 3)
+    return pos, weights
+
+
+def _clip_float(tri_pos: np.ndarray, planes: np.ndarray) -> ClippedPieces:
+    m = tri_pos.shape[0]
+    cap = 3 + planes.shape[0]
+    pos = np.zeros((m, cap, 4))
+    wts = np.zeros((m, cap, 3))
+    pos[:, :3] = tri_pos
+    wts[:, :3] = np.eye(3)
+    count = np.full(m, 3, dtype=np.int64)
+    slot = np.arange(cap)
+    for plane in planes:
+        pos, wts, count = _clip_polygons(pos, wts, count, plane, slot)
+
+    # Fan (0, k, k + 1) for k = 1 .. count - 2.
+    fans = np.maximum(count - 2, 0)
+    source = np.repeat(np.arange(m), fans)
+    first = np.cumsum(fans) - fans
+    k = np.arange(fans.sum()) - np.repeat(first, fans) + 1
+    corners = np.stack([np.zeros_like(k), k, k + 1], axis=1)
+    return ClippedPieces(pos=pos[source[:, None], corners],
+                         weights=wts[source[:, None], corners],
+                         source=source)
+
+
+def _clip_polygons(pos, wts, count, plane, slot):
+    """One Sutherland-Hodgman pass of every polygon against one plane."""
+    m, cap = pos.shape[:2]
+    valid = slot[None, :] < count[:, None]
+    dist = plane_distances(pos, plane[None, :])[..., 0]
+    nxt = (slot[None, :] + 1) % np.maximum(count[:, None], 1)
+    pos_n = np.take_along_axis(pos, nxt[..., None], axis=1)
+    wts_n = np.take_along_axis(wts, nxt[..., None], axis=1)
+    dist_n = np.take_along_axis(dist, nxt, axis=1)
+    inside, inside_n = dist >= 0, dist_n >= 0
+
+    # Cut from the inside end towards the outside end (see the module docstring).
+    from_cur = inside[..., None]
+    a_pos, b_pos = np.where(from_cur, pos, pos_n), np.where(from_cur, pos_n, pos)
+    a_w, b_w = np.where(from_cur, wts, wts_n), np.where(from_cur, wts_n, wts)
+    d_in, d_out = np.where(inside, dist, dist_n), np.where(inside, dist_n, dist)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip(d_in / (d_in - d_out), 0.0, 1.0)[..., None]
+    cut_pos = a_pos + t * (b_pos - a_pos)
+    cut_w = a_w + t * (b_w - a_w)
+
+    keep = valid & inside
+    cut = valid & (inside != inside_n)
+    # Two candidate outputs per input vertex: itself, then the cut on its outgoing edge.
+    out_pos = np.stack([pos, cut_pos], axis=2).reshape(m, 2 * cap, 4)
+    out_w = np.stack([wts, cut_w], axis=2).reshape(m, 2 * cap, 3)
+    out_ok = np.stack([keep, cut], axis=2).reshape(m, 2 * cap)
+    order = np.argsort(~out_ok, axis=1, kind="stable")[:, :cap]
+    new_count = out_ok.sum(axis=1)
+    return (np.take_along_axis(out_pos, order[..., None], axis=1),
+            np.take_along_axis(out_w, order[..., None], axis=1),
+            new_count)
+
+
+# Planes used only to discard triangles wholly outside the view (never to cut).
+_VIEW_PLANES = np.array([
+    [0.0, 0.0, -1.0, 1.0, 0.0],   # far: z <= w
+    [-1.0, 0.0, 0.0, 1.0, 0.0],   # x <= w
+    [1.0, 0.0, 0.0, 1.0, 0.0],    # x >= -w
+    [0.0, -1.0, 0.0, 1.0, 0.0],   # y <= w
+    [0.0, 1.0, 0.0, 1.0, 0.0],    # y >= -w
+])
+
+
+@dataclass(frozen=True)
+class ScreenGeometry:
+    """Snapped vertices and the faces the device setup turns into triangles.
+
+    x, y: (V,) int32 fixed-point screen coordinates (y down, 8 fractional bits) of
+        the N input vertices, then of the 3 vertices of each clipped piece. An input
+        vertex outside a clip plane holds 0: no face that setup keeps uses it.
+    depth_hi, depth_lo: (V,) float32 NDC z mapped to [0, 1], as a float64 split in two
+        float32 (depth = hi + lo), so depth differences keep float64 accuracy.
+    inv_w: (V,) float32 1 / w.
+    faces: (T, 3) int32: the M input faces, then one per clipped piece.
+    skip: (M,) uint8 where setup must drop an input face (wholly outside a plane, or
+        replaced by its pieces), or None when it drops none.
+    piece_orig: (P,) int32 input face of each piece; clip_weights: (P, 3, 3) float32,
+        row k the weights of piece vertex k with respect to that input face.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    depth_hi: np.ndarray
+    depth_lo: np.ndarray
+    inv_w: np.ndarray
+    faces: np.ndarray
+    skip: np.ndarray | None
+    piece_orig: np.ndarray
+    clip_weights: np.ndarray
+
+    @property
+    def n_input_faces(self) -> int:
+        return self.faces.shape[0] - self.piece_orig.shape[0]
+
+
+def _project(pos: np.ndarray, height: int, width: int):
+    """Clip-space points (..., 4) with w > 0 to fixed-point x, y (int32), depth split
+    in two float32, and 1 / w (float32)."""
+    with np.errstate(all="ignore"):
+        inv_w = 1.0 / pos[..., 3]
+        sx = (pos[..., 0] * inv_w + 1.0) * (0.5 * width * SUBPIXEL)
+        sy = (1.0 - pos[..., 1] * inv_w) * (0.5 * height * SUBPIXEL)
+        depth = pos[..., 2] * inv_w * 0.5 + 0.5
+    # Clipping keeps points inside the guard band (|coordinates| < 2**25); the clamp
+    # only makes sure a point on its boundary can never cast out of the int32 range.
+    limit = 2.0**26
+    x = np.rint(np.clip(np.nan_to_num(sx), -limit, limit)).astype(np.int32)
+    y = np.rint(np.clip(np.nan_to_num(sy), -limit, limit)).astype(np.int32)
+    hi = depth.astype(np.float32)
+    lo = (depth - hi).astype(np.float32)
+    return x, y, hi, lo, inv_w.astype(np.float32)
+
+
+def _outcodes(pos: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """Per point, bit i set where it lies outside plane i (at most 16 planes)."""
+    outside = plane_distances(pos, planes) < 0
+    return np.packbits(outside, axis=1, bitorder="little").view("<u2")[:, 0] \
+        if planes.shape[0] > 8 else np.packbits(outside, axis=1, bitorder="little")[:, 0]
+
+
+def screen_geometry(clip: np.ndarray, faces: np.ndarray, height: int, width: int
+                    ) -> ScreenGeometry:
+    """Snap the vertices; cull faces wholly outside a plane and clip those crossing one
+    (only when some vertex lies outside a clip plane is anything per face done here)."""
+    planes = clip_planes(height, width)
+    clip = clip.astype(np.float64, copy=False)
+    clip_mask = (1 << len(planes)) - 1
+    code = _outcodes(clip, np.concatenate([planes, _VIEW_PLANES])).astype(np.uint16)
+    outside_clip = (code & clip_mask) != 0
+    safe = np.where(outside_clip[:, None], [0.0, 0.0, 0.0, 1.0], clip) \
+        if outside_clip.any() else clip
+    x, y, hi, lo, inv_w = _project(safe, height, width)
+    no_pieces = (np.zeros(0, np.int32), np.zeros((0, 3, 3), np.float32))
+    if not outside_clip.any():
+        # Setup culls what lies off the screen itself; nothing needs cutting.
+        return ScreenGeometry(x, y, hi, lo, inv_w, faces, None, *no_pieces)
+    c0, c1, c2 = code[faces[:, 0]], code[faces[:, 1]], code[faces[:, 2]]
+    culled = (c0 & c1 & c2) != 0                      # all three outside one plane
+    needs_clip = (((c0 | c1 | c2) & clip_mask) != 0) & ~culled
+    skip = (culled | needs_clip).astype(np.uint8)
+    clipped = np.flatnonzero(needs_clip)
+    if not clipped.size:
+        return ScreenGeometry(x, y, hi, lo, inv_w, faces, skip, *no_pieces)
+    pieces = clip_triangles(clip[faces[clipped]], planes)
+    px, py, phi, plo, pinv_w = _project(pieces.pos.reshape(-1, 4), height, width)
+    n = len(clip)
+    piece_faces = n + np.arange(3 * len(pieces.source), dtype=np.int32).reshape(-1, 3)
+    return ScreenGeometry(
+        x=np.concatenate([x, px]), y=np.concatenate([y, py]),
+        depth_hi=np.concatenate([hi, phi]), depth_lo=np.concatenate([lo, plo]),
+        inv_w=np.concatenate([inv_w, pinv_w]),
+        faces=np.concatenate([faces, piece_faces]), skip=skip,
+        piece_orig=clipped[pieces.source].astype(np.int32),
+        clip_weights=pieces.weights.astype(np.float32))

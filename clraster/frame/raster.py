@@ -1,0 +1,167 @@
+"""Raster stage: each non-empty tile's triangles tested at its pixel centres, in
+submission order, into a visibility buffer (triangle id, weights, depth) on the device.
+
+`rasterize()` is the rasterizer alone as a public call: clip, setup, bin and raster
+of clip-space triangles, read back as Fragments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl as cl
+
+from .. import validate
+from ..context import Context, KernelArgs, kernel_args
+from ..modes import CULL_MODES
+from .bin import TileBins, bin_triangles
+from .clip import screen_geometry
+from .clock import StageClock
+from .setup import SetupTriangles, run_setup
+from .variant import RasterKey
+
+# Every buffer the raster kernel writes, per pixel: id, depth, two weights.
+RASTER_BYTES_PER_PIXEL = 4 + 4 + 8
+
+
+@dataclass(frozen=True)
+class Fragments:
+    """What covers each pixel centre.
+
+    tri_id: (H, W) int32 index of the covering input triangle; -1 where none does.
+    bary: (H, W, 2) float32 perspective-correct barycentric weights of vertices 1
+        and 2 of that triangle (vertex 0's is 1 - b1 - b2); 0 where empty.
+    depth: (H, W) float32 NDC z mapped to [0, 1]; +inf where empty.
+    """
+
+    tri_id: np.ndarray
+    bary: np.ndarray
+    depth: np.ndarray
+
+
+@dataclass(frozen=True)
+class DeviceFragments:
+    """The visibility buffer left on the device for the shade stage (same layout)."""
+
+    height: int
+    width: int
+    tri_id: cl.Buffer
+    bary: cl.Buffer
+    depth: cl.Buffer
+
+    def read(self, ctx: Context) -> Fragments:
+        h, w = self.height, self.width
+        return Fragments(tri_id=ctx.read(self.tri_id, (h, w), np.int32),
+                         bary=ctx.read(self.bary, (h, w, 2), np.float32),
+                         depth=ctx.read(self.depth, (h, w), np.float32))
+
+
+@dataclass(frozen=True, kw_only=True)
+class _RasterArgs(KernelArgs):
+    """Both raster kernels take the same arguments."""
+
+    tiles: cl.Buffer           # work-item tiles (serial: all of them; else the non-empty)
+    tile_offsets: cl.Buffer    # TileBins.offsets
+    tile_tris: cl.Buffer       # TileBins.tri_index
+    tris: cl.Buffer            # RasterTri from setup
+    clip_weights: cl.Buffer    # (P, 3, 3) float32 weights of clipped pieces' vertices
+    tiles_x: np.int32
+    width: np.int32
+    height: np.int32
+    features: np.ndarray       # VariantKey.runtime_features (read by an ubershader only)
+    out_id: cl.Buffer
+    out_depth: cl.Buffer
+    out_bary: cl.Buffer
+
+
+@kernel_args("raster.cl", "raster_tiles_serial")
+class SerialRasterArgs(_RasterArgs):
+    pass
+
+
+@kernel_args("raster.cl", "raster_tiles")
+class PixelRasterArgs(_RasterArgs):
+    pass
+
+
+def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights: np.ndarray,
+               key: RasterKey, height: int, width: int, *, features: np.ndarray | None = None,
+               serial_tiles: bool | None = None) -> DeviceFragments:
+    """The visibility buffer of the binned triangles.
+
+    `serial_tiles`: one work-item per tile walking each triangle's own pixels (the
+    default on CPU devices, where it visits far fewer pixels) instead of one per pixel
+    (the default on GPUs); both give identical results.
+    """
+    q = ctx.queue
+    n_pixels = height * width
+    out_id, out_depth = ctx.buffer(4 * n_pixels), ctx.buffer(4 * n_pixels)
+    out_bary = ctx.buffer(8 * n_pixels)
+    if serial_tiles is None:
+        serial_tiles = bool(ctx.device.type & cl.device_type.CPU)
+    if not serial_tiles or not bins.nonempty.size:  # the serial kernel writes every pixel
+        cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
+        cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
+        cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
+    if bins.nonempty.size:
+        n_tiles = bins.tiles_x * bins.tiles_y
+        record = SerialRasterArgs if serial_tiles else PixelRasterArgs
+        args = record(
+            tiles=ctx.upload(np.arange(n_tiles, dtype=np.int32) if serial_tiles
+                             else bins.nonempty),
+            tile_offsets=ctx.upload(bins.offsets), tile_tris=ctx.upload(bins.tri_index),
+            tris=setup.tris, clip_weights=ctx.upload(clip_weights.reshape(-1)),
+            tiles_x=np.int32(bins.tiles_x), width=np.int32(width), height=np.int32(height),
+            features=features if features is not None else np.zeros(8, np.int32),
+            out_id=out_id, out_depth=out_depth, out_bary=out_bary)
+        if serial_tiles:
+            ctx.launch(args, key.build_options(), (n_tiles,), (1,))
+        else:
+            group = min(key.tile_size, 16)
+            per_tile = (key.tile_size // group) ** 2
+            ctx.launch(args, key.build_options(), (group * per_tile * bins.nonempty.size, group),
+                       (group, group))
+    q.finish()
+    return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
+                           depth=out_depth)
+
+
+def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, height: int,
+                        width: int, key: RasterKey, clock: StageClock, *,
+                        features: np.ndarray | None = None, serial_tiles: bool | None = None,
+                        faces_buffer: cl.Buffer | None = None) -> DeviceFragments:
+    """Clip, setup, bin and raster (arguments already checked), each timed on `clock`."""
+    geo = screen_geometry(clip, faces, height, width)
+    clock.lap("clip")
+    setup = run_setup(ctx, geo, key, width, height, faces_buffer)
+    clock.lap("setup")
+    bins = bin_triangles(setup.bbox, geo, key, height, width)
+    clock.lap("bin")
+    frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width,
+                       features=features, serial_tiles=serial_tiles)
+    clock.lap("raster")
+    return frags
+
+
+def check_geometry(clip: object, faces: object) -> tuple[np.ndarray, np.ndarray]:
+    """clip (N, 4) finite floats and faces (M, 3) indices into it, as float32 / int32."""
+    clip = validate.float_array("clip", clip, (None, 4))
+    faces = validate.index_array("faces", faces, (None, 3), clip.shape[0])
+    return clip, faces
+
+
+def rasterize(ctx: Context, clip: object, faces: object, resolution: tuple[int, int], *,
+              tile_size: int = 16, cull: str = "none") -> Fragments:
+    """Rasterize clip-space triangles (OpenGL conventions) into a visibility buffer.
+
+    clip: (N, 4) float32 clip-space positions, x, y, z in [-w, w] inside the view.
+    faces: (M, 3) int32 vertex indices; counter-clockwise in NDC is front-facing.
+    resolution: (H, W); image row 0 is the top, pixel centres at (x + 0.5, y + 0.5).
+    cull: "none", "back" or "front".
+    """
+    clip, faces = check_geometry(clip, faces)
+    height, width = validate.resolution(resolution)
+    key = RasterKey(tile_size=validate.tile_size(tile_size),
+                    cull=validate.choice("cull", cull, CULL_MODES))
+    return rasterize_to_device(ctx, clip, faces, height, width, key, StageClock()).read(ctx)

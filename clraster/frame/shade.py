@@ -1,0 +1,150 @@
+"""Shade stage: per-face (flat) or per-vertex (Gouraud) lighting records, then one pass
+over the visibility buffer: interpolation, texture coordinates and their derivatives,
+texture lookups, per-pixel lighting (Phong), into a float4 colour per sample."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from ..context import Context, KernelArgs, kernel_args
+from .assemble import SceneBuffers
+from .raster import DeviceFragments
+from .variant import VariantKey
+from .vertex import VertexOutput
+
+
+@kernel_args("shade.cl", "light_points")
+class LightPointsArgs(KernelArgs):
+    positions: cl.Buffer       # (K, 3) float32 points to light
+    normals: cl.Buffer         # (K, 3) float32 unit normals
+    material_index: cl.Buffer  # (K,) int32
+    materials: cl.Buffer       # float8 per material (modes.MATERIAL_FIELDS)
+    lights: cl.Buffer          # vertex.light_rows
+    eye: np.ndarray            # float4
+    count: np.int32
+    stride: np.int32           # records per point in `out` (2 with both sides lit)
+    offset: np.int32           # which of them this launch writes
+    sign: np.float32           # +1 front side, -1 back side
+    orient: np.int32           # turn normals towards the eye (flat shading)
+    features: np.ndarray
+    out: cl.Buffer             # key.lit_floats floats per record
+
+
+@kernel_args("shade.cl", "shade_pixels")
+class ShadePixelsArgs(KernelArgs):
+    tri_id: cl.Buffer
+    bary: cl.Buffer
+    faces: cl.Buffer
+    positions: cl.Buffer | None = None  # (N, 3) float32 world space (Gouraud, Phong)
+    normals: cl.Buffer | None = None    # (N, 3) float32 (Gouraud, Phong)
+    lit: cl.Buffer | None = None        # lighting records (flat, Gouraud)
+    face_material: cl.Buffer
+    materials: cl.Buffer
+    lights: cl.Buffer
+    eye: np.ndarray
+    background: np.ndarray
+    width: np.int32
+    n_pixels: np.int32
+    # texturing; None (the placeholder) without a texture
+    texels: cl.Buffer | None = None
+    tex_levels: cl.Buffer | None = None
+    textures: cl.Buffer | None = None
+    mat_texture: cl.Buffer | None = None  # an ubershader reads it: rows of -1 mean untextured
+    mat_sampling: cl.Buffer | None = None
+    uvs: cl.Buffer | None = None
+    obj_positions: cl.Buffer | None = None
+    obj_normals: cl.Buffer | None = None
+    clip: cl.Buffer | None = None       # (N, 4) float32 clip space, for weight derivatives
+    mappings: cl.Buffer | None = None
+    mapping_kinds: cl.Buffer | None = None
+    ndc_per_pixel: np.ndarray
+    features: np.ndarray
+    out: cl.Buffer
+
+
+def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
+                   vertex: VertexOutput, lights: cl.Buffer) -> cl.Buffer | None:
+    """Flat shading lights each face at its centroid, on the side the eye sees (only
+    that side can be visible); Gouraud lights each vertex on each lit side."""
+    flat, dev = buffers.arrays.flat, buffers.device
+    f32 = np.float32
+    common = dict(materials=dev("materials", lambda: buffers.arrays.materials), lights=lights,
+                  eye=vertex.eye, features=key.runtime_features())
+    options = key.shade_options()
+    if key.shading == "flat":
+        n = len(flat.faces)
+        out = ctx.buffer(4 * key.lit_floats * n)
+        if n:
+            ctx.launch(LightPointsArgs(
+                positions=dev("face_centroids", lambda: flat.face_centroids.astype(f32)),
+                normals=dev("face_normals", lambda: flat.face_normals.astype(f32)),
+                material_index=dev("face_mesh", lambda: flat.face_mesh), count=np.int32(n),
+                stride=np.int32(1), offset=np.int32(0), sign=f32(1.0), orient=np.int32(1),
+                out=out, **common), options, (n,))
+        return out
+    if key.shading != "gouraud":
+        return None
+    n = len(flat.positions)
+    both = key.lit_sides == 3
+    out = ctx.buffer(4 * key.lit_floats * (2 if both else 1) * n)
+    for side, sign in ((1, 1.0), (2, -1.0)):
+        if n and key.lit_sides & side:
+            ctx.launch(LightPointsArgs(
+                positions=dev("positions_f32", lambda: flat.positions.astype(f32)),
+                normals=dev("normals_f32", lambda: flat.normals.astype(f32)),
+                material_index=dev("vertex_mesh", lambda: flat.vertex_mesh), count=np.int32(n),
+                stride=np.int32(2 if both else 1), offset=np.int32(side - 1 if both else 0),
+                sign=f32(sign), orient=np.int32(0), out=out, **common), options, (n,))
+    return out
+
+
+def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
+               vertex: VertexOutput) -> dict[str, cl.Buffer | None]:
+    """The texturing arguments of shade_pixels (empty: all placeholders)."""
+    arrays, dev = buffers.arrays, buffers.device
+    if not key.textured:
+        if not key.ubershader:
+            return {}
+        # An ubershader's texture code runs only for materials this table marks.
+        return {"mat_texture": dev("no_texture", lambda: np.tile(
+            np.array([-1, 0, -1, 0], np.int32), (len(arrays.materials), 1)))}
+    atlas = arrays.atlas
+    pixel_mapped = arrays.obj_positions is not None
+    return dict(
+        texels=dev("texels", lambda: atlas.texels), tex_levels=dev("levels", lambda: atlas.levels),
+        textures=dev("textures", lambda: atlas.textures),
+        mat_texture=dev("material_texture", lambda: arrays.material_texture),
+        mat_sampling=dev("material_sampling", lambda: arrays.material_sampling),
+        uvs=dev("uv", lambda: arrays.uv),
+        obj_positions=dev("obj_positions", lambda: arrays.obj_positions) if pixel_mapped
+        else None,
+        obj_normals=dev("obj_normals", lambda: arrays.obj_normals) if pixel_mapped else None,
+        clip=ctx.upload(vertex.clip.astype(np.float32)), mappings=ctx.upload(vertex.mappings),
+        mapping_kinds=dev("mapping_kinds", lambda: arrays.mapping_kinds))
+
+
+def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneBuffers,
+              frags: DeviceFragments, key: VariantKey, vertex: VertexOutput) -> cl.Buffer:
+    """Shade the visibility buffer; returns the colour buffer (float4 per sample)."""
+    flat, dev = buffers.arrays.flat, buffers.device
+    f32 = np.float32
+    lights = ctx.upload(vertex.lights)
+    lit = _light_records(ctx, buffers, key, vertex, lights)
+    smooth = key.shading != "flat"
+    n_pixels = frags.height * frags.width
+    out = ctx.buffer(16 * n_pixels)
+    args = dict(
+        tri_id=frags.tri_id, bary=frags.bary, faces=dev("faces", lambda: flat.faces),
+        positions=dev("positions_f32", lambda: flat.positions.astype(f32)) if smooth else None,
+        normals=dev("normals_f32", lambda: flat.normals.astype(f32)) if smooth else None,
+        lit=lit, face_material=dev("face_mesh", lambda: flat.face_mesh),
+        materials=dev("materials", lambda: buffers.arrays.materials), lights=lights,
+        eye=vertex.eye, background=np.array(scene_background, f32),
+        width=np.int32(frags.width), n_pixels=np.int32(n_pixels),
+        ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], f32),
+        features=key.runtime_features(), out=out)
+    ctx.launch(ShadePixelsArgs(**args, **_texturing(ctx, buffers, key, vertex)),
+               key.shade_options(), (n_pixels,))
+    ctx.queue.finish()
+    return out

@@ -1,0 +1,158 @@
+"""What one render needs, as a frozen key that becomes kernel build options.
+
+A feature the key leaves out is not compiled (`#if` in the kernels) and its host
+work is skipped: flat shading uploads no normals, Phong does no per-vertex lighting,
+a scene with no specular material compiles no specular term. The key is the only
+carrier of the render options the stages need (tile size, filters, cull mode ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..modes import (
+    FILTERS,
+    LIT_FLOATS_PLAIN,
+    LIT_FLOATS_TEXTURED,
+    LIT_SIDES,
+    SHADINGS,
+    SPECULARS,
+)
+from ..scene.model import Scene
+
+
+@dataclass(frozen=True)
+class RasterKey:
+    """What changes the clip, setup, bin and raster stages.
+
+    tile_size: binning tile side in pixels. cull: "none", "back" or "front".
+    screen_weights: write screen-space instead of perspective-correct weights.
+    ubershader: pick screen_weights at run time (the benchmark's baseline).
+    """
+
+    tile_size: int = 16
+    cull: str = "none"
+    screen_weights: bool = False
+    ubershader: bool = False
+
+    def build_options(self) -> tuple[str, ...]:
+        """Build options of kernels/raster.cl."""
+        if self.ubershader:
+            return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1")
+        return (f"-DTILE_SIZE={self.tile_size}",) + (
+            ("-DSCREEN_WEIGHTS",) if self.screen_weights else ())
+
+
+@dataclass(frozen=True)
+class VariantKey:
+    """Everything that changes which kernel code runs.
+
+    shading: "flat", "gouraud" or "phong".
+    interpolation: "perspective" or "screen" (affine in screen space, the lecture's).
+    specular_term: the specular term compiled: "phong", "blinn", or "none" when no
+        material or light needs one (the user's choice is render's specular_model;
+        a material's coefficient is Material.specular).
+    point_lights, directional_lights: light counts (loops are unrolled).
+    cull: "none", "back" or "front" (which sides are lit follows from it).
+    tile_size: binning tile side in pixels.
+    spp: samples per pixel (a square number; a regular grid).
+    filters: the texture filters the scene's textured materials use (empty: no
+        texture code at all); one filter is compiled alone, and then every textured
+        material uses it.
+    vertex_uv: some textured material interpolates per-vertex texture coordinates.
+    pixel_mappings: (surface, ray) of each per-pixel mapping in use.
+    ubershader: build one program with every feature and pick them at run time (the
+        benchmark's baseline; the other fields then become run-time values).
+    """
+
+    shading: str
+    interpolation: str
+    specular_term: str
+    point_lights: int
+    directional_lights: int
+    cull: str
+    tile_size: int
+    spp: int
+    filters: tuple[str, ...] = ()
+    vertex_uv: bool = False
+    pixel_mappings: tuple[tuple[str, str], ...] = ()
+    ubershader: bool = False
+
+    @property
+    def needs_normals(self) -> bool:
+        return self.shading != "flat"
+
+    @property
+    def textured(self) -> bool:
+        return bool(self.filters)
+
+    @property
+    def lit_sides(self) -> int:
+        """Bit set of the sides lit: 1 front, 2 back (3 both, facing decided per pixel)."""
+        return LIT_SIDES[self.cull]
+
+    @property
+    def lit_floats(self) -> int:
+        """Floats per lighting record (the kernels' LIT_FLOATS)."""
+        return LIT_FLOATS_TEXTURED if self.textured or self.ubershader else LIT_FLOATS_PLAIN
+
+    @property
+    def screen_weights(self) -> bool:
+        # Flat colours are per face: how weights are interpolated does not matter.
+        return self.interpolation == "screen" and self.shading != "flat"
+
+    @property
+    def raster(self) -> RasterKey:
+        return RasterKey(tile_size=self.tile_size, cull=self.cull,
+                         screen_weights=self.screen_weights, ubershader=self.ubershader)
+
+    def texture_options(self) -> tuple[str, ...]:
+        if not self.textured:
+            return ()
+        options = ["-DTEXTURED"]
+        if len(self.filters) == 1:
+            options.append(f"-DTEX_FILTER={FILTERS.index(self.filters[0])}")
+        if self.vertex_uv:
+            options.append("-DVERTEX_UV")
+        if self.pixel_mappings:
+            options.append("-DPIXEL_MAPPING")
+        return tuple(options)
+
+    def shade_options(self) -> tuple[str, ...]:
+        """Build options of kernels/shade.cl (features.h names them)."""
+        if self.ubershader:
+            return ("-DUBERSHADER=1",)
+        return (f"-DSHADING={SHADINGS.index(self.shading)}", f"-DLIT_SIDES={self.lit_sides}",
+                f"-DSPECULAR={SPECULARS.index(self.specular_term)}",
+                f"-DN_POINT_LIGHTS={self.point_lights}",
+                f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options())
+
+    def runtime_features(self) -> np.ndarray:
+        """The int8 `features` kernel argument: what an ubershader picks at run time."""
+        return np.array([SHADINGS.index(self.shading), self.lit_sides,
+                         SPECULARS.index(self.specular_term), self.point_lights,
+                         self.directional_lights, int(self.screen_weights), 0, 0], np.int32)
+
+
+def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_model: str,
+                cull: str, tile_size: int, spp: int, filter: str | None = None,
+                ubershader: bool = False) -> VariantKey:
+    """The kernel variant for this scene and these options (`filter` overrides every
+    textured material's filter)."""
+    lights = scene.lights
+    specular_used = any(m.material.specular > 0 for m in scene.meshes) and any(
+        light.intensity > 0 for light in lights)
+    textured = [m.material for m in scene.meshes if m.material.texture is not None]
+    pixel_maps = sorted({(m.mapping.surface, m.mapping.ray) for m in textured
+                         if m.mapping is not None and m.mapping.per_pixel})
+    return VariantKey(
+        shading=shading, interpolation=interpolation,
+        specular_term=specular_model if specular_used else "none",
+        point_lights=sum(light.kind == "point" for light in lights),
+        directional_lights=sum(light.kind == "directional" for light in lights),
+        cull=cull, tile_size=tile_size, spp=spp,
+        filters=tuple(sorted({filter or m.filter for m in textured}, key=FILTERS.index)),
+        vertex_uv=any(m.mapping is None or not m.mapping.per_pixel for m in textured),
+        pixel_mappings=tuple(pixel_maps), ubershader=ubershader)

@@ -1,0 +1,60 @@
+"""Vertex stage: world to clip space, and the per-frame data that follows the camera.
+
+Everything that changes when only the camera or the lights change is made here, so
+the assembled scene stays on the device between frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..scene.model import Scene
+from .assemble import EYE_ROW, MAPPING_ROWS, FrameArrays
+
+
+def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
+    """World points (N, 3) to clip space (N, 4), float64."""
+    return vertices @ view_proj[:, :3].T + view_proj[:, 3]
+
+
+def light_rows(scene: Scene) -> np.ndarray:
+    """Two float4 per light, point lights first (kernels/lighting.h): (position or unit
+    vector towards the light, 0), (radiance rgb, 0)."""
+    rows = []
+    for kind in ("point", "directional"):
+        for light in scene.lights:
+            if light.kind != kind:
+                continue
+            if kind == "point":
+                vec = np.asarray(light.position)
+            else:
+                vec = -np.asarray(light.direction) / np.linalg.norm(light.direction)
+            rows.append([*vec, 0.0])
+            rows.append([*(np.asarray(light.color) * light.intensity), 0.0])
+    return np.array(rows or [[0.0] * 4], np.float32)
+
+
+@dataclass(frozen=True)
+class VertexOutput:
+    """clip: (N, 4) float64 clip-space positions of the scene's vertices.
+    eye: float4 world-space eye (w = 0). lights: light_rows.
+    mappings: the assembled mapping rows with this camera's eye in each mesh's object
+        space, or None without a texture."""
+
+    clip: np.ndarray
+    eye: np.ndarray
+    lights: np.ndarray
+    mappings: np.ndarray | None
+
+
+def run_vertex(scene: Scene, arrays: FrameArrays, aspect: float) -> VertexOutput:
+    clip = to_clip(arrays.flat.positions, scene.camera.view_proj(aspect))
+    mappings = None
+    if arrays.mappings is not None:
+        mappings = arrays.mappings.copy()
+        for i, mesh in enumerate(scene.meshes):
+            mappings[MAPPING_ROWS * i + EYE_ROW, :3] = mesh.to_object(scene.camera.eye)
+    return VertexOutput(clip=clip, eye=np.array([*scene.camera.eye, 0.0], np.float32),
+                        lights=light_rows(scene), mappings=mappings)

@@ -1,0 +1,67 @@
+/* Generated from clraster/modes.py by `python -m clraster.kernels.generate`;
+ * do not edit.
+ * Every mode number and device struct the host and the kernels share. */
+#ifndef CLRASTER_MODES_H
+#define CLRASTER_MODES_H
+
+#define SHADE_FLAT 0
+#define SHADE_GOURAUD 1
+#define SHADE_PHONG 2
+
+#define SPEC_NONE 0
+#define SPEC_PHONG 1
+#define SPEC_BLINN 2
+
+#define CULL_NONE 0
+#define CULL_BACK 1
+#define CULL_FRONT 2
+
+#define FILTER_NEAREST 0
+#define FILTER_BILINEAR 1
+#define FILTER_NEAREST_MIP 2
+#define FILTER_BILINEAR_MIP 3
+#define FILTER_TRILINEAR 4
+#define FILTER_ANISO 5
+
+#define WRAP_REPEAT 0
+#define WRAP_CLAMP 1
+#define WRAP_MIRROR 2
+
+#define SURFACE_PLANE 0
+#define SURFACE_BOX 1
+#define SURFACE_CYLINDER 2
+#define SURFACE_SPHERE 3
+
+#define RAY_REFLECTED 0
+#define RAY_NORMAL 1
+#define RAY_CENTROID 2
+#define RAY_SURFACE_NORMAL 3
+
+#define SUBPIXEL 256
+#define HALF_PIXEL 128
+
+#define MAT_AMBIENT s3
+#define MAT_DIFFUSE s4
+#define MAT_SPECULAR s5
+#define MAT_SHININESS s6
+#define MAT_BASE s012
+
+#define LIT_FLOATS_TEXTURED 6
+#define LIT_FLOATS_PLAIN 3
+
+typedef struct {
+    long c[3];
+    int a[3];
+    int b[3];
+    int bbox[4];
+    float z0;
+    float dz1;
+    float dz2;
+    float inv_area;
+    float inv_w[3];
+    int orig_id;
+    int clip_index;
+    int top_left;
+} RasterTri;
+
+#endif

@@ -1,0 +1,97 @@
+"""Every choice a user names and the number a kernel knows it by: the one source of both.
+
+Python code takes these tuples for validation and for kernel arguments (a choice's
+number is its index); the kernels include `kernels/modes.h`, which this module
+generates. `python -m clraster.kernels.generate` rewrites that header, and a test checks that
+the committed header is what this module generates, so the two sides cannot drift.
+Device structs are described here too, as numpy dtypes the header is generated from.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SHADINGS = ("flat", "gouraud", "phong")
+INTERPOLATIONS = ("perspective", "screen")
+SPECULAR_MODELS = ("phong", "blinn")
+# The specular term a kernel compiles: "none" when no material or light needs one.
+SPECULARS = ("none", *SPECULAR_MODELS)
+CULL_MODES = ("none", "back", "front")
+# Which sides of a face are lit, as a bit set (1 front, 2 back), for each cull mode.
+LIT_SIDES = {"none": 3, "back": 1, "front": 2}
+FILTERS = ("nearest", "bilinear", "nearest_mip", "bilinear_mip", "trilinear", "aniso")
+WRAP_MODES = ("repeat", "clamp", "mirror")
+SURFACES = ("plane", "box", "cylinder", "sphere")
+RAYS = ("reflected", "normal", "centroid", "surface_normal")
+
+# (C prefix, names): each name becomes `#define PREFIX_NAME index` in modes.h.
+_NUMBERED = (
+    ("SHADE", SHADINGS), ("SPEC", SPECULARS), ("CULL", CULL_MODES), ("FILTER", FILTERS),
+    ("WRAP", WRAP_MODES), ("SURFACE", SURFACES), ("RAY", RAYS),
+)
+
+# Fixed point of snapped screen coordinates: 8 fractional bits (frame/clip.py
+# explains the integer ranges this allows).
+SUBPIXEL_BITS = 8
+SUBPIXEL = 1 << SUBPIXEL_BITS
+HALF_PIXEL = SUBPIXEL // 2
+
+# One triangle after setup (kernels/setup.cl writes it, kernels/raster.cl reads it).
+# Edge i is opposite vertex i; a x + b y + c is positive inside.
+RASTER_TRI_DTYPE = np.dtype([
+    ("c", np.int64, 3),        # edge constants
+    ("a", np.int32, 3),        # d/dx of the edge functions (per fixed-point unit)
+    ("b", np.int32, 3),        # d/dy
+    ("bbox", np.int32, 4),     # inclusive pixel bounds x0, y0, x1, y1, inside the frame
+    ("z0", np.float32),        # depth at vertex 0
+    ("dz1", np.float32),       # depth at vertex 1 minus z0
+    ("dz2", np.float32),       # depth at vertex 2 minus z0
+    ("inv_area", np.float32),  # 1 / (a x + b y + c summed over the three edges)
+    ("inv_w", np.float32, 3),  # 1 / w per vertex, scaled so the largest is 1
+    ("orig_id", np.int32),     # the input triangle (a clipped piece names its source)
+    ("clip_index", np.int32),  # -1, or the row of clip_weights (3 x 3 floats)
+    ("top_left", np.int32),    # bit i: edge i is a top or left edge and owns its pixels
+], align=True)
+
+# A material as the shading kernels read it: one float8.
+MATERIAL_FIELDS = ("base_r", "base_g", "base_b", "ambient", "diffuse", "specular",
+                   "shininess", "unused")
+
+# Lighting records per lit point (kernels/shade.cl): with a texture the diffuse and
+# specular terms stay apart (the texture scales only the first), else their sum.
+LIT_FLOATS_TEXTURED = 6
+LIT_FLOATS_PLAIN = 3
+
+_C_TYPES = {np.dtype(np.int64): "long", np.dtype(np.int32): "int",
+            np.dtype(np.float32): "float"}
+
+
+def c_struct(name: str, dtype: np.dtype) -> str:
+    """A C typedef with the layout of an aligned numpy structured dtype."""
+    lines = ["typedef struct {"]
+    for field_name in dtype.names:
+        base, _ = dtype.fields[field_name]
+        shape = base.shape
+        c_type = _C_TYPES[base.base]
+        lines.append(f"    {c_type} {field_name}{f'[{shape[0]}]' if shape else ''};")
+    lines.append(f"}} {name};")
+    return "\n".join(lines)
+
+
+def header() -> str:
+    """The text of kernels/modes.h."""
+    out = ["/* Generated from clraster/modes.py by `python -m clraster.kernels.generate`;",
+           " * do not edit.",
+           " * Every mode number and device struct the host and the kernels share. */",
+           "#ifndef CLRASTER_MODES_H", "#define CLRASTER_MODES_H", ""]
+    for prefix, names in _NUMBERED:
+        out += [f"#define {prefix}_{n.upper()} {i}" for i, n in enumerate(names)]
+        out.append("")
+    out += [f"#define SUBPIXEL {SUBPIXEL}", f"#define HALF_PIXEL {HALF_PIXEL}", ""]
+    # Component selectors of a material's float8, e.g. m.MAT_AMBIENT.
+    out += [f"#define MAT_{f.upper()} s{i}" for i, f in enumerate(MATERIAL_FIELDS[3:7], 3)]
+    out += ["#define MAT_BASE s012", ""]
+    out += [f"#define LIT_FLOATS_TEXTURED {LIT_FLOATS_TEXTURED}",
+            f"#define LIT_FLOATS_PLAIN {LIT_FLOATS_PLAIN}", ""]
+    out += [c_struct("RasterTri", RASTER_TRI_DTYPE), "", "#endif", ""]
+    return "\n".join(out)

@@ -1,0 +1,148 @@
+"""A scene's meshes joined into world-space arrays: what the scene means, in numpy.
+
+This is the one place that places meshes in the world (normals by the inverse
+transpose, the winding flipped by a mirror), splits vertices for normals and
+per-vertex mappings, and derives the per-face centroid and normal flat shading
+lights. The renderer (frame/assemble.py adds the kernels' tables), the float64
+reference and the benchmark's peer all start from it, so they render one scene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .mapping import vertex_uv
+from .meshes import place
+from .model import Mesh, Scene
+from .normals import face_normals, unit_vectors
+
+
+def surface_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The area-weighted centroid of a surface (its vertices' mean if it has no area)."""
+    p = vertices[faces]
+    area = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    if area.sum() <= 0:
+        return vertices.mean(axis=0) if len(vertices) else np.zeros(3)
+    return (p.mean(axis=1) * area[:, None]).sum(axis=0) / area.sum()
+
+
+def mapping_needs_normals(mesh: Mesh) -> bool:
+    """Whether the mesh's texture mapping casts rays along its normals."""
+    mapping = mesh.material.mapping
+    return (mapping is not None and mesh.material.texture is not None
+            and mapping.ray in ("normal", "reflected"))
+
+
+@dataclass(frozen=True)
+class FlatScene:
+    """Every mesh of a scene in one set of float64 arrays, meshes in order.
+
+    positions: (N, 3) world space. normals: (N, 3) unit world-space normals, or None
+        when not asked for.
+    faces: (M, 3) int32, counter-clockwise outward in world space.
+    face_mesh, vertex_mesh: (M,), (N,) int32 index of the mesh in scene.meshes.
+    uv: (N, 2) texture coordinates (mesh UVs or a per-vertex mapping; 0 on meshes
+        without a texture), or None when not asked for.
+    obj_positions, obj_normals: (N, 3) object space (for per-pixel mappings), or None.
+    centroids: (meshes, 3) each mesh's area-weighted centroid in object space (the
+        start of its "centroid" mapping rays), or None when uv is.
+    view_dependent: the arrays depend on the camera (a per-vertex reflected mapping).
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray | None
+    faces: np.ndarray
+    face_mesh: np.ndarray
+    vertex_mesh: np.ndarray
+    uv: np.ndarray | None
+    obj_positions: np.ndarray | None
+    obj_normals: np.ndarray | None
+    centroids: np.ndarray | None
+    view_dependent: bool
+
+    @cached_property
+    def face_centroids(self) -> np.ndarray:
+        """(M, 3) world-space centroid of each face: where flat shading lights it."""
+        return self.positions[self.faces].mean(axis=1)
+
+    @cached_property
+    def face_normals(self) -> np.ndarray:
+        """(M, 3) unit world-space face normals (0 for zero-area faces)."""
+        return unit_vectors(face_normals(self.positions, self.faces))[0]
+
+
+def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
+            ) -> FlatScene:
+    """The scene's meshes as one FlatScene.
+
+    normals: make vertex normals (also made where a mapping casts rays along them).
+    uv: make texture coordinates for textured meshes (per-pixel mappings take none).
+    object_space: keep object-space positions and normals (per-pixel mappings).
+    """
+    with_normals = normals or any(mapping_needs_normals(m) for m in scene.meshes)
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in (
+        "positions", "normals", "faces", "face_mesh", "vertex_mesh", "uv", "obj_p", "obj_n")}
+    centroids = []
+    offset = 0
+    for i, mesh in enumerate(scene.meshes):
+        obj_p, faces, obj_n, source = _split_for_normals(mesh, with_normals)
+        mesh_uv = None
+        material = mesh.material
+        mapping = material.mapping
+        if uv and material.texture is not None:
+            if mapping is None:
+                mesh_uv = mesh.data.uv[source]
+            elif not mapping.per_pixel:
+                split = vertex_uv(mapping, obj_p, obj_n if obj_n is not None else
+                                  np.zeros_like(obj_p), faces,
+                                  eye=mesh.to_object(scene.camera.eye),
+                                  centroid=surface_centroid(obj_p, faces))
+                obj_p, faces, mesh_uv = obj_p[split.source], split.faces, split.uv
+                obj_n = obj_n[split.source] if obj_n is not None else None
+        if uv:  # only mappings start rays there (a large mesh's centroid costs)
+            centroids.append(surface_centroid(obj_p, faces))
+        world_p, world_faces, world_n = place(mesh.transform, obj_p, faces, obj_n)
+        parts["positions"].append(world_p)
+        if with_normals:
+            parts["normals"].append(world_n)
+        parts["faces"].append(world_faces + offset)
+        parts["face_mesh"].append(np.full(len(faces), i, np.int32))
+        parts["vertex_mesh"].append(np.full(len(obj_p), i, np.int32))
+        if uv:
+            parts["uv"].append(mesh_uv if mesh_uv is not None else np.zeros((len(obj_p), 2)))
+        if object_space:
+            parts["obj_p"].append(obj_p)
+            parts["obj_n"].append(obj_n if obj_n is not None else np.zeros_like(obj_p))
+        offset += len(obj_p)
+
+    def join(name: str, width: int, dtype: type) -> np.ndarray:
+        shape = (0, width) if width else (0,)
+        return np.concatenate(parts[name]).astype(dtype) if parts[name] else np.zeros(shape, dtype)
+
+    return FlatScene(
+        positions=join("positions", 3, np.float64),
+        normals=join("normals", 3, np.float64) if with_normals else None,
+        faces=join("faces", 3, np.int32),
+        face_mesh=join("face_mesh", 0, np.int32),
+        vertex_mesh=join("vertex_mesh", 0, np.int32),
+        uv=join("uv", 2, np.float64) if uv else None,
+        obj_positions=join("obj_p", 3, np.float64) if object_space else None,
+        obj_normals=join("obj_n", 3, np.float64) if object_space else None,
+        centroids=np.array(centroids).reshape(-1, 3) if uv else None,
+        view_dependent=uv and any(
+            m.material.texture is not None and m.material.mapping is not None
+            and not m.material.mapping.per_pixel and m.material.mapping.ray == "reflected"
+            for m in scene.meshes))
+
+
+def _split_for_normals(mesh: Mesh, with_normals: bool):
+    """Object-space vertices, faces, normals (or None) and the source vertex of each,
+    with vertices split where the normals ask for it."""
+    data = mesh.data
+    if not with_normals:
+        return data.vertices, data.faces, None, np.arange(len(data.vertices))
+    vn = mesh.normals()
+    return data.vertices[vn.source], vn.faces, vn.normals, vn.source

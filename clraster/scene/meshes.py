@@ -1,0 +1,252 @@
+"""Triangle meshes: loaded through trimesh, or made procedurally with texture coordinates.
+
+Texture coordinates follow OpenImageIO: s along the image's columns, t along its
+rows with t = 0 at the top row. OBJ's v points up, so loaded UVs become t = 1 - v.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from .. import validate
+from .normals import unit_vectors
+
+
+@dataclass(frozen=True)
+class MeshData:
+    """Geometry of one mesh in its own (object) space.
+
+    vertices: (N, 3) float64. faces: (M, 3) int32, counter-clockwise seen from outside.
+    normals: (N, 3) float64 from the file, or None (then they are computed).
+    uv: (N, 2) float64 texture coordinates (s, t), or None.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray | None = None
+    uv: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.vertices).shape[0] if np.ndim(self.vertices) == 2 else 0
+        object.__setattr__(self, "vertices", validate.float_array(
+            "vertices", self.vertices, (None, 3), dtype=np.float64))
+        object.__setattr__(self, "faces", validate.index_array(
+            "faces", self.faces, (None, 3), n))
+        for name, width in (("normals", 3), ("uv", 2)):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, validate.float_array(
+                    name, value, (n, width), dtype=np.float64, finite=False))
+
+    def transformed(self, matrix: np.ndarray) -> MeshData:
+        """This mesh moved by a 4x4 affine matrix (normals by its inverse transpose)."""
+        vertices, faces, normals = place(np.asarray(matrix, dtype=np.float64), self.vertices,
+                                         self.faces, self.normals)
+        return MeshData(vertices, faces, normals, self.uv)
+
+
+def place(matrix: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+          normals: np.ndarray | None = None
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Vertices, faces and unit normals moved by a 4x4 affine matrix: normals by its
+    inverse transpose, the winding flipped where the matrix mirrors."""
+    moved = vertices @ matrix[:3, :3].T + matrix[:3, 3]
+    if np.linalg.det(matrix[:3, :3]) < 0:  # a mirror flips the winding
+        faces = faces[:, [0, 2, 1]]
+    if normals is not None:
+        normals, _ = unit_vectors(normals @ np.linalg.inv(matrix)[:3, :3])
+    return moved, faces, normals
+
+
+def load_mesh(path: str | Path) -> MeshData:
+    """A mesh file (OBJ, PLY, STL, glTF/GLB, ...) through trimesh, keeping UVs and normals.
+
+    A file holding several objects is flattened with each object's transform.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"mesh file not found: {path}")
+    try:
+        loaded = trimesh.load(path, process=False)
+    except Exception as exc:
+        raise ValueError(f"{path}: cannot be read as a mesh ({exc})") from exc
+    if isinstance(loaded, trimesh.Scene):
+        # Walk the scene graph rather than Scene.dump(), which drops file normals.
+        parts = []
+        for node in loaded.graph.nodes_geometry:
+            matrix, name = loaded.graph[node]
+            geom = loaded.geometry[name]
+            if isinstance(geom, trimesh.Trimesh):
+                parts.append(_from_trimesh(geom, path).transformed(matrix))
+    elif isinstance(loaded, trimesh.Trimesh):
+        parts = [_from_trimesh(loaded, path)]
+    else:
+        parts = []
+    if not parts:
+        raise ValueError(f"{path}: holds no triangle mesh")
+    return parts[0] if len(parts) == 1 else concatenate(parts)
+
+
+def _from_trimesh(mesh: trimesh.Trimesh, path: Path) -> MeshData:
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces)
+    if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
+        raise ValueError(f"{path}: face indices out of range (the file is malformed)")
+    # trimesh computes normals on demand; keep only those the file supplied.
+    normals = (np.asarray(mesh.vertex_normals, dtype=np.float64)
+               if "vertex_normals" in mesh._cache.cache else None)
+    uv = getattr(mesh.visual, "uv", None)
+    if uv is not None and len(uv) == len(vertices):
+        uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])  # OBJ/glTF-as-loaded v-up -> t-down
+    else:
+        uv = None
+    return MeshData(vertices, faces, normals, uv)
+
+
+def concatenate(parts: list[MeshData]) -> MeshData:
+    """One mesh of several; normals and UVs are kept only if every part has them."""
+    offsets = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
+    faces = np.concatenate([p.faces + o for p, o in zip(parts, offsets)])
+
+    def joined(name):
+        values = [getattr(p, name) for p in parts]
+        return None if any(v is None for v in values) else np.concatenate(values)
+
+    return MeshData(np.concatenate([p.vertices for p in parts]), faces,
+                    joined("normals"), joined("uv"))
+
+
+# ---------------------------------------------------------------------------
+# Procedural meshes. Grids duplicate the seam vertices so UVs never wrap inside a face.
+
+def _grid(surface: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+          nu: int, nv: int) -> MeshData:
+    """A (nu x nv)-cell parametric grid; surface(u, v) -> (points, normals) on [0, 1]^2.
+
+    Texture coordinates are (s, t) = (u, v); faces are counter-clockwise seen from
+    the side the normals point to.
+    """
+    u, v = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1))
+    points, normals = surface(u.ravel(), v.ravel())
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv))
+    a = (j * (nu + 1) + i).ravel()
+    b, c, d = a + 1, a + nu + 1, a + nu + 2
+    # (u, v) is a left-handed frame seen from the normal side when t grows downwards:
+    # order each quad so the triangles face along the normals.
+    faces = np.concatenate([np.stack([a, c, b], 1), np.stack([b, c, d], 1)])
+    mesh = MeshData(points, faces, normals, np.column_stack([u.ravel(), v.ravel()]))
+    return _orient_to_normals(mesh)
+
+
+def _orient_to_normals(mesh: MeshData) -> MeshData:
+    """Flip faces whose winding disagrees with the supplied vertex normals."""
+    p = mesh.vertices[mesh.faces]
+    fn = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    agree = (fn * mesh.normals[mesh.faces].sum(axis=1)).sum(axis=1) >= 0
+    faces = np.where(agree[:, None], mesh.faces, mesh.faces[:, [0, 2, 1]])
+    return MeshData(mesh.vertices, faces, mesh.normals, mesh.uv)
+
+
+def plane(size: tuple[float, float] = (2.0, 2.0), segments: tuple[int, int] = (1, 1)
+          ) -> MeshData:
+    """A plane in y = 0 facing +y, centred at the origin; s along +x, t along +z."""
+    sx, sz = size
+
+    def surface(u, v):
+        pts = np.column_stack([(u - 0.5) * sx, np.zeros_like(u), (v - 0.5) * sz])
+        return pts, np.tile([0.0, 1.0, 0.0], (u.size, 1))
+    return _grid(surface, *segments)
+
+
+def uv_sphere(radius: float = 1.0, segments: int = 64, rings: int = 32) -> MeshData:
+    """A latitude/longitude sphere; s is the longitude, t runs from the north pole (+y)."""
+    def surface(u, v):
+        phi, theta = 2 * np.pi * u, np.pi * v
+        n = np.column_stack([np.sin(theta) * np.sin(phi), np.cos(theta),
+                             np.sin(theta) * np.cos(phi)])
+        return radius * n, n
+    return _drop_degenerate(_grid(surface, segments, rings))
+
+
+def cylinder(radius: float = 1.0, height: float = 2.0, segments: int = 64,
+             caps: bool = True) -> MeshData:
+    """A cylinder around the y axis centred at the origin; s is the angle, t runs down."""
+    def surface(u, v):
+        phi = 2 * np.pi * u
+        n = np.column_stack([np.sin(phi), np.zeros_like(u), np.cos(phi)])
+        pts = radius * n + np.column_stack([np.zeros_like(u), (0.5 - v) * height,
+                                            np.zeros_like(u)])
+        return pts, n
+    side = _grid(surface, segments, 1)
+    if not caps:
+        return side
+    parts = [side]
+    for y, ny in ((0.5 * height, 1.0), (-0.5 * height, -1.0)):
+        phi = 2 * np.pi * np.arange(segments) / segments
+        rim = np.column_stack([radius * np.sin(phi), np.full(segments, y), radius * np.cos(phi)])
+        verts = np.vstack([[0.0, y, 0.0], rim])
+        k = np.arange(segments)
+        faces = np.column_stack([np.zeros(segments, int), 1 + k, 1 + (k + 1) % segments])
+        uv = np.column_stack([0.5 + 0.5 * verts[:, 0] / radius, 0.5 + 0.5 * verts[:, 2] / radius])
+        cap = MeshData(verts, faces, np.tile([0.0, ny, 0.0], (segments + 1, 1)), uv)
+        parts.append(_orient_to_normals(cap))
+    return concatenate(parts)
+
+
+def torus(major_radius: float = 1.0, minor_radius: float = 0.3, segments: int = 64,
+          rings: int = 32) -> MeshData:
+    """A torus around the y axis; s goes around the axis, t around the tube."""
+    def surface(u, v):
+        phi, theta = 2 * np.pi * u, 2 * np.pi * v
+        n = np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta),
+                             np.cos(theta) * np.cos(phi)])
+        centre = major_radius * np.column_stack([np.sin(phi), np.zeros_like(u), np.cos(phi)])
+        return centre + minor_radius * n, n
+    return _grid(surface, segments, rings)
+
+
+def box(size: tuple[float, float, float] = (2.0, 2.0, 2.0)) -> MeshData:
+    """An axis-aligned box centred at the origin, four vertices per face (sharp edges)."""
+    half = np.asarray(size, dtype=np.float64) / 2
+    parts = []
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            a, b = [i for i in range(3) if i != axis]
+
+            def surface(u, v, axis=axis, sign=sign, a=a, b=b):
+                pts = np.zeros((u.size, 3))
+                pts[:, axis] = sign * half[axis]
+                pts[:, a] = (u - 0.5) * 2 * half[a]
+                pts[:, b] = (v - 0.5) * 2 * half[b]
+                n = np.zeros((u.size, 3))
+                n[:, axis] = sign
+                return pts, n
+            parts.append(_grid(surface, 1, 1))
+    return concatenate(parts)
+
+
+def icosphere(subdivisions: int = 3, radius: float = 1.0) -> MeshData:
+    """A subdivided icosahedron (trimesh): 20 * 4**subdivisions faces, no UVs."""
+    validate.positive_int("subdivisions", subdivisions + 1, maximum=11)
+    mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    vertices = np.asarray(mesh.vertices)
+    return MeshData(vertices, mesh.faces, vertices / radius, None)
+
+
+def _drop_degenerate(mesh: MeshData) -> MeshData:
+    """Remove faces with a repeated position (the collapsed row of a pole)."""
+    p = mesh.vertices[mesh.faces]
+    area = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    return MeshData(mesh.vertices, mesh.faces[area > 1e-12 * np.max(area)],
+                    mesh.normals, mesh.uv)
+
+
+PRIMITIVES: dict[str, Callable[..., MeshData]] = {
+    "plane": plane, "box": box, "uv_sphere": uv_sphere, "icosphere": icosphere,
+    "cylinder": cylinder, "torus": torus,
+}

@@ -1,0 +1,215 @@
+"""The scene model: meshes with materials, lights and a camera (scene/toml.py reads files)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import validate
+from ..modes import FILTERS
+from .mapping import Mapping
+from .meshes import MeshData
+from .normals import WEIGHTINGS, VertexNormals, unit_vectors, vertex_normals
+from .textures import Texture
+
+
+@dataclass(frozen=True)
+class Material:
+    """Phong material: colour = albedo * (ambient + sum over lights of
+    light * diffuse * max(N.L, 0)) + sum over lights of light * specular * s ** shininess,
+    with albedo = base_color times the texture's colour where there is a texture.
+
+    texture: a Texture, or None. mapping: where its coordinates come from (a
+    Mapping), or None for the mesh's own UVs. filter: the texture lookup (one of
+    textures.FILTERS); max_aniso: the most probes of "aniso" (1 to 64); lod_bias:
+    added to the level of detail.
+    """
+
+    base_color: tuple[float, float, float] = (0.8, 0.8, 0.8)
+    ambient: float = 0.1
+    diffuse: float = 0.8
+    specular: float = 0.3
+    shininess: float = 32.0
+    texture: Texture | None = None
+    mapping: Mapping | None = None
+    filter: str = "trilinear"
+    max_aniso: float = 16.0
+    lod_bias: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "base_color",
+                           validate.vector("material.base_color", self.base_color, 3))
+        for name in ("ambient", "diffuse", "specular", "shininess"):
+            object.__setattr__(self, name,
+                               validate.non_negative(f"material.{name}", getattr(self, name)))
+        if self.texture is not None and not isinstance(self.texture, Texture):
+            raise TypeError(f"material.texture: expected a clraster.Texture, "
+                            f"got {type(self.texture).__name__}")
+        if self.mapping is not None and not isinstance(self.mapping, Mapping):
+            raise TypeError(f"material.mapping: expected a clraster.Mapping, "
+                            f"got {type(self.mapping).__name__}")
+        validate.choice("material.filter", self.filter, FILTERS)
+        aniso = validate.non_negative("material.max_aniso", self.max_aniso)
+        if not 1 <= aniso <= 64:
+            raise ValueError(f"material.max_aniso: {aniso} must be from 1 to 64")
+        object.__setattr__(self, "max_aniso", aniso)
+        object.__setattr__(self, "lod_bias", validate.finite("material.lod_bias", self.lod_bias))
+
+
+LIGHT_KINDS = ("point", "directional")
+
+
+@dataclass(frozen=True)
+class Light:
+    """A point light at `position`, or a directional light shining along `direction`.
+
+    Its radiance is color * intensity, with no fall-off over distance.
+    """
+
+    kind: str = "directional"
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+
+    def __post_init__(self) -> None:
+        validate.choice("light.kind", self.kind, LIGHT_KINDS)
+        object.__setattr__(self, "position", validate.vector("light.position", self.position, 3))
+        direction = validate.vector("light.direction", self.direction, 3)
+        if not any(direction):
+            raise ValueError("light.direction: must not be the zero vector")
+        object.__setattr__(self, "direction", direction)
+        object.__setattr__(self, "color", validate.vector("light.color", self.color, 3))
+        object.__setattr__(self, "intensity",
+                           validate.non_negative("light.intensity", self.intensity))
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """World-to-view matrix (4, 4): the eye at the origin looking down -z, y up."""
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    forward = target - eye
+    if np.linalg.norm(forward) == 0:
+        raise ValueError("camera: eye and target must differ")
+    f = forward / np.linalg.norm(forward)
+    s = np.cross(f, up)
+    if np.linalg.norm(s) < 1e-12 * np.linalg.norm(up):
+        raise ValueError("camera: up must not be parallel to the viewing direction")
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = s, u, -f
+    view[:3, 3] = -view[:3, :3] @ eye
+    return view
+
+
+def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL projection (4, 4): view space to clip space, z in [-w, w] from near to far."""
+    f = 1.0 / np.tan(np.radians(fov_y_deg) / 2.0)
+    proj = np.zeros((4, 4))
+    proj[0, 0] = f / aspect
+    proj[1, 1] = f
+    proj[2, 2] = (far + near) / (near - far)
+    proj[2, 3] = 2.0 * far * near / (near - far)
+    proj[3, 2] = -1.0
+    return proj
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A perspective camera: look-at, vertical field of view in degrees, near and far."""
+
+    eye: tuple[float, float, float] = (0.0, 0.0, 5.0)
+    target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    fov_y: float = 45.0
+    near: float = 0.1
+    far: float = 100.0
+
+    def __post_init__(self) -> None:
+        for name in ("eye", "target", "up"):
+            object.__setattr__(self, name,
+                               validate.vector(f"camera.{name}", getattr(self, name), 3))
+        if not 0 < float(self.fov_y) < 180:
+            raise ValueError(f"camera.fov_y: {self.fov_y!r} must lie strictly between 0 and 180")
+        if not 0 < float(self.near) < float(self.far) or not np.isfinite(self.far):
+            raise ValueError(f"camera: need 0 < near < far (finite), got near={self.near!r}, "
+                             f"far={self.far!r}")
+        look_at(self.eye, self.target, self.up)  # raises on a degenerate frame
+
+    def view_proj(self, aspect: float) -> np.ndarray:
+        """World to clip space (4, 4) for an image of width / height = aspect."""
+        return (perspective(self.fov_y, aspect, self.near, self.far)
+                @ look_at(self.eye, self.target, self.up))
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A mesh placed in the world by `transform` (4x4 affine, object to world), with
+    its material and how its normals are made. Mappings work in object space."""
+
+    data: MeshData
+    material: Material = field(default_factory=Material)
+    normal_weighting: str = "area"
+    crease_angle: float | None = None
+    name: str = ""
+    transform: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+    def __post_init__(self) -> None:
+        validate.choice("normal_weighting", self.normal_weighting, WEIGHTINGS)
+        matrix = validate.float_array("mesh.transform", self.transform, (4, 4), dtype=np.float64)
+        if not np.allclose(matrix[3], [0, 0, 0, 1]) or abs(np.linalg.det(matrix[:3, :3])) < 1e-300:
+            raise ValueError("mesh.transform: must be an invertible affine matrix "
+                             "(last row 0, 0, 0, 1)")
+        object.__setattr__(self, "transform", matrix)
+        material = self.material
+        if material.texture is not None and material.mapping is None and self.data.uv is None:
+            raise ValueError(f"mesh '{self.name}': its material has a texture but the mesh has "
+                             "no texture coordinates; give the material a mapping")
+
+    def to_object(self, point: tuple[float, float, float] | np.ndarray) -> np.ndarray:
+        """A world-space point (the eye, say) in this mesh's object space."""
+        inv = np.linalg.inv(self.transform)
+        return inv[:3, :3] @ np.asarray(point, dtype=np.float64) + inv[:3, 3]
+
+    def normals(self) -> VertexNormals:
+        """The file's normals if it had usable ones, else averaged ones.
+
+        File normals are used only when every one is finite and non-zero and no crease
+        angle is asked for; otherwise all are recomputed from the faces. Memoized on
+        the MeshData, so copies of a Mesh (other materials, say) share them.
+        """
+        cache = self.data.__dict__.setdefault("_normals", {})
+        key = (self.normal_weighting, self.crease_angle)
+        cached = cache.get(key)
+        if cached is None:
+            file_normals = self.data.normals
+            usable = file_normals is not None and self.crease_angle is None
+            if usable:
+                unit, ok = unit_vectors(np.nan_to_num(file_normals, nan=0.0))
+                usable = bool(ok.all())
+            if usable:
+                cached = VertexNormals(
+                    unit, self.data.faces, np.arange(len(unit), dtype=np.int32))
+            else:
+                cached = vertex_normals(self.data.vertices, self.data.faces,
+                                                 self.normal_weighting, self.crease_angle)
+            cache[key] = cached
+        return cached
+
+
+@dataclass(frozen=True)
+class Scene:
+    meshes: tuple[Mesh, ...]
+    camera: Camera = field(default_factory=Camera)
+    lights: tuple[Light, ...] = (Light(direction=(-0.4, -0.5, -1.0)),)
+    background: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "meshes", tuple(self.meshes))
+        object.__setattr__(self, "lights", tuple(self.lights))
+        for m in self.meshes:
+            if not isinstance(m, Mesh):
+                raise TypeError(f"scene.meshes: expected Mesh objects, got {type(m).__name__}")
+        object.__setattr__(self, "background",
+                           validate.vector("scene.background", self.background, 4))

@@ -1,0 +1,283 @@
+"""Textures: linear-light mip pyramids (frame/assemble.py packs them for the device).
+
+Pyramid levels halve each side (rounding down, never below 1) until 1x1, so there
+are floor(log2(max(W, H))) + 1 levels. Each level is resampled from the one above
+it by a separable filter evaluated in continuous texel coordinates, with the wrap
+mode deciding what lies beyond the border:
+
+- "box": the exact area average of the footprint, the lecture's 2x2 mean on even
+  sizes and a 3-tap area-weighted mean on odd ones, so odd sizes do not shift;
+- "lanczos": a Lanczos-3 windowed sinc (sharper, less blur), clipped to the input's
+  range so its negative lobes cannot ring outside it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+from .. import validate
+from ..modes import WRAP_MODES
+
+MIP_FILTERS = ("box", "lanczos")
+COLORSPACES = ("linear", "srgb")
+
+
+def srgb_to_linear(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float32)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def wrap_index(i: np.ndarray, n: int, mode: str) -> np.ndarray:
+    """Integer texel indices folded into [0, n) by a wrap mode."""
+    if mode == "repeat":
+        return np.mod(i, n)
+    if mode == "clamp":
+        return np.clip(i, 0, n - 1)
+    period = np.mod(i, 2 * n)
+    return np.where(period < n, period, 2 * n - 1 - period)
+
+
+def _lanczos3(x: np.ndarray) -> np.ndarray:
+    return np.where(np.abs(x) < 3, np.sinc(x) * np.sinc(x / 3), 0.0)
+
+
+def resample_weights(n_in: int, n_out: int, mip_filter: str, wrap: str
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Banded 1D resampling: out[i] = sum_k weight[i, k] * in[index[i, k]]."""
+    ratio = n_in / n_out
+    i = np.arange(n_out)[:, None]
+    if mip_filter == "box":
+        taps = int(np.ceil(ratio)) + 1
+        first = np.floor(i * ratio).astype(np.int64)
+        j = first + np.arange(taps)[None, :]
+        overlap = np.minimum(j + 1, (i + 1) * ratio) - np.maximum(j, i * ratio)
+        weight = np.maximum(overlap, 0.0)
+    else:
+        centre = (i + 0.5) * ratio
+        support = 3 * max(ratio, 1.0)
+        first = np.floor(centre - support).astype(np.int64)
+        taps = int(np.ceil(2 * support)) + 2
+        j = first + np.arange(taps)[None, :]
+        weight = _lanczos3((j + 0.5 - centre) / max(ratio, 1.0))
+    weight = weight / weight.sum(axis=1, keepdims=True)
+    return wrap_index(j, n_in, wrap), weight
+
+
+def _resample_axis(image: np.ndarray, n_out: int, axis: int, mip_filter: str,
+                   wrap: str) -> np.ndarray:
+    n_in = image.shape[axis]
+    if n_in == n_out:
+        return image
+    if mip_filter == "box" and n_in == 2 * n_out:  # the lecture's 2x2 mean, exactly
+        shape = list(image.shape)
+        shape[axis:axis + 1] = [n_out, 2]
+        return image.reshape(shape).mean(axis=axis + 1, dtype=np.float64).astype(np.float32)
+    index, weight = resample_weights(n_in, n_out, mip_filter, wrap)
+    out = np.zeros((*image.shape[:axis], n_out, *image.shape[axis + 1:]), np.float64)
+    expand = (slice(None),) + (None,) * (image.ndim - axis - 1)
+    for k in range(index.shape[1]):
+        out += weight[:, k][expand] * np.take(image, index[:, k], axis=axis)
+    return out.astype(np.float32)
+
+
+def level_sizes(width: int, height: int) -> list[tuple[int, int]]:
+    sizes = [(width, height)]
+    while sizes[-1] != (1, 1):
+        w, h = sizes[-1]
+        sizes.append((max(1, w // 2), max(1, h // 2)))
+    return sizes
+
+
+def build_pyramid(level0: np.ndarray, wrap: tuple[str, str], mip_filter: str
+                  ) -> tuple[np.ndarray, ...]:
+    """All levels of (H, W, C) float32 linear `level0`, each from the one above it."""
+    levels = [level0]
+    lo, hi = float(level0.min()), float(level0.max())
+    for w, h in level_sizes(level0.shape[1], level0.shape[0])[1:]:
+        prev = levels[-1]
+        nxt = _resample_axis(prev, w, 1, mip_filter, wrap[0])
+        nxt = _resample_axis(nxt, h, 0, mip_filter, wrap[1])
+        if mip_filter != "box":
+            np.clip(nxt, lo, hi, out=nxt)
+        levels.append(np.ascontiguousarray(nxt))
+    return tuple(levels)
+
+
+def check_pyramid_memory(width: int, height: int, channels: int, name: str = "image") -> None:
+    """Refuse, with the estimate, a texture whose level 0 and pyramid (float32, about
+    4/3 of level 0, plus one level of working space) would not fit this machine."""
+    need = width * height * channels * 4 * (4 / 3 + 1)
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return
+    if need > 0.8 * physical:
+        raise MemoryError(f"{name}: a {width}x{height}x{channels} texture needs about "
+                          f"{need / 2**30:.1f} GiB for its pyramid; this machine has "
+                          f"{physical / 2**30:.1f} GiB")
+
+
+def _wrap_pair(wrap: object) -> tuple[str, str]:
+    pair = (wrap, wrap) if isinstance(wrap, str) else tuple(wrap)
+    if len(pair) != 2:
+        raise ValueError(f"wrap: expected a mode or (s mode, t mode), got {wrap!r}")
+    for mode in pair:
+        validate.choice("wrap", mode, WRAP_MODES)
+    return pair  # type: ignore[return-value]
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Texture:
+    """An image with its mip pyramid, in linear light.
+
+    image: (H, W, C) or (H, W), C from 1 to 4; integer dtypes are normalized to
+        [0, 1]. colorspace "srgb" decodes sRGB-encoded values to linear first.
+    wrap: "repeat", "clamp" or "mirror", or one per axis as (s mode, t mode).
+    mip_filter: "box" or "lanczos" (see the module docstring).
+    levels: tuple of (h, w, C) float32 arrays, level 0 first, down to 1x1.
+    """
+
+    levels: tuple[np.ndarray, ...]
+    wrap: tuple[str, str]
+    mip_filter: str
+    source: str = ""
+
+    def __init__(self, image: object, *, wrap: object = "repeat", mip_filter: str = "box",
+                 colorspace: str = "linear", levels: tuple[np.ndarray, ...] | None = None,
+                 source: str = "") -> None:
+        wrap_pair = _wrap_pair(wrap)
+        validate.choice("mip_filter", mip_filter, MIP_FILTERS)
+        validate.choice("colorspace", colorspace, COLORSPACES)
+        level0 = _as_linear_image(image, colorspace)
+        if levels is None:
+            levels = build_pyramid(level0, wrap_pair, mip_filter)
+        else:
+            levels = (level0, *tuple(_as_linear_image(lv, colorspace) for lv in levels[1:]))
+            expected = level_sizes(level0.shape[1], level0.shape[0])
+            got = [(lv.shape[1], lv.shape[0]) for lv in levels]
+            if got != expected:
+                raise ValueError(f"levels: sizes {got} do not halve down to 1x1 "
+                                 f"as {expected}")
+        object.__setattr__(self, "levels", levels)
+        object.__setattr__(self, "wrap", wrap_pair)
+        object.__setattr__(self, "mip_filter", mip_filter)
+        object.__setattr__(self, "source", source)
+
+    def __repr__(self) -> str:
+        return (f"Texture({self.width}x{self.height}x{self.channels}, {len(self.levels)} "
+                f"levels, wrap={self.wrap}, mip_filter={self.mip_filter!r}"
+                + (f", source={self.source!r})" if self.source else ")"))
+
+    @property
+    def width(self) -> int:
+        return self.levels[0].shape[1]
+
+    @property
+    def height(self) -> int:
+        return self.levels[0].shape[0]
+
+    @property
+    def channels(self) -> int:
+        return self.levels[0].shape[2]
+
+    @property
+    def texel_count(self) -> int:
+        return sum(lv.shape[0] * lv.shape[1] for lv in self.levels)
+
+    @classmethod
+    def from_file(cls, path: str | Path, *, wrap: object = "repeat", mip_filter: str = "box",
+                  colorspace: str | None = None) -> Texture:
+        """An image file through OpenImageIO (PNG, JPEG, EXR, TIFF, ...).
+
+        colorspace None: 8- and 16-bit integer images are taken as sRGB, float ones as
+        linear. A file with stored mip levels (a tiled `.tx`/`.exr` made by maketx)
+        keeps them instead of building new ones.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"texture file not found: {path}")
+        inp = oiio.ImageInput.open(str(path))
+        if inp is None:
+            raise ValueError(f"{path}: cannot be read as an image ({oiio.geterror()})")
+        try:
+            spec = inp.spec()
+            if spec.nchannels > 4:
+                raise ValueError(f"{path}: has {spec.nchannels} channels; at most 4 allowed")
+            check_pyramid_memory(spec.width, spec.height, spec.nchannels, str(path))
+            integer = spec.format.basetype in (oiio.UINT8, oiio.UINT16, oiio.INT8, oiio.INT16)
+            space = colorspace or ("srgb" if integer else "linear")
+            levels = []
+            while inp.seek_subimage(0, len(levels)):
+                pixels = inp.read_image(0, len(levels), 0, spec.nchannels, oiio.FLOAT)
+                if pixels is None:
+                    raise ValueError(f"{path}: cannot read mip level {len(levels)} "
+                                     f"({inp.geterror()})")
+                levels.append(np.asarray(pixels, np.float32).reshape(
+                    inp.spec().height, inp.spec().width, spec.nchannels))
+        finally:
+            inp.close()
+        stored = tuple(levels) if len(levels) > 1 else None
+        return cls(levels[0], wrap=wrap, mip_filter=mip_filter, colorspace=space,
+                   levels=stored, source=str(path))
+
+
+def _as_linear_image(image: object, colorspace: str) -> np.ndarray:
+    arr = np.asarray(image)
+    if arr.ndim == 2:
+        arr = arr[..., None]
+    if arr.ndim != 3 or not 1 <= arr.shape[2] <= 4 or arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise ValueError(f"image: expected shape (H, W, C) with C from 1 to 4, got {arr.shape}")
+    check_pyramid_memory(arr.shape[1], arr.shape[0], arr.shape[2])
+    if arr.dtype.kind in "ui":
+        arr = arr.astype(np.float32) / np.iinfo(arr.dtype).max
+    elif arr.dtype.kind != "f":
+        raise TypeError(f"image: expected numbers, got dtype {arr.dtype}")
+    arr = np.ascontiguousarray(arr, dtype=np.float32)
+    if not np.isfinite(arr).all():
+        raise ValueError("image: all texel values must be finite")
+    return srgb_to_linear(arr) if colorspace == "srgb" else arr
+
+
+def checkerboard(size: int = 512, cells: int = 16, colors: tuple = ((0.9, 0.9, 0.9),
+                 (0.05, 0.05, 0.05))) -> np.ndarray:
+    """(size, size, 3) linear checkerboard of cells x cells squares."""
+    size = validate.positive_int("size", size, maximum=16384)
+    cells = validate.positive_int("cells", cells, maximum=size)
+    i = (np.arange(size) * cells // size) % 2
+    board = (i[:, None] ^ i[None, :]).astype(bool)
+    return np.where(board[..., None], np.asarray(colors[1], np.float32),
+                    np.asarray(colors[0], np.float32)).astype(np.float32)
+
+
+def zone_plate(size: int = 512, frequency: float | None = None) -> np.ndarray:
+    """(size, size, 3) zone plate cos(k r^2): frequency rising to `frequency` cycles per
+    texel at the corners (default 0.5, the Nyquist limit): every aliasing shows."""
+    size = validate.positive_int("size", size, maximum=16384)
+    top = 0.5 if frequency is None else float(frequency)
+    c = (np.arange(size) + 0.5 - size / 2)
+    r2 = c[:, None] ** 2 + c[None, :] ** 2
+    # phase k r^2 has frequency k r / pi cycles per texel; reach `top` at r = size / sqrt(2)
+    k = np.pi * top / (size / np.sqrt(2))
+    v = (0.5 + 0.5 * np.cos(k * r2)).astype(np.float32)
+    return np.repeat(v[..., None], 3, axis=2)
+
+
+PATTERNS = {"checker": checkerboard, "zone_plate": zone_plate}
+
+
+def as_rgba(values: np.ndarray) -> np.ndarray:
+    """(K, C) to (K, 4): grey (C = 1) and grey + alpha (C = 2) fill r, g and b."""
+    c = values.shape[1]
+    rgba = np.ones((values.shape[0], 4), np.float32)
+    if c <= 2:
+        rgba[:, :3] = values[:, :1]
+        if c == 2:
+            rgba[:, 3] = values[:, 1]
+    else:
+        rgba[:, :c] = values
+    return rgba

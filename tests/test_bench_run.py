@@ -1,0 +1,154 @@
+"""The benchmark report: a tiny config run end to end, its pieces, and its honesty
+when the peer is missing."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clraster import load_scene
+from clraster.bench import peer
+from clraster.bench import run as bench
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TINY = """
+[settings]
+resolution = [48, 27]
+reference_spp = 4
+runs = 2
+threads = 2
+
+[[scenes]]
+name = "spot_textured"
+file = "{root}/configs/scenes/spot_textured.toml"
+groups = ["g"]
+
+[[scenes]]
+name = "teapot_two_part"
+file = "{root}/configs/scenes/teapot_two_part.toml"
+groups = ["m"]
+
+[peer]
+resolution = [64, 36]
+
+[[peer.scenes]]
+name = "spot"
+file = "{root}/configs/scenes/spot.toml"
+
+[scaling]
+scene = "{root}/configs/scenes/spot.toml"
+subdivisions = [1, 2]
+resolutions = [[32, 32], [64, 36]]
+tile_sizes = [8, 16]
+
+[groups.g]
+variants = [
+  {{ name = "flat", render = {{ shading = "flat" }} }},
+  {{ name = "aniso-4", render = {{ filter = "aniso" }}, material = {{ max_aniso = 4.0 }} }},
+  {{ name = "lanczos", texture = {{ mip_filter = "lanczos" }} }},
+  {{ name = "tile-8", render = {{ tile_size = 8 }}, speed_only = true }},
+]
+
+[groups.m]
+variants = [
+  {{ name = "sphere-normal", mapping = {{ surface = "sphere", ray = "normal" }} }},
+  {{ name = "sph-vtx", mapping = {{ surface = "sphere", ray = "normal", per_pixel = false }} }},
+]
+"""
+
+
+@pytest.fixture
+def tiny_config(tmp_path):
+    path = tmp_path / "bench.toml"
+    path.write_text(TINY.format(root=ROOT))
+    return path
+
+
+def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
+    monkeypatch.setenv("CLRASTER_REFERENCE_CACHE", str(tmp_path / "refs"))
+    out = tmp_path / "out"
+    report = bench.run(tiny_config, quick=False, out=out, command="test", progress_bars=False)
+    saved = json.loads((out / "report.json").read_text())
+    assert saved["settings"]["runs"] == 2
+    spot = saved["scenes"][0]
+    names = [r["variant"] for r in spot["rows"]]
+    assert names == ["default", "flat", "aniso-4", "lanczos", "tile-8"]
+    for r in spot["rows"]:
+        assert r["min_ms"] <= r["median_ms"] <= r["max_ms"]
+        assert set(r["stages_ms"]) >= {"vertex", "clip", "bin", "raster", "shade"}
+        assert (out / r["images"]["png"]).is_file() and (out / r["images"]["exr"]).is_file()
+        if r["speed_only"]:
+            assert "rmse" not in r
+        else:
+            assert r["rmse"] > 0 and np.isfinite(r["psnr"])
+    assert any(r.get("pareto") for r in spot["rows"])
+    assert (out / spot["chart"]).is_file() and (out / report["scaling"]["chart"]).is_file()
+    # The mapping variants of the teapot each have their own reference.
+    assert len(list((out / "teapot_two_part").glob("reference-*.png"))) == 2
+    uber = saved["ubershader"][0]
+    assert uber["same_image"] and uber["ubershader_ms"] > 0
+    assert saved["programs_built"] >= 4
+    text = (out / "report.md").read_text()
+    assert "## spot_textured" in text and "ubershader" in text and "## Scaling" in text
+    if "unavailable" not in saved["peer"]:
+        assert saved["peer"]["scenes"][0]["ratio"] > 0
+        assert "llvmpipe" in spot and spot["llvmpipe"]["rmse"] > 0
+
+
+def test_references_are_cached_under_their_key(tiny_config, tmp_path):
+    settings = bench.load_config(tiny_config, quick=False)
+    sc = settings.scenes[1]
+    path = Path(sc["file"])
+    scene = bench.load_scene(path)
+    v1, v2 = settings.groups["m"]
+    assert bench.reference_key(path, v1, (9, 16), 4) == bench.reference_key(path, v2, (9, 16), 4)
+    assert bench.reference_key(path, v1, (9, 16), 4) != bench.reference_key(
+        path, bench.BASELINE, (9, 16), 4)
+    first, hit = bench.cached_reference(path, scene, v1, (9, 16), 4, tmp_path)
+    assert not hit
+    second, hit = bench.cached_reference(path, scene, v2, (9, 16), 4, tmp_path)
+    assert hit and np.allclose(first, second, atol=1e-6)
+
+
+def test_missing_peer_is_reported_not_hidden(tiny_config, tmp_path, monkeypatch):
+    def unavailable():
+        raise peer.PeerUnavailable("moderngl is not installed; " + peer.INSTALL_HINT)
+
+    monkeypatch.setattr(peer, "open_llvmpipe", unavailable)
+    monkeypatch.setenv("CLRASTER_REFERENCE_CACHE", str(tmp_path / "refs"))
+    out = tmp_path / "out"
+    bench.run(tiny_config, quick=False, out=out, command="test", progress_bars=False)
+    text = (out / "report.md").read_text()
+    assert "**llvmpipe: not measured**" in text and "apt-get install" in text
+
+
+def test_pareto_front():
+    points = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 1.0), (0.5, 9.0)]
+    assert bench.pareto_front(points) == [4, 0, 1, 3]
+
+
+def test_bad_config(tmp_path):
+    with pytest.raises(FileNotFoundError, match="bench config not found"):
+        bench.load_config(tmp_path / "none.toml", quick=False)
+    bad = tmp_path / "b.toml"
+    bad.write_text('[[scenes]]\nname = "x"\nfile = "x.toml"\ngroups = ["nope"]\n')
+    with pytest.raises(ValueError, match="unknown group 'nope'"):
+        bench.load_config(bad, quick=False)
+
+
+
+
+def test_render_only_variants_share_the_scenes_cached_buffers():
+    """A variant that changes only render options keeps the Mesh objects, so the
+    renderer's scene cache (keyed by mesh identity) serves every such variant and the
+    tables time frames, not re-assembly after evictions."""
+    scene = load_scene(ROOT / "configs/scenes/spot_textured.toml")
+    same = bench.apply_variant(scene, bench.Variant("flat", "g", render={"shading": "flat"}))
+    assert all(a is b for a, b in zip(same.meshes, scene.meshes))
+    other = bench.apply_variant(scene, bench.Variant("dull", "g", material={"specular": 0.0}))
+    assert other.meshes[0] is not scene.meshes[0]
+    assert other.meshes[0].material.specular == 0.0

@@ -1,0 +1,277 @@
+"""The rasterizer alone: coverage, the fill rule, depth, clipping, tiles, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import away_from_edges, clip_from_ndc, pixels_to_ndc
+
+import clraster as cr
+from clraster import reference
+from clraster.frame.vertex import to_clip
+
+TILE_SIZES = (8, 16, 32, 64)
+
+
+def hit_counts(ctx, pos, tris, res, cull="none"):
+    """How many triangles cover each pixel centre: each triangle rasterized alone."""
+    counts = np.zeros(res, np.int64)
+    for tri in tris:
+        counts += cr.rasterize(ctx, pos, tri[None], res, cull=cull).tri_id >= 0
+    return counts
+
+
+
+
+def random_scene_triangles(rng, n=40):
+    centres = rng.uniform(-0.8, 0.8, (n, 1, 2))
+    xy = centres + rng.normal(0, 0.25, (n, 3, 2))
+    z = rng.uniform(-0.9, 0.9, (n, 3, 1))
+    w = rng.uniform(0.5, 3.0, (n, 1, 1))
+    pos = np.concatenate([xy * w, z * w, np.broadcast_to(w, (n, 3, 1))], axis=2)
+    return pos.reshape(-1, 4).astype(np.float32), np.arange(3 * n).reshape(n, 3)
+
+
+def test_single_triangle_matches_reference(ctx):
+    res = (48, 64)
+    pos = np.array([[-0.7, -0.6, -0.2, 1.0], [1.2, -0.4, 0.4, 2.0], [0.1, 1.5, 0.9, 1.5]],
+                   np.float32)
+    tris = [[0, 1, 2]]
+    got = cr.rasterize(ctx, pos, tris, res)
+    ref = reference.rasterize(pos, tris, res)
+    inner = away_from_edges(ref.tri_id)
+    assert (got.tri_id[inner] == ref.tri_id[inner]).all()
+    covered = inner & (ref.tri_id >= 0)
+    assert covered.sum() > 200
+    # Snapping moves vertices by at most 1/512 px; weights and depth move by about
+    # that over the triangle's ~50 px extent (1e-4); float32 adds ~1e-6.
+    assert np.abs(got.bary[covered] - ref.bary[covered]).max() < 2e-4
+    assert np.abs(got.depth[covered] - ref.depth[covered]).max() < 2e-4
+    empty = got.tri_id < 0
+    assert np.isinf(got.depth[empty]).all() and (got.bary[empty] == 0).all()
+
+
+def test_random_overlapping_triangles_match_reference(ctx):
+    rng = np.random.default_rng(7)
+    pos, tris = random_scene_triangles(rng)
+    res = (60, 80)
+    got = cr.rasterize(ctx, pos, tris, res)
+    ref = reference.rasterize(pos, tris, res)
+    inner = away_from_edges(ref.tri_id) & away_from_edges(got.tri_id)
+    # Where two surfaces cross, depth differences below float32 rounding can flip the
+    # winner; allow a handful of such pixels, nothing more.
+    mismatch = (got.tri_id != ref.tri_id) & inner
+    assert mismatch.sum() <= 5
+    ok = inner & ~mismatch & (ref.tri_id >= 0)
+    assert np.abs(got.depth[ok] - ref.depth[ok]).max() < 1e-3
+
+
+@pytest.mark.parametrize("tile_size", TILE_SIZES)
+def test_grid_is_watertight(ctx, tile_size):
+    """A grid whose vertices sit exactly on pixel centres and pixel corners: every
+    pixel centre inside is covered exactly once."""
+    res = (40, 56)
+    gx, gy = np.meshgrid(np.linspace(4, 52, 13), np.linspace(4.5, 36.5, 9))
+    px = np.column_stack([gx.ravel(), gy.ravel()])
+    pos = clip_from_ndc(pixels_to_ndc(px, *res))
+    n = 13
+    quads = [(j * n + i, j * n + i + 1, (j + 1) * n + i, (j + 1) * n + i + 1)
+             for j in range(8) for i in range(12)]
+    tris = np.array([t for a, b, c, d in quads for t in ((a, c, b), (b, c, d))])
+    counts = np.zeros(res, int)
+    for tri in tris:
+        counts += cr.rasterize(ctx, pos, tri[None], res, tile_size=tile_size).tri_id >= 0
+    inside = np.zeros(res, bool)
+    cy, cx = np.mgrid[0:res[0], 0:res[1]] + 0.5
+    inside = (cx > 4) & (cx < 52) & (cy > 4.5) & (cy < 36.5)
+    on_border = ((cx == 4) | (cx == 52) | (cy == 4.5) | (cy == 36.5))
+    assert (counts[inside] == 1).all()
+    assert (counts[~inside & ~on_border] == 0).all()
+    assert counts.max() == 1
+
+
+def test_fan_is_watertight(ctx):
+    """A fan around a pixel centre with spokes through pixel centres and tile corners."""
+    res = (64, 64)
+    centre = np.array([32.5, 32.5])
+    angles = np.linspace(0, 2 * np.pi, 17)[:-1]
+    rim = centre + 24 * np.column_stack([np.cos(angles), np.sin(angles)])
+    rim = np.round(rim * 2) / 2  # on pixel centres or corners
+    pts = np.vstack([centre, rim, [[32, 0.0]], [[0.0, 32]]])
+    pos = clip_from_ndc(pixels_to_ndc(pts, *res))
+    k = np.arange(16)
+    tris = np.column_stack([np.zeros(16, int), 1 + k, 1 + (k + 1) % 16])
+    # Orient each counter-clockwise in NDC (y up): screen y points down.
+    counts = hit_counts(ctx, pos, tris, res)
+    assert counts.max() == 1
+    covered = counts == 1
+    # Every pixel centre strictly inside the (convex, counter-clockwise on screen)
+    # rim polygon is covered.
+    cy, cx = np.mgrid[0:64, 0:64] + 0.5
+    edge = np.roll(rim, -1, axis=0) - rim
+    cross = (edge[:, 0, None, None] * (cy[None] - rim[:, 1, None, None])
+             - edge[:, 1, None, None] * (cx[None] - rim[:, 0, None, None]))
+    strictly_in = (cross > 1e-9).all(axis=0)
+    assert strictly_in.sum() > 1000
+    assert covered[strictly_in].all()
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_closed_mesh_covered_once_from_each_side(ctx, seed):
+    """A closed, star-shaped mesh: at every pixel the front faces and the back faces
+    cover the centre equally often, and a convex one exactly once each."""
+    rng = np.random.default_rng(seed)
+    mesh = cr.meshes.icosphere(1)
+    verts = mesh.vertices * rng.uniform(0.85, 1.0, (len(mesh.vertices), 1))
+    eye = np.array([0.3, 0.4, 3.0])
+    vp = cr.Camera(eye=tuple(eye), fov_y=50).view_proj(1.0)
+    pos = to_clip(verts, vp).astype(np.float32)
+    res = (48, 48)
+    front = hit_counts(ctx, pos, mesh.faces, res, cull="back")
+    back = hit_counts(ctx, pos, mesh.faces, res, cull="front")
+    assert (front == back).all()
+    assert front.sum() > 300
+    if seed == 1:
+        convex_pos = to_clip(mesh.vertices, vp).astype(np.float32)
+        f1 = hit_counts(ctx, convex_pos, mesh.faces, res, cull="back")
+        assert f1.max() == 1
+
+
+def test_tile_size_invariance(ctx):
+    rng = np.random.default_rng(3)
+    pos, tris = random_scene_triangles(rng, 120)
+    res = (100, 140)
+    frags = [cr.rasterize(ctx, pos, tris, res, tile_size=t) for t in (4, *TILE_SIZES, 128)]
+    for f in frags[1:]:
+        assert np.array_equal(f.tri_id, frags[0].tri_id)
+        assert np.array_equal(f.bary, frags[0].bary)
+        assert np.array_equal(f.depth, frags[0].depth)
+
+
+def test_nearest_depth_wins_and_ties_keep_earlier(ctx):
+    big = clip_from_ndc([[-1, -1], [3, -1], [-1, 3]])
+    near = clip_from_ndc([[-1, -1], [3, -1], [-1, 3]], z=-0.5)
+    pos = np.vstack([big, big, near])
+    # Triangle 0 and 1 coincide: 0 wins the tie; triangle 2 is nearer than both.
+    f = cr.rasterize(ctx, pos[:6], [[0, 1, 2], [3, 4, 5]], (16, 16))
+    assert (f.tri_id == 0).all()
+    f = cr.rasterize(ctx, pos, [[0, 1, 2], [3, 4, 5], [6, 7, 8]], (16, 16))
+    assert (f.tri_id == 2).all()
+    assert np.allclose(f.depth, 0.25)
+
+
+def test_cull_modes(ctx):
+    ccw = clip_from_ndc([[-0.5, -0.5], [0.5, -0.5], [0.0, 0.5]])
+    cw = ccw[[0, 2, 1]]
+    pos = np.vstack([ccw, cw])
+    res = (16, 16)
+    for cull, expect in (("none", {0, 1}), ("back", {0}), ("front", {1})):
+        ids = set()
+        for t in ([0, 1, 2], [3, 4, 5]):
+            f = cr.rasterize(ctx, pos, [t], res, cull=cull)
+            if (f.tri_id >= 0).any():
+                ids.add(t[0] // 3)
+        assert ids == expect, cull
+
+
+def test_zero_area_after_snapping_is_culled(ctx):
+    # Collinear, and a triangle thinner than 1/256 px that snaps to a line.
+    pts = [[0.1, 0.1], [0.5, 0.5], [0.9, 0.9], [0.1, 0.1], [0.9, 0.1], [0.5, 0.1 + 1e-5]]
+    f = cr.rasterize(ctx, clip_from_ndc(pts), [[0, 1, 2], [3, 4, 5]], (64, 64))
+    assert (f.tri_id < 0).all()
+
+
+def test_near_plane_clipping_matches_reference(ctx):
+    """A floor running from behind the eye to far away: it crosses the near plane."""
+    cam = cr.Camera(eye=(0, 1, 0), target=(0, 0.5, -5), near=0.5, far=50.0, fov_y=60)
+    verts = np.array([[-4, 0, 3], [4, 0, 3], [4, 0, -30], [-4, 0, -30]], float)
+    tris = [[0, 1, 2], [0, 2, 3]]
+    res = (48, 64)
+    pos = to_clip(verts, cam.view_proj(res[1] / res[0])).astype(np.float32)
+    assert (pos[:, 3] < 0).any()  # the front vertices are behind the eye
+    got = cr.rasterize(ctx, pos, tris, res)
+    ref = reference.rasterize(pos, tris, res)
+    inner = away_from_edges(ref.tri_id)
+    assert (got.tri_id[inner] == ref.tri_id[inner]).all()
+    cov = inner & (ref.tri_id >= 0)
+    assert cov.sum() > 1000
+    # Clipped pieces carry float32 weights; the error stays at float32 rounding of
+    # quantities of size ~1, amplified by the clip (a few 1e-5).
+    assert np.abs(got.bary[cov] - ref.bary[cov]).max() < 1e-3
+    assert np.abs(got.depth[cov] - ref.depth[cov]).max() < 1e-4
+
+
+def test_shared_edge_across_near_plane_is_watertight(ctx):
+    cam = cr.Camera(eye=(0, 1, 0), target=(0, 0.5, -5), near=0.5, far=50.0, fov_y=60)
+    gx, gz = np.meshgrid(np.linspace(-4, 4, 5), np.linspace(3, -30, 6))
+    verts = np.column_stack([gx.ravel(), np.zeros(gx.size), gz.ravel()])
+    quads = [(j * 5 + i, j * 5 + i + 1, (j + 1) * 5 + i, (j + 1) * 5 + i + 1)
+             for j in range(5) for i in range(4)]
+    tris = np.array([t for a, b, c, d in quads for t in ((a, b, c), (b, d, c))])
+    res = (40, 56)
+    pos = to_clip(verts, cam.view_proj(res[1] / res[0])).astype(np.float32)
+    counts = hit_counts(ctx, pos, tris, res)
+    ref = reference.rasterize(pos, tris, res)
+    assert counts.max() == 1
+    assert (counts[ref.tri_id >= 0] == 1).all()
+
+
+def test_huge_coordinates_cover_the_screen(ctx):
+    for scale in (1e6, 1e15, 1e30):
+        pos = clip_from_ndc([[-scale, -scale], [scale, -scale], [0.0, scale]])
+        f = cr.rasterize(ctx, pos, [[0, 1, 2]], (32, 32))
+        assert (f.tri_id == 0).all(), scale
+        assert np.isfinite(f.bary).all() and np.isfinite(f.depth).all()
+
+
+def test_empty_input_gives_empty_fragments(ctx):
+    f = cr.rasterize(ctx, np.zeros((0, 4), np.float32), np.zeros((0, 3), np.int32), (8, 12))
+    assert f.tri_id.shape == (8, 12) and (f.tri_id == -1).all()
+    assert np.isinf(f.depth).all() and (f.bary == 0).all()
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"clip": np.zeros((3, 3), np.float32)}, "clip: expected shape"),
+    ({"clip": np.zeros((3, 4), complex)}, "clip: expected floating-point"),
+    ({"clip": np.full((3, 4), np.nan, np.float32)}, "clip: all values must be finite"),
+    ({"faces": [[0, 1, 3]]}, r"faces: indices must lie in \[0, 3\)"),
+    ({"faces": [[0.0, 1.0, 2.0]]}, "faces: expected integer"),
+    ({"faces": [0, 1, 2]}, "faces: expected shape"),
+    ({"resolution": (0, 8)}, "resolution: height and width must be from 1 to 16384"),
+    ({"resolution": (8, 16385)}, "resolution"),
+    ({"resolution": (8.0, 8)}, "resolution: expected"),
+    ({"tile_size": 12}, "tile_size: 12 is not a power of two"),
+    ({"tile_size": 256}, "tile_size"),
+    ({"tile_size": 2}, "tile_size"),
+    ({"cull": "sideways"}, "cull: 'sideways' is not one of"),
+])
+def test_bad_input_is_rejected(ctx, kwargs, message):
+    args = {"clip": clip_from_ndc([[0, 0], [1, 0], [0, 1]]), "faces": [[0, 1, 2]],
+            "resolution": (8, 8)}
+    args.update(kwargs)
+    extra = {k: args.pop(k) for k in ("tile_size", "cull") if k in args}
+    with pytest.raises((ValueError, TypeError), match=message):
+        cr.rasterize(ctx, args["clip"], args["faces"], args["resolution"], **extra)
+
+
+@pytest.mark.parametrize("tile_size", (4, *TILE_SIZES, 128))
+def test_serial_and_pixel_parallel_kernels_agree(ctx, tile_size):
+    """The tile-serial kernel (CPU default) and the pixel-parallel one (GPU default)
+    see every pixel's triangles in the same order: identical results."""
+    from clraster.frame.clock import StageClock
+    from clraster.frame.raster import rasterize_to_device
+    from clraster.frame.variant import RasterKey
+
+    rng = np.random.default_rng(11)
+    pos, tris = random_scene_triangles(rng, 200)
+    cam = cr.Camera(eye=(0, 1, 0), target=(0, 0.5, -5), near=0.5, far=50.0, fov_y=60)
+    floor = to_clip(np.array([[-4, 0, 3], [4, 0, 3], [4, 0, -30.0]]),
+                    cam.view_proj(1.4)).astype(np.float32)  # crosses the near plane
+    pos = np.vstack([pos, floor])
+    tris = np.vstack([tris, [[len(pos) - 3, len(pos) - 2, len(pos) - 1]]])
+    frags = [rasterize_to_device(ctx, pos, tris, 100, 140, RasterKey(tile_size=tile_size),
+                                 StageClock(), serial_tiles=serial).read(ctx)
+             for serial in (True, False)]
+    assert np.array_equal(frags[0].tri_id, frags[1].tri_id)
+    assert np.array_equal(frags[0].bary, frags[1].bary)
+    assert np.array_equal(frags[0].depth, frags[1].depth)

@@ -1,0 +1,162 @@
+"""render(): every shading and interpolation mode against the float64 reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import away_from_edges, sphere_scene
+
+import clraster as cr
+from clraster import io, reference
+
+
+def same_triangle(got, ref) -> np.ndarray:
+    """Covered pixels where kernel and reference agree on the triangle; they disagree
+    only within 1/256 px of an edge (test_raster checks that), and there a colour
+    comparison would compare two different triangles."""
+    covered = ref.tri_id >= 0
+    same = covered & (got.tri_id == ref.tri_id)
+    assert same.sum() >= 0.9 * covered.sum()
+    return same
+
+
+SCENES = {
+    "sphere": lambda: sphere_scene(),
+    "teapot": lambda: cr.load_scene("configs/scenes/teapot.toml"),
+}
+
+
+@pytest.mark.parametrize("interpolation", ["perspective", "screen"])
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+@pytest.mark.parametrize("scene_name", list(SCENES))
+def test_render_matches_reference(ctx, scene_name, shading, interpolation):
+    scene = SCENES[scene_name]()
+    res = (64, 80)
+    got = cr.render(ctx, scene, resolution=res, shading=shading, interpolation=interpolation)
+    ref = reference.render(scene, resolution=res, shading=shading, interpolation=interpolation)
+    inner = away_from_edges(ref.tri_id)
+    assert (got.tri_id[inner] == ref.tri_id[inner]).all()
+    ok = same_triangle(got, ref)
+    assert ok.sum() > 1000
+    err = np.abs(got.color[ok] - ref.color[ok])
+    # Snapping moves a vertex by up to 1/512 px, which moves interpolated weights by
+    # ~1e-3 on the smallest triangles here; lighting is smooth in them (slope < 2 per
+    # unit weight), and float32 lighting adds ~1e-6: 5e-3 bounds it with room.
+    assert err.max() < 5e-3, err.max()
+    assert np.abs(got.depth[ok] - ref.depth[ok]).max() < 1e-4
+    assert np.isfinite(got.color).all()
+    assert (got.color[got.tri_id < 0] == 0).all()
+
+
+def test_supersampling_matches_reference(ctx):
+    scene = sphere_scene()
+    res = (24, 32)
+    got = cr.render(ctx, scene, resolution=res, spp=16)
+    ref = reference.render(scene, resolution=res, spp=16)
+    # Edge pixels: one of 16 samples may change owner under snapping (1/16 of a colour
+    # step of at most 1 across the silhouette); inside, as the 1-spp bound.
+    assert np.abs(got.color - ref.color).max() < 1 / 16 + 5e-3
+    assert np.abs(got.color - ref.color).mean() < 1e-3
+    alpha = got.color[..., 3]
+    assert ((alpha > 0) & (alpha < 1)).any()  # the silhouette is anti-aliased
+
+
+def test_phong_shows_the_highlight_gouraud_loses(ctx):
+    """The lecture: a highlight inside a face that reaches no vertex vanishes with
+    Gouraud shading and shows with Phong."""
+    scene = cr.load_scene("configs/scenes/highlight.toml")
+    res = (90, 120)
+    phong = cr.render(ctx, scene, resolution=res, shading="phong").color[..., :3]
+    gouraud = cr.render(ctx, scene, resolution=res, shading="gouraud").color[..., :3]
+    covered = cr.render(ctx, scene, resolution=res).tri_id >= 0
+    assert phong[covered].max() > 0.95         # the highlight
+    assert gouraud[covered].max() < 0.4        # four dim corners, nothing between
+    assert gouraud[covered].max() - gouraud[covered].min() < 0.2
+
+
+def test_screen_interpolation_differs_from_perspective_under_perspective(ctx):
+    """The lecture's screen-space interpolation ignores perspective: on a floor seen
+    at an angle, the highlight moves (the reference agrees with each mode: above)."""
+    scene = cr.load_scene("configs/scenes/highlight.toml")
+    res = (60, 80)
+    persp = cr.render(ctx, scene, resolution=res)
+    screen = cr.render(ctx, scene, resolution=res, interpolation="screen")
+    covered = persp.tri_id >= 0
+    brightest = [np.unravel_index(np.argmax(f.color[..., 0]), res) for f in (persp, screen)]
+    assert brightest[0] != brightest[1]
+    assert np.abs(persp.color - screen.color)[covered].max() > 0.1
+
+
+def test_blinn_phong_differs_and_matches_reference(ctx):
+    scene = sphere_scene()
+    res = (40, 40)
+    got = cr.render(ctx, scene, resolution=res, specular_model="blinn")
+    ref = reference.render(scene, resolution=res, specular_model="blinn")
+    phong = cr.render(ctx, scene, resolution=res)
+    ok = same_triangle(got, ref)
+    assert np.abs(got.color - ref.color)[ok].max() < 5e-3
+    assert np.abs(got.color - phong.color)[ok].max() > 0.01
+
+
+@pytest.mark.parametrize("cull", ["back", "front"])
+def test_cull_modes_render_like_the_reference(ctx, cull):
+    scene = sphere_scene()
+    res = (64, 64)
+    got = cr.render(ctx, scene, resolution=res, cull=cull)
+    ref = reference.render(scene, resolution=res, cull=cull)
+    ok = same_triangle(got, ref)
+    assert ok.sum() > 500
+    assert np.abs(got.color - ref.color)[ok].max() < 5e-3
+
+
+def test_empty_scene_renders_background(ctx):
+    scene = cr.Scene((), background=(0.1, 0.2, 0.3, 1.0))
+    frame = cr.render(ctx, scene, resolution=(8, 8))
+    assert np.allclose(frame.color, [0.1, 0.2, 0.3, 1.0])
+    assert (frame.tri_id == -1).all() and np.isinf(frame.depth).all()
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"shading": "toon"}, "shading: 'toon' is not one of"),
+    ({"interpolation": "linear"}, "interpolation"),
+    ({"spp": 3}, "spp: 3 is not a square number"),
+    ({"spp": 0}, "spp: expected a positive integer"),
+    ({"resolution": (-1, 4)}, "resolution"),
+    ({"tile_size": 24}, "tile_size"),
+    ({"specular_model": "cook"}, "specular_model"),
+])
+def test_render_rejects_bad_options(ctx, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        cr.render(ctx, sphere_scene(), **{"resolution": (8, 8), **kwargs})
+
+
+def test_render_refuses_frames_beyond_device_memory(ctx):
+    with pytest.raises(MemoryError, match=r"needs about .* GiB"):
+        cr.render(ctx, sphere_scene(), resolution=(16384, 16384), spp=256)
+
+
+def test_frame_writes_exr_with_depth_and_png(ctx, tmp_path):
+    frame = cr.render(ctx, sphere_scene(), resolution=(20, 30), spp=4)
+    frame.write(tmp_path / "f.exr")
+    frame.write(tmp_path / "f.png")
+    pixels, names = io.read_image(tmp_path / "f.exr")
+    assert names == ("R", "G", "B", "A", "Z")
+    assert np.array_equal(pixels[..., :4], frame.color)
+    assert np.array_equal(pixels[..., 4], frame.depth)
+    png, png_names = io.read_image(tmp_path / "f.png")
+    assert png_names == ("R", "G", "B", "A") and png.shape == (20, 30, 4)
+    solid = frame.color[..., 3] == 1
+    srgb = np.where(frame.color[..., :3] <= 0.0031308, 12.92 * frame.color[..., :3],
+                    1.055 * np.clip(frame.color[..., :3], 0, 1) ** (1 / 2.4) - 0.055)
+    # 8-bit quantization: half a step.
+    assert np.abs(png[solid][:, :3] - np.clip(srgb[solid], 0, 1)).max() <= 0.5 / 255 + 1e-6
+    assert np.allclose(png[..., 3], np.round(frame.color[..., 3] * 255) / 255, atol=1e-6)
+
+
+def test_write_rejects_unknown_format_and_leaves_nothing(ctx, tmp_path):
+    frame = cr.render(ctx, sphere_scene(), resolution=(4, 4))
+    with pytest.raises(ValueError, match="must end in one of"):
+        frame.write(tmp_path / "f.jpg")
+    with pytest.raises(FileNotFoundError, match="directory does not exist"):
+        frame.write(tmp_path / "missing" / "f.png")
+    assert list(tmp_path.iterdir()) == []

@@ -1,0 +1,178 @@
+"""Textured rendering: mesh UVs and mappings against the reference, the filters on the
+grazing plane, scene files with textures."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import clraster as cr
+from clraster import reference
+from clraster.cli import main
+from clraster.scene.mapping import Mapping
+
+
+@pytest.fixture(scope="module")
+def spot_scene():
+    return cr.load_scene("configs/scenes/spot_textured.toml")
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_mesh_uv_texture_matches_reference(ctx, spot_scene, shading):
+    res = (72, 96)
+    got = cr.render(ctx, spot_scene, resolution=res, shading=shading, filter="bilinear")
+    ref = reference.render(spot_scene, resolution=res, shading=shading)
+    same = (got.tri_id == ref.tri_id) & (ref.tri_id >= 0)
+    assert same.sum() > 1200
+    err = np.abs(got.color - ref.color)[same]
+    # Both sample level 0 bilinearly. Snapping moves weights by ~1e-3, i.e. texture
+    # coordinates by ~1e-5 (0.01 texel); where the texture jumps from black to white
+    # in one texel that moves the colour by up to ~0.02.
+    assert err.max() < 0.03
+    assert np.quantile(err, 0.99) < 3e-3
+
+
+def test_texture_variant_only_with_a_texture(ctx, spot_scene):
+    plain = cr.load_scene("configs/scenes/spot.toml")
+    frame = cr.render(ctx, plain, resolution=(8, 8))
+    assert not any("TEX" in o for o in frame.variant.shade_options())
+    textured = cr.render(ctx, spot_scene, resolution=(8, 8))
+    assert "-DTEXTURED" in textured.variant.shade_options()
+    assert "-DTEX_FILTER=4" in textured.variant.shade_options()  # trilinear alone
+
+
+def test_filter_errors_fall_on_the_grazing_plane(ctx):
+    """Against the 64-spp reference (the pixels' true average): nearest, bilinear,
+    trilinear, anisotropic, in falling order of error."""
+    scene = cr.load_scene("configs/scenes/grazing_plane.toml")
+    res = (36, 64)
+    truth = reference.render(scene, resolution=res, spp=64).color
+    err = {}
+    for f in ("nearest", "bilinear", "trilinear", "aniso"):
+        color = cr.render(ctx, scene, resolution=res, filter=f).color
+        # alpha differs on the horizon row only through coverage: compare rgb
+        err[f] = np.sqrt(((color[..., :3] - truth[..., :3]) ** 2).mean())
+    assert err["nearest"] > err["bilinear"] > err["trilinear"] > err["aniso"], err
+
+
+@pytest.mark.parametrize("name", ["spot_textured", "grazing_plane", "mapped_shapes",
+                                  "teapot_two_part"])
+def test_textured_scenes_render_finite(ctx, name):
+    frame = cr.render(ctx, cr.load_scene(f"configs/scenes/{name}.toml"), resolution=(36, 64))
+    assert np.isfinite(frame.color).all()
+    assert (frame.tri_id >= 0).mean() > 0.1
+
+
+def test_every_filter_through_the_cli(tmp_path):
+    for f in ("nearest", "bilinear", "nearest_mip", "bilinear_mip", "trilinear", "aniso"):
+        out = tmp_path / f"{f}.png"
+        assert main(["render", "configs/scenes/grazing_plane.toml", "-o", str(out),
+                     "--resolution", "48x27", "--filter", f]) == 0
+        assert out.stat().st_size > 0
+
+
+def test_texture_without_uvs_or_mapping_is_an_error():
+    tex = cr.Texture(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="has no texture coordinates; give the material a"):
+        cr.Mesh(cr.meshes.icosphere(1), cr.Material(texture=tex))
+
+
+def write(tmp_path, material: str):
+    path = tmp_path / "s.toml"
+    path.write_text('[[meshes]]\nprimitive = "uv_sphere"\n[meshes.material]\n' + material)
+    return path
+
+
+@pytest.mark.parametrize(("material", "message"), [
+    ('texture = { file = "nope.png" }', r"texture.file: texture file not found"),
+    ('texture = { pattern = "stripes" }', r"pattern: 'stripes' is not one of"),
+    ('texture = { pattern = "checker", file = "a.png" }', "exactly one of 'file' or 'pattern'"),
+    ('texture = { pattern = "checker", wrap = "tile" }', r"wrap: 'tile' is not one of"),
+    ('texture = { pattern = "checker", params = { cells = 0 } }', "cells: expected a positive"),
+    ('texture = { pattern = "checker", scale = 2 }', r"texture: unknown key 'scale'"),
+    ('filter = "cubic"', r"material.filter: 'cubic' is not one of"),
+    ('mapping = { projection = "conical" }', r"mapping.projection: 'conical' is not one of"),
+    ('mapping = { projection = "planar", ray = "normal" }', "'projection' replaces"),
+    ('mapping = { surface = "sphere", radius = -1 }', "mapping.radius"),
+    ('mapping = { surface = "sphere", spin = 1 }', r"mapping: unknown key 'spin'"),
+    ("max_aniso = 100", "max_aniso"),
+])
+def test_texture_and_mapping_errors_in_scene_files(tmp_path, material, message):
+    with pytest.raises((ValueError, FileNotFoundError), match=message):
+        cr.load_scene(write(tmp_path, material))
+
+
+def test_scene_file_texture_and_mapping(tmp_path):
+    scene = cr.load_scene(write(tmp_path, 'texture = { pattern = "zone_plate", params = '
+                                '{ size = 64 }, wrap = ["clamp", "mirror"], mip_filter = '
+                                '"lanczos" }\nmapping = { surface = "box", ray = "normal", '
+                                'size = [2, 2, 2], per_pixel = false }\nfilter = "aniso"\n'))
+    material = scene.meshes[0].material
+    assert material.texture.wrap == ("clamp", "mirror")
+    assert material.texture.mip_filter == "lanczos"
+    assert material.mapping.surface == "box" and not material.mapping.per_pixel
+    assert material.filter == "aniso"
+    ctx = cr.Context()
+    frame = cr.render(ctx, dataclasses.replace(scene, camera=cr.Camera(eye=(0, 0, 4))),
+                      resolution=(16, 16))
+    assert np.isfinite(frame.color).all()
+
+
+def textured_cylinder(per_pixel: bool, filter: str = "bilinear", segments: int = 32
+                      ) -> cr.Scene:
+    tex = cr.Texture(cr.textures.checkerboard(128, 8))
+    mat = cr.Material(base_color=(1, 1, 1), texture=tex, filter=filter,
+                      mapping=Mapping.projection("cylindrical", radius=1.0, height=2.0,
+                                                 per_pixel=per_pixel))
+    return cr.Scene((cr.Mesh(cr.meshes.cylinder(segments=segments, caps=False), mat),),
+                    camera=cr.Camera(eye=(0.0, 0.5, 3.5)),
+                    lights=(cr.Light(direction=(0, 0, -1)),))
+
+
+@pytest.mark.parametrize("per_pixel", [True, False])
+def test_mapped_render_matches_reference(ctx, per_pixel):
+    scene = textured_cylinder(per_pixel)
+    res = (64, 64)
+    got = cr.render(ctx, scene, resolution=res)
+    ref = reference.render(scene, resolution=res)
+    same = (got.tri_id == ref.tri_id) & (ref.tri_id >= 0)
+    assert same.sum() > 1000
+    err = np.abs(got.color - ref.color)[same]
+    # Weights move ~1e-3 under snapping; across a checker edge the colour jumps by
+    # 0.85 over one texel (~0.5 px here): a few pixels on edges, nothing more.
+    assert (err > 0.02).mean() < 0.02
+    assert np.median(err) < 1e-3
+
+
+def test_per_vertex_and_per_pixel_mapping_differ_on_coarse_meshes(ctx):
+    """Per-vertex mapping interpolates s linearly across each facet of the cylinder;
+    per pixel it follows the true angle."""
+    res = (64, 64)
+    pixel = cr.render(ctx, textured_cylinder(True, segments=6), resolution=res)
+    vertex = cr.render(ctx, textured_cylinder(False, segments=6), resolution=res)
+    covered = pixel.tri_id >= 0
+    assert np.abs(pixel.color - vertex.color)[covered].max() > 0.2
+
+
+def test_level_of_detail_has_no_spike_at_the_seam_in_a_render(ctx):
+    """A texture whose levels have distinct constant values shows the level chosen per
+    pixel; along the cylinder's seam the level stays that of its neighbours."""
+    size = 64
+    levels = tuple(np.full((size >> k, size >> k, 1), float(k), np.float32)
+                   for k in range(7))
+    tex = cr.Texture(levels[0], levels=levels)
+    scene = textured_cylinder(True, "trilinear")
+    mesh = scene.meshes[0]
+    # Look at the seam (s = 0 lies along the reference direction, +z).
+    scene = dataclasses.replace(
+        scene, meshes=(dataclasses.replace(mesh, material=dataclasses.replace(
+            mesh.material, texture=tex, ambient=1.0, diffuse=0.0, specular=0.0)),))
+    frame = cr.render(ctx, scene, resolution=(48, 48))
+    lod = frame.color[..., 0]
+    covered = frame.tri_id >= 0
+    rows = covered.any(axis=1)
+    middle = lod[rows][:, 18:30]
+    row_spread = middle.max(axis=1) - middle.min(axis=1)
+    assert row_spread.max() < 0.5  # a spike would reach the last level (6)

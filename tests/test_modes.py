@@ -1,0 +1,90 @@
+"""The host/kernel contract: mode numbers, device structs and kernel arguments have one
+source (clraster/modes.py and the argument records), checked against the kernels."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+import pyopencl as cl
+
+import clraster  # noqa: F401  (imports every stage, so every argument record is registered)
+from clraster import modes
+from clraster.context import KERNEL_DIR, KERNEL_RECORDS
+from clraster.kernels.generate import HEADER_PATH
+
+NUMBERED = {"SHADE": modes.SHADINGS, "SPEC": modes.SPECULARS, "CULL": modes.CULL_MODES,
+            "FILTER": modes.FILTERS, "WRAP": modes.WRAP_MODES, "SURFACE": modes.SURFACES,
+            "RAY": modes.RAYS}
+
+
+def test_committed_header_is_the_generated_one():
+    assert HEADER_PATH.read_text() == modes.header(), \
+        "kernels/modes.h is stale: run python -m clraster.kernels.generate"
+
+
+def test_no_kernel_file_numbers_a_mode_itself():
+    pattern = re.compile(r"#define\s+(" + "|".join(NUMBERED) + r")_\w+\s+\d")
+    for path in KERNEL_DIR.iterdir():
+        if path.suffix in (".cl", ".h") and path.name != "modes.h":
+            assert not pattern.search(path.read_text()), path.name
+
+
+def _build(ctx, source: str) -> cl.Program:
+    return cl.Program(ctx.cl_context, source).build(options=["-I", str(KERNEL_DIR)])
+
+
+def test_mode_numbers_as_the_device_compiles_them(ctx):
+    names = [f"{prefix}_{n.upper()}" for prefix, ns in NUMBERED.items() for n in ns]
+    body = "\n".join(f"    out[{i}] = {name};" for i, name in enumerate(names))
+    program = _build(ctx, f'#include "modes.h"\n__kernel void k(__global int *out) {{\n{body}\n}}')
+    out = np.full(len(names), -1, np.int32)
+    buf = cl.Buffer(ctx.cl_context, cl.mem_flags.WRITE_ONLY, out.nbytes)
+    program.k(ctx.queue, (1,), None, buf)
+    cl.enqueue_copy(ctx.queue, out, buf)
+    expected = [i for ns in NUMBERED.values() for i in range(len(ns))]
+    assert out.tolist() == expected
+
+
+def test_raster_tri_layout_matches_device(ctx):
+    """Size and every field offset of RasterTri, as the device compiles the struct."""
+    dtype = modes.RASTER_TRI_DTYPE
+    body = "\n".join(f"    out[{i + 1}] = (int)((__private char *)&r.{name} - base);"
+                     for i, name in enumerate(dtype.names))
+    program = _build(ctx, '#include "modes.h"\n__kernel void k(__global int *out) {\n'
+                          "    RasterTri r;\n    __private char *base = (__private char *)&r;\n"
+                          f"    out[0] = sizeof(RasterTri);\n{body}\n}}")
+    out = np.zeros(len(dtype.names) + 1, np.int32)
+    buf = cl.Buffer(ctx.cl_context, cl.mem_flags.WRITE_ONLY, out.nbytes)
+    program.k(ctx.queue, (1,), None, buf)
+    cl.enqueue_copy(ctx.queue, out, buf)
+    assert out.tolist() == [dtype.itemsize] + [dtype.fields[n][1] for n in dtype.names]
+
+
+def _kernel_parameters(source: str, name: str) -> list[str]:
+    match = re.search(r"\bvoid\s+" + name + r"\s*\(([^)]*)\)", source)
+    assert match, f"kernel {name} not found"
+    return [re.sub(r"\[.*\]", "", p).split()[-1].lstrip("*")
+            for p in re.sub(r"/\*.*?\*/", "", match.group(1), flags=re.S).split(",")]
+
+
+def test_every_argument_record_follows_its_kernel():
+    """Each record's fields are its kernel's parameters, by name and in order, so a
+    kernel's arguments change in one place: its record."""
+    assert len(KERNEL_RECORDS) >= 8
+    for record in KERNEL_RECORDS:
+        source = (KERNEL_DIR / record.kernel_file).read_text()
+        fields = [f.name for f in dataclasses.fields(record)]
+        assert fields == _kernel_parameters(source, record.kernel_name), record.__name__
+
+
+def test_every_launched_kernel_has_a_record():
+    records = {(r.kernel_file, r.kernel_name) for r in KERNEL_RECORDS}
+    for path in KERNEL_DIR.glob("*.cl"):
+        for name in re.findall(r"__kernel\b[^{;]*?\bvoid\s+(\w+)\s*\(", path.read_text()):
+            assert (path.name, name) in records, f"{path.name}: {name} has no argument record"
+
+
+def test_lit_sides_cover_every_cull_mode():
+    assert set(modes.LIT_SIDES) == set(modes.CULL_MODES)
