@@ -1,5 +1,6 @@
-"""The benchmark report: a tiny config run end to end, its pieces, and its honesty
-when the peer is missing."""
+"""The benchmark's llvmpipe peer draws the scenes clraster draws, the way an expert
+would: indexed, one program per variant."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -25,8 +26,18 @@ def test_llvmpipe_renders_the_same_scene(ctx, name, shading):
         assert "apt-get install" in str(exc)
         return
     scene = load_scene(ROOT / "configs" / "scenes" / f"{name}.toml")
-    theirs = peer.LlvmpipeRenderer(gl, scene, resolution=(45, 80), shading=shading).render()
-    ours = render(ctx, scene, resolution=(45, 80), shading=shading).color
+    renderer = peer.LlvmpipeRenderer(gl, scene, resolution=(45, 80), shading=shading)
+    theirs = renderer.render()
+    frame = render(ctx, scene, resolution=(45, 80), shading=shading)
+    ours = frame.color
+    faces = sum(len(m.data.faces) for m in scene.meshes)
+    if shading == "flat":  # flat needs each face's centroid and normal at its corners
+        assert not renderer.indexed and renderer.vertex_count == 3 * faces
+    else:  # smooth modes share vertices between faces through an index buffer
+        assert renderer.indexed and renderer.vertex_count < 3 * faces
+    covered = frame.tri_id >= 0
+    # Depth is read back as clraster returns it; both are window z in [0, 1].
+    assert np.median(np.abs(renderer.depth[covered] - frame.depth[covered])) < 1e-5
     # Both rasterize with 8 sub-pixel bits and light in float32; only edge pixels whose
     # centre lies within rounding of an edge can differ.
     assert metrics.rmse(theirs, ours) < 1e-2

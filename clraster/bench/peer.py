@@ -1,11 +1,19 @@
-"""The benchmark's peer: the same scene rendered by Mesa's llvmpipe through moderngl.
+"""The benchmark's peer: the same scene rendered by Mesa's llvmpipe through moderngl, as
+an expert OpenGL programmer would write it.
 
-Same resolution, camera, lights, materials and shading model as clraster: Phong is a
-fragment shader, Gouraud lights in the vertex shader, flat lights each face at its
-centroid (`flat` outputs); textures use llvmpipe's own mip-maps with its trilinear or
-anisotropic sampling. Per-pixel mappings have no GLSL version here: the peer is
-given per-vertex texture coordinates for them. Supersampling renders a larger frame
-and averages, as clraster does.
+- One program per scene variant, generated with the shading mode, the point and
+  directional light counts, the specular model and the texture use as compile-time
+  constants (`#define`s, as clraster's own kernels are built), so llvmpipe's JIT sees
+  straight-line code with unrolled light loops and no dead branches.
+- Smooth modes (Gouraud, Phong) draw indexed triangles from one shared vertex buffer
+  (position, normal, texture coordinates where textured) and one index buffer; each
+  mesh is a range of it, drawn with its material's uniforms. Flat shading needs a
+  face's centroid and normal at every corner, so it alone draws three corners a face.
+- Everything is uploaded once (geometry, textures with llvmpipe's own mip-maps and its
+  trilinear or anisotropic sampling, lights, materials); a frame sets the camera
+  uniforms, clears, draws, and reads colour and depth back into numpy.
+- Per-pixel mappings have no GLSL version here: the peer is given per-vertex texture
+  coordinates for them. Supersampling renders a larger frame and averages.
 
 Needs moderngl and, from Debian, libegl1, libegl-mesa0 and libgl1-mesa-dri;
 `LP_NUM_THREADS` (set before the first context) sets llvmpipe's threads.
@@ -20,14 +28,13 @@ import numpy as np
 
 from ..frame.vertex import light_rows
 from ..modes import SHADINGS, SPECULARS
-from ..scene.flatten import flatten
+from ..scene.flatten import FlatScene, flatten
 from ..scene.model import Scene
 from ..scene.textures import as_rgba
 
 INSTALL_HINT = ("install the peer with `pip install moderngl` and Debian's libegl1, "
                 "libegl-mesa0 and libgl1-mesa-dri (apt-get install libegl1 libegl-mesa0 "
                 "libgl1-mesa-dri)")
-MAX_LIGHTS = 8
 
 
 class PeerUnavailable(RuntimeError):
@@ -51,197 +58,208 @@ def open_llvmpipe():
     return gl
 
 
-# The lighting model of kernels/lighting.h in GLSL, shared by both shaders.
+# The lighting model of kernels/lighting.h in GLSL; N_POINT, N_DIR, SPECULAR constant.
 _LIGHTING = """
 uniform vec3 eye;
-uniform int shading;            // 0 flat, 1 Gouraud, 2 Phong
-uniform int specular_model;     // 0 none, 1 Phong, 2 Blinn-Phong
-uniform int n_point;
-uniform int n_lights;
-uniform vec4 light_vec[8];
-uniform vec3 light_rgb[8];
 uniform vec3 base;
 uniform vec4 coeffs;            // ambient, diffuse, specular, shininess
+#if N_LIGHTS > 0
+uniform vec3 light_vec[N_LIGHTS];   // point lights: position; directional: unit, towards
+uniform vec3 light_rgb[N_LIGHTS];
+#endif
 
 void light(vec3 p, vec3 n, out vec3 d, out vec3 s) {
     d = vec3(coeffs.x);
     s = vec3(0.0);
+#if SPECULAR != SPEC_NONE
     vec3 v = normalize(eye - p);
-    for (int i = 0; i < n_lights; ++i) {
-        vec3 l = i < n_point ? normalize(light_vec[i].xyz - p) : light_vec[i].xyz;
+#endif
+#if N_LIGHTS > 0
+    for (int i = 0; i < N_LIGHTS; ++i) {
+        vec3 l = i < N_POINT ? normalize(light_vec[i] - p) : light_vec[i];
         float ndl = dot(n, l);
         if (ndl <= 0.0) continue;
-        d += light_rgb[i] * coeffs.y * ndl;
-        float x = specular_model == 1 ? max(dot(2.0 * ndl * n - l, v), 0.0)
-                                      : max(dot(n, normalize(l + v)), 0.0);
-        if (specular_model != 0) s += light_rgb[i] * coeffs.z * pow(x, coeffs.w);
+        d += light_rgb[i] * (coeffs.y * ndl);
+#if SPECULAR == SPEC_PHONG
+        s += light_rgb[i] * (coeffs.z * pow(max(dot(2.0 * ndl * n - l, v), 0.0), coeffs.w));
+#elif SPECULAR == SPEC_BLINN
+        s += light_rgb[i] * (coeffs.z * pow(max(dot(n, normalize(l + v)), 0.0), coeffs.w));
+#endif
     }
+#endif
 }
-
 """
 
 _VERTEX = """
-#version 330
 uniform mat4 view_proj;
-""" + _LIGHTING + """
 in vec3 in_pos;
-in vec3 in_normal;
-in vec2 in_uv;
-in vec3 in_light_pos;           // flat: the face centroid; else the vertex
-in vec3 in_light_normal;        // flat: the face normal; else the vertex normal
-out vec3 v_pos;
-out vec3 v_normal;
-out vec2 v_uv;
-out vec3 v_front_d; out vec3 v_front_s; out vec3 v_back_d; out vec3 v_back_s;
+#if SHADING == SHADE_FLAT
+in vec3 in_centroid;
+in vec3 in_face_normal;
 flat out vec3 f_d; flat out vec3 f_s;
+#else
+in vec3 in_normal;
+#endif
+#if SHADING == SHADE_GOURAUD
+out vec3 v_front_d; out vec3 v_front_s; out vec3 v_back_d; out vec3 v_back_s;
+#elif SHADING == SHADE_PHONG
+out vec3 v_pos; out vec3 v_normal;
+#endif
+#ifdef TEXTURED
+in vec2 in_uv;
+out vec2 v_uv;
+#endif
 
 void main() {
     gl_Position = view_proj * vec4(in_pos, 1.0);
+#ifdef TEXTURED
+    v_uv = in_uv;
+#endif
+#if SHADING == SHADE_FLAT
+    vec3 n = dot(in_face_normal, eye - in_centroid) < 0.0 ? -in_face_normal : in_face_normal;
+    light(in_centroid, n, f_d, f_s);
+    f_d *= base;
+#elif SHADING == SHADE_GOURAUD
+    light(in_pos, in_normal, v_front_d, v_front_s);
+    light(in_pos, -in_normal, v_back_d, v_back_s);
+    v_front_d *= base;
+    v_back_d *= base;
+#else
     v_pos = in_pos;
     v_normal = in_normal;
-    v_uv = in_uv;
-    if (shading == 0) {
-        vec3 n = in_light_normal;
-        if (dot(n, eye - in_light_pos) < 0.0) n = -n;
-        light(in_light_pos, n, f_d, f_s);
-        f_d *= base;
-    } else if (shading == 1) {
-        light(in_pos, in_normal, v_front_d, v_front_s);
-        light(in_pos, -in_normal, v_back_d, v_back_s);
-        v_front_d *= base;
-        v_back_d *= base;
-    }
+#endif
 }
 """
 
 _FRAGMENT = """
-#version 330
-""" + _LIGHTING + """
-uniform int textured;
-uniform sampler2D tex;
-in vec3 v_pos;
-in vec3 v_normal;
-in vec2 v_uv;
-in vec3 v_front_d; in vec3 v_front_s; in vec3 v_back_d; in vec3 v_back_s;
+#if SHADING == SHADE_FLAT
 flat in vec3 f_d; flat in vec3 f_s;
-out vec4 colour;
+#elif SHADING == SHADE_GOURAUD
+in vec3 v_front_d; in vec3 v_front_s; in vec3 v_back_d; in vec3 v_back_s;
+#else
+in vec3 v_pos; in vec3 v_normal;
+#endif
+#ifdef TEXTURED
+uniform sampler2D tex;
+in vec2 v_uv;
+#endif
+out vec4 color;
 
 void main() {
-    vec3 albedo = textured != 0 ? texture(tex, v_uv).rgb : vec3(1.0);
-    vec3 c;
-    if (shading == 0) {
-        c = albedo * f_d + f_s;
-    } else if (shading == 1) {
-        c = gl_FrontFacing ? albedo * v_front_d + v_front_s : albedo * v_back_d + v_back_s;
-    } else {
-        vec3 n = normalize(v_normal);
-        if (!gl_FrontFacing) n = -n;
-        vec3 d, s;
-        light(v_pos, n, d, s);
-        c = albedo * base * d + s;
-    }
-    colour = vec4(c, 1.0);
+#ifdef TEXTURED
+    vec3 albedo = texture(tex, v_uv).rgb;
+#else
+    const vec3 albedo = vec3(1.0);
+#endif
+#if SHADING == SHADE_FLAT
+    vec3 c = albedo * f_d + f_s;
+#elif SHADING == SHADE_GOURAUD
+    vec3 c = gl_FrontFacing ? albedo * v_front_d + v_front_s : albedo * v_back_d + v_back_s;
+#else
+    vec3 n = normalize(v_normal);
+    if (!gl_FrontFacing) n = -n;
+    vec3 d, s;
+    light(v_pos, n, d, s);
+    vec3 c = albedo * base * d + s;
+#endif
+    color = vec4(c, 1.0);
 }
 """
 
+
+def program_source(*, shading: str, n_point: int, n_dir: int, specular: str,
+                   textured: bool) -> tuple[str, str]:
+    """The vertex and fragment shaders of one scene variant."""
+    defines = [f"#define SHADE_{name.upper()} {i}" for i, name in enumerate(SHADINGS)]
+    defines += [f"#define SPEC_{name.upper()} {i}" for i, name in enumerate(SPECULARS)]
+    defines += [f"#define SHADING {SHADINGS.index(shading)}",
+                f"#define SPECULAR {SPECULARS.index(specular)}",
+                f"#define N_POINT {n_point}", f"#define N_LIGHTS {n_point + n_dir}"]
+    if textured:
+        defines.append("#define TEXTURED")
+    head = "#version 330\n" + "\n".join(defines) + "\n" + _LIGHTING
+    return head + _VERTEX, head + _FRAGMENT
+
+
+def _vertex_data(flat: FlatScene, shading: str, textured: bool
+                 ) -> tuple[np.ndarray, list[str], np.ndarray | None]:
+    """Interleaved float32 vertex rows, their attribute names, and the index buffer
+    (None for flat shading, which draws three corners a face)."""
+    if shading == "flat":
+        corner = flat.faces.reshape(-1)
+        columns = [flat.positions[corner], np.repeat(flat.face_centroids, 3, axis=0),
+                   np.repeat(flat.face_normals, 3, axis=0)]
+        names = ["in_pos", "in_centroid", "in_face_normal"]
+        if textured:
+            columns.append(flat.uv[corner])
+            names.append("in_uv")
+        return np.hstack(columns).astype("f4"), names, None
+    columns, names = [flat.positions, flat.normals], ["in_pos", "in_normal"]
+    if textured:
+        columns.append(flat.uv)
+        names.append("in_uv")
+    return np.hstack(columns).astype("f4"), names, flat.faces.astype("u4")
+
+
 class LlvmpipeRenderer:
     """One scene on llvmpipe. Geometry, textures and shaders are uploaded once; each
-    `render` sets the camera, draws, and reads the frame back into numpy."""
+    `render` sets the camera, draws, and reads colour and depth back into numpy."""
 
     def __init__(self, gl, scene: Scene, *, resolution: tuple[int, int], shading: str,
                  spp: int = 1, cull: str = "none", specular_model: str = "phong",
                  filter: str = "trilinear", max_aniso: float = 16.0) -> None:
         import moderngl
 
-        if len(scene.lights) > MAX_LIGHTS:
-            raise ValueError(f"peer: at most {MAX_LIGHTS} lights, the scene has "
-                             f"{len(scene.lights)}")
         self.gl, self.scene = gl, scene
         self.height, self.width = resolution
         self.factor = math.isqrt(spp)
-        self.cull, self.shading = cull, shading
-        # Per-pixel mappings become per-vertex ones for the peer (no GLSL version).
-        meshes = []
-        for m in scene.meshes:
-            mapping = m.material.mapping
-            if mapping is not None and mapping.per_pixel:
-                mapping = dataclasses.replace(mapping, per_pixel=False)
-            meshes.append(dataclasses.replace(m, material=dataclasses.replace(
-                m.material, mapping=mapping)))
-        self.scene_for_arrays = dataclasses.replace(scene, meshes=tuple(meshes))
+        self.cull = cull
         textured = any(m.material.texture is not None for m in scene.meshes)
-        arrays = flatten(self.scene_for_arrays, normals=True, uv=textured)
+        flat = flatten(_per_vertex_mappings(scene), normals=shading != "flat", uv=textured)
         specular_used = any(m.material.specular > 0 for m in scene.meshes) and any(
             light.intensity > 0 for light in scene.lights)
-        self.program = gl.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
-        rows = light_rows(scene)
-        n_lights = len(scene.lights)
-        self._set("n_lights", n_lights)
-        self._set("n_point", sum(light.kind == "point" for light in scene.lights))
-        self._set("specular_model",
-                  SPECULARS.index(specular_model if specular_used else "none"))
-        self._set("shading", SHADINGS.index(shading))
-        if n_lights:
-            vec = np.zeros((MAX_LIGHTS, 4), np.float32)
-            rgb = np.zeros((MAX_LIGHTS, 3), np.float32)
-            vec[:n_lights] = rows[0::2]
-            rgb[:n_lights] = rows[1::2, :3]
-            self.program["light_vec"].write(vec.tobytes())
-            self.program["light_rgb"].write(rgb.tobytes())
-        self.draws = []
-        for i, mesh in enumerate(scene.meshes):
-            in_mesh = arrays.face_mesh == i
-            faces = arrays.faces[in_mesh]
-            corner = faces.reshape(-1)
-            p = arrays.positions[corner]
-            n = arrays.normals[corner]
-            uv = arrays.uv[corner] if arrays.uv is not None else np.zeros((len(corner), 2))
-            fn = arrays.face_normals[in_mesh]
-            light_p = np.repeat(arrays.face_centroids[in_mesh], 3, axis=0) \
-                if shading == "flat" else p
-            light_n = np.repeat(fn, 3, axis=0) if shading == "flat" else n
-            data = np.hstack([p, n, uv, light_p, light_n]).astype("f4")
-            vbo = gl.buffer(data.tobytes())
-            vao = gl.vertex_array(self.program, [(vbo, "3f 3f 2f 3f 3f", "in_pos", "in_normal",
-                                                  "in_uv", "in_light_pos", "in_light_normal")])
-            texture = None
-            material = mesh.material
-            if material.texture is not None:
-                level0 = material.texture.levels[0]
-                rgba = as_rgba(level0.reshape(-1, level0.shape[2]))
-                texture = gl.texture(level0.shape[1::-1], 4, rgba.tobytes(), dtype="f4")
-                texture.build_mipmaps()
-                nearest = filter in ("nearest", "nearest_mip")
-                mips = filter in ("nearest_mip", "bilinear_mip", "trilinear", "aniso")
-                minf = {("nearest", False): moderngl.NEAREST, ("linear", False): moderngl.LINEAR,
-                        ("nearest", True): moderngl.NEAREST_MIPMAP_NEAREST,
-                        ("linear", True): moderngl.LINEAR_MIPMAP_LINEAR if filter in (
-                            "trilinear", "aniso") else moderngl.LINEAR_MIPMAP_NEAREST}
-                texture.filter = (minf[("nearest" if nearest else "linear", mips)],
-                                  moderngl.NEAREST if nearest else moderngl.LINEAR)
-                texture.anisotropy = max_aniso if filter == "aniso" else 1.0
-                # moderngl offers repeat or clamp per axis: "mirror" is clamped here.
-                wrap_s, wrap_t = material.texture.wrap
-                texture.repeat_x = wrap_s == "repeat"
-                texture.repeat_y = wrap_t == "repeat"
-            self.draws.append((vao, material, texture))
+        n_point = sum(light.kind == "point" for light in scene.lights)
+        vertex, fragment = program_source(
+            shading=shading, n_point=n_point, n_dir=len(scene.lights) - n_point,
+            specular=specular_model if specular_used else "none", textured=textured)
+        self.program = gl.program(vertex_shader=vertex, fragment_shader=fragment)
+        if "light_vec" in self.program:
+            rows = light_rows(scene)
+            self.program["light_vec"].write(np.ascontiguousarray(rows[0::2, :3]).tobytes())
+            self.program["light_rgb"].write(np.ascontiguousarray(rows[1::2, :3]).tobytes())
+        data, names, index = _vertex_data(flat, shading, textured)
+        self.indexed = index is not None
+        self.vertex_count = len(data)
+        self._buffers = [gl.buffer(data.tobytes())]
+        if self.indexed:
+            self._buffers.append(gl.buffer(index.tobytes()))
+        layout = " ".join(f"{3 if n != 'in_uv' else 2}f" for n in names)
+        self.vao = gl.vertex_array(self.program, [(self._buffers[0], layout, *names)],
+                                   index_buffer=self._buffers[1] if self.indexed else None,
+                                   index_element_size=4)
+        # Each mesh is a contiguous range of faces (flatten keeps meshes in order).
+        first = np.searchsorted(flat.face_mesh, np.arange(len(scene.meshes) + 1))
+        # In a textured program an untextured mesh samples a white texel.
+        white = _white(gl) if textured else None
+        self.draws = [(mesh.material, 3 * int(first[i]), 3 * int(first[i + 1] - first[i]),
+                       _texture(gl, moderngl, mesh.material.texture, filter, max_aniso)
+                       if mesh.material.texture is not None else white)
+                      for i, mesh in enumerate(scene.meshes)]
         h, w = self.height * self.factor, self.width * self.factor
         self.fbo = gl.framebuffer(color_attachments=[gl.renderbuffer((w, h), 4, dtype="f4")],
                                   depth_attachment=gl.depth_renderbuffer((w, h)))
 
-    def _set(self, name, value):
-        if name in self.program:
-            self.program[name].value = value
-
     def render(self) -> np.ndarray:
-        """One frame: (H, W, 4) float32 linear, premultiplied, row 0 at the top."""
+        """One frame: (H, W, 4) float32 linear, premultiplied, row 0 at the top. The
+        depth buffer is read back too (`self.depth`), as clraster returns it."""
         import moderngl
 
         gl = self.gl
         scene = self.scene
         vp = scene.camera.view_proj(self.width / self.height).astype("f4")
         self.program["view_proj"].write(vp.T.tobytes())  # GLSL matrices are column-major
-        self._set("eye", tuple(scene.camera.eye))
+        if "eye" in self.program:
+            self.program["eye"].value = tuple(scene.camera.eye)
         self.fbo.use()
         gl.enable(moderngl.DEPTH_TEST)
         if self.cull == "none":
@@ -250,27 +268,69 @@ class LlvmpipeRenderer:
             gl.enable(moderngl.CULL_FACE)
             gl.cull_face = self.cull
         gl.clear(*scene.background, depth=1.0)
-        for vao, material, texture in self.draws:
-            self._set("base", tuple(material.base_color))
-            self._set("coeffs", (material.ambient, material.diffuse, material.specular,
-                                 material.shininess))
-            self._set("textured", int(texture is not None))
+        for material, first, count, texture in self.draws:
+            if count == 0:
+                continue
+            for name, value in (("base", tuple(material.base_color)),
+                                ("coeffs", (material.ambient, material.diffuse,
+                                            material.specular, material.shininess))):
+                if name in self.program:
+                    self.program[name].value = value
             if texture is not None:
                 texture.use(0)
-                self._set("tex", 0)
-            vao.render(moderngl.TRIANGLES)
+            self.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
         h, w = self.height * self.factor, self.width * self.factor
-        data = np.frombuffer(self.fbo.read(components=4, dtype="f4"), np.float32)
-        image = data.reshape(h, w, 4)[::-1]
+        color = np.frombuffer(self.fbo.read(components=4, dtype="f4"), np.float32)
+        self.depth = np.frombuffer(self.fbo.read(attachment=-1, components=1, dtype="f4"),
+                                   np.float32).reshape(h, w)[::-1]
+        image = color.reshape(h, w, 4)[::-1]
         if self.factor > 1:
             f = self.factor
             image = image.reshape(self.height, f, self.width, f, 4).mean(axis=(1, 3))
         return np.ascontiguousarray(image)
 
     def release(self) -> None:
-        for vao, _, texture in self.draws:
-            vao.release()
-            if texture is not None:
-                texture.release()
+        for texture in {id(d[3]): d[3] for d in self.draws if d[3] is not None}.values():
+            texture.release()
+        self.vao.release()
+        for buffer in self._buffers:
+            buffer.release()
         self.fbo.release()
         self.program.release()
+
+
+def _per_vertex_mappings(scene: Scene) -> Scene:
+    """The scene with per-pixel mappings made per-vertex (the peer has no GLSL version)."""
+    meshes = []
+    for m in scene.meshes:
+        mapping = m.material.mapping
+        if mapping is not None and mapping.per_pixel:
+            m = dataclasses.replace(m, material=dataclasses.replace(
+                m.material, mapping=dataclasses.replace(mapping, per_pixel=False)))
+        meshes.append(m)
+    return dataclasses.replace(scene, meshes=tuple(meshes))
+
+
+def _white(gl):
+    return gl.texture((1, 1), 4, np.ones(4, np.float32).tobytes(), dtype="f4")
+
+
+def _texture(gl, moderngl, texture, filter: str, max_aniso: float):
+    """A texture with llvmpipe's own mip-maps and the filter closest to `filter`."""
+    level0 = texture.levels[0]
+    rgba = as_rgba(level0.reshape(-1, level0.shape[2]))
+    tex = gl.texture(level0.shape[1::-1], 4, rgba.tobytes(), dtype="f4")
+    tex.build_mipmaps()
+    nearest = filter in ("nearest", "nearest_mip")
+    mips = filter in ("nearest_mip", "bilinear_mip", "trilinear", "aniso")
+    minify = {("nearest", False): moderngl.NEAREST, ("linear", False): moderngl.LINEAR,
+              ("nearest", True): moderngl.NEAREST_MIPMAP_NEAREST,
+              ("linear", True): moderngl.LINEAR_MIPMAP_LINEAR if filter in (
+                  "trilinear", "aniso") else moderngl.LINEAR_MIPMAP_NEAREST}
+    tex.filter = (minify[("nearest" if nearest else "linear", mips)],
+                  moderngl.NEAREST if nearest else moderngl.LINEAR)
+    tex.anisotropy = max_aniso if filter == "aniso" else 1.0
+    # moderngl offers repeat or clamp per axis: "mirror" is clamped here.
+    tex.repeat_x = texture.wrap[0] == "repeat"
+    tex.repeat_y = texture.wrap[1] == "repeat"
+    return tex
