@@ -275,3 +275,56 @@ def test_serial_and_pixel_parallel_kernels_agree(ctx, tile_size):
     assert np.array_equal(frags[0].tri_id, frags[1].tri_id)
     assert np.array_equal(frags[0].bary, frags[1].bary)
     assert np.array_equal(frags[0].depth, frags[1].depth)
+
+
+@pytest.mark.parametrize("tile_size", [4, 16, 64])
+def test_device_binning_makes_the_numpy_references_lists(ctx, tile_size):
+    """bin.cl fills each tile with the same triangles as the numpy reference (in any
+    order), and the visibility buffer of either is bit for bit the same."""
+    import pyopencl as cl
+
+    from clraster.frame.bin import bin_on_device, bin_triangles
+    from clraster.frame.clip import screen_geometry
+    from clraster.frame.clock import StageClock
+    from clraster.frame.raster import check_geometry, rasterize_to_device
+    from clraster.frame.setup import run_setup
+    from clraster.frame.variant import RasterKey
+
+    rng = np.random.default_rng(5)
+    pos, tris = random_scene_triangles(rng, 300)
+    cam = cr.Camera(eye=(0, 1, 0), target=(0, 0.5, -5), near=0.5, far=50.0, fov_y=60)
+    floor = to_clip(np.array([[-4, 0, 3], [4, 0, 3], [4, 0, -30.0]]),
+                    cam.view_proj(1.4)).astype(np.float32)  # crosses the near plane
+    pos = np.vstack([pos, floor])
+    tris = np.vstack([tris, [[len(pos) - 3, len(pos) - 2, len(pos) - 1]]])
+    pos, tris = check_geometry(pos, tris)  # the stages take checked int32 faces
+    key, (h, w) = RasterKey(tile_size=tile_size), (90, 130)
+    geo = screen_geometry(pos, tris, h, w)
+    setup = run_setup(ctx, geo, key, w, h)
+    ref = bin_triangles(setup.bbox(ctx), geo, key, h, w)
+    dev = bin_on_device(ctx, setup, key, h, w)
+    assert np.array_equal(dev.offsets, ref.offsets)
+    assert np.array_equal(dev.nonempty, ref.nonempty)
+    listed = np.empty(int(dev.offsets[-1]), np.int32)
+    cl.enqueue_copy(ctx.queue, listed, dev.tri_index)
+    for t in range(len(dev.offsets) - 1):
+        lo, hi = dev.offsets[t], dev.offsets[t + 1]
+        assert np.array_equal(np.sort(listed[lo:hi]), ref.tri_index[lo:hi])
+    assert len(set(ref.tri_index)) > 200  # the scene really fills many tiles
+    frames = [rasterize_to_device(ctx, pos, tris, h, w, key, StageClock(),
+                                  host_binning=host).read(ctx) for host in (True, False)]
+    for a, b in zip(frames[0].__dict__.values(), frames[1].__dict__.values()):
+        assert np.array_equal(a, b)
+
+
+def test_ties_keep_the_earlier_triangle_whatever_the_list_order(ctx):
+    """Coplanar copies of one quad: every pixel shows the first copy, on the device's
+    lists whose order varies from run to run."""
+    quad = clip_from_ndc([[-0.8, -0.8], [0.8, -0.8], [0.8, 0.8], [-0.8, 0.8]], z=0.25)
+    copies = 40
+    pos = np.vstack([quad] * copies)
+    tris = np.vstack([np.array([[0, 1, 2], [0, 2, 3]]) + 4 * k for k in range(copies)])
+    for _ in range(3):
+        frags = cr.rasterize(ctx, pos, tris, (32, 32))
+        covered = frags.tri_id >= 0
+        assert covered.sum() > 500 and (frags.tri_id[covered] < 2).all()

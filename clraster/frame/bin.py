@@ -1,7 +1,14 @@
-"""Bin stage: per-tile triangle lists (CSR) from the pixel bounds setup returns.
+"""Bin stage: per-tile triangle lists (CSR).
 
-Lists are counted before they are filled, so no triangle is ever dropped; triangles
-that span several tiles are also tested edge by edge against each tile.
+The setup kernel has counted each tile's triangles; the host turns the counts into
+list offsets (a prefix sum over tiles) and kernels/bin.cl scatters the triangle
+indices into the lists on the device: O(n), nothing read back but the counts. Lists
+are sized by counting first, so no triangle is ever dropped. A triangle that spans
+several tiles is tested edge by edge against each tile.
+
+`bin_triangles` is the same binning in numpy from the pixel bounds, kept as the
+reference the device path is tested against (the same pairs; each list here in
+submission order, on the device in any order, which the raster kernels allow).
 """
 
 from __future__ import annotations
@@ -9,10 +16,26 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pyopencl as cl
 
+from ..context import Context, KernelArgs, kernel_args
 from ..modes import HALF_PIXEL, SUBPIXEL
 from .clip import ScreenGeometry
+from .setup import SetupTriangles
 from .variant import RasterKey
+
+
+@kernel_args("bin.cl", "bin_scatter")
+class BinScatterArgs(KernelArgs):
+    tris: cl.Buffer           # setup's RasterTri
+    tile_span: cl.Buffer      # setup's short4 tile ranges
+    count: np.int32
+    tile_shift: np.int32
+    tiles_x: np.int32
+    width: np.int32
+    height: np.int32
+    tile_cursor: cl.Buffer    # (tiles,) int32, starts at each list's offset
+    tile_tris: cl.Buffer      # (pairs,) int32 out
 
 
 def edge_functions(x: np.ndarray, y: np.ndarray, faces: np.ndarray):
@@ -36,7 +59,7 @@ class TileBins:
     tile_size: pixels per tile side; tiles_x, tiles_y: tiles per row and column.
     offsets: (tiles_x * tiles_y + 1,) int32; tile t's triangles are
         tri_index[offsets[t]:offsets[t + 1]], indices into the setup stage's RasterTri array.
-    tri_index: (K,) int32.
+    tri_index: (K,) int32, on the device (bin_on_device) or the host (bin_triangles).
     nonempty: (E,) int32 indices of the tiles with at least one triangle.
     """
 
@@ -44,8 +67,38 @@ class TileBins:
     tiles_x: int
     tiles_y: int
     offsets: np.ndarray
-    tri_index: np.ndarray
+    tri_index: cl.Buffer | np.ndarray
     nonempty: np.ndarray
+
+
+def _offsets(counts: np.ndarray) -> np.ndarray:
+    offsets = np.zeros(counts.size + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    if offsets[-1] >= 2**31:
+        raise MemoryError(f"binning: {offsets[-1]} triangle/tile pairs exceed the 2**31 "
+                          "that int32 lists address; use a larger tile_size")
+    return offsets.astype(np.int32)
+
+
+def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: int,
+                  width: int) -> TileBins:
+    """The tile lists of setup's counts, filled on the device."""
+    tiles_x, tiles_y = key.tiles(width, height)
+    counts = np.empty(tiles_x * tiles_y, np.int32)
+    cl.enqueue_copy(ctx.queue, counts, setup.tile_counts)
+    offsets = _offsets(counts)
+    cursor = ctx.buffer(4 * counts.size)
+    cl.enqueue_copy(ctx.queue, cursor, offsets[:-1])
+    tile_tris = ctx.buffer(4 * max(int(offsets[-1]), 1))
+    if offsets[-1]:
+        ctx.launch(BinScatterArgs(
+            tris=setup.tris, tile_span=setup.tile_span, count=np.int32(setup.count),
+            tile_shift=np.int32(key.tile_size.bit_length() - 1), tiles_x=np.int32(tiles_x),
+            width=np.int32(width), height=np.int32(height), tile_cursor=cursor,
+            tile_tris=tile_tris), (), (setup.count,))
+    return TileBins(tile_size=key.tile_size, tiles_x=tiles_x, tiles_y=tiles_y,
+                    offsets=offsets, tri_index=tile_tris,
+                    nonempty=np.flatnonzero(counts).astype(np.int32))
 
 
 def bin_triangles(bbox: np.ndarray, geometry: ScreenGeometry, key: RasterKey, height: int,
@@ -57,8 +110,7 @@ def bin_triangles(bbox: np.ndarray, geometry: ScreenGeometry, key: RasterKey, he
     spans several tiles is also tested against each tile's pixel centres, edge by edge.
     """
     tile_size = key.tile_size
-    tiles_x = -(-width // tile_size)
-    tiles_y = -(-height // tile_size)
+    tiles_x, tiles_y = key.tiles(width, height)
     n_tiles = tiles_x * tiles_y
     shift = tile_size.bit_length() - 1
     tx0, ty0 = bbox[:, 0] >> shift, bbox[:, 1] >> shift
@@ -91,13 +143,8 @@ def bin_triangles(bbox: np.ndarray, geometry: ScreenGeometry, key: RasterKey, he
     key = tile.astype(np.uint16 if n_tiles <= 2**16 else np.uint32)
     order = np.argsort(key, kind="stable")
     counts = np.bincount(tile, minlength=n_tiles)
-    offsets = np.zeros(n_tiles + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    if offsets[-1] >= 2**31:
-        raise MemoryError(f"binning: {offsets[-1]} triangle/tile pairs exceed the 2**31 "
-                          "that int32 lists address; use a larger tile_size")
     return TileBins(tile_size=tile_size, tiles_x=tiles_x, tiles_y=tiles_y,
-                    offsets=offsets.astype(np.int32),
+                    offsets=_offsets(counts),
                     tri_index=tri[order].astype(np.int32),
                     nonempty=np.flatnonzero(counts).astype(np.int32))
 

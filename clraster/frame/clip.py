@@ -240,22 +240,56 @@ def _outcodes(pos: np.ndarray, planes: np.ndarray) -> np.ndarray:
         if planes.shape[0] > 8 else np.packbits(outside, axis=1, bitorder="little")[:, 0]
 
 
+def _all_inside(clip: np.ndarray, height: int, width: int) -> bool:
+    """Whether every point lies inside every clip plane (clip_planes): the common case,
+    decided in a few passes over the columns, without per-plane distances."""
+    x, y, z, w = clip[:, 0], clip[:, 1], clip[:, 2], clip[:, 3]
+    if not len(w) or w.min() < MIN_W or (z + w).min() < 0:
+        return bool(len(w) == 0)
+    gx, gy = GUARD_BAND_PX * 2.0 / width, GUARD_BAND_PX * 2.0 / height
+    return bool((np.abs(x) <= gx * w).all() and (np.abs(y) <= gy * w).all())
+
+
+def _project_inside(clip: np.ndarray, height: int, width: int):
+    """_project for points known to lie inside the clip planes (finite, w > 0, within
+    the guard band), with the same arithmetic in place: no clamping is needed."""
+    inv_w = 1.0 / clip[:, 3]
+
+    def snapped(column: np.ndarray, sign: float, scale: float) -> np.ndarray:
+        t = column * inv_w
+        if sign < 0:
+            np.subtract(1.0, t, out=t)
+        else:
+            t += 1.0
+        t *= scale
+        return np.rint(t, out=t).astype(np.int32)
+
+    x = snapped(clip[:, 0], 1.0, 0.5 * width * SUBPIXEL)
+    y = snapped(clip[:, 1], -1.0, 0.5 * height * SUBPIXEL)
+    depth = clip[:, 2] * inv_w
+    depth *= 0.5
+    depth += 0.5
+    hi = depth.astype(np.float32)
+    depth -= hi
+    return x, y, hi, depth.astype(np.float32), inv_w.astype(np.float32)
+
+
 def screen_geometry(clip: np.ndarray, faces: np.ndarray, height: int, width: int
                     ) -> ScreenGeometry:
     """Snap the vertices; cull faces wholly outside a plane and clip those crossing one
     (only when some vertex lies outside a clip plane is anything per face done here)."""
-    planes = clip_planes(height, width)
     clip = clip.astype(np.float64, copy=False)
+    no_pieces = (np.zeros(0, np.int32), np.zeros((0, 3, 3), np.float32))
+    if _all_inside(clip, height, width):
+        # Setup culls what lies off the screen itself; nothing needs cutting.
+        return ScreenGeometry(*_project_inside(clip, height, width), faces, None, *no_pieces)
+    planes = clip_planes(height, width)
     clip_mask = (1 << len(planes)) - 1
     code = _outcodes(clip, np.concatenate([planes, _VIEW_PLANES])).astype(np.uint16)
     outside_clip = (code & clip_mask) != 0
     safe = np.where(outside_clip[:, None], [0.0, 0.0, 0.0, 1.0], clip) \
         if outside_clip.any() else clip
     x, y, hi, lo, inv_w = _project(safe, height, width)
-    no_pieces = (np.zeros(0, np.int32), np.zeros((0, 3, 3), np.float32))
-    if not outside_clip.any():
-        # Setup culls what lies off the screen itself; nothing needs cutting.
-        return ScreenGeometry(x, y, hi, lo, inv_w, faces, None, *no_pieces)
     c0, c1, c2 = code[faces[:, 0]], code[faces[:, 1]], code[faces[:, 2]]
     culled = (c0 & c1 & c2) != 0                      # all three outside one plane
     needs_clip = (((c0 | c1 | c2) & clip_mask) != 0) & ~culled

@@ -15,7 +15,7 @@ import pyopencl as cl
 from .. import validate
 from ..context import Context, KernelArgs, kernel_args
 from ..modes import CULL_MODES
-from .bin import TileBins, bin_triangles
+from .bin import TileBins, bin_on_device, bin_triangles
 from .clip import screen_geometry
 from .clock import StageClock
 from .setup import SetupTriangles, run_setup
@@ -110,7 +110,9 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
         args = record(
             tiles=ctx.upload(np.arange(n_tiles, dtype=np.int32) if serial_tiles
                              else bins.nonempty),
-            tile_offsets=ctx.upload(bins.offsets), tile_tris=ctx.upload(bins.tri_index),
+            tile_offsets=ctx.upload(bins.offsets),
+            tile_tris=ctx.upload(bins.tri_index) if isinstance(bins.tri_index, np.ndarray)
+            else bins.tri_index,
             tris=setup.tris, clip_weights=ctx.upload(clip_weights.reshape(-1)),
             tiles_x=np.int32(bins.tiles_x), width=np.int32(width), height=np.int32(height),
             features=features if features is not None else np.zeros(8, np.int32),
@@ -130,13 +132,19 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
 def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, height: int,
                         width: int, key: RasterKey, clock: StageClock, *,
                         features: np.ndarray | None = None, serial_tiles: bool | None = None,
-                        faces_buffer: cl.Buffer | None = None) -> DeviceFragments:
-    """Clip, setup, bin and raster (arguments already checked), each timed on `clock`."""
+                        faces_buffer: cl.Buffer | None = None,
+                        host_binning: bool = False) -> DeviceFragments:
+    """Clip, setup, bin and raster (arguments already checked), each timed on `clock`.
+    `host_binning`: bin in numpy (bin.bin_triangles, the reference) instead of on the
+    device; the visibility buffer is the same."""
     geo = screen_geometry(clip, faces, height, width)
     clock.lap("clip")
     setup = run_setup(ctx, geo, key, width, height, faces_buffer)
     clock.lap("setup")
-    bins = bin_triangles(setup.bbox, geo, key, height, width)
+    if host_binning:
+        bins = bin_triangles(setup.bbox(ctx), geo, key, height, width)
+    else:
+        bins = bin_on_device(ctx, setup, key, height, width)
     clock.lap("bin")
     frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width,
                        features=features, serial_tiles=serial_tiles)

@@ -1,6 +1,6 @@
 """Setup stage, on the device: per face, exact integer edge functions, the area sign
 after snapping (zero area: culled), the cull mode, the top-left fill rule as bits,
-depth and 1/w, and the pixel bounds the bin stage reads back."""
+depth and 1/w, pixel bounds, and each tile's count of triangles for the bin stage."""
 
 from __future__ import annotations
 
@@ -31,17 +31,28 @@ class SetupArgs(KernelArgs):
     width: np.int32
     height: np.int32
     cull: np.int32            # modes.CULL_MODES index
+    tile_shift: np.int32      # log2 of the tile size
+    tiles_x: np.int32
     out: cl.Buffer            # (T,) RasterTri
-    bbox_out: cl.Buffer       # (T,) int4 pixel bounds, empty (x0 > x1) when culled
+    tile_span: cl.Buffer      # (T,) short4 tile range (tx0, ty0, tx1, ty1), empty if dropped
+    tile_counts: cl.Buffer    # (tiles,) int32, zeroed: triangles per tile
 
 
 @dataclass(frozen=True)
 class SetupTriangles:
-    """tris: (T,) RasterTri on the device. bbox: (T, 4) int32 inclusive pixel bounds
-    x0, y0, x1, y1 on the host (empty, x0 > x1, where setup dropped the face)."""
+    """On the device: tris (T,) RasterTri; tile_span (T,) short4 tile ranges; tile_counts
+    (tiles_x * tiles_y,) int32, how many triangles each tile's list will hold."""
 
+    count: int
     tris: cl.Buffer
-    bbox: np.ndarray
+    tile_span: cl.Buffer
+    tile_counts: cl.Buffer
+
+    def bbox(self, ctx: Context) -> np.ndarray:
+        """(T, 4) int32 inclusive pixel bounds x0, y0, x1, y1 (x0 > x1 where setup
+        dropped the face), read back for the numpy reference binning."""
+        tris = ctx.read(self.tris, (self.count,), RASTER_TRI_DTYPE)
+        return np.ascontiguousarray(tris["bbox"])
 
 
 def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, height: int,
@@ -49,10 +60,12 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     """`faces_buffer`: geo.faces already on the device (a scene's cached buffer), used
     when nothing was clipped (the faces are then the input's own)."""
     n_faces = geo.faces.shape[0]
+    tiles_x, tiles_y = key.tiles(width, height)
     tris = ctx.buffer(RASTER_TRI_DTYPE.itemsize * n_faces)
-    bbox = np.empty((n_faces, 4), np.int32)
+    tile_span = ctx.buffer(8 * n_faces)
+    tile_counts = ctx.buffer(4 * tiles_x * tiles_y)
+    cl.enqueue_fill_buffer(ctx.queue, tile_counts, np.int32(0), 0, 4 * tiles_x * tiles_y)
     if n_faces:
-        bbox_dev = ctx.buffer(bbox.nbytes)
         faces = faces_buffer if faces_buffer is not None and not geo.piece_orig.size \
             else ctx.upload(geo.faces)
         args = SetupArgs(
@@ -63,7 +76,10 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             has_skip=np.int32(geo.skip is not None), piece_orig=ctx.upload(geo.piece_orig),
             n_input=np.int32(geo.n_input_faces), count=np.int32(n_faces),
             width=np.int32(width), height=np.int32(height),
-            cull=np.int32(CULL_MODES.index(key.cull)), out=tris, bbox_out=bbox_dev)
+            cull=np.int32(CULL_MODES.index(key.cull)),
+            tile_shift=np.int32(key.tile_size.bit_length() - 1), tiles_x=np.int32(tiles_x),
+            out=tris, tile_span=tile_span, tile_counts=tile_counts)
         ctx.launch(args, (), (n_faces,))
-        cl.enqueue_copy(ctx.queue, bbox, bbox_dev)
-    return SetupTriangles(tris=tris, bbox=bbox)
+        ctx.queue.finish()  # so the stage's time is its own
+    return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span,
+                          tile_counts=tile_counts)

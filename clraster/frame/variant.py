@@ -37,6 +37,10 @@ class RasterKey:
     screen_weights: bool = False
     ubershader: bool = False
 
+    def tiles(self, width: int, height: int) -> tuple[int, int]:
+        """Tiles per row and per column of a width x height frame."""
+        return -(-width // self.tile_size), -(-height // self.tile_size)
+
     def build_options(self) -> tuple[str, ...]:
         """Build options of kernels/raster.cl."""
         if self.ubershader:

@@ -1,7 +1,7 @@
 /* Tile rasterizer: one work-group per (non-empty tile, GROUP x GROUP block of it),
- * one work-item per pixel. Each pixel walks its tile's triangle list in submission
- * order, keeps the nearest depth (ties keep the earlier triangle) and writes a
- * visibility buffer: triangle id, barycentric weights, depth.
+ * one work-item per pixel. Each pixel walks its tile's triangle list, keeps the nearest
+ * depth (ties keep the triangle submitted first, whatever the list's order) and writes
+ * a visibility buffer: triangle id, barycentric weights, depth.
  *
  * Build options: TILE_SIZE (power of two); SCREEN_WEIGHTS to write screen-space
  * instead of perspective-correct weights (the lecture's interpolation); with
@@ -103,7 +103,7 @@ void raster_tiles(__global const int *tiles,
         if (e0 + (tl & 1) <= 0 || e1 + ((tl >> 1) & 1) <= 0 || e2 + ((tl >> 2) & 1) <= 0)
             continue;
         const float z = tri_depth(r, e1, e2);
-        if (z < best_z && z <= 1.0f) {
+        if (z <= 1.0f && NEARER(z, r->orig_id, best_z, best, tris)) {
             best_z = z;
             best = t;
         }
@@ -160,7 +160,8 @@ __kernel void raster_tiles_serial(__global const int *tiles,
                 /* inside: e > 0, or e == 0 on an owning edge (e > -bit) */
                 if (e0 > t0 && e1 > t1 && e2 > t2) {
                     const float z = tri_depth(r, e1, e2);
-                    if (z < depth[row + px] && z <= 1.0f) {
+                    if (z <= 1.0f && NEARER(z, r->orig_id, depth[row + px], winner[row + px],
+                                            tris)) {
                         depth[row + px] = z;
                         winner[row + px] = t;
                     }

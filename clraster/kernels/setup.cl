@@ -1,7 +1,8 @@
 /* Triangle setup, one work-item per face: edge functions in exact integer
  * arithmetic, the area sign decided after snapping (zero area: culled), culling,
- * the top-left fill rule as bits, depth and 1/w planes, and the pixel bounds the
- * host bins with. frame/clip.py explains the fixed point and why int64 never overflows.
+ * the top-left fill rule as bits, depth and 1/w planes, the pixel bounds, and the count
+ * of triangles in each tile (bin.cl then lists them). frame/clip.py explains the fixed
+ * point and why int64 never overflows.
  *
  * Faces [0, n_input) are the input faces (skip[i] drops one: wholly outside a
  * plane, or replaced by its clipped pieces); faces [n_input, count) are clipped
@@ -14,17 +15,17 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
                               __global const uchar *skip, const int has_skip,
                               __global const int *piece_orig, const int n_input,
                               const int count, const int width, const int height,
-                              const int cull, __global RasterTri *out,
-                              __global int4 *bbox_out)
+                              const int cull, const int tile_shift, const int tiles_x,
+                              __global RasterTri *out, __global short4 *tile_span,
+                              volatile __global int *tile_counts)
 {
     const int i = get_global_id(0);
     if (i >= count)
         return;
-    const int4 empty = (int4)(1, 1, 0, 0);
     if (has_skip && i < n_input && skip[i]) {
         out[i].bbox[0] = 1;
         out[i].bbox[2] = 0;
-        bbox_out[i] = empty;
+        tile_span[i] = EMPTY_SPAN;
         return;
     }
     const int f0 = faces[3 * i], f1 = faces[3 * i + 1], f2 = faces[3 * i + 2];
@@ -44,7 +45,7 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
     if (!keep) {
         out[i].bbox[0] = 1;
         out[i].bbox[2] = 0;
-        bbox_out[i] = empty;
+        tile_span[i] = EMPTY_SPAN;
         return;
     }
     const long sign = area2 < 0 ? -1 : 1;
@@ -75,5 +76,13 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
     r.clip_index = i < n_input ? -1 : i - n_input;
     r.top_left = top_left;
     out[i] = r;
-    bbox_out[i] = (int4)(px0, py0, px1, py1);
+    /* Count the triangle in each tile it may touch (bin.cl fills the lists). */
+    const int tx0 = px0 >> tile_shift, ty0 = py0 >> tile_shift;
+    const int tx1 = px1 >> tile_shift, ty1 = py1 >> tile_shift;
+    tile_span[i] = (short4)(tx0, ty0, tx1, ty1);
+    const bool single = tx0 == tx1 && ty0 == ty1;
+    for (int ty = ty0; ty <= ty1; ++ty)
+        for (int tx = tx0; tx <= tx1; ++tx)
+            if (single || tile_may_hold(&r, tx, ty, tile_shift, width, height))
+                atomic_inc(&tile_counts[ty * tiles_x + tx]);
 }

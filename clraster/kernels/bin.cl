@@ -1,0 +1,29 @@
+/* Binning on the device: each face that setup kept writes its index into the list of
+ * every tile setup counted it in. Lists are sized exactly by those counts (the host's
+ * prefix sum gives each tile its first slot), so no triangle is ever dropped. Slots
+ * are taken by atomic increments, so the order inside a list varies; the raster
+ * kernels break depth ties by input order (raster_common.h nearer), so the picture
+ * does not. */
+#include "raster_common.h"
+
+__kernel void bin_scatter(__global const RasterTri *tris, __global const short4 *tile_span,
+                          const int count, const int tile_shift, const int tiles_x,
+                          const int width, const int height,
+                          volatile __global int *tile_cursor, __global int *tile_tris)
+{
+    const int i = get_global_id(0);
+    if (i >= count)
+        return;
+    const short4 t = tile_span[i];
+    if (t.x > t.z)
+        return;
+    if (t.x == t.z && t.y == t.w) {
+        tile_tris[atomic_inc(&tile_cursor[t.y * tiles_x + t.x])] = i;
+        return;
+    }
+    const RasterTri r = tris[i];
+    for (int ty = t.y; ty <= t.w; ++ty)
+        for (int tx = t.x; tx <= t.z; ++tx)
+            if (tile_may_hold(&r, tx, ty, tile_shift, width, height))
+                tile_tris[atomic_inc(&tile_cursor[ty * tiles_x + tx])] = i;
+}
