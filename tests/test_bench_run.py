@@ -33,7 +33,7 @@ file = "{root}/configs/scenes/teapot_two_part.toml"
 groups = ["m"]
 
 [peer]
-resolution = [64, 36]
+resolutions = [[64, 36], [32, 18]]
 
 [[peer.scenes]]
 name = "spot"
@@ -94,9 +94,17 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
     assert saved["programs_built"] >= 4
     text = (out / "report.md").read_text()
     assert "## spot_textured" in text and "ubershader" in text and "## Scaling" in text
+    peer_rows = saved["peer"]["scenes"]
+    assert [r["resolution"] for r in peer_rows] == [[64, 36], [32, 18]]
+    for r in peer_rows:
+        assert r["ours_min_ms"] <= r["ours_ms"] <= r["ours_max_ms"]
+        assert 0 < r["limit_ms"] < r["ours_ms"] and r["of_limit"] > 1
+    assert saved["peer"]["bandwidth_gbs"] > 0.1
     if "unavailable" not in saved["peer"]:
-        assert saved["peer"]["scenes"][0]["ratio"] > 0
+        assert peer_rows[0]["ratio"] > 0
+        assert peer_rows[0]["llvmpipe_min_ms"] <= peer_rows[0]["llvmpipe_ms"]
         assert "llvmpipe" in spot and spot["llvmpipe"]["rmse"] > 0
+        assert "side by side" in text and "indexed triangles" in text
 
 
 def test_references_are_cached_under_their_key(tiny_config, tmp_path):
@@ -152,3 +160,11 @@ def test_render_only_variants_share_the_scenes_cached_buffers():
     other = bench.apply_variant(scene, bench.Variant("dull", "g", material={"specular": 0.0}))
     assert other.meshes[0] is not scene.meshes[0]
     assert other.meshes[0].material.specular == 0.0
+
+
+def test_frame_bytes_counts_outputs_vertices_faces_and_texels():
+    scene = load_scene(ROOT / "configs/scenes/spot_textured.toml")
+    mesh = scene.meshes[0]
+    expected = (10 * 20 * 24 + 24 * len(mesh.data.vertices) + 12 * len(mesh.data.faces)
+                + 16 * mesh.material.texture.texel_count)
+    assert bench.frame_bytes(scene, (10, 20)) == expected

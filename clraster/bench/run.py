@@ -104,7 +104,7 @@ class Settings:
     threads: int
     scenes: tuple[dict, ...]
     groups: dict[str, tuple[Variant, ...]]
-    peer_resolution: tuple[int, int]
+    peer_resolutions: tuple[tuple[int, int], ...]
     peer_scenes: tuple[dict, ...]
     peer_runs: int
     scaling: dict
@@ -145,8 +145,8 @@ def load_config(path: str | Path, quick: bool) -> Settings:
         runs=int(q.get("runs", s.get("runs", 5))),
         threads=int(s.get("threads", os.cpu_count() or 1)),
         scenes=tuple(scenes), groups=groups,
-        peer_resolution=_hw(q.get("peer_resolution", peer.get("resolution", [1920, 1080])),
-                            "peer.resolution"),
+        peer_resolutions=tuple(_hw(r, "peer.resolutions") for r in q.get(
+            "peer_resolutions", peer.get("resolutions", [[1920, 1080], [480, 270]]))),
         peer_scenes=tuple(peer_scenes),
         peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
         scaling=scaling, config_dir=path.parent)
@@ -268,10 +268,21 @@ def _set_threads(threads: int) -> None:
     os.environ["POCL_CPU_MAX_CU_COUNT"] = str(threads)
 
 
+def _cpu_model() -> str:
+    """The CPU's model name (from /proc/cpuinfo where there is one)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def _machine(ctx) -> dict:
     import pyopencl as cl
 
-    return {"machine": platform.machine(), "processor": platform.processor() or "unknown",
+    return {"machine": platform.machine(), "processor": _cpu_model(),
             "cpu_count": os.cpu_count(), "system": platform.platform(),
             "python": platform.python_version(), "pyopencl": cl.VERSION_TEXT,
             "device": ctx.name, "compute_units": ctx.device.max_compute_units}
@@ -386,7 +397,9 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
         entry["chart"] = _error_chart(out, sc["name"], rows, entry.get("llvmpipe"))
         report["scenes"].append(entry)
 
-    report["peer"]["scenes"] = _peer_section(ctx, gl, settings, progress_bars)
+    bandwidth = copy_bandwidth(ctx)
+    report["peer"]["bandwidth_gbs"] = bandwidth / 1e9
+    report["peer"]["scenes"] = _peer_section(ctx, gl, settings, progress_bars, bandwidth)
     report["scaling"] = _scaling_section(ctx, gl, settings, out, progress_bars)
     report["stability"] = [dict(dataclasses.asdict(r), ok=r.ok) for r in stability.run_all(ctx)]
     report["programs_built"] = len({(b.kernel_file, b.options) for b in ctx.builds})
@@ -395,47 +408,86 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     return report
 
 
-def _peer_section(ctx, gl, settings: Settings, progress_bars: bool) -> list[dict]:
-    """The issue-7 scenes at the peer resolution: both renderers, interleaved runs."""
+def copy_bandwidth(ctx, nbytes: int = 1 << 27, runs: int = 5) -> float:
+    """The device's memory bandwidth in bytes per second, as a float4 copy kernel
+    measures it (the best of `runs`, reading and writing `nbytes` each)."""
+    import pyopencl as cl
+
+    program = cl.Program(ctx.cl_context, "__kernel void copy(__global const float4 *a, "
+                         "__global float4 *b) { b[get_global_id(0)] = a[get_global_id(0)]; }"
+                         ).build()
+    kernel = cl.Kernel(program, "copy")
+    src, dst = ctx.buffer(nbytes), ctx.buffer(nbytes)
+    cl.enqueue_fill_buffer(ctx.queue, src, np.float32(1), 0, nbytes)
+    best = float("inf")
+    for _ in range(runs + 1):
+        start = time.perf_counter()
+        kernel(ctx.queue, (nbytes // 16,), None, src, dst)
+        ctx.queue.finish()
+        best = min(best, time.perf_counter() - start)
+    return 2 * nbytes / best
+
+
+def frame_bytes(scene: Scene, resolution: tuple[int, int]) -> int:
+    """The least a frame must move: its outputs written (colour float4, depth, id) and,
+    read once, the scene's vertices (position and normal, float32), faces and texels."""
+    h, w = resolution
+    vertices = sum(len(m.data.vertices) for m in scene.meshes)
+    faces = sum(len(m.data.faces) for m in scene.meshes)
+    texels = sum(16 * m.material.texture.texel_count for m in scene.meshes
+                 if m.material.texture is not None)
+    return h * w * (16 + 4 + 4) + vertices * 24 + faces * 12 + texels
+
+
+def _peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: float
+                  ) -> list[dict]:
+    """The peer scenes at each peer resolution: both renderers, frames alternating."""
     from tqdm import tqdm
 
     from .peer import LlvmpipeRenderer
 
     rows = []
-    h, w = settings.peer_resolution
-    for ps in settings.peer_scenes:
-        scene = load_scene((settings.config_dir / ps["file"]).resolve())
-        kwargs = {"resolution": (h, w), "shading": ps.get("shading", "phong")}
-        if "filter" in ps:
-            kwargs["filter"] = ps["filter"]
-        renderer = None
-        if gl is not None:
-            renderer = LlvmpipeRenderer(gl, scene, resolution=(h, w), shading=kwargs["shading"],
-                                        filter=ps.get("filter", "trilinear"))
-            renderer.render()
-        frame = render(ctx, scene, **kwargs)  # warm-up
-        ours, theirs = [], []
-        with tqdm(total=settings.peer_runs, desc=f"peer: {ps['name']}",
-                  disable=not progress_bars, file=sys.stderr) as bar:
-            for _ in range(settings.peer_runs):
-                start = time.perf_counter()
-                frame = render(ctx, scene, **kwargs)
-                ours.append(time.perf_counter() - start)
-                if renderer is not None:
+    for h, w in settings.peer_resolutions:
+        for ps in settings.peer_scenes:
+            scene = load_scene((settings.config_dir / ps["file"]).resolve())
+            kwargs = {"resolution": (h, w), "shading": ps.get("shading", "phong")}
+            if "filter" in ps:
+                kwargs["filter"] = ps["filter"]
+            renderer = None
+            if gl is not None:
+                renderer = LlvmpipeRenderer(gl, scene, resolution=(h, w),
+                                            shading=kwargs["shading"],
+                                            filter=ps.get("filter", "trilinear"))
+                renderer.render()
+            frame = render(ctx, scene, **kwargs)  # warm-up
+            ours, theirs, stages = [], [], []
+            with tqdm(total=settings.peer_runs, desc=f"peer: {ps['name']} {w}x{h}",
+                      disable=not progress_bars, file=sys.stderr) as bar:
+                for _ in range(settings.peer_runs):
                     start = time.perf_counter()
-                    renderer.render()
-                    theirs.append(time.perf_counter() - start)
-                bar.update(1)
-        row = {"scene": ps["name"], "resolution": [w, h], "triangles": int(
-                   sum(len(m.data.faces) for m in scene.meshes)),
-               "ours_ms": 1e3 * statistics.median(ours), "ours_min_ms": 1e3 * min(ours),
-               "stages_ms": {k: 1e3 * v for k, v in frame.timings.items()}}
-        if theirs:
-            row.update(llvmpipe_ms=1e3 * statistics.median(theirs),
-                       llvmpipe_min_ms=1e3 * min(theirs),
-                       ratio=statistics.median(theirs) / statistics.median(ours))
-            renderer.release()
-        rows.append(row)
+                    frame = render(ctx, scene, **kwargs)
+                    ours.append(time.perf_counter() - start)
+                    stages.append(frame.timings)
+                    if renderer is not None:
+                        start = time.perf_counter()
+                        renderer.render()
+                        theirs.append(time.perf_counter() - start)
+                    bar.update(1)
+            limit = frame_bytes(scene, (h, w)) / bandwidth
+            row = {"scene": ps["name"], "resolution": [w, h], "triangles": int(
+                       sum(len(m.data.faces) for m in scene.meshes)),
+                   "ours_ms": 1e3 * statistics.median(ours), "ours_min_ms": 1e3 * min(ours),
+                   "ours_max_ms": 1e3 * max(ours), "limit_ms": 1e3 * limit,
+                   "of_limit": statistics.median(ours) / limit,
+                   "stages_ms": {k: 1e3 * statistics.median(s[k] for s in stages)
+                                 for k in stages[0]}}
+            if theirs:
+                row.update(llvmpipe_ms=1e3 * statistics.median(theirs),
+                           llvmpipe_min_ms=1e3 * min(theirs),
+                           llvmpipe_max_ms=1e3 * max(theirs),
+                           ratio=statistics.median(theirs) / statistics.median(ours))
+                renderer.release()
+            rows.append(row)
     return rows
 
 
@@ -656,25 +708,40 @@ def markdown(report: dict) -> str:
     lines += ["", f"Distinct programs built in this run: {report['programs_built']}.", ""]
     rows = peer.get("scenes", [])
     if rows:
-        pw, ph = rows[0]["resolution"]
-        lines += [f"## clraster and llvmpipe at {pw}x{ph}", "",
-                  "Both with the same threads, read-back included, their frames alternating; "
-                  "medians; ratio = llvmpipe time / clraster time (above 1: clraster is "
-                  "faster).", "",
-                  "The aim beyond 1 is 2: `of 2x` says how far each scene is from it, and the "
-                  "largest stage says what limits it.", "",
-                  "| scene | triangles | clraster ms | llvmpipe ms | ratio | of 2x | largest "
-                  "stage | clraster stages (ms) |",
-                  "|---|---:|---:|---:|---:|---:|---|---|"]
+        bw = peer.get("bandwidth_gbs")
+        lines += ["## clraster and llvmpipe side by side", "",
+                  "Both renderers with the same threads, read-back included, their frames "
+                  "alternating; medians (min-max) of the frames; ratio = llvmpipe time / "
+                  "clraster time (above 1: clraster is faster); `of 2x` is the ratio over 2, "
+                  "how far each scene is from twice llvmpipe's speed.", "",
+                  "The peer is written as an expert would write it with moderngl: one program "
+                  "per scene variant (shading mode, light counts, specular model and texture "
+                  "use as `#define`s), indexed triangles from one shared vertex buffer "
+                  "(flat shading alone draws three corners a face, for the face's centroid "
+                  "and normal), geometry, textures (llvmpipe's own mip-maps, trilinear or 16x "
+                  "anisotropic) and lights uploaded once; a frame sets the camera uniforms, "
+                  "clears, draws each mesh with its material's uniforms, and reads colour "
+                  "and depth back into numpy (`clraster/bench/peer.py`).", "",
+                  f"The limit: the bytes a frame must move at least (its colour, depth and "
+                  f"id written, the vertices, faces and texels read once) over the bandwidth "
+                  f"a float4 copy kernel measures on the device ({_fmt(bw, 1)} GB/s); "
+                  f"`x limit` is clraster's time over it. No arithmetic bound is given: the "
+                  f"kernels' instruction mix was not counted.", "",
+                  "| scene | resolution | triangles | clraster ms | llvmpipe ms | ratio | of 2x "
+                  "| limit ms | x limit | largest stage | clraster stages (ms) |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|"]
         for r in rows:
             stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
             top = max(r["stages_ms"], key=r["stages_ms"].get)
             share = r["stages_ms"][top] / max(sum(r["stages_ms"].values()), 1e-9)
             ratio = r.get("ratio")
-            lines.append(f"| {r['scene']} | {r['triangles']} | {_fmt(r['ours_ms'])} | "
-                         f"{_fmt(r.get('llvmpipe_ms'))} | {_fmt(ratio)} | "
-                         f"{_fmt(ratio / 2 if ratio else None)} | {top} ({share:.0%}) | "
-                         f"{stages} |")
+            theirs = (f"{_fmt(r['llvmpipe_ms'])} ({_fmt(r['llvmpipe_min_ms'])}-"
+                      f"{_fmt(r['llvmpipe_max_ms'])})" if ratio else "not measured")
+            lines.append(f"| {r['scene']} | {r['resolution'][0]}x{r['resolution'][1]} | "
+                         f"{r['triangles']} | {_fmt(r['ours_ms'])} ({_fmt(r['ours_min_ms'])}-"
+                         f"{_fmt(r['ours_max_ms'])}) | {theirs} | {_fmt(ratio)} | "
+                         f"{_fmt(ratio / 2 if ratio else None)} | {_fmt(r['limit_ms'])} | "
+                         f"{_fmt(r['of_limit'], 1)} | {top} ({share:.0%}) | {stages} |")
         lines.append("")
     if report.get("stability"):
         lines += ["## Stability", "",
