@@ -227,10 +227,17 @@ class Context:
     def read(self, buffer: cl.Buffer, shape: tuple[int, ...], dtype) -> np.ndarray:
         """The contents of `buffer` as a numpy array, by mapping it: no copy on a CPU
         device, where device memory is host memory. The array keeps the buffer alive."""
-        array, event = cl.enqueue_map_buffer(
-            self.queue, buffer, cl.map_flags.READ | cl.map_flags.WRITE, 0, shape, dtype)
-        event.wait()
-        return array
+        return self.read_all([(buffer, shape, dtype)])[0]
+
+    def read_all(self, reads: list[tuple[cl.Buffer, tuple[int, ...], object]]
+                 ) -> list[np.ndarray]:
+        """Several `read`s, mapped together and waited for once."""
+        mapped = [cl.enqueue_map_buffer(self.queue, buffer, cl.map_flags.READ
+                                        | cl.map_flags.WRITE, 0, shape, dtype,
+                                        is_blocking=False)
+                  for buffer, shape, dtype in reads]
+        cl.wait_for_events([event for _, event in mapped])
+        return [array for array, _ in mapped]
 
     def buffer(self, nbytes: int) -> cl.Buffer:
         """An uninitialized read-write device buffer."""

@@ -84,11 +84,10 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
                   width: int) -> TileBins:
     """The tile lists of setup's counts, filled on the device."""
     tiles_x, tiles_y = key.tiles(width, height)
-    counts = np.empty(tiles_x * tiles_y, np.int32)
-    cl.enqueue_copy(ctx.queue, counts, setup.tile_counts)
+    counts = setup.tile_counts
     offsets = _offsets(counts)
     cursor = ctx.buffer(4 * counts.size)
-    cl.enqueue_copy(ctx.queue, cursor, offsets[:-1])
+    cl.enqueue_copy(ctx.queue, cursor, offsets[:-1], is_blocking=False)
     tile_tris = ctx.buffer(4 * max(int(offsets[-1]), 1))
     if offsets[-1]:
         ctx.launch(BinScatterArgs(

@@ -47,6 +47,7 @@ def run_resolve(ctx: Context, color: cl.Buffer, frags: DeviceFragments, key: Var
                            id_out=ctx.buffer(4 * n), depth_out=ctx.buffer(4 * n))
         ctx.launch(args, key.shade_options(), (width, height))
         color, tri_id, depth = args.color_out, args.id_out, args.depth_out
-    return ResolvedImage(color=ctx.read(color, (height, width, 4), np.float32),
-                         depth=ctx.read(depth, (height, width), np.float32),
-                         tri_id=ctx.read(tri_id, (height, width), np.int32))
+    color, depth, tri_id = ctx.read_all([(color, (height, width, 4), np.float32),
+                                         (depth, (height, width), np.float32),
+                                         (tri_id, (height, width), np.int32)])
+    return ResolvedImage(color=color, depth=depth, tri_id=tri_id)

@@ -40,13 +40,14 @@ class SetupArgs(KernelArgs):
 
 @dataclass(frozen=True)
 class SetupTriangles:
-    """On the device: tris (T,) RasterTri; tile_span (T,) short4 tile ranges; tile_counts
-    (tiles_x * tiles_y,) int32, how many triangles each tile's list will hold."""
+    """On the device: tris (T,) RasterTri; tile_span (T,) short4 tile ranges. On the
+    host: tile_counts (tiles_x * tiles_y,) int32, how many triangles each tile's list
+    will hold (read back, the stage's one wait for the device)."""
 
     count: int
     tris: cl.Buffer
     tile_span: cl.Buffer
-    tile_counts: cl.Buffer
+    tile_counts: np.ndarray
 
     def bbox(self, ctx: Context) -> np.ndarray:
         """(T, 4) int32 inclusive pixel bounds x0, y0, x1, y1 (x0 > x1 where setup
@@ -63,8 +64,9 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     tiles_x, tiles_y = key.tiles(width, height)
     tris = ctx.buffer(RASTER_TRI_DTYPE.itemsize * n_faces)
     tile_span = ctx.buffer(8 * n_faces)
-    tile_counts = ctx.buffer(4 * tiles_x * tiles_y)
-    cl.enqueue_fill_buffer(ctx.queue, tile_counts, np.int32(0), 0, 4 * tiles_x * tiles_y)
+    counts = np.zeros(tiles_x * tiles_y, np.int32)
+    tile_counts = ctx.buffer(counts.nbytes)
+    cl.enqueue_fill_buffer(ctx.queue, tile_counts, np.int32(0), 0, counts.nbytes)
     if n_faces:
         faces = faces_buffer if faces_buffer is not None and not geo.piece_orig.size \
             else ctx.upload(geo.faces)
@@ -80,6 +82,5 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             tile_shift=np.int32(key.tile_size.bit_length() - 1), tiles_x=np.int32(tiles_x),
             out=tris, tile_span=tile_span, tile_counts=tile_counts)
         ctx.launch(args, (), (n_faces,))
-        ctx.queue.finish()  # so the stage's time is its own
-    return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span,
-                          tile_counts=tile_counts)
+        cl.enqueue_copy(ctx.queue, counts, tile_counts)
+    return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span, tile_counts=counts)
