@@ -160,6 +160,15 @@ class Context:
         self._placeholder: cl.Buffer | None = None
 
     @property
+    def vector_width(self) -> int:
+        """Pixels a shading work-item takes at once: the device's preferred float vector
+        width on a CPU (whose OpenCL does not vectorize across work-items), else 1."""
+        if not self.device.type & cl.device_type.CPU:
+            return 1
+        width = int(self.device.preferred_vector_width_float)
+        return width if width in (4, 8, 16) else 1
+
+    @property
     def name(self) -> str:
         return f"{self.device.platform.name.strip()} / {self.device.name.strip()}"
 

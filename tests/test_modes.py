@@ -63,10 +63,10 @@ def test_raster_tri_layout_matches_device(ctx):
 
 
 def _kernel_parameters(source: str, name: str) -> list[str]:
+    source = re.sub(r"/\*.*?\*/", "", source, flags=re.S)  # comments may hold parentheses
     match = re.search(r"\bvoid\s+" + name + r"\s*\(([^)]*)\)", source)
     assert match, f"kernel {name} not found"
-    return [re.sub(r"\[.*\]", "", p).split()[-1].lstrip("*")
-            for p in re.sub(r"/\*.*?\*/", "", match.group(1), flags=re.S).split(",")]
+    return [re.sub(r"\[.*\]", "", p).split()[-1].lstrip("*") for p in match.group(1).split(",")]
 
 
 def test_every_argument_record_follows_its_kernel():

@@ -106,7 +106,7 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
 
     key = variant_for(scene, shading=shading, interpolation=interpolation,
                       specular_model=specular_model, cull=cull, tile_size=tile_size, spp=spp,
-                      filter=filter, ubershader=ubershader)
+                      filter=filter, ubershader=ubershader, vector_width=ctx.vector_width)
     builds_before = len(ctx.builds)
     clock = StageClock()
     buffers, cached = scene_buffers(ctx, scene, key)

@@ -63,6 +63,11 @@ class ShadePixelsArgs(KernelArgs):
     out: cl.Buffer
 
 
+@kernel_args("shade.cl", "shade_pixels_vec")
+class ShadePixelsVecArgs(ShadePixelsArgs):
+    """shade_pixels' arguments, for its VW-pixels-per-work-item form."""
+
+
 def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                    vertex: VertexOutput, lights: cl.Buffer) -> cl.Buffer | None:
     """Flat shading lights each face at its centroid, on the side the eye sees (only
@@ -144,7 +149,11 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         width=np.int32(frags.width), n_pixels=np.int32(n_pixels),
         ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], f32),
         features=key.runtime_features(), out=out)
-    ctx.launch(ShadePixelsArgs(**args, **_texturing(ctx, buffers, key, vertex)),
-               key.shade_options(), (n_pixels,))
+    if key.vector_width > 1:
+        ctx.launch(ShadePixelsVecArgs(**args), key.shade_options(),
+                   (-(-n_pixels // key.vector_width),))
+    else:
+        ctx.launch(ShadePixelsArgs(**args, **_texturing(ctx, buffers, key, vertex)),
+                   key.shade_options(), (n_pixels,))
     ctx.queue.finish()
     return out

@@ -69,6 +69,9 @@ class VariantKey:
     pixel_mappings: (surface, ray) of each per-pixel mapping in use.
     ubershader: build one program with every feature and pick them at run time (the
         benchmark's baseline; the other fields then become run-time values).
+    vector_width: pixels one shading work-item shades at once, in vectors of that width
+        (the device's preferred float width on CPUs); 1 shades one pixel per work-item
+        (GPUs, the ubershader, and textured variants, whose lookups stay scalar).
     """
 
     shading: str
@@ -83,6 +86,7 @@ class VariantKey:
     vertex_uv: bool = False
     pixel_mappings: tuple[tuple[str, str], ...] = ()
     ubershader: bool = False
+    vector_width: int = 1
 
     @property
     def needs_normals(self) -> bool:
@@ -131,7 +135,8 @@ class VariantKey:
         return (f"-DSHADING={SHADINGS.index(self.shading)}", f"-DLIT_SIDES={self.lit_sides}",
                 f"-DSPECULAR={SPECULARS.index(self.specular_term)}",
                 f"-DN_POINT_LIGHTS={self.point_lights}",
-                f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options())
+                f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options()) + (
+                    (f"-DVW={self.vector_width}",) if self.vector_width > 1 else ())
 
     def runtime_features(self) -> np.ndarray:
         """The int8 `features` kernel argument: what an ubershader picks at run time."""
@@ -142,7 +147,7 @@ class VariantKey:
 
 def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_model: str,
                 cull: str, tile_size: int, spp: int, filter: str | None = None,
-                ubershader: bool = False) -> VariantKey:
+                ubershader: bool = False, vector_width: int = 1) -> VariantKey:
     """The kernel variant for this scene and these options (`filter` overrides every
     textured material's filter)."""
     lights = scene.lights
@@ -151,12 +156,14 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
     textured = [m.material for m in scene.meshes if m.material.texture is not None]
     pixel_maps = sorted({(m.mapping.surface, m.mapping.ray) for m in textured
                          if m.mapping is not None and m.mapping.per_pixel})
+    filters = tuple(sorted({filter or m.filter for m in textured}, key=FILTERS.index))
     return VariantKey(
         shading=shading, interpolation=interpolation,
         specular_term=specular_model if specular_used else "none",
         point_lights=sum(light.kind == "point" for light in lights),
         directional_lights=sum(light.kind == "directional" for light in lights),
         cull=cull, tile_size=tile_size, spp=spp,
-        filters=tuple(sorted({filter or m.filter for m in textured}, key=FILTERS.index)),
+        filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.per_pixel for m in textured),
-        pixel_mappings=tuple(pixel_maps), ubershader=ubershader)
+        pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
+        vector_width=vector_width if not ubershader and not filters else 1)

@@ -225,6 +225,226 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
     out[p] = (float4)(c, 1.0f);
 }
 
+#if defined(VW) && VW > 1 && !UBERSHADER && !defined(TEXTURED)
+/* The same shading, VW pixels per work-item in structure-of-arrays vectors (floatV is
+ * floatVW, VW the device's preferred float width): PoCL runs one work-item's vector
+ * code on SIMD lanes, but does not vectorize across work-items. Each lane gathers its
+ * own triangle's vertices (lanes may lie on different triangles and materials);
+ * empty lanes are masked and take the background. */
+#define CAT_(a, b) a##b
+#define CAT(a, b) CAT_(a, b)
+#define floatV CAT(float, VW)
+#define intV CAT(int, VW)
+#define LOADV CAT(vload, VW)
+/* LANES(F): F of each lane's component suffix, comma-separated; EACH_LANE: not. */
+#if VW == 16
+#define LANES(F) F(0), F(1), F(2), F(3), F(4), F(5), F(6), F(7), F(8), F(9), F(a), F(b), \
+                 F(c), F(d), F(e), F(f)
+#define EACH_LANE(F) F(0) F(1) F(2) F(3) F(4) F(5) F(6) F(7) F(8) F(9) F(a) F(b) F(c) F(d) \
+                     F(e) F(f)
+#define LANE_IDS ((intV)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
+#elif VW == 8
+#define LANES(F) F(0), F(1), F(2), F(3), F(4), F(5), F(6), F(7)
+#define EACH_LANE(F) F(0) F(1) F(2) F(3) F(4) F(5) F(6) F(7)
+#define LANE_IDS ((intV)(0, 1, 2, 3, 4, 5, 6, 7))
+#elif VW == 4
+#define LANES(F) F(0), F(1), F(2), F(3)
+#define EACH_LANE(F) F(0) F(1) F(2) F(3)
+#define LANE_IDS ((intV)(0, 1, 2, 3))
+#else
+#error "VW must be 4, 8 or 16"
+#endif
+
+#define GATHER_LANE(k) base[index.s##k]
+inline floatV gather(__global const float *base, const intV index)
+{
+    return (floatV)(LANES(GATHER_LANE));
+}
+inline intV gather_int(__global const int *base, const intV index)
+{
+    return (intV)(LANES(GATHER_LANE));
+}
+
+/* Three components of a vertex array (x, y, z at 3 i + 0, 1, 2) for every lane. */
+typedef struct { floatV x, y, z; } vec3V;
+inline vec3V gather3(__global const float *a, const intV i)
+{
+    vec3V v = {gather(a, 3 * i), gather(a, 3 * i + 1), gather(a, 3 * i + 2)};
+    return v;
+}
+inline vec3V interp3v(const vec3V a, const vec3V b, const vec3V c, const floatV w0,
+                      const floatV w1, const floatV w2)
+{
+    vec3V v = {w0 * a.x + w1 * b.x + w2 * c.x, w0 * a.y + w1 * b.y + w2 * c.y,
+               w0 * a.z + w1 * b.z + w2 * c.z};
+    return v;
+}
+
+/* spec_pow (lighting.h) on every lane: the transcendental pair only runs when some
+ * lane can reach 5e-8. */
+inline floatV spec_pow_v(const floatV x, const floatV y)
+{
+    const floatV zero = (floatV)(0.0f);
+    const intV cut = y * (1.0f - x) > 17.0f;
+    if (all(cut))
+        return zero;
+    const floatV at_zero = select(zero, (floatV)(1.0f), y == 0.0f);
+    return select(select(at_zero, exp2(y * log2(x)), x > 0.0f), zero, cut);
+}
+
+/* A material field per lane, one load where every lane has the same material. */
+#define MATERIAL_V(FIELD_NAME) (same_material ? (floatV)(materials[mat.s0].FIELD_NAME) \
+    : (floatV)(LANES(MAT_LANE_##FIELD_NAME)))
+#define MAT_LANE_MAT_AMBIENT(k) materials[mat.s##k].MAT_AMBIENT
+#define MAT_LANE_MAT_DIFFUSE(k) materials[mat.s##k].MAT_DIFFUSE
+#define MAT_LANE_MAT_SPECULAR(k) materials[mat.s##k].MAT_SPECULAR
+#define MAT_LANE_MAT_SHININESS(k) materials[mat.s##k].MAT_SHININESS
+#define MAT_LANE_BASE_R(k) materials[mat.s##k].s0
+#define MAT_LANE_BASE_G(k) materials[mat.s##k].s1
+#define MAT_LANE_BASE_B(k) materials[mat.s##k].s2
+#define BASE_R s0
+#define BASE_G s1
+#define BASE_B s2
+
+#define STORE_LANE(k) if (p0 + 0x##k < n_pixels) \
+    out[p0 + 0x##k] = covered.s##k ? (float4)(r.s##k, g.s##k, b.s##k, 1.0f) : background;
+
+__kernel void shade_pixels_vec(__global const int *tri_id, __global const float2 *bary,
+                               __global const int *faces,
+                               __global const float *positions,
+                               __global const float *normals,
+                               __global const float *lit,
+                               __global const int *face_material,
+                               __global const float8 *materials,
+                               __global const float4 *lights,
+                               const float4 eye, const float4 background, const int width,
+                               const int n_pixels,
+                               /* texturing: unused here (textured variants shade scalar) */
+                               __global const float4 *texels, __global const int4 *tex_levels,
+                               __global const int4 *textures,
+                               __global const int4 *mat_texture,
+                               __global const float4 *mat_sampling,
+                               __global const float2 *uvs,
+                               __global const float *obj_positions,
+                               __global const float *obj_normals,
+                               __global const float4 *clip, __global const float4 *mappings,
+                               __global const int4 *mapping_kinds,
+                               const float2 ndc_per_pixel, const int8 features,
+                               __global float4 *out)
+{
+    const int p0 = get_global_id(0) * VW;
+    if (p0 >= n_pixels)
+        return;
+    const intV pix = p0 + LANE_IDS;
+    const intV inside = pix < n_pixels;
+    const intV safe_pix = min(pix, n_pixels - 1);
+    __global const float *bary_f = (__global const float *)bary;
+    const intV t_raw = p0 + VW <= n_pixels ? LOADV(0, tri_id + p0)
+                                           : select((intV)(-1), gather_int(tri_id, safe_pix), inside);
+    const intV covered = t_raw >= 0;
+    floatV r = (floatV)(0.0f), g = r, b = r;
+    if (any(covered)) {
+        const intV t = max(t_raw, 0);  /* empty lanes read triangle 0, then are masked */
+#if SHADING == SHADE_FLAT
+        r = gather(lit, 3 * t);
+        g = gather(lit, 3 * t + 1);
+        b = gather(lit, 3 * t + 2);
+#else
+        const floatV w1 = gather(bary_f, 2 * safe_pix), w2 = gather(bary_f, 2 * safe_pix + 1);
+        const floatV w0 = 1.0f - w1 - w2;
+        const intV f0 = gather_int(faces, 3 * t), f1 = gather_int(faces, 3 * t + 1),
+                   f2 = gather_int(faces, 3 * t + 2);
+        const vec3V q0 = gather3(positions, f0), q1 = gather3(positions, f1),
+                    q2 = gather3(positions, f2);
+        const vec3V pos = interp3v(q0, q1, q2, w0, w1, w2);
+        /* the geometric normal: the back-facing test and the fallback normal */
+        const floatV ex = q1.x - q0.x, ey = q1.y - q0.y, ez = q1.z - q0.z;
+        const floatV fx = q2.x - q0.x, fy = q2.y - q0.y, fz = q2.z - q0.z;
+        const floatV gx = ey * fz - ez * fy, gy = ez * fx - ex * fz, gz = ex * fy - ey * fx;
+#if LIT_SIDES == 3
+        const intV back = gx * (eye.x - pos.x) + gy * (eye.y - pos.y) + gz * (eye.z - pos.z)
+                          < 0.0f;
+#else
+        const intV back = (intV)(LIT_SIDES == 2 ? -1 : 0);
+#endif
+#if SHADING == SHADE_GOURAUD
+        /* records: per vertex the front one, then (both sides lit) the back one */
+        const intV side = LIT_SIDES == 3 ? select((intV)(0), (intV)(1), back) : (intV)(0);
+        const intV r0 = SIDES_STORED * f0 + side, r1 = SIDES_STORED * f1 + side,
+                   r2 = SIDES_STORED * f2 + side;
+        const vec3V c = interp3v(gather3(lit, r0), gather3(lit, r1), gather3(lit, r2),
+                                 w0, w1, w2);
+        r = c.x;
+        g = c.y;
+        b = c.z;
+#else
+        vec3V n = interp3v(gather3(normals, f0), gather3(normals, f1), gather3(normals, f2),
+                           w0, w1, w2);
+        const floatV len = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
+        /* Opposite vertex normals can cancel; the face normal is the fallback. */
+        const floatV ig = rsqrt(gx * gx + gy * gy + gz * gz);
+        const intV cancelled = len <= 1e-12f;
+        const floatV sign = select((floatV)(1.0f), (floatV)(-1.0f), back);
+        n.x = sign * select(n.x / len, gx * ig, cancelled);
+        n.y = sign * select(n.y / len, gy * ig, cancelled);
+        n.z = sign * select(n.z / len, gz * ig, cancelled);
+        const intV mat = gather_int(face_material, t);
+        const bool same_material = all(mat == mat.s0);
+        const floatV kd = MATERIAL_V(MAT_DIFFUSE);
+        floatV dr = MATERIAL_V(MAT_AMBIENT), dg = dr, db = dr;
+        floatV sr = (floatV)(0.0f), sg = sr, sb = sr;
+#if SPECULAR != SPEC_NONE
+        const floatV ks = MATERIAL_V(MAT_SPECULAR), kn = MATERIAL_V(MAT_SHININESS);
+        floatV vx = eye.x - pos.x, vy = eye.y - pos.y, vz = eye.z - pos.z;
+        const floatV iv = rsqrt(vx * vx + vy * vy + vz * vz);
+        vx *= iv;
+        vy *= iv;
+        vz *= iv;
+#endif
+        for (int i = 0; i < N_POINT_LIGHTS + N_DIR_LIGHTS; ++i) {
+            const float4 lv = lights[2 * i];
+            floatV lx = (floatV)(lv.x), ly = (floatV)(lv.y), lz = (floatV)(lv.z);
+            if (i < N_POINT_LIGHTS) {
+                lx -= pos.x;
+                ly -= pos.y;
+                lz -= pos.z;
+                const floatV il = rsqrt(lx * lx + ly * ly + lz * lz);
+                lx *= il;
+                ly *= il;
+                lz *= il;
+            }
+            const floatV ndl = n.x * lx + n.y * ly + n.z * lz;
+            const floatV on = select((floatV)(0.0f), (floatV)(1.0f), ndl > 0.0f);
+            const float3 radiance = lights[2 * i + 1].xyz;
+            const floatV d = on * kd * ndl;
+            dr += radiance.x * d;
+            dg += radiance.y * d;
+            db += radiance.z * d;
+#if SPECULAR == SPEC_PHONG
+            const floatV two_ndl = 2.0f * ndl;
+            const floatV x = (two_ndl * n.x - lx) * vx + (two_ndl * n.y - ly) * vy
+                           + (two_ndl * n.z - lz) * vz;
+#elif SPECULAR == SPEC_BLINN
+            const floatV hx = lx + vx, hy = ly + vy, hz = lz + vz;
+            const floatV x = (n.x * hx + n.y * hy + n.z * hz) * rsqrt(hx * hx + hy * hy + hz * hz);
+#endif
+#if SPECULAR != SPEC_NONE
+            const floatV s = on * ks * spec_pow_v(fmax(x, 0.0f), kn);
+            sr += radiance.x * s;
+            sg += radiance.y * s;
+            sb += radiance.z * s;
+#endif
+        }
+        r = MATERIAL_V(BASE_R) * dr + sr;
+        g = MATERIAL_V(BASE_G) * dg + sg;
+        b = MATERIAL_V(BASE_B) * db + sb;
+#endif
+#endif
+    }
+    EACH_LANE(STORE_LANE)
+}
+#endif
+
 /* Box filter of FACTOR x FACTOR samples per output pixel (colour, premultiplied alpha);
  * id and depth are taken from the sample nearest the pixel centre. */
 __kernel void resolve(__global const float4 *color_in, __global const int *id_in,

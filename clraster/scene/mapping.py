@@ -251,7 +251,7 @@ def _intersect(mapping, p, d, frame) -> np.ndarray:
     """Hit points Q (K, 3); NaN rows where the ray's line misses the surface."""
     c = np.asarray(mapping.center)
     v = p - c
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # slab method: inf is fine
         if mapping.surface == "plane":
             t = ((c - p) @ frame[1]) / (d @ frame[1])
         elif mapping.surface == "box":
