@@ -158,15 +158,12 @@ class Context:
         self.scene_cache: dict = {}
         self.builds: list[BuildRecord] = []
         self._placeholder: cl.Buffer | None = None
-
-    @property
-    def vector_width(self) -> int:
-        """Pixels a shading work-item takes at once: the device's preferred float vector
-        width on a CPU (whose OpenCL does not vectorize across work-items), else 1."""
-        if not self.device.type & cl.device_type.CPU:
-            return 1
+        # Pixels a shading work-item takes at once: the device's preferred float vector
+        # width on a CPU, whose OpenCL does not vectorize across work-items; 1 on GPUs.
+        # Set it to 1 to shade one pixel per work-item (the scalar kernel).
         width = int(self.device.preferred_vector_width_float)
-        return width if width in (4, 8, 16) else 1
+        self.vector_width = width if self.device.type & cl.device_type.CPU and width in (
+            4, 8, 16) else 1
 
     @property
     def name(self) -> str:

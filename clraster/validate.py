@@ -60,7 +60,8 @@ def float_array(name: str, value: object, shape: Sequence[int | None],
     if arr.dtype.kind not in "fiu" or arr.dtype == np.bool_:
         raise TypeError(f"{name}: expected floating-point numbers, got dtype {arr.dtype}")
     _check_shape(name, arr, shape)
-    arr = np.ascontiguousarray(arr, dtype=dtype)
+    with np.errstate(over="ignore"):  # a value too large for dtype becomes inf: refused below
+        arr = np.ascontiguousarray(arr, dtype=dtype)
     if finite and not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(f"{name}: all values must be finite; found {arr[tuple(bad)]} "

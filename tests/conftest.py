@@ -14,3 +14,11 @@ _DEVICES = cr.list_devices()
 def ctx(request) -> cr.Context:
     """Every test that takes `ctx` runs once per OpenCL device."""
     return cr.Context(request.param)
+
+
+@pytest.fixture(scope="session")
+def scalar_ctx(ctx) -> cr.Context:
+    """A Context on the same device that shades one pixel per work-item."""
+    scalar = cr.Context(ctx.device)
+    scalar.vector_width = 1
+    return scalar

@@ -22,7 +22,9 @@ SCENES = ["spot", "spot_textured", "mapped_shapes", "teapot_two_part", "highligh
 @pytest.mark.parametrize(("shading", "interpolation", "cull"), [
     ("flat", "perspective", "none"), ("gouraud", "screen", "back"),
     ("phong", "perspective", "none"), ("phong", "screen", "front")])
-def test_specialized_equals_ubershader(ctx, name, shading, interpolation, cull):
+def test_specialized_equals_ubershader(scalar_ctx, name, shading, interpolation, cull):
+    """The ubershader and the specialized scalar kernel: the same arithmetic."""
+    ctx = scalar_ctx
     scene = cr.load_scene(f"configs/scenes/{name}.toml")
     kwargs = dict(resolution=(36, 48), shading=shading, interpolation=interpolation, cull=cull)
     special = cr.render(ctx, scene, **kwargs)
@@ -32,6 +34,27 @@ def test_specialized_equals_ubershader(ctx, name, shading, interpolation, cull):
     # The same arithmetic; only where the compiler may contract a*b+c differently
     # can the last bit of float32 differ.
     assert np.abs(special.color - uber.color).max() < 1e-5
+
+
+@pytest.mark.parametrize("name", ["spot", "spot_textured", "bunny", "overdraw"])
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_vector_shading_matches_the_scalar_kernel(ctx, scalar_ctx, name, shading):
+    """VW pixels per work-item gives one pixel per work-item's image. The vector form
+    evaluates the same formulas in another order (explicit products for dot, cross and
+    length, the vector math library's log2 and exp2): float32 rounding, a few 1e-7 in
+    lighting. Texture derivatives come from differences of products of clip
+    coordinates; their rounding (a relative 1e-5 where those cancel) moves the
+    trilinear level by that over ln 2 and the colour by that times the contrast between
+    two levels (at most 1): 5e-5 bounds it."""
+    if ctx.vector_width == 1:
+        pytest.skip(f"{ctx.name} shades one pixel per work-item: nothing to compare")
+    scene = cr.load_scene(f"configs/scenes/{name}.toml")
+    vector = cr.render(ctx, scene, resolution=(90, 160), shading=shading)
+    scalar = cr.render(scalar_ctx, scene, resolution=(90, 160), shading=shading)
+    assert vector.variant.vector_width == ctx.vector_width
+    assert scalar.variant.vector_width == 1
+    assert np.array_equal(vector.tri_id, scalar.tri_id)
+    assert np.abs(vector.color - scalar.color).max() < 5e-5
 
 
 def test_texture_free_scene_builds_no_texture_code(ctx):

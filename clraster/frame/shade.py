@@ -149,11 +149,11 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         width=np.int32(frags.width), n_pixels=np.int32(n_pixels),
         ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], f32),
         features=key.runtime_features(), out=out)
+    args.update(_texturing(ctx, buffers, key, vertex))
     if key.vector_width > 1:
         ctx.launch(ShadePixelsVecArgs(**args), key.shade_options(),
                    (-(-n_pixels // key.vector_width),))
     else:
-        ctx.launch(ShadePixelsArgs(**args, **_texturing(ctx, buffers, key, vertex)),
-                   key.shade_options(), (n_pixels,))
+        ctx.launch(ShadePixelsArgs(**args), key.shade_options(), (n_pixels,))
     ctx.queue.finish()
     return out

@@ -71,7 +71,7 @@ class VariantKey:
         benchmark's baseline; the other fields then become run-time values).
     vector_width: pixels one shading work-item shades at once, in vectors of that width
         (the device's preferred float width on CPUs); 1 shades one pixel per work-item
-        (GPUs, the ubershader, and textured variants, whose lookups stay scalar).
+        (GPUs, the ubershader, per-pixel mappings, several filters or aniso).
     """
 
     shading: str
@@ -166,4 +166,13 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
         filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.per_pixel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
-        vector_width=vector_width if not ubershader and not filters else 1)
+        vector_width=vector_width if vector_shading(ubershader, filters, pixel_maps) else 1)
+
+
+def vector_shading(ubershader: bool, filters: tuple[str, ...],
+                   pixel_mappings: list[tuple[str, str]]) -> bool:
+    """Whether the vector shading kernel covers a variant: not the ubershader, and
+    textures only with per-vertex coordinates and one filter other than aniso (whose
+    probe count varies per pixel)."""
+    return not ubershader and not pixel_mappings and (
+        not filters or (len(filters) == 1 and filters[0] != "aniso"))

@@ -100,6 +100,62 @@ inline float2 interp2(__global const float2 *a, const int3 f, const float3 w)
 {
     return w.x * a[f.x] + w.y * a[f.y] + w.z * a[f.z];
 }
+
+/* The texture factor of pixel p on triangle t (1 where its material has no texture):
+ * texture coordinates interpolated or mapped per pixel, their screen derivatives from
+ * the 2D-homogeneous weights, a filtered lookup. */
+inline float3 albedo_scale_at(const int p, const int t, const int3 f, const float3 w,
+                              const int mat, const int width, const float2 ndc_per_pixel,
+                              __global const float4 *texels, __global const int4 *tex_levels,
+                              __global const int4 *textures, __global const int4 *mat_texture,
+                              __global const float4 *mat_sampling,
+                              __global const float2 *uvs, __global const float *obj_positions,
+                              __global const float *obj_normals, __global const float4 *clip,
+                              __global const float4 *mappings,
+                              __global const int4 *mapping_kinds)
+{
+    const int4 mt = mat_texture[mat];
+    if (mt.x < 0)
+        return (float3)(1.0f);
+    const float2 ndc = (float2)(((float)(p % width) + 0.5f) * ndc_per_pixel.x - 1.0f,
+                                1.0f + ((float)(p / width) + 0.5f) * ndc_per_pixel.y);
+    float3 db_dx, db_dy;
+    weight_derivatives(clip[f.x], clip[f.y], clip[f.z], ndc, ndc_per_pixel, w, &db_dx, &db_dy);
+    float2 st, dst_dx, dst_dy;
+#if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
+    if (mt.z >= 0) {
+#endif
+#ifdef PIXEL_MAPPING
+        dvec3 pos, nrm;
+        pos.v = interp3(obj_positions, f, w);
+        pos.dx = interp3(obj_positions, f, db_dx);
+        pos.dy = interp3(obj_positions, f, db_dy);
+        nrm.v = interp3(obj_normals, f, w);
+        nrm.dx = interp3(obj_normals, f, db_dx);
+        nrm.dy = interp3(obj_normals, f, db_dy);
+        st = map_pixel(mappings + 7 * mt.z, mapping_kinds[mt.z].xy, pos, dv_normalize(nrm),
+                       &dst_dx, &dst_dy);
+#endif
+#if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
+    } else {
+#endif
+#ifdef VERTEX_UV
+        st = interp2(uvs, f, w);
+        dst_dx = interp2(uvs, f, db_dx);
+        dst_dy = interp2(uvs, f, db_dy);
+#endif
+#if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
+    }
+#endif
+#ifdef TEX_FILTER
+    const int filter = TEX_FILTER;
+#else
+    const int filter = mt.y;
+#endif
+    const float4 ms = mat_sampling[mat];
+    return sample_texture(texels, tex_levels, textures[mt.x], st, dst_dx, dst_dy, filter, ms.x,
+                          ms.y).xyz;
+}
 #endif
 
 __kernel void shade_pixels(__global const int *tri_id, __global const float2 *bary,
@@ -134,50 +190,12 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
     const float3 w = (float3)(1.0f - b12.x - b12.y, b12.x, b12.y);
     const int mat = face_material[t];
 
-    float3 albedo_scale = (float3)(1.0f);
 #ifdef TEXTURED
-    const int4 mt = mat_texture[mat];
-    if (mt.x >= 0) {
-        const float2 ndc = (float2)(((float)(p % width) + 0.5f) * ndc_per_pixel.x - 1.0f,
-                                    1.0f + ((float)(p / width) + 0.5f) * ndc_per_pixel.y);
-        float3 db_dx, db_dy;
-        weight_derivatives(clip[f.x], clip[f.y], clip[f.z], ndc, ndc_per_pixel, w,
-                           &db_dx, &db_dy);
-        float2 st, dst_dx, dst_dy;
-#if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
-        if (mt.z >= 0) {
-#endif
-#ifdef PIXEL_MAPPING
-            dvec3 pos, nrm;
-            pos.v = interp3(obj_positions, f, w);
-            pos.dx = interp3(obj_positions, f, db_dx);
-            pos.dy = interp3(obj_positions, f, db_dy);
-            nrm.v = interp3(obj_normals, f, w);
-            nrm.dx = interp3(obj_normals, f, db_dx);
-            nrm.dy = interp3(obj_normals, f, db_dy);
-            st = map_pixel(mappings + 7 * mt.z, mapping_kinds[mt.z].xy, pos,
-                           dv_normalize(nrm), &dst_dx, &dst_dy);
-#endif
-#if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
-        } else {
-#endif
-#ifdef VERTEX_UV
-            st = interp2(uvs, f, w);
-            dst_dx = interp2(uvs, f, db_dx);
-            dst_dy = interp2(uvs, f, db_dy);
-#endif
-#if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
-        }
-#endif
-#ifdef TEX_FILTER
-        const int filter = TEX_FILTER;
+    const float3 albedo_scale = albedo_scale_at(
+        p, t, f, w, mat, width, ndc_per_pixel, texels, tex_levels, textures, mat_texture,
+        mat_sampling, uvs, obj_positions, obj_normals, clip, mappings, mapping_kinds);
 #else
-        const int filter = mt.y;
-#endif
-        const float4 ms = mat_sampling[mat];
-        albedo_scale = sample_texture(texels, tex_levels, textures[mt.x], st, dst_dx, dst_dy,
-                                      filter, ms.x, ms.y).xyz;
-    }
+    const float3 albedo_scale = (float3)(1.0f);
 #endif
 
     float3 c = (float3)(0.0f);
@@ -225,17 +243,24 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
     out[p] = (float4)(c, 1.0f);
 }
 
-#if defined(VW) && VW > 1 && !UBERSHADER && !defined(TEXTURED)
+#if defined(VW) && VW > 1 && !UBERSHADER
 /* The same shading, VW pixels per work-item in structure-of-arrays vectors (floatV is
  * floatVW, VW the device's preferred float width): PoCL runs one work-item's vector
  * code on SIMD lanes, but does not vectorize across work-items. Each lane gathers its
  * own triangle's vertices (lanes may lie on different triangles and materials);
- * empty lanes are masked and take the background. */
+ * empty lanes are masked and take the background. Textured variants come here only
+ * with per-vertex coordinates and one filter other than aniso (VariantKey decides). */
+#if defined(TEXTURED) && (defined(PIXEL_MAPPING) || !defined(TEX_FILTER) \
+                          || TEX_FILTER == FILTER_ANISO)
+#error "the vector shading kernel samples per-vertex coordinates with one isotropic filter"
+#endif
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
 #define floatV CAT(float, VW)
 #define intV CAT(int, VW)
 #define LOADV CAT(vload, VW)
+#define convert_floatV CAT(convert_float, VW)
+#define convert_intV CAT(convert_int, VW)
 /* LANES(F): F of each lane's component suffix, comma-separated; EACH_LANE: not. */
 #if VW == 16
 #define LANES(F) F(0), F(1), F(2), F(3), F(4), F(5), F(6), F(7), F(8), F(9), F(a), F(b), \
@@ -292,9 +317,184 @@ inline floatV spec_pow_v(const floatV x, const floatV y)
     return select(select(at_zero, exp2(y * log2(x)), x > 0.0f), zero, cut);
 }
 
+
 /* A material field per lane, one load where every lane has the same material. */
 #define MATERIAL_V(FIELD_NAME) (same_material ? (floatV)(materials[mat.s0].FIELD_NAME) \
     : (floatV)(LANES(MAT_LANE_##FIELD_NAME)))
+
+/* The largest lane. */
+inline int hmax(const intV v)
+{
+#if VW == 16
+    const int8 a = max(v.lo, v.hi);
+#elif VW == 8
+    const int8 a = v;
+#endif
+#if VW >= 8
+    const int4 b = max(a.lo, a.hi);
+#else
+    const int4 b = v;
+#endif
+    const int2 c = max(b.lo, b.hi);
+    return max(c.x, c.y);
+}
+
+#ifdef TEXTURED
+/* texture.h's wrapping and folding on every lane. */
+inline floatV reduce_coord_v(const floatV s, const int mode)
+{
+    if (mode == WRAP_REPEAT)
+        return s - floor(s);
+    if (mode == WRAP_MIRROR)
+        return s - 2.0f * floor(0.5f * s);
+    return clamp(s, -1.0f, 2.0f);
+}
+
+inline intV wrap_texel_v(const intV i, const intV n, const int mode)
+{
+    if (mode == WRAP_CLAMP)
+        return clamp(i, (intV)(0), n - 1);
+    if (mode == WRAP_REPEAT)
+        return select(select(i, i - n, i >= n), i + n, i < 0);
+    const intV p = select(select(i, i - 2 * n, i >= 2 * n), i + 2 * n, i < 0);
+    return select(2 * n - 1 - p, p, p < n);
+}
+
+/* The RGB of texel `index` (into the atlas) of every lane. */
+inline vec3V texel_v(__global const float *texels, const intV index)
+{
+    vec3V v = {gather(texels, 4 * index), gather(texels, 4 * index + 1),
+               gather(texels, 4 * index + 2)};
+    return v;
+}
+
+inline vec3V mix3v(const vec3V a, const vec3V b, const floatV t)
+{
+    vec3V v = {mix(a.x, b.x, t), mix(a.y, b.y, t), mix(a.z, b.z, t)};
+    return v;
+}
+
+/* One level (atlas row `row` of every lane) at folded coordinates: texture.h's
+ * bilinear_folded, or its nearest texel. */
+inline vec3V level_lookup_v(__global const float *texels, __global const int *levels,
+                            const intV row, const int4 tex, const floatV fs, const floatV ft,
+                            const bool bilinear)
+{
+    const intV first = gather_int(levels, 4 * row), w = gather_int(levels, 4 * row + 1),
+               h = gather_int(levels, 4 * row + 2);
+    if (!bilinear) {
+        const intV x = convert_intV(floor(fs * convert_floatV(w)));
+        const intV y = convert_intV(floor(ft * convert_floatV(h)));
+        return texel_v(texels, first + wrap_texel_v(y, h, tex.w) * w
+                               + wrap_texel_v(x, w, tex.z));
+    }
+    const floatV x = fs * convert_floatV(w) - 0.5f, y = ft * convert_floatV(h) - 0.5f;
+    const floatV fx0 = floor(x), fy0 = floor(y);
+    const intV x0 = convert_intV(fx0), y0 = convert_intV(fy0);
+    const floatV ax = x - fx0, ay = y - fy0;
+    const intV c0 = wrap_texel_v(x0, w, tex.z), c1 = wrap_texel_v(x0 + 1, w, tex.z);
+    const intV r0 = first + wrap_texel_v(y0, h, tex.w) * w;
+    const intV r1 = first + wrap_texel_v(y0 + 1, h, tex.w) * w;
+    return mix3v(mix3v(texel_v(texels, r0 + c0), texel_v(texels, r0 + c1), ax),
+                 mix3v(texel_v(texels, r1 + c0), texel_v(texels, r1 + c1), ax), ay);
+}
+
+/* texture.h's sample_texture for TEX_FILTER on every lane, all lanes in texture `tex`
+ * (an atlas row) with level-of-detail bias `bias`. */
+inline vec3V sample_v(__global const float4 *texels4, __global const int4 *levels4,
+                      const int4 tex, const floatV s, const floatV t, const floatV dsx,
+                      const floatV dtx, const floatV dsy, const floatV dty, const float bias)
+{
+    __global const float *texels = (__global const float *)texels4;
+    __global const int *levels = (__global const int *)levels4;
+    const int4 base = levels4[tex.x];
+    const floatV fs = reduce_coord_v(s, tex.z), ft = reduce_coord_v(t, tex.w);
+    const intV base_row = (intV)(tex.x);
+#if TEX_FILTER == FILTER_NEAREST || TEX_FILTER == FILTER_BILINEAR
+    return level_lookup_v(texels, levels, base_row, tex, fs, ft,
+                          TEX_FILTER == FILTER_BILINEAR);
+#else
+    const floatV ux = dsx * (float)base.y, vx = dtx * (float)base.z;
+    const floatV uy = dsy * (float)base.y, vy = dty * (float)base.z;
+    const floatV lx = sqrt(ux * ux + vx * vx), ly = sqrt(uy * uy + vy * vy);
+    const floatV rho = sqrt(0.5f * (lx * lx + ly * ly));
+    const floatV top = (floatV)((float)(tex.y - 1));
+    const floatV raw = log2(rho) + bias;
+    const floatV lod = select(clamp(raw, 0.0f, (float)(tex.y - 1)), top, isnan(raw));
+#if TEX_FILTER == FILTER_TRILINEAR
+    const intV l0 = min(convert_intV(lod), tex.y - 1), l1 = min(l0 + 1, tex.y - 1);
+    const floatV blend = lod - convert_floatV(l0);
+    return mix3v(level_lookup_v(texels, levels, base_row + l0, tex, fs, ft, true),
+                 level_lookup_v(texels, levels, base_row + l1, tex, fs, ft, true), blend);
+#else
+    return level_lookup_v(texels, levels, base_row + convert_intV(lod + 0.5f), tex, fs, ft,
+                          TEX_FILTER == FILTER_BILINEAR_MIP);
+#endif
+#endif
+}
+#endif
+
+/* A lighting record's colour on every lane (lit_color): with a texture,
+ * albedo * diffuse + specular, else the stored colour. */
+#ifdef TEXTURED
+inline vec3V lit_record_v(__global const float *lit, const intV i, const vec3V albedo)
+{
+    const vec3V d = gather3(lit, 2 * i), s = gather3(lit, 2 * i + 1);
+    vec3V c = {albedo.x * d.x + s.x, albedo.y * d.y + s.y, albedo.z * d.z + s.z};
+    return c;
+}
+#else
+inline vec3V lit_record_v(__global const float *lit, const intV i, const vec3V albedo)
+{
+    return gather3(lit, i);
+}
+#endif
+
+#ifdef TEXTURED
+/* albedo_scale_at for every lane of a one-material vector: texture coordinates and
+ * their screen derivatives (the 2D-homogeneous weights of shade.cl's
+ * weight_derivatives), then the filter. */
+inline vec3V texture_lanes(const int p0, const int width, const float2 ndc_per_pixel,
+                           const floatV w0, const floatV w1, const floatV w2, const intV f0,
+                           const intV f1, const intV f2, __global const float4 *texels,
+                           __global const int4 *tex_levels, const int4 tex, const float bias,
+                           __global const float2 *uvs, __global const float4 *clip)
+{
+    /* each lane's pixel column and row */
+    intV col = p0 % width + LANE_IDS, row = (intV)(p0 / width);
+    while (any(col >= width)) {
+        const intV wrap = col >= width;
+        col = select(col, col - width, wrap);
+        row = select(row, row + 1, wrap);
+    }
+    const floatV nx = (convert_floatV(col) + 0.5f) * ndc_per_pixel.x - 1.0f;
+    const floatV ny = 1.0f + (convert_floatV(row) + 0.5f) * ndc_per_pixel.y;
+    __global const float *c = (__global const float *)clip;
+    const floatV ax = gather(c, 4 * f0), ay = gather(c, 4 * f0 + 1), aw = gather(c, 4 * f0 + 3);
+    const floatV bx = gather(c, 4 * f1), by = gather(c, 4 * f1 + 1), bw = gather(c, 4 * f1 + 3);
+    const floatV cx = gather(c, 4 * f2), cy = gather(c, 4 * f2 + 1), cw = gather(c, 4 * f2 + 3);
+    /* rows of adj(V): r0 = v1 x v2, r1 = v2 x v0, r2 = v0 x v1 over (x, y, w) */
+    const floatV r0x = by * cw - bw * cy, r0y = bw * cx - bx * cw, r0z = bx * cy - by * cx;
+    const floatV r1x = cy * aw - cw * ay, r1y = cw * ax - cx * aw, r1z = cx * ay - cy * ax;
+    const floatV r2x = ay * bw - aw * by, r2y = aw * bx - ax * bw, r2z = ax * by - ay * bx;
+    const floatV sum = (r0x * nx + r0y * ny + r0z) + (r1x * nx + r1y * ny + r1z)
+                     + (r2x * nx + r2y * ny + r2z);
+    const floatV inv = select((floatV)(0.0f), 1.0f / sum, sum != 0.0f);
+    const floatV sx = r0x + r1x + r2x, sy = r0y + r1y + r2y;
+    const floatV kx = inv * ndc_per_pixel.x, ky = inv * ndc_per_pixel.y;
+    const floatV d0x = (r0x - w0 * sx) * kx, d1x = (r1x - w1 * sx) * kx, d2x = (r2x - w2 * sx) * kx;
+    const floatV d0y = (r0y - w0 * sy) * ky, d1y = (r1y - w1 * sy) * ky, d2y = (r2y - w2 * sy) * ky;
+    __global const float *uv = (__global const float *)uvs;
+    const floatV u0 = gather(uv, 2 * f0), v0 = gather(uv, 2 * f0 + 1);
+    const floatV u1 = gather(uv, 2 * f1), v1 = gather(uv, 2 * f1 + 1);
+    const floatV u2 = gather(uv, 2 * f2), v2 = gather(uv, 2 * f2 + 1);
+    return sample_v(texels, tex_levels, tex, w0 * u0 + w1 * u1 + w2 * u2,
+                    w0 * v0 + w1 * v1 + w2 * v2, d0x * u0 + d1x * u1 + d2x * u2,
+                    d0x * v0 + d1x * v1 + d2x * v2, d0y * u0 + d1y * u1 + d2y * u2,
+                    d0y * v0 + d1y * v1 + d2y * v2, bias);
+}
+#endif
+
 #define MAT_LANE_MAT_AMBIENT(k) materials[mat.s##k].MAT_AMBIENT
 #define MAT_LANE_MAT_DIFFUSE(k) materials[mat.s##k].MAT_DIFFUSE
 #define MAT_LANE_MAT_SPECULAR(k) materials[mat.s##k].MAT_SPECULAR
@@ -319,7 +519,7 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
                                __global const float4 *lights,
                                const float4 eye, const float4 background, const int width,
                                const int n_pixels,
-                               /* texturing: unused here (textured variants shade scalar) */
+                               /* texturing; 1-element placeholders when unused */
                                __global const float4 *texels, __global const int4 *tex_levels,
                                __global const int4 *textures,
                                __global const int4 *mat_texture,
@@ -338,22 +538,59 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
     const intV pix = p0 + LANE_IDS;
     const intV inside = pix < n_pixels;
     const intV safe_pix = min(pix, n_pixels - 1);
-    __global const float *bary_f = (__global const float *)bary;
     const intV t_raw = p0 + VW <= n_pixels ? LOADV(0, tri_id + p0)
                                            : select((intV)(-1), gather_int(tri_id, safe_pix), inside);
     const intV covered = t_raw >= 0;
     floatV r = (floatV)(0.0f), g = r, b = r;
     if (any(covered)) {
-        const intV t = max(t_raw, 0);  /* empty lanes read triangle 0, then are masked */
-#if SHADING == SHADE_FLAT
-        r = gather(lit, 3 * t);
-        g = gather(lit, 3 * t + 1);
-        b = gather(lit, 3 * t + 2);
-#else
+        /* Empty lanes take a covered lane's triangle (then are masked): every lane reads
+         * valid data, and a one-material vector stays one material. */
+        const intV t = select((intV)(hmax(t_raw)), t_raw, covered);
+        const intV mat = gather_int(face_material, t);
+        const bool same_material = all(mat == mat.s0);
+#if SHADING != SHADE_FLAT || defined(TEXTURED)
+        __global const float *bary_f = (__global const float *)bary;
         const floatV w1 = gather(bary_f, 2 * safe_pix), w2 = gather(bary_f, 2 * safe_pix + 1);
         const floatV w0 = 1.0f - w1 - w2;
         const intV f0 = gather_int(faces, 3 * t), f1 = gather_int(faces, 3 * t + 1),
                    f2 = gather_int(faces, 3 * t + 2);
+#endif
+        vec3V albedo = {(floatV)(1.0f), (floatV)(1.0f), (floatV)(1.0f)};
+#ifdef TEXTURED
+        if (same_material && mat_texture[mat.s0].x >= 0) {
+            albedo = texture_lanes(p0, width, ndc_per_pixel, w0, w1, w2, f0, f1, f2,
+                                   texels, tex_levels, textures[mat_texture[mat.s0].x],
+                                   mat_sampling[mat.s0].y, uvs, clip);
+        } else if (!same_material) {
+            /* lanes on several materials: the scalar sampler, lane by lane */
+            float ar[VW], ag[VW], ab[VW];
+            int ts[VW];
+            CAT(vstore, VW)(t, 0, ts);
+            for (int k = 0; k < VW; ++k) {
+                const int q = min(p0 + k, n_pixels - 1);
+                const int tk = ts[k];
+                const int3 f = vload3(tk, faces);
+                const float2 bk = bary[q];
+                const float3 a = albedo_scale_at(
+                    q, tk, f, (float3)(1.0f - bk.x - bk.y, bk.x, bk.y), face_material[tk],
+                    width, ndc_per_pixel, texels, tex_levels, textures, mat_texture,
+                    mat_sampling, uvs, obj_positions, obj_normals, clip, mappings,
+                    mapping_kinds);
+                ar[k] = a.x;
+                ag[k] = a.y;
+                ab[k] = a.z;
+            }
+            albedo.x = LOADV(0, ar);
+            albedo.y = LOADV(0, ag);
+            albedo.z = LOADV(0, ab);
+        }
+#endif
+#if SHADING == SHADE_FLAT
+        const vec3V c = lit_record_v(lit, t, albedo);
+        r = c.x;
+        g = c.y;
+        b = c.z;
+#else
         const vec3V q0 = gather3(positions, f0), q1 = gather3(positions, f1),
                     q2 = gather3(positions, f2);
         const vec3V pos = interp3v(q0, q1, q2, w0, w1, w2);
@@ -370,10 +607,10 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
 #if SHADING == SHADE_GOURAUD
         /* records: per vertex the front one, then (both sides lit) the back one */
         const intV side = LIT_SIDES == 3 ? select((intV)(0), (intV)(1), back) : (intV)(0);
-        const intV r0 = SIDES_STORED * f0 + side, r1 = SIDES_STORED * f1 + side,
-                   r2 = SIDES_STORED * f2 + side;
-        const vec3V c = interp3v(gather3(lit, r0), gather3(lit, r1), gather3(lit, r2),
-                                 w0, w1, w2);
+        const vec3V c0 = lit_record_v(lit, SIDES_STORED * f0 + side, albedo),
+                    c1 = lit_record_v(lit, SIDES_STORED * f1 + side, albedo),
+                    c2 = lit_record_v(lit, SIDES_STORED * f2 + side, albedo);
+        const vec3V c = interp3v(c0, c1, c2, w0, w1, w2);
         r = c.x;
         g = c.y;
         b = c.z;
@@ -388,8 +625,6 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
         n.x = sign * select(n.x / len, gx * ig, cancelled);
         n.y = sign * select(n.y / len, gy * ig, cancelled);
         n.z = sign * select(n.z / len, gz * ig, cancelled);
-        const intV mat = gather_int(face_material, t);
-        const bool same_material = all(mat == mat.s0);
         const floatV kd = MATERIAL_V(MAT_DIFFUSE);
         floatV dr = MATERIAL_V(MAT_AMBIENT), dg = dr, db = dr;
         floatV sr = (floatV)(0.0f), sg = sr, sb = sr;
@@ -435,9 +670,15 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
             sb += radiance.z * s;
 #endif
         }
+#ifdef TEXTURED
+        r = albedo.x * MATERIAL_V(BASE_R) * dr + sr;
+        g = albedo.y * MATERIAL_V(BASE_G) * dg + sg;
+        b = albedo.z * MATERIAL_V(BASE_B) * db + sb;
+#else
         r = MATERIAL_V(BASE_R) * dr + sr;
         g = MATERIAL_V(BASE_G) * dg + sg;
         b = MATERIAL_V(BASE_B) * db + sb;
+#endif
 #endif
 #endif
     }
