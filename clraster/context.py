@@ -158,6 +158,7 @@ class Context:
         self.scene_cache: dict = {}
         self.builds: list[BuildRecord] = []
         self._placeholder: cl.Buffer | None = None
+        self._scratch: dict[str, cl.Buffer] = {}
         # Pixels a shading work-item takes at once: the device's preferred float vector
         # width on a CPU, whose OpenCL does not vectorize across work-items; 1 on GPUs.
         # Set it to 1 to shade one pixel per work-item (the scalar kernel).
@@ -244,6 +245,24 @@ class Context:
                   for buffer, shape, dtype in reads]
         cl.wait_for_events([event for _, event in mapped])
         return [array for array, _ in mapped]
+
+    def scratch(self, name: str, nbytes: int) -> cl.Buffer:
+        """A device buffer of at least `nbytes` kept under `name` and reused by every
+        frame: for data that lives only within one frame (setup's triangles, the tile
+        lists), so a frame does not allocate, and fault in, fresh memory each time.
+        Never hand one to the caller: the next frame overwrites it."""
+        buf = self._scratch.get(name)
+        if buf is None or buf.size < nbytes:
+            buf = self._scratch[name] = self.buffer(nbytes)
+        return buf
+
+    def scratch_upload(self, name: str, array: np.ndarray) -> cl.Buffer:
+        """`array` copied into scratch buffer `name` (see scratch)."""
+        data = np.ascontiguousarray(array)
+        buf = self.scratch(name, data.nbytes)
+        if data.nbytes:
+            cl.enqueue_copy(self.queue, buf, data)
+        return buf
 
     def buffer(self, nbytes: int) -> cl.Buffer:
         """An uninitialized read-write device buffer."""

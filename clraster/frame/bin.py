@@ -86,9 +86,9 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
     tiles_x, tiles_y = key.tiles(width, height)
     counts = setup.tile_counts
     offsets = _offsets(counts)
-    cursor = ctx.buffer(4 * counts.size)
+    cursor = ctx.scratch("bin.cursor", 4 * counts.size)
     cl.enqueue_copy(ctx.queue, cursor, offsets[:-1], is_blocking=False)
-    tile_tris = ctx.buffer(4 * max(int(offsets[-1]), 1))
+    tile_tris = ctx.scratch("bin.tile_tris", 4 * max(int(offsets[-1]), 1))
     if offsets[-1]:
         ctx.launch(BinScatterArgs(
             tris=setup.tris, tile_span=setup.tile_span, count=np.int32(setup.count),

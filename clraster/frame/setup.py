@@ -14,6 +14,10 @@ from ..modes import CULL_MODES, RASTER_TRI_DTYPE
 from .clip import ScreenGeometry
 from .variant import RasterKey
 
+# Faces per setup work-group: large, so each group's flush of its local tile counts
+# (one pass over the tile table) is shared by many faces.
+SETUP_GROUP = 4096
+
 
 @kernel_args("setup.cl", "setup_triangles")
 class SetupArgs(KernelArgs):
@@ -33,9 +37,12 @@ class SetupArgs(KernelArgs):
     cull: np.int32            # modes.CULL_MODES index
     tile_shift: np.int32      # log2 of the tile size
     tiles_x: np.int32
+    n_tiles: np.int32
+    use_local: np.int32       # count per work-group in local_counts first
     out: cl.Buffer            # (T,) RasterTri
     tile_span: cl.Buffer      # (T,) short4 tile range (tx0, ty0, tx1, ty1), empty if dropped
     tile_counts: cl.Buffer    # (tiles,) int32, zeroed: triangles per tile
+    local_counts: cl.LocalMemory  # (tiles,) int32 per work-group, or 4 bytes unused
 
 
 @dataclass(frozen=True)
@@ -62,25 +69,32 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     when nothing was clipped (the faces are then the input's own)."""
     n_faces = geo.faces.shape[0]
     tiles_x, tiles_y = key.tiles(width, height)
-    tris = ctx.buffer(RASTER_TRI_DTYPE.itemsize * n_faces)
-    tile_span = ctx.buffer(8 * n_faces)
+    tris = ctx.scratch("setup.tris", RASTER_TRI_DTYPE.itemsize * n_faces)
+    tile_span = ctx.scratch("setup.tile_span", 8 * n_faces)
     counts = np.zeros(tiles_x * tiles_y, np.int32)
-    tile_counts = ctx.buffer(counts.nbytes)
+    # Per-work-group counts in local memory where the tile table fits comfortably.
+    use_local = counts.nbytes <= ctx.device.local_mem_size // 2
+    tile_counts = ctx.scratch("setup.tile_counts", counts.nbytes)
     cl.enqueue_fill_buffer(ctx.queue, tile_counts, np.int32(0), 0, counts.nbytes)
     if n_faces:
         faces = faces_buffer if faces_buffer is not None and not geo.piece_orig.size \
             else ctx.upload(geo.faces)
         args = SetupArgs(
-            faces=faces, vx=ctx.upload(geo.x), vy=ctx.upload(geo.y),
-            depth_hi=ctx.upload(geo.depth_hi), depth_lo=ctx.upload(geo.depth_lo),
-            inv_w=ctx.upload(geo.inv_w),
+            faces=faces, vx=ctx.scratch_upload("setup.x", geo.x),
+            vy=ctx.scratch_upload("setup.y", geo.y),
+            depth_hi=ctx.scratch_upload("setup.depth_hi", geo.depth_hi),
+            depth_lo=ctx.scratch_upload("setup.depth_lo", geo.depth_lo),
+            inv_w=ctx.scratch_upload("setup.inv_w", geo.inv_w),
             skip=None if geo.skip is None else ctx.upload(geo.skip),
             has_skip=np.int32(geo.skip is not None), piece_orig=ctx.upload(geo.piece_orig),
             n_input=np.int32(geo.n_input_faces), count=np.int32(n_faces),
             width=np.int32(width), height=np.int32(height),
             cull=np.int32(CULL_MODES.index(key.cull)),
             tile_shift=np.int32(key.tile_size.bit_length() - 1), tiles_x=np.int32(tiles_x),
-            out=tris, tile_span=tile_span, tile_counts=tile_counts)
-        ctx.launch(args, (), (n_faces,))
+            n_tiles=np.int32(counts.size), use_local=np.int32(use_local), out=tris,
+            tile_span=tile_span, tile_counts=tile_counts,
+            local_counts=cl.LocalMemory(counts.nbytes if use_local else 4))
+        group = min(SETUP_GROUP, ctx.device.max_work_group_size)
+        ctx.launch(args, (), (-(-n_faces // group) * group,), (group,))
         cl.enqueue_copy(ctx.queue, counts, tile_counts)
     return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span, tile_counts=counts)

@@ -9,24 +9,20 @@
  * pieces, piece k of input face piece_orig[k]. */
 #include "raster_common.h"
 
-__kernel void setup_triangles(__global const int *faces, __global const int *vx,
-                              __global const int *vy, __global const float *depth_hi,
-                              __global const float *depth_lo, __global const float *inv_w,
-                              __global const uchar *skip, const int has_skip,
-                              __global const int *piece_orig, const int n_input,
-                              const int count, const int width, const int height,
-                              const int cull, const int tile_shift, const int tiles_x,
-                              __global RasterTri *out, __global short4 *tile_span,
-                              volatile __global int *tile_counts)
+/* Face i's RasterTri (written to out[i]) and its tile range (EMPTY_SPAN when it is
+ * dropped); *tri gets the RasterTri for the tile tests. */
+inline short4 setup_face(const int i, __global const int *faces, __global const int *vx,
+                         __global const int *vy, __global const float *depth_hi,
+                         __global const float *depth_lo, __global const float *inv_w,
+                         __global const uchar *skip, const int has_skip,
+                         __global const int *piece_orig, const int n_input, const int width,
+                         const int height, const int cull, const int tile_shift,
+                         __global RasterTri *out, RasterTri *tri)
 {
-    const int i = get_global_id(0);
-    if (i >= count)
-        return;
     if (has_skip && i < n_input && skip[i]) {
         out[i].bbox[0] = 1;
         out[i].bbox[2] = 0;
-        tile_span[i] = EMPTY_SPAN;
-        return;
+        return EMPTY_SPAN;
     }
     const int f0 = faces[3 * i], f1 = faces[3 * i + 1], f2 = faces[3 * i + 2];
     const long x[3] = {vx[f0], vx[f1], vx[f2]};
@@ -45,8 +41,7 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
     if (!keep) {
         out[i].bbox[0] = 1;
         out[i].bbox[2] = 0;
-        tile_span[i] = EMPTY_SPAN;
-        return;
+        return EMPTY_SPAN;
     }
     const long sign = area2 < 0 ? -1 : 1;
     RasterTri r;
@@ -76,13 +71,55 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
     r.clip_index = i < n_input ? -1 : i - n_input;
     r.top_left = top_left;
     out[i] = r;
-    /* Count the triangle in each tile it may touch (bin.cl fills the lists). */
-    const int tx0 = px0 >> tile_shift, ty0 = py0 >> tile_shift;
-    const int tx1 = px1 >> tile_shift, ty1 = py1 >> tile_shift;
-    tile_span[i] = (short4)(tx0, ty0, tx1, ty1);
-    const bool single = tx0 == tx1 && ty0 == ty1;
-    for (int ty = ty0; ty <= ty1; ++ty)
-        for (int tx = tx0; tx <= tx1; ++tx)
-            if (single || tile_may_hold(&r, tx, ty, tile_shift, width, height))
-                atomic_inc(&tile_counts[ty * tiles_x + tx]);
+    *tri = r;
+    return (short4)(px0 >> tile_shift, py0 >> tile_shift, px1 >> tile_shift, py1 >> tile_shift);
+}
+
+/* Count each kept face in every tile it may touch (bin.cl then fills the lists). With
+ * use_local, a work-group counts in local memory and adds its nonzero counts to the
+ * global ones once: far fewer contended atomics where many small triangles share few
+ * tiles. */
+__kernel void setup_triangles(__global const int *faces, __global const int *vx,
+                              __global const int *vy, __global const float *depth_hi,
+                              __global const float *depth_lo, __global const float *inv_w,
+                              __global const uchar *skip, const int has_skip,
+                              __global const int *piece_orig, const int n_input,
+                              const int count, const int width, const int height,
+                              const int cull, const int tile_shift, const int tiles_x,
+                              const int n_tiles, const int use_local,
+                              __global RasterTri *out, __global short4 *tile_span,
+                              volatile __global int *tile_counts,
+                              volatile __local int *local_counts)
+{
+    const int i = get_global_id(0);
+    const int lid = get_local_id(0), lsize = get_local_size(0);
+    if (use_local) {
+        for (int b = lid; b < n_tiles; b += lsize)
+            local_counts[b] = 0;
+        barrier(CLK_LOCAL_MEM_FENCE);
+    }
+    if (i < count) {
+        RasterTri r;
+        const short4 t = setup_face(i, faces, vx, vy, depth_hi, depth_lo, inv_w, skip, has_skip,
+                                    piece_orig, n_input, width, height, cull, tile_shift, out,
+                                    &r);
+        tile_span[i] = t;
+        const bool single = t.x == t.z && t.y == t.w;
+        for (int ty = t.y; ty <= t.w; ++ty)
+            for (int tx = t.x; tx <= t.z; ++tx)
+                if (single || tile_may_hold(&r, tx, ty, tile_shift, width, height)) {
+                    if (use_local)
+                        atomic_inc(&local_counts[ty * tiles_x + tx]);
+                    else
+                        atomic_inc(&tile_counts[ty * tiles_x + tx]);
+                }
+    }
+    if (use_local) {
+        barrier(CLK_LOCAL_MEM_FENCE);
+        for (int b = lid; b < n_tiles; b += lsize) {
+            const int c = local_counts[b];
+            if (c)
+                atomic_add(&tile_counts[b], c);
+        }
+    }
 }
