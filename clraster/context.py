@@ -257,11 +257,13 @@ class Context:
         return buf
 
     def scratch_upload(self, name: str, array: np.ndarray) -> cl.Buffer:
-        """`array` copied into scratch buffer `name` (see scratch)."""
+        """`array` copied into scratch buffer `name` (see scratch), without waiting: the
+        queue is in order, so kernels enqueued after it see the data. The caller keeps
+        `array` alive until the queue has been waited on."""
         data = np.ascontiguousarray(array)
         buf = self.scratch(name, data.nbytes)
         if data.nbytes:
-            cl.enqueue_copy(self.queue, buf, data)
+            cl.enqueue_copy(self.queue, buf, data, is_blocking=False)
         return buf
 
     def buffer(self, nbytes: int) -> cl.Buffer:
