@@ -151,7 +151,9 @@ class Context:
     def __init__(self, device: str | int | cl.Device | None = None) -> None:
         self.device = device if isinstance(device, cl.Device) else _pick_device(device)
         self.cl_context = cl.Context([self.device])
-        self.queue = cl.CommandQueue(self.cl_context)
+        # Profiling: the frame's stage times come from kernel events (frame/clock.py).
+        self.queue = cl.CommandQueue(
+            self.cl_context, properties=cl.command_queue_properties.PROFILING_ENABLE)
         self._programs: dict[tuple[str, tuple[str, ...]], cl.Program] = {}
         self._kernels: dict[tuple[str, tuple[str, ...], str], cl.Kernel] = {}
         # render.scene_buffers keeps each scene's arrays and device copies here.

@@ -302,7 +302,7 @@ def test_device_binning_makes_the_numpy_references_lists(ctx, tile_size):
     geo = screen_geometry(pos, tris, h, w)
     setup = run_setup(ctx, geo, key, w, h)
     ref = bin_triangles(setup.bbox(ctx), geo, key, h, w)
-    dev = bin_on_device(ctx, setup, key, h, w)
+    dev = bin_on_device(ctx, setup, key, h, w, StageClock())
     assert np.array_equal(dev.offsets, ref.offsets)
     assert np.array_equal(dev.nonempty, ref.nonempty)
     listed = np.empty(int(dev.offsets[-1]), np.int32)

@@ -21,6 +21,7 @@ import pyopencl as cl
 from ..context import Context, KernelArgs, kernel_args
 from ..modes import HALF_PIXEL, SUBPIXEL
 from .clip import ScreenGeometry
+from .clock import StageClock
 from .setup import SetupTriangles
 from .variant import RasterKey
 
@@ -81,8 +82,9 @@ def _offsets(counts: np.ndarray) -> np.ndarray:
 
 
 def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: int,
-                  width: int) -> TileBins:
-    """The tile lists of setup's counts, filled on the device."""
+                  width: int, clock: StageClock) -> TileBins:
+    """The tile lists of setup's counts, filled on the device (the scatter kernel's
+    time charged to "bin" on `clock`)."""
     tiles_x, tiles_y = key.tiles(width, height)
     counts = setup.tile_counts
     offsets = _offsets(counts)
@@ -90,11 +92,11 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
     cl.enqueue_copy(ctx.queue, cursor, offsets[:-1], is_blocking=False)
     tile_tris = ctx.scratch("bin.tile_tris", 4 * max(int(offsets[-1]), 1))
     if offsets[-1]:
-        ctx.launch(BinScatterArgs(
+        clock.kernel("bin", ctx.launch(BinScatterArgs(
             tris=setup.tris, tile_span=setup.tile_span, count=np.int32(setup.count),
             tile_shift=np.int32(key.tile_size.bit_length() - 1), tiles_x=np.int32(tiles_x),
             width=np.int32(width), height=np.int32(height), tile_cursor=cursor,
-            tile_tris=tile_tris), (), (setup.count,))
+            tile_tris=tile_tris), (), (setup.count,)))
     return TileBins(tile_size=key.tile_size, tiles_x=tiles_x, tiles_y=tiles_y,
                     offsets=offsets, tri_index=tile_tris,
                     nonempty=np.flatnonzero(counts).astype(np.int32))

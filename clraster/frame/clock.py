@@ -1,9 +1,16 @@
-"""Seconds per stage of one frame."""
+"""Seconds per stage of one frame.
+
+Host stages are timed on the host. Kernels run while the host goes on, and the frame
+waits for them once, at its read-back: a device stage's time is its kernels' execution
+time from OpenCL profiling events, and the wait at the end is charged only what is
+left after the kernels that ran during it (so stages are not counted twice)."""
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+
+import pyopencl as cl
 
 
 @dataclass
@@ -12,9 +19,27 @@ class StageClock:
 
     seconds: dict[str, float] = field(default_factory=dict)
     _start: float = field(default_factory=time.perf_counter)
+    _kernels: list[tuple[str, cl.Event]] = field(default_factory=list)
 
     def lap(self, stage: str) -> None:
-        """Charge the time since the last lap to `stage`."""
+        """Charge the host time since the last lap to `stage`."""
         now = time.perf_counter()
         self.seconds[stage] = self.seconds.get(stage, 0.0) + now - self._start
         self._start = now
+
+    def kernel(self, stage: str, event: cl.Event) -> None:
+        """Charge a kernel's execution time to `stage` once the frame has waited for it."""
+        self._kernels.append((stage, event))
+
+    def settle(self, waited: str) -> dict[str, float]:
+        """After the frame's final wait (lapped as `waited`): add each kernel's time to
+        its stage and take the others' out of the wait. Returns the seconds."""
+        ran_during_wait = 0.0
+        for stage, event in self._kernels:
+            seconds = 1e-9 * (event.profile.end - event.profile.start)
+            self.seconds[stage] = self.seconds.get(stage, 0.0) + seconds
+            if stage != waited:
+                ran_during_wait += seconds
+        self.seconds[waited] = max(self.seconds.get(waited, 0.0) - ran_during_wait, 0.0)
+        self._kernels.clear()
+        return self.seconds

@@ -86,8 +86,9 @@ class PixelRasterArgs(_RasterArgs):
 
 
 def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights: np.ndarray,
-               key: RasterKey, height: int, width: int, *, features: np.ndarray | None = None,
-               serial_tiles: bool | None = None) -> DeviceFragments:
+               key: RasterKey, height: int, width: int, clock: StageClock, *,
+               features: np.ndarray | None = None, serial_tiles: bool | None = None
+               ) -> DeviceFragments:
     """The visibility buffer of the binned triangles.
 
     `serial_tiles`: one work-item per tile walking each triangle's own pixels (the
@@ -118,13 +119,13 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             features=features if features is not None else np.zeros(8, np.int32),
             out_id=out_id, out_depth=out_depth, out_bary=out_bary)
         if serial_tiles:
-            ctx.launch(args, key.build_options(), (n_tiles,), (1,))
+            event = ctx.launch(args, key.build_options(), (n_tiles,), (1,))
         else:
             group = min(key.tile_size, 16)
             per_tile = (key.tile_size // group) ** 2
-            ctx.launch(args, key.build_options(), (group * per_tile * bins.nonempty.size, group),
-                       (group, group))
-    q.finish()
+            event = ctx.launch(args, key.build_options(),
+                               (group * per_tile * bins.nonempty.size, group), (group, group))
+        clock.kernel("raster", event)
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
                            depth=out_depth)
 
@@ -144,9 +145,9 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
     if host_binning:
         bins = bin_triangles(setup.bbox(ctx), geo, key, height, width)
     else:
-        bins = bin_on_device(ctx, setup, key, height, width)
+        bins = bin_on_device(ctx, setup, key, height, width, clock)
     clock.lap("bin")
-    frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width,
+    frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width, clock,
                        features=features, serial_tiles=serial_tiles)
     clock.lap("raster")
     return frags

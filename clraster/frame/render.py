@@ -117,10 +117,10 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
         ctx, vertex.clip, buffers.arrays.flat.faces, height * factor, width * factor, key.raster,
         clock, features=key.runtime_features(),
         faces_buffer=buffers.device("faces", lambda: buffers.arrays.flat.faces))
-    color = run_shade(ctx, scene.background, buffers, frags, key, vertex)
+    color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock)
     clock.lap("shade")
     image = run_resolve(ctx, color, frags, key, height, width)
     clock.lap("resolve+readback")
     return Frame(color=image.color, depth=image.depth, tri_id=image.tri_id, variant=key,
-                 timings=clock.seconds, builds=tuple(ctx.builds[builds_before:]),
-                 scene_cached=cached)
+                 timings=clock.settle("resolve+readback"),
+                 builds=tuple(ctx.builds[builds_before:]), scene_cached=cached)

@@ -9,6 +9,7 @@ import pyopencl as cl
 
 from ..context import Context, KernelArgs, kernel_args
 from .assemble import SceneBuffers
+from .clock import StageClock
 from .raster import DeviceFragments
 from .variant import VariantKey
 from .vertex import VertexOutput
@@ -69,7 +70,8 @@ class ShadePixelsVecArgs(ShadePixelsArgs):
 
 
 def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
-                   vertex: VertexOutput, lights: cl.Buffer) -> cl.Buffer | None:
+                   vertex: VertexOutput, lights: cl.Buffer, clock: StageClock
+                   ) -> cl.Buffer | None:
     """Flat shading lights each face at its centroid, on the side the eye sees (only
     that side can be visible); Gouraud lights each vertex on each lit side."""
     flat, dev = buffers.arrays.flat, buffers.device
@@ -81,12 +83,12 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
         n = len(flat.faces)
         out = ctx.buffer(4 * key.lit_floats * n)
         if n:
-            ctx.launch(LightPointsArgs(
+            clock.kernel("shade", ctx.launch(LightPointsArgs(
                 positions=dev("face_centroids", lambda: flat.face_centroids.astype(f32)),
                 normals=dev("face_normals", lambda: flat.face_normals.astype(f32)),
                 material_index=dev("face_mesh", lambda: flat.face_mesh), count=np.int32(n),
                 stride=np.int32(1), offset=np.int32(0), sign=f32(1.0), orient=np.int32(1),
-                out=out, **common), options, (n,))
+                out=out, **common), options, (n,)))
         return out
     if key.shading != "gouraud":
         return None
@@ -95,12 +97,12 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
     out = ctx.buffer(4 * key.lit_floats * (2 if both else 1) * n)
     for side, sign in ((1, 1.0), (2, -1.0)):
         if n and key.lit_sides & side:
-            ctx.launch(LightPointsArgs(
+            clock.kernel("shade", ctx.launch(LightPointsArgs(
                 positions=dev("positions_f32", lambda: flat.positions.astype(f32)),
                 normals=dev("normals_f32", lambda: flat.normals.astype(f32)),
                 material_index=dev("vertex_mesh", lambda: flat.vertex_mesh), count=np.int32(n),
                 stride=np.int32(2 if both else 1), offset=np.int32(side - 1 if both else 0),
-                sign=f32(sign), orient=np.int32(0), out=out, **common), options, (n,))
+                sign=f32(sign), orient=np.int32(0), out=out, **common), options, (n,)))
     return out
 
 
@@ -130,12 +132,14 @@ def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
 
 
 def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneBuffers,
-              frags: DeviceFragments, key: VariantKey, vertex: VertexOutput) -> cl.Buffer:
-    """Shade the visibility buffer; returns the colour buffer (float4 per sample)."""
+              frags: DeviceFragments, key: VariantKey, vertex: VertexOutput,
+              clock: StageClock) -> cl.Buffer:
+    """Shade the visibility buffer; returns the colour buffer (float4 per sample), its
+    kernels still running (their times charged to "shade" on `clock`)."""
     flat, dev = buffers.arrays.flat, buffers.device
     f32 = np.float32
     lights = ctx.upload(vertex.lights)
-    lit = _light_records(ctx, buffers, key, vertex, lights)
+    lit = _light_records(ctx, buffers, key, vertex, lights, clock)
     smooth = key.shading != "flat"
     n_pixels = frags.height * frags.width
     out = ctx.buffer(16 * n_pixels)
@@ -151,9 +155,9 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         features=key.runtime_features(), out=out)
     args.update(_texturing(ctx, buffers, key, vertex))
     if key.vector_width > 1:
-        ctx.launch(ShadePixelsVecArgs(**args), key.shade_options(),
-                   (-(-n_pixels // key.vector_width),))
+        event = ctx.launch(ShadePixelsVecArgs(**args), key.shade_options(),
+                           (-(-n_pixels // key.vector_width),))
     else:
-        ctx.launch(ShadePixelsArgs(**args), key.shade_options(), (n_pixels,))
-    ctx.queue.finish()
+        event = ctx.launch(ShadePixelsArgs(**args), key.shade_options(), (n_pixels,))
+    clock.kernel("shade", event)
     return out
