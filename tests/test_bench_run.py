@@ -100,6 +100,9 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
         assert r["ours_min_ms"] <= r["ours_ms"] <= r["ours_max_ms"]
         assert 0 < r["limit_ms"] < r["ours_ms"] and r["of_limit"] > 1
     assert saved["peer"]["bandwidth_gbs"] > 0.1
+    fixed = saved["fixed_cost"]
+    assert fixed["resolution"] == [480, 270] and fixed["min_ms"] <= fixed["median_ms"]
+    assert "## The fixed cost of a frame" in text
     if "unavailable" not in saved["peer"]:
         assert peer_rows[0]["ratio"] > 0
         assert peer_rows[0]["llvmpipe_min_ms"] <= peer_rows[0]["llvmpipe_ms"]

@@ -400,6 +400,7 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     bandwidth = copy_bandwidth(ctx)
     report["peer"]["bandwidth_gbs"] = bandwidth / 1e9
     report["peer"]["scenes"] = _peer_section(ctx, gl, settings, progress_bars, bandwidth)
+    report["fixed_cost"] = fixed_cost(ctx, runs=max(settings.peer_runs, 5) * 5)
     report["scaling"] = _scaling_section(ctx, gl, settings, out, progress_bars)
     report["stability"] = [dict(dataclasses.asdict(r), ok=r.ok) for r in stability.run_all(ctx)]
     report["programs_built"] = len({(b.kernel_file, b.options) for b in ctx.builds})
@@ -437,6 +438,27 @@ def frame_bytes(scene: Scene, resolution: tuple[int, int]) -> int:
     texels = sum(16 * m.material.texture.texel_count for m in scene.meshes
                  if m.material.texture is not None)
     return h * w * (16 + 4 + 4) + vertices * 24 + faces * 12 + texels
+
+
+def fixed_cost(ctx, runs: int, resolution: tuple[int, int] = (270, 480)) -> dict:
+    """What a frame costs whatever it draws (Python, launches, the wait, read-back): the
+    frame time of one sub-pixel triangle, median with min and max."""
+    from ..scene.meshes import MeshData
+    from ..scene.model import Mesh
+
+    tiny = MeshData(np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.01, 0.0]]),
+                    np.array([[0, 1, 2]]))
+    scene = Scene((Mesh(tiny),))
+    render(ctx, scene, resolution=resolution)
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        frame = render(ctx, scene, resolution=resolution)
+        times.append(time.perf_counter() - start)
+    return {"resolution": [resolution[1], resolution[0]],
+            "median_ms": 1e3 * statistics.median(times), "min_ms": 1e3 * min(times),
+            "max_ms": 1e3 * max(times), "runs": runs,
+            "stages_ms": {k: 1e3 * v for k, v in frame.timings.items()}}
 
 
 def _peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: float
@@ -743,6 +765,16 @@ def markdown(report: dict) -> str:
                          f"{_fmt(ratio / 2 if ratio else None)} | {_fmt(r['limit_ms'])} | "
                          f"{_fmt(r['of_limit'], 1)} | {top} ({share:.0%}) | {stages} |")
         lines.append("")
+    fixed = report.get("fixed_cost")
+    if fixed:
+        w, h = fixed["resolution"]
+        stages = ", ".join(f"{k} {v:.2f}" for k, v in fixed["stages_ms"].items())
+        lines += ["## The fixed cost of a frame", "",
+                  f"One sub-pixel triangle at {w}x{h}, {fixed['runs']} frames: "
+                  f"{_fmt(fixed['median_ms'])} ms ({_fmt(fixed['min_ms'])}-"
+                  f"{_fmt(fixed['max_ms'])}); what every frame pays whatever it draws "
+                  f"(Python, kernel launches, the one wait, read-back). Stages of the last "
+                  f"frame (ms): {stages}.", ""]
     if report.get("stability"):
         lines += ["## Stability", "",
                   "Stiff and extreme cases (`clraster/stability.py`): the float32 kernels "
