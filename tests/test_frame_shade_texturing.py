@@ -104,7 +104,7 @@ def test_texture_and_mapping_errors_in_scene_files(tmp_path, material, message):
         cr.load_scene(write(tmp_path, material))
 
 
-def test_scene_file_texture_and_mapping(tmp_path):
+def test_scene_file_texture_and_mapping(ctx, tmp_path):
     scene = cr.load_scene(write(tmp_path, 'texture = { pattern = "zone_plate", params = '
                                 '{ size = 64 }, wrap = ["clamp", "mirror"], mip_filter = '
                                 '"lanczos" }\nmapping = { surface = "box", ray = "normal", '
@@ -114,7 +114,6 @@ def test_scene_file_texture_and_mapping(tmp_path):
     assert material.texture.mip_filter == "lanczos"
     assert material.mapping.surface == "box" and not material.mapping.per_pixel
     assert material.filter == "aniso"
-    ctx = cr.Context()
     frame = cr.render(ctx, dataclasses.replace(scene, camera=cr.Camera(eye=(0, 0, 4))),
                       resolution=(16, 16))
     assert np.isfinite(frame.color).all()

@@ -114,10 +114,13 @@ def test_frame_reports_builds_once(ctx):
     assert again.builds == ()
 
 
-def test_a_second_process_does_not_rebuild(tmp_path):
-    """The on-disk kernel cache (PoCL's own, or pyopencl's) serves a second process."""
+def test_a_second_process_does_not_rebuild(ctx, tmp_path):
+    """The on-disk kernel cache (PoCL's own, or pyopencl's for drivers that do not
+    cache) serves a second process on the same device. Both caches are pointed at empty
+    folders: PoCL's by POCL_CACHE_DIR, pyopencl's through XDG_CACHE_HOME (platformdirs)."""
+    index = next(d.index for d in cr.list_devices() if f"{d.platform} / {d.name}" == ctx.name)
     env = {**os.environ, "POCL_CACHE_DIR": str(tmp_path / "pocl"),
-           "PYOPENCL_CACHE_DIR": str(tmp_path / "pyopencl")}
+           "XDG_CACHE_HOME": str(tmp_path / "xdg"), "CLRASTER_DEVICE": str(index)}
     script = ("import clraster as cr, sys\n"
               "sys.path.insert(0, 'tests')\n"
               "from helpers import sphere_scene\n"
@@ -125,6 +128,6 @@ def test_a_second_process_does_not_rebuild(tmp_path):
               "print(','.join(sorted(b.source for b in f.builds)))\n")
     runs = [subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
                            text=True, check=True).stdout.strip() for _ in range(2)]
-    # A driver whose cache clraster cannot see reports "driver" both times.
-    assert "compiled" in runs[0] or runs[0] == runs[1] == "driver,driver"
+    # A driver whose own cache clraster cannot see reports "driver" both times.
+    assert set(runs[0].split(",")) == {"compiled"} or runs[0] == runs[1] == "driver,driver"
     assert "compiled" not in runs[1], runs

@@ -47,3 +47,24 @@ def test_golden_image(ctx, scene_name, shading):
         pytest.fail(f"{outliers:.2%} of pixels differ from {golden_path.name} by more than "
                     f"2/255; see {FAILURES}")
     got_path.unlink()
+
+
+EXAMPLES = sorted(p.stem for p in (Path(__file__).parents[1] / "configs/scenes").glob("*.toml"))
+
+
+@pytest.mark.parametrize("scene_name", EXAMPLES)
+def test_every_device_draws_every_example_scene_alike(scene_name):
+    """Every OpenCL device present renders each example scene; each image matches the
+    first device's within the bound the reference tests use for float32 against float64
+    (5e-3: float32 lighting and texture arithmetic compiled by another compiler, and
+    another vector width); the triangle ids agree exactly, since coverage is decided
+    in integers. With one device the image is checked to be finite and not empty."""
+    scene = cr.load_scene(Path(__file__).parents[1] / "configs/scenes" / f"{scene_name}.toml")
+    frames = [cr.render(cr.Context(d.index), scene, resolution=(36, 64))
+              for d in cr.list_devices()]
+    first = frames[0]
+    assert np.isfinite(first.color).all() and (first.tri_id >= 0).any()
+    for other in frames[1:]:
+        same = other.tri_id == first.tri_id
+        assert same.all()  # the integer edge tests and depth planes agree exactly
+        assert np.abs(other.color[same] - first.color[same]).max() < 5e-3

@@ -13,7 +13,6 @@ import clraster as cr
 from clraster.modes import FILTERS, RAYS, SURFACES
 from clraster.scene.mapping import Mapping, map_points
 
-CTX = cr.Context()
 SETTINGS = settings(max_examples=40, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
 DOCUMENTED = (ValueError, TypeError, MemoryError)
@@ -29,9 +28,9 @@ finite = st.floats(-1e6, 1e6, allow_nan=False, width=32)
                        hnp.array_shapes(min_dims=1, max_dims=3, max_side=6)),
        res=st.tuples(st.integers(-2, 40), st.integers(-2, 40)),
        tile=st.sampled_from([2, 4, 8, 12, 16, 64, 128, 256]))
-def test_rasterize_any_input(pos, tris, res, tile):
+def test_rasterize_any_input(ctx, pos, tris, res, tile):
     try:
-        f = cr.rasterize(CTX, pos, tris, res, tile_size=tile)
+        f = cr.rasterize(ctx, pos, tris, res, tile_size=tile)
     except DOCUMENTED:
         return
     assert f.tri_id.shape == res and np.isfinite(f.bary).all()
@@ -41,10 +40,10 @@ def test_rasterize_any_input(pos, tris, res, tile):
 @SETTINGS
 @given(pos=hnp.arrays(np.float32, st.tuples(st.integers(3, 12), st.just(4)), elements=floats),
        seed=st.integers(0, 1000), cull=st.sampled_from(["none", "back", "front"]))
-def test_rasterize_any_values(pos, seed, cull):
+def test_rasterize_any_values(ctx, pos, seed, cull):
     tris = np.random.default_rng(seed).integers(0, len(pos), (6, 3))
     try:
-        f = cr.rasterize(CTX, pos, tris, (24, 24), cull=cull)
+        f = cr.rasterize(ctx, pos, tris, (24, 24), cull=cull)
     except DOCUMENTED:
         assert not np.isfinite(pos).all()  # the only refusal here: non-finite positions
         return
@@ -56,12 +55,12 @@ def test_rasterize_any_values(pos, seed, cull):
        d=hnp.arrays(np.float32, st.tuples(st.just(9), st.just(2)), elements=floats),
        filter=st.sampled_from(FILTERS), aniso=st.floats(-1, 80),
        wrap=st.sampled_from(["repeat", "clamp", "mirror"]), size=st.integers(1, 9))
-def test_sample_any_input(st_, d, filter, aniso, wrap, size):
+def test_sample_any_input(ctx, st_, d, filter, aniso, wrap, size):
     img = np.random.default_rng(size).random((size, size + 2, 3)).astype(np.float32)
     tex = cr.Texture(img, wrap=wrap)
     k = len(st_)
     try:
-        out = cr.sample(CTX, tex, st_, d[:k], d[:k][::-1].copy(), filter=filter,
+        out = cr.sample(ctx, tex, st_, d[:k], d[:k][::-1].copy(), filter=filter,
                         max_aniso=aniso)
     except DOCUMENTED:
         assert not 1 <= aniso <= 64
@@ -75,10 +74,10 @@ def test_sample_any_input(st_, d, filter, aniso, wrap, size):
        spp=st.integers(-1, 20), tile=st.sampled_from([3, 4, 8, 16, 32]),
        shading=st.sampled_from(["flat", "gouraud", "phong", "toon"]),
        interp=st.sampled_from(["perspective", "screen"]))
-def test_render_any_options(res, spp, tile, shading, interp):
+def test_render_any_options(ctx, res, spp, tile, shading, interp):
     scene = cr.load_scene("configs/scenes/mapped_shapes.toml")
     try:
-        frame = cr.render(CTX, scene, resolution=res, spp=spp, tile_size=tile,
+        frame = cr.render(ctx, scene, resolution=res, spp=spp, tile_size=tile,
                           shading=shading, interpolation=interp)
     except DOCUMENTED:
         return
