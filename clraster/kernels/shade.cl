@@ -341,24 +341,8 @@ inline int hmax(const intV v)
 
 #ifdef TEXTURED
 /* texture.h's wrapping and folding on every lane. */
-inline floatV reduce_coord_v(const floatV s, const int mode)
-{
-    if (mode == WRAP_REPEAT)
-        return s - floor(s);
-    if (mode == WRAP_MIRROR)
-        return s - 2.0f * floor(0.5f * s);
-    return clamp(s, -1.0f, 2.0f);
-}
-
-inline intV wrap_texel_v(const intV i, const intV n, const int mode)
-{
-    if (mode == WRAP_CLAMP)
-        return clamp(i, (intV)(0), n - 1);
-    if (mode == WRAP_REPEAT)
-        return select(select(i, i - n, i >= n), i + n, i < 0);
-    const intV p = select(select(i, i - 2 * n, i >= 2 * n), i + 2 * n, i < 0);
-    return select(2 * n - 1 - p, p, p < n);
-}
+DEFINE_REDUCE_COORD(reduce_coord_v, floatV)
+DEFINE_WRAP_TEXEL(wrap_texel_v, intV, select)
 
 /* The RGB of texel `index` (into the atlas) of every lane. */
 inline vec3V texel_v(__global const float *texels, const intV index)

@@ -19,27 +19,36 @@
 #endif
 
 /* Fold a coordinate (in [0, 1] units) into a range where texel indices cannot
- * overflow, without changing what it samples. */
-inline float reduce_coord(const float s, const int mode)
-{
-    if (mode == WRAP_REPEAT)
-        return s - floor(s);
-    if (mode == WRAP_MIRROR)
-        return s - 2.0f * floor(0.5f * s);
-    return clamp(s, -1.0f, 2.0f);
-}
+ * overflow, without changing what it samples. A macro defines it for a float type T,
+ * so the vector shading kernel's lanes fold exactly as one pixel does. */
+#define DEFINE_REDUCE_COORD(NAME, T) \
+    inline T NAME(const T s, const int mode) \
+    { \
+        if (mode == WRAP_REPEAT) \
+            return s - floor(s); \
+        if (mode == WRAP_MIRROR) \
+            return s - 2.0f * floor(0.5f * s); \
+        return clamp(s, -1.0f, 2.0f); \
+    }
 
 /* A texel index of a coordinate folded by reduce_coord (so i lies in [-n, 2n] for
- * repeat and in [-1, 2n] for mirror) brought into [0, n): no integer division. */
-inline int wrap_texel(const int i, const int n, const int mode)
-{
-    if (mode == WRAP_CLAMP)
-        return clamp(i, 0, n - 1);
-    if (mode == WRAP_REPEAT)
-        return i < 0 ? i + n : (i >= n ? i - n : i);
-    const int p = i < 0 ? i + 2 * n : (i >= 2 * n ? i - 2 * n : i);
-    return p < n ? p : 2 * n - 1 - p;
-}
+ * repeat and in [-1, 2n] for mirror) brought into [0, n): no integer division.
+ * SEL(a, b, c) picks b where c holds: the ternary for an int (measured faster than
+ * select() in the scalar sampler), select() for int vectors. */
+#define DEFINE_WRAP_TEXEL(NAME, T_I, SEL) \
+    inline T_I NAME(const T_I i, const T_I n, const int mode) \
+    { \
+        if (mode == WRAP_CLAMP) \
+            return clamp(i, (T_I)(0), n - 1); \
+        if (mode == WRAP_REPEAT) \
+            return SEL(SEL(i, i - n, i >= n), i + n, i < 0); \
+        const T_I p = SEL(SEL(i, i - 2 * n, i >= 2 * n), i + 2 * n, i < 0); \
+        return SEL(2 * n - 1 - p, p, p < n); \
+    }
+#define TERNARY(a, b, c) ((c) ? (b) : (a))
+
+DEFINE_REDUCE_COORD(reduce_coord, float)
+DEFINE_WRAP_TEXEL(wrap_texel, int, TERNARY)
 
 inline float4 fetch_texel(__global const float4 *texels, const int4 level, const int4 tex,
                           const int x, const int y)
