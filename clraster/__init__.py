@@ -1,5 +1,7 @@
 """clraster: an OpenCL tiled rasterizer with flat, Gouraud and Phong shading."""
 
+from importlib.metadata import PackageNotFoundError, version
+
 from .context import Context, list_devices
 from .frame.raster import Fragments, rasterize
 from .frame.render import Frame, render
@@ -12,6 +14,11 @@ from .scene.model import Camera, Light, Material, Mesh, Scene
 from .scene.normals import VertexNormals, vertex_normals
 from .scene.textures import Texture
 from .scene.toml import load_scene
+
+try:
+    __version__ = version("clraster")
+except PackageNotFoundError:  # run from a source tree that was never installed
+    __version__ = "unknown"
 
 __all__ = [
     "Camera", "Context", "Fragments", "Frame", "Light", "Mapping", "Material", "Mesh",

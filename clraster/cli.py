@@ -24,51 +24,60 @@ def _resolution(text: str) -> tuple[int, int]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 1920x1080, "
                                          f"got '{text}'") from None
-    try:
-        return validate.resolution((h, w))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    limit = validate.MAX_RESOLUTION
+    if not (1 <= w <= limit and 1 <= h <= limit):
+        raise argparse.ArgumentTypeError(f"width and height must be from 1 to {limit}, "
+                                         f"got {w}x{h} (WxH)")
+    return h, w
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="clraster", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    from . import __version__
 
-    r = sub.add_parser("render", help="render a TOML scene to an image")
+    parser = argparse.ArgumentParser(prog="clraster", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"clraster {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    defaults = argparse.ArgumentDefaultsHelpFormatter
+
+    r = sub.add_parser("render", help="render a TOML scene to an image",
+                       formatter_class=defaults)
     r.add_argument("scene", help="scene file (.toml)")
     r.add_argument("-o", "--output", required=True,
                    help=f"output image ({', '.join(FORMATS)})")
-    r.add_argument("--resolution", type=_resolution, default=(540, 960), metavar="WxH",
-                   help="image size, width x height (default 960x540)")
-    r.add_argument("--shading", choices=SHADINGS, default="phong")
-    r.add_argument("--interpolation", choices=INTERPOLATIONS, default="perspective")
-    r.add_argument("--specular-model", choices=SPECULAR_MODELS, default="phong")
-    r.add_argument("--cull", choices=CULL_MODES, default="none")
+    r.add_argument("--resolution", type=_resolution, default="960x540", metavar="WxH",
+                   help="image size, width x height")
+    r.add_argument("--shading", choices=SHADINGS, default="phong", help="shading method")
+    r.add_argument("--interpolation", choices=INTERPOLATIONS, default="perspective",
+                   help="how attributes are interpolated across a triangle")
+    r.add_argument("--specular-model", choices=SPECULAR_MODELS, default="phong",
+                   help="R.V (phong) or N.H (blinn)")
+    r.add_argument("--cull", choices=CULL_MODES, default="none", help="faces not drawn")
     r.add_argument("--filter", choices=FILTERS, default=None,
-                   help="texture filter for every textured material (default: each "
+                   help="texture filter for every textured material (None: each "
                         "material's own)")
     r.add_argument("--spp", type=int, default=1, help="samples per pixel, a square number")
-    r.add_argument("--tile-size", type=int, default=16, choices=validate.TILE_SIZES)
+    r.add_argument("--tile-size", type=int, default=16, choices=validate.TILE_SIZES,
+                   help="binning tile side in pixels")
     r.add_argument("--device", default=None,
-                   help="OpenCL device: index or name substring (default: CLRASTER_DEVICE "
-                        "or the first)")
+                   help="OpenCL device: index or name substring (None: CLRASTER_DEVICE, "
+                        "else the first)")
     r.add_argument("--repeat", type=int, default=1, metavar="N",
-                   help="after a warm-up frame, render N frames and report the median, "
-                        "min and max frame time (default 1: a single frame, no warm-up)")
+                   help="render a warm-up frame, then N frames, and report the median, "
+                        "min and max frame time; 1 renders a single frame, no warm-up")
     r.add_argument("--verbose", "-v", action="store_true",
                    help="print the kernel variant, builds and per-stage times")
 
     sub.add_parser("info", help="list OpenCL devices and the one chosen")
 
     b = sub.add_parser("bench", help="the benchmark report: error against time, llvmpipe, "
-                                     "scaling")
+                                     "scaling", formatter_class=defaults)
     b.add_argument("--quick", action="store_true",
                    help="a smoke test that finishes in under two minutes")
     b.add_argument("--config", default=str(Path(__file__).resolve().parents[1] / "configs"
                                            / "bench.toml"),
-                   help="benchmark config (default: configs/bench.toml)")
-    b.add_argument("--out", default="bench-out", help="folder for the report (default "
-                                                      "bench-out)")
+                   help="benchmark config")
+    b.add_argument("--out", default="bench-out", help="folder for the report (its files "
+                                                      "are overwritten)")
     b.add_argument("--no-progress", action="store_true", help="no progress bars")
     return parser
 
@@ -119,6 +128,9 @@ def _render(args: argparse.Namespace) -> int:
         raise ValueError(f"--output: '{args.output}' must end in one of {', '.join(FORMATS)}")
     repeat = validate.positive_int("--repeat", args.repeat)
     scene = load_scene(args.scene)
+    if not scene.meshes:
+        print(f"clraster: warning: {args.scene} has no meshes; the image is the background",
+              file=sys.stderr)
     ctx = Context(args.device)
 
     def one_frame():

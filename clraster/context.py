@@ -69,15 +69,18 @@ def list_devices() -> list[DeviceInfo]:
 
 def _pick_device(selector: str | int | None) -> cl.Device:
     devices = _all_devices()
+    name = "device"
     if selector is None:
         selector = os.environ.get("CLRASTER_DEVICE") or None
+        name = "CLRASTER_DEVICE (environment variable)"
     if selector is None:
         return devices[0]
     if isinstance(selector, int) or (isinstance(selector, str) and selector.isdigit()):
         index = int(selector)
         if not 0 <= index < len(devices):
-            raise ValueError(f"device: index {index} is out of range; "
-                             f"there are {len(devices)} devices (see `clraster info`)")
+            raise ValueError(f"{name}: index {index} is out of range; there are "
+                             f"{len(devices)} devices, 0 to {len(devices) - 1} "
+                             f"(see `clraster info`)")
         return devices[index]
     if not isinstance(selector, str):
         raise TypeError(f"device: expected None, an index or a name substring, "
@@ -87,7 +90,7 @@ def _pick_device(selector: str | int | None) -> cl.Device:
         if wanted in f"{d.platform.name} {d.name}".lower():
             return d
     names = ", ".join(f"'{d.platform.name.strip()} / {d.name.strip()}'" for d in devices)
-    raise ValueError(f"device: no OpenCL device matches '{selector}'; available: {names}")
+    raise ValueError(f"{name}: no OpenCL device matches '{selector}'; available: {names}")
 
 
 @dataclass(frozen=True)

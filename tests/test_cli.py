@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+import clraster as cr
 from clraster import io
 from clraster.cli import main
 
@@ -29,7 +30,7 @@ def test_render_png_and_exr(tmp_path, capsys):
 
 @pytest.mark.parametrize(("args", "message"), [
     (["--resolution", "64"], "expected WIDTHxHEIGHT"),
-    (["--resolution", "0x10"], "height and width must be from 1"),
+    (["--resolution", "0x10"], "width and height must be from 1 to 16384, got 0x10 (WxH)"),
     (["--shading", "toon"], "invalid choice: 'toon'"),
     (["--tile-size", "12"], "invalid choice: 12"),
     (["--spp", "2"], "spp: 2 is not a square number"),
@@ -86,3 +87,41 @@ def test_device_selection(monkeypatch):
         context.Context("nonexistent-gpu")
     with pytest.raises(ValueError, match="index 99 is out of range"):
         context.Context(99)
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.strip() == f"clraster {cr.__version__}"
+    assert cr.__version__ != "unknown"  # installed: the package's own metadata
+
+
+def test_resolution_errors_speak_width_x_height(tmp_path, capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["render", "configs/scenes/spot.toml", "-o", str(tmp_path / "x.png"),
+              "--resolution", "100000x50"])
+    assert done.value.code == 2
+    assert "got 100000x50 (WxH)" in capsys.readouterr().err
+
+
+def test_render_help_shows_the_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["render", "--help"])
+    out = capsys.readouterr().out
+    assert "(default: 960x540)" in out and "(default: phong)" in out
+
+
+def test_a_scene_without_meshes_renders_with_a_warning(tmp_path, capsys):
+    scene = tmp_path / "empty.toml"
+    scene.write_text("")
+    assert main(["render", str(scene), "-o", str(tmp_path / "e.png"),
+                 "--resolution", "8x8"]) == 0
+    assert "has no meshes" in capsys.readouterr().err
+
+
+def test_a_bad_device_variable_is_named(monkeypatch, capsys):
+    monkeypatch.setenv("CLRASTER_DEVICE", "99")
+    assert main(["info"]) == 2
+    assert "CLRASTER_DEVICE (environment variable): index 99 is out of range" in \
+        capsys.readouterr().err
