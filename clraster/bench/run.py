@@ -777,7 +777,7 @@ def markdown(report: dict) -> str:
                   f"frame (ms): {stages}.", ""]
     if report.get("stability"):
         lines += ["## Stability", "",
-                  "Stiff and extreme cases (`clraster/stability.py`): the float32 kernels "
+                  "Stiff and extreme cases (`clraster/bench/stability.py`): the float32 kernels "
                   "against the float64 reference, for tile sizes 8 to 64.", "",
                   "| case | measured | worst | 99th percentile | bound | finite | same for "
                   "every tile size | ok |", "|---|---|---:|---:|---:|---|---|---|"]

@@ -1,5 +1,5 @@
 /* Per-pixel texture-coordinate mapping with analytic screen-space derivatives.
- * The same mappings as clraster/mapping.py (its docstring defines them); this is
+ * The same mappings as clraster/scene/mapping.py (its docstring defines them); this is
  * the float32 per-pixel version, that one the float64 host version and oracle.
  *
  * A mapping is 7 float4 rows: (centre, radius), (third, height), (axis, 0),

@@ -1,4 +1,4 @@
-/* Mip-mapped texture sampling from an atlas buffer (textures.py TextureAtlas).
+/* Mip-mapped texture sampling from an atlas buffer (frame/assemble.py TextureAtlas).
  *
  * Texture coordinates as OpenImageIO: s along columns, t along rows, t = 0 at the
  * top row, texel centres at (i + 0.5) / size. `tex` is the texture's row of the atlas
@@ -137,7 +137,7 @@ inline float4 sample_texture(__global const float4 *texels, __global const int4 
     const float len_x = length(dx), len_y = length(dy);
     /* The isotropic filters' footprint: the RMS of the two axes. It equals OpenGL's
      * max(len_x, len_y) on round footprints and blurs a stretched one sqrt(2) less,
-     * which measures closer to the pixel's true average (tests/test_textures.py). */
+     * which measures closer to the pixel's true average (tests/test_frame_sample.py). */
     const float rho = sqrt(0.5f * (len_x * len_x + len_y * len_y));
 #if FILTER_USED(FILTER_NEAREST)
     if (filter == FILTER_NEAREST)
