@@ -11,7 +11,7 @@ from pathlib import Path
 from . import validate
 from .context import Context, list_devices
 from .frame.render import render
-from .io import FORMATS
+from .io import FORMATS, check_output
 from .modes import CULL_MODES, FILTERS, INTERPOLATIONS, SHADINGS, SPECULAR_MODELS
 from .scene.normals import find_t_junctions
 from .scene.toml import load_scene
@@ -85,13 +85,25 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
+        return _run(args)
+    except KeyboardInterrupt:
+        print("clraster: interrupted; nothing was written", file=sys.stderr)
+        return 130
+
+
+def _run(args: argparse.Namespace) -> int:
+    try:
         if args.command == "info":
             return _info()
         if args.command == "bench":
             return _bench(args)
         return _render(args)
-    except (ValueError, TypeError, FileNotFoundError, MemoryError) as exc:
+    except (ValueError, TypeError, FileNotFoundError, MemoryError, PermissionError,
+            IsADirectoryError) as exc:
         print(f"clraster: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the disk filled or vanished while the image was written
+        print(f"clraster: error: output: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # no OpenCL platform, kernel build failures
         print(f"clraster: {exc}", file=sys.stderr)
@@ -124,8 +136,7 @@ def _info() -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    if not any(args.output.lower().endswith(s) for s in FORMATS):
-        raise ValueError(f"--output: '{args.output}' must end in one of {', '.join(FORMATS)}")
+    check_output(args.output)  # before any work: a bad output fails at once
     repeat = validate.positive_int("--repeat", args.repeat)
     scene = load_scene(args.scene)
     if not scene.meshes:

@@ -17,11 +17,35 @@ import OpenImageIO as oiio
 FORMATS = (".exr", ".png")
 
 
-def _atomic_write(path: Path, write) -> None:
+def check_output(path: str | Path) -> Path:
+    """Refuse, before any work, an output path that cannot be written: a wrong
+    extension, a missing folder, a folder in its place, or a folder that does not let
+    a file be made in it (tried with a temporary file, removed at once)."""
     path = Path(path)
+    if path.suffix.lower() not in FORMATS:
+        raise ValueError(f"output: '{path.name}' must end in one of {', '.join(FORMATS)}")
     if not path.parent.is_dir():
         raise FileNotFoundError(f"output: directory does not exist: {path.parent}")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    if path.is_dir():
+        raise IsADirectoryError(f"output: {path} is a directory, not an image file")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", dir=path.parent)
+    except OSError as exc:
+        raise PermissionError(f"output: cannot write in {path.parent} "
+                              f"({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return path
+
+
+def _atomic_write(path: Path, write) -> None:
+    path = check_output(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix,
+                                   dir=path.parent)
+    except OSError as exc:
+        raise PermissionError(f"output: cannot write in {path.parent} "
+                              f"({exc.strerror or exc})") from None
     os.close(fd)
     try:
         write(tmp)
@@ -38,8 +62,7 @@ def write_image(path: str | Path, color: np.ndarray, depth: np.ndarray | None = 
     """color (H, W, 4) linear premultiplied float; depth (H, W) goes to EXR's Z channel."""
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix not in FORMATS:
-        raise ValueError(f"output: '{path.name}' must end in one of {', '.join(FORMATS)}")
+    check_output(path)
     color = np.ascontiguousarray(color, dtype=np.float32)
     if suffix == ".exr":
         channels = color if depth is None else np.concatenate(

@@ -125,3 +125,40 @@ def test_a_bad_device_variable_is_named(monkeypatch, capsys):
     assert main(["info"]) == 2
     assert "CLRASTER_DEVICE (environment variable): index 99 is out of range" in \
         capsys.readouterr().err
+
+
+def test_output_is_checked_before_any_work(tmp_path, capsys, monkeypatch):
+    """A folder in place of the file, a missing folder, a folder that refuses new files:
+    exit 2 with a message naming the output, and nothing is rendered."""
+    import clraster.cli as cli
+
+    def no_render(*args, **kwargs):
+        raise AssertionError("rendered before the output was checked")
+
+    monkeypatch.setattr(cli, "render", no_render)
+    (tmp_path / "folder.png").mkdir()
+    cases = [(tmp_path / "folder.png", "is a directory"),
+             (tmp_path / "absent" / "x.png", "directory does not exist")]
+    for out, message in cases:
+        assert main(["render", "configs/scenes/spot.toml", "-o", str(out)]) == 2
+        assert message in capsys.readouterr().err
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr("tempfile.mkstemp", refuse)
+    assert main(["render", "configs/scenes/spot.toml", "-o", str(tmp_path / "x.png")]) == 2
+    assert "cannot write in" in capsys.readouterr().err
+
+
+def test_ctrl_c_is_one_line_and_exit_130(tmp_path, capsys, monkeypatch):
+    import clraster.cli as cli
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "render", interrupted)
+    assert main(["render", "configs/scenes/spot.toml", "-o", str(tmp_path / "x.png")]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "clraster: interrupted; nothing was written"
+    assert not (tmp_path / "x.png").exists()
