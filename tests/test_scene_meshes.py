@@ -82,3 +82,18 @@ def test_malformed_mesh_files_fail_clearly(tmp_path, content):
     path.write_bytes(content)
     with pytest.raises(ValueError, match=r"bad.obj"):
         cr.load_mesh(path)
+
+
+def test_an_obj_in_latin_1_loads(tmp_path):
+    """A comment in another encoding than UTF-8 (trimesh decodes it with
+    charset-normalizer, a declared dependency)."""
+    path = tmp_path / "latin.obj"
+    path.write_bytes(b"# cr\xe9\xe9 par Blender\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    assert cr.load_mesh(path).faces.tolist() == [[0, 1, 2]]
+
+
+def test_a_nan_vertex_names_the_file(tmp_path):
+    path = tmp_path / "nan.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n")
+    with pytest.raises(ValueError, match=r"nan\.obj: vertices: all values must be finite"):
+        cr.load_mesh(path)

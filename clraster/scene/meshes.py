@@ -75,6 +75,19 @@ def load_mesh(path: str | Path) -> MeshData:
         loaded = trimesh.load(path, process=False)
     except Exception as exc:
         raise ValueError(f"{path}: cannot be read as a mesh ({exc})") from exc
+    try:
+        parts = _parts(loaded, path)
+    except (ValueError, TypeError) as exc:  # the mesh's own checks: name the file
+        message = str(exc)
+        raise type(exc)(message if message.startswith(str(path)) else f"{path}: {message}"
+                        ) from None
+    if not parts:
+        raise ValueError(f"{path}: holds no triangle mesh")
+    return parts[0] if len(parts) == 1 else concatenate(parts)
+
+
+def _parts(loaded: object, path: Path) -> list[MeshData]:
+    """The triangle meshes trimesh read, each in the file's frame."""
     if isinstance(loaded, trimesh.Scene):
         # Walk the scene graph rather than Scene.dump(), which drops file normals.
         parts = []
@@ -83,13 +96,10 @@ def load_mesh(path: str | Path) -> MeshData:
             geom = loaded.geometry[name]
             if isinstance(geom, trimesh.Trimesh):
                 parts.append(_from_trimesh(geom, path).transformed(matrix))
-    elif isinstance(loaded, trimesh.Trimesh):
-        parts = [_from_trimesh(loaded, path)]
-    else:
-        parts = []
-    if not parts:
-        raise ValueError(f"{path}: holds no triangle mesh")
-    return parts[0] if len(parts) == 1 else concatenate(parts)
+        return parts
+    if isinstance(loaded, trimesh.Trimesh):
+        return [_from_trimesh(loaded, path)]
+    return []
 
 
 def _from_trimesh(mesh: trimesh.Trimesh, path: Path) -> MeshData:
