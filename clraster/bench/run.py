@@ -305,10 +305,8 @@ def _save_images(folder: Path, name: str, color: np.ndarray, ref: np.ndarray | N
 def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
         progress_bars: bool = True) -> dict:
     """Run the benchmark and write report.md, report.json, charts and images to `out`."""
-    from tqdm import tqdm
-
     from ..context import Context
-    from .peer import LlvmpipeRenderer, PeerUnavailable, open_llvmpipe
+    from .peer import PeerUnavailable, open_llvmpipe
 
     settings = load_config(config, quick)
     _set_threads(settings.threads)
@@ -330,72 +328,10 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
         gl = None
         report["peer"]["unavailable"] = str(exc)
 
-    h, w = settings.resolution
     for sc in settings.scenes:
-        scene_path = (settings.config_dir / sc["file"]).resolve()
-        base = load_scene(scene_path)
-        variants = [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]
-        jobs = {}
-        for v in variants:
-            jobs[v.name] = (apply_variant(base, v), {"resolution": (h, w), **v.render})
-        jobs["default (ubershader)"] = (base, {"resolution": (h, w), "ubershader": True})
-        total = len(jobs) * (settings.runs + 1)
-        with tqdm(total=total, desc=f"{sc['name']}: variants", disable=not progress_bars,
-                  file=sys.stderr) as bar:
-            timed = _time_frames(ctx, jobs, settings.runs, bar)
-        rows = []
-        refs: dict[str, np.ndarray] = {}
-        with tqdm(total=len(variants), desc=f"{sc['name']}: errors", disable=not progress_bars,
-                  file=sys.stderr) as bar:
-            for v in variants:
-                key = json.dumps(v.content(), sort_keys=True)
-                if key not in refs:
-                    refs[key], _ = cached_reference(scene_path, base, v, (h, w),
-                                                    settings.reference_spp, cache_dir)
-                    _save_images(out / sc["name"], f"reference-{len(refs)}", refs[key], None)
-                t = timed[v.name]
-                color = t["frame"].color
-                row = {"variant": v.name, "group": v.group, "speed_only": v.speed_only,
-                       "median_ms": 1e3 * t["median_s"], "min_ms": 1e3 * t["min_s"],
-                       "max_ms": 1e3 * t["max_s"], "build_ms": 1e3 * t["build_s"],
-                       "builds": t["builds"],
-                       "stages_ms": {k: 1e3 * x for k, x in t["stage_median_s"].items()},
-                       "images": _save_images(out / sc["name"], v.name, color, refs[key])}
-                if not v.speed_only:
-                    row.update(rmse=metrics.rmse(color, refs[key]),
-                               psnr=metrics.psnr(color, refs[key]),
-                               flip=metrics.flip(color, refs[key]))
-                rows.append(row)
-                bar.update(1)
-        uber = timed["default (ubershader)"]
-        report["ubershader"].append({
-            "scene": sc["name"], "specialized_ms": rows[0]["median_ms"],
-            "ubershader_ms": 1e3 * uber["median_s"], "specialized_build_ms": rows[0]["build_ms"],
-            "ubershader_build_ms": 1e3 * uber["build_s"],
-            "speedup": 1e3 * uber["median_s"] / rows[0]["median_ms"],
-            "same_image": bool(np.abs(uber["frame"].color - timed["default"]["frame"].color
-                                      ).max() < 1e-5)})
-        entry = {"scene": sc["name"], "file": sc["file"], "rows": rows}
-        if gl is not None:
-            textured = [m.material for m in base.meshes if m.material.texture is not None]
-            peer_filter = textured[0].filter if textured else "trilinear"
-            renderer = LlvmpipeRenderer(gl, base, resolution=(h, w), shading="phong",
-                                        filter=peer_filter,
-                                        max_aniso=textured[0].max_aniso if textured else 16)
-            with tqdm(total=settings.runs + 1, desc=f"{sc['name']}: llvmpipe",
-                      disable=not progress_bars, file=sys.stderr) as bar:
-                p = _time_peer(renderer, settings.runs, bar)
-            renderer.release()
-            ref = refs[json.dumps(BASELINE.content())]
-            entry["llvmpipe"] = {"median_ms": 1e3 * p["median_s"], "min_ms": 1e3 * p["min_s"],
-                                 "max_ms": 1e3 * p["max_s"], "rmse": metrics.rmse(p["image"], ref),
-                                 "psnr": metrics.psnr(p["image"], ref),
-                                 "flip": metrics.flip(p["image"], ref),
-                                 "ratio": 1e3 * p["median_s"] / rows[0]["median_ms"],
-                                 "images": _save_images(out / sc["name"], "llvmpipe", p["image"],
-                                                        ref)}
-        entry["chart"] = _error_chart(out, sc["name"], rows, entry.get("llvmpipe"))
+        entry, uber = _scene_section(ctx, gl, settings, sc, out, cache_dir, progress_bars)
         report["scenes"].append(entry)
+        report["ubershader"].append(uber)
 
     bandwidth = copy_bandwidth(ctx)
     report["peer"]["bandwidth_gbs"] = bandwidth / 1e9
@@ -407,6 +343,96 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
     (out / "report.md").write_text(markdown(report))
     return report
+
+
+def _scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: Path,
+                   progress_bars: bool) -> tuple[dict, dict]:
+    """One scene's table: every variant timed (interleaved), its error against the
+    reference, the ubershader baseline, and llvmpipe on the scene's default."""
+    from tqdm import tqdm
+
+    h, w = settings.resolution
+    scene_path = (settings.config_dir / sc["file"]).resolve()
+    base = load_scene(scene_path)
+    variants = [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]
+    jobs = {v.name: (apply_variant(base, v), {"resolution": (h, w), **v.render})
+            for v in variants}
+    jobs["default (ubershader)"] = (base, {"resolution": (h, w), "ubershader": True})
+    with tqdm(total=len(jobs) * (settings.runs + 1), desc=f"{sc['name']}: variants",
+              disable=not progress_bars, file=sys.stderr) as bar:
+        timed = _time_frames(ctx, jobs, settings.runs, bar)
+    rows, refs = _variant_rows(settings, sc, scene_path, base, variants, timed, out, cache_dir,
+                               progress_bars)
+    uber = timed["default (ubershader)"]
+    uber_row = {
+        "scene": sc["name"], "specialized_ms": rows[0]["median_ms"],
+        "ubershader_ms": 1e3 * uber["median_s"], "specialized_build_ms": rows[0]["build_ms"],
+        "ubershader_build_ms": 1e3 * uber["build_s"],
+        "speedup": 1e3 * uber["median_s"] / rows[0]["median_ms"],
+        "same_image": bool(np.abs(uber["frame"].color - timed["default"]["frame"].color
+                                  ).max() < 1e-5)}
+    entry = {"scene": sc["name"], "file": sc["file"], "rows": rows}
+    if gl is not None:
+        entry["llvmpipe"] = _scene_llvmpipe(gl, base, settings, sc, refs[json.dumps(
+            BASELINE.content())], rows[0]["median_ms"], out, progress_bars)
+    entry["chart"] = _error_chart(out, sc["name"], rows, entry.get("llvmpipe"))
+    return entry, uber_row
+
+
+def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
+                  variants: list[Variant], timed: dict, out: Path, cache_dir: Path,
+                  progress_bars: bool) -> tuple[list[dict], dict[str, np.ndarray]]:
+    """Each variant's row (times, stages, images, errors) and the references by content."""
+    from tqdm import tqdm
+
+    h, w = settings.resolution
+    rows = []
+    refs: dict[str, np.ndarray] = {}
+    with tqdm(total=len(variants), desc=f"{sc['name']}: errors", disable=not progress_bars,
+              file=sys.stderr) as bar:
+        for v in variants:
+            key = json.dumps(v.content(), sort_keys=True)
+            if key not in refs:
+                refs[key], _ = cached_reference(scene_path, base, v, (h, w),
+                                                settings.reference_spp, cache_dir)
+                _save_images(out / sc["name"], f"reference-{len(refs)}", refs[key], None)
+            t = timed[v.name]
+            color = t["frame"].color
+            row = {"variant": v.name, "group": v.group, "speed_only": v.speed_only,
+                   "median_ms": 1e3 * t["median_s"], "min_ms": 1e3 * t["min_s"],
+                   "max_ms": 1e3 * t["max_s"], "build_ms": 1e3 * t["build_s"],
+                   "builds": t["builds"],
+                   "stages_ms": {k: 1e3 * x for k, x in t["stage_median_s"].items()},
+                   "images": _save_images(out / sc["name"], v.name, color, refs[key])}
+            if not v.speed_only:
+                row.update(rmse=metrics.rmse(color, refs[key]),
+                           psnr=metrics.psnr(color, refs[key]),
+                           flip=metrics.flip(color, refs[key]))
+            rows.append(row)
+            bar.update(1)
+    return rows, refs
+
+
+def _scene_llvmpipe(gl, base: Scene, settings: Settings, sc: dict, ref: np.ndarray,
+                    ours_ms: float, out: Path, progress_bars: bool) -> dict:
+    """llvmpipe on the scene's default: time, error, ratio to clraster's default."""
+    from tqdm import tqdm
+
+    from .peer import LlvmpipeRenderer
+
+    textured = [m.material for m in base.meshes if m.material.texture is not None]
+    renderer = LlvmpipeRenderer(gl, base, resolution=settings.resolution, shading="phong",
+                                filter=textured[0].filter if textured else "trilinear",
+                                max_aniso=textured[0].max_aniso if textured else 16)
+    with tqdm(total=settings.runs + 1, desc=f"{sc['name']}: llvmpipe",
+              disable=not progress_bars, file=sys.stderr) as bar:
+        p = _time_peer(renderer, settings.runs, bar)
+    renderer.release()
+    return {"median_ms": 1e3 * p["median_s"], "min_ms": 1e3 * p["min_s"],
+            "max_ms": 1e3 * p["max_s"], "rmse": metrics.rmse(p["image"], ref),
+            "psnr": metrics.psnr(p["image"], ref), "flip": metrics.flip(p["image"], ref),
+            "ratio": 1e3 * p["median_s"] / ours_ms,
+            "images": _save_images(out / sc["name"], "llvmpipe", p["image"], ref)}
 
 
 def copy_bandwidth(ctx, nbytes: int = 1 << 27, runs: int = 5) -> float:
@@ -663,7 +689,8 @@ def _fmt(x: float | None, digits: int = 2) -> str:
     return f"{x:.{digits}f}"
 
 
-def markdown(report: dict) -> str:
+def _md_header(report: dict) -> list[str]:
+    """The machine, the settings, the peer, how to read the report."""
     m = report["machine"]
     s = report["settings"]
     h, w = s["resolution"]
@@ -692,6 +719,12 @@ def markdown(report: dict) -> str:
               "is the scene's own settings plus the overrides its name says; `default` is the "
               "scene unchanged. `*` marks the Pareto front. Images of every variant, the "
               "reference and the differences (x4) are in each scene's folder.", ""]
+    return lines
+
+
+def _md_scenes(report: dict) -> list[str]:
+    """One table and chart per scene."""
+    lines: list[str] = []
     for entry in report["scenes"]:
         lines += [f"## {entry['scene']}", "", f"![error against time]({entry['chart']})", "",
                   "| variant | group | median ms | min-max ms | build ms | RMSE | PSNR dB | FLIP "
@@ -716,6 +749,12 @@ def markdown(report: dict) -> str:
                       f"PSNR {_fmt(p['psnr'], 1)} dB; llvmpipe / clraster default frame time: "
                       f"**{_fmt(p['ratio'])}** ([png]({p['images']['png']}))."]
         lines.append("")
+    return lines
+
+
+def _md_ubershader(report: dict) -> list[str]:
+    """Specialized kernels against the ubershader."""
+    lines: list[str] = []
     lines += ["## Specialized kernels against the ubershader", "",
               "The same default variant of each scene, built for what it needs against one "
               "program with every feature compiled in and chosen at run time; measured in the "
@@ -728,6 +767,13 @@ def markdown(report: dict) -> str:
                      f"| {_fmt(u['speedup'])} | {_fmt(u['specialized_build_ms'], 0)} | "
                      f"{_fmt(u['ubershader_build_ms'], 0)} | {u['same_image']} |")
     lines += ["", f"Distinct programs built in this run: {report['programs_built']}.", ""]
+    return lines
+
+
+def _md_peer(report: dict) -> list[str]:
+    """clraster and llvmpipe side by side."""
+    lines: list[str] = []
+    peer = report["peer"]
     rows = peer.get("scenes", [])
     if rows:
         bw = peer.get("bandwidth_gbs")
@@ -765,6 +811,12 @@ def markdown(report: dict) -> str:
                          f"{_fmt(ratio / 2 if ratio else None)} | {_fmt(r['limit_ms'])} | "
                          f"{_fmt(r['of_limit'], 1)} | {top} ({share:.0%}) | {stages} |")
         lines.append("")
+    return lines
+
+
+def _md_fixed_cost(report: dict) -> list[str]:
+    """The fixed cost of a frame."""
+    lines: list[str] = []
     fixed = report.get("fixed_cost")
     if fixed:
         w, h = fixed["resolution"]
@@ -775,6 +827,12 @@ def markdown(report: dict) -> str:
                   f"{_fmt(fixed['max_ms'])}); what every frame pays whatever it draws "
                   f"(Python, kernel launches, the one wait, read-back). Stages of the last "
                   f"frame (ms): {stages}.", ""]
+    return lines
+
+
+def _md_stability(report: dict) -> list[str]:
+    """The stiff and extreme cases."""
+    lines: list[str] = []
     if report.get("stability"):
         lines += ["## Stability", "",
                   "Stiff and extreme cases (`clraster/bench/stability.py`): the float32 kernels "
@@ -786,6 +844,12 @@ def markdown(report: dict) -> str:
                          f"| {r['bound']:.3g} | {r['finite']} | {r['tile_invariant']} | "
                          f"{r['ok']} |")
         lines.append("")
+    return lines
+
+
+def _md_scaling(report: dict) -> list[str]:
+    """Scaling with triangles, resolution and tile size."""
+    lines: list[str] = []
     sc = report["scaling"]
     if sc:
         lines += ["## Scaling", "", f"![scaling]({sc['chart']})", "",
@@ -804,4 +868,12 @@ def markdown(report: dict) -> str:
         for r in sc["tile_size"]:
             lines.append(f"| {r['tile_size']} | {_fmt(r['ours_ms'])} |")
         lines.append("")
+    return lines
+
+
+def markdown(report: dict) -> str:
+    lines = []
+    for section in (_md_header, _md_scenes, _md_ubershader, _md_peer, _md_fixed_cost,
+                     _md_stability, _md_scaling):
+        lines += section(report)
     return "\n".join(lines)
