@@ -104,7 +104,14 @@ class KernelArgs:
     kernel_name: ClassVar[str]
 
     def values(self) -> list:
-        return [getattr(self, f.name) for f in dataclasses.fields(self)]
+        names = _FIELD_NAMES.get(type(self))
+        if names is None:
+            names = _FIELD_NAMES[type(self)] = tuple(f.name for f in dataclasses.fields(self))
+        return [getattr(self, name) for name in names]
+
+
+# Each record class's field names, in order (dataclasses.fields is slow per launch).
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
 
 
 # Every argument record class, for the test that checks them against the kernels.
@@ -163,7 +170,7 @@ class Context:
         self.scene_cache: dict = {}
         self.builds: list[BuildRecord] = []
         self._placeholder: cl.Buffer | None = None
-        self._scratch: dict[str, cl.Buffer] = {}
+        self._scratch: dict[str, tuple[cl.Buffer, int]] = {}
         # Pixels a shading work-item takes at once: the device's preferred float vector
         # width on a CPU, whose OpenCL does not vectorize across work-items; 1 on GPUs.
         # Set it to 1 to shade one pixel per work-item (the scalar kernel).
@@ -229,11 +236,22 @@ class Context:
             self._placeholder = self.upload(np.zeros(4, np.float32))
         return self._placeholder
 
-    def upload(self, array: np.ndarray) -> cl.Buffer:
-        """A read-only device copy of `array`."""
+    def upload(self, array: np.ndarray, *, writable: bool = False) -> cl.Buffer:
+        """A device copy of `array` (read-only unless `writable`), made with the buffer:
+        no queue command to wait behind."""
         # A zero-size buffer is invalid in OpenCL; one spare element is harmless.
         data = np.ascontiguousarray(array if array.size else np.zeros(1, array.dtype))
-        return cl.Buffer(self.cl_context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+        access = cl.mem_flags.READ_WRITE if writable else cl.mem_flags.READ_ONLY
+        return cl.Buffer(self.cl_context, access | cl.mem_flags.COPY_HOST_PTR, hostbuf=data)
+
+    def lend(self, array: np.ndarray) -> cl.Buffer:
+        """`array` for kernels to read, without a copy on a CPU device (the device reads
+        host memory): the caller keeps it alive and unchanged until the queue has been
+        waited on. A copy elsewhere."""
+        if not self.device.type & cl.device_type.CPU or not array.size:
+            return self.upload(array)
+        data = np.ascontiguousarray(array)
+        return cl.Buffer(self.cl_context, cl.mem_flags.READ_ONLY | cl.mem_flags.USE_HOST_PTR,
                          hostbuf=data)
 
     def read(self, buffer: cl.Buffer, shape: tuple[int, ...], dtype) -> np.ndarray:
@@ -256,20 +274,10 @@ class Context:
         frame: for data that lives only within one frame (setup's triangles, the tile
         lists), so a frame does not allocate, and fault in, fresh memory each time.
         Never hand one to the caller: the next frame overwrites it."""
-        buf = self._scratch.get(name)
-        if buf is None or buf.size < nbytes:
-            buf = self._scratch[name] = self.buffer(nbytes)
-        return buf
-
-    def scratch_upload(self, name: str, array: np.ndarray) -> cl.Buffer:
-        """`array` copied into scratch buffer `name` (see scratch), without waiting: the
-        queue is in order, so kernels enqueued after it see the data. The caller keeps
-        `array` alive until the queue has been waited on."""
-        data = np.ascontiguousarray(array)
-        buf = self.scratch(name, data.nbytes)
-        if data.nbytes:
-            cl.enqueue_copy(self.queue, buf, data, is_blocking=False)
-        return buf
+        held = self._scratch.get(name)
+        if held is None or held[1] < nbytes:  # sizes kept here: Buffer.size asks the driver
+            held = self._scratch[name] = (self.buffer(nbytes), max(int(nbytes), 1))
+        return held[0]
 
     def buffer(self, nbytes: int) -> cl.Buffer:
         """An uninitialized read-write device buffer."""

@@ -88,8 +88,7 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
     tiles_x, tiles_y = key.tiles(width, height)
     counts = setup.tile_counts
     offsets = _offsets(counts)
-    cursor = ctx.scratch("bin.cursor", 4 * counts.size)
-    cl.enqueue_copy(ctx.queue, cursor, offsets[:-1], is_blocking=False)
+    cursor = ctx.upload(offsets[:-1], writable=True)
     tile_tris = ctx.scratch("bin.tile_tris", 4 * max(int(offsets[-1]), 1))
     if offsets[-1]:
         clock.kernel("bin", ctx.launch(BinScatterArgs(

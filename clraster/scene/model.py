@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -138,9 +139,18 @@ class Camera:
         look_at(self.eye, self.target, self.up)  # raises on a degenerate frame
 
     def view_proj(self, aspect: float) -> np.ndarray:
-        """World to clip space (4, 4) for an image of width / height = aspect."""
-        return (perspective(self.fov_y, aspect, self.near, self.far)
-                @ look_at(self.eye, self.target, self.up))
+        """World to clip space (4, 4) for an image of width / height = aspect (read-only:
+        the matrix of a camera is made once and shared by its frames)."""
+        return _view_proj(self.eye, self.target, self.up, float(self.fov_y),
+                          float(self.near), float(self.far), float(aspect))
+
+
+@functools.lru_cache(maxsize=64)
+def _view_proj(eye: tuple, target: tuple, up: tuple, fov_y: float, near: float, far: float,
+               aspect: float) -> np.ndarray:
+    matrix = perspective(fov_y, aspect, near, far) @ look_at(eye, target, up)
+    matrix.setflags(write=False)
+    return matrix
 
 
 @dataclass(frozen=True)
