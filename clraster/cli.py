@@ -16,6 +16,9 @@ from .modes import CULL_MODES, FILTERS, INTERPOLATIONS, SHADINGS, SPECULAR_MODEL
 from .scene.normals import find_t_junctions
 from .scene.toml import load_scene
 
+# Meshes from this many faces up are announced before --verbose scans them.
+LARGE_MESH_FACES = 100_000
+
 
 def _resolution(text: str) -> tuple[int, int]:
     """'WxH' -> (H, W)."""
@@ -173,10 +176,15 @@ def _render(args: argparse.Namespace) -> int:
                   f"in {build.seconds * 1000:.0f} ms ({build.source})")
         print(f"scene buffers reused from an earlier frame: {frame.scene_cached}")
         for mesh in scene.meshes:
+            faces = len(mesh.data.faces)
+            if faces >= LARGE_MESH_FACES:  # the scan takes seconds on a million faces
+                print(f"mesh '{mesh.name}': checking {faces} faces for T-junctions "
+                      "(--verbose only)...", flush=True)
             junctions = find_t_junctions(mesh.data.vertices, mesh.data.faces)
             if len(junctions):
                 print(f"mesh '{mesh.name}': {len(junctions)} T-junctions (vertices inside "
-                      "another face's edge: cracks; geometry.split_t_junctions mends them)")
+                      "another face's edge: cracks; "
+                      "clraster.scene.normals.split_t_junctions mends them)")
         stages = frames[0][0].timings.keys()
         label = "median per stage" if repeat > 1 else "per stage"
         print(f"{label}:")

@@ -162,3 +162,12 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.strip() == "clraster: interrupted; nothing was written"
     assert not (tmp_path / "x.png").exists()
+
+
+def test_verbose_announces_the_t_junction_scan_of_a_large_mesh(tmp_path, capsys, monkeypatch):
+    import clraster.cli as cli
+
+    monkeypatch.setattr(cli, "LARGE_MESH_FACES", 1)  # spot stands in for a large mesh
+    assert main(["render", "configs/scenes/spot.toml", "-o", str(tmp_path / "x.png"),
+                 "--resolution", "16x16", "-v"]) == 0
+    assert "faces for T-junctions (--verbose only)" in capsys.readouterr().out
