@@ -102,16 +102,10 @@ class KernelArgs:
 
     kernel_file: ClassVar[str]
     kernel_name: ClassVar[str]
+    field_names: ClassVar[tuple[str, ...]]  # in order, set once by kernel_args
 
     def values(self) -> list:
-        names = _FIELD_NAMES.get(type(self))
-        if names is None:
-            names = _FIELD_NAMES[type(self)] = tuple(f.name for f in dataclasses.fields(self))
-        return [getattr(self, name) for name in names]
-
-
-# Each record class's field names, in order (dataclasses.fields is slow per launch).
-_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+        return [getattr(self, name) for name in self.field_names]
 
 
 # Every argument record class, for the test that checks them against the kernels.
@@ -124,6 +118,7 @@ def kernel_args(kernel_file: str, kernel_name: str) -> Callable[[type], type[Ker
     def register(cls: type) -> type[KernelArgs]:
         record = dataclass(frozen=True, kw_only=True)(cls)
         record.kernel_file, record.kernel_name = kernel_file, kernel_name
+        record.field_names = tuple(f.name for f in dataclasses.fields(record))
         KERNEL_RECORDS.append(record)
         return record
     return register

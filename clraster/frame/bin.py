@@ -93,7 +93,7 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
     if offsets[-1]:
         clock.kernel("bin", ctx.launch(BinScatterArgs(
             tris=setup.tris, tile_span=setup.tile_span, count=np.int32(setup.count),
-            tile_shift=np.int32(key.tile_size.bit_length() - 1), tiles_x=np.int32(tiles_x),
+            tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
             width=np.int32(width), height=np.int32(height), tile_cursor=cursor,
             tile_tris=tile_tris), (), (setup.count,)))
     return TileBins(tile_size=key.tile_size, tiles_x=tiles_x, tiles_y=tiles_y,
@@ -112,7 +112,7 @@ def bin_triangles(bbox: np.ndarray, geometry: ScreenGeometry, key: RasterKey, he
     tile_size = key.tile_size
     tiles_x, tiles_y = key.tiles(width, height)
     n_tiles = tiles_x * tiles_y
-    shift = tile_size.bit_length() - 1
+    shift = key.tile_shift
     tx0, ty0 = bbox[:, 0] >> shift, bbox[:, 1] >> shift
     span_x = np.maximum((bbox[:, 2] >> shift) - tx0 + 1, 0)
     span_y = np.maximum((bbox[:, 3] >> shift) - ty0 + 1, 0)

@@ -52,9 +52,10 @@ class DeviceFragments:
 
     def read(self, ctx: Context) -> Fragments:
         h, w = self.height, self.width
-        return Fragments(tri_id=ctx.read(self.tri_id, (h, w), np.int32),
-                         bary=ctx.read(self.bary, (h, w, 2), np.float32),
-                         depth=ctx.read(self.depth, (h, w), np.float32))
+        tri_id, bary, depth = ctx.read_all([(self.tri_id, (h, w), np.int32),
+                                            (self.bary, (h, w, 2), np.float32),
+                                            (self.depth, (h, w), np.float32)])
+        return Fragments(tri_id=tri_id, bary=bary, depth=depth)
 
 
 @dataclass(frozen=True, kw_only=True)

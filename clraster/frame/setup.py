@@ -89,7 +89,7 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             n_input=np.int32(geo.n_input_faces), count=np.int32(n_faces),
             width=np.int32(width), height=np.int32(height),
             cull=np.int32(CULL_MODES.index(key.cull)),
-            tile_shift=np.int32(key.tile_size.bit_length() - 1), tiles_x=np.int32(tiles_x),
+            tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
             n_tiles=np.int32(counts.size), use_local=np.int32(use_local), out=tris,
             tile_span=tile_span, tile_counts=tile_counts,
             local_counts=cl.LocalMemory(counts.nbytes if use_local else 4))

@@ -37,6 +37,11 @@ class RasterKey:
     screen_weights: bool = False
     ubershader: bool = False
 
+    @property
+    def tile_shift(self) -> int:
+        """log2 of the tile size (a power of two)."""
+        return self.tile_size.bit_length() - 1
+
     def tiles(self, width: int, height: int) -> tuple[int, int]:
         """Tiles per row and per column of a width x height frame."""
         return -(-width // self.tile_size), -(-height // self.tile_size)
