@@ -14,9 +14,15 @@ MAX_RESOLUTION = 16384
 TILE_SIZES = (4, 8, 16, 32, 64, 128)
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
 def vector(name: str, value: object, n: int) -> tuple[float, ...]:
-    """`value` as a tuple of `n` finite floats."""
+    """`value` as a tuple of `n` finite floats within float32's range (the kernels')."""
     arr = float_array(name, value, (n,), dtype=np.float64)
+    if np.abs(arr).max(initial=0) > FLOAT32_MAX:
+        raise ValueError(f"{name}: values must stay within float32's range "
+                         f"(+-{FLOAT32_MAX:.2g}), got {tuple(arr.tolist())}")
     return tuple(float(v) for v in arr)
 
 
@@ -111,9 +117,11 @@ def tile_size(value: object) -> int:
     return int(value)
 
 
-def positive_int(name: str, value: object, *, maximum: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
+def positive_int(name: str, value: object, *, maximum: int | None = None,
+                 minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        wanted = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+        raise ValueError(f"{name}: expected {wanted}, got {value!r}")
     if maximum is not None and value > maximum:
         raise ValueError(f"{name}: {value} is above the maximum of {maximum}")
     return int(value)

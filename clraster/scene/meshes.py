@@ -134,6 +134,31 @@ def concatenate(parts: list[MeshData]) -> MeshData:
 # ---------------------------------------------------------------------------
 # Procedural meshes. Grids duplicate the seam vertices so UVs never wrap inside a face.
 
+MAX_SEGMENTS = 4096  # per grid direction: 33M triangles, about 1.5 GB of float64 arrays
+
+
+def _segments(name: str, value: object, minimum: int) -> int:
+    return validate.positive_int(name, value, minimum=minimum, maximum=MAX_SEGMENTS)
+
+
+# Lengths are multiplied in float64 normals and cross products: bounded far beyond any
+# scene so that those products stay finite.
+MAX_LENGTH = 1e18
+
+
+def _length(name: str, value: object) -> float:
+    length = validate.positive(name, value)
+    if length > MAX_LENGTH:
+        raise ValueError(f"{name}: {length:g} is above the maximum of {MAX_LENGTH:g}")
+    return length
+
+
+def _sizes(name: str, value: object, n: int) -> tuple[float, ...]:
+    sizes = validate.vector(name, value, n)
+    for i, v in enumerate(sizes):
+        _length(f"{name}[{i}]", v)
+    return sizes
+
 def _grid(surface: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
           nu: int, nv: int) -> MeshData:
     """A (nu x nv)-cell parametric grid; surface(u, v) -> (points, normals) on [0, 1]^2.
@@ -165,7 +190,10 @@ def _orient_to_normals(mesh: MeshData) -> MeshData:
 def plane(size: tuple[float, float] = (2.0, 2.0), segments: tuple[int, int] = (1, 1)
           ) -> MeshData:
     """A plane in y = 0 facing +y, centred at the origin; s along +x, t along +z."""
-    sx, sz = size
+    sx, sz = _sizes("size", size, 2)
+    if isinstance(segments, str) or len(segments) != 2:
+        raise ValueError(f"segments: expected (x segments, z segments), got {segments!r}")
+    segments = tuple(_segments(f"segments[{i}]", n, 1) for i, n in enumerate(segments))
 
     def surface(u, v):
         pts = np.column_stack([(u - 0.5) * sx, np.zeros_like(u), (v - 0.5) * sz])
@@ -175,6 +203,8 @@ def plane(size: tuple[float, float] = (2.0, 2.0), segments: tuple[int, int] = (1
 
 def uv_sphere(radius: float = 1.0, segments: int = 64, rings: int = 32) -> MeshData:
     """A latitude/longitude sphere; s is the longitude, t runs from the north pole (+y)."""
+    radius = _length("radius", radius)
+    segments, rings = _segments("segments", segments, 3), _segments("rings", rings, 2)
     def surface(u, v):
         phi, theta = 2 * np.pi * u, np.pi * v
         n = np.column_stack([np.sin(theta) * np.sin(phi), np.cos(theta),
@@ -186,6 +216,10 @@ def uv_sphere(radius: float = 1.0, segments: int = 64, rings: int = 32) -> MeshD
 def cylinder(radius: float = 1.0, height: float = 2.0, segments: int = 64,
              caps: bool = True) -> MeshData:
     """A cylinder around the y axis centred at the origin; s is the angle, t runs down."""
+    radius, height = _length("radius", radius), _length("height", height)
+    segments = _segments("segments", segments, 3)
+    if not isinstance(caps, bool):
+        raise TypeError(f"caps: expected true or false, got {caps!r}")
     def surface(u, v):
         phi = 2 * np.pi * u
         n = np.column_stack([np.sin(phi), np.zeros_like(u), np.cos(phi)])
@@ -211,6 +245,9 @@ def cylinder(radius: float = 1.0, height: float = 2.0, segments: int = 64,
 def torus(major_radius: float = 1.0, minor_radius: float = 0.3, segments: int = 64,
           rings: int = 32) -> MeshData:
     """A torus around the y axis; s goes around the axis, t around the tube."""
+    major_radius = _length("major_radius", major_radius)
+    minor_radius = _length("minor_radius", minor_radius)
+    segments, rings = _segments("segments", segments, 3), _segments("rings", rings, 3)
     def surface(u, v):
         phi, theta = 2 * np.pi * u, 2 * np.pi * v
         n = np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta),
@@ -222,7 +259,7 @@ def torus(major_radius: float = 1.0, minor_radius: float = 0.3, segments: int = 
 
 def box(size: tuple[float, float, float] = (2.0, 2.0, 2.0)) -> MeshData:
     """An axis-aligned box centred at the origin, four vertices per face (sharp edges)."""
-    half = np.asarray(size, dtype=np.float64) / 2
+    half = np.asarray(_sizes("size", size, 3)) / 2
     parts = []
     for axis in range(3):
         for sign in (1.0, -1.0):
@@ -242,7 +279,8 @@ def box(size: tuple[float, float, float] = (2.0, 2.0, 2.0)) -> MeshData:
 
 def icosphere(subdivisions: int = 3, radius: float = 1.0) -> MeshData:
     """A subdivided icosahedron (trimesh): 20 * 4**subdivisions faces, no UVs."""
-    validate.positive_int("subdivisions", subdivisions + 1, maximum=11)
+    validate.positive_int("subdivisions", subdivisions, minimum=0, maximum=10)
+    radius = _length("radius", radius)
     mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
     vertices = np.asarray(mesh.vertices)
     return MeshData(vertices, mesh.faces, vertices / radius, None)

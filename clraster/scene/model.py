@@ -11,7 +11,7 @@ from .. import validate
 from ..modes import FILTERS
 from .mapping import Mapping
 from .meshes import MeshData
-from .normals import WEIGHTINGS, VertexNormals, unit_vectors, vertex_normals
+from .normals import WEIGHTINGS, VertexNormals, check_crease_angle, unit_vectors, vertex_normals
 from .textures import Texture
 
 
@@ -90,11 +90,14 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     """World-to-view matrix (4, 4): the eye at the origin looking down -z, y up."""
     eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
     forward = target - eye
-    if np.linalg.norm(forward) == 0:
+    length, up_length = np.linalg.norm(forward), np.linalg.norm(up)
+    if length == 0:
         raise ValueError("camera: eye and target must differ")
-    f = forward / np.linalg.norm(forward)
-    s = np.cross(f, up)
-    if np.linalg.norm(s) < 1e-12 * np.linalg.norm(up):
+    if up_length == 0:
+        raise ValueError("camera.up: must not be the zero vector")
+    f = forward / length
+    s = np.cross(f, up / up_length)
+    if np.linalg.norm(s) < 1e-12:
         raise ValueError("camera: up must not be parallel to the viewing direction")
     s /= np.linalg.norm(s)
     u = np.cross(s, f)
@@ -167,10 +170,20 @@ class Mesh:
 
     def __post_init__(self) -> None:
         validate.choice("normal_weighting", self.normal_weighting, WEIGHTINGS)
+        object.__setattr__(self, "crease_angle", check_crease_angle(self.crease_angle))
+        if not isinstance(self.name, str):
+            raise TypeError(f"mesh.name: expected a string, got {self.name!r}")
+        if not isinstance(self.data, MeshData):
+            raise TypeError(f"mesh.data: expected a clraster MeshData, "
+                            f"got {type(self.data).__name__}")
         matrix = validate.float_array("mesh.transform", self.transform, (4, 4), dtype=np.float64)
-        if not np.allclose(matrix[3], [0, 0, 0, 1]) or abs(np.linalg.det(matrix[:3, :3])) < 1e-300:
+        sign, log_det = np.linalg.slogdet(matrix[:3, :3])  # no overflow for huge scales
+        if not np.allclose(matrix[3], [0, 0, 0, 1]) or sign == 0 or log_det < -690:
             raise ValueError("mesh.transform: must be an invertible affine matrix "
                              "(last row 0, 0, 0, 1)")
+        if np.abs(matrix).max() > validate.FLOAT32_MAX:
+            raise ValueError(f"mesh.transform: entries must stay within float32's range "
+                             f"(+-{validate.FLOAT32_MAX:.2g}), got {np.abs(matrix).max():.3g}")
         object.__setattr__(self, "transform", matrix)
         material = self.material
         if material.texture is not None and material.mapping is None and self.data.uv is None:

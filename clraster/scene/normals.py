@@ -41,6 +41,13 @@ def unit_vectors(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.where(ok, v / np.where(ok, length, 1.0), 0.0), ok[..., 0]
 
 
+def check_crease_angle(value: object) -> float | None:
+    """None, or an angle from 0 to 180 degrees."""
+    if value is not None and not 0 <= validate.finite("crease_angle", value) <= 180:
+        raise ValueError(f"crease_angle: {value!r} must be from 0 to 180 degrees")
+    return None if value is None else float(value)
+
+
 def vertex_normals(vertices: object, faces: object, weighting: str = "mean",
                    crease_angle: float | None = None) -> VertexNormals:
     """Vertex normals averaged from the adjacent faces.
@@ -56,8 +63,7 @@ def vertex_normals(vertices: object, faces: object, weighting: str = "mean",
     vertices = validate.float_array("vertices", vertices, (None, 3), dtype=np.float64)
     faces = validate.index_array("faces", faces, (None, 3), vertices.shape[0])
     validate.choice("weighting", weighting, WEIGHTINGS)
-    if crease_angle is not None and not (0 <= float(crease_angle) <= 180):
-        raise ValueError(f"crease_angle: {crease_angle!r} must be from 0 to 180 degrees")
+    crease_angle = check_crease_angle(crease_angle)
     n_vert = vertices.shape[0]
     fn = face_normals(vertices, faces)
     unit_fn, face_ok = unit_vectors(fn)

@@ -122,6 +122,9 @@ def check_pyramid_memory(width: int, height: int, channels: int, name: str = "im
                           f"{physical / 2**30:.1f} GiB")
 
 
+Wrap = str | tuple[str, str]  # one mode for both axes, or (s mode, t mode)
+
+
 def _wrap_pair(wrap: object) -> tuple[str, str]:
     pair = (wrap, wrap) if isinstance(wrap, str) else tuple(wrap)
     if len(pair) != 2:
@@ -147,7 +150,7 @@ class Texture:
     mip_filter: str
     source: str = ""
 
-    def __init__(self, image: object, *, wrap: object = "repeat", mip_filter: str = "box",
+    def __init__(self, image: object, *, wrap: Wrap = "repeat", mip_filter: str = "box",
                  colorspace: str = "linear", levels: tuple[np.ndarray, ...] | None = None,
                  source: str = "") -> None:
         wrap_pair = _wrap_pair(wrap)
@@ -190,7 +193,7 @@ class Texture:
         return sum(lv.shape[0] * lv.shape[1] for lv in self.levels)
 
     @classmethod
-    def from_file(cls, path: str | Path, *, wrap: object = "repeat", mip_filter: str = "box",
+    def from_file(cls, path: str | Path, *, wrap: Wrap = "repeat", mip_filter: str = "box",
                   colorspace: str | None = None) -> Texture:
         """An image file through OpenImageIO (PNG, JPEG, EXR, TIFF, ...).
 
@@ -243,22 +246,29 @@ def _as_linear_image(image: object, colorspace: str) -> np.ndarray:
     return srgb_to_linear(arr) if colorspace == "srgb" else arr
 
 
-def checkerboard(size: int = 512, cells: int = 16, colors: tuple = ((0.9, 0.9, 0.9),
-                 (0.05, 0.05, 0.05))) -> np.ndarray:
+Color = tuple[float, float, float]
+
+
+def checkerboard(size: int = 512, cells: int = 16,
+                 colors: tuple[Color, Color] = ((0.9, 0.9, 0.9), (0.05, 0.05, 0.05))
+                 ) -> np.ndarray:
     """(size, size, 3) linear checkerboard of cells x cells squares."""
     size = validate.positive_int("size", size, maximum=16384)
     cells = validate.positive_int("cells", cells, maximum=size)
+    if len(colors) != 2:
+        raise ValueError(f"colors: expected two colours, got {len(colors)}")
+    light, dark = (np.asarray(validate.vector(f"colors[{i}]", c, 3), np.float32)
+                   for i, c in enumerate(colors))
     i = (np.arange(size) * cells // size) % 2
     board = (i[:, None] ^ i[None, :]).astype(bool)
-    return np.where(board[..., None], np.asarray(colors[1], np.float32),
-                    np.asarray(colors[0], np.float32)).astype(np.float32)
+    return np.where(board[..., None], dark, light).astype(np.float32)
 
 
 def zone_plate(size: int = 512, frequency: float | None = None) -> np.ndarray:
     """(size, size, 3) zone plate cos(k r^2): frequency rising to `frequency` cycles per
     texel at the corners (default 0.5, the Nyquist limit): every aliasing shows."""
     size = validate.positive_int("size", size, maximum=16384)
-    top = 0.5 if frequency is None else float(frequency)
+    top = 0.5 if frequency is None else validate.positive("frequency", frequency)
     c = (np.arange(size) + 0.5 - size / 2)
     r2 = c[:, None] ** 2 + c[None, :] ** 2
     # phase k r^2 has frequency k r / pi cycles per texel; reach `top` at r = size / sqrt(2)
