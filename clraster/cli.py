@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 from . import validate
 from .context import Context, list_devices
@@ -16,6 +20,7 @@ from .modes import CULL_MODES, FILTERS, INTERPOLATIONS, SHADINGS, SPECULAR_MODEL
 from .scene.normals import find_t_junctions
 from .scene.toml import load_scene
 
+T = TypeVar("T")
 # Meshes from this many faces up are announced before --verbose scans them.
 LARGE_MESH_FACES = 100_000
 
@@ -91,6 +96,12 @@ def main(argv: list[str] | None = None) -> int:
         return _run(args)
     except KeyboardInterrupt:
         print("clraster: interrupted; nothing was written", file=sys.stderr)
+        if any(t.name == RENDER_THREAD and t.is_alive() for t in threading.enumerate()):
+            # A kernel is still running and cannot be stopped; leaving through the
+            # interpreter's shutdown would wait for it (seconds on a large frame).
+            sys.stderr.flush()
+            sys.stdout.flush()
+            os._exit(130)
         return 130
 
 
@@ -131,6 +142,30 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+RENDER_THREAD = "clraster-render"
+
+
+def _in_worker(work: Callable[[], T]) -> T:
+    """`work()` on a helper thread while the main thread waits in short slices: a
+    blocking OpenCL wait does not return to Python until its kernel ends, so Ctrl-C
+    would otherwise be seen only then."""
+    outcome: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            outcome["value"] = work()
+        except BaseException as exc:  # re-raised on the main thread below
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=target, name=RENDER_THREAD, daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.05)
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["value"]
+
+
 def _info() -> int:
     for dev in list_devices():
         print(dev.describe())
@@ -155,8 +190,8 @@ def _render(args: argparse.Namespace) -> int:
                        specular_model=args.specular_model, filter=args.filter)
         return frame, time.perf_counter() - start
 
-    frame, first = one_frame()
-    frames = [one_frame() for _ in range(repeat)] if repeat > 1 else [(frame, first)]
+    frame, first = _in_worker(one_frame)
+    frames = [_in_worker(one_frame) for _ in range(repeat)] if repeat > 1 else [(frame, first)]
     frame = frames[-1][0]
     frame.write(args.output)
     h, w = args.resolution

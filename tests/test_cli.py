@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -162,6 +164,28 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.strip() == "clraster: interrupted; nothing was written"
     assert not (tmp_path / "x.png").exists()
+
+
+def test_ctrl_c_during_a_long_kernel_exits_promptly(tmp_path):
+    # A 4096x4096 frame at 16 spp keeps one kernel busy for seconds on this machine, so
+    # the signal lands inside a kernel; without the render thread the process would
+    # exit only once that kernel (and PoCL's shutdown) finished.
+    out = tmp_path / "big.png"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "clraster", "render", "configs/scenes/spot_textured.toml",
+         "--resolution", "4096x4096", "--spp", "16", "--repeat", "50", "-o", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6)  # start-up, scene load and kernel builds (cached on disk) are behind it
+    assert process.poll() is None, process.communicate()
+    process.send_signal(signal.SIGINT)
+    start = time.monotonic()
+    _, err = process.communicate(timeout=60)
+    waited = time.monotonic() - start
+    assert process.returncode == 130
+    assert err.strip() == "clraster: interrupted; nothing was written"
+    # The main thread polls every 50 ms; 2 s leaves room for a loaded machine.
+    assert waited < 2.0, waited
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_verbose_announces_the_t_junction_scan_of_a_large_mesh(tmp_path, capsys, monkeypatch):

@@ -124,6 +124,22 @@ def test_missing_and_corrupt_texture_files(tmp_path):
         Texture.from_file(bad)
 
 
+def test_truncated_png_is_one_message_and_nothing_on_stderr(tmp_path, capfd):
+    whole = tmp_path / "whole.png"
+    rng = np.random.default_rng(0)  # noise: the compressed pixel data is most of the file
+    oiio.ImageBuf(rng.integers(0, 255, (64, 64, 3), dtype=np.uint8)).write(str(whole))
+    data = whole.read_bytes()
+    cut = tmp_path / "cut.png"
+    cut.write_bytes(data[:len(data) // 2])
+    capfd.readouterr()
+    with pytest.raises(ValueError, match=r"cut.png: cannot read mip level 0 \(.*end of file") \
+            as error:
+        Texture.from_file(cut)
+    assert "\n" not in str(error.value)
+    assert capfd.readouterr().err == ""  # libpng's own line went into the message
+    assert Texture.from_file(whole).levels[0].shape == (64, 64, 3)
+
+
 def test_texture_larger_than_memory_is_refused_before_allocating():
     huge = np.broadcast_to(np.float32(0.5), (2**20, 2**20, 4))  # a view: no memory yet
     with pytest.raises(MemoryError, match=r"needs about .* GiB for its pyramid"):

@@ -13,7 +13,12 @@ mode deciding what lies beyond the border:
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
+import tempfile
+import warnings
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -204,29 +209,65 @@ class Texture:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"texture file not found: {path}")
-        inp = oiio.ImageInput.open(str(path))
-        if inp is None:
-            raise ValueError(f"{path}: cannot be read as an image ({oiio.geterror()})")
-        try:
-            spec = inp.spec()
-            if spec.nchannels > 4:
-                raise ValueError(f"{path}: has {spec.nchannels} channels; at most 4 allowed")
-            check_pyramid_memory(spec.width, spec.height, spec.nchannels, str(path))
-            integer = spec.format.basetype in (oiio.UINT8, oiio.UINT16, oiio.INT8, oiio.INT16)
-            space = colorspace or ("srgb" if integer else "linear")
-            levels = []
-            while inp.seek_subimage(0, len(levels)):
-                pixels = inp.read_image(0, len(levels), 0, spec.nchannels, oiio.FLOAT)
-                if pixels is None:
-                    raise ValueError(f"{path}: cannot read mip level {len(levels)} "
-                                     f"({inp.geterror()})")
-                levels.append(np.asarray(pixels, np.float32).reshape(
-                    inp.spec().height, inp.spec().width, spec.nchannels))
-        finally:
-            inp.close()
+        with _library_output() as printed:
+            inp = oiio.ImageInput.open(str(path))
+            if inp is None:
+                raise ValueError(f"{path}: cannot be read as an image "
+                                 f"({_one_line(oiio.geterror(), *printed())})")
+            try:
+                levels, space = _read_levels(inp, path, colorspace, printed)
+            finally:
+                inp.close()
+            warning = _one_line(*printed())
+        if warning:  # the image was read: what libpng said is only a warning
+            warnings.warn(f"{path}: {warning}", stacklevel=2)
         stored = tuple(levels) if len(levels) > 1 else None
         return cls(levels[0], wrap=wrap, mip_filter=mip_filter, colorspace=space,
                    levels=stored, source=str(path))
+
+
+def _read_levels(inp: oiio.ImageInput, path: Path, colorspace: str | None,
+                 printed: Callable[[], list[str]]) -> tuple[list[np.ndarray], str]:
+    """Every stored mip level of an open image, as float32, and its colour space."""
+    spec = inp.spec()
+    if spec.nchannels > 4:
+        raise ValueError(f"{path}: has {spec.nchannels} channels; at most 4 allowed")
+    check_pyramid_memory(spec.width, spec.height, spec.nchannels, str(path))
+    integer = spec.format.basetype in (oiio.UINT8, oiio.UINT16, oiio.INT8, oiio.INT16)
+    levels: list[np.ndarray] = []
+    while inp.seek_subimage(0, len(levels)):
+        pixels = inp.read_image(0, len(levels), 0, spec.nchannels, oiio.FLOAT)
+        if pixels is None:
+            raise ValueError(f"{path}: cannot read mip level {len(levels)} "
+                             f"({_one_line(inp.geterror(), *printed())})")
+        levels.append(np.asarray(pixels, np.float32).reshape(
+            inp.spec().height, inp.spec().width, spec.nchannels))
+    return levels, colorspace or ("srgb" if integer else "linear")
+
+
+@contextlib.contextmanager
+def _library_output() -> Iterator[Callable[[], list[str]]]:
+    """What C libraries (libpng) print to stderr meanwhile, caught so that it reaches the
+    user once, inside clraster's own message, and not as a stray line before it. Yields
+    a function that returns the lines printed so far."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        def printed() -> list[str]:
+            sink.seek(0)
+            return sink.read().decode(errors="replace").splitlines()
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield printed
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def _one_line(*texts: str) -> str:
+    """Library messages as one line: each distinct line once, in order."""
+    lines = [line.strip() for text in texts for line in text.splitlines()]
+    return "; ".join(dict.fromkeys(line for line in lines if line))
 
 
 def _as_linear_image(image: object, colorspace: str) -> np.ndarray:
