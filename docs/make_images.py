@@ -5,32 +5,66 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+import OpenImageIO as oiio
 
 import clraster as cr
-from clraster import io, reference
+from clraster import reference
 from clraster.modes import FILTERS, RAYS, SURFACES
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # after the headless back-end is chosen
 
 OUT = Path(__file__).parent / "images"
 
 
+def save_grid(name: str, panels: list[list[np.ndarray]], row_names: list[str],
+              titles: list[list[str]]) -> None:
+    """Panels (linear premultiplied RGBA) on white, one image pixel per panel pixel, with
+    the row names on the left and each panel's title above it (blank titles take no
+    room), so the picture names its own rows and columns."""
+    h, w = panels[0][0].shape[:2]
+    left = 1.1 if any(row_names) else 0.05  # inches for the row names
+    title = 0.3  # inches above each row that has titles
+    tops = np.cumsum([0.0] + [title if any(t) else 0.05 for t in titles]) \
+        + np.arange(len(panels) + 1) * h / 100
+    margin = 0.05  # inches right and below, so the last frame lines are not cut
+    fig = plt.figure(figsize=(left + len(panels[0]) * w / 100 + margin, tops[-1] + margin),
+                     dpi=100)
+    for r, row in enumerate(panels):
+        for c, panel in enumerate(row):
+            ax = fig.add_axes((
+                (left + c * w / 100) / fig.get_figwidth(),
+                1 - tops[r + 1] / fig.get_figheight(),
+                w / 100 / fig.get_figwidth(), h / 100 / fig.get_figheight()))
+            ax.imshow(as_srgb(panel), interpolation="nearest")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(titles[r][c], fontsize=9)
+            if c == 0:
+                ax.set_ylabel(row_names[r], fontsize=9)
+    fig.savefig(OUT / name, dpi=100)
+    plt.close(fig)
+
+
+def as_srgb(image: np.ndarray) -> np.ndarray:
+    """Premultiplied linear RGBA over white, as 8-bit sRGB (OpenImageIO's conversion)."""
+    rgb = image[..., :3] + (1.0 - image[..., 3:4])
+    srgb = oiio.ImageBufAlgo.colorconvert(oiio.ImageBuf(np.ascontiguousarray(rgb)),
+                                          "linear", "sRGB")
+    return np.clip(srgb.get_pixels(oiio.FLOAT), 0, 1)
+
+
 def shading_grid(ctx: cr.Context) -> None:
     """Each example scene (rows) in flat, Gouraud and Phong shading (columns)."""
-    rows = []
-    for name in ("spot", "teapot", "bunny", "highlight"):
-        scene = cr.load_scene(f"configs/scenes/{name}.toml")
-        row = [cr.render(ctx, scene, resolution=(180, 320), shading=s, spp=16).color
-               for s in ("flat", "gouraud", "phong")]
-        rows.append(np.concatenate(row, axis=1))
-    io.write_image(OUT / "shading.png", on_paper(np.concatenate(rows, axis=0)))
-
-
-def on_paper(image: np.ndarray) -> np.ndarray:
-    """Composite premultiplied RGBA over white."""
-    image = image.copy()
-    image[..., :3] += 1.0 - image[..., 3:4]
-    image[..., 3] = 1.0
-    return image
+    names = ("spot", "teapot", "bunny", "highlight")
+    shadings = ("flat", "gouraud", "phong")
+    panels = [[cr.render(ctx, cr.load_scene(f"configs/scenes/{name}.toml"),
+                         resolution=(180, 320), shading=s, spp=16).color for s in shadings]
+              for name in names]
+    save_grid("shading.png", panels, list(names),
+              [[f"{s} (16 spp)" for s in shadings]] + [[""] * 3] * (len(names) - 1))
 
 
 def mapping_grid(ctx: cr.Context) -> None:
@@ -38,7 +72,7 @@ def mapping_grid(ctx: cr.Context) -> None:
     surfaces (S-mapping), columns the rays (O-mapping)."""
     base = cr.load_scene("configs/scenes/teapot_two_part.toml")
     mesh = base.meshes[0]
-    rows = []
+    panels = []
     for surface in SURFACES:
         row = []
         for ray in RAYS:
@@ -48,8 +82,9 @@ def mapping_grid(ctx: cr.Context) -> None:
             scene = dataclasses.replace(base, meshes=(dataclasses.replace(
                 mesh, material=material),))
             row.append(cr.render(ctx, scene, resolution=(150, 200), spp=4).color)
-        rows.append(np.concatenate(row, axis=1))
-    io.write_image(OUT / "mappings.png", on_paper(np.concatenate(rows, axis=0)))
+        panels.append(row)
+    save_grid("mappings.png", panels, [f"S: {s}" for s in SURFACES],
+              [[f"O: {r}" for r in RAYS]] + [[""] * len(RAYS)] * (len(SURFACES) - 1))
 
 
 def filter_strip(ctx: cr.Context) -> None:
@@ -65,16 +100,17 @@ def filter_strip(ctx: cr.Context) -> None:
     panels.append(cr.render(ctx, aniso4, resolution=res, filter="aniso").color)
     panels.append(reference.render(scene, resolution=res, spp=64).color)
     panels = [p[80:200] for p in panels]  # the band towards the horizon
-    top = np.concatenate(panels[:4], axis=1)
-    bottom = np.concatenate(panels[4:], axis=1)
-    io.write_image(OUT / "filters.png", on_paper(np.concatenate([top, bottom], axis=0)))
+    names = [*FILTERS[:-1], "aniso (16 probes)", "aniso (4 probes)", "reference (64 spp)"]
+    save_grid("filters.png", [panels[:4], panels[4:]], ["", ""], [names[:4], names[4:]])
+
 
 
 def textured_scenes(ctx: cr.Context) -> None:
     panels = [cr.render(ctx, cr.load_scene(f"configs/scenes/{name}.toml"),
                         resolution=(270, 480), spp=16).color
               for name in ("spot_textured", "mapped_shapes")]
-    io.write_image(OUT / "textured.png", on_paper(np.concatenate(panels, axis=1)))
+    save_grid("textured.png", [panels], [""], [["spot, its own texture",
+                                                 "cylindrical, spherical, box mappings"]])
 
 
 def main() -> None:

@@ -171,3 +171,22 @@ def test_frame_bytes_counts_outputs_vertices_faces_and_texels():
     expected = (10 * 20 * 24 + 24 * len(mesh.data.vertices) + 12 * len(mesh.data.faces)
                 + 16 * mesh.material.texture.texel_count)
     assert bench.frame_bytes(scene, (10, 20)) == expected
+
+
+def test_variants_that_make_the_same_frame_share_one_row():
+    scene = load_scene("configs/scenes/spot_textured.toml")  # phong, trilinear, area normals
+    variants = [bench.BASELINE,
+                bench.Variant("phong", "shading", render={"shading": "phong"}),
+                bench.Variant("flat", "shading", render={"shading": "flat"}),
+                bench.Variant("trilinear", "filter", render={"filter": "trilinear"}),
+                bench.Variant("bilinear", "filter", render={"filter": "bilinear"}),
+                bench.Variant("normals-area", "normals", mesh={"normal_weighting": "area"}),
+                bench.Variant("normals-mean", "normals", mesh={"normal_weighting": "mean"}),
+                bench.Variant("mip-box", "mip_filter", render={"filter": "trilinear"},
+                              texture={"mip_filter": "box"}),
+                bench.Variant("mip-lanczos", "mip_filter", texture={"mip_filter": "lanczos"}),
+                bench.Variant("tile-16", "tile_size", render={"tile_size": 16},
+                              speed_only=True)]
+    assert bench.distinct_variants(scene, variants) == {
+        "default": ["phong", "trilinear", "normals-area", "mip-box"], "flat": [],
+        "bilinear": [], "normals-mean": [], "mip-lanczos": [], "tile-16": []}

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import inspect
 import json
 import os
 import platform
@@ -94,6 +95,44 @@ def apply_variant(scene: Scene, v: Variant, *, for_reference: bool = False) -> S
                                        **material_overrides)
         meshes.append(dataclasses.replace(mesh, material=material, **mesh_overrides))
     return dataclasses.replace(scene, meshes=tuple(meshes))
+
+
+# render()'s keyword defaults: a variant's options are compared with these filled in.
+RENDER_DEFAULTS = {name: p.default for name, p in inspect.signature(render).parameters.items()
+                   if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "ubershader"}
+
+
+def configuration(scene: Scene, render_options: dict) -> str:
+    """What decides a variant's frame: the render options with their defaults filled in
+    and each mesh's geometry, normals, material and texture. Variants with the same
+    configuration are one frame under several names (`phong` is the default of a Phong
+    scene) and get one row that names them all."""
+    options = {**RENDER_DEFAULTS, **render_options}
+    forced_filter = options.pop("filter")
+    meshes = []
+    for mesh in scene.meshes:
+        material, texture = mesh.material, mesh.material.texture
+        meshes.append([id(mesh.data), mesh.normal_weighting, mesh.crease_angle,
+                       mesh.transform.tolist(),
+                       repr(dataclasses.replace(material, texture=None,
+                                                filter=forced_filter or material.filter)),
+                       None if texture is None else
+                       [id(texture.levels[0]), texture.wrap, texture.mip_filter]])
+    return json.dumps([options, meshes], sort_keys=True, default=str)
+
+
+def distinct_variants(scene: Scene, variants: list[Variant]) -> dict[str, list[str]]:
+    """The first variant of each configuration, by name, with the names of the others."""
+    first: dict[str, str] = {}
+    aliases: dict[str, list[str]] = {}
+    for v in variants:
+        key = configuration(apply_variant(scene, v), v.render) + json.dumps(v.speed_only)
+        if key in first:
+            aliases[first[key]].append(v.name)
+        else:
+            first[key] = v.name
+            aliases[v.name] = []
+    return aliases
 
 
 @dataclass(frozen=True)
@@ -354,7 +393,9 @@ def _scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: 
     h, w = settings.resolution
     scene_path = (settings.config_dir / sc["file"]).resolve()
     base = load_scene(scene_path)
-    variants = [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]
+    listed = [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]
+    aliases = distinct_variants(base, listed)
+    variants = [v for v in listed if v.name in aliases]
     jobs = {v.name: (apply_variant(base, v), {"resolution": (h, w), **v.render})
             for v in variants}
     jobs["default (ubershader)"] = (base, {"resolution": (h, w), "ubershader": True})
@@ -363,6 +404,8 @@ def _scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: 
         timed = _time_frames(ctx, jobs, settings.runs, bar)
     rows, refs = _variant_rows(settings, sc, scene_path, base, variants, timed, out, cache_dir,
                                progress_bars)
+    for row in rows:
+        row["aliases"] = aliases[row["variant"]]
     uber = timed["default (ubershader)"]
     uber_row = {
         "scene": sc["name"], "specialized_ms": rows[0]["median_ms"],
@@ -565,7 +608,8 @@ def _scaling_section(ctx, gl, settings: Settings, out: Path, progress_bars: bool
             renderer.release()
         return statistics.median(ours), theirs
 
-    result: dict[str, list] = {"triangles": [], "resolution": [], "tile_size": []}
+    result: dict[str, Any] = {"triangles": [], "resolution": [], "tile_size": [],
+                              "scene": Path(sc["scene"]).stem}
     work = len(sc["subdivisions"]) + len(sc["resolutions"]) + len(sc["tile_sizes"])
     with tqdm(total=work, desc="scaling", disable=not progress_bars, file=sys.stderr) as bar:
         material = base.meshes[0].material
@@ -615,20 +659,19 @@ def _error_chart(out: Path, name: str, rows: list[dict], peer: dict | None) -> s
     for g in groups:
         sel = [r for r in scored if r["group"] == g]
         ax.scatter([r["median_ms"] for r in sel], [r["rmse"] for r in sel], label=g, s=28)
-    for r in scored:
-        ax.annotate(r["variant"], (r["median_ms"], r["rmse"]), fontsize=6,
-                    xytext=(3, 2), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    _place_labels(ax, points, [r["variant"] for r in scored])
     front = pareto_front(points)
     ax.plot([points[i][0] for i in front], [points[i][1] for i in front], "k--", lw=1,
             label="Pareto front")
     if peer is not None:
         ax.scatter([peer["median_ms"]], [peer["rmse"]], marker="x", color="red", s=60,
                    label="llvmpipe (phong)")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
     ax.set_xlabel("median frame time (ms), log")
     ax.set_ylabel("RMSE against the reference (linear), log")
     ax.set_title(f"{name}: error against time")
+    _plain_log_labels(ax)
     ax.legend(fontsize=7)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
@@ -640,12 +683,51 @@ def _error_chart(out: Path, name: str, rows: list[dict], peer: dict | None) -> s
     return path.name
 
 
+def _plain_log_labels(ax) -> None:
+    """Log axes labelled at 1, 2 and 5 times powers of ten, as plain numbers: matplotlib's
+    own minor labels overlap when an axis spans less than a decade."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+        if scale == "log" and axis.get_major_locator().__class__.__name__ != "FixedLocator":
+            axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(NullFormatter())
+
+
+# Label offsets (points) tried in turn, so that the names of nearby points do not overlap.
+LABEL_OFFSETS = [(4, 2), (4, -9), (4, 10), (4, -17), (4, 18), (-4, 2), (-4, -9), (-4, 10),
+                 (4, -25), (4, 26), (-4, -17), (-4, 18)]
+
+
+def _place_labels(ax, points: list[tuple[float, float]], names: list[str],
+                  fontsize: float = 6) -> None:
+    """Each point's name at the first offset whose box misses the boxes placed so far."""
+    ax.autoscale_view()
+    to_px = ax.transData.transform
+    scale = ax.figure.dpi / 72  # points to pixels
+    placed: list[tuple[float, float, float, float]] = []
+    for (x, y), name in sorted(zip(points, names)):
+        px, py = to_px((x, y))
+        width, height = 0.6 * fontsize * len(name) * scale, fontsize * scale
+        for dx, dy in LABEL_OFFSETS:
+            left = px + dx * scale - (width if dx < 0 else 0)
+            box = (left, py + dy * scale, left + width, py + dy * scale + height)
+            if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3]
+                       for b in placed):
+                break
+        placed.append(box)
+        ax.annotate(name, (x, y), fontsize=fontsize, xytext=(dx, dy),
+                    textcoords="offset points", ha="right" if dx < 0 else "left",
+                    arrowprops={"arrowstyle": "-", "lw": 0.3, "alpha": 0.5}
+                    if abs(dy) > 10 else None)
+
+
 def _scaling_chart(out: Path, result: dict) -> str:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
     fig, axes = plt.subplots(2, 3, figsize=(14, 8))
     tri, res, tiles = result["triangles"], result["resolution"], result["tile_size"]
     n = [r["triangles"] for r in tri]
@@ -655,9 +737,9 @@ def _scaling_chart(out: Path, result: dict) -> str:
          "time against triangles"),
         (axes[1, 0], n, tri, "mtris", "triangles (icosphere), 1280x720", "Mtriangles/s",
          "throughput against triangles"),
-        (axes[0, 1], px, res, "ms", "pixels (spot)", "frame time (ms)",
+        (axes[0, 1], px, res, "ms", f"pixels ({result['scene']})", "frame time (ms)",
          "time against resolution"),
-        (axes[1, 1], px, res, "mpix", "pixels (spot)", "Mpixels/s",
+        (axes[1, 1], px, res, "mpix", f"pixels ({result['scene']})", "Mpixels/s",
          "throughput against resolution"),
     ]
     for ax, x, rows, quantity, xlabel, ylabel, title in panels:
@@ -666,14 +748,17 @@ def _scaling_chart(out: Path, result: dict) -> str:
             ax.plot(x, [r[f"llvmpipe_{quantity}"] for r in rows], "s-", label="llvmpipe")
         ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel, title=title)
     ax = axes[0, 2]
-    ax.plot([r["tile_size"] for r in tiles], [r["ours_ms"] for r in tiles], "o-",
-            label="clraster")
-    ax.set(xscale="log", xlabel="tile size (px), spot 1920x1080", ylabel="frame time (ms)",
-           title="time against tile size")
+    sizes = [r["tile_size"] for r in tiles]
+    ax.plot(sizes, [r["ours_ms"] for r in tiles], "o-", label="clraster")
+    ax.set(xscale="log", xlabel=f"tile size (px), {result['scene']} 1920x1080",
+           ylabel="frame time (ms)", title="time against tile size")
+    ax.set_xscale("log", base=2)
+    ax.set_xticks(sizes, [str(t) for t in sizes])
     axes[1, 2].axis("off")
     for ax in axes.flat[:5]:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
+        _plain_log_labels(ax)
     fig.tight_layout()
     path = out / "scaling.png"
     fig.savefig(path, dpi=100)
@@ -717,8 +802,14 @@ def _md_header(report: dict) -> list[str]:
               "Each scene has a table (one row per variant) and a chart of error against "
               "time with the Pareto front: the variants no other beats on both. A variant "
               "is the scene's own settings plus the overrides its name says; `default` is the "
-              "scene unchanged. `*` marks the Pareto front. Images of every variant, the "
-              "reference and the differences (x4) are in each scene's folder.", ""]
+              "scene unchanged. Variants that make the same frame (same options once the "
+              "defaults are filled in, same meshes and materials) are timed once, in one row "
+              "that lists the other names after `=`. `*` marks the Pareto front. Each scene's "
+              "folder holds every variant's image (`NAME.png`, `NAME.exr`), its difference "
+              "from the reference (`NAME-diff.png`, x4) and the references themselves "
+              "(`reference-1.png`, and `reference-2.png` ... where a variant changes the "
+              "picture itself, as a mapping's surface does, not only how it is rendered).",
+              ""]
     return lines
 
 
@@ -736,8 +827,9 @@ def _md_scenes(report: dict) -> list[str]:
             links = f"[png]({img['png']}) [exr]({img['exr']})" + (
                 f" [diff]({img['diff']})" if "diff" in img else "")
             mark = "*" if r.get("pareto") else ""
+            also = f" (= {', '.join(r['aliases'])})" if r.get("aliases") else ""
             lines.append(
-                f"| {r['variant']}{mark} | {r['group']} | {_fmt(r['median_ms'])} | "
+                f"| {r['variant']}{mark}{also} | {r['group']} | {_fmt(r['median_ms'])} | "
                 f"{_fmt(r['min_ms'])}-{_fmt(r['max_ms'])} | {_fmt(r['build_ms'], 0)} | "
                 f"{_fmt(r.get('rmse'), 5)} | {_fmt(r.get('psnr'), 1)} | "
                 f"{_fmt(r.get('flip'), 4)} | {stages} | {links} |")
@@ -853,18 +945,22 @@ def _md_scaling(report: dict) -> list[str]:
     sc = report["scaling"]
     if sc:
         lines += ["## Scaling", "", f"![scaling]({sc['chart']})", "",
+                  f"Against triangles: icospheres with {sc['scene']}'s material at 1280x720.",
+                  "",
                   "| triangles | clraster ms | llvmpipe ms | clraster Mtri/s | llvmpipe Mtri/s |",
                   "|---:|---:|---:|---:|---:|"]
         for r in sc["triangles"]:
             lines.append(f"| {r['triangles']} | {_fmt(r['ours_ms'])} | {_fmt(r['llvmpipe_ms'])} "
                          f"| {_fmt(r['ours_mtris'])} | {_fmt(r['llvmpipe_mtris'])} |")
-        lines += ["", "| resolution | clraster ms | llvmpipe ms | clraster Mpix/s | "
+        lines += ["", f"Against resolution: {sc['scene']}.", "",
+                  "| resolution | clraster ms | llvmpipe ms | clraster Mpix/s | "
                   "llvmpipe Mpix/s |", "|---|---:|---:|---:|---:|"]
         for r in sc["resolution"]:
             lines.append(f"| {r['resolution'][0]}x{r['resolution'][1]} | {_fmt(r['ours_ms'])} | "
                          f"{_fmt(r['llvmpipe_ms'])} | {_fmt(r['ours_mpix'])} | "
                          f"{_fmt(r['llvmpipe_mpix'])} |")
-        lines += ["", "| tile size | clraster ms |", "|---:|---:|"]
+        lines += ["", f"Against tile size: {sc['scene']} at 1920x1080 (clraster only).", "",
+                  "| tile size | clraster ms |", "|---:|---:|"]
         for r in sc["tile_size"]:
             lines.append(f"| {r['tile_size']} | {_fmt(r['ours_ms'])} |")
         lines.append("")

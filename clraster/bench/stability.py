@@ -146,7 +146,7 @@ def watertight(ctx: Context) -> CaseResult:
 
 
 def corrugated_normals(ctx: Context) -> CaseResult:
-    """6. A corrugated strip whose averaged normals cancel (the lecture's Fig. 7)."""
+    """6. A corrugated strip whose averaged normals cancel (docs/shading-methods.md, section 2)."""
     x = np.linspace(-1, 1, 9)
     z = np.where(np.arange(9) % 2 == 0, 0.0, 0.25)
     verts = np.concatenate([np.column_stack([x, np.full(9, -1.0), z]),

@@ -59,7 +59,7 @@ class VariantKey:
     """Everything that changes which kernel code runs.
 
     shading: "flat", "gouraud" or "phong".
-    interpolation: "perspective" or "screen" (affine in screen space, the lecture's).
+    interpolation: "perspective" or "screen" (affine in screen space, to show its error).
     specular_term: the specular term compiled: "phong", "blinn", or "none" when no
         material or light needs one (the user's choice is render's specular_model;
         a material's coefficient is Material.specular).

@@ -4,7 +4,7 @@
  * a visibility buffer: triangle id, barycentric weights, depth.
  *
  * Build options: TILE_SIZE (power of two); SCREEN_WEIGHTS to write screen-space
- * instead of perspective-correct weights (the lecture's interpolation); with
+ * instead of perspective-correct weights (docs/shading-methods.md, section 5); with
  * UBERSHADER=1 the `features` argument's s5 chooses that at run time instead. */
 #include "raster_common.h"
 

@@ -52,12 +52,12 @@ def vertex_normals(vertices: object, faces: object, weighting: str = "mean",
                    crease_angle: float | None = None) -> VertexNormals:
     """Vertex normals averaged from the adjacent faces.
 
-    weighting: "mean" is the lecture's plain average of the unit normals of the
+    weighting: "mean" is the plain average of the unit normals of the
         adjacent faces; "area" weights each by its area, "angle" by the face's
         corner angle at the vertex.
     crease_angle: in degrees; a vertex is split so that each of its corners
         averages only the adjacent faces whose normals lie within this angle of its
-        own face's normal (the remedy for corrugated surfaces, lecture Fig. 7).
+        own face's normal (the remedy for corrugated surfaces; docs/shading-methods.md, section 2).
     Where an average is zero or not finite the corner takes its face's normal.
     """
     vertices = validate.float_array("vertices", vertices, (None, 3), dtype=np.float64)
@@ -134,7 +134,7 @@ def _crease_sums(corner_vertex, corner_weight, corner_face_normal, n_vert, cos_l
 
 
 def find_t_junctions(vertices: object, faces: object, tolerance: float = 1e-9) -> np.ndarray:
-    """T-junctions (the lecture's Fig. 6): a vertex lying inside an edge of a face it
+    """T-junctions (docs/shading-methods.md, section 7): a vertex lying inside an edge of a face it
     does not belong to. Such an edge is used by one face only, and neighbours that
     interpolate along it differently leave cracks.
 

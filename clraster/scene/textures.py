@@ -5,7 +5,7 @@ are floor(log2(max(W, H))) + 1 levels. Each level is resampled from the one abov
 it by a separable filter evaluated in continuous texel coordinates, with the wrap
 mode deciding what lies beyond the border:
 
-- "box": the exact area average of the footprint, the lecture's 2x2 mean on even
+- "box": the exact area average of the footprint, the classic 2x2 mean on even
   sizes and a 3-tap area-weighted mean on odd ones, so odd sizes do not shift;
 - "lanczos": a Lanczos-3 windowed sinc (sharper, less blur), clipped to the input's
   range so its negative lobes cannot ring outside it.
@@ -78,7 +78,7 @@ def _resample_axis(image: np.ndarray, n_out: int, axis: int, mip_filter: str,
     n_in = image.shape[axis]
     if n_in == n_out:
         return image
-    if mip_filter == "box" and n_in == 2 * n_out:  # the lecture's 2x2 mean, exactly
+    if mip_filter == "box" and n_in == 2 * n_out:  # the classic 2x2 mean, exactly
         shape = list(image.shape)
         shape[axis:axis + 1] = [n_out, 2]
         return image.reshape(shape).mean(axis=axis + 1, dtype=np.float64).astype(np.float32)
