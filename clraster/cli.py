@@ -15,14 +15,32 @@ from typing import Any, TypeVar
 from . import validate
 from .context import Context, list_devices
 from .frame.render import render
-from .io import FORMATS, check_output
-from .modes import CULL_MODES, FILTERS, INTERPOLATIONS, SHADINGS, SPECULAR_MODELS
+from .io import FORMATS, PICTURES, check_output
+from .modes import (
+    CULL_MODES,
+    DEFAULT_OUTPUTS,
+    FILTERS,
+    INTERPOLATIONS,
+    OUTPUTS,
+    SHADINGS,
+    SPECULAR_MODELS,
+)
 from .scene.normals import find_t_junctions
 from .scene.toml import load_scene
 
 T = TypeVar("T")
 # Meshes from this many faces up are announced before --verbose scans them.
 LARGE_MESH_FACES = 100_000
+
+
+def _outputs(text: str) -> tuple[str, ...]:
+    """'color,depth,normal' -> the channel names, each checked."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    unknown = [n for n in names if n not in OUTPUTS]
+    if not names or unknown:
+        raise argparse.ArgumentTypeError(
+            f"expected channel names from {', '.join(OUTPUTS)}, got '{text}'")
+    return names
 
 
 def _resolution(text: str) -> tuple[int, int]:
@@ -52,6 +70,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scene", help="scene file (.toml)")
     r.add_argument("-o", "--output", required=True,
                    help=f"output image ({', '.join(FORMATS)})")
+    r.add_argument("--outputs", type=_outputs, default=",".join(DEFAULT_OUTPUTS),
+                   metavar="NAMES", help=f"channels to render, comma-separated, from "
+                                         f"{', '.join(OUTPUTS)} (an EXR gets them all)")
+    r.add_argument("--output-png-of", choices=PICTURES, default="color", metavar="CHANNEL",
+                   help=f"the channel a PNG shows: {', '.join(PICTURES)} (a normal map: "
+                        "n / 2 + 0.5)")
     r.add_argument("--resolution", type=_resolution, default="960x540", metavar="WxH",
                    help="image size, width x height")
     r.add_argument("--shading", choices=SHADINGS, default="phong", help="shading method")
@@ -173,6 +197,12 @@ def _info() -> int:
     return 0
 
 
+def _with_picture(outputs: tuple[str, ...], args: argparse.Namespace) -> tuple[str, ...]:
+    """The channels to render: those asked, and the one a PNG output shows."""
+    wanted = args.output_png_of if Path(args.output).suffix.lower() == ".png" else None
+    return outputs if wanted is None or wanted in outputs else (*outputs, wanted)
+
+
 def _render(args: argparse.Namespace) -> int:
     check_output(args.output)  # before any work: a bad output fails at once
     repeat = validate.positive_int("--repeat", args.repeat)
@@ -187,13 +217,14 @@ def _render(args: argparse.Namespace) -> int:
         frame = render(ctx, scene, resolution=args.resolution, shading=args.shading,
                        interpolation=args.interpolation, spp=args.spp,
                        tile_size=args.tile_size, cull=args.cull,
-                       specular_model=args.specular_model, filter=args.filter)
+                       specular_model=args.specular_model, filter=args.filter,
+                       outputs=_with_picture(args.outputs, args))
         return frame, time.perf_counter() - start
 
     frame, first = _in_worker(one_frame)
     frames = [_in_worker(one_frame) for _ in range(repeat)] if repeat > 1 else [(frame, first)]
     frame = frames[-1][0]
-    frame.write(args.output)
+    frame.write(args.output, args.output_png_of)
     h, w = args.resolution
     times = sorted(t for _, t in frames)
     print(f"wrote {args.output} ({w}x{h}, {args.shading}, {args.spp} spp)")

@@ -1,4 +1,5 @@
-"""Image output through OpenImageIO: EXR (float RGBA + Z) and PNG (8-bit sRGB).
+"""Image output through OpenImageIO: EXR (every channel of a frame, float) and PNG
+(8-bit: sRGB colour, or a normal or uv picture).
 
 A file is written next to its destination under a temporary name and moved into
 place only once complete, so a failed write never leaves a partial image behind
@@ -58,34 +59,79 @@ def _atomic_write(path: Path, write) -> None:
             os.unlink(tmp)
 
 
+# EXR channel names of each output channel (OpenEXR's conventions where they exist).
+EXR_CHANNELS = {"color": ("R", "G", "B", "A"), "depth": ("Z",), "tri_id": ("id",),
+                "mesh_id": ("mesh_id",), "normal": ("N.X", "N.Y", "N.Z"),
+                "position": ("P.X", "P.Y", "P.Z"), "uv": ("uv.U", "uv.V"),
+                "bary": ("bary.B1", "bary.B2"), "view_depth": ("viewZ",)}
+PICTURES = ("color", "normal", "uv")  # the channels a PNG can show
+EXACT_FLOAT_IDS = 2**24  # ids travel in EXR as float32, exact below this
+
+
 def write_image(path: str | Path, color: np.ndarray, depth: np.ndarray | None = None) -> None:
     """color (H, W, 4) linear premultiplied float; depth (H, W) goes to EXR's Z channel."""
-    path = Path(path)
-    suffix = path.suffix.lower()
-    check_output(path)
-    color = np.ascontiguousarray(color, dtype=np.float32)
-    if suffix == ".exr":
-        channels = color if depth is None else np.concatenate(
-            [color, np.asarray(depth, np.float32)[..., None]], axis=2)
-        names = ("R", "G", "B", "A", "Z")[: channels.shape[2]]
+    write_frame(path, {"color": color} if depth is None else {"color": color, "depth": depth})
 
-        def write(tmp: str) -> None:
-            spec = oiio.ImageSpec(channels.shape[1], channels.shape[0], channels.shape[2],
-                                  oiio.FLOAT)
-            spec.channelnames = names
-            spec.alpha_channel = 3
-            if depth is not None:
-                spec.z_channel = 4
-            spec.attribute("compression", "zip")
-            _write_buf(oiio.ImageBuf(spec), channels, tmp, oiio.FLOAT)
-    else:
-        def write(tmp: str) -> None:
-            buf = oiio.ImageBuf(np.ascontiguousarray(color))
-            buf.specmod().alpha_channel = 3
-            srgb = oiio.ImageBufAlgo.colorconvert(buf, "linear", "sRGB", unpremult=True)
-            if srgb.has_error:
-                raise RuntimeError(f"output: sRGB conversion failed: {srgb.geterror()}")
-            _write_buf(srgb, None, tmp, oiio.UINT8)
+
+def write_frame(path: str | Path, outputs: dict[str, np.ndarray], picture: str = "color"
+                ) -> None:
+    """A frame's channels to a file. `.exr`: every channel as float32 (names in
+    EXR_CHANNELS; ids exact up to 2^24). `.png`: 8-bit, the channel `picture`:
+    "color" as sRGB with alpha, "normal" as a normal map (n / 2 + 0.5, alpha where a
+    surface is), "uv" as red and green (clamped to [0, 1])."""
+    path = Path(path)
+    check_output(path)
+    if path.suffix.lower() == ".exr":
+        _write_exr(path, outputs)
+        return
+    if picture not in PICTURES:
+        raise ValueError(f"picture: {picture!r} is not one of {', '.join(map(repr, PICTURES))}")
+    if picture not in outputs:
+        raise ValueError(f"picture: the frame has no {picture!r} channel (it has "
+                         f"{', '.join(outputs)}); render with it in `outputs`")
+    values = np.asarray(outputs[picture], np.float32)
+    if picture == "color":
+        _atomic_write(path, lambda tmp: _write_srgb(np.ascontiguousarray(values), tmp))
+        return
+    covered = np.any(values != 0, axis=2, keepdims=True).astype(np.float32)
+    shown = values * 0.5 + 0.5 if picture == "normal" else np.concatenate(
+        [values, np.zeros_like(values[..., :1])], axis=2)
+    rgba = np.ascontiguousarray(np.concatenate([np.clip(shown, 0, 1) * covered, covered], 2))
+    _atomic_write(path, lambda tmp: _write_buf(oiio.ImageBuf(rgba), None, tmp, oiio.UINT8))
+
+
+def _write_srgb(color: np.ndarray, tmp: str) -> None:
+    buf = oiio.ImageBuf(color)
+    buf.specmod().alpha_channel = 3
+    srgb = oiio.ImageBufAlgo.colorconvert(buf, "linear", "sRGB", unpremult=True)
+    if srgb.has_error:
+        raise RuntimeError(f"output: sRGB conversion failed: {srgb.geterror()}")
+    _write_buf(srgb, None, tmp, oiio.UINT8)
+
+
+def _write_exr(path: Path, outputs: dict[str, np.ndarray]) -> None:
+    planes, names = [], []
+    for name in EXR_CHANNELS:
+        if name not in outputs:
+            continue
+        values = np.asarray(outputs[name])
+        if values.dtype.kind == "i" and values.size and values.max() >= EXACT_FLOAT_IDS:
+            raise ValueError(f"output: {name} values reach {values.max()}; EXR carries ids "
+                             f"as float32, exact only below {EXACT_FLOAT_IDS}")
+        planes.append(values.reshape(*values.shape[:2], -1).astype(np.float32))
+        names += EXR_CHANNELS[name]
+    channels = np.ascontiguousarray(np.concatenate(planes, axis=2))
+
+    def write(tmp: str) -> None:
+        spec = oiio.ImageSpec(channels.shape[1], channels.shape[0], channels.shape[2],
+                              oiio.FLOAT)
+        spec.channelnames = tuple(names)
+        if "A" in names:
+            spec.alpha_channel = names.index("A")
+        if "Z" in names:
+            spec.z_channel = names.index("Z")
+        spec.attribute("compression", "zip")
+        _write_buf(oiio.ImageBuf(spec), channels, tmp, oiio.FLOAT)
     _atomic_write(path, write)
 
 

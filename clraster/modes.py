@@ -19,6 +19,10 @@ SPECULARS = ("none", *SPECULAR_MODELS)
 CULL_MODES = ("none", "back", "front")
 # Which sides of a face are lit, as a bit set (1 front, 2 back), for each cull mode.
 LIT_SIDES = {"none": 3, "back": 1, "front": 2}
+# render(..., outputs=...): the channels a frame can carry, in their canonical order.
+OUTPUTS = ("color", "depth", "tri_id", "mesh_id", "normal", "position", "uv", "bary",
+           "view_depth")
+DEFAULT_OUTPUTS = ("color", "depth", "tri_id")
 FILTERS = ("nearest", "bilinear", "nearest_mip", "bilinear_mip", "trilinear", "aniso")
 WRAP_MODES = ("repeat", "clamp", "mirror")
 SURFACES = ("plane", "box", "cylinder", "sphere")

@@ -189,7 +189,7 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
     factor = math.isqrt(spp)
     textured = any(m.material.texture is not None for m in scene.meshes)
     flat = flatten(scene, normals=shading != "flat", uv=textured, object_space=textured)
-    view_proj = scene.camera.view_proj(width / height)
+    view_proj = scene.camera.view_proj((height, width))
     clip = np.column_stack([flat.positions, np.ones(len(flat.positions))]) @ view_proj.T
     band = max(1, band_samples // (width * factor * factor))  # output rows per band
     color = np.zeros((height, width, 4))

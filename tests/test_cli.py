@@ -27,7 +27,8 @@ def test_render_png_and_exr(tmp_path, capsys):
     assert main(["render", "configs/scenes/spot.toml", "-o", str(exr),
                  "--resolution", "32x24", "--tile-size", "8"]) == 0
     pixels, names = io.read_image(exr)
-    assert names[-1] == "Z" and np.isfinite(pixels[..., 4][pixels[..., 3] > 0]).all()
+    assert names == ("R", "G", "B", "A", "Z", "id")
+    assert np.isfinite(pixels[..., 4][pixels[..., 3] > 0]).all()
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -124,7 +124,7 @@ def test_closed_mesh_covered_once_from_each_side(ctx, seed):
     mesh = cr.meshes.icosphere(1)
     verts = mesh.vertices * rng.uniform(0.85, 1.0, (len(mesh.vertices), 1))
     eye = np.array([0.3, 0.4, 3.0])
-    vp = cr.Camera(eye=tuple(eye), fov_y=50).view_proj(1.0)
+    vp = cr.Camera(eye=tuple(eye), fov_y=50).view_proj((1, 1))
     pos = to_clip(verts, vp).astype(np.float32)
     res = (48, 48)
     front = hit_counts(ctx, pos, mesh.faces, res, cull="back")
@@ -187,7 +187,7 @@ def test_near_plane_clipping_matches_reference(ctx):
     verts = np.array([[-4, 0, 3], [4, 0, 3], [4, 0, -30], [-4, 0, -30]], float)
     tris = [[0, 1, 2], [0, 2, 3]]
     res = (48, 64)
-    pos = to_clip(verts, cam.view_proj(res[1] / res[0])).astype(np.float32)
+    pos = to_clip(verts, cam.view_proj(res)).astype(np.float32)
     assert (pos[:, 3] < 0).any()  # the front vertices are behind the eye
     got = cr.rasterize(ctx, pos, tris, res)
     ref = reference.rasterize(pos, tris, res)
@@ -209,7 +209,7 @@ def test_shared_edge_across_near_plane_is_watertight(ctx):
              for j in range(5) for i in range(4)]
     tris = np.array([t for a, b, c, d in quads for t in ((a, b, c), (b, d, c))])
     res = (40, 56)
-    pos = to_clip(verts, cam.view_proj(res[1] / res[0])).astype(np.float32)
+    pos = to_clip(verts, cam.view_proj(res)).astype(np.float32)
     counts = hit_counts(ctx, pos, tris, res)
     ref = reference.rasterize(pos, tris, res)
     assert counts.max() == 1
@@ -266,7 +266,7 @@ def test_serial_and_pixel_parallel_kernels_agree(ctx, tile_size):
     pos, tris = random_scene_triangles(rng, 200)
     cam = cr.Camera(eye=(0, 1, 0), target=(0, 0.5, -5), near=0.5, far=50.0, fov_y=60)
     floor = to_clip(np.array([[-4, 0, 3], [4, 0, 3], [4, 0, -30.0]]),
-                    cam.view_proj(1.4)).astype(np.float32)  # crosses the near plane
+                    cam.view_proj((5, 7))).astype(np.float32)  # crosses the near plane
     pos = np.vstack([pos, floor])
     tris = np.vstack([tris, [[len(pos) - 3, len(pos) - 2, len(pos) - 1]]])
     frags = [rasterize_to_device(ctx, pos, tris, 100, 140, RasterKey(tile_size=tile_size),
@@ -294,7 +294,7 @@ def test_device_binning_makes_the_numpy_references_lists(ctx, tile_size):
     pos, tris = random_scene_triangles(rng, 300)
     cam = cr.Camera(eye=(0, 1, 0), target=(0, 0.5, -5), near=0.5, far=50.0, fov_y=60)
     floor = to_clip(np.array([[-4, 0, 3], [4, 0, 3], [4, 0, -30.0]]),
-                    cam.view_proj(1.4)).astype(np.float32)  # crosses the near plane
+                    cam.view_proj((5, 7))).astype(np.float32)  # crosses the near plane
     pos = np.vstack([pos, floor])
     tris = np.vstack([tris, [[len(pos) - 3, len(pos) - 2, len(pos) - 1]]])
     pos, tris = check_geometry(pos, tris)  # the stages take checked int32 faces

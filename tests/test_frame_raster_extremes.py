@@ -86,7 +86,7 @@ def test_far_plane_is_clipped_per_pixel(ctx):
     """A triangle reaching past the far plane stops exactly where depth passes 1."""
     cam = cr.Camera(eye=(0, 1, 0), target=(0, 1, -1), near=0.5, far=10.0, fov_y=60)
     verts = np.array([[-20, 0, -1], [20, 0, -1], [0, 0, -40.0]])
-    pos = to_clip(verts, cam.view_proj(1.0)).astype(np.float32)
+    pos = to_clip(verts, cam.view_proj((1, 1))).astype(np.float32)
     f = raster_all_tiles(ctx, pos, [[0, 1, 2]], (48, 48))
     ref = reference.rasterize(pos, [[0, 1, 2]], (48, 48))
     assert f.depth[f.tri_id >= 0].max() <= 1.0
@@ -105,7 +105,7 @@ def test_depth_order_with_near_1e_3_and_far_1e6(ctx):
     near_q, far_q = quad + [0, 0, -50], quad + [0, 0, -51]
     verts = np.vstack([far_q, near_q])
     tris = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
-    pos = to_clip(verts, cam.view_proj(1.0)).astype(np.float32)
+    pos = to_clip(verts, cam.view_proj((1, 1))).astype(np.float32)
     f = raster_all_tiles(ctx, pos, tris, (32, 32))
     assert (f.tri_id >= 2).all()
 

@@ -140,7 +140,7 @@ def test_frame_writes_exr_with_depth_and_png(ctx, tmp_path):
     frame.write(tmp_path / "f.exr")
     frame.write(tmp_path / "f.png")
     pixels, names = io.read_image(tmp_path / "f.exr")
-    assert names == ("R", "G", "B", "A", "Z")
+    assert names == ("R", "G", "B", "A", "Z", "id")
     assert np.array_equal(pixels[..., :4], frame.color)
     assert np.array_equal(pixels[..., 4], frame.depth)
     png, png_names = io.read_image(tmp_path / "f.png")

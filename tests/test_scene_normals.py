@@ -144,7 +144,7 @@ def test_t_junction_cracks_show_and_the_split_closes_them(ctx):
     v[6, 0] += 0.02  # the T vertex drifts off the long edge: a crack opens
     cam = cr.Camera(eye=(1.0, 0.5, 2.0), target=(1.0, 0.5, 0.0), fov_y=40)
     res = (96, 96)
-    pos = to_clip(v, cam.view_proj(1.0)).astype(np.float32)
+    pos = to_clip(v, cam.view_proj((1, 1))).astype(np.float32)
 
     def hits(faces):
         counts = np.zeros(res, int)

@@ -256,7 +256,7 @@ class LlvmpipeRenderer:
 
         gl = self.gl
         scene = self.scene
-        vp = scene.camera.view_proj(self.width / self.height).astype("f4")
+        vp = scene.camera.view_proj((self.height, self.width)).astype("f4")
         self.program["view_proj"].write(vp.T.tobytes())  # GLSL matrices are column-major
         if "eye" in self.program:
             self.program["eye"].value = tuple(scene.camera.eye)

@@ -109,7 +109,7 @@ def near_plane(ctx: Context) -> CaseResult:
     """3. A floor from behind the eye to far away, crossing the near plane at a graze."""
     cam = Camera(eye=(0, 1, 0), target=(0, 0.95, -5), near=0.5, far=50.0, fov_y=60)
     verts = np.array([[-4, 0, 3], [4, 0, 3], [4, 0, -30], [-4, 0, -30.0]])
-    pos = to_clip(verts, cam.view_proj(1.0)).astype(np.float32)
+    pos = to_clip(verts, cam.view_proj((1, 1))).astype(np.float32)
     return _raster_case(ctx, "near plane, grazing", pos, np.array([[0, 1, 2], [0, 2, 3]]),
                         (48, 48), 1e-3)
 
@@ -120,7 +120,7 @@ def depth_range(ctx: Context) -> CaseResult:
     quad = np.array([[-30, -30, 0], [30, -30, 0], [30, 30, 0], [-30, 30, 0.0]])
     verts = np.vstack([quad + [0, 0, -51], quad + [0, 0, -50]])
     tris = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
-    pos = to_clip(verts, cam.view_proj(1.0)).astype(np.float32)
+    pos = to_clip(verts, cam.view_proj((1, 1))).astype(np.float32)
     result = _raster_case(ctx, "depth: near 1e-3, far 1e6", pos, tris, (32, 32), 1e-3)
     f = rasterize(ctx, pos, tris, (32, 32))
     wrong = float((f.tri_id < 2).mean())  # the farther floor must never show
@@ -133,7 +133,7 @@ def watertight(ctx: Context) -> CaseResult:
     rng = np.random.default_rng(1)
     mesh = icosphere(1)
     verts = mesh.vertices * rng.uniform(0.85, 1.0, (len(mesh.vertices), 1))
-    pos = to_clip(verts, Camera(eye=(0.3, 0.4, 3.0), fov_y=50).view_proj(1.0))
+    pos = to_clip(verts, Camera(eye=(0.3, 0.4, 3.0), fov_y=50).view_proj((1, 1)))
     pos = pos.astype(np.float32)
     counts = np.zeros((48, 48), int)
     back = np.zeros((48, 48), int)

@@ -114,12 +114,13 @@ class FrameArrays:
 
 
 def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
-    flat = flatten(scene, normals=key.needs_normals, uv=key.textured,
+    flat = flatten(scene, normals=key.needs_normals, uv=key.needs_uv,
                    object_space=key.textured and bool(key.pixel_mappings))
     materials = np.array([material_row(m.material) for m in scene.meshes] or [[0.0] * 8],
                          np.float32)
-    if not key.textured:
-        return FrameArrays(flat=flat, materials=materials)
+    if not key.textured:  # the "uv" output alone needs the interpolated coordinates
+        return FrameArrays(flat=flat, materials=materials,
+                           uv=None if flat.uv is None else flat.uv.astype(np.float32))
     textures: list[Texture] = []
     mat_tex, mat_samp, map_rows, map_kinds = [], [], [], []
     for i, mesh in enumerate(scene.meshes):
@@ -155,7 +156,8 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
 
 def _static_key(scene: Scene, key: VariantKey) -> tuple:
     """What assemble()'s result depends on besides the meshes themselves."""
-    return (key.needs_normals, key.textured, bool(key.pixel_mappings), key.filters,
+    return (key.needs_normals, key.needs_uv, key.textured, bool(key.pixel_mappings),
+            key.filters,
             tuple(mapping_needs_normals(m) for m in scene.meshes))
 
 

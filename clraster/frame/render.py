@@ -15,13 +15,21 @@ import numpy as np
 
 from .. import validate
 from ..context import Context
-from ..io import write_image
-from ..modes import CULL_MODES, FILTERS, INTERPOLATIONS, SHADINGS, SPECULAR_MODELS
+from ..io import write_frame
+from ..modes import (
+    CULL_MODES,
+    DEFAULT_OUTPUTS,
+    FILTERS,
+    INTERPOLATIONS,
+    OUTPUTS,
+    SHADINGS,
+    SPECULAR_MODELS,
+)
 from ..scene.model import Scene
 from .assemble import scene_buffers
 from .clock import StageClock
 from .raster import RASTER_BYTES_PER_PIXEL, rasterize_to_device
-from .resolve import run_resolve
+from .resolve import channel_bytes, run_resolve
 from .shade import run_shade
 from .variant import VariantKey, variant_for
 from .vertex import run_vertex
@@ -32,11 +40,23 @@ COLOR_BYTES_PER_PIXEL = 16
 
 @dataclass(frozen=True)
 class Frame:
-    """A rendered image.
+    """A rendered frame: its output channels (render's `outputs`).
 
-    color: (H, W, 4) float32 linear RGB with alpha (coverage), premultiplied.
-    depth: (H, W) float32 NDC depth in [0, 1], +inf where empty.
-    tri_id: (H, W) int32 index into the scene's triangles (meshes in order), -1 empty.
+    outputs: each channel asked for by name (modes.OUTPUTS), (H, W) or (H, W, C):
+        "color" (H, W, 4) float32 linear RGB with alpha (coverage), premultiplied;
+        "depth" (H, W) float32 NDC depth in [0, 1], +inf where empty;
+        "tri_id" (H, W) int32 index into the scene's triangles (meshes in order), -1
+        empty; "mesh_id" (H, W) int32 index into scene.meshes, -1 empty;
+        "normal" (H, W, 3) float32 world-space unit shading normal, turned to the side
+        the camera sees, 0 where empty; "position" (H, W, 3) float32 world space, 0
+        where empty; "uv" (H, W, 2) float32 the texture coordinates the shader used
+        (after mappings; an untextured mesh's own, or 0); "bary" (H, W, 2) float32 the
+        weights of the triangle's vertices 1 and 2 the shading used, 0 where empty;
+        "view_depth" (H, W) float32 distance in front of the camera along its view
+        axis, +inf where empty. With spp > 1 colour is the pixel's mean; every other
+        channel is that of the sample nearest the pixel centre.
+    Each channel is also an attribute: frame.color, frame.depth, frame.normal ... (None
+    when not asked).
     variant: the VariantKey the kernels were built for.
     timings: seconds per stage of this frame.
     builds: the kernel programs this frame had to build (none when the context had
@@ -45,25 +65,32 @@ class Frame:
         frame (only camera-dependent data travelled).
     """
 
-    color: np.ndarray
-    depth: np.ndarray
-    tri_id: np.ndarray
+    outputs: dict[str, np.ndarray]
     variant: VariantKey
     timings: dict[str, float] = field(default_factory=dict)
     builds: tuple = ()
     scene_cached: bool = False
 
-    def write(self, path: str | Path) -> None:
-        """`.exr`: float R, G, B, A and Z. `.png`: 8-bit sRGB with alpha."""
-        write_image(path, self.color, self.depth)
+    def __getattr__(self, name: str) -> np.ndarray | None:
+        """Each channel by name (`frame.normal`), None when it was not asked for."""
+        if name in OUTPUTS:
+            return self.outputs.get(name)
+        raise AttributeError(f"'Frame' object has no attribute '{name}'")
+
+    def write(self, path: str | Path, picture: str = "color") -> None:
+        """`.exr`: every channel, float (see io.write_frame for the channel names).
+        `.png`: 8-bit, the channel named by `picture`: "color" (sRGB with alpha),
+        "normal" (a normal map: n / 2 + 0.5) or "uv" (u, v as red and green)."""
+        write_frame(path, self.outputs, picture)
 
 
-def check_memory(ctx: Context, height: int, width: int, spp: int) -> None:
+def check_memory(ctx: Context, height: int, width: int, spp: int,
+                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS) -> None:
     """Refuse, with the estimate, a frame whose buffers the device cannot hold."""
     samples = height * width * spp
     need = samples * (RASTER_BYTES_PER_PIXEL + COLOR_BYTES_PER_PIXEL)
-    if spp > 1:
-        need += height * width * (COLOR_BYTES_PER_PIXEL + 8)
+    if spp > 1 or set(outputs) - set(DEFAULT_OUTPUTS):
+        need += height * width * channel_bytes(outputs)
     largest = samples * COLOR_BYTES_PER_PIXEL
     limit = ctx.device.global_mem_size
     if need > 0.8 * limit or largest > ctx.device.max_mem_alloc_size:
@@ -77,7 +104,8 @@ def check_memory(ctx: Context, height: int, width: int, spp: int) -> None:
 def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 512),
            shading: str = "phong", interpolation: str = "perspective", spp: int = 1,
            tile_size: int = 16, cull: str = "none", specular_model: str = "phong",
-           filter: str | None = None, ubershader: bool = False) -> Frame:
+           filter: str | None = None, ubershader: bool = False,
+           outputs: tuple[str, ...] | list[str] = DEFAULT_OUTPUTS) -> Frame:
     """Render `scene` at resolution (H, W).
 
     shading: "flat" (lit once per face), "gouraud" (lit per vertex, colours
@@ -88,6 +116,8 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     filter: a texture filter for every textured material (None: each its own).
     ubershader: run one program with every feature compiled in, chosen at run time
         (the benchmarks' baseline for specialized kernels; same image).
+    outputs: the channels to make and read back (Frame says what each holds); only
+        these are computed: without "color" nothing is lit or shaded.
     """
     if not isinstance(scene, Scene):
         raise TypeError(f"scene: expected a clraster.Scene, got {type(scene).__name__}")
@@ -102,25 +132,41 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     if math.isqrt(spp) ** 2 != spp:
         raise ValueError(f"spp: {spp} is not a square number (allowed: 1, 4, 9, 16, ..., 256)")
     tile_size = validate.tile_size(tile_size)
-    check_memory(ctx, height, width, spp)
+    outputs = check_outputs(outputs)
+    check_memory(ctx, height, width, spp, outputs)
 
     key = variant_for(scene, shading=shading, interpolation=interpolation,
                       specular_model=specular_model, cull=cull, tile_size=tile_size, spp=spp,
-                      filter=filter, ubershader=ubershader, vector_width=ctx.vector_width)
+                      filter=filter, ubershader=ubershader, vector_width=ctx.vector_width,
+                      outputs=outputs)
     builds_before = len(ctx.builds)
     clock = StageClock()
     buffers, cached = scene_buffers(ctx, scene, key)
-    vertex = run_vertex(scene, buffers.arrays, width / height)
+    vertex = run_vertex(scene, buffers.arrays, (height, width),
+                        view_depth="view_depth" in outputs)
     clock.lap("vertex")
     factor = math.isqrt(spp)
     frags = rasterize_to_device(
         ctx, vertex.clip, buffers.arrays.flat.faces, height * factor, width * factor, key.raster,
         clock, features=key.runtime_features(),
         faces_buffer=buffers.device("faces", lambda: buffers.arrays.flat.faces))
-    color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock)
-    clock.lap("shade")
-    image = run_resolve(ctx, color, frags, key, height, width)
+    color = None
+    if key.shaded:
+        color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock)
+        clock.lap("shade")
+    channels = run_resolve(ctx, color, frags, key, buffers, vertex, height, width)
     clock.lap("resolve+readback")
-    return Frame(color=image.color, depth=image.depth, tri_id=image.tri_id, variant=key,
-                 timings=clock.settle("resolve+readback"),
+    return Frame(outputs=channels, variant=key, timings=clock.settle("resolve+readback"),
                  builds=tuple(ctx.builds[builds_before:]), scene_cached=cached)
+
+
+def check_outputs(outputs: object) -> tuple[str, ...]:
+    """`outputs` as distinct channel names in their canonical order (modes.OUTPUTS)."""
+    if isinstance(outputs, str) or not isinstance(outputs, tuple | list) or not outputs:
+        raise ValueError(f"outputs: expected a non-empty list of channel names (from "
+                         f"{', '.join(OUTPUTS)}), got {outputs!r}")
+    for name in outputs:
+        validate.choice("outputs", name, OUTPUTS)
+    if len(set(outputs)) != len(outputs):
+        raise ValueError(f"outputs: {list(outputs)} names a channel twice")
+    return tuple(o for o in OUTPUTS if o in outputs)

@@ -1,53 +1,132 @@
-"""Resolve stage: supersampled colour box-filtered to pixels (id and depth from the
-sample nearest each pixel centre), then everything read back into numpy."""
+"""Resolve stage: the frame's output channels made from the shaded samples and the
+visibility buffer, then read back into numpy, only the channels asked for.
+
+Colour is box-filtered over each pixel's samples; every other channel is that of the
+sample nearest the pixel centre (kernels/outputs.cl). At one sample per pixel depth
+and triangle ids are the raster's own buffers, read as they are.
+"""
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 import pyopencl as cl
 
 from ..context import Context, KernelArgs, kernel_args
+from .assemble import SceneBuffers
 from .raster import DeviceFragments
 from .variant import VariantKey
+from .vertex import VertexOutput
+
+# Each channel: components per pixel and dtype (one component: an (H, W) array).
+CHANNELS: dict[str, tuple[int, type]] = {
+    "color": (4, np.float32), "depth": (1, np.float32), "tri_id": (1, np.int32),
+    "mesh_id": (1, np.int32), "normal": (3, np.float32), "position": (3, np.float32),
+    "uv": (2, np.float32), "bary": (2, np.float32), "view_depth": (1, np.float32)}
 
 
-@kernel_args("shade.cl", "resolve")
-class ResolveArgs(KernelArgs):
+def channel_bytes(outputs: tuple[str, ...]) -> int:
+    """Device bytes per output pixel of these channels."""
+    return sum(n * np.dtype(dtype).itemsize for n, dtype in
+               (CHANNELS[o] for o in outputs))
+
+
+@kernel_args("outputs.cl", "resolve_color")
+class ResolveColorArgs(KernelArgs):
     color_in: cl.Buffer
-    id_in: cl.Buffer
-    depth_in: cl.Buffer
     factor: np.int32           # samples per pixel side
     width: np.int32            # output pixels
     height: np.int32
     color_out: cl.Buffer
-    id_out: cl.Buffer
-    depth_out: cl.Buffer
 
 
-@dataclass(frozen=True)
-class ResolvedImage:
-    """color (H, W, 4) float32 premultiplied; depth (H, W) float32; tri_id (H, W) int32."""
+@kernel_args("outputs.cl", "write_outputs")
+class WriteOutputsArgs(KernelArgs):
+    tri_id: cl.Buffer          # the visibility buffer (samples)
+    bary: cl.Buffer
+    depth: cl.Buffer
+    factor: np.int32
+    width: np.int32
+    height: np.int32
+    faces: cl.Buffer
+    face_mesh: cl.Buffer
+    positions: cl.Buffer | None = None  # (N, 3) float32 world space (normal, position)
+    normals: cl.Buffer | None = None    # (N, 3) float32 (normal, smooth shading)
+    eye: np.ndarray
+    uvs: cl.Buffer | None = None        # (N, 2) float32 (uv)
+    mat_texture: cl.Buffer | None = None  # the rest: per-pixel mappings (uv)
+    obj_positions: cl.Buffer | None = None
+    obj_normals: cl.Buffer | None = None
+    mappings: cl.Buffer | None = None
+    mapping_kinds: cl.Buffer | None = None
+    vertex_view_depth: cl.Buffer | None = None  # (N,) float32 (view_depth)
+    tri_id_out: cl.Buffer | None = None
+    depth_out: cl.Buffer | None = None
+    mesh_id_out: cl.Buffer | None = None
+    normal_out: cl.Buffer | None = None
+    position_out: cl.Buffer | None = None
+    uv_out: cl.Buffer | None = None
+    bary_out: cl.Buffer | None = None
+    view_depth_out: cl.Buffer | None = None
 
-    color: np.ndarray
-    depth: np.ndarray
-    tri_id: np.ndarray
+
+def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
+                   buffers: SceneBuffers, vertex: VertexOutput, factor: int, height: int,
+                   width: int) -> dict[str, cl.Buffer]:
+    """write_outputs for the channels it makes (key.output_options), their buffers."""
+    options = key.output_options()
+    written = [o[len("-DOUT_"):].lower() for o in options if o.startswith("-DOUT_")]
+    arrays, dev = buffers.arrays, buffers.device
+    flat, f32 = arrays.flat, np.float32
+    n = height * width
+    out = {name: ctx.buffer(channel_bytes((name,)) * n) for name in written}
+    uses = set(written)
+    pixel_mapped = "-DPIXEL_MAPPING" in options
+    args = WriteOutputsArgs(
+        tri_id=frags.tri_id, bary=frags.bary, depth=frags.depth, factor=np.int32(factor),
+        width=np.int32(width), height=np.int32(height), faces=dev("faces", lambda: flat.faces),
+        face_mesh=dev("face_mesh", lambda: flat.face_mesh),
+        positions=dev("positions_f32", lambda: flat.positions.astype(f32))
+        if uses & {"normal", "position"} else None,
+        normals=dev("normals_f32", lambda: flat.normals.astype(f32))
+        if "-DSMOOTH_NORMALS" in options else None,
+        eye=vertex.eye, uvs=dev("uv", lambda: arrays.uv) if "uv" in uses else None,
+        mat_texture=dev("material_texture", lambda: arrays.material_texture)
+        if pixel_mapped else None,
+        obj_positions=dev("obj_positions", lambda: arrays.obj_positions)
+        if pixel_mapped else None,
+        obj_normals=dev("obj_normals", lambda: arrays.obj_normals) if pixel_mapped else None,
+        mappings=ctx.upload(vertex.mappings) if pixel_mapped else None,
+        mapping_kinds=dev("mapping_kinds", lambda: arrays.mapping_kinds)
+        if pixel_mapped else None,
+        vertex_view_depth=ctx.upload(vertex.view_depth) if "view_depth" in uses else None,
+        **{f"{name}_out": buf for name, buf in out.items()})
+    ctx.launch(args, options, (width, height))
+    return out
 
 
-def run_resolve(ctx: Context, color: cl.Buffer, frags: DeviceFragments, key: VariantKey,
-                height: int, width: int) -> ResolvedImage:
+def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
+                key: VariantKey, buffers: SceneBuffers, vertex: VertexOutput, height: int,
+                width: int) -> dict[str, np.ndarray]:
+    """Every channel of key.outputs, (H, W) or (H, W, C), read back with one wait."""
     factor = frags.width // width
-    tri_id, depth = frags.tri_id, frags.depth
-    if factor > 1:
-        n = height * width
-        args = ResolveArgs(color_in=color, id_in=frags.tri_id, depth_in=frags.depth,
-                           factor=np.int32(factor), width=np.int32(width),
-                           height=np.int32(height), color_out=ctx.buffer(16 * n),
-                           id_out=ctx.buffer(4 * n), depth_out=ctx.buffer(4 * n))
-        ctx.launch(args, key.shade_options(), (width, height))
-        color, tri_id, depth = args.color_out, args.id_out, args.depth_out
-    color, depth, tri_id = ctx.read_all([(color, (height, width, 4), np.float32),
-                                         (depth, (height, width), np.float32),
-                                         (tri_id, (height, width), np.int32)])
-    return ResolvedImage(color=color, depth=depth, tri_id=tri_id)
+    device: dict[str, cl.Buffer] = {}
+    if key.shaded:
+        device["color"] = color
+        if factor > 1:
+            args = ResolveColorArgs(color_in=color, factor=np.int32(factor),
+                                    width=np.int32(width), height=np.int32(height),
+                                    color_out=ctx.buffer(16 * height * width))
+            ctx.launch(args, (), (width, height))
+            device["color"] = args.color_out
+    if factor == 1:
+        device |= {name: getattr(frags, name) for name in ("depth", "tri_id")
+                   if name in key.outputs}
+    if key.output_options():
+        device |= _write_outputs(ctx, frags, key, buffers, vertex, factor, height, width)
+    reads = []
+    for name in key.outputs:
+        components, dtype = CHANNELS[name]
+        shape = (height, width) if components == 1 else (height, width, components)
+        reads.append((device[name], shape, dtype))
+    return dict(zip(key.outputs, ctx.read_all(reads)))
+

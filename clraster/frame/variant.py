@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..modes import (
+    DEFAULT_OUTPUTS,
     FILTERS,
     LIT_FLOATS_PLAIN,
     LIT_FLOATS_TEXTURED,
@@ -74,6 +75,8 @@ class VariantKey:
     pixel_mappings: (surface, ray) of each per-pixel mapping in use.
     ubershader: build one program with every feature and pick them at run time (the
         benchmark's baseline; the other fields then become run-time values).
+    outputs: the channels the frame carries (modes.OUTPUTS, in that order): without
+        "color" nothing is lit or shaded; each other channel is written only if asked.
     vector_width: pixels one shading work-item shades at once, in vectors of that width
         (the device's preferred float width on CPUs); 1 shades one pixel per work-item
         (GPUs, the ubershader, per-pixel mappings, several filters or aniso).
@@ -92,10 +95,31 @@ class VariantKey:
     pixel_mappings: tuple[tuple[str, str], ...] = ()
     ubershader: bool = False
     vector_width: int = 1
+    outputs: tuple[str, ...] = DEFAULT_OUTPUTS
+
+    @property
+    def shaded(self) -> bool:
+        return "color" in self.outputs
 
     @property
     def needs_normals(self) -> bool:
-        return self.shading != "flat"
+        return self.shading != "flat" and (self.shaded or "normal" in self.outputs)
+
+    @property
+    def needs_uv(self) -> bool:
+        return self.textured or "uv" in self.outputs
+
+    def output_options(self) -> tuple[str, ...]:
+        """Build options of kernels/outputs.cl's write_outputs: the channels it writes
+        (with supersampling also the centre sample's id and depth)."""
+        written = [o for o in self.outputs if o not in DEFAULT_OUTPUTS
+                   or (o != "color" and self.spp > 1)]
+        options = [f"-DOUT_{o.upper()}" for o in written]
+        if "normal" in written and self.shading != "flat":
+            options.append("-DSMOOTH_NORMALS")
+        if "uv" in written and self.pixel_mappings:
+            options.append("-DPIXEL_MAPPING")
+        return tuple(options)
 
     @property
     def textured(self) -> bool:
@@ -152,7 +176,8 @@ class VariantKey:
 
 def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_model: str,
                 cull: str, tile_size: int, spp: int, filter: str | None = None,
-                ubershader: bool = False, vector_width: int = 1) -> VariantKey:
+                ubershader: bool = False, vector_width: int = 1,
+                outputs: tuple[str, ...] = DEFAULT_OUTPUTS) -> VariantKey:
     """The kernel variant for this scene and these options (`filter` overrides every
     textured material's filter)."""
     lights = scene.lights
@@ -171,7 +196,8 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
         filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.per_pixel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
-        vector_width=vector_width if vector_shading(ubershader, filters, pixel_maps) else 1)
+        vector_width=vector_width if vector_shading(ubershader, filters, pixel_maps) else 1,
+        outputs=outputs)
 
 
 def vector_shading(ubershader: bool, filters: tuple[str, ...],

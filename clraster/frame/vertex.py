@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene.model import Scene
+from ..scene.model import Scene, look_at
 from .assemble import EYE_ROW, MAPPING_ROWS, FrameArrays
 
 
@@ -41,20 +41,30 @@ class VertexOutput:
     """clip: (N, 4) float64 clip-space positions of the scene's vertices.
     eye: float4 world-space eye (w = 0). lights: light_rows.
     mappings: the assembled mapping rows with this camera's eye in each mesh's object
-        space, or None without a texture."""
+        space, or None without a texture.
+    view_depth: (N,) float32 distance of each vertex in front of the camera, along the
+        view axis (the "view_depth" output), or None when not asked."""
 
     clip: np.ndarray
     eye: np.ndarray
     lights: np.ndarray
     mappings: np.ndarray | None
+    view_depth: np.ndarray | None = None
 
 
-def run_vertex(scene: Scene, arrays: FrameArrays, aspect: float) -> VertexOutput:
-    clip = to_clip(arrays.flat.positions, scene.camera.view_proj(aspect))
+def run_vertex(scene: Scene, arrays: FrameArrays, resolution: tuple[int, int], *,
+               view_depth: bool = False) -> VertexOutput:
+    camera = scene.camera
+    positions = arrays.flat.positions
+    clip = to_clip(positions, camera.view_proj(resolution))
+    depth = None
+    if view_depth:  # the view looks down -z
+        view_z = look_at(camera.eye, camera.target, camera.up)[2]
+        depth = (-(positions @ view_z[:3] + view_z[3])).astype(np.float32)
     mappings = None
     if arrays.mappings is not None:
         mappings = arrays.mappings.copy()
         for i, mesh in enumerate(scene.meshes):
             mappings[MAPPING_ROWS * i + EYE_ROW, :3] = mesh.to_object(scene.camera.eye)
     return VertexOutput(clip=clip, eye=np.array([*scene.camera.eye, 0.0], np.float32),
-                        lights=light_rows(scene), mappings=mappings)
+                        lights=light_rows(scene), mappings=mappings, view_depth=depth)

@@ -1,10 +1,11 @@
-/* Shading of the visibility buffer, per-point lighting, and the supersampling resolve.
+/* Shading of the visibility buffer and per-point lighting (the resolve is in outputs.cl).
  *
  * Build options: those of features.h (shading, lit sides, specular, lights, or
  * UBERSHADER); TEXTURED (with TEX_FILTER as in texture.h, VERTEX_UV when some
  * material interpolates per-vertex coordinates, PIXEL_MAPPING when some material
  * maps per pixel). */
 #include "lighting.h"
+#include "interpolate.h"
 #ifdef TEXTURED
 #include "texture.h"
 #include "mapping.h"
@@ -19,7 +20,6 @@
 #endif
 #define SIDES_STORED (LIT_SIDES_NOW == 3 ? 2 : 1)
 
-inline float3 load3(__global const float *a, const int i) { return vload3(i, a); }
 
 inline void store_lit(const Lit lit, const float3 base, const int i, __global float *out)
 {
@@ -89,16 +89,6 @@ inline void weight_derivatives(const float4 c0, const float4 c1, const float4 c2
     const float inv = sum != 0.0f ? 1.0f / sum : 0.0f;
     *db_dx = (rx - b * (rx.x + rx.y + rx.z)) * (inv * ndc_per_pixel.x);
     *db_dy = (ry - b * (ry.x + ry.y + ry.z)) * (inv * ndc_per_pixel.y);
-}
-
-inline float3 interp3(__global const float *a, const int3 f, const float3 w)
-{
-    return w.x * load3(a, f.x) + w.y * load3(a, f.y) + w.z * load3(a, f.z);
-}
-
-inline float2 interp2(__global const float2 *a, const int3 f, const float3 w)
-{
-    return w.x * a[f.x] + w.y * a[f.y] + w.z * a[f.z];
 }
 
 /* The texture factor of pixel p on triangle t (1 where its material has no texture):
@@ -669,25 +659,3 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
     EACH_LANE(STORE_LANE)
 }
 #endif
-
-/* Box filter of FACTOR x FACTOR samples per output pixel (colour, premultiplied alpha);
- * id and depth are taken from the sample nearest the pixel centre. */
-__kernel void resolve(__global const float4 *color_in, __global const int *id_in,
-                      __global const float *depth_in, const int factor, const int width,
-                      const int height, __global float4 *color_out, __global int *id_out,
-                      __global float *depth_out)
-{
-    const int x = get_global_id(0), y = get_global_id(1);
-    if (x >= width || y >= height)
-        return;
-    const int wide = width * factor;
-    float4 sum = (float4)(0.0f);
-    for (int j = 0; j < factor; ++j)
-        for (int i = 0; i < factor; ++i)
-            sum += color_in[(y * factor + j) * wide + x * factor + i];
-    const int centre = (y * factor + factor / 2) * wide + x * factor + factor / 2;
-    const int p = y * width + x;
-    color_out[p] = sum / (float)(factor * factor);
-    id_out[p] = id_in[centre];
-    depth_out[p] = depth_in[centre];
-}

@@ -79,7 +79,8 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
     """The scene's meshes as one FlatScene.
 
     normals: make vertex normals (also made where a mapping casts rays along them).
-    uv: make texture coordinates for textured meshes (per-pixel mappings take none).
+    uv: make texture coordinates: a textured mesh's as its material makes them (none
+        for per-pixel mappings), an untextured one's own (0 where it has none).
     object_space: keep object-space positions and normals (per-pixel mappings).
     """
     with_normals = normals or any(mapping_needs_normals(m) for m in scene.meshes)
@@ -102,6 +103,8 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
                                   centroid=surface_centroid(obj_p, faces))
                 obj_p, faces, mesh_uv = obj_p[split.source], split.faces, split.uv
                 obj_n = obj_n[split.source] if obj_n is not None else None
+        elif uv and mesh.data.uv is not None:  # untextured: the mesh's own, for outputs
+            mesh_uv = mesh.data.uv[source]
         if uv:  # only mappings start rays there (a large mesh's centroid costs)
             centroids.append(surface_centroid(obj_p, faces))
         world_p, world_faces, world_n = place(mesh.transform, obj_p, faces, obj_n)

@@ -119,9 +119,52 @@ def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.
     return proj
 
 
+def orthographic(height: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL orthographic projection (4, 4): a view `height` world units tall."""
+    proj = np.zeros((4, 4))
+    proj[0, 0] = 2.0 / (height * aspect)
+    proj[1, 1] = 2.0 / height
+    proj[2, 2] = -2.0 / (far - near)
+    proj[2, 3] = -(far + near) / (far - near)
+    proj[3, 3] = 1.0
+    return proj
+
+
+def from_pixels(intrinsics: tuple[float, ...], size: tuple[int, int],
+                resolution: tuple[int, int], near: float, far: float) -> np.ndarray:
+    """The projection (4, 4) of OpenCV intrinsics (fx, fy, cx, cy, skew) given for an
+    image of `size` (H, W), rendered at `resolution` (H, W): a point OpenCV projects
+    to (u, v) lands on the continuous image point (u + 0.5, v + 0.5), since OpenCV puts
+    pixel centres on integers and clraster on half-integers. Another resolution scales
+    the intrinsics with the image (each axis on its own)."""
+    fx, fy, cx, cy, skew = intrinsics
+    (kh, kw), (h, w) = size, resolution
+    sx, sy = w / kw, h / kh
+    fx, skew, fy = fx * sx, skew * sx, fy * sy
+    cx, cy = (cx + 0.5) * sx, (cy + 0.5) * sy  # continuous image coordinates
+    proj = perspective(90.0, 1.0, near, far)  # the depth rows
+    # OpenCV camera (x right, y down, z forward) = OpenGL view (x, -y, -z).
+    proj[0, :3] = [2 * fx / w, -2 * skew / w, -(2 * cx / w - 1)]
+    proj[1, :3] = [0.0, 2 * fy / h, -(1 - 2 * cy / h)]
+    return proj
+
+
+OPENCV_FROM_VIEW = np.diag([1.0, -1.0, -1.0, 1.0])  # OpenGL view axes to OpenCV camera axes
+PROJECTIONS = ("perspective", "orthographic")
+
+
 @dataclass(frozen=True)
 class Camera:
-    """A perspective camera: look-at, vertical field of view in degrees, near and far."""
+    """A camera: look-at (eye, target, up), near and far, and one of
+
+    - perspective with a vertical field of view `fov_y` in degrees (the default);
+    - perspective from OpenCV intrinsics: `intrinsics` = (fx, fy, cx, cy, skew) in
+      pixels of an image of `intrinsics_size` (H, W); made by `Camera.from_intrinsics`;
+    - orthographic (`projection="orthographic"`), a view `ortho_height` world units tall.
+
+    Lighting and reflection mappings take `eye` as the viewer's position in every
+    projection (an orthographic view's rays are parallel, its specular is not).
+    """
 
     eye: tuple[float, float, float] = (0.0, 0.0, 5.0)
     target: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -129,29 +172,105 @@ class Camera:
     fov_y: float = 45.0
     near: float = 0.1
     far: float = 100.0
+    projection: str = "perspective"
+    ortho_height: float = 2.0
+    intrinsics: tuple[float, float, float, float, float] | None = None
+    intrinsics_size: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         for name in ("eye", "target", "up"):
             object.__setattr__(self, name,
                                validate.vector(f"camera.{name}", getattr(self, name), 3))
-        if not 0 < float(self.fov_y) < 180:
+        fov_y = validate.finite("camera.fov_y", self.fov_y)
+        if not 0 < fov_y < 180:
             raise ValueError(f"camera.fov_y: {self.fov_y!r} must lie strictly between 0 and 180")
-        if not 0 < float(self.near) < float(self.far) or not np.isfinite(self.far):
+        near, far = validate.finite("camera.near", self.near), validate.finite("camera.far",
+                                                                               self.far)
+        if not 0 < near < far:
             raise ValueError(f"camera: need 0 < near < far (finite), got near={self.near!r}, "
                              f"far={self.far!r}")
+        validate.choice("camera.projection", self.projection, PROJECTIONS)
+        object.__setattr__(self, "ortho_height",
+                           validate.positive("camera.ortho_height", self.ortho_height))
+        if (self.intrinsics is None) != (self.intrinsics_size is None):
+            raise ValueError("camera: intrinsics and intrinsics_size go together")
+        if self.intrinsics is not None:
+            if self.projection != "perspective":
+                raise ValueError("camera.intrinsics: a pinhole model, for projection "
+                                 "\"perspective\" only")
+            fx, fy, cx, cy, skew = validate.vector("camera.intrinsics", self.intrinsics, 5)
+            validate.positive("camera.intrinsics fx", fx)
+            validate.positive("camera.intrinsics fy", fy)
+            object.__setattr__(self, "intrinsics", (fx, fy, cx, cy, skew))
+            object.__setattr__(self, "intrinsics_size",
+                               validate.resolution(self.intrinsics_size,
+                                                   "camera.intrinsics_size"))
         look_at(self.eye, self.target, self.up)  # raises on a degenerate frame
 
-    def view_proj(self, aspect: float) -> np.ndarray:
-        """World to clip space (4, 4) for an image of width / height = aspect (read-only:
-        the matrix of a camera is made once and shared by its frames)."""
-        return _view_proj(self.eye, self.target, self.up, float(self.fov_y),
-                          float(self.near), float(self.far), float(aspect))
+    @classmethod
+    def from_intrinsics(cls, K: object, *, resolution: tuple[int, int],
+                        world_to_camera: object | None = None, near: float = 0.1,
+                        far: float = 100.0) -> Camera:
+        """A camera as OpenCV gives it: K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]] in
+        pixels of an image of `resolution` (H, W), and `world_to_camera` (4, 4) the rigid
+        transform [R | t] from world to camera coordinates (x right, y down, z forward;
+        None: the identity). A point OpenCV projects to (u, v) lands in the pixel whose
+        centre is (u, v): column round(u), row round(v)."""
+        k = validate.float_array("K", K, (3, 3), dtype=np.float64)
+        if not np.allclose(k[1, 0], 0) or not np.allclose(k[2], [0, 0, 1]):
+            raise ValueError(f"K: expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got "
+                             f"{k.tolist()}")
+        m = np.eye(4) if world_to_camera is None else validate.float_array(
+            "world_to_camera", world_to_camera, (4, 4), dtype=np.float64)
+        rotation = m[:3, :3]
+        if not (np.allclose(m[3], [0, 0, 0, 1]) and np.allclose(rotation @ rotation.T, np.eye(3),
+                                                                atol=1e-6)
+                and np.linalg.det(rotation) > 0):
+            raise ValueError("world_to_camera: expected a rigid transform [R | t; 0 0 0 1] "
+                             "with R a rotation (orthonormal, determinant +1)")
+        centre = -rotation.T @ m[:3, 3]
+        forward, down = rotation[2], rotation[1]  # camera z and y axes in the world
+        h = validate.resolution(resolution)[0]
+        return cls(eye=tuple(centre), target=tuple(centre + forward), up=tuple(-down),
+                   fov_y=float(np.degrees(2 * np.arctan(h / (2 * k[1, 1])))), near=near,
+                   far=far, intrinsics=(k[0, 0], k[1, 1], k[0, 2], k[1, 2], k[0, 1]),
+                   intrinsics_size=resolution)
+
+    def to_intrinsics(self, resolution: tuple[int, int]) -> np.ndarray:
+        """OpenCV's K (3, 3) of this perspective camera rendered at `resolution` (H, W)."""
+        if self.projection != "perspective":
+            raise ValueError("to_intrinsics: an orthographic camera has no pinhole intrinsics")
+        h, w = validate.resolution(resolution)
+        p = self.projection_matrix(resolution)
+        return np.array([[p[0, 0] * w / 2, -p[0, 1] * w / 2, (1 - p[0, 2]) * w / 2 - 0.5],
+                         [0.0, p[1, 1] * h / 2, (1 + p[1, 2]) * h / 2 - 0.5],
+                         [0.0, 0.0, 1.0]])
+
+    @property
+    def world_to_camera(self) -> np.ndarray:
+        """OpenCV's extrinsics (4, 4): world to camera (x right, y down, z forward)."""
+        return OPENCV_FROM_VIEW @ look_at(self.eye, self.target, self.up)
+
+    def projection_matrix(self, resolution: tuple[int, int]) -> np.ndarray:
+        """View to clip space (4, 4) for an image of `resolution` (H, W)."""
+        h, w = resolution
+        if self.intrinsics is not None:
+            return from_pixels(self.intrinsics, self.intrinsics_size, (h, w), self.near,
+                               self.far)
+        if self.projection == "orthographic":
+            return orthographic(self.ortho_height, w / h, self.near, self.far)
+        return perspective(self.fov_y, w / h, self.near, self.far)
+
+    def view_proj(self, resolution: tuple[int, int]) -> np.ndarray:
+        """World to clip space (4, 4) for an image of `resolution` (H, W) (read-only: the
+        matrix of a camera is made once and shared by its frames)."""
+        return _view_proj(self, (int(resolution[0]), int(resolution[1])))
 
 
 @functools.lru_cache(maxsize=64)
-def _view_proj(eye: tuple, target: tuple, up: tuple, fov_y: float, near: float, far: float,
-               aspect: float) -> np.ndarray:
-    matrix = perspective(fov_y, aspect, near, far) @ look_at(eye, target, up)
+def _view_proj(camera: Camera, resolution: tuple[int, int]) -> np.ndarray:
+    matrix = camera.projection_matrix(resolution) @ look_at(camera.eye, camera.target,
+                                                            camera.up)
     matrix.setflags(write=False)
     return matrix
 

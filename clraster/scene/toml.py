@@ -37,6 +37,8 @@ TRANSFORM_KEYS = {"scale": float | Vec3,
                   "rotate": tuple[float, float, float, float]
                   | list[tuple[float, float, float, float]],
                   "translate": Vec3}
+Vec4 = tuple[float, float, float, float]
+INTRINSICS_KEYS = {"K": tuple[Vec3, Vec3, Vec3], "width": int, "height": int}
 TEXTURE_KEYS = {"file": str, "pattern": str, "params": dict, "wrap": str | tuple[str, str],
                 "mip_filter": str, "colorspace": str}
 
@@ -266,10 +268,41 @@ def _mesh(table: dict[str, Any], index: int, base: Path) -> Mesh:
         raise _relocated(exc, where, "mesh", {k: k for k in MESH_KEYS}) from exc
 
 
+def _camera(table: dict[str, Any]) -> Camera:
+    """A camera table: look-at and a field of view, or OpenCV's `intrinsics` (K and the
+    image size it is for) with an optional `world_to_camera` 4x4."""
+    hints = {k: h for k, h in _hints(Camera).items()
+             if k not in ("intrinsics", "intrinsics_size")}
+    hints |= {"intrinsics": dict, "world_to_camera": tuple[Vec4, Vec4, Vec4, Vec4]}
+    table = dict(_check_table(table, hints, "camera"))
+    if "world_to_camera" in table and "intrinsics" not in table:
+        raise ValueError("camera.world_to_camera: goes with 'intrinsics'")
+    if "intrinsics" not in table:
+        return _call(Camera, table, "camera", "camera")
+    both = sorted(set(table) & {"eye", "target", "up", "fov_y", "projection", "ortho_height"})
+    if both:
+        raise ValueError(f"camera: '{both[0]}' does not go with 'intrinsics' (the intrinsics "
+                         "and world_to_camera place and shape the view)")
+    intrinsics = _check_table(table["intrinsics"], INTRINSICS_KEYS, "camera.intrinsics")
+    missing = sorted(set(INTRINSICS_KEYS) - set(intrinsics))
+    if missing:
+        raise ValueError(f"camera.intrinsics: missing '{missing[0]}' (give K, width, height)")
+    options = {k: table[k] for k in ("near", "far") if k in table}
+    try:
+        return Camera.from_intrinsics(
+            intrinsics["K"], resolution=(intrinsics["height"], intrinsics["width"]),
+            world_to_camera=table.get("world_to_camera"), **options)
+    except (TypeError, ValueError) as exc:
+        raise _relocated(exc, "camera", "camera", {"K": "intrinsics.K", "near": "near",
+                                                   "far": "far",
+                                                   "world_to_camera": "world_to_camera",
+                                                   "resolution": "intrinsics"}) from exc
+
+
 def _scene(doc: dict[str, Any], base: Path) -> Scene:
     _check_table(doc, DOCUMENT_KEYS, "")
     kwargs: dict[str, Any] = {
-        "camera": _call(Camera, doc.get("camera", {}), "camera", "camera"),
+        "camera": _camera(doc.get("camera", {})),
         "meshes": tuple(_mesh(t, i, base)
                         for i, t in enumerate(doc.get("meshes", [])))}
     if "lights" in doc:

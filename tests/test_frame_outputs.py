@@ -1,0 +1,208 @@
+"""Output channels (render's `outputs`) against closed forms, the host mapping and the
+raster alone; only what is asked is computed; EXR, PNG pictures and the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import clraster as cr
+from clraster import io
+from clraster.cli import main
+from clraster.frame.vertex import to_clip
+from clraster.scene.mapping import map_points
+from tests.helpers import away_from_edges
+
+ALL = ("color", "depth", "tri_id", "mesh_id", "normal", "position", "uv", "bary",
+       "view_depth")
+
+
+def sphere_scene(shading: str = "phong") -> cr.Scene:
+    mesh = cr.Mesh(cr.meshes.icosphere(4), cr.Material(base_color=(0.7, 0.5, 0.3)))
+    return cr.Scene((mesh,), camera=cr.Camera(eye=(0.4, 0.8, 3.5), fov_y=40))
+
+
+def pixel_centres(resolution) -> np.ndarray:
+    h, w = resolution
+    x, y = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    return np.stack([x, y], -1)
+
+
+def test_sphere_positions_lie_on_their_pixels_rays_and_normals_point_out(ctx):
+    resolution = (72, 96)
+    scene = sphere_scene()
+    frame = cr.render(ctx, scene, resolution=resolution, outputs=ALL)
+    hit = frame.tri_id >= 0
+    assert hit.sum() > 1000 and (frame.mesh_id[hit] == 0).all()
+    assert (frame.mesh_id[~hit] == -1).all() and (frame.normal[~hit] == 0).all()
+    position = frame.position[hit].astype(np.float64)
+    # Each position projects back onto its own pixel centre, up to the raster's vertex
+    # snapping (half of its 1/256 px step, 0.002 px) and float32 interpolation.
+    clip = to_clip(position, scene.camera.view_proj(resolution))
+    ndc = clip[:, :2] / clip[:, 3:]
+    h, w = resolution
+    px = np.column_stack([(ndc[:, 0] + 1) / 2 * w, (1 - ndc[:, 1]) / 2 * h])
+    assert np.abs(px - pixel_centres(resolution)[hit]).max() < 2.5e-3
+    # On the unit sphere: a subdivision-4 icosphere's flat faces sag inside it by at
+    # most 1 - cos(0.05) = 1.25e-3 (0.05 rad: the circumradius of its largest face).
+    radius = np.linalg.norm(position, axis=1)
+    assert radius.max() < 1 + 1e-5 and radius.min() > 1 - 1.5e-3
+    normal = frame.normal[hit].astype(np.float64)
+    assert np.allclose(np.linalg.norm(normal, axis=1), 1, atol=1e-5)
+    # interpolated vertex normals of a sphere: within 0.5 degrees of the radial direction
+    assert (np.sum(normal * position / radius[:, None], axis=1) > np.cos(np.radians(0.5))).all()
+    # view depth: the distance along the view axis, in closed form from the positions
+    eye, target = np.array(scene.camera.eye), np.array(scene.camera.target)
+    axis = (target - eye) / np.linalg.norm(target - eye)
+    assert np.allclose(frame.view_depth[hit], (position - eye) @ axis, rtol=1e-5)
+    assert np.isinf(frame.view_depth[~hit]).all()
+
+
+def test_flat_shading_normals_are_face_normals_towards_the_camera(ctx):
+    scene = sphere_scene()
+    frame = cr.render(ctx, scene, resolution=(48, 64), shading="flat",
+                      outputs=("tri_id", "normal"))
+    hit = frame.tri_id >= 0
+    v, f = scene.meshes[0].data.vertices, scene.meshes[0].data.faces
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    fn /= np.linalg.norm(fn, axis=1, keepdims=True)
+    assert np.allclose(frame.normal[hit], fn[frame.tri_id[hit]], atol=1e-5)
+
+
+def test_plane_depth_and_view_depth_in_closed_form(ctx):
+    # A plane facing the camera 4 units away: every covered pixel is 4 units deep.
+    plane = cr.Mesh(cr.meshes.plane((4.0, 4.0)), transform=np.array(
+        [[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]]))  # y-up to z-facing
+    camera = cr.Camera(eye=(0, 0, 4), near=0.5, far=20)
+    frame = cr.render(ctx, cr.Scene((plane,), camera=camera), resolution=(40, 40),
+                      outputs=("depth", "view_depth", "uv"))
+    hit = np.isfinite(frame.view_depth)
+    assert hit.sum() > 400
+    assert np.allclose(frame.view_depth[hit], 4.0, rtol=1e-6)
+    n, f = 0.5, 20.0  # OpenGL depth of 4 units, mapped to [0, 1]
+    ndc_z = (f + n) / (f - n) - 2 * f * n / ((f - n) * 4.0)
+    assert np.allclose(frame.depth[hit], (ndc_z + 1) / 2, atol=1e-6)
+    # The plane's own texture coordinates, though nothing is textured: s runs along x.
+    s = frame.uv[hit][:, 0]
+    assert s.min() >= 0 and s.max() <= 1 and np.ptp(s) > 0.5
+
+
+def test_uv_is_what_the_shader_used_after_a_per_pixel_mapping(ctx):
+    scene = cr.load_scene("configs/scenes/mapped_shapes.toml")
+    frame = cr.render(ctx, scene, resolution=(90, 160),
+                      outputs=("tri_id", "mesh_id", "position", "normal", "uv"))
+    checked = 0
+    for i, mesh in enumerate(scene.meshes):
+        mapping = mesh.material.mapping
+        sel = (frame.mesh_id == i) & away_from_edges(frame.tri_id)
+        if mapping is None or not mapping.per_pixel or not sel.any():
+            continue
+        inv = np.linalg.inv(mesh.transform)
+        obj_p = frame.position[sel] @ inv[:3, :3].T + inv[:3, 3]
+        # The kernel maps the interpolated object-space normal; on these smooth
+        # primitives it is the shading normal brought back to object space.
+        obj_n = frame.normal[sel] @ mesh.transform[:3, :3]  # normals map by M^-T
+        obj_n /= np.linalg.norm(obj_n, axis=1, keepdims=True)
+        expected = map_points(mapping, obj_p, obj_n, eye=mesh.to_object(scene.camera.eye))
+        # s wraps at the seam: compare on the circle; 2e-3 is float32 kernels against
+        # float64 through the same formulas.
+        ds = np.abs(frame.uv[sel] - expected)
+        ds[:, 0] = np.minimum(ds[:, 0], 1 - ds[:, 0])
+        assert np.percentile(ds, 99) < 2e-3, (mesh.name, ds.max())
+        checked += 1
+    assert checked >= 1
+
+
+def test_bary_and_ids_are_the_rasterizers(ctx):
+    scene = sphere_scene()
+    resolution = (40, 56)
+    frame = cr.render(ctx, scene, resolution=resolution, outputs=("tri_id", "bary", "depth"))
+    clip = to_clip(scene.meshes[0].data.vertices, scene.camera.view_proj(resolution))
+    frags = cr.rasterize(ctx, clip.astype(np.float32), scene.meshes[0].data.faces, resolution)
+    assert np.array_equal(frame.tri_id, frags.tri_id)
+    # render rasterizes float64 clip coordinates, this call float32 ones: one float32
+    # rounding step (1.2e-7) apart
+    assert np.allclose(frame.bary, frags.bary, atol=5e-7)
+    hit = frame.tri_id >= 0
+    assert np.allclose(frame.depth[hit], frags.depth[hit], atol=5e-7)
+
+
+def test_only_what_is_asked_is_computed(ctx):
+    scene = sphere_scene()
+    full = cr.render(ctx, scene, resolution=(32, 48))
+    depth_only = cr.render(ctx, scene, resolution=(32, 48), outputs=("depth",))
+    assert set(depth_only.outputs) == {"depth"} and depth_only.color is None
+    assert depth_only.tri_id is None and "shade" not in depth_only.timings
+    assert not depth_only.variant.shaded and not depth_only.variant.needs_normals
+    assert np.array_equal(depth_only.depth, full.depth)
+    assert set(full.outputs) == {"color", "depth", "tri_id"}
+
+
+def test_supersampled_channels_are_the_centre_samples(ctx):
+    """At 9 spp the centre sample sits on the pixel centre: the channels match a 1-spp
+    frame's except where snapping at 3x resolution moves an edge across a centre."""
+    mesh = cr.Mesh(cr.meshes.icosphere(1))  # faces of many pixels each
+    scene = cr.Scene((mesh,), camera=sphere_scene().camera)
+    one = cr.render(ctx, scene, resolution=(30, 40), outputs=ALL)
+    nine = cr.render(ctx, scene, resolution=(30, 40), spp=9, outputs=ALL)
+    inside = away_from_edges(one.tri_id)
+    same = inside & (one.tri_id == nine.tri_id)
+    assert same.sum() > 0.99 * inside.sum()
+    for name in ("normal", "position", "view_depth", "mesh_id"):
+        a, b = one.outputs[name][same], nine.outputs[name][same]
+        finite = np.isfinite(a)
+        # Vertices snap to 1/256 of a sample, so the 9-spp frame's triangles sit up to
+        # half of 1/256 px off the 1-spp frame's: at about 0.085 world units per pixel
+        # here that moves a surface point by 1.7e-4.
+        assert np.allclose(a[finite], b[finite], atol=3e-4), name
+    assert np.abs(nine.color - one.color).max() > 0  # colour is the 9-sample mean
+
+
+@pytest.mark.parametrize(("outputs", "message"), [
+    (("colour",), "outputs: 'colour' is not one of 'color'"),
+    ((), "outputs: expected a non-empty list"),
+    ("color", "outputs: expected a non-empty list"),
+    (("depth", "depth"), "names a channel twice"),
+])
+def test_bad_outputs_are_refused(ctx, outputs, message):
+    with pytest.raises(ValueError, match=message):
+        cr.render(ctx, sphere_scene(), resolution=(8, 8), outputs=outputs)
+
+
+def test_exr_carries_every_channel_by_name(ctx, tmp_path):
+    frame = cr.render(ctx, sphere_scene(), resolution=(20, 24), outputs=ALL)
+    frame.write(tmp_path / "all.exr")
+    pixels, names = io.read_image(tmp_path / "all.exr")
+    for name, channels in io.EXR_CHANNELS.items():
+        values = frame.outputs[name].reshape(20, 24, -1).astype(np.float32)
+        got = np.stack([pixels[..., names.index(c)] for c in channels], -1)
+        assert np.array_equal(got, values), name
+
+
+def test_png_pictures_of_normals_and_a_missing_channel(ctx, tmp_path):
+    frame = cr.render(ctx, sphere_scene(), resolution=(20, 24), outputs=("normal",))
+    frame.write(tmp_path / "n.png", "normal")
+    png, _ = io.read_image(tmp_path / "n.png")
+    hit = np.any(frame.normal != 0, axis=2)
+    # 8-bit quantization: half a step
+    assert np.abs(png[hit][:, :3] - (frame.normal[hit] / 2 + 0.5)).max() <= 0.5 / 255 + 1e-6
+    assert (png[~hit] == 0).all() and (png[hit][:, 3] == 1).all()
+    with pytest.raises(ValueError, match="the frame has no 'color' channel"):
+        frame.write(tmp_path / "c.png")
+
+
+def test_cli_outputs_and_the_normal_picture(tmp_path):
+    exr, png = tmp_path / "spot.exr", tmp_path / "spot.png"
+    assert main(["render", "configs/scenes/spot.toml", "-o", str(exr), "--resolution",
+                 "32x24", "--outputs", "depth,normal,mesh_id"]) == 0
+    _, names = io.read_image(exr)
+    assert set(names) == {"Z", "N.X", "N.Y", "N.Z", "mesh_id"}
+    assert main(["render", "configs/scenes/spot.toml", "-o", str(png), "--resolution",
+                 "32x24", "--output-png-of", "normal"]) == 0
+    pixels, _ = io.read_image(png)
+    assert pixels[..., 3].max() == 1 and pixels[..., 2].max() > 0.9  # normals face the camera
+    with pytest.raises(SystemExit) as exit_code:  # argparse's own exit for a bad option
+        main(["render", "configs/scenes/spot.toml", "-o", str(png), "--outputs",
+              "depth,colour"])
+    assert exit_code.value.code == 2
+
