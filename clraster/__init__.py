@@ -3,6 +3,7 @@
 from importlib.metadata import PackageNotFoundError, version
 
 from .context import Context, list_devices
+from .frame.interpolate import interpolate
 from .frame.raster import Fragments, rasterize
 from .frame.render import Frame, render
 from .frame.sample import sample
@@ -22,6 +23,7 @@ except PackageNotFoundError:  # run from a source tree that was never installed
 
 __all__ = [
     "Camera", "Context", "Fragments", "Frame", "Light", "Mapping", "Material", "Mesh",
-    "MeshData", "Scene", "Texture", "VariantKey", "VertexNormals", "list_devices", "load_mesh",
-    "load_scene", "meshes", "rasterize", "render", "sample", "textures", "vertex_normals",
+    "MeshData", "Scene", "Texture", "VariantKey", "VertexNormals", "interpolate",
+    "list_devices", "load_mesh", "load_scene", "meshes", "rasterize", "render", "sample",
+    "textures", "vertex_normals",
 ]

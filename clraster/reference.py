@@ -278,11 +278,15 @@ def _shade(scene: Scene, flat: FlatScene, clip: np.ndarray, frags: ReferenceFrag
         centroid, n = flat.face_centroids[t], flat.face_normals[t]
         n = np.where(((eye - centroid) * n).sum(axis=1, keepdims=True) >= 0, n, -n)
         diffuse, spec = lit(centroid, n, materials)
+        if flat.colors is not None:
+            diffuse = diffuse * flat.face_colors[t]
     elif shading == "gouraud":
         vn = flat.normals[face]                                  # (K, 3, 3)
         sign = np.where(back, -1.0, 1.0)[:, None, None]
         corner_d, corner_s = lit(p.reshape(-1, 3), (vn * sign).reshape(-1, 3),
                                  materials[np.repeat(np.arange(len(t)), 3)])
+        if flat.colors is not None:  # each vertex lit with its own colour
+            corner_d = corner_d * flat.colors[face].reshape(-1, 3)
         diffuse = (weights[..., None] * corner_d.reshape(-1, 3, 3)).sum(axis=1)
         spec = (weights[..., None] * corner_s.reshape(-1, 3, 3)).sum(axis=1)
     else:
@@ -292,5 +296,7 @@ def _shade(scene: Scene, flat: FlatScene, clip: np.ndarray, frags: ReferenceFrag
         n = np.where(ok[:, None], n, fallback)
         n = np.where(back[:, None], -n, n)
         diffuse, spec = lit(point, n, materials)
+        if flat.colors is not None:
+            diffuse = diffuse * (weights[..., None] * flat.colors[face]).sum(axis=1)
     rgb[covered] = albedo * diffuse + spec
     return rgb

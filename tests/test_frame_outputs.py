@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import away_from_edges
 
 import clraster as cr
 from clraster import io
 from clraster.cli import main
 from clraster.frame.vertex import to_clip
 from clraster.scene.mapping import map_points
-from tests.helpers import away_from_edges
 
 ALL = ("color", "depth", "tri_id", "mesh_id", "normal", "position", "uv", "bary",
        "view_depth")
@@ -206,3 +206,39 @@ def test_cli_outputs_and_the_normal_picture(tmp_path):
               "depth,colour"])
     assert exit_code.value.code == 2
 
+
+
+def test_interpolate_any_attribute_at_every_pixel(ctx):
+    scene = sphere_scene()
+    resolution = (36, 48)
+    v, f = scene.meshes[0].data.vertices, scene.meshes[0].data.faces
+    clip = to_clip(v, scene.camera.view_proj(resolution)).astype(np.float32)
+    frags = cr.rasterize(ctx, clip, f, resolution)
+    rng = np.random.default_rng(2)
+    attributes = rng.normal(size=(len(v), 5))
+    got = cr.interpolate(ctx, frags, attributes, f)
+    hit = frags.tri_id >= 0
+    b = frags.bary[hit].astype(np.float64)
+    w = np.column_stack([1 - b.sum(axis=1), b])
+    expected = (w[..., None] * attributes[f[frags.tri_id[hit]]]).sum(axis=1)
+    # float32 attributes and weights: a few ulps of values of size ~3
+    assert got.shape == (36, 48, 5) and np.allclose(got[hit], expected, atol=2e-6)
+    assert (got[~hit] == 0).all()
+    # positions interpolated so are the frame's "position" channel
+    position = cr.interpolate(ctx, frags, v, f)
+    frame = cr.render(ctx, scene, resolution=resolution, outputs=("position",))
+    assert np.allclose(position, frame.position, atol=1e-6)
+    assert cr.interpolate(ctx, frags, v[:, 0], f).shape == (36, 48, 1)
+
+
+def test_interpolate_refuses_mismatched_inputs(ctx):
+    frags = cr.rasterize(ctx, np.array([[0, 0, 0, 1], [1, 0, 0, 1], [0, 1, 0, 1]],
+                                       np.float32), [[0, 1, 2]], (8, 8))
+    with pytest.raises(ValueError, match="attributes: expected shape"):
+        cr.interpolate(ctx, frags, np.ones((3, 2, 2)), [[0, 1, 2]])
+    with pytest.raises(ValueError, match=r"faces: indices must lie in \[0, 2\)"):
+        cr.interpolate(ctx, frags, np.ones((2, 2)), [[0, 1, 2]])
+    with pytest.raises(ValueError, match="fragments cover triangle 0, but faces has only 0"):
+        cr.interpolate(ctx, frags, np.ones((3, 2)), np.zeros((0, 3), np.int32))
+    with pytest.raises(TypeError, match="fragments: expected clraster.Fragments"):
+        cr.interpolate(ctx, "frags", np.ones((3, 2)), [[0, 1, 2]])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from helpers import away_from_edges, sphere_scene
@@ -62,7 +64,7 @@ def test_supersampling_matches_reference(ctx):
 
 
 def test_phong_shows_the_highlight_gouraud_loses(ctx):
-    """The lecture: a highlight inside a face that reaches no vertex vanishes with
+    """A highlight inside a face that reaches no vertex vanishes with
     Gouraud shading and shows with Phong."""
     scene = cr.load_scene("configs/scenes/highlight.toml")
     res = (90, 120)
@@ -160,3 +162,47 @@ def test_write_rejects_unknown_format_and_leaves_nothing(ctx, tmp_path):
     with pytest.raises(FileNotFoundError, match="directory does not exist"):
         frame.write(tmp_path / "missing" / "f.png")
     assert list(tmp_path.iterdir()) == []
+
+
+def colored_sphere() -> cr.Scene:
+    scene = sphere_scene()
+    data = scene.meshes[0].data
+    rng = np.random.default_rng(5)
+    colored = dataclasses.replace(data, colors=rng.uniform(0.1, 1.0, (len(data.vertices), 3)))
+    return dataclasses.replace(scene, meshes=(dataclasses.replace(scene.meshes[0],
+                                                                  data=colored),))
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_vertex_colors_match_the_reference(ctx, scalar_ctx, shading):
+    scene = colored_sphere()
+    res = (48, 64)
+    ref = reference.render(scene, resolution=res, shading=shading)
+    plain = cr.render(ctx, sphere_scene(), resolution=res, shading=shading)
+    for context in (ctx, scalar_ctx):  # the vector and the scalar shading kernels
+        got = cr.render(context, scene, resolution=res, shading=shading)
+        assert got.variant.vertex_colors
+        ok = same_triangle(got, ref)
+        # the bound of test_render_matches_reference: colours are smooth like lighting
+        assert np.abs(got.color[ok] - ref.color[ok]).max() < 5e-3
+        assert np.abs(got.color[ok] - plain.color[ok]).max() > 0.05  # they show
+
+
+def test_white_vertex_colors_change_nothing(ctx):
+    scene = sphere_scene()
+    data = scene.meshes[0].data
+    ones = np.ones((len(data.vertices), 3))
+    white = dataclasses.replace(scene, meshes=(dataclasses.replace(
+        scene.meshes[0], data=dataclasses.replace(data, colors=ones)),))
+    for shading in ("flat", "gouraud", "phong"):
+        a = cr.render(ctx, scene, resolution=(24, 32), shading=shading)
+        b = cr.render(ctx, white, resolution=(24, 32), shading=shading)
+        # Phong interpolates the colours: w0 + w1 + w2 is 1 only to float32 rounding
+        assert np.abs(a.color - b.color).max() <= 4e-7, shading
+
+
+def test_ubershader_draws_vertex_colors_as_the_specialized_kernels(ctx):
+    scene = colored_sphere()
+    special = cr.render(ctx, scene, resolution=(24, 32), shading="gouraud")
+    uber = cr.render(ctx, scene, resolution=(24, 32), shading="gouraud", ubershader=True)
+    assert np.abs(special.color - uber.color).max() < 1e-5

@@ -97,3 +97,29 @@ def test_a_nan_vertex_names_the_file(tmp_path):
     path.write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n")
     with pytest.raises(ValueError, match=r"nan\.obj: vertices: all values must be finite"):
         cr.load_mesh(path)
+
+
+@pytest.mark.parametrize("ext", ["ply", "obj", "glb"])
+def test_vertex_colors_load_in_linear_light(tmp_path, ext):
+    from clraster.scene.textures import srgb_to_linear
+
+    box = trimesh.creation.box()
+    colors = np.tile(np.array([[200, 50, 10, 255]], np.uint8), (len(box.vertices), 1))
+    colors[0] = [10, 128, 255, 255]
+    box.visual.vertex_colors = colors
+    path = tmp_path / f"colored.{ext}"
+    box.export(path)
+    data = cr.load_mesh(path)
+    rgb = colors[:, :3] / 255.0
+    # glTF stores vertex colours linear; PLY and OBJ as sRGB-encoded bytes
+    expected = rgb if ext == "glb" else srgb_to_linear(rgb)
+    assert data.colors is not None
+    assert np.allclose(data.colors, expected[:len(data.colors)], atol=1e-6)
+
+
+def test_meshes_without_vertex_colors_have_none_and_bad_colors_are_refused():
+    assert cr.load_mesh("data/bunny/stanford-bunny.obj").colors is None
+    with pytest.raises(ValueError, match="colors: vertex colours must be >= 0"):
+        cr.meshes.MeshData(np.eye(3), [[0, 1, 2]], colors=-np.ones((3, 3)))
+    with pytest.raises(ValueError, match=r"colors: expected shape \(3, 3\)"):
+        cr.meshes.MeshData(np.eye(3), [[0, 1, 2]], colors=np.ones((2, 3)))

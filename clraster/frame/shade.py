@@ -20,6 +20,7 @@ class LightPointsArgs(KernelArgs):
     positions: cl.Buffer       # (K, 3) float32 points to light
     normals: cl.Buffer         # (K, 3) float32 unit normals
     material_index: cl.Buffer  # (K,) int32
+    colors: cl.Buffer | None = None  # (K, 3) float32 vertex (or face) colours
     materials: cl.Buffer       # float8 per material (modes.MATERIAL_FIELDS)
     lights: cl.Buffer          # vertex.light_rows
     eye: np.ndarray            # float4
@@ -41,6 +42,7 @@ class ShadePixelsArgs(KernelArgs):
     normals: cl.Buffer | None = None    # (N, 3) float32 (Gouraud, Phong)
     lit: cl.Buffer | None = None        # lighting records (flat, Gouraud)
     face_material: cl.Buffer
+    colors: cl.Buffer | None = None     # (N, 3) float32 vertex colours (Phong)
     materials: cl.Buffer
     lights: cl.Buffer
     eye: np.ndarray
@@ -86,7 +88,8 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
             clock.kernel("shade", ctx.launch(LightPointsArgs(
                 positions=dev("face_centroids", lambda: flat.face_centroids.astype(f32)),
                 normals=dev("face_normals", lambda: flat.face_normals.astype(f32)),
-                material_index=dev("face_mesh", lambda: flat.face_mesh), count=np.int32(n),
+                material_index=dev("face_mesh", lambda: flat.face_mesh),
+                colors=_colors(buffers, key, "face_colors"), count=np.int32(n),
                 stride=np.int32(1), offset=np.int32(0), sign=f32(1.0), orient=np.int32(1),
                 out=out, **common), options, (n,)))
         return out
@@ -100,10 +103,24 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
             clock.kernel("shade", ctx.launch(LightPointsArgs(
                 positions=dev("positions_f32", lambda: flat.positions.astype(f32)),
                 normals=dev("normals_f32", lambda: flat.normals.astype(f32)),
-                material_index=dev("vertex_mesh", lambda: flat.vertex_mesh), count=np.int32(n),
+                material_index=dev("vertex_mesh", lambda: flat.vertex_mesh),
+                colors=_colors(buffers, key, "colors"), count=np.int32(n),
                 stride=np.int32(2 if both else 1), offset=np.int32(side - 1 if both else 0),
                 sign=f32(sign), orient=np.int32(0), out=out, **common), options, (n,)))
     return out
+
+
+def _colors(buffers: SceneBuffers, key: VariantKey, name: str) -> cl.Buffer | None:
+    """Vertex colours ("colors") or flat shading's face colours ("face_colors") as
+    float32 on the device; white for an ubershader's scene without any."""
+    flat = buffers.arrays.flat
+    values = getattr(flat, name)
+    if values is None and key.ubershader:
+        count = len(flat.faces) if name == "face_colors" else len(flat.positions)
+        values = np.ones((count, 3))
+    if values is None:
+        return None
+    return buffers.device(f"{name}_f32", lambda: values.astype(np.float32))
 
 
 def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
@@ -148,6 +165,7 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         positions=dev("positions_f32", lambda: flat.positions.astype(f32)) if smooth else None,
         normals=dev("normals_f32", lambda: flat.normals.astype(f32)) if smooth else None,
         lit=lit, face_material=dev("face_mesh", lambda: flat.face_mesh),
+        colors=_colors(buffers, key, "colors") if key.shading == "phong" else None,
         materials=dev("materials", lambda: buffers.arrays.materials), lights=lights,
         eye=vertex.eye, background=np.array(scene_background, f32),
         width=np.int32(frags.width), n_pixels=np.int32(n_pixels),

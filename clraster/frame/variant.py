@@ -75,6 +75,7 @@ class VariantKey:
     pixel_mappings: (surface, ray) of each per-pixel mapping in use.
     ubershader: build one program with every feature and pick them at run time (the
         benchmark's baseline; the other fields then become run-time values).
+    vertex_colors: some mesh has vertex colours (they scale its base colour).
     outputs: the channels the frame carries (modes.OUTPUTS, in that order): without
         "color" nothing is lit or shaded; each other channel is written only if asked.
     vector_width: pixels one shading work-item shades at once, in vectors of that width
@@ -95,6 +96,7 @@ class VariantKey:
     pixel_mappings: tuple[tuple[str, str], ...] = ()
     ubershader: bool = False
     vector_width: int = 1
+    vertex_colors: bool = False
     outputs: tuple[str, ...] = DEFAULT_OUTPUTS
 
     @property
@@ -165,7 +167,8 @@ class VariantKey:
                 f"-DSPECULAR={SPECULARS.index(self.specular_term)}",
                 f"-DN_POINT_LIGHTS={self.point_lights}",
                 f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options()) + (
-                    (f"-DVW={self.vector_width}",) if self.vector_width > 1 else ())
+                    (f"-DVW={self.vector_width}",) if self.vector_width > 1 else ()) + (
+                    ("-DVERTEX_COLORS",) if self.vertex_colors else ())
 
     def runtime_features(self) -> np.ndarray:
         """The int8 `features` kernel argument: what an ubershader picks at run time."""
@@ -197,7 +200,7 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
         vertex_uv=any(m.mapping is None or not m.mapping.per_pixel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
         vector_width=vector_width if vector_shading(ubershader, filters, pixel_maps) else 1,
-        outputs=outputs)
+        vertex_colors=any(m.data.colors is not None for m in scene.meshes), outputs=outputs)
 
 
 def vector_shading(ubershader: bool, filters: tuple[str, ...],

@@ -37,6 +37,9 @@
 #ifndef PIXEL_MAPPING
 #define PIXEL_MAPPING
 #endif
+#ifndef VERTEX_COLORS
+#define VERTEX_COLORS
+#endif
 #else
 #define HAS_SHADING(k) (SHADING == (k))
 #define HAS_SIDES(k) (LIT_SIDES == (k))

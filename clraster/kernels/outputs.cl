@@ -125,3 +125,28 @@ __kernel void write_outputs(__global const int *tri_id, __global const float2 *b
     view_depth_out[p] = interp1(vertex_view_depth, f, w);
 #endif
 }
+
+/* clraster.interpolate: C floats per vertex, perspective-correct at every pixel of a
+ * visibility buffer (its weights are), 0 where no triangle covers the pixel. */
+__kernel void interpolate_attributes(__global const int *tri_id, __global const float2 *bary,
+                                     __global const int *faces,
+                                     __global const float *attributes, const int channels,
+                                     const int n_pixels, __global float *out)
+{
+    const int p = get_global_id(0);
+    if (p >= n_pixels)
+        return;
+    const int t = tri_id[p];
+    if (t < 0) {
+        for (int c = 0; c < channels; ++c)
+            out[p * channels + c] = 0.0f;
+        return;
+    }
+    const int3 f = vload3(t, faces);
+    const float2 b12 = bary[p];
+    const float3 w = (float3)(1.0f - b12.x - b12.y, b12.x, b12.y);
+    for (int c = 0; c < channels; ++c)
+        out[p * channels + c] = w.x * attributes[f.x * channels + c]
+                              + w.y * attributes[f.y * channels + c]
+                              + w.z * attributes[f.z * channels + c];
+}

@@ -3,7 +3,8 @@
  * Build options: those of features.h (shading, lit sides, specular, lights, or
  * UBERSHADER); TEXTURED (with TEX_FILTER as in texture.h, VERTEX_UV when some
  * material interpolates per-vertex coordinates, PIXEL_MAPPING when some material
- * maps per pixel). */
+ * maps per pixel); VERTEX_COLORS when some mesh has vertex colours (they scale the
+ * base colour: per lit point in flat and Gouraud shading, per pixel in Phong). */
 #include "lighting.h"
 #include "interpolate.h"
 #ifdef TEXTURED
@@ -47,6 +48,7 @@ inline float3 lit_color(__global const float *lit, const int i, const float3 alb
  * centroids with face normals turned towards the eye (orient != 0). */
 __kernel void light_points(__global const float *positions, __global const float *normals,
                            __global const int *material_index,
+                           __global const float *colors,
                            __global const float8 *materials, __global const float4 *lights,
                            const float4 eye, const int count, const int stride,
                            const int offset, const float sign, const int orient,
@@ -56,12 +58,17 @@ __kernel void light_points(__global const float *positions, __global const float
     if (i >= count)
         return;
     const float8 m = materials[material_index[i]];
+#ifdef VERTEX_COLORS
+    const float3 base = m.MAT_BASE * load3(colors, i);
+#else
+    const float3 base = m.MAT_BASE;
+#endif
     const float3 p = load3(positions, i);
     float3 n = sign * load3(normals, i);
     if (orient && dot(n, eye.xyz - p) < 0.0f)
         n = -n;
     store_lit(light_point(p, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW, SPECULAR_NOW),
-              m.MAT_BASE, i * stride + offset, out);
+              base, i * stride + offset, out);
 }
 
 #if HAS_SIDES(3)
@@ -153,7 +160,7 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
                            __global const float *positions,
                            __global const float *normals,
                            __global const float *lit,
-                           __global const int *face_material,
+                           __global const int *face_material, __global const float *colors,
                            __global const float8 *materials, __global const float4 *lights,
                            const float4 eye, const float4 background, const int width,
                            const int n_pixels,
@@ -225,7 +232,11 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
             const float8 m = materials[mat];
             const Lit l = light_point(pos, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW,
                                       SPECULAR_NOW);
+#ifdef VERTEX_COLORS
+            c = albedo_scale * interp3(colors, f, w) * m.MAT_BASE * l.diffuse + l.specular;
+#else
             c = albedo_scale * m.MAT_BASE * l.diffuse + l.specular;
+#endif
         }
 #endif
     }
@@ -489,6 +500,7 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
                                __global const float *normals,
                                __global const float *lit,
                                __global const int *face_material,
+                               __global const float *colors,
                                __global const float8 *materials,
                                __global const float4 *lights,
                                const float4 eye, const float4 background, const int width,
@@ -644,7 +656,14 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
             sb += radiance.z * s;
 #endif
         }
-#ifdef TEXTURED
+#ifdef VERTEX_COLORS
+        const vec3V vc = interp3v(gather3(colors, f0), gather3(colors, f1), gather3(colors, f2),
+                                  w0, w1, w2);
+        albedo.x *= vc.x;
+        albedo.y *= vc.y;
+        albedo.z *= vc.z;
+#endif
+#if defined(TEXTURED) || defined(VERTEX_COLORS)
         r = albedo.x * MATERIAL_V(BASE_R) * dr + sr;
         g = albedo.y * MATERIAL_V(BASE_G) * dg + sg;
         b = albedo.z * MATERIAL_V(BASE_B) * db + sb;

@@ -44,8 +44,10 @@ class FlatScene:
         when not asked for.
     faces: (M, 3) int32, counter-clockwise outward in world space.
     face_mesh, vertex_mesh: (M,), (N,) int32 index of the mesh in scene.meshes.
-    uv: (N, 2) texture coordinates (mesh UVs or a per-vertex mapping; 0 on meshes
-        without a texture), or None when not asked for.
+    uv: (N, 2) texture coordinates (a textured mesh's from its UVs or a per-vertex
+        mapping, an untextured one's own, else 0), or None when not asked for.
+    colors: (N, 3) linear vertex colours (1 on meshes without), or None when no mesh
+        has any.
     obj_positions, obj_normals: (N, 3) object space (for per-pixel mappings), or None.
     centroids: (meshes, 3) each mesh's area-weighted centroid in object space (the
         start of its "centroid" mapping rays), or None when uv is.
@@ -62,11 +64,17 @@ class FlatScene:
     obj_normals: np.ndarray | None
     centroids: np.ndarray | None
     view_dependent: bool
+    colors: np.ndarray | None = None
 
     @cached_property
     def face_centroids(self) -> np.ndarray:
         """(M, 3) world-space centroid of each face: where flat shading lights it."""
         return self.positions[self.faces].mean(axis=1)
+
+    @cached_property
+    def face_colors(self) -> np.ndarray | None:
+        """(M, 3) each face's mean vertex colour (flat shading's), or None."""
+        return None if self.colors is None else self.colors[self.faces].mean(axis=1)
 
     @cached_property
     def face_normals(self) -> np.ndarray:
@@ -85,7 +93,9 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
     """
     with_normals = normals or any(mapping_needs_normals(m) for m in scene.meshes)
     parts: dict[str, list[np.ndarray]] = {k: [] for k in (
-        "positions", "normals", "faces", "face_mesh", "vertex_mesh", "uv", "obj_p", "obj_n")}
+        "positions", "normals", "faces", "face_mesh", "vertex_mesh", "uv", "obj_p", "obj_n",
+        "colors")}
+    colored = any(m.data.colors is not None for m in scene.meshes)
     centroids = []
     offset = 0
     for i, mesh in enumerate(scene.meshes):
@@ -103,6 +113,7 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
                                   centroid=surface_centroid(obj_p, faces))
                 obj_p, faces, mesh_uv = obj_p[split.source], split.faces, split.uv
                 obj_n = obj_n[split.source] if obj_n is not None else None
+                source = source[split.source]
         elif uv and mesh.data.uv is not None:  # untextured: the mesh's own, for outputs
             mesh_uv = mesh.data.uv[source]
         if uv:  # only mappings start rays there (a large mesh's centroid costs)
@@ -116,6 +127,9 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
         parts["vertex_mesh"].append(np.full(len(obj_p), i, np.int32))
         if uv:
             parts["uv"].append(mesh_uv if mesh_uv is not None else np.zeros((len(obj_p), 2)))
+        if colored:
+            parts["colors"].append(np.ones((len(obj_p), 3)) if mesh.data.colors is None
+                                   else mesh.data.colors[source])
         if object_space:
             parts["obj_p"].append(obj_p)
             parts["obj_n"].append(obj_n if obj_n is not None else np.zeros_like(obj_p))
@@ -135,6 +149,7 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
         obj_positions=join("obj_p", 3, np.float64) if object_space else None,
         obj_normals=join("obj_n", 3, np.float64) if object_space else None,
         centroids=np.array(centroids).reshape(-1, 3) if uv else None,
+        colors=join("colors", 3, np.float64) if colored else None,
         view_dependent=uv and any(
             m.material.texture is not None and m.material.mapping is not None
             and not m.material.mapping.per_pixel and m.material.mapping.ray == "reflected"

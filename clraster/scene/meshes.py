@@ -15,6 +15,7 @@ import trimesh
 
 from .. import validate
 from .normals import unit_vectors
+from .textures import srgb_to_linear
 
 
 @dataclass(frozen=True)
@@ -24,12 +25,15 @@ class MeshData:
     vertices: (N, 3) float64. faces: (M, 3) int32, counter-clockwise seen from outside.
     normals: (N, 3) float64 from the file, or None (then they are computed).
     uv: (N, 2) float64 texture coordinates (s, t), or None.
+    colors: (N, 3) float64 linear RGB vertex colours, >= 0, or None; they multiply the
+        material's base colour in every shading mode.
     """
 
     vertices: np.ndarray
     faces: np.ndarray
     normals: np.ndarray | None = None
     uv: np.ndarray | None = None
+    colors: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.vertices).shape[0] if np.ndim(self.vertices) == 2 else 0
@@ -42,12 +46,17 @@ class MeshData:
             if value is not None:
                 object.__setattr__(self, name, validate.float_array(
                     name, value, (n, width), dtype=np.float64, finite=False))
+        if self.colors is not None:
+            colors = validate.float_array("colors", self.colors, (n, 3), dtype=np.float64)
+            if colors.size and colors.min() < 0:
+                raise ValueError(f"colors: vertex colours must be >= 0, found {colors.min()}")
+            object.__setattr__(self, "colors", colors)
 
     def transformed(self, matrix: np.ndarray) -> MeshData:
         """This mesh moved by a 4x4 affine matrix (normals by its inverse transpose)."""
         vertices, faces, normals = place(np.asarray(matrix, dtype=np.float64), self.vertices,
                                          self.faces, self.normals)
-        return MeshData(vertices, faces, normals, self.uv)
+        return MeshData(vertices, faces, normals, self.uv, self.colors)
 
 
 def place(matrix: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -115,11 +124,21 @@ def _from_trimesh(mesh: trimesh.Trimesh, path: Path) -> MeshData:
         uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])  # OBJ/glTF-as-loaded v-up -> t-down
     else:
         uv = None
-    return MeshData(vertices, faces, normals, uv)
+    return MeshData(vertices, faces, normals, uv, _vertex_colors(mesh, path))
+
+
+def _vertex_colors(mesh: trimesh.Trimesh, path: Path) -> np.ndarray | None:
+    """The file's vertex colours in linear light: glTF stores them linear, the other
+    formats (PLY, OBJ) as 8-bit sRGB; trimesh gives both as 8-bit."""
+    if getattr(mesh.visual, "kind", None) != "vertex":
+        return None
+    rgb = np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, :3] / 255.0
+    return rgb if path.suffix.lower() in (".glb", ".gltf") else srgb_to_linear(rgb)
 
 
 def concatenate(parts: list[MeshData]) -> MeshData:
-    """One mesh of several; normals and UVs are kept only if every part has them."""
+    """One mesh of several; normals and UVs are kept only if every part has them,
+    vertex colours if any part has them (white on the others)."""
     offsets = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
     faces = np.concatenate([p.faces + o for p, o in zip(parts, offsets)])
 
@@ -127,8 +146,12 @@ def concatenate(parts: list[MeshData]) -> MeshData:
         values = [getattr(p, name) for p in parts]
         return None if any(v is None for v in values) else np.concatenate(values)
 
+    colors = None
+    if any(p.colors is not None for p in parts):
+        colors = np.concatenate([np.ones((len(p.vertices), 3)) if p.colors is None
+                                 else p.colors for p in parts])
     return MeshData(np.concatenate([p.vertices for p in parts]), faces,
-                    joined("normals"), joined("uv"))
+                    joined("normals"), joined("uv"), colors)
 
 
 # ---------------------------------------------------------------------------
