@@ -5,7 +5,7 @@ from importlib.metadata import PackageNotFoundError, version
 from .context import Context, list_devices
 from .frame.interpolate import interpolate
 from .frame.raster import Fragments, rasterize
-from .frame.render import Frame, render
+from .frame.render import Batch, Frame, render, render_batch
 from .frame.sample import sample
 from .frame.variant import VariantKey
 from .scene import meshes, textures
@@ -22,8 +22,8 @@ except PackageNotFoundError:  # run from a source tree that was never installed
     __version__ = "unknown"
 
 __all__ = [
-    "Camera", "Context", "Fragments", "Frame", "Light", "Mapping", "Material", "Mesh",
+    "Batch", "Camera", "Context", "Fragments", "Frame", "Light", "Mapping", "Material", "Mesh",
     "MeshData", "Scene", "Texture", "VariantKey", "VertexNormals", "interpolate",
-    "list_devices", "load_mesh", "load_scene", "meshes", "rasterize", "render", "sample",
-    "textures", "vertex_normals",
+    "list_devices", "load_mesh", "load_scene", "meshes", "rasterize", "render", "render_batch",
+    "sample", "textures", "vertex_normals",
 ]

@@ -264,6 +264,12 @@ class Context:
         cl.wait_for_events([event for _, event in mapped])
         return [array for array, _ in mapped]
 
+    def read_into(self, copies: list[tuple[cl.Buffer, np.ndarray]]) -> None:
+        """Each buffer's contents copied into its (contiguous) array, waited for once."""
+        events = [cl.enqueue_copy(self.queue, array, buffer, is_blocking=False)
+                  for buffer, array in copies]
+        cl.wait_for_events(events)
+
     def scratch(self, name: str, nbytes: int) -> cl.Buffer:
         """A device buffer of at least `nbytes` kept under `name` and reused by every
         frame: for data that lives only within one frame (setup's triangles, the tile

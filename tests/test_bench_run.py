@@ -45,6 +45,13 @@ subdivisions = [1, 2]
 resolutions = [[32, 32], [64, 36]]
 tile_sizes = [8, 16]
 
+[batch]
+scene = "{root}/configs/scenes/spot.toml"
+views = 3
+resolution = [32, 24]
+outputs = ["color", "depth", "normal"]
+runs = 1
+
 [groups.g]
 variants = [
   {{ name = "flat", render = {{ shading = "flat" }} }},
@@ -103,6 +110,10 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
     fixed = saved["fixed_cost"]
     assert fixed["resolution"] == [480, 270] and fixed["min_ms"] <= fixed["median_ms"]
     assert "## The fixed cost of a frame" in text
+    batch = saved["batch"]
+    assert batch["views"] == 3 and "## Batches of views" in text
+    assert {r["renderer"] for r in batch["rows"]} >= {"render_batch", "render loop"}
+    assert all(r["fps"] > 0 for r in batch["rows"])
     if "unavailable" not in saved["peer"]:
         assert peer_rows[0]["ratio"] > 0
         assert peer_rows[0]["llvmpipe_min_ms"] <= peer_rows[0]["llvmpipe_ms"]

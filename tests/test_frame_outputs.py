@@ -3,6 +3,8 @@ raster alone; only what is asked is computed; EXR, PNG pictures and the CLI."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from helpers import away_from_edges
@@ -242,3 +244,35 @@ def test_interpolate_refuses_mismatched_inputs(ctx):
         cr.interpolate(ctx, frags, np.ones((3, 2)), np.zeros((0, 3), np.int32))
     with pytest.raises(TypeError, match="fragments: expected clraster.Fragments"):
         cr.interpolate(ctx, "frags", np.ones((3, 2)), [[0, 1, 2]])
+
+
+def orbit(n: int) -> list[cr.Camera]:
+    angles = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return [cr.Camera(eye=(3.5 * np.sin(a), 0.8, 3.5 * np.cos(a)), fov_y=40) for a in angles]
+
+
+def test_a_batch_equals_one_render_per_camera(ctx):
+    scene = sphere_scene()
+    cameras = orbit(5)
+    outputs = ("color", "depth", "normal", "mesh_id")
+    batch = cr.render_batch(ctx, scene, cameras, resolution=(24, 32), outputs=outputs,
+                            shading="gouraud", spp=4)
+    assert batch.color.shape == (5, 24, 32, 4) and batch.normal.shape == (5, 24, 32, 3)
+    assert batch.tri_id is None and len(batch.frames) == 5
+    for camera, frame, i in zip(cameras, batch.frames, range(5)):
+        single = cr.render(ctx, dataclasses.replace(scene, camera=camera), resolution=(24, 32),
+                           outputs=outputs, shading="gouraud", spp=4)
+        for name in outputs:
+            assert np.array_equal(single.outputs[name], batch.outputs[name][i]), name
+            assert np.shares_memory(frame.outputs[name], batch.outputs[name])
+    assert frame.scene_cached  # the scene went to the device once
+    assert not np.array_equal(batch.color[0], batch.color[1])  # the views differ
+
+
+def test_batch_refuses_what_is_not_a_camera_list(ctx):
+    with pytest.raises(TypeError, match="cameras: expected a non-empty sequence"):
+        cr.render_batch(ctx, sphere_scene(), [], resolution=(8, 8))
+    with pytest.raises(TypeError, match="cameras: expected a non-empty sequence"):
+        cr.render_batch(ctx, sphere_scene(), [np.eye(4)], resolution=(8, 8))
+    with pytest.raises(TypeError, match="unknown option 'shadin'"):
+        cr.render_batch(ctx, sphere_scene(), orbit(1), resolution=(8, 8), shadin="flat")

@@ -159,3 +159,19 @@ def test_scene_file_cameras_from_intrinsics_and_orthographic(tmp_path):
                     "[0, 0, 1]], width = 4, height = 4 }\n" + mesh)
     with pytest.raises(ValueError, match="camera: 'fov_y' does not go with 'intrinsics'"):
         cr.load_scene(path)
+
+
+def test_orbit_keeps_distance_and_elevation_and_starts_at_the_camera():
+    camera = cr.Camera(eye=(0.0, 2.0, 4.0), target=(0.0, 1.0, 0.0))
+    views = camera.orbit(8)
+    assert len(views) == 8 and np.allclose(views[0].eye, camera.eye)
+    offsets = np.array([v.eye for v in views]) - camera.target
+    assert np.allclose(np.linalg.norm(offsets, axis=1), np.linalg.norm(np.subtract(
+        camera.eye, camera.target)))
+    assert np.allclose(offsets[:, 1], 1.0)  # the same height above the target
+    assert np.allclose(offsets[4], [0, 1, -4])  # half way round
+    high = camera.orbit(4, elevation=30.0)
+    offset = np.subtract(high[1].eye, camera.target)
+    assert np.isclose(np.degrees(np.arcsin(offset[1] / np.linalg.norm(offset))), 30.0)
+    with pytest.raises(ValueError, match="elevation: 90.0 must lie strictly between"):
+        camera.orbit(4, elevation=90.0)

@@ -29,7 +29,7 @@ import numpy as np
 from ..frame.vertex import light_rows
 from ..modes import SHADINGS, SPECULARS
 from ..scene.flatten import FlatScene, flatten
-from ..scene.model import Scene
+from ..scene.model import Camera, Scene
 from ..scene.textures import as_rgba
 
 INSTALL_HINT = ("install the peer with `pip install moderngl` and Debian's libegl1, "
@@ -143,7 +143,10 @@ in vec3 v_pos; in vec3 v_normal;
 uniform sampler2D tex;
 in vec2 v_uv;
 #endif
-out vec4 color;
+layout(location = 0) out vec4 color;
+#ifdef NORMAL_OUT
+layout(location = 1) out vec4 normal_out;   // the shading normal, a second target
+#endif
 
 void main() {
 #ifdef TEXTURED
@@ -161,6 +164,9 @@ void main() {
     vec3 d, s;
     light(v_pos, n, d, s);
     vec3 c = albedo * base * d + s;
+#ifdef NORMAL_OUT
+    normal_out = vec4(n, 0.0);
+#endif
 #endif
     color = vec4(c, 1.0);
 }
@@ -168,8 +174,11 @@ void main() {
 
 
 def program_source(*, shading: str, n_point: int, n_dir: int, specular: str,
-                   textured: bool) -> tuple[str, str]:
-    """The vertex and fragment shaders of one scene variant."""
+                   textured: bool, normals: bool = False) -> tuple[str, str]:
+    """The vertex and fragment shaders of one scene variant (`normals`: Phong shading
+    also writes its normal to a second colour target)."""
+    if normals and shading != "phong":
+        raise ValueError("the peer writes normals in Phong shading only")
     defines = [f"#define SHADE_{name.upper()} {i}" for i, name in enumerate(SHADINGS)]
     defines += [f"#define SPEC_{name.upper()} {i}" for i, name in enumerate(SPECULARS)]
     defines += [f"#define SHADING {SHADINGS.index(shading)}",
@@ -177,6 +186,8 @@ def program_source(*, shading: str, n_point: int, n_dir: int, specular: str,
                 f"#define N_POINT {n_point}", f"#define N_LIGHTS {n_point + n_dir}"]
     if textured:
         defines.append("#define TEXTURED")
+    if normals:
+        defines.append("#define NORMAL_OUT")
     head = "#version 330\n" + "\n".join(defines) + "\n" + _LIGHTING
     return head + _VERTEX, head + _FRAGMENT
 
@@ -203,11 +214,13 @@ def _vertex_data(flat: FlatScene, shading: str, textured: bool
 
 class LlvmpipeRenderer:
     """One scene on llvmpipe. Geometry, textures and shaders are uploaded once; each
-    `render` sets the camera, draws, and reads colour and depth back into numpy."""
+    `render` sets the camera, draws, and reads colour and depth (and with `normals`,
+    Phong shading's normals from a second target) back into numpy."""
 
     def __init__(self, gl, scene: Scene, *, resolution: tuple[int, int], shading: str,
                  spp: int = 1, cull: str = "none", specular_model: str = "phong",
-                 filter: str = "trilinear", max_aniso: float = 16.0) -> None:
+                 filter: str = "trilinear", max_aniso: float = 16.0,
+                 normals: bool = False) -> None:
         import moderngl
 
         self.gl, self.scene = gl, scene
@@ -221,7 +234,9 @@ class LlvmpipeRenderer:
         n_point = sum(light.kind == "point" for light in scene.lights)
         vertex, fragment = program_source(
             shading=shading, n_point=n_point, n_dir=len(scene.lights) - n_point,
-            specular=specular_model if specular_used else "none", textured=textured)
+            specular=specular_model if specular_used else "none", textured=textured,
+            normals=normals)
+        self.normals = normals
         self.program = gl.program(vertex_shader=vertex, fragment_shader=fragment)
         if "light_vec" in self.program:
             rows = light_rows(scene)
@@ -246,20 +261,23 @@ class LlvmpipeRenderer:
                        if mesh.material.texture is not None else white)
                       for i, mesh in enumerate(scene.meshes)]
         h, w = self.height * self.factor, self.width * self.factor
-        self.fbo = gl.framebuffer(color_attachments=[gl.renderbuffer((w, h), 4, dtype="f4")],
+        targets = [gl.renderbuffer((w, h), 4, dtype="f4") for _ in range(1 + normals)]
+        self.fbo = gl.framebuffer(color_attachments=targets,
                                   depth_attachment=gl.depth_renderbuffer((w, h)))
 
-    def render(self) -> np.ndarray:
-        """One frame: (H, W, 4) float32 linear, premultiplied, row 0 at the top. The
-        depth buffer is read back too (`self.depth`), as clraster returns it."""
+    def render(self, camera: Camera | None = None) -> np.ndarray:
+        """One frame seen by `camera` (None: the scene's): (H, W, 4) float32 linear,
+        premultiplied, row 0 at the top. The depth buffer is read back too
+        (`self.depth`), as clraster returns it, and the normals (`self.normal`)."""
         import moderngl
 
         gl = self.gl
         scene = self.scene
-        vp = scene.camera.view_proj((self.height, self.width)).astype("f4")
+        camera = camera or scene.camera
+        vp = camera.view_proj((self.height, self.width)).astype("f4")
         self.program["view_proj"].write(vp.T.tobytes())  # GLSL matrices are column-major
         if "eye" in self.program:
-            self.program["eye"].value = tuple(scene.camera.eye)
+            self.program["eye"].value = tuple(camera.eye)
         self.fbo.use()
         gl.enable(moderngl.DEPTH_TEST)
         if self.cull == "none":
@@ -283,6 +301,9 @@ class LlvmpipeRenderer:
         color = np.frombuffer(self.fbo.read(components=4, dtype="f4"), np.float32)
         self.depth = np.frombuffer(self.fbo.read(attachment=-1, components=1, dtype="f4"),
                                    np.float32).reshape(h, w)[::-1]
+        if self.normals:
+            self.normal = np.frombuffer(self.fbo.read(attachment=1, components=3, dtype="f4"),
+                                        np.float32).reshape(h, w, 3)[::-1]
         image = color.reshape(h, w, 4)[::-1]
         if self.factor > 1:
             f = self.factor

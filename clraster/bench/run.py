@@ -148,6 +148,7 @@ class Settings:
     peer_runs: int
     scaling: dict
     config_dir: Path
+    batch: dict = field(default_factory=dict)
 
 
 def _hw(value: Any, name: str) -> tuple[int, int]:
@@ -188,7 +189,16 @@ def load_config(path: str | Path, quick: bool) -> Settings:
             "peer_resolutions", peer.get("resolutions", [[1920, 1080], [480, 270]]))),
         peer_scenes=tuple(peer_scenes),
         peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
-        scaling=scaling, config_dir=path.parent)
+        scaling=scaling, config_dir=path.parent, batch=_batch_settings(doc, q))
+
+
+def _batch_settings(doc: dict, quick: dict) -> dict:
+    """[batch]: many views of one scene (quick: batch_views, batch_resolution)."""
+    batch = dict(doc.get("batch", {}))
+    if batch and quick:
+        batch.update(views=quick.get("batch_views", 4),
+                     resolution=quick.get("batch_resolution", [128, 128]), runs=1)
+    return batch
 
 
 # ---------------------------------------------------------------------------------
@@ -377,6 +387,7 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     report["peer"]["scenes"] = _peer_section(ctx, gl, settings, progress_bars, bandwidth)
     report["fixed_cost"] = fixed_cost(ctx, runs=max(settings.peer_runs, 5) * 5)
     report["scaling"] = _scaling_section(ctx, gl, settings, out, progress_bars)
+    report["batch"] = _batch_section(ctx, gl, settings) if settings.batch else {}
     report["stability"] = [dict(dataclasses.asdict(r), ok=r.ok) for r in stability.run_all(ctx)]
     report["programs_built"] = len({(b.kernel_file, b.options) for b in ctx.builds})
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
@@ -636,6 +647,61 @@ def _scaling_section(ctx, gl, settings: Settings, out: Path, progress_bars: bool
             bar.update(1)
     result["chart"] = _scaling_chart(out, result)
     return result
+
+
+def _batch_section(ctx, gl, settings: Settings) -> dict:
+    """Frames per second for many views of one scene: one render_batch call, a loop of
+    render() calls, and llvmpipe drawing the same views (colour, depth and, when
+    asked, normals from a second target), each timed as a whole batch, alternating."""
+    from ..frame.render import render_batch
+    from .peer import LlvmpipeRenderer
+
+    b = settings.batch
+    base = load_scene((settings.config_dir / b["scene"]).resolve())
+    w, h = b["resolution"]
+    cameras = base.camera.orbit(int(b["views"]))
+    outputs = tuple(b.get("outputs", ["color", "depth"]))
+    options = {"resolution": (h, w), "outputs": outputs, "shading": "phong"}
+
+    def batch() -> None:
+        render_batch(ctx, base, cameras, **options)
+
+    def loop() -> list:
+        return [render(ctx, dataclasses.replace(base, camera=camera), **options)
+                for camera in cameras]
+
+    def loop_stacked() -> None:
+        frames = loop()
+        for name in outputs:  # the stacked arrays render_batch returns
+            np.stack([f.outputs[name] for f in frames])
+
+    renderers = {"render_batch": batch, "render loop": loop,
+                 "render loop, then np.stack": loop_stacked}
+    peer = None
+    if gl is not None:
+        peer = LlvmpipeRenderer(gl, base, resolution=(h, w), shading="phong",
+                                normals="normal" in outputs)
+
+        def llvmpipe() -> None:
+            for camera in cameras:
+                peer.render(camera)
+        renderers["llvmpipe"] = llvmpipe
+    times: dict[str, list[float]] = {name: [] for name in renderers}
+    for draw in renderers.values():
+        draw()  # warm-up: builds, uploads, shader compilation
+    for _ in range(int(b.get("runs", 3))):
+        for name, draw in renderers.items():
+            start = time.perf_counter()
+            draw()
+            times[name].append(time.perf_counter() - start)
+    if peer is not None:
+        peer.release()
+    views = len(cameras)
+    return {"scene": Path(b["scene"]).stem, "views": views, "resolution": [w, h],
+            "outputs": list(outputs), "triangles": sum(len(m.data.faces) for m in base.meshes),
+            "rows": [{"renderer": name, "median_s": statistics.median(t), "min_s": min(t),
+                      "max_s": max(t), "fps": views / statistics.median(t)}
+                     for name, t in times.items()]}
 
 
 class _NullBar:
@@ -967,9 +1033,32 @@ def _md_scaling(report: dict) -> list[str]:
     return lines
 
 
+def _md_batch(report: dict) -> list[str]:
+    """Many views of one scene."""
+    b = report.get("batch")
+    if not b:
+        return []
+    lines = ["## Batches of views", "",
+             f"{b['views']} views of {b['scene']} ({b['triangles']} triangles) orbiting its "
+             f"target, {b['resolution'][0]}x{b['resolution'][1]}, outputs "
+             f"{', '.join(b['outputs'])}, Phong shading; each renderer times the whole "
+             "batch, the renderers alternating, medians (min-max) of the runs. The loop "
+             "keeps each frame's arrays as render() returns them (mapped device buffers); "
+             "render_batch copies each view into stacked (N, H, W, ...) arrays, as the "
+             "loop followed by np.stack does. llvmpipe draws the same views with the "
+             "program of the peer section (normals from a second colour target) and "
+             "reads every target back.", "",
+             "| renderer | batch s | min-max s | frames/s |", "|---|---:|---:|---:|"]
+    for r in b["rows"]:
+        lines.append(f"| {r['renderer']} | {_fmt(r['median_s'], 3)} | {_fmt(r['min_s'], 3)}-"
+                     f"{_fmt(r['max_s'], 3)} | {_fmt(r['fps'], 1)} |")
+    lines.append("")
+    return lines
+
+
 def markdown(report: dict) -> str:
     lines = []
     for section in (_md_header, _md_scenes, _md_ubershader, _md_peer, _md_fixed_cost,
-                     _md_stability, _md_scaling):
+                     _md_batch, _md_stability, _md_scaling):
         lines += section(report)
     return "\n".join(lines)

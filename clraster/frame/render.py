@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,11 +27,11 @@ from ..modes import (
     SHADINGS,
     SPECULAR_MODELS,
 )
-from ..scene.model import Scene
+from ..scene.model import Camera, Scene
 from .assemble import scene_buffers
 from .clock import StageClock
 from .raster import RASTER_BYTES_PER_PIXEL, rasterize_to_device
-from .resolve import channel_bytes, run_resolve
+from .resolve import CHANNELS, channel_bytes, channel_shape, run_resolve
 from .shade import run_shade
 from .variant import VariantKey, variant_for
 from .vertex import run_vertex
@@ -119,6 +121,70 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     outputs: the channels to make and read back (Frame says what each holds); only
         these are computed: without "color" nothing is lit or shaded.
     """
+    job = _job(ctx, scene, resolution, shading=shading, interpolation=interpolation,
+               spp=spp, tile_size=tile_size, cull=cull, specular_model=specular_model,
+               filter=filter, ubershader=ubershader, outputs=outputs)
+    return _render_view(ctx, scene, job)
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Many views of one scene: `outputs` maps each channel to its views stacked,
+    (N, H, W) or (N, H, W, C); `frames` holds a Frame per view whose arrays are views
+    into those stacks."""
+
+    outputs: dict[str, np.ndarray]
+    frames: tuple[Frame, ...]
+
+    def __getattr__(self, name: str) -> np.ndarray | None:
+        """Each channel's stack by name (`batch.depth`), None when not asked for."""
+        if name in OUTPUTS:
+            return self.outputs.get(name)
+        raise AttributeError(f"'Batch' object has no attribute '{name}'")
+
+
+def render_batch(ctx: Context, scene: Scene, cameras: object, *,
+                 resolution: tuple[int, int] = (512, 512), **options: object) -> Batch:
+    """Render `scene` from each of `cameras` (a sequence of Camera), with render()'s
+    options. The scene is checked, specialized and uploaded once; per view only the
+    camera's data travels. The images equal those of one render() call per camera."""
+    if isinstance(cameras, Camera):
+        cameras = (cameras,)
+    try:
+        cameras = tuple(cameras)  # type: ignore[arg-type]
+    except TypeError:
+        raise TypeError(f"cameras: expected a sequence of clraster.Camera, got "
+                        f"{type(cameras).__name__}") from None
+    if not cameras or not all(isinstance(c, Camera) for c in cameras):
+        raise TypeError("cameras: expected a non-empty sequence of clraster.Camera")
+    unknown = sorted(set(options) - set(RENDER_OPTIONS))
+    if unknown:
+        raise TypeError(f"render_batch: unknown option '{unknown[0]}' (allowed: "
+                        f"{', '.join(RENDER_OPTIONS)})")
+    job = _job(ctx, scene, resolution, **options)  # type: ignore[arg-type]
+    # Each view is copied straight into its slice of the stacks, so its device buffers
+    # are free (and reused, already faulted in) for the next view.
+    stacks = {name: np.empty((len(cameras), *channel_shape(name, job.height, job.width)),
+                             CHANNELS[name][1]) for name in job.key.outputs}
+    frames = tuple(_render_view(ctx, dataclasses.replace(scene, camera=camera), job,
+                                into={name: stack[i] for name, stack in stacks.items()})
+                   for i, camera in enumerate(cameras))
+    return Batch(outputs=stacks, frames=frames)
+
+
+@dataclass(frozen=True)
+class _Job:
+    """What every view of a render shares: the checked size and the kernel variant."""
+
+    height: int
+    width: int
+    key: VariantKey
+
+
+def _job(ctx: Context, scene: Scene, resolution: object, *, shading: str = "phong",
+         interpolation: str = "perspective", spp: int = 1, tile_size: int = 16,
+         cull: str = "none", specular_model: str = "phong", filter: str | None = None,
+         ubershader: bool = False, outputs: object = DEFAULT_OUTPUTS) -> _Job:
     if not isinstance(scene, Scene):
         raise TypeError(f"scene: expected a clraster.Scene, got {type(scene).__name__}")
     height, width = validate.resolution(resolution)
@@ -134,18 +200,28 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     tile_size = validate.tile_size(tile_size)
     outputs = check_outputs(outputs)
     check_memory(ctx, height, width, spp, outputs)
-
     key = variant_for(scene, shading=shading, interpolation=interpolation,
                       specular_model=specular_model, cull=cull, tile_size=tile_size, spp=spp,
                       filter=filter, ubershader=ubershader, vector_width=ctx.vector_width,
                       outputs=outputs)
+    return _Job(height, width, key)
+
+
+RENDER_OPTIONS = tuple(inspect.signature(_job).parameters)[3:]
+
+
+def _render_view(ctx: Context, scene: Scene, job: _Job,
+                 into: dict[str, np.ndarray] | None = None) -> Frame:
+    """One frame of a checked job: the stages in run order (`into`: arrays to copy the
+    channels into, see run_resolve)."""
+    key, height, width = job.key, job.height, job.width
     builds_before = len(ctx.builds)
     clock = StageClock()
     buffers, cached = scene_buffers(ctx, scene, key)
     vertex = run_vertex(scene, buffers.arrays, (height, width),
-                        view_depth="view_depth" in outputs)
+                        view_depth="view_depth" in key.outputs)
     clock.lap("vertex")
-    factor = math.isqrt(spp)
+    factor = math.isqrt(key.spp)
     frags = rasterize_to_device(
         ctx, vertex.clip, buffers.arrays.flat.faces, height * factor, width * factor, key.raster,
         clock, features=key.runtime_features(),
@@ -154,7 +230,7 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
     if key.shaded:
         color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock)
         clock.lap("shade")
-    channels = run_resolve(ctx, color, frags, key, buffers, vertex, height, width)
+    channels = run_resolve(ctx, color, frags, key, buffers, vertex, height, width, into)
     clock.lap("resolve+readback")
     return Frame(outputs=channels, variant=key, timings=clock.settle("resolve+readback"),
                  builds=tuple(ctx.builds[builds_before:]), scene_cached=cached)

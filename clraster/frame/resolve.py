@@ -106,8 +106,11 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
 
 def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
                 key: VariantKey, buffers: SceneBuffers, vertex: VertexOutput, height: int,
-                width: int) -> dict[str, np.ndarray]:
-    """Every channel of key.outputs, (H, W) or (H, W, C), read back with one wait."""
+                width: int, into: dict[str, np.ndarray] | None = None
+                ) -> dict[str, np.ndarray]:
+    """Every channel of key.outputs, (H, W) or (H, W, C), read back with one wait:
+    mapped from the device buffers, or copied into the arrays of `into` (a batch's
+    slices), which are returned."""
     factor = frags.width // width
     device: dict[str, cl.Buffer] = {}
     if key.shaded:
@@ -123,10 +126,16 @@ def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
                    if name in key.outputs}
     if key.output_options():
         device |= _write_outputs(ctx, frags, key, buffers, vertex, factor, height, width)
-    reads = []
-    for name in key.outputs:
-        components, dtype = CHANNELS[name]
-        shape = (height, width) if components == 1 else (height, width, components)
-        reads.append((device[name], shape, dtype))
+    if into is not None:
+        ctx.read_into([(device[name], into[name]) for name in key.outputs])
+        return into
+    reads = [(device[name], channel_shape(name, height, width), CHANNELS[name][1])
+             for name in key.outputs]
     return dict(zip(key.outputs, ctx.read_all(reads)))
+
+
+def channel_shape(name: str, height: int, width: int) -> tuple[int, ...]:
+    """(H, W) for a one-component channel, else (H, W, C)."""
+    components = CHANNELS[name][0]
+    return (height, width) if components == 1 else (height, width, components)
 

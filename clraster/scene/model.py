@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 
@@ -235,6 +236,34 @@ class Camera:
                    fov_y=float(np.degrees(2 * np.arctan(h / (2 * k[1, 1])))), near=near,
                    far=far, intrinsics=(k[0, 0], k[1, 1], k[0, 2], k[1, 2], k[0, 1]),
                    intrinsics_size=resolution)
+
+    def orbit(self, views: int, elevation: float | None = None) -> tuple[Camera, ...]:
+        """`views` cameras evenly spaced around `target` about the `up` axis, at this
+        camera's distance, the first at this camera's azimuth; `elevation` in degrees
+        above the plane across `up` (None: this camera's own)."""
+        views = validate.positive_int("views", views, maximum=1_000_000)
+        up = np.asarray(self.up) / np.linalg.norm(self.up)
+        offset = np.asarray(self.eye) - np.asarray(self.target)
+        height = offset @ up
+        across = offset - height * up
+        if np.linalg.norm(across) < 1e-12 * np.linalg.norm(offset):  # looking along up
+            across = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a = across / np.linalg.norm(across)
+        b = np.cross(up, a)
+        if elevation is None:
+            tilt = np.arctan2(height, np.linalg.norm(offset - height * up))
+        else:
+            tilt = np.radians(validate.finite("elevation", elevation))
+            if not -np.pi / 2 < tilt < np.pi / 2:
+                raise ValueError(f"elevation: {elevation!r} must lie strictly between -90 "
+                                 "and 90 degrees")
+        distance = np.linalg.norm(offset)
+        cameras = []
+        for phi in 2 * np.pi * np.arange(views) / views:
+            direction = np.cos(tilt) * (np.cos(phi) * a + np.sin(phi) * b) + np.sin(tilt) * up
+            eye = np.asarray(self.target) + distance * direction
+            cameras.append(dataclasses.replace(self, eye=tuple(eye)))
+        return tuple(cameras)
 
     def to_intrinsics(self, resolution: tuple[int, int]) -> np.ndarray:
         """OpenCV's K (3, 3) of this perspective camera rendered at `resolution` (H, W)."""
