@@ -101,6 +101,28 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("info", help="list OpenCL devices and the one chosen")
 
+    j = sub.add_parser("batch", help="render the frames of a jobs file on dask.distributed",
+                       formatter_class=defaults)
+    j.add_argument("jobs", help="jobs file (.toml)")
+    j.add_argument("--out", required=True, help="output folder: <job>/<view>.<ext> and "
+                                                "manifest.jsonl")
+    where = j.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="worker processes of a local cluster (None: cores / threads)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="a running dask scheduler, e.g. tcp://host:8786")
+    j.add_argument("--threads-per-worker", type=int, default=1, metavar="T",
+                   help="PoCL threads in each local worker")
+    j.add_argument("--views-per-task", type=int, default=1, metavar="K",
+                   help="views of a job rendered by one task (one render_batch call): "
+                        "fewer tasks for the scheduler when frames are small")
+    j.add_argument("--force", action="store_true",
+                   help="render every frame again, even those already done")
+    j.add_argument("--ship-scenes", action="store_true",
+                   help="send scene files and the files they name to the workers (no "
+                        "shared file system needed)")
+    j.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     b = sub.add_parser("bench", help="the benchmark report: error against time, llvmpipe, "
                                      "scaling", formatter_class=defaults)
     b.add_argument("--quick", action="store_true",
@@ -111,6 +133,12 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="bench-out", help="folder for the report (its files "
                                                       "are overwritten)")
     b.add_argument("--no-progress", action="store_true", help="no progress bars")
+    refs = b.add_mutually_exclusive_group()
+    refs.add_argument("--workers", type=int, default=None, metavar="N",
+                      help="render the float64 references on a local dask cluster of N "
+                           "workers (timings stay local)")
+    refs.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                      help="render the references on the dask cluster at ADDRESS")
     return parser
 
 
@@ -135,6 +163,8 @@ def _run(args: argparse.Namespace) -> int:
             return _info()
         if args.command == "bench":
             return _bench(args)
+        if args.command == "batch":
+            return _batch(args)
         return _render(args)
     except (ValueError, TypeError, FileNotFoundError, MemoryError, PermissionError,
             IsADirectoryError) as exc:
@@ -157,8 +187,25 @@ def _bench(args: argparse.Namespace) -> int:
         except ImportError:
             raise RuntimeError(f"bench needs {module}: pip install \"clraster[bench]\"") from None
     command = "clraster " + " ".join(sys.argv[1:]) if sys.argv[1:] else "clraster bench"
-    report = bench.run(args.config, quick=args.quick, out=args.out, command=command,
-                       progress_bars=not args.no_progress)
+    client, cluster = None, None
+    if args.workers is not None or args.scheduler:
+        from distributed import Client
+
+        from .batch.engine import local_cluster
+
+        if args.scheduler:
+            client = Client(args.scheduler, timeout="10s")
+        else:
+            cluster = local_cluster(validate.positive_int("--workers", args.workers), 1)
+            client = Client(cluster)
+    try:
+        report = bench.run(args.config, quick=args.quick, out=args.out, command=command,
+                           progress_bars=not args.no_progress, client=client)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
     print(f"wrote {Path(args.out) / 'report.md'} and report.json "
           f"({len(report['scenes'])} scenes)")
     if "unavailable" in report["peer"]:
@@ -188,6 +235,45 @@ def _in_worker(work: Callable[[], T]) -> T:
     if "error" in outcome:
         raise outcome["error"]
     return outcome["value"]
+
+
+def _batch(args: argparse.Namespace) -> int:
+    try:
+        from .batch import engine
+    except ImportError as exc:
+        raise RuntimeError(f"batch needs {exc.name}: pip install \"clraster[batch]\"") from None
+    from .batch.jobs import load_jobs
+
+    jobs = load_jobs(args.jobs)
+    threads = validate.positive_int("--threads-per-worker", args.threads_per_worker)
+    workers = None if args.workers is None else validate.positive_int("--workers",
+                                                                       args.workers)
+    client = None
+    if args.scheduler:
+        from distributed import Client
+
+        try:
+            client = Client(args.scheduler, timeout="10s")
+        except OSError as exc:
+            raise ValueError(f"--scheduler: cannot reach {args.scheduler} ({exc})") from None
+
+    def announce(cluster_client) -> None:
+        if engine.dashboard_available() and not args.no_progress:
+            print(f"dask dashboard: {cluster_client.dashboard_link}", file=sys.stderr)
+
+    summary = engine.run(jobs, args.out, client, force=args.force, ship_scenes=args.ship_scenes,
+                         progress=not args.no_progress, workers=workers,
+                         threads_per_worker=threads, on_start=announce,
+                         views_per_task=validate.positive_int("--views-per-task",
+                                                              args.views_per_task))
+    total = summary.rendered + summary.skipped + len(summary.failed)
+    rate = summary.rendered / summary.seconds if summary.seconds else 0.0
+    print(f"{total} frames: {summary.rendered} rendered ({rate:.1f} frames/s), "
+          f"{summary.skipped} already done, {len(summary.failed)} failed; "
+          f"manifest: {Path(args.out) / 'manifest.jsonl'}")
+    for job, view, error in summary.failed:
+        print(f"clraster: failed: {job} view {view}: {error}", file=sys.stderr)
+    return 0 if summary.ok else 1
 
 
 def _info() -> int:

@@ -131,6 +131,7 @@ def _write_exr(path: Path, outputs: dict[str, np.ndarray]) -> None:
         if "Z" in names:
             spec.z_channel = names.index("Z")
         spec.attribute("compression", "zip")
+        spec.attribute("DateTime", "")  # no capture date: a frame always gives the same bytes
         _write_buf(oiio.ImageBuf(spec), channels, tmp, oiio.FLOAT)
     _atomic_write(path, write)
 

@@ -34,7 +34,7 @@ from ..frame.render import render
 from ..scene.mapping import Mapping
 from ..scene.model import Scene
 from ..scene.textures import Texture
-from ..scene.toml import load_scene
+from ..scene.toml import load_scene, scene_files
 from . import metrics, stability
 
 CONTENT_MAPPING_FIELDS = tuple(f.name for f in dataclasses.fields(Mapping) if f.name != "per_pixel")
@@ -204,48 +204,66 @@ def _batch_settings(doc: dict, quick: dict) -> dict:
 # ---------------------------------------------------------------------------------
 # References, cached on disk
 
-def _files_of(scene_path: Path) -> list[Path]:
-    """The scene file and every file it names (meshes, textures)."""
-    found = [scene_path]
-
-    def walk(node):
-        if isinstance(node, dict):
-            for k, v in node.items():
-                if k == "file" and isinstance(v, str):
-                    found.append((scene_path.parent / v).resolve())
-                else:
-                    walk(v)
-        elif isinstance(node, list):
-            for v in node:
-                walk(v)
-    walk(tomllib.loads(scene_path.read_text()))
-    return found
-
-
 def reference_key(scene_path: Path, variant: Variant, resolution, spp: int) -> str:
     h = hashlib.sha256()
     package = Path(__file__).parent.parent
     for name in REFERENCE_SOURCES:
         h.update((package / name).read_bytes())
-    for f in _files_of(scene_path):
+    for f in scene_files(scene_path):
         h.update(f.read_bytes())
     h.update(json.dumps([variant.content(), list(resolution), spp], sort_keys=True).encode())
     return h.hexdigest()[:24]
 
 
+def _reference_path(scene_path: Path, variant: Variant, resolution, spp: int,
+                    cache_dir: Path) -> Path:
+    key = reference_key(scene_path, variant, resolution, spp)
+    return cache_dir / f"{scene_path.stem}-{key}.exr"
+
+
 def cached_reference(scene_path: Path, scene: Scene, variant: Variant, resolution, spp: int,
                      cache_dir: Path) -> tuple[np.ndarray, bool]:
     """The reference colour (H, W, 4), from the cache when it has it; and whether it did."""
-    key = reference_key(scene_path, variant, resolution, spp)
-    path = cache_dir / f"{scene_path.stem}-{key}.exr"
+    path = _reference_path(scene_path, variant, resolution, spp, cache_dir)
     if path.is_file():
         pixels, _ = io.read_image(path)
         return pixels[..., :4].astype(np.float64), True
+    color = render_reference(scene_path, variant, resolution, spp, scene)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    io.write_image(path, color)
+    return color.astype(np.float64), False
+
+
+def render_reference(scene_path: Path, variant: Variant, resolution, spp: int,
+                     scene: Scene | None = None) -> np.ndarray:
+    """The float64 reference of a variant, as float32 (H, W, 4): what the cache keeps
+    (a dask task when the references render on a cluster)."""
+    scene = scene if scene is not None else load_scene(scene_path)
     ref = reference.render(apply_variant(scene, variant, for_reference=True),
                            resolution=resolution, spp=spp)
+    return ref.color.astype(np.float32)
+
+
+def prefetch_references(settings: Settings, cache_dir: Path, client) -> int:
+    """Render on the dask cluster of `client` every reference the cache lacks, one
+    task each, and store them in the cache; the number rendered. Timings stay local."""
+    from distributed import as_completed
+
+    h, w = settings.resolution
+    wanted: dict[Path, tuple[Path, Variant]] = {}
+    for sc in settings.scenes:
+        scene_path = (settings.config_dir / sc["file"]).resolve()
+        for v in [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]:
+            path = _reference_path(scene_path, v, (h, w), settings.reference_spp, cache_dir)
+            if not path.is_file():
+                wanted.setdefault(path, (scene_path, v))
+    futures = {client.submit(render_reference, scene_path, v, (h, w),
+                             settings.reference_spp, pure=False): path
+               for path, (scene_path, v) in wanted.items()}
     cache_dir.mkdir(parents=True, exist_ok=True)
-    io.write_image(path, ref.color.astype(np.float32))
-    return ref.color, False
+    for future in as_completed(futures):
+        io.write_image(futures[future], future.result())
+    return len(futures)
 
 
 # ---------------------------------------------------------------------------------
@@ -352,8 +370,10 @@ def _save_images(folder: Path, name: str, color: np.ndarray, ref: np.ndarray | N
 
 
 def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
-        progress_bars: bool = True) -> dict:
-    """Run the benchmark and write report.md, report.json, charts and images to `out`."""
+        progress_bars: bool = True, client=None) -> dict:
+    """Run the benchmark and write report.md, report.json, charts and images to `out`.
+    With a dask `client`, the float64 references the cache lacks are rendered on its
+    cluster first (the timings still run here, one renderer at a time)."""
     from ..context import Context
     from .peer import PeerUnavailable, open_llvmpipe
 
@@ -363,8 +383,11 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     out.mkdir(parents=True, exist_ok=True)
     cache_dir = Path(os.environ.get("CLRASTER_REFERENCE_CACHE",
                                     Path.home() / ".cache" / "clraster" / "references"))
+    references_on_cluster = prefetch_references(settings, cache_dir, client) \
+        if client is not None else None
     ctx = Context()
     report: dict[str, Any] = {"command": command, "quick": quick, "machine": _machine(ctx),
+                              "references_on_cluster": references_on_cluster,
                               "settings": {"resolution": settings.resolution,
                                            "reference_spp": settings.reference_spp,
                                            "runs": settings.runs, "threads": settings.threads},
@@ -859,6 +882,9 @@ def _md_header(report: dict) -> list[str]:
         f"against the float64 reference at {s['reference_spp']} spp, in linear light.", ""]
     if not report["flip"]:
         lines += ["FLIP: not measured (`pip install flip-evaluator` adds it).", ""]
+    if report.get("references_on_cluster") is not None:
+        lines += [f"References: {report['references_on_cluster']} rendered on the dask "
+                  "cluster (the rest came from the cache).", ""]
     peer = report["peer"]
     if "unavailable" in peer:
         lines += [f"**llvmpipe: not measured** - {peer['unavailable']}", ""]

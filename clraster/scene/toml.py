@@ -92,7 +92,7 @@ def _shown(value: object) -> str:
     return f"{text if len(text) <= 60 else text[:57] + '...'} ({kind})"
 
 
-def _check_table(table: object, hints: dict[str, Any], where: str) -> dict[str, Any]:
+def check_table(table: object, hints: dict[str, Any], where: str) -> dict[str, Any]:
     """`table` as a dict whose keys are among `hints` and whose values have their types."""
     if not isinstance(table, dict):
         raise ValueError(f"{where}: expected a table, got {_shown(table)}")
@@ -148,7 +148,7 @@ def _call(target: Callable[..., Any], table: dict[str, Any], where: str, owner: 
     back = {v: k for k, v in rename.items()}
     hints = hints if hints is not None else _hints(target)
     file_hints = {back.get(k, k): h for k, h in hints.items()}
-    _check_table(table, file_hints, where)
+    check_table(table, file_hints, where)
     try:
         return target(**{rename.get(k, k): v for k, v in table.items()})
     except (TypeError, ValueError) as exc:
@@ -157,7 +157,7 @@ def _call(target: Callable[..., Any], table: dict[str, Any], where: str, owner: 
 
 def _transform(table: dict[str, Any], where: str) -> np.ndarray:
     """scale (number or 3), rotate ([axis x, y, z, degrees], or a list of them), translate."""
-    _check_table(table, TRANSFORM_KEYS, where)
+    check_table(table, TRANSFORM_KEYS, where)
     matrix = np.eye(4)
     if "scale" in table:
         s = table["scale"]
@@ -194,7 +194,7 @@ def _rotation(axis: np.ndarray, angle: float, where: str) -> np.ndarray:
 
 def _texture(table: dict[str, Any], where: str, base: Path) -> Texture:
     """A texture table: a `file`, or a procedural `pattern` with its `params`."""
-    _check_table(table, TEXTURE_KEYS, where)
+    check_table(table, TEXTURE_KEYS, where)
     if ("file" in table) == ("pattern" in table):
         raise ValueError(f"{where}: give exactly one of 'file' or 'pattern'")
     if "file" in table and "params" in table:
@@ -222,7 +222,7 @@ def _texture(table: dict[str, Any], where: str, base: Path) -> Texture:
 def _material(table: dict[str, Any], where: str, base: Path) -> Material:
     """A material table; `texture` and `mapping` are sub-tables."""
     hints = _hints(Material) | {"texture": dict, "mapping": dict}
-    table = dict(_check_table(table, hints, where))
+    table = dict(check_table(table, hints, where))
     if "texture" in table:
         table["texture"] = _texture(table["texture"], f"{where}.texture", base)
     if "mapping" in table:
@@ -232,7 +232,7 @@ def _material(table: dict[str, Any], where: str, base: Path) -> Material:
 
 def _mapping(table: dict[str, Any], where: str) -> Mapping:
     """A mapping table: `surface` and `ray`, or a plain `projection` in their place."""
-    table = dict(_check_table(table, _hints(Mapping) | {"projection": str}, where))
+    table = dict(check_table(table, _hints(Mapping) | {"projection": str}, where))
     if "projection" in table:
         kind = validate.choice(f"{where}.projection", table.pop("projection"), PROJECTIONS)
         if "surface" in table or "ray" in table:
@@ -244,7 +244,7 @@ def _mapping(table: dict[str, Any], where: str) -> Mapping:
 def _mesh(table: dict[str, Any], index: int, base: Path) -> Mesh:
     """A mesh table: a `file` or a `primitive` with its `params`, placed and dressed."""
     where = f"meshes[{index}]"
-    _check_table(table, MESH_KEYS, where)
+    check_table(table, MESH_KEYS, where)
     if ("file" in table) == ("primitive" in table):
         raise ValueError(f"{where}: give exactly one of 'file' or 'primitive'")
     if "file" in table:
@@ -268,41 +268,62 @@ def _mesh(table: dict[str, Any], index: int, base: Path) -> Mesh:
         raise _relocated(exc, where, "mesh", {k: k for k in MESH_KEYS}) from exc
 
 
-def _camera(table: dict[str, Any]) -> Camera:
-    """A camera table: look-at and a field of view, or OpenCV's `intrinsics` (K and the
-    image size it is for) with an optional `world_to_camera` 4x4."""
+def camera_from_table(table: object, where: str = "camera") -> Camera:
+    """A camera table (as in scene files, at key path `where`): look-at and a field of
+    view, or OpenCV's `intrinsics` (K and the image size it is for) with an optional
+    `world_to_camera` 4x4."""
     hints = {k: h for k, h in _hints(Camera).items()
              if k not in ("intrinsics", "intrinsics_size")}
     hints |= {"intrinsics": dict, "world_to_camera": tuple[Vec4, Vec4, Vec4, Vec4]}
-    table = dict(_check_table(table, hints, "camera"))
+    table = dict(check_table(table, hints, where))
     if "world_to_camera" in table and "intrinsics" not in table:
-        raise ValueError("camera.world_to_camera: goes with 'intrinsics'")
+        raise ValueError(f"{where}.world_to_camera: goes with 'intrinsics'")
     if "intrinsics" not in table:
-        return _call(Camera, table, "camera", "camera")
+        return _call(Camera, table, where, "camera")
     both = sorted(set(table) & {"eye", "target", "up", "fov_y", "projection", "ortho_height"})
     if both:
-        raise ValueError(f"camera: '{both[0]}' does not go with 'intrinsics' (the intrinsics "
+        raise ValueError(f"{where}: '{both[0]}' does not go with 'intrinsics' (the intrinsics "
                          "and world_to_camera place and shape the view)")
-    intrinsics = _check_table(table["intrinsics"], INTRINSICS_KEYS, "camera.intrinsics")
+    intrinsics = check_table(table["intrinsics"], INTRINSICS_KEYS, f"{where}.intrinsics")
     missing = sorted(set(INTRINSICS_KEYS) - set(intrinsics))
     if missing:
-        raise ValueError(f"camera.intrinsics: missing '{missing[0]}' (give K, width, height)")
+        raise ValueError(f"{where}.intrinsics: missing '{missing[0]}' (give K, width, height)")
     options = {k: table[k] for k in ("near", "far") if k in table}
     try:
         return Camera.from_intrinsics(
             intrinsics["K"], resolution=(intrinsics["height"], intrinsics["width"]),
             world_to_camera=table.get("world_to_camera"), **options)
     except (TypeError, ValueError) as exc:
-        raise _relocated(exc, "camera", "camera", {"K": "intrinsics.K", "near": "near",
-                                                   "far": "far",
-                                                   "world_to_camera": "world_to_camera",
-                                                   "resolution": "intrinsics"}) from exc
+        raise _relocated(exc, where, "camera", {"K": "intrinsics.K", "near": "near",
+                                                "far": "far",
+                                                "world_to_camera": "world_to_camera",
+                                                "resolution": "intrinsics"}) from exc
+
+
+def scene_files(path: str | Path) -> list[Path]:
+    """A scene file and every file it names (meshes, textures): what decides its
+    pictures besides the render options."""
+    path = Path(path)
+    found = [path]
+
+    def walk(node: object) -> None:
+        if isinstance(node, dict):
+            for k, v in node.items():
+                if k == "file" and isinstance(v, str):
+                    found.append((path.parent / v).resolve())
+                else:
+                    walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+    walk(tomllib.loads(path.read_text()))
+    return found
 
 
 def _scene(doc: dict[str, Any], base: Path) -> Scene:
-    _check_table(doc, DOCUMENT_KEYS, "")
+    check_table(doc, DOCUMENT_KEYS, "")
     kwargs: dict[str, Any] = {
-        "camera": _camera(doc.get("camera", {})),
+        "camera": camera_from_table(doc.get("camera", {})),
         "meshes": tuple(_mesh(t, i, base)
                         for i, t in enumerate(doc.get("meshes", [])))}
     if "lights" in doc:
