@@ -9,7 +9,6 @@ Every error names the file, the job and the key.
 from __future__ import annotations
 
 import json
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,7 +19,7 @@ from ..frame.render import check_outputs
 from ..io import PICTURES
 from ..modes import FILTERS, INTERPOLATIONS, SHADINGS
 from ..scene.model import Camera
-from ..scene.toml import Vec3, camera_from_table, check_table, load_scene
+from ..scene.toml import Vec3, camera_from_table, check_table, load_scene, read_toml
 
 FORMATS = ("png", "exr")
 JOB_KEYS = {"name": str, "scene": str, "resolution": tuple[int, int], "shading": str,
@@ -47,12 +46,7 @@ class Job:
 def load_jobs(path: str | Path) -> tuple[Job, ...]:
     """The jobs of a jobs file (relative paths are relative to it)."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"jobs file not found: {path}")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from exc
+    doc = read_toml(path, "jobs file")
     try:
         check_table(doc, {"jobs": list[dict]}, "")
         tables = doc.get("jobs", [])

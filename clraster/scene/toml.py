@@ -337,6 +337,16 @@ def _scene(doc: dict[str, Any], base: Path) -> Scene:
         raise _relocated(exc, "", "scene", {"background": "background"}) from exc
 
 
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """A TOML file's document; a missing file or bad TOML is an error naming the file."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} not found: {path}")
+    try:
+        return tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from exc
+
+
 def load_scene(path: str | Path) -> Scene:
     """A scene from a TOML file; relative mesh and texture paths are relative to the file.
 
@@ -344,12 +354,7 @@ def load_scene(path: str | Path) -> Scene:
     file, the key path (`meshes[0].material.base_color`), the value and what is allowed.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"scene file not found: {path}")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from exc
+    doc = read_toml(path, "scene file")
     try:
         return _scene(doc, path.parent)
     except FileNotFoundError as exc:
