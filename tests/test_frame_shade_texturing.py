@@ -175,3 +175,51 @@ def test_level_of_detail_has_no_spike_at_the_seam_in_a_render(ctx):
     middle = lod[rows][:, 18:30]
     row_spread = middle.max(axis=1) - middle.min(axis=1)
     assert row_spread.max() < 0.5  # a spike would reach the last level (6)
+
+
+def level_probe(size: int = 256) -> cr.Texture:
+    """A texture whose level k is the constant (k / (n - 1), 0, 0): under trilinear
+    filtering a pixel's red value is the level of detail the shader chose, / (n - 1)."""
+    n = int(np.log2(size)) + 1
+    levels = [np.tile(np.array([k / (n - 1), 0.0, 0.0], np.float32),
+                      (size >> k, size >> k, 1)) for k in range(n)]
+    return cr.Texture(levels[0], levels=tuple(levels), wrap="repeat")
+
+
+@pytest.mark.parametrize("interpolation", ["perspective", "screen"])
+@pytest.mark.parametrize("coordinates", ["mesh uv", "per-pixel mapping"])
+def test_level_of_detail_follows_the_coordinates_actually_sampled(ctx, scalar_ctx,
+                                                                  interpolation, coordinates):
+    size = 256
+    mapping = None if coordinates == "mesh uv" else Mapping.projection(
+        "planar", size=(4.0, 8.0, 1.0), axis=(0.0, 1.0, 0.0), reference=(0.0, 0.0, 1.0))
+    material = cr.Material(base_color=(1, 1, 1), ambient=1.0, diffuse=0.0, specular=0.0,
+                           texture=level_probe(size), mapping=mapping, filter="trilinear")
+    plane = cr.Mesh(cr.meshes.plane((4.0, 8.0)), material)
+    scene = cr.Scene((plane,), camera=cr.Camera(eye=(0.0, 1.0, 5.0), target=(0.0, 0.0, -3.0),
+                                                fov_y=60))
+    n_levels = int(np.log2(size)) + 1
+    for context in (ctx, scalar_ctx):
+        frame = cr.render(context, scene, resolution=(60, 80), interpolation=interpolation,
+                          outputs=("color", "tri_id", "uv"))
+        lod = frame.color[..., 0] * (n_levels - 1)
+        # finite differences of the coordinates the shader sampled (central, one pixel)
+        uv = frame.uv.astype(np.float64) * size
+        dx = (uv[1:-1, 2:] - uv[1:-1, :-2]) / 2
+        dy = (uv[2:, 1:-1] - uv[:-2, 1:-1]) / 2
+        rho = np.sqrt(0.5 * ((dx ** 2).sum(-1) + (dy ** 2).sum(-1)))
+        with np.errstate(divide="ignore"):
+            expected = np.log2(rho)
+        t = frame.tri_id
+        inner = (t[1:-1, 1:-1] >= 0) & (t[1:-1, 2:] == t[1:-1, :-2]) & (
+            t[2:, 1:-1] == t[:-2, 1:-1]) & (t[1:-1, 2:] == t[1:-1, 1:-1]) & (
+            t[2:, 1:-1] == t[1:-1, 1:-1])
+        inner &= (expected > 0.2) & (expected < n_levels - 1.2)  # not clamped
+        assert inner.sum() > 500
+        error = np.abs(lod[1:-1, 1:-1] - expected)[inner]
+        # Central differences over a pixel differ from the derivative by the coordinates'
+        # curvature (perspective) and texels' float32 rounding: well within 0.1 level.
+        assert np.percentile(error, 99) < 0.1, (interpolation, coordinates, error.max())
+    uber = cr.render(ctx, scene, resolution=(60, 80), interpolation=interpolation,
+                     ubershader=True)
+    assert np.abs(uber.color - frame.color).max() < 1e-5  # the same levels at run time

@@ -168,7 +168,8 @@ class VariantKey:
                 f"-DN_POINT_LIGHTS={self.point_lights}",
                 f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options()) + (
                     (f"-DVW={self.vector_width}",) if self.vector_width > 1 else ()) + (
-                    ("-DVERTEX_COLORS",) if self.vertex_colors else ())
+                    ("-DVERTEX_COLORS",) if self.vertex_colors else ()) + (
+                    ("-DSCREEN_WEIGHTS",) if self.screen_weights else ())
 
     def runtime_features(self) -> np.ndarray:
         """The int8 `features` kernel argument: what an ubershader picks at run time."""

@@ -3,7 +3,8 @@
  * A specialized build (the default) compiles exactly the features of one variant,
  * named by -D options: SHADING (SHADE_FLAT, SHADE_GOURAUD, SHADE_PHONG), LIT_SIDES
  * (1 front only, 2 back only, 3 both), SPECULAR (SPEC_NONE, SPEC_PHONG, SPEC_BLINN),
- * N_POINT_LIGHTS, N_DIR_LIGHTS. Code a variant does not use is removed by #if.
+ * N_POINT_LIGHTS, N_DIR_LIGHTS, and SCREEN_WEIGHTS when the visibility buffer holds
+ * screen-space weights. Code a variant does not use is removed by #if.
  *
  * An UBERSHADER build (-DUBERSHADER=1) compiles every feature and reads the same
  * values at run time from the kernel's `features` argument (an int8 in that order);
@@ -28,6 +29,7 @@
 #define SPECULAR_NOW (features.s2)
 #define N_POINT_NOW (features.s3)
 #define N_DIR_NOW (features.s4)
+#define SCREEN_NOW (features.s5)
 #ifndef TEXTURED
 #define TEXTURED
 #endif
@@ -49,6 +51,11 @@
 #define SPECULAR_NOW SPECULAR
 #define N_POINT_NOW N_POINT_LIGHTS
 #define N_DIR_NOW N_DIR_LIGHTS
+#ifdef SCREEN_WEIGHTS
+#define SCREEN_NOW 1
+#else
+#define SCREEN_NOW 0
+#endif
 #endif
 
 #ifndef SHADING

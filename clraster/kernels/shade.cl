@@ -98,6 +98,27 @@ inline void weight_derivatives(const float4 c0, const float4 c1, const float4 c2
     *db_dy = (ry - b * (ry.x + ry.y + ry.z)) * (inv * ndc_per_pixel.y);
 }
 
+/* Screen-space derivatives of screen-space (affine) weights: constant over a triangle,
+ * from its vertices' NDC positions. False where a vertex is behind the eye (no affine
+ * screen weights) or the triangle has no area on screen. */
+inline bool screen_weight_derivatives(const float4 c0, const float4 c1, const float4 c2,
+                                      const float2 ndc_per_pixel, float3 *db_dx,
+                                      float3 *db_dy)
+{
+    if (c0.w <= 0.0f || c1.w <= 0.0f || c2.w <= 0.0f)
+        return false;
+    const float2 p0 = c0.xy / c0.w, e1 = c1.xy / c1.w - p0, e2 = c2.xy / c2.w - p0;
+    const float det = e1.x * e2.y - e1.y * e2.x;
+    if (det == 0.0f)
+        return false;
+    /* (b1, b2) = [e1 e2]^-1 (p - p0) */
+    const float kx = ndc_per_pixel.x / det, ky = ndc_per_pixel.y / det;
+    const float b1x = e2.y * kx, b2x = -e1.y * kx, b1y = -e2.x * ky, b2y = e1.x * ky;
+    *db_dx = (float3)(-(b1x + b2x), b1x, b2x);
+    *db_dy = (float3)(-(b1y + b2y), b1y, b2y);
+    return true;
+}
+
 /* The texture factor of pixel p on triangle t (1 where its material has no texture):
  * texture coordinates interpolated or mapped per pixel, their screen derivatives from
  * the 2D-homogeneous weights, a filtered lookup. */
@@ -109,7 +130,7 @@ inline float3 albedo_scale_at(const int p, const int t, const int3 f, const floa
                               __global const float2 *uvs, __global const float *obj_positions,
                               __global const float *obj_normals, __global const float4 *clip,
                               __global const float4 *mappings,
-                              __global const int4 *mapping_kinds)
+                              __global const int4 *mapping_kinds, const bool screen)
 {
     const int4 mt = mat_texture[mat];
     if (mt.x < 0)
@@ -117,7 +138,11 @@ inline float3 albedo_scale_at(const int p, const int t, const int3 f, const floa
     const float2 ndc = (float2)(((float)(p % width) + 0.5f) * ndc_per_pixel.x - 1.0f,
                                 1.0f + ((float)(p / width) + 0.5f) * ndc_per_pixel.y);
     float3 db_dx, db_dy;
-    weight_derivatives(clip[f.x], clip[f.y], clip[f.z], ndc, ndc_per_pixel, w, &db_dx, &db_dy);
+    /* the derivatives of the weights the visibility buffer holds */
+    if (!screen || !screen_weight_derivatives(clip[f.x], clip[f.y], clip[f.z], ndc_per_pixel,
+                                              &db_dx, &db_dy))
+        weight_derivatives(clip[f.x], clip[f.y], clip[f.z], ndc, ndc_per_pixel, w, &db_dx,
+                           &db_dy);
     float2 st, dst_dx, dst_dy;
 #if defined(PIXEL_MAPPING) && defined(VERTEX_UV)
     if (mt.z >= 0) {
@@ -190,7 +215,8 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
 #ifdef TEXTURED
     const float3 albedo_scale = albedo_scale_at(
         p, t, f, w, mat, width, ndc_per_pixel, texels, tex_levels, textures, mat_texture,
-        mat_sampling, uvs, obj_positions, obj_normals, clip, mappings, mapping_kinds);
+        mat_sampling, uvs, obj_positions, obj_normals, clip, mappings, mapping_kinds,
+        SCREEN_NOW);
 #else
     const float3 albedo_scale = (float3)(1.0f);
 #endif
@@ -467,8 +493,25 @@ inline vec3V texture_lanes(const int p0, const int width, const float2 ndc_per_p
     const floatV inv = select((floatV)(0.0f), 1.0f / sum, sum != 0.0f);
     const floatV sx = r0x + r1x + r2x, sy = r0y + r1y + r2y;
     const floatV kx = inv * ndc_per_pixel.x, ky = inv * ndc_per_pixel.y;
-    const floatV d0x = (r0x - w0 * sx) * kx, d1x = (r1x - w1 * sx) * kx, d2x = (r2x - w2 * sx) * kx;
-    const floatV d0y = (r0y - w0 * sy) * ky, d1y = (r1y - w1 * sy) * ky, d2y = (r2y - w2 * sy) * ky;
+    floatV d0x = (r0x - w0 * sx) * kx, d1x = (r1x - w1 * sx) * kx, d2x = (r2x - w2 * sx) * kx;
+    floatV d0y = (r0y - w0 * sy) * ky, d1y = (r1y - w1 * sy) * ky, d2y = (r2y - w2 * sy) * ky;
+#ifdef SCREEN_WEIGHTS
+    {   /* screen-space weights: their affine derivatives (screen_weight_derivatives) */
+        const floatV px0 = ax / aw, py0 = ay / aw;
+        const floatV e1x = bx / bw - px0, e1y = by / bw - py0;
+        const floatV e2x = cx / cw - px0, e2y = cy / cw - py0;
+        const floatV det = e1x * e2y - e1y * e2x;
+        const intV ok = (aw > 0.0f) & (bw > 0.0f) & (cw > 0.0f) & (det != 0.0f);
+        const floatV sxk = ndc_per_pixel.x / det, syk = ndc_per_pixel.y / det;
+        const floatV b1x = e2y * sxk, b2x = -e1y * sxk, b1y = -e2x * syk, b2y = e1x * syk;
+        d0x = select(d0x, -(b1x + b2x), ok);
+        d1x = select(d1x, b1x, ok);
+        d2x = select(d2x, b2x, ok);
+        d0y = select(d0y, -(b1y + b2y), ok);
+        d1y = select(d1y, b1y, ok);
+        d2y = select(d2y, b2y, ok);
+    }
+#endif
     __global const float *uv = (__global const float *)uvs;
     const floatV u0 = gather(uv, 2 * f0), v0 = gather(uv, 2 * f0 + 1);
     const floatV u1 = gather(uv, 2 * f1), v1 = gather(uv, 2 * f1 + 1);
@@ -561,7 +604,7 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
                     q, tk, f, (float3)(1.0f - bk.x - bk.y, bk.x, bk.y), face_material[tk],
                     width, ndc_per_pixel, texels, tex_levels, textures, mat_texture,
                     mat_sampling, uvs, obj_positions, obj_normals, clip, mappings,
-                    mapping_kinds);
+                    mapping_kinds, SCREEN_NOW);
                 ar[k] = a.x;
                 ag[k] = a.y;
                 ab[k] = a.z;
