@@ -66,6 +66,13 @@ MATERIAL_FIELDS = ("base_r", "base_g", "base_b", "ambient", "diffuse", "specular
 LIT_FLOATS_TEXTURED = 6
 LIT_FLOATS_PLAIN = 3
 
+# A per-pixel mapping as the kernels read it (kernels/mapping.h): MAPPING_ROWS float4
+# rows; row EYE_ROW holds the eye in the mesh's object space (it follows the camera),
+# rows UV_ROWS the 2x3 affine map from the surface's (s, t) to the texture's.
+MAPPING_ROWS = 9
+EYE_ROW = 6
+UV_ROWS = (7, 8)
+
 _C_TYPES = {np.dtype(np.int64): "long", np.dtype(np.int32): "int",
             np.dtype(np.float32): "float"}
 
@@ -97,5 +104,7 @@ def header() -> str:
     out += ["#define MAT_BASE s012", ""]
     out += [f"#define LIT_FLOATS_TEXTURED {LIT_FLOATS_TEXTURED}",
             f"#define LIT_FLOATS_PLAIN {LIT_FLOATS_PLAIN}", ""]
+    out += [f"#define MAPPING_ROWS {MAPPING_ROWS}", f"#define UV_ROW_S {UV_ROWS[0]}",
+            f"#define UV_ROW_T {UV_ROWS[1]}", ""]
     out += [c_struct("RasterTri", RASTER_TRI_DTYPE), "", "#endif", ""]
     return "\n".join(out)

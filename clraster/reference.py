@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .scene.flatten import FlatScene, flatten
-from .scene.mapping import map_points
+from .scene.mapping import apply_st, map_points
 from .scene.model import Light, Scene
 from .scene.normals import unit_vectors
 from .scene.textures import Texture, as_rgba, wrap_index
@@ -241,8 +241,8 @@ def _albedo(scene: Scene, flat: FlatScene, t: np.ndarray, weights: np.ndarray) -
         if mapping is not None and mapping.per_pixel:
             p = (w * flat.obj_positions[face]).sum(axis=1)
             n, _ = unit_vectors((w * flat.obj_normals[face]).sum(axis=1))
-            st = map_points(mapping, p, n, eye=mesh.to_object(scene.camera.eye),
-                            centroid=flat.centroids[i])
+            st = apply_st(material.uv_matrix(), map_points(
+                mapping, p, n, eye=mesh.to_object(scene.camera.eye), centroid=flat.centroids[i]))
         else:
             st = (w * flat.uv[face]).sum(axis=1)
         out[here] = bilinear(material.texture, st)[:, :3]

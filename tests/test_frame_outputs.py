@@ -276,3 +276,80 @@ def test_batch_refuses_what_is_not_a_camera_list(ctx):
         cr.render_batch(ctx, sphere_scene(), [np.eye(4)], resolution=(8, 8))
     with pytest.raises(TypeError, match="unknown option 'shadin'"):
         cr.render_batch(ctx, sphere_scene(), orbit(1), resolution=(8, 8), shadin="flat")
+
+
+@pytest.mark.parametrize("coordinates", ["mesh uv", "per-vertex mapping", "per-pixel mapping"])
+def test_texture_transform_moves_the_coordinates_the_shader_uses(ctx, coordinates):
+    from clraster.scene.mapping import apply_st
+
+    mapping = None if coordinates == "mesh uv" else cr.Mapping.projection(
+        "cylindrical", radius=1.0, height=2.0, per_pixel=coordinates == "per-pixel mapping")
+    texture = cr.Texture(cr.textures.checkerboard(64, 8))
+    plain = cr.Material(texture=texture, mapping=mapping)
+    moved = dataclasses.replace(plain, uv_scale=(3.0, 2.0), uv_offset=(0.25, -0.5),
+                                uv_rotation=30.0)
+    camera = cr.Camera(eye=(0.5, 0.8, 4.0))
+    frames = [cr.render(ctx, cr.Scene((cr.Mesh(cr.meshes.cylinder(caps=False), m),),
+                                      camera=camera), resolution=(40, 40),
+                        outputs=("tri_id", "uv", "color")) for m in (plain, moved)]
+    hit = frames[0].tri_id >= 0
+    assert hit.sum() > 300
+    expected = apply_st(moved.uv_matrix(), frames[0].uv[hit].astype(np.float64))
+    # float32 coordinates of size ~4: a few ulps
+    assert np.allclose(frames[1].uv[hit], expected, atol=2e-5)
+    assert np.abs(frames[1].color - frames[0].color).max() > 0.5  # the checker moved
+
+
+def test_texture_transform_matrix_is_khr_texture_transforms():
+    m = cr.Material(uv_scale=(2.0, 3.0), uv_offset=(0.5, 0.25), uv_rotation=90.0).uv_matrix()
+    # KHR_texture_transform: T * R * S with R = [[cos, sin], [-sin, cos]]
+    assert np.allclose(m, [[0, 3, 0.5], [-2, 0, 0.25]])
+    with pytest.raises(ValueError, match="material.uv_scale: .* must not be zero"):
+        cr.Material(uv_scale=(0.0, 1.0))
+
+
+def test_partial_cylinder_and_sphere_ranges_in_closed_form():
+    from clraster.scene.mapping import map_points
+
+    cylinder = cr.Mapping(surface="cylinder", ray="surface_normal", height=2.0,
+                          angle_range=(90.0, 180.0), height_range=(0.0, 1.0))
+    # reference (0, 0, 1) is angle 0; axis y; third = axis x reference = +x at 90 degrees
+    a = np.radians(135.0)
+    point = np.array([[np.sin(a), 0.25, np.cos(a)]])
+    st = map_points(cylinder, point, point * [1, 0, 1])
+    assert np.allclose(st, [[0.5, 0.75]])  # half way through the angles, 1/4 up the band
+    sphere = cr.Mapping(surface="sphere", ray="surface_normal", latitude_range=(0.0, 90.0))
+    lat = np.radians(45.0)
+    point = np.array([[0.0, np.sin(lat), np.cos(lat)]])
+    assert np.allclose(map_points(sphere, point, point)[0, 1], 0.5)  # the northern half
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"surface": "plane", "angle_range": (0.0, 90.0)}, "angle_range: applies to cylinder"),
+    ({"surface": "sphere", "angle_range": (90.0, 10.0)}, "angle_range: .* start < end"),
+    ({"surface": "sphere", "latitude_range": (-100.0, 0.0)}, "latitude_range: "),
+    ({"surface": "cylinder", "height_range": (1.0, 1.0)}, "height_range: .* low < high"),
+])
+def test_bad_ranges_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        cr.Mapping(ray="surface_normal", **kwargs)
+
+
+def test_a_texture_on_part_of_a_sphere_per_pixel_matches_the_host_mapping(ctx):
+    from clraster.scene.mapping import apply_st, map_points
+
+    mapping = cr.Mapping(surface="sphere", ray="surface_normal", angle_range=(30.0, 150.0),
+                         latitude_range=(-30.0, 60.0))
+    material = cr.Material(texture=cr.Texture(cr.textures.checkerboard(64, 8), wrap="clamp"),
+                           mapping=mapping, uv_scale=(2.0, 1.0))
+    scene = cr.Scene((cr.Mesh(cr.meshes.uv_sphere(segments=16, rings=8), material),),
+                     camera=cr.Camera(eye=(3.0, 1.0, 2.0)))
+    frame = cr.render(ctx, scene, resolution=(64, 64), outputs=("tri_id", "position", "uv"))
+    sel = away_from_edges(frame.tri_id) & (frame.tri_id >= 0)
+    p = frame.position[sel].astype(np.float64)
+    n = p / np.linalg.norm(p, axis=1, keepdims=True)
+    expected = apply_st(material.uv_matrix(), map_points(mapping, p, n))
+    # The sphere's own rays run from its centre (no normals involved): float32 kernels
+    # against float64 through the same formulas, s scaled by 2 * 3 by the range and uv_scale
+    assert sel.sum() > 100
+    assert np.abs(frame.uv[sel] - expected).max() < 1e-3

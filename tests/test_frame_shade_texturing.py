@@ -131,8 +131,15 @@ def textured_cylinder(per_pixel: bool, filter: str = "bilinear", segments: int =
 
 
 @pytest.mark.parametrize("per_pixel", [True, False])
-def test_mapped_render_matches_reference(ctx, per_pixel):
+@pytest.mark.parametrize("transformed", [False, True])
+def test_mapped_render_matches_reference(ctx, per_pixel, transformed):
     scene = textured_cylinder(per_pixel)
+    if transformed:  # the checker repeated twice around, shifted and turned
+        mesh = scene.meshes[0]
+        material = dataclasses.replace(mesh.material, uv_scale=(2.0, 1.0),
+                                       uv_offset=(0.1, 0.0), uv_rotation=10.0)
+        scene = dataclasses.replace(scene, meshes=(dataclasses.replace(
+            mesh, material=material),))
     res = (64, 64)
     got = cr.render(ctx, scene, resolution=res)
     ref = reference.render(scene, resolution=res)

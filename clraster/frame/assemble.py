@@ -16,17 +16,21 @@ import numpy as np
 import pyopencl as cl
 
 from ..context import Context
-from ..modes import FILTERS, MATERIAL_FIELDS, RAYS, SURFACES, WRAP_MODES
+from ..modes import (
+    EYE_ROW,
+    FILTERS,
+    MAPPING_ROWS,
+    MATERIAL_FIELDS,
+    RAYS,
+    SURFACES,
+    UV_ROWS,
+    WRAP_MODES,
+)
 from ..scene.flatten import FlatScene, flatten, mapping_needs_normals
-from ..scene.mapping import Mapping
+from ..scene.mapping import Mapping, compose
 from ..scene.model import Material, Scene
 from ..scene.textures import Texture, as_rgba
 from .variant import VariantKey
-
-# A mapping is MAPPING_ROWS float4 rows (kernels/mapping.h); the last holds the eye
-# in the mesh's object space, the one row that changes with the camera.
-MAPPING_ROWS = 7
-EYE_ROW = 6
 
 
 @dataclass(frozen=True)
@@ -61,9 +65,11 @@ def pack(textures: list[Texture]) -> TextureAtlas:
 
 
 def mapping_rows(mapping: Mapping, *, centroid: np.ndarray | None = None,
-                 eye: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 eye: np.ndarray | None = None, uv_matrix: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """The kernels' form of a mapping (kernels/mapping.h): (MAPPING_ROWS, 4) float32
-    rows and the int4 (surface, ray, 0, 0)."""
+    rows and the int4 (surface, ray, 0, 0). `uv_matrix` (2, 3): the material's texture
+    transform, applied after the mapping's own ranges."""
     third, axis, reference = mapping.frame()
     start = mapping.centroid if mapping.centroid is not None else centroid
     rows = np.zeros((MAPPING_ROWS, 4), np.float32)
@@ -74,6 +80,9 @@ def mapping_rows(mapping: Mapping, *, centroid: np.ndarray | None = None,
     rows[4, :3] = mapping.size
     rows[5, :3] = start if start is not None else mapping.center
     rows[EYE_ROW, :3] = eye if eye is not None else mapping.center
+    st_map = mapping.st_matrix() if uv_matrix is None else compose(uv_matrix,
+                                                                    mapping.st_matrix())
+    rows[list(UV_ROWS), :3] = st_map
     kind = np.array([SURFACES.index(mapping.surface), RAYS.index(mapping.ray), 0, 0], np.int32)
     return rows, kind
 
@@ -132,7 +141,8 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
             if mapping is not None and mapping.per_pixel:
                 map_index = i
         rows, kind = mapping_rows(mapping, centroid=flat.centroids[i],
-                                  eye=mesh.to_object(scene.camera.eye)) \
+                                  eye=mesh.to_object(scene.camera.eye),
+                                  uv_matrix=material.uv_matrix()) \
             if mapping is not None else (np.zeros((MAPPING_ROWS, 4), np.float32),
                                          np.zeros(4, np.int32))
         map_rows.append(rows)

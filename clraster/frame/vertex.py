@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..modes import EYE_ROW, MAPPING_ROWS
 from ..scene.model import Scene, look_at
-from .assemble import EYE_ROW, MAPPING_ROWS, FrameArrays
+from .assemble import FrameArrays
 
 
 def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:

@@ -221,7 +221,13 @@ inline float2 map_pixel(__global const float4 *m, const int2 kind, const dvec3 p
     q.v = p.v + t * d.v - m[0].xyz;
     q.dx = ax + dtx * d.v;
     q.dy = ay + dty * d.v;
-    return parametrize(surface, m, q, dst_dx, dst_dy);
+    float2 sdx, sdy;
+    const float2 st = parametrize(surface, m, q, &sdx, &sdy);
+    /* the mapping's ranges and the material's texture transform: one affine map */
+    const float3 ms = m[UV_ROW_S].xyz, mt = m[UV_ROW_T].xyz;
+    *dst_dx = (float2)(ms.x * sdx.x + ms.y * sdx.y, mt.x * sdx.x + mt.y * sdx.y);
+    *dst_dy = (float2)(ms.x * sdy.x + ms.y * sdy.y, mt.x * sdy.x + mt.y * sdy.y);
+    return (float2)(ms.x * st.x + ms.y * st.y + ms.z, mt.x * st.x + mt.y * st.y + mt.z);
 }
 
 #endif

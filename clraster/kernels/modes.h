@@ -49,6 +49,10 @@
 #define LIT_FLOATS_TEXTURED 6
 #define LIT_FLOATS_PLAIN 3
 
+#define MAPPING_ROWS 9
+#define UV_ROW_S 7
+#define UV_ROW_T 8
+
 typedef struct {
     long c[3];
     int a[3];

@@ -112,7 +112,7 @@ __kernel void write_outputs(__global const int *tri_id, __global const float2 *b
         on.v = interp3(obj_normals, f, w);
         op.dx = op.dy = on.dx = on.dy = (float3)(0.0f);  /* no derivatives needed */
         float2 unused_dx, unused_dy;
-        st = map_pixel(mappings + 7 * map, mapping_kinds[map].xy, op, dv_normalize(on),
+        st = map_pixel(mappings + MAPPING_ROWS * map, mapping_kinds[map].xy, op, dv_normalize(on),
                        &unused_dx, &unused_dy);
     }
 #endif

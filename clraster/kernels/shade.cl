@@ -155,7 +155,7 @@ inline float3 albedo_scale_at(const int p, const int t, const int3 f, const floa
         nrm.v = interp3(obj_normals, f, w);
         nrm.dx = interp3(obj_normals, f, db_dx);
         nrm.dy = interp3(obj_normals, f, db_dy);
-        st = map_pixel(mappings + 7 * mt.z, mapping_kinds[mt.z].xy, pos, dv_normalize(nrm),
+        st = map_pixel(mappings + MAPPING_ROWS * mt.z, mapping_kinds[mt.z].xy, pos, dv_normalize(nrm),
                        &dst_dx, &dst_dy);
 #endif
 #if defined(PIXEL_MAPPING) && defined(VERTEX_UV)

@@ -14,7 +14,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .mapping import vertex_uv
+from .mapping import apply_st, vertex_uv
 from .meshes import place
 from .model import Mesh, Scene
 from .normals import face_normals, unit_vectors
@@ -114,6 +114,8 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
                 obj_p, faces, mesh_uv = obj_p[split.source], split.faces, split.uv
                 obj_n = obj_n[split.source] if obj_n is not None else None
                 source = source[split.source]
+            if mesh_uv is not None and material.uv_transformed:
+                mesh_uv = apply_st(material.uv_matrix(), mesh_uv)
         elif uv and mesh.data.uv is not None:  # untextured: the mesh's own, for outputs
             mesh_uv = mesh.data.uv[source]
         if uv:  # only mappings start rays there (a large mesh's centroid costs)

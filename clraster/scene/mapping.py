@@ -62,6 +62,12 @@ class Mapping:
     centroid: the start of the "centroid" ray; None uses the mesh's area centroid.
     per_pixel: evaluate per pixel in the kernel (exact, with analytic derivatives),
         or per vertex on the host (interpolated; seams are split, poles fixed).
+    Partial surfaces, so a texture covers part of one (the wrap mode decides the rest):
+    angle_range: degrees around the axis, from `reference`, that s spans from 0 to 1
+        (cylinder and sphere; 0 <= start < end <= 360).
+    height_range: (low, high) along the axis, from `center`, that t spans from 1 to 0
+        (cylinder; None: the whole `height`).
+    latitude_range: (south, north) degrees that t spans from 1 to 0 (sphere).
     """
 
     surface: str = "sphere"
@@ -74,6 +80,9 @@ class Mapping:
     size: tuple[float, float, float] = (2.0, 2.0, 2.0)
     centroid: tuple[float, float, float] | None = None
     per_pixel: bool = True
+    angle_range: tuple[float, float] = (0.0, 360.0)
+    height_range: tuple[float, float] | None = None
+    latitude_range: tuple[float, float] = (-90.0, 90.0)
 
     def __post_init__(self) -> None:
         validate.choice("mapping.surface", self.surface, SURFACES)
@@ -90,6 +99,7 @@ class Mapping:
             validate.positive(f"mapping.size[{i}]", v)
         if not isinstance(self.per_pixel, bool):
             raise TypeError(f"mapping.per_pixel: expected true or false, got {self.per_pixel!r}")
+        self._check_ranges()
         a = np.asarray(self.axis)
         r = np.asarray(self.reference)
         if np.linalg.norm(a) == 0:
@@ -98,6 +108,40 @@ class Mapping:
         r = r - a * (r @ a)
         if np.linalg.norm(r) < 1e-9 * max(np.linalg.norm(self.reference), 1e-300):
             raise ValueError("mapping.reference: must not be parallel to mapping.axis")
+
+    def _check_ranges(self) -> None:
+        ranges = {"angle_range": (self.angle_range, (0.0, 360.0), ("cylinder", "sphere")),
+                  "latitude_range": (self.latitude_range, (-90.0, 90.0), ("sphere",)),
+                  "height_range": (self.height_range, None, ("cylinder",))}
+        for name, (value, whole, surfaces) in ranges.items():
+            if value is None:
+                continue
+            lo, hi = validate.vector(f"mapping.{name}", value, 2)
+            object.__setattr__(self, name, (lo, hi))
+            if whole is not None and not whole[0] <= lo < hi <= whole[1]:
+                raise ValueError(f"mapping.{name}: {value!r} must be (start, end) with "
+                                 f"{whole[0]:g} <= start < end <= {whole[1]:g}")
+            if whole is None and not lo < hi:
+                raise ValueError(f"mapping.{name}: {value!r} must be (low, high), low < high")
+            if self.surface not in surfaces and (lo, hi) != whole:
+                raise ValueError(f"mapping.{name}: applies to {' and '.join(surfaces)} "
+                                 f"mappings, not to a {self.surface}")
+
+    def st_matrix(self) -> np.ndarray:
+        """(2, 3): the affine map of the surface's own (s, t) onto the texture that the
+        ranges ask for (the identity for whole surfaces)."""
+        a0, a1 = (np.asarray(self.angle_range) / 360.0 if self.surface in ("cylinder",
+                                                                           "sphere")
+                  else (0.0, 1.0))
+        t0, t1 = 0.0, 1.0
+        if self.surface == "cylinder" and self.height_range is not None:
+            lo, hi = self.height_range   # t = 0.5 - z / height runs down the axis
+            t0, t1 = 0.5 - hi / self.height, 0.5 - lo / self.height
+        elif self.surface == "sphere":
+            south, north = self.latitude_range  # t = (90 - latitude) / 180
+            t0, t1 = (90.0 - north) / 180.0, (90.0 - south) / 180.0
+        return np.array([[1.0 / (a1 - a0), 0.0, -a0 / (a1 - a0)],
+                         [0.0, 1.0 / (t1 - t0), -t0 / (t1 - t0)]])
 
     @classmethod
     def projection(cls, kind: str, **params: object) -> Mapping:
@@ -126,7 +170,17 @@ def map_points(mapping: Mapping, points: np.ndarray, normals: np.ndarray, *,
     eye: the eye in object space ("reflected" needs it); centroid: where the
     "centroid" ray starts (mapping.centroid overrides it).
     """
-    return _map(mapping, points, normals, eye, centroid)[0]
+    return apply_st(mapping.st_matrix(), _map(mapping, points, normals, eye, centroid)[0])
+
+
+def apply_st(matrix: np.ndarray, st: np.ndarray) -> np.ndarray:
+    """(s, t) points (..., 2) through a (2, 3) affine map."""
+    return st @ matrix[:, :2].T + matrix[:, 2]
+
+
+def compose(outer: np.ndarray, inner: np.ndarray) -> np.ndarray:
+    """The (2, 3) affine map `outer` after `inner`."""
+    return outer[:, :2] @ inner + np.array([[0, 0, outer[0, 2]], [0, 0, outer[1, 2]]])
 
 
 def _map(mapping, points, normals, eye, centroid):
@@ -200,6 +254,7 @@ def vertex_uv(mapping: Mapping, vertices: np.ndarray, normals: np.ndarray, faces
         with np.errstate(invalid="ignore"):
             mean = np.nanmean(np.where(pole.all(axis=1, keepdims=True), s, others), axis=1)
         corner[..., 0] = np.where(pole, mean[:, None], s)
+    corner = apply_st(mapping.st_matrix(), corner)  # ranges after the seams are settled
     keys = np.concatenate([faces.reshape(-1, 1).astype(np.float64),
                            corner.reshape(-1, 2)], axis=1)
     unique, inverse = np.unique(keys, axis=0, return_inverse=True)

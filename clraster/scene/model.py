@@ -26,6 +26,9 @@ class Material:
     Mapping), or None for the mesh's own UVs. filter: the texture lookup (one of
     textures.FILTERS); max_aniso: the most probes of "aniso" (1 to 64); lod_bias:
     added to the level of detail.
+    uv_scale, uv_offset, uv_rotation (degrees): the texture transform, as glTF's
+    KHR_texture_transform: st' = offset + rotation(scale * st), applied to the mesh's
+    coordinates or the mapping's (uv_scale (4, 1) repeats a texture 4 times around).
     """
 
     base_color: tuple[float, float, float] = (0.8, 0.8, 0.8)
@@ -38,6 +41,9 @@ class Material:
     filter: str = "trilinear"
     max_aniso: float = 16.0
     lod_bias: float = 0.0
+    uv_scale: tuple[float, float] = (1.0, 1.0)
+    uv_offset: tuple[float, float] = (0.0, 0.0)
+    uv_rotation: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "base_color",
@@ -57,6 +63,26 @@ class Material:
             raise ValueError(f"material.max_aniso: {aniso} must be from 1 to 64")
         object.__setattr__(self, "max_aniso", aniso)
         object.__setattr__(self, "lod_bias", validate.finite("material.lod_bias", self.lod_bias))
+        scale = validate.vector("material.uv_scale", self.uv_scale, 2)
+        if not all(scale):
+            raise ValueError(f"material.uv_scale: {self.uv_scale!r} must not be zero")
+        object.__setattr__(self, "uv_scale", scale)
+        object.__setattr__(self, "uv_offset",
+                           validate.vector("material.uv_offset", self.uv_offset, 2))
+        object.__setattr__(self, "uv_rotation",
+                           validate.finite("material.uv_rotation", self.uv_rotation))
+
+    def uv_matrix(self) -> np.ndarray:
+        """(2, 3): the texture transform (KHR_texture_transform's translation x rotation
+        x scale, in the texture's own (s right, t down) axes)."""
+        c, s = np.cos(np.radians(self.uv_rotation)), np.sin(np.radians(self.uv_rotation))
+        rotation_scale = np.array([[c, s], [-s, c]]) @ np.diag(self.uv_scale)
+        return np.column_stack([rotation_scale, self.uv_offset])
+
+    @property
+    def uv_transformed(self) -> bool:
+        return self.uv_scale != (1.0, 1.0) or self.uv_offset != (0.0, 0.0) or \
+            self.uv_rotation != 0.0
 
 
 LIGHT_KINDS = ("point", "directional")
