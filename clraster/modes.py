@@ -27,11 +27,13 @@ FILTERS = ("nearest", "bilinear", "nearest_mip", "bilinear_mip", "trilinear", "a
 WRAP_MODES = ("repeat", "clamp", "mirror")
 SURFACES = ("plane", "box", "cylinder", "sphere")
 RAYS = ("reflected", "normal", "centroid", "surface_normal")
+# How a material's texture alpha is used (the fourth entry of its texture row).
+ALPHA_MODES = ("opaque", "mask")
 
 # (C prefix, names): each name becomes `#define PREFIX_NAME index` in modes.h.
 _NUMBERED = (
     ("SHADE", SHADINGS), ("SPEC", SPECULARS), ("CULL", CULL_MODES), ("FILTER", FILTERS),
-    ("WRAP", WRAP_MODES), ("SURFACE", SURFACES), ("RAY", RAYS),
+    ("WRAP", WRAP_MODES), ("SURFACE", SURFACES), ("RAY", RAYS), ("ALPHA", ALPHA_MODES),
 )
 
 # Fixed point of snapped screen coordinates: 8 fractional bits (frame/clip.py
@@ -59,7 +61,7 @@ RASTER_TRI_DTYPE = np.dtype([
 
 # A material as the shading kernels read it: one float8.
 MATERIAL_FIELDS = ("base_r", "base_g", "base_b", "ambient", "diffuse", "specular",
-                   "shininess", "unused")
+                   "shininess", "alpha_cutoff")
 
 # Lighting records per lit point (kernels/shade.cl): with a texture the diffuse and
 # specular terms stay apart (the texture scales only the first), else their sum.
@@ -100,7 +102,7 @@ def header() -> str:
         out.append("")
     out += [f"#define SUBPIXEL {SUBPIXEL}", f"#define HALF_PIXEL {HALF_PIXEL}", ""]
     # Component selectors of a material's float8, e.g. m.MAT_AMBIENT.
-    out += [f"#define MAT_{f.upper()} s{i}" for i, f in enumerate(MATERIAL_FIELDS[3:7], 3)]
+    out += [f"#define MAT_{f.upper()} s{i}" for i, f in enumerate(MATERIAL_FIELDS[3:], 3)]
     out += ["#define MAT_BASE s012", ""]
     out += [f"#define LIT_FLOATS_TEXTURED {LIT_FLOATS_TEXTURED}",
             f"#define LIT_FLOATS_PLAIN {LIT_FLOATS_PLAIN}", ""]

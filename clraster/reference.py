@@ -20,6 +20,7 @@ is measured against.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,10 +49,15 @@ def sample_grid(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
-              cull: str = "none", rows: tuple[int, int] | None = None) -> ReferenceFragments:
+              cull: str = "none", rows: tuple[int, int] | None = None, *,
+              face_cull: list[str] | None = None,
+              seen: Callable[[int, np.ndarray], np.ndarray] | None = None
+              ) -> ReferenceFragments:
     """Visibility at every pixel centre, nearest depth first, ties to the earlier triangle.
 
     rows: only image rows [first, last) (the result then has last - first rows).
+    face_cull: each face's own cull mode, besides `cull`. seen(t, weights (3, K)):
+    whether face t is there at those points (cut-outs); None: everywhere.
     """
     full_height, width = resolution
     first, last = rows if rows is not None else (0, full_height)
@@ -70,6 +76,9 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
             continue
         if (cull == "back" and det < 0) or (cull == "front" and det > 0):
             continue
+        own = face_cull[t] if face_cull is not None else "none"
+        if (own == "back" and det < 0) or (own == "front" and det > 0):
+            continue
         rows_all, cols = _candidate_region(v, full_height, width)
         rows = slice(max(rows_all.start - first, 0), min(rows_all.stop - first, height))
         if rows.stop <= rows.start or cols.stop <= cols.start:
@@ -85,6 +94,8 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
         inside &= (z01 >= 0) & (z01 <= 1)
         region_depth = depth[rows, cols].ravel()
         win = inside & (z01 < region_depth)
+        if seen is not None and win.any():
+            win[win] = seen(t, b[:, win])
         if not win.any():
             continue
         sub_id = tri_id[rows, cols].ravel()
@@ -199,7 +210,10 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
     for y0 in range(0, height, band):
         y1 = min(y0 + band, height)
         frags = rasterize(clip, flat.faces, (height * factor, width * factor), cull,
-                          rows=(y0 * factor, y1 * factor))
+                          rows=(y0 * factor, y1 * factor),
+                          face_cull=[scene.meshes[i].cull for i in flat.face_mesh]
+                          if any(m.cull != "none" for m in scene.meshes) else None,
+                          seen=_cutouts(scene, flat))
         rgb = _shade(scene, flat, clip, frags, shading, interpolation, specular_model)
         covered = frags.tri_id >= 0
         samples = np.where(covered[..., None],
@@ -209,6 +223,24 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
         depth[y0:y1] = frags.depth[centre::factor, centre::factor]
         tri_id[y0:y1] = frags.tri_id[centre::factor, centre::factor]
     return ReferenceFrame(color=color, depth=depth, tri_id=tri_id)
+
+
+def _cutouts(scene: Scene, flat: FlatScene) -> Callable[[int, np.ndarray], np.ndarray] | None:
+    """The alpha test of masked materials: level 0, bilinear, at the per-vertex texture
+    coordinates interpolated (as kernels/raster.cl does); None without cut-outs."""
+    masked = [m.material.alpha_mode == "mask" and m.material.texture is not None
+              for m in scene.meshes]
+    if not any(masked):
+        return None
+
+    def seen(t: int, weights: np.ndarray) -> np.ndarray:
+        mesh = flat.face_mesh[t]
+        if not masked[mesh]:
+            return np.ones(weights.shape[1], bool)
+        material = scene.meshes[mesh].material
+        st = weights.T @ flat.uv[flat.faces[t]]
+        return bilinear(material.texture, st)[:, 3] >= material.alpha_cutoff
+    return seen
 
 
 def bilinear(texture: Texture, st: np.ndarray) -> np.ndarray:

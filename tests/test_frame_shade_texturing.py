@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from helpers import away_from_edges
 
 import clraster as cr
 from clraster import reference
@@ -230,3 +231,89 @@ def test_level_of_detail_follows_the_coordinates_actually_sampled(ctx, scalar_ct
     uber = cr.render(ctx, scene, resolution=(60, 80), interpolation=interpolation,
                      ubershader=True)
     assert np.abs(uber.color - frame.color).max() < 1e-5  # the same levels at run time
+
+
+FACING = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])  # y-up -> z
+
+
+def fence_scene(alpha_mode: str = "mask") -> cr.Scene:
+    """A fence (a texture whose alpha is 1 on every other band of 4 texels, 0 between)
+    in front of a red wall."""
+    fence = np.ones((16, 16, 4), np.float32)
+    fence[:, :, 3] = (np.arange(16)[None, :] // 4) % 2
+    front = cr.Mesh(cr.meshes.plane((2.0, 2.0)), cr.Material(
+        base_color=(1, 1, 1), texture=cr.Texture(fence, wrap="clamp"), filter="bilinear",
+        alpha_mode=alpha_mode, alpha_cutoff=0.5), transform=FACING, name="fence")
+    wall = FACING.copy()
+    wall[2, 3] = -1.0
+    back = cr.Mesh(cr.meshes.plane((6.0, 6.0)), cr.Material(base_color=(0.9, 0.1, 0.1)),
+                   transform=wall, name="wall")
+    return cr.Scene((front, back), camera=cr.Camera(eye=(0.3, 0.2, 3.0), fov_y=50),
+                    lights=(cr.Light(direction=(0, 0, -1)),))
+
+
+def test_cut_outs_show_what_lies_behind_as_the_reference_does(ctx):
+    res = (48, 64)
+    got = cr.render(ctx, fence_scene(), resolution=res, outputs=("color", "tri_id", "mesh_id"))
+    ref = reference.render(fence_scene(), resolution=res)
+    assert got.variant.cutouts
+    fence = got.mesh_id == 0
+    wall = got.mesh_id == 1
+    # inside the fence's square both show: bands of fence, the wall between them
+    assert fence.sum() > 200 and wall.sum() > 200
+    inner = away_from_edges(ref.tri_id)
+    # the alpha test agrees with the reference's except where a band edge passes within
+    # snapping distance of a pixel centre (away_from_edges excludes those)
+    assert (got.tri_id[inner] == ref.tri_id[inner]).all()
+    assert np.abs(got.color[inner] - ref.color[inner]).max() < 5e-3
+    opaque = cr.render(ctx, fence_scene("opaque"), resolution=res, outputs=("mesh_id",))
+    assert (opaque.mesh_id == 0).sum() > fence.sum() + 100  # the whole square
+
+
+def test_cut_outs_in_both_raster_kernels_and_the_ubershader(ctx):
+    from clraster.frame.assemble import scene_buffers
+    from clraster.frame.clock import StageClock
+    from clraster.frame.raster import rasterize_to_device
+    from clraster.frame.render import _raster_surface
+    from clraster.frame.variant import variant_for
+    from clraster.frame.vertex import run_vertex
+
+    scene = fence_scene()
+    key = variant_for(scene, shading="phong", interpolation="perspective",
+                      specular_model="phong", cull="none", tile_size=16, spp=1)
+    buffers, _ = scene_buffers(ctx, scene, key)
+    vertex = run_vertex(scene, buffers.arrays, (40, 40))
+    ids = [rasterize_to_device(ctx, vertex.clip, buffers.arrays.flat.faces, 40, 40,
+                               key.raster, StageClock(), serial_tiles=serial,
+                               surface=_raster_surface(buffers, key)).read(ctx).tri_id
+           for serial in (True, False)]
+    assert np.array_equal(ids[0], ids[1])
+    uber = cr.render(ctx, scene, resolution=(40, 40), ubershader=True)
+    assert np.array_equal(uber.tri_id, ids[0])
+
+
+def test_a_mesh_culls_its_own_back_faces(ctx):
+    scene = fence_scene("opaque")
+    seen_from_behind = dataclasses.replace(scene, camera=cr.Camera(eye=(0.0, 0.0, -3.0)))
+    both = cr.render(ctx, seen_from_behind, resolution=(32, 32), outputs=("mesh_id",))
+    single = dataclasses.replace(seen_from_behind, meshes=tuple(
+        dataclasses.replace(m, cull="back") for m in seen_from_behind.meshes))
+    culled = cr.render(ctx, single, resolution=(32, 32), outputs=("mesh_id",))
+    assert (both.mesh_id >= 0).sum() > 500 and (culled.mesh_id == -1).all()
+    ref = reference.render(single, resolution=(32, 32))
+    assert (ref.tri_id == -1).all()
+
+
+def test_alpha_is_averaged_premultiplied_down_the_pyramid():
+    image = np.zeros((2, 2, 4), np.float32)
+    image[0, 0] = [1.0, 0.0, 0.0, 1.0]   # one opaque red texel, three transparent green
+    image[1:, :, 1] = 1.0
+    image[0, 1, 1] = 1.0
+    top = cr.Texture(image).levels[1][0, 0]
+    assert np.allclose(top, [1.0, 0.0, 0.0, 0.25])  # red stays red, a quarter covered
+
+
+def test_cut_outs_need_per_vertex_coordinates():
+    with pytest.raises(ValueError, match="'mask' needs per-vertex texture coordinates"):
+        cr.Material(texture=cr.Texture(np.ones((2, 2, 4))), alpha_mode="mask",
+                    mapping=Mapping.projection("planar"))

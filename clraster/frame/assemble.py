@@ -17,6 +17,8 @@ import pyopencl as cl
 
 from ..context import Context
 from ..modes import (
+    ALPHA_MODES,
+    CULL_MODES,
     EYE_ROW,
     FILTERS,
     MAPPING_ROWS,
@@ -100,6 +102,8 @@ class FrameArrays:
 
     flat: the meshes in world space (scene/flatten.py); face_mesh indexes materials.
     materials: (K, 8) float32 rows, one per mesh (material_row).
+    face_cull: (M,) uint8 each face's own cull mode (modes.CULL_MODES), or None when
+        no mesh culls its own faces.
     Texturing (None without a texture):
     uv: (N, 2) float32 interpolated texture coordinates (mesh UVs or per-vertex mapping).
     obj_positions, obj_normals: (N, 3) float32 object space, for per-pixel mappings.
@@ -112,6 +116,7 @@ class FrameArrays:
 
     flat: FlatScene
     materials: np.ndarray
+    face_cull: np.ndarray | None = None
     uv: np.ndarray | None = None
     obj_positions: np.ndarray | None = None
     obj_normals: np.ndarray | None = None
@@ -127,8 +132,12 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
                    object_space=key.textured and bool(key.pixel_mappings))
     materials = np.array([material_row(m.material) for m in scene.meshes] or [[0.0] * 8],
                          np.float32)
+    face_cull = None
+    if key.face_cull:
+        own = np.array([CULL_MODES.index(m.cull) for m in scene.meshes], np.uint8)
+        face_cull = own[flat.face_mesh]
     if not key.textured:  # the "uv" output alone needs the interpolated coordinates
-        return FrameArrays(flat=flat, materials=materials,
+        return FrameArrays(flat=flat, materials=materials, face_cull=face_cull,
                            uv=None if flat.uv is None else flat.uv.astype(np.float32))
     textures: list[Texture] = []
     mat_tex, mat_samp, map_rows, map_kinds = [], [], [], []
@@ -149,14 +158,15 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
         map_kinds.append(kind)
         # One filter in the key is every material's (a render's filter override).
         used = key.filters[0] if len(key.filters) == 1 else material.filter
-        mat_tex.append([tex_index, FILTERS.index(used), map_index, 0])
+        mat_tex.append([tex_index, FILTERS.index(used), map_index,
+                        ALPHA_MODES.index(material.alpha_mode)])
         mat_samp.append([material.max_aniso, material.lod_bias, 0.0, 0.0])
 
     def f32(a: np.ndarray | None) -> np.ndarray | None:
         return None if a is None else a.astype(np.float32)
 
     return FrameArrays(
-        flat=flat, materials=materials, uv=f32(flat.uv),
+        flat=flat, materials=materials, face_cull=face_cull, uv=f32(flat.uv),
         obj_positions=f32(flat.obj_positions), obj_normals=f32(flat.obj_normals),
         atlas=pack(textures), material_texture=np.array(mat_tex, np.int32),
         material_sampling=np.array(mat_samp, np.float32),
@@ -167,7 +177,7 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
 def _static_key(scene: Scene, key: VariantKey) -> tuple:
     """What assemble()'s result depends on besides the meshes themselves."""
     return (key.needs_normals, key.needs_uv, key.textured, bool(key.pixel_mappings),
-            key.filters,
+            key.filters, key.face_cull,
             tuple(mapping_needs_normals(m) for m in scene.meshes))
 
 

@@ -74,6 +74,25 @@ class _RasterArgs(KernelArgs):
     out_id: cl.Buffer
     out_depth: cl.Buffer
     out_bary: cl.Buffer
+    # the alpha test (RasterKey.cutouts; None otherwise): RasterSurface's buffers
+    faces: cl.Buffer | None = None
+    face_material: cl.Buffer | None = None
+    mat_texture: cl.Buffer | None = None
+    materials: cl.Buffer | None = None
+    uvs: cl.Buffer | None = None
+    texels: cl.Buffer | None = None
+    tex_levels: cl.Buffer | None = None
+    textures: cl.Buffer | None = None
+
+
+@dataclass(frozen=True)
+class RasterSurface:
+    """What visibility needs from the scene beyond positions: each input face's own cull
+    mode (uint8, modes.CULL_MODES; None: only the key's) and, for cut-outs, the tables
+    the alpha test reads (`cutout`: the _RasterArgs fields faces ... textures)."""
+
+    face_cull: cl.Buffer | None = None
+    cutout: dict[str, cl.Buffer] | None = None
 
 
 @kernel_args("raster.cl", "raster_tiles_serial")
@@ -88,8 +107,8 @@ class PixelRasterArgs(_RasterArgs):
 
 def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights: np.ndarray,
                key: RasterKey, height: int, width: int, clock: StageClock, *,
-               features: np.ndarray | None = None, serial_tiles: bool | None = None
-               ) -> DeviceFragments:
+               features: np.ndarray | None = None, serial_tiles: bool | None = None,
+               cutout: dict[str, cl.Buffer] | None = None) -> DeviceFragments:
     """The visibility buffer of the binned triangles.
 
     `serial_tiles`: one work-item per tile walking each triangle's own pixels (the
@@ -118,7 +137,7 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             tris=setup.tris, clip_weights=ctx.upload(clip_weights.reshape(-1)),
             tiles_x=np.int32(bins.tiles_x), width=np.int32(width), height=np.int32(height),
             features=features if features is not None else np.zeros(8, np.int32),
-            out_id=out_id, out_depth=out_depth, out_bary=out_bary)
+            out_id=out_id, out_depth=out_depth, out_bary=out_bary, **(cutout or {}))
         if serial_tiles:
             event = ctx.launch(args, key.build_options(), (n_tiles,), (1,))
         else:
@@ -135,13 +154,16 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
                         width: int, key: RasterKey, clock: StageClock, *,
                         features: np.ndarray | None = None, serial_tiles: bool | None = None,
                         faces_buffer: cl.Buffer | None = None,
-                        host_binning: bool = False) -> DeviceFragments:
+                        host_binning: bool = False,
+                        surface: RasterSurface | None = None) -> DeviceFragments:
     """Clip, setup, bin and raster (arguments already checked), each timed on `clock`.
     `host_binning`: bin in numpy (bin.bin_triangles, the reference) instead of on the
-    device; the visibility buffer is the same."""
+    device; the visibility buffer is the same. `surface`: per-face culling and
+    cut-outs (RasterSurface)."""
+    surface = surface or RasterSurface()
     geo = screen_geometry(clip, faces, height, width)
     clock.lap("clip")
-    setup = run_setup(ctx, geo, key, width, height, faces_buffer)
+    setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull)
     clock.lap("setup")
     if host_binning:
         bins = bin_triangles(setup.bbox(ctx), geo, key, height, width)
@@ -149,7 +171,7 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
         bins = bin_on_device(ctx, setup, key, height, width, clock)
     clock.lap("bin")
     frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width, clock,
-                       features=features, serial_tiles=serial_tiles)
+                       features=features, serial_tiles=serial_tiles, cutout=surface.cutout)
     clock.lap("raster")
     return frags
 

@@ -30,7 +30,7 @@ from ..modes import (
 from ..scene.model import Camera, Scene
 from .assemble import scene_buffers
 from .clock import StageClock
-from .raster import RASTER_BYTES_PER_PIXEL, rasterize_to_device
+from .raster import RASTER_BYTES_PER_PIXEL, RasterSurface, rasterize_to_device
 from .resolve import CHANNELS, channel_bytes, channel_shape, run_resolve
 from .shade import run_shade
 from .variant import VariantKey, variant_for
@@ -225,7 +225,8 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     frags = rasterize_to_device(
         ctx, vertex.clip, buffers.arrays.flat.faces, height * factor, width * factor, key.raster,
         clock, features=key.runtime_features(),
-        faces_buffer=buffers.device("faces", lambda: buffers.arrays.flat.faces))
+        faces_buffer=buffers.device("faces", lambda: buffers.arrays.flat.faces),
+        surface=_raster_surface(buffers, key))
     color = None
     if key.shaded:
         color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock)
@@ -234,6 +235,27 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     clock.lap("resolve+readback")
     return Frame(outputs=channels, variant=key, timings=clock.settle("resolve+readback"),
                  builds=tuple(ctx.builds[builds_before:]), scene_cached=cached)
+
+
+def _raster_surface(buffers, key: VariantKey) -> RasterSurface | None:
+    """Per-mesh culling and the cut-outs' tables for the raster stage (None: neither)."""
+    if not (key.face_cull or key.cutouts):
+        return None
+    arrays, dev = buffers.arrays, buffers.device
+    cutout = None
+    if key.cutouts:
+        atlas = arrays.atlas
+        cutout = {"faces": dev("faces", lambda: arrays.flat.faces),
+                  "face_material": dev("face_mesh", lambda: arrays.flat.face_mesh),
+                  "mat_texture": dev("material_texture", lambda: arrays.material_texture),
+                  "materials": dev("materials", lambda: arrays.materials),
+                  "uvs": dev("uv", lambda: arrays.uv),
+                  "texels": dev("texels", lambda: atlas.texels),
+                  "tex_levels": dev("levels", lambda: atlas.levels),
+                  "textures": dev("textures", lambda: atlas.textures)}
+    return RasterSurface(
+        face_cull=dev("face_cull", lambda: arrays.face_cull) if key.face_cull else None,
+        cutout=cutout)
 
 
 def check_outputs(outputs: object) -> tuple[str, ...]:

@@ -35,6 +35,8 @@ class SetupArgs(KernelArgs):
     width: np.int32
     height: np.int32
     cull: np.int32            # modes.CULL_MODES index
+    face_cull: cl.Buffer | None  # (M,) uint8 each input face's own cull mode (None: none)
+    has_face_cull: np.int32
     tile_shift: np.int32      # log2 of the tile size
     tiles_x: np.int32
     n_tiles: np.int32
@@ -64,9 +66,11 @@ class SetupTriangles:
 
 
 def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, height: int,
-              faces_buffer: cl.Buffer | None = None) -> SetupTriangles:
+              faces_buffer: cl.Buffer | None = None, face_cull: cl.Buffer | None = None
+              ) -> SetupTriangles:
     """`faces_buffer`: geo.faces already on the device (a scene's cached buffer), used
-    when nothing was clipped (the faces are then the input's own)."""
+    when nothing was clipped (the faces are then the input's own). `face_cull`: (M,)
+    uint8 cull mode of each input face, applied besides key.cull."""
     n_faces = geo.faces.shape[0]
     tiles_x, tiles_y = key.tiles(width, height)
     tris = ctx.scratch("setup.tris", RASTER_TRI_DTYPE.itemsize * n_faces)
@@ -88,7 +92,8 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             has_skip=np.int32(geo.skip is not None), piece_orig=ctx.upload(geo.piece_orig),
             n_input=np.int32(geo.n_input_faces), count=np.int32(n_faces),
             width=np.int32(width), height=np.int32(height),
-            cull=np.int32(CULL_MODES.index(key.cull)),
+            cull=np.int32(CULL_MODES.index(key.cull)), face_cull=face_cull,
+            has_face_cull=np.int32(face_cull is not None),
             tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
             n_tiles=np.int32(counts.size), use_local=np.int32(use_local), out=tris,
             tile_span=tile_span, tile_counts=tile_counts,

@@ -31,12 +31,14 @@ class RasterKey:
     tile_size: binning tile side in pixels. cull: "none", "back" or "front".
     screen_weights: write screen-space instead of perspective-correct weights.
     ubershader: pick screen_weights at run time (the benchmark's baseline).
+    cutouts: some material's texture alpha decides visibility (alpha_mode "mask").
     """
 
     tile_size: int = 16
     cull: str = "none"
     screen_weights: bool = False
     ubershader: bool = False
+    cutouts: bool = False
 
     @property
     def tile_shift(self) -> int:
@@ -49,10 +51,11 @@ class RasterKey:
 
     def build_options(self) -> tuple[str, ...]:
         """Build options of kernels/raster.cl."""
+        cutouts = ("-DCUTOUTS",) if self.cutouts else ()
         if self.ubershader:
-            return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1")
+            return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1", *cutouts)
         return (f"-DTILE_SIZE={self.tile_size}",) + (
-            ("-DSCREEN_WEIGHTS",) if self.screen_weights else ())
+            ("-DSCREEN_WEIGHTS",) if self.screen_weights else ()) + cutouts
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,8 @@ class VariantKey:
     ubershader: build one program with every feature and pick them at run time (the
         benchmark's baseline; the other fields then become run-time values).
     vertex_colors: some mesh has vertex colours (they scale its base colour).
+    cutouts: some textured material has alpha_mode "mask" (an alpha test in the raster).
+    face_cull: some mesh culls faces of its own (Mesh.cull).
     outputs: the channels the frame carries (modes.OUTPUTS, in that order): without
         "color" nothing is lit or shaded; each other channel is written only if asked.
     vector_width: pixels one shading work-item shades at once, in vectors of that width
@@ -97,6 +102,8 @@ class VariantKey:
     ubershader: bool = False
     vector_width: int = 1
     vertex_colors: bool = False
+    cutouts: bool = False
+    face_cull: bool = False
     outputs: tuple[str, ...] = DEFAULT_OUTPUTS
 
     @property
@@ -145,7 +152,8 @@ class VariantKey:
     @property
     def raster(self) -> RasterKey:
         return RasterKey(tile_size=self.tile_size, cull=self.cull,
-                         screen_weights=self.screen_weights, ubershader=self.ubershader)
+                         screen_weights=self.screen_weights, ubershader=self.ubershader,
+                         cutouts=self.cutouts)
 
     def texture_options(self) -> tuple[str, ...]:
         if not self.textured:
@@ -201,7 +209,9 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
         vertex_uv=any(m.mapping is None or not m.mapping.per_pixel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
         vector_width=vector_width if vector_shading(ubershader, filters, pixel_maps) else 1,
-        vertex_colors=any(m.data.colors is not None for m in scene.meshes), outputs=outputs)
+        vertex_colors=any(m.data.colors is not None for m in scene.meshes),
+        cutouts=any(m.alpha_mode == "mask" for m in textured),
+        face_cull=any(m.cull != "none" for m in scene.meshes), outputs=outputs)
 
 
 def vector_shading(ubershader: bool, filters: tuple[str, ...],

@@ -37,6 +37,9 @@
 #define RAY_CENTROID 2
 #define RAY_SURFACE_NORMAL 3
 
+#define ALPHA_OPAQUE 0
+#define ALPHA_MASK 1
+
 #define SUBPIXEL 256
 #define HALF_PIXEL 128
 
@@ -44,6 +47,7 @@
 #define MAT_DIFFUSE s4
 #define MAT_SPECULAR s5
 #define MAT_SHININESS s6
+#define MAT_ALPHA_CUTOFF s7
 #define MAT_BASE s012
 
 #define LIT_FLOATS_TEXTURED 6

@@ -5,8 +5,13 @@
  *
  * Build options: TILE_SIZE (power of two); SCREEN_WEIGHTS to write screen-space
  * instead of perspective-correct weights (docs/shading-methods.md, section 5); with
- * UBERSHADER=1 the `features` argument's s5 chooses that at run time instead. */
+ * UBERSHADER=1 the `features` argument's s5 chooses that at run time instead;
+ * CUTOUTS when some material cuts its texture out (alpha_mode "mask"): a candidate
+ * of such a material wins a pixel only where its texture's alpha reaches the cutoff. */
 #include "raster_common.h"
+#ifdef CUTOUTS
+#include "texture.h"
+#endif
 
 #ifndef UBERSHADER
 #define UBERSHADER 0
@@ -15,19 +20,24 @@
 #ifndef TILE_SIZE
 #error "TILE_SIZE must be defined"
 #endif
+
+/* What the alpha test reads (1-element placeholders without CUTOUTS). */
+#define MASK_PARAMS __global const int *faces, __global const int *face_material, \
+    __global const int4 *mat_texture, __global const float8 *materials, \
+    __global const float2 *uvs, __global const float4 *texels, \
+    __global const int4 *tex_levels, __global const int4 *textures
+#define MASK_VALUES faces, face_material, mat_texture, materials, uvs, texels, tex_levels, \
+    textures
 #define GROUP (TILE_SIZE < 16 ? TILE_SIZE : 16)
 #define GROUPS_PER_SIDE (TILE_SIZE / GROUP)
 
-/* Weights of the winning triangle at pixel (px, py), mapped back to the input
- * triangle if it was clipped, and the pixel's outputs. */
-inline void write_fragment(__global const RasterTri *tris, __global const float *clip_weights,
-                           const int best, const float best_z, const int px, const int py,
-                           const int width, const int8 features, __global int *out_id,
-                           __global float *out_depth, __global float2 *out_bary)
+/* The weights of the input triangle behind RasterTri r at pixel (px, py), as the
+ * visibility buffer stores them (clipped pieces mapped back to their input face). */
+inline float2 fragment_weights(__global const RasterTri *r, __global const float *clip_weights,
+                               const int px, const int py, const int8 features)
 {
     const long fx = (long)px * SUBPIXEL + HALF_PIXEL;
     const long fy = (long)py * SUBPIXEL + HALF_PIXEL;
-    __global const RasterTri *r = &tris[best];
     float w0 = (float)(r->a[0] * fx + r->b[0] * fy + r->c[0]) * r->inv_area;
     float w1 = (float)(r->a[1] * fx + r->b[1] * fy + r->c[1]) * r->inv_area;
     float w2 = (float)(r->a[2] * fx + r->b[2] * fy + r->c[2]) * r->inv_area;
@@ -52,11 +62,43 @@ inline void write_fragment(__global const RasterTri *tris, __global const float 
         __global const float *m = clip_weights + 9 * r->clip_index;
         bary = (float2)(w0 * m[1] + w1 * m[4] + w2 * m[7], w0 * m[2] + w1 * m[5] + w2 * m[8]);
     }
+    return bary;
+}
+
+/* The winning triangle's outputs at pixel (px, py). */
+inline void write_fragment(__global const RasterTri *tris, __global const float *clip_weights,
+                           const int best, const float best_z, const int px, const int py,
+                           const int width, const int8 features, __global int *out_id,
+                           __global float *out_depth, __global float2 *out_bary)
+{
+    __global const RasterTri *r = &tris[best];
     const int p = py * width + px;
     out_id[p] = r->orig_id;
     out_depth[p] = fmax(best_z, 0.0f);
-    out_bary[p] = bary;
+    out_bary[p] = fragment_weights(r, clip_weights, px, py, features);
 }
+
+#ifdef CUTOUTS
+/* Whether RasterTri r is seen at pixel (px, py): not a cut-out there. A masked
+ * material's texture alpha (level 0, bilinear, at the interpolated coordinates) must
+ * reach its cutoff; every other material is opaque. */
+inline bool opaque_at(__global const RasterTri *r, __global const float *clip_weights,
+                      const int px, const int py, const int8 features, MASK_PARAMS)
+{
+    const int mat = face_material[r->orig_id];
+    const int4 mt = mat_texture[mat];
+    if (mt.x < 0 || mt.w != ALPHA_MASK)
+        return true;
+    const float2 b = fragment_weights(r, clip_weights, px, py, features);
+    const int3 f = vload3(r->orig_id, faces);
+    const float2 st = (1.0f - b.x - b.y) * uvs[f.x] + b.x * uvs[f.y] + b.y * uvs[f.z];
+    const int4 tex = textures[mt.x];
+    return sample_bilinear(texels, tex_levels[tex.x], tex, st).w >= materials[mat].MAT_ALPHA_CUTOFF;
+}
+#define SEEN(r, px, py) opaque_at(r, clip_weights, px, py, features, MASK_VALUES)
+#else
+#define SEEN(r, px, py) true
+#endif
 
 
 /* The depth of triangle r at a pixel whose edge values are e1, e2 (as in both kernels,
@@ -73,7 +115,12 @@ void raster_tiles(__global const int *tiles,
                   __global const RasterTri *tris,
                   __global const float *clip_weights,
                   const int tiles_x, const int width, const int height, const int8 features,
-                  __global int *out_id, __global float *out_depth, __global float2 *out_bary)
+                  __global int *out_id, __global float *out_depth, __global float2 *out_bary,
+                  /* the alpha test (MASK_PARAMS) */
+                  __global const int *faces, __global const int *face_material,
+                  __global const int4 *mat_texture, __global const float8 *materials,
+                  __global const float2 *uvs, __global const float4 *texels,
+                  __global const int4 *tex_levels, __global const int4 *textures)
 {
     const int group = get_group_id(0);
     const int tile = tiles[group / (GROUPS_PER_SIDE * GROUPS_PER_SIDE)];
@@ -103,7 +150,7 @@ void raster_tiles(__global const int *tiles,
         if (e0 + (tl & 1) <= 0 || e1 + ((tl >> 1) & 1) <= 0 || e2 + ((tl >> 2) & 1) <= 0)
             continue;
         const float z = tri_depth(r, e1, e2);
-        if (z <= 1.0f && NEARER(z, r->orig_id, best_z, best, tris)) {
+        if (z <= 1.0f && NEARER(z, r->orig_id, best_z, best, tris) && SEEN(r, px, py)) {
             best_z = z;
             best = t;
         }
@@ -128,7 +175,12 @@ __kernel void raster_tiles_serial(__global const int *tiles,
                                   __global const float *clip_weights,
                                   const int tiles_x, const int width, const int height,
                                   const int8 features, __global int *out_id,
-                                  __global float *out_depth, __global float2 *out_bary)
+                                  __global float *out_depth, __global float2 *out_bary,
+                                  /* the alpha test (MASK_PARAMS) */
+                                  __global const int *faces, __global const int *face_material,
+                                  __global const int4 *mat_texture, __global const float8 *materials,
+                                  __global const float2 *uvs, __global const float4 *texels,
+                                  __global const int4 *tex_levels, __global const int4 *textures)
 {
     const int tile = tiles[get_global_id(0)];
     const int x0 = (tile % tiles_x) * TILE_SIZE, y0 = (tile / tiles_x) * TILE_SIZE;
@@ -161,7 +213,7 @@ __kernel void raster_tiles_serial(__global const int *tiles,
                 if (e0 > t0 && e1 > t1 && e2 > t2) {
                     const float z = tri_depth(r, e1, e2);
                     if (z <= 1.0f && NEARER(z, r->orig_id, depth[row + px], winner[row + px],
-                                            tris)) {
+                                            tris) && SEEN(r, px, py)) {
                         depth[row + px] = z;
                         winner[row + px] = t;
                     }

@@ -16,7 +16,8 @@ inline short4 setup_face(const int i, __global const int *faces, __global const 
                          __global const float *depth_lo, __global const float *inv_w,
                          __global const uchar *skip, const int has_skip,
                          __global const int *piece_orig, const int n_input, const int width,
-                         const int height, const int cull, const int tile_shift,
+                         const int height, const int cull, __global const uchar *face_cull,
+                         const int has_face_cull, const int tile_shift,
                          __global RasterTri *out, RasterTri *tri)
 {
     if (has_skip && i < n_input && skip[i]) {
@@ -30,6 +31,10 @@ inline short4 setup_face(const int i, __global const int *faces, __global const 
     /* Screen y points down, so a counter-clockwise (front) triangle has area2 < 0. */
     const long area2 = (x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0]);
     bool keep = cull == CULL_BACK ? area2 < 0 : cull == CULL_FRONT ? area2 > 0 : area2 != 0;
+    if (has_face_cull) {  /* a mesh's own cull mode (single-sided glTF materials) too */
+        const int own = face_cull[i < n_input ? i : piece_orig[i - n_input]];
+        keep = keep && (own == CULL_BACK ? area2 < 0 : own == CULL_FRONT ? area2 > 0 : true);
+    }
     const long lo_x = min(min(x[0], x[1]), x[2]), hi_x = max(max(x[0], x[1]), x[2]);
     const long lo_y = min(min(y[0], y[1]), y[2]), hi_y = max(max(y[0], y[1]), y[2]);
     /* Pixel centres p * 256 + 128 within [lo, hi]; >> is floor division here. */
@@ -85,7 +90,8 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
                               __global const uchar *skip, const int has_skip,
                               __global const int *piece_orig, const int n_input,
                               const int count, const int width, const int height,
-                              const int cull, const int tile_shift, const int tiles_x,
+                              const int cull, __global const uchar *face_cull,
+                              const int has_face_cull, const int tile_shift, const int tiles_x,
                               const int n_tiles, const int use_local,
                               __global RasterTri *out, __global short4 *tile_span,
                               volatile __global int *tile_counts,
@@ -101,8 +107,8 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
     if (i < count) {
         RasterTri r;
         const short4 t = setup_face(i, faces, vx, vy, depth_hi, depth_lo, inv_w, skip, has_skip,
-                                    piece_orig, n_input, width, height, cull, tile_shift, out,
-                                    &r);
+                                    piece_orig, n_input, width, height, cull, face_cull,
+                                    has_face_cull, tile_shift, out, &r);
         tile_span[i] = t;
         const bool single = t.x == t.z && t.y == t.w;
         for (int ty = t.y; ty <= t.w; ++ty)

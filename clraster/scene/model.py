@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import validate
-from ..modes import FILTERS
+from ..modes import ALPHA_MODES, CULL_MODES, FILTERS
 from .mapping import Mapping
 from .meshes import MeshData
 from .normals import WEIGHTINGS, VertexNormals, check_crease_angle, unit_vectors, vertex_normals
@@ -29,6 +29,10 @@ class Material:
     uv_scale, uv_offset, uv_rotation (degrees): the texture transform, as glTF's
     KHR_texture_transform: st' = offset + rotation(scale * st), applied to the mesh's
     coordinates or the mapping's (uv_scale (4, 1) repeats a texture 4 times around).
+    alpha_mode: "opaque" (the texture's alpha is ignored) or "mask" (a cut-out: where
+    the texture's alpha is below alpha_cutoff the surface is not there, and the pixel
+    shows what lies behind; the coordinates must be per vertex, from the mesh or a
+    per-vertex mapping).
     """
 
     base_color: tuple[float, float, float] = (0.8, 0.8, 0.8)
@@ -44,6 +48,8 @@ class Material:
     uv_scale: tuple[float, float] = (1.0, 1.0)
     uv_offset: tuple[float, float] = (0.0, 0.0)
     uv_rotation: float = 0.0
+    alpha_mode: str = "opaque"
+    alpha_cutoff: float = 0.5
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "base_color",
@@ -71,6 +77,14 @@ class Material:
                            validate.vector("material.uv_offset", self.uv_offset, 2))
         object.__setattr__(self, "uv_rotation",
                            validate.finite("material.uv_rotation", self.uv_rotation))
+        validate.choice("material.alpha_mode", self.alpha_mode, ALPHA_MODES)
+        cutoff = validate.finite("material.alpha_cutoff", self.alpha_cutoff)
+        if not 0 <= cutoff <= 1:
+            raise ValueError(f"material.alpha_cutoff: {cutoff!r} must be from 0 to 1")
+        object.__setattr__(self, "alpha_cutoff", cutoff)
+        if self.alpha_mode == "mask" and self.mapping is not None and self.mapping.per_pixel:
+            raise ValueError("material.alpha_mode: 'mask' needs per-vertex texture "
+                             "coordinates (the mesh's, or a mapping with per_pixel = false)")
 
     def uv_matrix(self) -> np.ndarray:
         """(2, 3): the texture transform (KHR_texture_transform's translation x rotation
@@ -333,7 +347,9 @@ def _view_proj(camera: Camera, resolution: tuple[int, int]) -> np.ndarray:
 @dataclass(frozen=True)
 class Mesh:
     """A mesh placed in the world by `transform` (4x4 affine, object to world), with
-    its material and how its normals are made. Mappings work in object space."""
+    its material and how its normals are made. Mappings work in object space. `cull`:
+    faces of this mesh never drawn ("back" for a single-sided glTF material), besides
+    render's own cull mode."""
 
     data: MeshData
     material: Material = field(default_factory=Material)
@@ -341,9 +357,11 @@ class Mesh:
     crease_angle: float | None = None
     name: str = ""
     transform: np.ndarray = field(default_factory=lambda: np.eye(4))
+    cull: str = "none"
 
     def __post_init__(self) -> None:
         validate.choice("normal_weighting", self.normal_weighting, WEIGHTINGS)
+        validate.choice("mesh.cull", self.cull, CULL_MODES)
         object.__setattr__(self, "crease_angle", check_crease_angle(self.crease_angle))
         if not isinstance(self.name, str):
             raise TypeError(f"mesh.name: expected a string, got {self.name!r}")

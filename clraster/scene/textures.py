@@ -100,9 +100,15 @@ def level_sizes(width: int, height: int) -> list[tuple[int, int]]:
 
 def build_pyramid(level0: np.ndarray, wrap: tuple[str, str], mip_filter: str
                   ) -> tuple[np.ndarray, ...]:
-    """All levels of (H, W, C) float32 linear `level0`, each from the one above it."""
-    levels = [level0]
-    lo, hi = float(level0.min()), float(level0.max())
+    """All levels of (H, W, C) float32 linear `level0`, each from the one above it.
+
+    With an alpha channel (C = 2 or 4) colour is averaged premultiplied, so a fully
+    transparent texel's colour never bleeds into its neighbours; each level is stored
+    straight (unpremultiplied) again, as level 0 is."""
+    alpha = level0.shape[2] in (2, 4)
+    source = _premultiplied(level0) if alpha else level0
+    levels = [source]
+    lo, hi = float(source.min()), float(source.max())
     for w, h in level_sizes(level0.shape[1], level0.shape[0])[1:]:
         prev = levels[-1]
         nxt = _resample_axis(prev, w, 1, mip_filter, wrap[0])
@@ -110,7 +116,23 @@ def build_pyramid(level0: np.ndarray, wrap: tuple[str, str], mip_filter: str
         if mip_filter != "box":
             np.clip(nxt, lo, hi, out=nxt)
         levels.append(np.ascontiguousarray(nxt))
+    if alpha:
+        levels = [level0] + [_straight(lv) for lv in levels[1:]]
     return tuple(levels)
+
+
+def _premultiplied(image: np.ndarray) -> np.ndarray:
+    out = image.copy()
+    out[..., :-1] *= image[..., -1:]
+    return out
+
+
+def _straight(image: np.ndarray) -> np.ndarray:
+    out = image.copy()
+    a = image[..., -1:]
+    out[..., :-1] = np.divide(image[..., :-1], a, out=np.zeros_like(image[..., :-1]),
+                              where=a > 0)
+    return out
 
 
 def check_pyramid_memory(width: int, height: int, channels: int, name: str = "image") -> None:

@@ -32,7 +32,7 @@ DOCUMENT_KEYS = {"camera": dict, "lights": list[dict], "meshes": list[dict],
                  "background": tuple[float, float, float, float]}
 MESH_KEYS = {"file": str, "primitive": str, "params": dict, "transform": dict,
              "material": dict, "normal_weighting": str, "crease_angle": float | None,
-             "name": str}
+             "name": str, "cull": str}
 TRANSFORM_KEYS = {"scale": float | Vec3,
                   "rotate": tuple[float, float, float, float]
                   | list[tuple[float, float, float, float]],
@@ -257,7 +257,8 @@ def _mesh(table: dict[str, Any], index: int, base: Path) -> Mesh:
     else:
         kind = validate.choice(f"{where}.primitive", table["primitive"], PRIMITIVES)
         data = _call(PRIMITIVES[kind], table.get("params", {}), f"{where}.params")
-    options = {k: table[k] for k in ("normal_weighting", "crease_angle", "name") if k in table}
+    options = {k: table[k] for k in ("normal_weighting", "crease_angle", "name", "cull")
+               if k in table}
     options.setdefault("name", f"mesh{index}")
     if "transform" in table:
         options["transform"] = _transform(table["transform"], f"{where}.transform")
