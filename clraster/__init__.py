@@ -9,6 +9,7 @@ from .frame.render import Batch, Frame, render, render_batch
 from .frame.sample import sample
 from .frame.variant import VariantKey
 from .scene import meshes, textures
+from .scene.gltf import load_gltf
 from .scene.mapping import Mapping
 from .scene.meshes import MeshData, load_mesh
 from .scene.model import Camera, Light, Material, Mesh, Scene
@@ -24,6 +25,6 @@ except PackageNotFoundError:  # run from a source tree that was never installed
 __all__ = [
     "Batch", "Camera", "Context", "Fragments", "Frame", "Light", "Mapping", "Material", "Mesh",
     "MeshData", "Scene", "Texture", "VariantKey", "VertexNormals", "interpolate",
-    "list_devices", "load_mesh", "load_scene", "meshes", "rasterize", "render", "render_batch",
-    "sample", "textures", "vertex_normals",
+    "list_devices", "load_gltf", "load_mesh", "load_scene", "meshes", "rasterize", "render",
+    "render_batch", "sample", "textures", "vertex_normals",
 ]

@@ -1,6 +1,7 @@
 """Scenes: TOML loading and its errors, mesh files through trimesh, primitives."""
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -123,3 +124,92 @@ def test_meshes_without_vertex_colors_have_none_and_bad_colors_are_refused():
         cr.meshes.MeshData(np.eye(3), [[0, 1, 2]], colors=-np.ones((3, 3)))
     with pytest.raises(ValueError, match=r"colors: expected shape \(3, 3\)"):
         cr.meshes.MeshData(np.eye(3), [[0, 1, 2]], colors=np.ones((2, 3)))
+
+
+def patched_glb(path: Path, change) -> None:
+    """Rewrite a GLB's JSON chunk with `change(doc)` (trimesh writes no samplers or
+    texture transforms; real files have them)."""
+    import json
+    import struct
+
+    data = path.read_bytes()
+    length = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20:20 + length])
+    change(doc)
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + length:]
+    body = struct.pack("<I4s", len(text), b"JSON") + text + rest
+    path.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+
+
+def test_gltf_materials_are_honoured_and_the_rest_reported(tmp_path):
+    from PIL import Image
+    from trimesh.visual.material import PBRMaterial
+
+    rgba = np.zeros((8, 8, 4), np.uint8)
+    rgba[..., :3] = 200
+    rgba[:, ::2, 3] = 255  # a fence: every other column opaque
+    material = PBRMaterial(name="fence", baseColorFactor=[255, 128, 64, 204],
+                           baseColorTexture=Image.fromarray(rgba, "RGBA"), alphaMode="MASK",
+                           alphaCutoff=0.4, doubleSided=False, metallicFactor=0.5,
+                           emissiveFactor=[0.2, 0.0, 0.0])
+    quad = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]],
+                           process=False)
+    quad.visual = trimesh.visual.TextureVisuals(uv=[[0, 0], [1, 0], [1, 1], [0, 1]],
+                                                material=material)
+    path = tmp_path / "fence.glb"
+    quad.export(path)
+
+    def add_sampler_and_transform(doc):
+        doc["samplers"] = [{"wrapS": 33071, "wrapT": 33648, "minFilter": 9985}]
+        doc["textures"][0]["sampler"] = 0
+        doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] = {
+            "KHR_texture_transform": {"offset": [0.5, 0.25], "rotation": np.pi / 2,
+                                      "scale": [2.0, 3.0]}}
+        doc["extensionsUsed"] = ["KHR_texture_transform"]
+    patched_glb(path, add_sampler_and_transform)
+
+    with pytest.warns(UserWarning, match=r"ignored .*emissive \(fence\).*metallic-roughness"):
+        (mesh,) = cr.load_gltf(path)
+    m = mesh.material
+    assert np.allclose(m.base_color, [1.0, 128 / 255, 64 / 255])
+    assert m.texture.wrap == ("clamp", "mirror") and m.filter == "bilinear_mip"
+    assert m.uv_offset == (0.5, 0.25) and m.uv_scale == (2.0, 3.0)
+    assert np.isclose(m.uv_rotation, 90.0)
+    assert m.alpha_mode == "mask" and np.isclose(m.alpha_cutoff, 0.4 / 0.8)
+    assert mesh.cull == "back"
+    assert m.texture.levels[0][0, 0, 3] == 1.0 and m.texture.levels[0][0, 1, 3] == 0.0
+
+    # In a scene file without a material table the file's own materials are used.
+    scene_path = tmp_path / "scene.toml"
+    scene_path.write_text(f'[[meshes]]\nfile = "{path.name}"\ntransform = {{ translate = '
+                          '[0.0, 0.0, -1.0] }\n[camera]\neye = [0.5, 0.5, 2.0]\n'
+                          'target = [0.5, 0.5, -1.0]\n')
+    with pytest.warns(UserWarning):
+        scene = cr.load_scene(scene_path)
+    assert scene.meshes[0].material.alpha_mode == "mask"
+    assert np.allclose(scene.meshes[0].transform[:3, 3], [0, 0, -1])
+    # Rendered untransformed (the transform above clamps s past the last, transparent
+    # column), the fence's gaps show the background: about half of the quad is left.
+    untransformed = dataclasses.replace(m, uv_offset=(0.0, 0.0), uv_scale=(1.0, 1.0),
+                                        uv_rotation=0.0)
+
+    def covered(material) -> int:
+        view = dataclasses.replace(scene, meshes=(dataclasses.replace(
+            scene.meshes[0], material=material),))
+        frame = cr.render(cr.Context(), view, resolution=(32, 32), outputs=("mesh_id",))
+        return int((frame.mesh_id == 0).sum())
+    fence = covered(untransformed)
+    whole = covered(dataclasses.replace(untransformed, alpha_mode="opaque"))
+    assert whole > 100 and 0.3 < fence / whole < 0.7
+
+
+def test_gltf_vertex_colors_come_with_the_meshes(tmp_path):
+    box = trimesh.creation.box()
+    box.visual.vertex_colors = np.tile(np.array([[255, 0, 0, 255]], np.uint8),
+                                       (len(box.vertices), 1))
+    box.export(tmp_path / "red.glb")
+    (mesh,) = cr.load_gltf(tmp_path / "red.glb")
+    assert mesh.data.colors is not None and np.allclose(mesh.data.colors, [1, 0, 0])
+    assert mesh.material.texture is None

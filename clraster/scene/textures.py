@@ -306,7 +306,10 @@ def _as_linear_image(image: object, colorspace: str) -> np.ndarray:
     arr = np.ascontiguousarray(arr, dtype=np.float32)
     if not np.isfinite(arr).all():
         raise ValueError("image: all texel values must be finite")
-    return srgb_to_linear(arr) if colorspace == "srgb" else arr
+    if colorspace == "srgb":  # colour channels only: alpha is stored linear
+        colour = 3 if arr.shape[2] >= 3 else 1
+        arr[..., :colour] = srgb_to_linear(arr[..., :colour])
+    return arr
 
 
 Color = tuple[float, float, float]

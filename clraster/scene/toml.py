@@ -8,6 +8,7 @@ primitive and pattern functions, so the file's grammar is the model's own.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import json
 import tomllib
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from .. import validate
+from .gltf import load_gltf
 from .mapping import PROJECTIONS, Mapping
 from .meshes import PRIMITIVES, load_mesh
 from .model import Camera, Light, Material, Mesh, Scene
@@ -241,8 +243,10 @@ def _mapping(table: dict[str, Any], where: str) -> Mapping:
     return _call(Mapping, table, where, "mapping")
 
 
-def _mesh(table: dict[str, Any], index: int, base: Path) -> Mesh:
-    """A mesh table: a `file` or a `primitive` with its `params`, placed and dressed."""
+def _mesh(table: dict[str, Any], index: int, base: Path) -> tuple[Mesh, ...]:
+    """A mesh table: a `file` or a `primitive` with its `params`, placed and dressed. A
+    glTF file without a `material` table brings its own materials: one Mesh per
+    primitive (scene/gltf.py)."""
     where = f"meshes[{index}]"
     check_table(table, MESH_KEYS, where)
     if ("file" in table) == ("primitive" in table):
@@ -253,6 +257,8 @@ def _mesh(table: dict[str, Any], index: int, base: Path) -> Mesh:
         mesh_path = (base / table["file"]).resolve()
         if not mesh_path.is_file():
             raise FileNotFoundError(f"{where}.file: mesh file not found: {mesh_path}")
+        if mesh_path.suffix.lower() in (".glb", ".gltf") and "material" not in table:
+            return _gltf_meshes(table, mesh_path, where)
         data = load_mesh(mesh_path)
     else:
         kind = validate.choice(f"{where}.primitive", table["primitive"], PRIMITIVES)
@@ -264,7 +270,22 @@ def _mesh(table: dict[str, Any], index: int, base: Path) -> Mesh:
         options["transform"] = _transform(table["transform"], f"{where}.transform")
     material = _material(table.get("material", {}), f"{where}.material", base)
     try:
-        return Mesh(data, material, **options)
+        return (Mesh(data, material, **options),)
+    except ValueError as exc:
+        raise _relocated(exc, where, "mesh", {k: k for k in MESH_KEYS}) from exc
+
+
+def _gltf_meshes(table: dict[str, Any], path: Path, where: str) -> tuple[Mesh, ...]:
+    """A glTF file's primitives with their own materials, the table's transform and
+    options applied to each."""
+    placement = _transform(table["transform"], f"{where}.transform") \
+        if "transform" in table else np.eye(4)
+    options = {k: table[k] for k in ("normal_weighting", "crease_angle", "cull") if k in table}
+    try:
+        return tuple(dataclasses.replace(
+            mesh, transform=placement @ mesh.transform,
+            name=f"{table.get('name', mesh.name)}[{i}]", **options)
+            for i, mesh in enumerate(load_gltf(path)))
     except ValueError as exc:
         raise _relocated(exc, where, "mesh", {k: k for k in MESH_KEYS}) from exc
 
@@ -325,8 +346,8 @@ def _scene(doc: dict[str, Any], base: Path) -> Scene:
     check_table(doc, DOCUMENT_KEYS, "")
     kwargs: dict[str, Any] = {
         "camera": camera_from_table(doc.get("camera", {})),
-        "meshes": tuple(_mesh(t, i, base)
-                        for i, t in enumerate(doc.get("meshes", [])))}
+        "meshes": tuple(m for i, t in enumerate(doc.get("meshes", []))
+                        for m in _mesh(t, i, base))}
     if "lights" in doc:
         kwargs["lights"] = tuple(_call(Light, t, f"lights[{i}]", "light", {"type": "kind"})
                                  for i, t in enumerate(doc["lights"]))
