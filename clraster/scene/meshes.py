@@ -15,6 +15,7 @@ import trimesh
 
 from .. import validate
 from .normals import unit_vectors
+from .polygons import Polygons, triangulate
 from .textures import srgb_to_linear
 
 
@@ -27,6 +28,8 @@ class MeshData:
     uv: (N, 2) float64 texture coordinates (s, t), or None.
     colors: (N, 3) float64 linear RGB vertex colours, >= 0, or None; they multiply the
         material's base colour in every shading mode.
+    polygons: the polygons `faces` triangulate (a file's quads and larger faces), or
+        None when the faces are the mesh's own triangles; normals average polygons.
     """
 
     vertices: np.ndarray
@@ -34,6 +37,7 @@ class MeshData:
     normals: np.ndarray | None = None
     uv: np.ndarray | None = None
     colors: np.ndarray | None = None
+    polygons: Polygons | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.vertices).shape[0] if np.ndim(self.vertices) == 2 else 0
@@ -46,6 +50,13 @@ class MeshData:
             if value is not None:
                 object.__setattr__(self, name, validate.float_array(
                     name, value, (n, width), dtype=np.float64, finite=False))
+        if self.polygons is not None and not (
+                isinstance(self.polygons, Polygons)
+                and self.polygons.face_corners.shape == self.faces.shape
+                and np.array_equal(self.polygons.corners[self.polygons.face_corners],
+                                   self.faces)):
+            raise ValueError("polygons: must be the Polygons the faces triangulate "
+                             "(corners[face_corners] == faces)")
         if self.colors is not None:
             colors = validate.float_array("colors", self.colors, (n, 3), dtype=np.float64)
             if colors.size and colors.min() < 0:
@@ -56,7 +67,10 @@ class MeshData:
         """This mesh moved by a 4x4 affine matrix (normals by its inverse transpose)."""
         vertices, faces, normals = place(np.asarray(matrix, dtype=np.float64), self.vertices,
                                          self.faces, self.normals)
-        return MeshData(vertices, faces, normals, self.uv, self.colors)
+        polygons = self.polygons
+        if polygons is not None and faces is not self.faces:  # a mirror flipped the winding
+            polygons = _mirrored(polygons)
+        return MeshData(vertices, faces, normals, self.uv, self.colors, polygons)
 
 
 def place(matrix: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -75,11 +89,15 @@ def place(matrix: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
 def load_mesh(path: str | Path) -> MeshData:
     """A mesh file (OBJ, PLY, STL, glTF/GLB, ...) through trimesh, keeping UVs and normals.
 
-    A file holding several objects is flattened with each object's transform.
+    A file holding several objects is flattened with each object's transform. An OBJ
+    file with faces of four or more vertices keeps them as polygons (read here, since
+    trimesh splits them into fans, which fills concave polygons wrong).
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"mesh file not found: {path}")
+    if path.suffix.lower() == ".obj" and _has_polygons(path):
+        return read_obj_polygons(path)
     try:
         loaded = trimesh.load(path, process=False)
     except Exception as exc:
@@ -136,6 +154,86 @@ def _vertex_colors(mesh: trimesh.Trimesh, path: Path) -> np.ndarray | None:
     return rgb if path.suffix.lower() in (".glb", ".gltf") else srgb_to_linear(rgb)
 
 
+def _mirrored(polygons: Polygons) -> Polygons:
+    """Polygons wound the other way (c0, c_n-1, ..., c1), as `place` flips a mirrored
+    mesh's triangles."""
+    sizes = np.diff(polygons.offsets)
+    start = np.repeat(polygons.offsets[:-1], sizes)
+    size = np.repeat(sizes, sizes)
+    moved = start + (size - (np.arange(len(polygons.corners)) - start)) % size  # i -> n - i
+    corners = np.empty_like(polygons.corners)
+    corners[moved] = polygons.corners
+    return Polygons(corners=corners, offsets=polygons.offsets,
+                    face_corners=moved[polygons.face_corners][:, [0, 2, 1]].astype(np.int32))
+
+
+def _has_polygons(path: Path) -> bool:
+    """Whether an OBJ file has a face of four or more vertices."""
+    try:
+        with path.open("rb") as f:
+            return any(line.startswith(b"f ") and len(line.split()) > 4 for line in f)
+    except OSError:
+        return False
+
+
+def read_obj_polygons(path: Path) -> MeshData:
+    """An OBJ file's geometry with its polygons: one vertex per distinct (position,
+    texture coordinate, normal) triple a face uses, as trimesh makes them."""
+    v, vt, vn, faces = [], [], [], []
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+        for number, line in enumerate(text.splitlines(), 1):
+            fields = line.split()
+            if not fields:
+                continue
+            if fields[0] == "v":
+                v.append([float(x) for x in fields[1:7]])
+            elif fields[0] == "vt":
+                vt.append([float(x) for x in fields[1:3]])
+            elif fields[0] == "vn":
+                vn.append([float(x) for x in fields[1:4]])
+            elif fields[0] == "f":
+                faces.append([_obj_ref(ref, (len(v), len(vt), len(vn)), number)
+                              for ref in fields[1:]])
+    except ValueError as exc:
+        raise ValueError(f"{path}: cannot be read as a mesh ({exc})") from exc
+    keys, inverse = np.unique(np.array([r for f in faces for r in f], np.int64).reshape(-1, 3),
+                              axis=0, return_inverse=True)
+    sizes = np.array([len(f) for f in faces])
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    polygons = [inverse[starts[i]:starts[i + 1]].tolist() for i in range(len(faces))]
+    positions = np.array([p[:3] for p in v], np.float64)[keys[:, 0]]
+    try:
+        triangles, record = triangulate(positions, polygons, f"{path}: faces")
+    except ValueError as exc:
+        raise ValueError(str(exc)) from None
+    has = (keys >= 0).all(axis=0)
+    uv = None
+    if has[1] and vt:
+        raw = np.array(vt, np.float64)[keys[:, 1]]
+        uv = np.column_stack([raw[:, 0], 1.0 - raw[:, 1]])  # OBJ's v points up
+    normals = np.array(vn, np.float64)[keys[:, 2]] if has[2] and vn else None
+    colors = None
+    if v and all(len(p) == 6 for p in v):  # "v x y z r g b": colours, 8-bit sRGB style
+        colors = srgb_to_linear(np.clip(np.array([p[3:] for p in v])[keys[:, 0]], 0, 1))
+    return MeshData(positions, triangles, normals, uv, colors, record)
+
+
+def _obj_ref(ref: str, counts: tuple[int, int, int], line: int) -> tuple[int, int, int]:
+    """An OBJ face reference v/vt/vn as 0-based indices (-1: absent)."""
+    out = []
+    for part, count in zip([*ref.split("/"), "", ""][:3], counts):
+        if not part:
+            out.append(-1)
+            continue
+        i = int(part)
+        i = i - 1 if i > 0 else count + i  # negative: relative to the end so far
+        if not 0 <= i < count:
+            raise ValueError(f"line {line}: face index {part} out of range")
+        out.append(i)
+    return tuple(out)  # type: ignore[return-value]
+
+
 def concatenate(parts: list[MeshData]) -> MeshData:
     """One mesh of several; normals and UVs are kept only if every part has them,
     vertex colours if any part has them (white on the others)."""
@@ -150,8 +248,18 @@ def concatenate(parts: list[MeshData]) -> MeshData:
     if any(p.colors is not None for p in parts):
         colors = np.concatenate([np.ones((len(p.vertices), 3)) if p.colors is None
                                  else p.colors for p in parts])
+    polygons = None
+    if any(p.polygons is not None for p in parts):  # triangles of the others as polygons
+        records = [p.polygons or Polygons.of_triangles(p.faces) for p in parts]
+        corner_offsets = np.cumsum([0] + [len(r.corners) for r in records[:-1]])
+        polygons = Polygons(
+            corners=np.concatenate([r.corners + o for r, o in zip(records, offsets)]),
+            offsets=np.concatenate([[0]] + [r.offsets[1:] + c for r, c in
+                                            zip(records, corner_offsets)]).astype(np.int32),
+            face_corners=np.concatenate([r.face_corners + c for r, c in
+                                         zip(records, corner_offsets)]))
     return MeshData(np.concatenate([p.vertices for p in parts]), faces,
-                    joined("normals"), joined("uv"), colors)
+                    joined("normals"), joined("uv"), colors, polygons)
 
 
 # ---------------------------------------------------------------------------

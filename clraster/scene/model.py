@@ -408,7 +408,8 @@ class Mesh:
                     unit, self.data.faces, np.arange(len(unit), dtype=np.int32))
             else:
                 cached = vertex_normals(self.data.vertices, self.data.faces,
-                                                 self.normal_weighting, self.crease_angle)
+                                        self.normal_weighting, self.crease_angle,
+                                        self.data.polygons)
             cache[key] = cached
         return cached
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import validate
+from .polygons import Polygons, corner_angles, newell_normals
 
 WEIGHTINGS = ("mean", "area", "angle")
 # Where even the face normal is undefined (a zero-area face), shade as facing +z.
@@ -49,46 +50,51 @@ def check_crease_angle(value: object) -> float | None:
 
 
 def vertex_normals(vertices: object, faces: object, weighting: str = "mean",
-                   crease_angle: float | None = None) -> VertexNormals:
-    """Vertex normals averaged from the adjacent faces.
+                   crease_angle: float | None = None, polygons: Polygons | None = None
+                   ) -> VertexNormals:
+    """Vertex normals averaged from the adjacent faces, or polygons.
 
-    weighting: "mean" is the plain average of the unit normals of the
-        adjacent faces; "area" weights each by its area, "angle" by the face's
-        corner angle at the vertex.
+    weighting: "mean" is the plain average of the unit normals of the adjacent
+        faces; "area" weights each by its area, "angle" by the face's corner angle at
+        the vertex.
     crease_angle: in degrees; a vertex is split so that each of its corners
         averages only the adjacent faces whose normals lie within this angle of its
-        own face's normal (the remedy for corrugated surfaces; docs/shading-methods.md, section 2).
+        own face's normal (the remedy for corrugated surfaces; docs/shading-methods.md,
+        section 2).
+    polygons: the polygons the triangles came from (MeshData.polygons): then each
+        polygon counts once, with its Newell normal, its area and its corner angles,
+        so a quad's average does not depend on the diagonal it was split along.
     Where an average is zero or not finite the corner takes its face's normal.
     """
     vertices = validate.float_array("vertices", vertices, (None, 3), dtype=np.float64)
     faces = validate.index_array("faces", faces, (None, 3), vertices.shape[0])
     validate.choice("weighting", weighting, WEIGHTINGS)
     crease_angle = check_crease_angle(crease_angle)
+    if polygons is None:
+        polygons = Polygons.of_triangles(faces)
     n_vert = vertices.shape[0]
-    fn = face_normals(vertices, faces)
+    fn = newell_normals(vertices, polygons)
     unit_fn, face_ok = unit_vectors(fn)
     unit_fn[~face_ok] = FALLBACK_NORMAL
-
+    owner = polygons.polygon_of_corner
     if weighting == "mean":
-        weight = np.repeat(unit_fn[:, None, :], 3, axis=1)
+        corner_weight = unit_fn[owner]
     elif weighting == "area":
-        weight = np.repeat(np.where(face_ok[:, None], fn, 0.0)[:, None, :], 3, axis=1)
+        corner_weight = np.where(face_ok[:, None], fn, 0.0)[owner]
     else:
-        weight = _corner_angles(vertices, faces)[..., None] * unit_fn[:, None, :]
-    weight = np.where(face_ok[:, None, None], weight, 0.0)  # a zero-area face adds nothing
+        corner_weight = corner_angles(vertices, polygons)[:, None] * unit_fn[owner]
+    corner_weight = np.where(face_ok[owner, None], corner_weight, 0.0)  # no area: nothing
 
-    corner_vertex = faces.reshape(-1)
-    corner_weight = weight.reshape(-1, 3)
+    corner_vertex = polygons.corners
     if crease_angle is None:
         vertex_sum = _scatter_sum(corner_vertex, corner_weight, n_vert)
         corner_sum = vertex_sum[corner_vertex]
     else:
-        corner_sum = _crease_sums(corner_vertex, corner_weight,
-                                  np.repeat(unit_fn, 3, axis=0), n_vert,
+        corner_sum = _crease_sums(corner_vertex, corner_weight, unit_fn[owner], n_vert,
                                   np.cos(np.radians(float(crease_angle))))
     corner_normal, ok = unit_vectors(corner_sum)
     fallback = ~ok
-    corner_normal[fallback] = np.repeat(unit_fn, 3, axis=0)[fallback]
+    corner_normal[fallback] = unit_fn[owner][fallback]
 
     if crease_angle is None and not fallback.any():
         normals, _ = unit_vectors(vertex_sum)
@@ -98,23 +104,14 @@ def vertex_normals(vertices: object, faces: object, weighting: str = "mean",
     # Corners of one vertex with the same normal become one output vertex.
     keys = np.concatenate([corner_vertex[:, None].astype(np.float64), corner_normal], axis=1)
     unique, inverse = np.unique(keys, axis=0, return_inverse=True)
-    return VertexNormals(normals=unique[:, 1:], faces=inverse.reshape(-1, 3).astype(np.int32),
+    return VertexNormals(normals=unique[:, 1:],
+                         faces=inverse.reshape(-1)[polygons.face_corners].astype(np.int32),
                          source=unique[:, 0].astype(np.int32))
 
 
 def _scatter_sum(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
     return np.stack([np.bincount(index, weights=values[:, i], minlength=size)
                      for i in range(values.shape[1])], axis=1)
-
-
-def _corner_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    p = vertices[faces]
-    angles = np.empty(faces.shape)
-    for i in range(3):
-        e1, _ = unit_vectors(p[:, (i + 1) % 3] - p[:, i])
-        e2, _ = unit_vectors(p[:, (i + 2) % 3] - p[:, i])
-        angles[:, i] = np.arccos(np.clip((e1 * e2).sum(axis=1), -1.0, 1.0))
-    return angles
 
 
 def _crease_sums(corner_vertex, corner_weight, corner_face_normal, n_vert, cos_limit):
