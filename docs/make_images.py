@@ -108,9 +108,10 @@ def filter_strip(ctx: cr.Context) -> None:
 def textured_scenes(ctx: cr.Context) -> None:
     panels = [cr.render(ctx, cr.load_scene(f"configs/scenes/{name}.toml"),
                         resolution=(270, 480), spp=16).color
-              for name in ("spot_textured", "mapped_shapes")]
+              for name in ("spot_textured", "mapped_shapes", "fence")]
     save_grid("textured.png", [panels], [""], [["spot, its own texture",
-                                                 "cylindrical, spherical, box mappings"]])
+                                                 "cylindrical, spherical, box mappings",
+                                                 "a cut-out fence (alpha mask)"]])
 
 
 def main() -> None:

@@ -343,7 +343,25 @@ def zone_plate(size: int = 512, frequency: float | None = None) -> np.ndarray:
     return np.repeat(v[..., None], 3, axis=2)
 
 
-PATTERNS = {"checker": checkerboard, "zone_plate": zone_plate}
+def fence(size: int = 256, bars: int = 8, width: float = 0.4) -> np.ndarray:
+    """(size, size, 4) a picket fence: `bars` vertical boards of `width` (a fraction of
+    their spacing) on two rails, alpha 1 on the wood and 0 between (a cut-out)."""
+    size = validate.positive_int("size", size, maximum=16384)
+    bars = validate.positive_int("bars", bars, maximum=size)
+    if not 0 < validate.finite("width", width) < 1:
+        raise ValueError(f"width: {width!r} must lie strictly between 0 and 1")
+    x = (np.arange(size) + 0.5) / size
+    board = np.abs((x * bars) % 1.0 - 0.5) < width / 2
+    rail = (np.abs(x - 0.3) < 0.04) | (np.abs(x - 0.75) < 0.04)
+    wood = board[None, :] | rail[:, None]
+    grain = 0.85 + 0.15 * np.sin(40 * x)[:, None]  # a little variation along the boards
+    image = np.zeros((size, size, 4), np.float32)
+    image[..., :3] = np.array([0.55, 0.38, 0.22], np.float32) * grain[..., None]
+    image[..., 3] = wood
+    return image
+
+
+PATTERNS = {"checker": checkerboard, "zone_plate": zone_plate, "fence": fence}
 
 
 def as_rgba(values: np.ndarray) -> np.ndarray:
