@@ -12,7 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 SHADINGS = ("flat", "gouraud", "phong")
-INTERPOLATIONS = ("perspective", "screen")
+INTERPOLATIONS = ("perspective", "screen", "scanline", "mean_value")
+# Interpolations over whole polygons (kernels/polygon.h): Gouraud's scanline method,
+# and mean value coordinates (invariant under the polygon's rotation on screen).
+POLYGON_INTERPOLATIONS = ("scanline", "mean_value")
+MAX_POLYGON_CORNERS = 16
 SPECULAR_MODELS = ("phong", "blinn")
 # The specular term a kernel compiles: "none" when no material or light needs one.
 SPECULARS = ("none", *SPECULAR_MODELS)
@@ -106,6 +110,8 @@ def header() -> str:
     out += ["#define MAT_BASE s012", ""]
     out += [f"#define LIT_FLOATS_TEXTURED {LIT_FLOATS_TEXTURED}",
             f"#define LIT_FLOATS_PLAIN {LIT_FLOATS_PLAIN}", ""]
+    out += [f"#define POLY_{n.upper()} {i + 1}" for i, n in enumerate(POLYGON_INTERPOLATIONS)]
+    out += [f"#define MAX_POLYGON_CORNERS {MAX_POLYGON_CORNERS}", ""]
     out += [f"#define MAPPING_ROWS {MAPPING_ROWS}", f"#define UV_ROW_S {UV_ROWS[0]}",
             f"#define UV_ROW_T {UV_ROWS[1]}", ""]
     out += [c_struct("RasterTri", RASTER_TRI_DTYPE), "", "#endif", ""]

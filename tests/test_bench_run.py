@@ -114,6 +114,11 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
     assert batch["views"] == 3 and "## Batches of views" in text
     assert {r["renderer"] for r in batch["rows"]} >= {"render_batch", "render loop"}
     assert all(r["fps"] > 0 for r in batch["rows"])
+    polygons = saved["polygons"]
+    spread = {m: max(v) - min(v) for m, v in polygons["values"].items()}
+    assert spread["scanline"] > 5 * spread["mean_value"]  # the method's flaw, shown
+    assert polygons["mach"]["gouraud"]["ratio"] > polygons["mach"]["phong"]["ratio"]
+    assert "## Interpolation over polygons" in text
     if "unavailable" not in saved["peer"]:
         assert peer_rows[0]["ratio"] > 0
         assert peer_rows[0]["llvmpipe_min_ms"] <= peer_rows[0]["llvmpipe_ms"]
@@ -201,3 +206,12 @@ def test_variants_that_make_the_same_frame_share_one_row():
     assert bench.distinct_variants(scene, variants) == {
         "default": ["phong", "trilinear", "normals-area", "mip-box"], "flat": [],
         "bilinear": [], "normals-mean": [], "mip-lanczos": [], "tile-16": []}
+
+
+def test_mach_band_measure_sees_a_kink_at_an_edge():
+    x = np.linspace(0, 1, 40)
+    kinked = np.tile(np.where(x < 0.5, x, 0.5 + 3 * (x - 0.5)), (5, 1))  # slope 1, then 3
+    ids = np.tile(np.where(x < 0.5, 0, 1), (5, 1))
+    smooth = np.tile(x ** 2, (5, 1))
+    assert bench.mach_band_ratio(kinked, ids)["ratio"] > 100
+    assert bench.mach_band_ratio(smooth, ids)["ratio"] < 2

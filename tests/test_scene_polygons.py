@@ -133,3 +133,100 @@ def test_obj_quads_are_kept_and_render(ctx, tmp_path):
     frame = cr.render(ctx, cr.Scene((mirrored,), camera=cr.Camera(eye=(3, 2, 4))),
                       resolution=(24, 24), outputs=("tri_id",))
     assert (frame.tri_id >= 0).sum() > 100
+
+
+# ---------------------------------------------------------------------------
+# Interpolation over whole polygons: Gouraud's scanline method and mean value weights.
+
+def colored_polygon(points_2d, colors, polygons=None) -> cr.Mesh:
+    """A flat polygon mesh in z = 0 whose colour is its vertex colours exactly (ambient
+    light only, white base): the interpolation shows unlit."""
+    vertices = np.column_stack([points_2d, np.zeros(len(points_2d))])
+    polygons = polygons or [list(range(len(points_2d)))]
+    faces, record = triangulate(vertices, polygons)
+    data = cr.MeshData(vertices, faces, colors=np.asarray(colors, float), polygons=record)
+    return cr.Mesh(data, cr.Material(base_color=(1, 1, 1), ambient=1.0, diffuse=0.0,
+                                     specular=0.0))
+
+
+def top_view(roll_degrees: float = 0.0) -> cr.Camera:
+    """Orthographic, looking down -z at the origin, the image rolled about its axis."""
+    r = np.radians(roll_degrees)
+    return cr.Camera(eye=(0, 0, 5), target=(0, 0, 0), up=(-np.sin(r), np.cos(r), 0),
+                     projection="orthographic", ortho_height=3.0)
+
+
+def colour_at(ctx, mesh, camera, point, interpolation, resolution=(241, 241)):
+    """The rendered red value at the pixel whose centre is nearest a surface point."""
+    frame = cr.render(ctx, cr.Scene((mesh,), camera=camera, lights=()), resolution=resolution,
+                      shading="gouraud", interpolation=interpolation)
+    clip = np.array([*point, 0.0, 1.0]) @ camera.view_proj(resolution).T
+    h, w = resolution
+    col = int((clip[0] / clip[3] + 1) / 2 * w)
+    row = int((1 - clip[1] / clip[3]) / 2 * h)
+    return frame.color[row, col, 0], frame
+
+
+SQUARE = [[-1, -1], [1, -1], [1, 1], [-1, 1]]
+CORNER_REDS = [[1, 0, 0], [0, 0, 0], [0.3, 0, 0], [0, 0, 0]]  # not symmetric under roll
+
+
+def test_scanline_interpolation_of_an_upright_square_is_bilinear(ctx):
+    mesh = colored_polygon(SQUARE, CORNER_REDS)
+    for point in ([0.0, 0.0], [0.5, -0.3], [-0.7, 0.6]):
+        value, _ = colour_at(ctx, mesh, top_view(0.0), point, "scanline")
+        u, v = (point[0] + 1) / 2, (point[1] + 1) / 2
+        bilinear = (1 - u) * (1 - v) * 1.0 + u * v * 0.3
+        # the pixel centre is within half a pixel (1/80 of the square) of the point
+        assert abs(value - bilinear) < 0.02, (point, value, bilinear)
+
+
+def test_scanline_depends_on_the_roll_and_mean_value_does_not(ctx):
+    mesh = colored_polygon(SQUARE, CORNER_REDS)
+    point = [0.25, -0.15]
+    values = {mode: [colour_at(ctx, mesh, top_view(a), point, mode)[0]
+                     for a in (0, 15, 30, 45, 60, 75, 90)]
+              for mode in ("perspective", "scanline", "mean_value")}
+    # Half a pixel of sampling offset moves a value by at most 0.01 here.
+    assert np.ptp(values["perspective"]) < 0.015   # triangles: barycentric, invariant
+    assert np.ptp(values["mean_value"]) < 0.015    # rotation invariant by construction
+    assert np.ptp(values["scanline"]) > 0.04       # Gouraud's method: not invariant
+
+
+def test_mean_value_weights_reproduce_linear_colours_on_any_convex_polygon(ctx):
+    pentagon = np.array([[-1.2, -0.9], [0.9, -1.1], [1.3, 0.4], [0.1, 1.2], [-1.1, 0.6]])
+    red = 0.5 + 0.3 * pentagon[:, 0] - 0.2 * pentagon[:, 1]  # linear in position
+    mesh = colored_polygon(pentagon, np.column_stack([red, 0 * red, 0 * red]))
+    camera = top_view(20.0)
+    for point in ([0.0, 0.0], [0.6, -0.5], [-0.5, 0.4]):
+        value, _ = colour_at(ctx, mesh, camera, point, "mean_value")
+        # linear precision: exact up to where in its pixel the point lies (<1/80 of
+        # the view, times a slope of 0.36)
+        assert abs(value - (0.5 + 0.3 * point[0] - 0.2 * point[1])) < 0.01
+
+
+def test_phong_interpolates_normals_over_the_polygon(ctx):
+    vertices, quads = corrugated_strip(2)
+    faces, record = triangulate(vertices, quads)
+    mesh = cr.Mesh(cr.MeshData(vertices, faces, polygons=record), normal_weighting="mean")
+    scene = cr.Scene((mesh,), camera=cr.Camera(eye=(1, 0.5, 4), target=(1, 0.5, 0.5)))
+    frames = {mode: cr.render(ctx, scene, resolution=(48, 48), interpolation=mode)
+              for mode in ("perspective", "scanline", "mean_value")}
+    covered = frames["perspective"].tri_id >= 0
+    assert covered.sum() > 300
+    for mode in ("scanline", "mean_value"):
+        assert np.isfinite(frames[mode].color).all()
+        assert np.abs(frames[mode].color - frames["perspective"].color)[covered].max() > 0.005
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"ubershader": True}, "has no ubershader form"),
+])
+def test_polygon_interpolation_limits_are_errors(ctx, kwargs, message):
+    mesh = colored_polygon(SQUARE, CORNER_REDS)
+    with pytest.raises(ValueError, match=message):
+        cr.render(ctx, cr.Scene((mesh,)), resolution=(8, 8), interpolation="scanline",
+                  **kwargs)
+    textured = cr.Mesh(cr.meshes.plane(), cr.Material(texture=cr.Texture(np.ones((2, 2, 3)))))
+    with pytest.raises(ValueError, match="not textures"):
+        cr.render(ctx, cr.Scene((textured,)), resolution=(8, 8), interpolation="mean_value")

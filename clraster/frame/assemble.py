@@ -129,7 +129,8 @@ class FrameArrays:
 
 def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
     flat = flatten(scene, normals=key.needs_normals, uv=key.needs_uv,
-                   object_space=key.textured and bool(key.pixel_mappings))
+                   object_space=key.textured and bool(key.pixel_mappings),
+                   polygons=key.polygon_weights)
     materials = np.array([material_row(m.material) for m in scene.meshes] or [[0.0] * 8],
                          np.float32)
     face_cull = None
@@ -177,7 +178,7 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
 def _static_key(scene: Scene, key: VariantKey) -> tuple:
     """What assemble()'s result depends on besides the meshes themselves."""
     return (key.needs_normals, key.needs_uv, key.textured, bool(key.pixel_mappings),
-            key.filters, key.face_cull,
+            key.filters, key.face_cull, key.polygon_weights,
             tuple(mapping_needs_normals(m) for m in scene.meshes))
 
 

@@ -23,7 +23,9 @@ from ..modes import (
     DEFAULT_OUTPUTS,
     FILTERS,
     INTERPOLATIONS,
+    MAX_POLYGON_CORNERS,
     OUTPUTS,
+    POLYGON_INTERPOLATIONS,
     SHADINGS,
     SPECULAR_MODELS,
 )
@@ -199,6 +201,8 @@ def _job(ctx: Context, scene: Scene, resolution: object, *, shading: str = "phon
         raise ValueError(f"spp: {spp} is not a square number (allowed: 1, 4, 9, 16, ..., 256)")
     tile_size = validate.tile_size(tile_size)
     outputs = check_outputs(outputs)
+    if interpolation in POLYGON_INTERPOLATIONS:
+        _check_polygon_interpolation(scene, interpolation, ubershader)
     check_memory(ctx, height, width, spp, outputs)
     key = variant_for(scene, shading=shading, interpolation=interpolation,
                       specular_model=specular_model, cull=cull, tile_size=tile_size, spp=spp,
@@ -208,6 +212,22 @@ def _job(ctx: Context, scene: Scene, resolution: object, *, shading: str = "phon
 
 
 RENDER_OPTIONS = tuple(inspect.signature(_job).parameters)[3:]
+
+
+def _check_polygon_interpolation(scene: Scene, interpolation: str, ubershader: bool) -> None:
+    """What the polygon interpolations cover: untextured scenes, the specialized
+    kernels, polygons of at most MAX_POLYGON_CORNERS corners."""
+    if ubershader:
+        raise ValueError(f"interpolation: {interpolation!r} has no ubershader form")
+    for mesh in scene.meshes:
+        if mesh.material.texture is not None:
+            raise ValueError(f"interpolation: {interpolation!r} interpolates colours and "
+                             f"normals, not textures (mesh '{mesh.name}' is textured)")
+        polygons = mesh.data.polygons
+        if polygons is not None and np.diff(polygons.offsets).max() > MAX_POLYGON_CORNERS:
+            raise ValueError(f"interpolation: {interpolation!r} takes polygons of at most "
+                             f"{MAX_POLYGON_CORNERS} corners (mesh '{mesh.name}' has "
+                             f"{np.diff(polygons.offsets).max()})")
 
 
 def _render_view(ctx: Context, scene: Scene, job: _Job,

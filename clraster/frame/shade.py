@@ -63,6 +63,10 @@ class ShadePixelsArgs(KernelArgs):
     mapping_kinds: cl.Buffer | None = None
     ndc_per_pixel: np.ndarray
     features: np.ndarray
+    # interpolation over whole polygons (the scalar kernel; None otherwise)
+    face_polygon: cl.Buffer | None = None
+    polygon_offsets: cl.Buffer | None = None
+    polygon_corners: cl.Buffer | None = None
     out: cl.Buffer
 
 
@@ -172,6 +176,11 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], f32),
         features=key.runtime_features(), out=out)
     args.update(_texturing(ctx, buffers, key, vertex))
+    if key.polygon_weights:
+        args.update(face_polygon=dev("face_polygon", lambda: flat.face_polygon),
+                    polygon_offsets=dev("polygon_offsets", lambda: flat.polygon_offsets),
+                    polygon_corners=dev("polygon_corners", lambda: flat.polygon_corners),
+                    clip=ctx.upload(vertex.clip.astype(f32)))
     if key.vector_width > 1:
         event = ctx.launch(ShadePixelsVecArgs(**args), key.shade_options(),
                            (-(-n_pixels // key.vector_width),))

@@ -18,6 +18,7 @@ from ..modes import (
     LIT_FLOATS_PLAIN,
     LIT_FLOATS_TEXTURED,
     LIT_SIDES,
+    POLYGON_INTERPOLATIONS,
     SHADINGS,
     SPECULARS,
 )
@@ -150,6 +151,11 @@ class VariantKey:
         return self.interpolation == "screen" and self.shading != "flat"
 
     @property
+    def polygon_weights(self) -> bool:
+        """Interpolation over whole polygons (kernels/polygon.h) instead of triangles."""
+        return self.interpolation in POLYGON_INTERPOLATIONS and self.shading != "flat"
+
+    @property
     def raster(self) -> RasterKey:
         return RasterKey(tile_size=self.tile_size, cull=self.cull,
                          screen_weights=self.screen_weights, ubershader=self.ubershader,
@@ -177,7 +183,10 @@ class VariantKey:
                 f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options()) + (
                     (f"-DVW={self.vector_width}",) if self.vector_width > 1 else ()) + (
                     ("-DVERTEX_COLORS",) if self.vertex_colors else ()) + (
-                    ("-DSCREEN_WEIGHTS",) if self.screen_weights else ())
+                    ("-DSCREEN_WEIGHTS",) if self.screen_weights else ()) + (
+                    (f"-DPOLYGON_WEIGHTS="
+                     f"{POLYGON_INTERPOLATIONS.index(self.interpolation) + 1}",)
+                    if self.polygon_weights else ())
 
     def runtime_features(self) -> np.ndarray:
         """The int8 `features` kernel argument: what an ubershader picks at run time."""
@@ -208,7 +217,8 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
         filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.per_pixel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
-        vector_width=vector_width if vector_shading(ubershader, filters, pixel_maps) else 1,
+        vector_width=vector_width if vector_shading(ubershader, filters, pixel_maps)
+        and interpolation not in POLYGON_INTERPOLATIONS else 1,
         vertex_colors=any(m.data.colors is not None for m in scene.meshes),
         cutouts=any(m.alpha_mode == "mask" for m in textured),
         face_cull=any(m.cull != "none" for m in scene.meshes), outputs=outputs)

@@ -53,6 +53,10 @@
 #define LIT_FLOATS_TEXTURED 6
 #define LIT_FLOATS_PLAIN 3
 
+#define POLY_SCANLINE 1
+#define POLY_MEAN_VALUE 2
+#define MAX_POLYGON_CORNERS 16
+
 #define MAPPING_ROWS 9
 #define UV_ROW_S 7
 #define UV_ROW_T 8

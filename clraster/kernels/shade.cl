@@ -4,9 +4,14 @@
  * UBERSHADER); TEXTURED (with TEX_FILTER as in texture.h, VERTEX_UV when some
  * material interpolates per-vertex coordinates, PIXEL_MAPPING when some material
  * maps per pixel); VERTEX_COLORS when some mesh has vertex colours (they scale the
- * base colour: per lit point in flat and Gouraud shading, per pixel in Phong). */
+ * base colour: per lit point in flat and Gouraud shading, per pixel in Phong);
+ * POLYGON_WEIGHTS (POLY_SCANLINE or POLY_MEAN_VALUE) to interpolate over the whole
+ * polygon a triangle came from (polygon.h; the scalar kernel, untextured). */
 #include "lighting.h"
 #include "interpolate.h"
+#ifdef POLYGON_WEIGHTS
+#include "polygon.h"
+#endif
 #ifdef TEXTURED
 #include "texture.h"
 #include "mapping.h"
@@ -180,6 +185,44 @@ inline float3 albedo_scale_at(const int p, const int t, const int3 f, const floa
 }
 #endif
 
+#ifdef POLYGON_WEIGHTS
+/* The corners (vertices) of the polygon triangle t belongs to and their weights at
+ * pixel p; its own three with weights w where a corner lies behind the eye. */
+inline int polygon_corners_at(const int p, const int t, const int3 f, const float3 w,
+                              const int width, const float2 ndc_per_pixel,
+                              __global const int *face_polygon,
+                              __global const int *polygon_offsets,
+                              __global const int *polygon_corners,
+                              __global const float4 *clip, int *vertex, float *weight)
+{
+    const int poly = face_polygon[t];
+    const int first = polygon_offsets[poly];
+    const int n = min(polygon_offsets[poly + 1] - first, MAX_POLYGON_CORNERS);
+    float2 screen[MAX_POLYGON_CORNERS];
+    bool ok = true;
+    for (int k = 0; k < n; ++k) {
+        vertex[k] = polygon_corners[first + k];
+        const float4 c = clip[vertex[k]];
+        ok = ok && c.w > 0.0f;
+        /* pixel units (x right, y down): distances the same along both axes */
+        screen[k] = (float2)((c.x / c.w + 1.0f) / ndc_per_pixel.x,
+                             (c.y / c.w - 1.0f) / ndc_per_pixel.y);
+    }
+    if (!ok) {
+        vertex[0] = f.x; vertex[1] = f.y; vertex[2] = f.z;
+        weight[0] = w.x; weight[1] = w.y; weight[2] = w.z;
+        return 3;
+    }
+    const float2 q = (float2)((float)(p % width) + 0.5f, (float)(p / width) + 0.5f);
+#if POLYGON_WEIGHTS == POLY_SCANLINE
+    scanline_weights(screen, n, q, weight);
+#else
+    mean_value_weights(screen, n, q, weight);
+#endif
+    return n;
+}
+#endif
+
 __kernel void shade_pixels(__global const int *tri_id, __global const float2 *bary,
                            __global const int *faces,
                            __global const float *positions,
@@ -197,7 +240,11 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
                            __global const float *obj_normals,
                            __global const float4 *clip, __global const float4 *mappings,
                            __global const int4 *mapping_kinds, const float2 ndc_per_pixel,
-                           const int8 features, __global float4 *out)
+                           const int8 features,
+                           /* polygon interpolation; placeholders when unused */
+                           __global const int *face_polygon,
+                           __global const int *polygon_offsets,
+                           __global const int *polygon_corners, __global float4 *out)
 {
     const int p = get_global_id(0);
     if (p >= n_pixels)
@@ -236,29 +283,57 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
         if (LIT_SIDES_NOW == 3)
             back = back_facing(p0, p1, p2, pos, eye.xyz);
 #endif
+#ifdef POLYGON_WEIGHTS
+        int corner_v[MAX_POLYGON_CORNERS];
+        float corner_w[MAX_POLYGON_CORNERS];
+        const int n_corners = polygon_corners_at(p, t, f, w, width, ndc_per_pixel,
+                                                 face_polygon, polygon_offsets,
+                                                 polygon_corners, clip, corner_v, corner_w);
+#endif
 #if HAS_SHADING(SHADE_GOURAUD)
         if (SHADING_NOW == SHADE_GOURAUD) {
             /* records: per vertex the front one, then (both sides lit) the back one */
             const int side = LIT_SIDES_NOW == 3 && back ? 1 : 0;
+#ifdef POLYGON_WEIGHTS
+            for (int k = 0; k < n_corners; ++k)
+                c += corner_w[k] * lit_color(lit, SIDES_STORED * corner_v[k] + side,
+                                             albedo_scale);
+#else
             c = w.x * lit_color(lit, SIDES_STORED * f.x + side, albedo_scale)
               + w.y * lit_color(lit, SIDES_STORED * f.y + side, albedo_scale)
               + w.z * lit_color(lit, SIDES_STORED * f.z + side, albedo_scale);
+#endif
         }
 #endif
 #if HAS_SHADING(SHADE_PHONG)
         if (SHADING_NOW == SHADE_PHONG) {
             /* interpolate the normal, light the pixel */
+#ifdef POLYGON_WEIGHTS
+            float3 n = (float3)(0.0f), at = (float3)(0.0f);
+            for (int k = 0; k < n_corners; ++k) {
+                n += corner_w[k] * load3(normals, corner_v[k]);
+                at += corner_w[k] * load3(positions, corner_v[k]);
+            }
+            const float3 pos_lit = at;
+#else
             float3 n = w.x * load3(normals, f.x) + w.y * load3(normals, f.y)
                      + w.z * load3(normals, f.z);
+            const float3 pos_lit = pos;
+#endif
             const float len = length(n);
             /* Opposite vertex normals can cancel; the face normal is the fallback. */
             n = len > 1e-12f ? n / len : normalize(cross(p1 - p0, p2 - p0));
             if (back)
                 n = -n;
             const float8 m = materials[mat];
-            const Lit l = light_point(pos, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW,
+            const Lit l = light_point(pos_lit, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW,
                                       SPECULAR_NOW);
-#ifdef VERTEX_COLORS
+#if defined(VERTEX_COLORS) && defined(POLYGON_WEIGHTS)
+            float3 vc = (float3)(0.0f);
+            for (int k = 0; k < n_corners; ++k)
+                vc += corner_w[k] * load3(colors, corner_v[k]);
+            c = albedo_scale * vc * m.MAT_BASE * l.diffuse + l.specular;
+#elif defined(VERTEX_COLORS)
             c = albedo_scale * interp3(colors, f, w) * m.MAT_BASE * l.diffuse + l.specular;
 #else
             c = albedo_scale * m.MAT_BASE * l.diffuse + l.specular;
@@ -559,6 +634,9 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
                                __global const float4 *clip, __global const float4 *mappings,
                                __global const int4 *mapping_kinds,
                                const float2 ndc_per_pixel, const int8 features,
+                               __global const int *face_polygon,
+                               __global const int *polygon_offsets,
+                               __global const int *polygon_corners,
                                __global float4 *out)
 {
     const int p0 = get_global_id(0) * VW;

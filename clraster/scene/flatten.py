@@ -18,6 +18,7 @@ from .mapping import apply_st, vertex_uv
 from .meshes import place
 from .model import Mesh, Scene
 from .normals import face_normals, unit_vectors
+from .polygons import Polygons, mirrored
 
 
 def surface_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -48,6 +49,9 @@ class FlatScene:
         mapping, an untextured one's own, else 0), or None when not asked for.
     colors: (N, 3) linear vertex colours (1 on meshes without), or None when no mesh
         has any.
+    polygon_offsets (P + 1,), polygon_corners (K,) (vertices, in order around each
+        polygon), face_polygon (M,): the polygons the faces triangulate (a triangle of
+        a mesh without polygons is one), or None when not asked for.
     obj_positions, obj_normals: (N, 3) object space (for per-pixel mappings), or None.
     centroids: (meshes, 3) each mesh's area-weighted centroid in object space (the
         start of its "centroid" mapping rays), or None when uv is.
@@ -65,6 +69,9 @@ class FlatScene:
     centroids: np.ndarray | None
     view_dependent: bool
     colors: np.ndarray | None = None
+    polygon_offsets: np.ndarray | None = None
+    polygon_corners: np.ndarray | None = None
+    face_polygon: np.ndarray | None = None
 
     @cached_property
     def face_centroids(self) -> np.ndarray:
@@ -82,24 +89,27 @@ class FlatScene:
         return unit_vectors(face_normals(self.positions, self.faces))[0]
 
 
-def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
-            ) -> FlatScene:
+def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False,
+            polygons: bool = False) -> FlatScene:
     """The scene's meshes as one FlatScene.
 
     normals: make vertex normals (also made where a mapping casts rays along them).
     uv: make texture coordinates: a textured mesh's as its material makes them (none
         for per-pixel mappings), an untextured one's own (0 where it has none).
     object_space: keep object-space positions and normals (per-pixel mappings).
+    polygons: keep the polygons (the polygon interpolation modes; with per-vertex
+        texture coordinates they are not kept: those split vertices per face).
     """
     with_normals = normals or any(mapping_needs_normals(m) for m in scene.meshes)
     parts: dict[str, list[np.ndarray]] = {k: [] for k in (
         "positions", "normals", "faces", "face_mesh", "vertex_mesh", "uv", "obj_p", "obj_n",
-        "colors")}
+        "colors", "poly_sizes", "poly_corners", "face_polygon")}
+    n_polygons = 0
     colored = any(m.data.colors is not None for m in scene.meshes)
     centroids = []
     offset = 0
     for i, mesh in enumerate(scene.meshes):
-        obj_p, faces, obj_n, source = _split_for_normals(mesh, with_normals)
+        obj_p, faces, obj_n, source, corners = _split_for_normals(mesh, with_normals)
         mesh_uv = None
         material = mesh.material
         mapping = material.mapping
@@ -120,6 +130,16 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
             mesh_uv = mesh.data.uv[source]
         if uv:  # only mappings start rays there (a large mesh's centroid costs)
             centroids.append(surface_centroid(obj_p, faces))
+        if polygons:
+            record = mesh.data.polygons or Polygons.of_triangles(mesh.data.faces)
+            if np.linalg.det(mesh.transform[:3, :3]) < 0:  # as place() flips the faces
+                record = mirrored(record)
+                corners = None if corners is None else corners[_mirror_order(record)]
+            parts["poly_sizes"].append(np.diff(record.offsets))
+            parts["poly_corners"].append((record.corners if corners is None else corners)
+                                         + offset)
+            parts["face_polygon"].append(record.face_polygon + n_polygons)
+            n_polygons += len(record.offsets) - 1
         world_p, world_faces, world_n = place(mesh.transform, obj_p, faces, obj_n)
         parts["positions"].append(world_p)
         if with_normals:
@@ -152,6 +172,10 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
         obj_normals=join("obj_n", 3, np.float64) if object_space else None,
         centroids=np.array(centroids).reshape(-1, 3) if uv else None,
         colors=join("colors", 3, np.float64) if colored else None,
+        polygon_offsets=np.concatenate([[0], np.cumsum(join("poly_sizes", 0, np.int64))]
+                                       ).astype(np.int32) if polygons else None,
+        polygon_corners=join("poly_corners", 0, np.int32) if polygons else None,
+        face_polygon=join("face_polygon", 0, np.int32) if polygons else None,
         view_dependent=uv and any(
             m.material.texture is not None and m.material.mapping is not None
             and not m.material.mapping.per_pixel and m.material.mapping.ray == "reflected"
@@ -159,10 +183,22 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
 
 
 def _split_for_normals(mesh: Mesh, with_normals: bool):
-    """Object-space vertices, faces, normals (or None) and the source vertex of each,
-    with vertices split where the normals ask for it."""
+    """Object-space vertices, faces, normals (or None), the source vertex of each, and
+    the output vertex of each polygon corner (None: the polygons' own vertices), with
+    vertices split where the normals ask for it."""
     data = mesh.data
     if not with_normals:
-        return data.vertices, data.faces, None, np.arange(len(data.vertices))
+        return data.vertices, data.faces, None, np.arange(len(data.vertices)), None
     vn = mesh.normals()
-    return data.vertices[vn.source], vn.faces, vn.normals, vn.source
+    corners = vn.corners
+    if corners is None and data.polygons is None:  # triangles, split or not
+        corners = vn.faces.reshape(-1)
+    return data.vertices[vn.source], vn.faces, vn.normals, vn.source, corners
+
+
+def _mirror_order(record: Polygons) -> np.ndarray:
+    """For a mirrored Polygons record, the original corner each new corner was."""
+    sizes = np.diff(record.offsets)
+    start = np.repeat(record.offsets[:-1], sizes)
+    size = np.repeat(sizes, sizes)
+    return start + (size - (np.arange(len(record.corners)) - start)) % size

@@ -15,7 +15,7 @@ import trimesh
 
 from .. import validate
 from .normals import unit_vectors
-from .polygons import Polygons, triangulate
+from .polygons import Polygons, mirrored, triangulate
 from .textures import srgb_to_linear
 
 
@@ -69,7 +69,7 @@ class MeshData:
                                          self.faces, self.normals)
         polygons = self.polygons
         if polygons is not None and faces is not self.faces:  # a mirror flipped the winding
-            polygons = _mirrored(polygons)
+            polygons = mirrored(polygons)
         return MeshData(vertices, faces, normals, self.uv, self.colors, polygons)
 
 
@@ -152,19 +152,6 @@ def _vertex_colors(mesh: trimesh.Trimesh, path: Path) -> np.ndarray | None:
         return None
     rgb = np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, :3] / 255.0
     return rgb if path.suffix.lower() in (".glb", ".gltf") else srgb_to_linear(rgb)
-
-
-def _mirrored(polygons: Polygons) -> Polygons:
-    """Polygons wound the other way (c0, c_n-1, ..., c1), as `place` flips a mirrored
-    mesh's triangles."""
-    sizes = np.diff(polygons.offsets)
-    start = np.repeat(polygons.offsets[:-1], sizes)
-    size = np.repeat(sizes, sizes)
-    moved = start + (size - (np.arange(len(polygons.corners)) - start)) % size  # i -> n - i
-    corners = np.empty_like(polygons.corners)
-    corners[moved] = polygons.corners
-    return Polygons(corners=corners, offsets=polygons.offsets,
-                    face_corners=moved[polygons.face_corners][:, [0, 2, 1]].astype(np.int32))
 
 
 def _has_polygons(path: Path) -> bool:

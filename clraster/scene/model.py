@@ -404,8 +404,10 @@ class Mesh:
                 unit, ok = unit_vectors(np.nan_to_num(file_normals, nan=0.0))
                 usable = bool(ok.all())
             if usable:
+                polygons = self.data.polygons
                 cached = VertexNormals(
-                    unit, self.data.faces, np.arange(len(unit), dtype=np.int32))
+                    unit, self.data.faces, np.arange(len(unit), dtype=np.int32),
+                    corners=None if polygons is None else polygons.corners)
             else:
                 cached = vertex_normals(self.data.vertices, self.data.faces,
                                         self.normal_weighting, self.crease_angle,

@@ -22,11 +22,13 @@ class VertexNormals:
     faces: (M, 3) int32 faces indexing the output vertices.
     source: (K,) int32 input vertex each output vertex copies (positions, UVs, ...).
     Without splits K equals the input vertex count and source is arange(K).
+    corners: with polygons, the output vertex of each polygon corner (Polygons order).
     """
 
     normals: np.ndarray
     faces: np.ndarray
     source: np.ndarray
+    corners: np.ndarray | None = None  # (K,) output vertex of each polygon corner, if any
 
 
 def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -100,13 +102,14 @@ def vertex_normals(vertices: object, faces: object, weighting: str = "mean",
         normals, _ = unit_vectors(vertex_sum)
         normals[np.bincount(corner_vertex, minlength=n_vert) == 0] = FALLBACK_NORMAL
         return VertexNormals(normals=normals, faces=faces,
-                             source=np.arange(n_vert, dtype=np.int32))
+                             source=np.arange(n_vert, dtype=np.int32),
+                             corners=polygons.corners)
     # Corners of one vertex with the same normal become one output vertex.
     keys = np.concatenate([corner_vertex[:, None].astype(np.float64), corner_normal], axis=1)
     unique, inverse = np.unique(keys, axis=0, return_inverse=True)
-    return VertexNormals(normals=unique[:, 1:],
-                         faces=inverse.reshape(-1)[polygons.face_corners].astype(np.int32),
-                         source=unique[:, 0].astype(np.int32))
+    corners = inverse.reshape(-1).astype(np.int32)
+    return VertexNormals(normals=unique[:, 1:], faces=corners[polygons.face_corners],
+                         source=unique[:, 0].astype(np.int32), corners=corners)
 
 
 def _scatter_sum(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:

@@ -38,6 +38,12 @@ class Polygons:
                    face_corners=np.arange(3 * m, dtype=np.int32).reshape(m, 3))
 
     @property
+    def face_polygon(self) -> np.ndarray:
+        """(M,) the polygon each triangle belongs to."""
+        return (np.searchsorted(self.offsets, self.face_corners[:, 0], side="right") - 1
+                ).astype(np.int32)
+
+    @property
     def polygon_of_corner(self) -> np.ndarray:
         """(K,) the polygon each corner belongs to."""
         return np.repeat(np.arange(len(self.offsets) - 1), np.diff(self.offsets))
@@ -140,3 +146,16 @@ def corner_angles(vertices: np.ndarray, polygons: Polygons) -> np.ndarray:
     cos = (e1 * e2).sum(axis=1) / np.maximum(
         np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
     return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def mirrored(polygons: Polygons) -> Polygons:
+    """Polygons wound the other way (c0, c_n-1, ..., c1), as `place` flips a mirrored
+    mesh's triangles."""
+    sizes = np.diff(polygons.offsets)
+    start = np.repeat(polygons.offsets[:-1], sizes)
+    size = np.repeat(sizes, sizes)
+    moved = start + (size - (np.arange(len(polygons.corners)) - start)) % size  # i -> n - i
+    corners = np.empty_like(polygons.corners)
+    corners[moved] = polygons.corners
+    return Polygons(corners=corners, offsets=polygons.offsets,
+                    face_corners=moved[polygons.face_corners][:, [0, 2, 1]].astype(np.int32))
