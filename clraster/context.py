@@ -249,6 +249,29 @@ class Context:
         return cl.Buffer(self.cl_context, cl.mem_flags.READ_ONLY | cl.mem_flags.USE_HOST_PTR,
                          hostbuf=data)
 
+    def lend_writable(self, array: np.ndarray) -> cl.Buffer:
+        """A buffer kernels write straight into `array` on a CPU device (the caller keeps
+        it alive until `sync_lent` has run); elsewhere a device buffer of its size."""
+        if self.device.type & cl.device_type.CPU and array.size \
+                and array.flags.c_contiguous:
+            return cl.Buffer(self.cl_context, cl.mem_flags.READ_WRITE
+                             | cl.mem_flags.USE_HOST_PTR, hostbuf=array)
+        return self.buffer(array.nbytes)
+
+    def sync_lent(self, pairs: list[tuple[cl.Buffer, np.ndarray]]) -> None:
+        """After kernels wrote buffers from `lend_writable`: their contents in the
+        arrays (mapping a host-pointer buffer makes the host copy current; where the
+        map is elsewhere, or the buffer was the device's own, it is copied)."""
+        mapped = [cl.enqueue_map_buffer(self.queue, buffer, cl.map_flags.READ, 0,
+                                        array.shape, array.dtype, is_blocking=False)
+                  for buffer, array in pairs]
+        if mapped:
+            cl.wait_for_events([event for _, event in mapped])
+        for (view, _), (_, array) in zip(mapped, pairs):
+            if view.__array_interface__["data"][0] != array.__array_interface__["data"][0]:
+                array[...] = view
+            del view  # unmaps
+
     def read(self, buffer: cl.Buffer, shape: tuple[int, ...], dtype) -> np.ndarray:
         """The contents of `buffer` as a numpy array, by mapping it: no copy on a CPU
         device, where device memory is host memory. The array keeps the buffer alive."""
@@ -268,7 +291,8 @@ class Context:
         """Each buffer's contents copied into its (contiguous) array, waited for once."""
         events = [cl.enqueue_copy(self.queue, array, buffer, is_blocking=False)
                   for buffer, array in copies]
-        cl.wait_for_events(events)
+        if events:
+            cl.wait_for_events(events)
 
     def scratch(self, name: str, nbytes: int) -> cl.Buffer:
         """A device buffer of at least `nbytes` kept under `name` and reused by every

@@ -248,10 +248,15 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
         faces_buffer=buffers.device("faces", lambda: buffers.arrays.flat.faces),
         surface=_raster_surface(buffers, key))
     color = None
+    lent: tuple[str, ...] = ()
     if key.shaded:
-        color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock)
+        out = None
+        if into is not None and factor == 1:  # shade straight into the batch's colour
+            out, lent = ctx.lend_writable(into["color"]), ("color",)
+        color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock, out)
         clock.lap("shade")
-    channels = run_resolve(ctx, color, frags, key, buffers, vertex, height, width, into)
+    channels = run_resolve(ctx, color, frags, key, buffers, vertex, height, width, into,
+                           lent)
     clock.lap("resolve+readback")
     return Frame(outputs=channels, variant=key, timings=clock.settle("resolve+readback"),
                  builds=tuple(ctx.builds[builds_before:]), scene_cached=cached)

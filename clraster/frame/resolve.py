@@ -71,14 +71,16 @@ class WriteOutputsArgs(KernelArgs):
 
 def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
                    buffers: SceneBuffers, vertex: VertexOutput, factor: int, height: int,
-                   width: int) -> dict[str, cl.Buffer]:
-    """write_outputs for the channels it makes (key.output_options), their buffers."""
+                   width: int, into: dict[str, np.ndarray] | None) -> dict[str, cl.Buffer]:
+    """write_outputs for the channels it makes (key.output_options), their buffers
+    (written straight into `into`'s arrays where it gives them)."""
     options = key.output_options()
     written = [o[len("-DOUT_"):].lower() for o in options if o.startswith("-DOUT_")]
     arrays, dev = buffers.arrays, buffers.device
     flat, f32 = arrays.flat, np.float32
     n = height * width
-    out = {name: ctx.buffer(channel_bytes((name,)) * n) for name in written}
+    out = {name: ctx.lend_writable(into[name]) if into is not None
+           else ctx.buffer(channel_bytes((name,)) * n) for name in written}
     uses = set(written)
     pixel_mapped = "-DPIXEL_MAPPING" in options
     args = WriteOutputsArgs(
@@ -106,28 +108,38 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
 
 def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
                 key: VariantKey, buffers: SceneBuffers, vertex: VertexOutput, height: int,
-                width: int, into: dict[str, np.ndarray] | None = None
-                ) -> dict[str, np.ndarray]:
+                width: int, into: dict[str, np.ndarray] | None = None,
+                lent: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """Every channel of key.outputs, (H, W) or (H, W, C), read back with one wait:
-    mapped from the device buffers, or copied into the arrays of `into` (a batch's
-    slices), which are returned."""
+    mapped from the device buffers, or, with `into` (a batch's slices, returned), in
+    those arrays: kernels write the channels they make straight into them (`lent`
+    names those the caller's buffers already hold, as the shaded colour), the raster's
+    own buffers are copied."""
     factor = frags.width // width
     device: dict[str, cl.Buffer] = {}
+    made = set(lent)
     if key.shaded:
         device["color"] = color
         if factor > 1:
-            args = ResolveColorArgs(color_in=color, factor=np.int32(factor),
-                                    width=np.int32(width), height=np.int32(height),
-                                    color_out=ctx.buffer(16 * height * width))
+            args = ResolveColorArgs(
+                color_in=color, factor=np.int32(factor), width=np.int32(width),
+                height=np.int32(height),
+                color_out=ctx.lend_writable(into["color"]) if into is not None
+                else ctx.buffer(16 * height * width))
             ctx.launch(args, (), (width, height))
             device["color"] = args.color_out
+            made.add("color")
     if factor == 1:
         device |= {name: getattr(frags, name) for name in ("depth", "tri_id")
                    if name in key.outputs}
     if key.output_options():
-        device |= _write_outputs(ctx, frags, key, buffers, vertex, factor, height, width)
+        written = _write_outputs(ctx, frags, key, buffers, vertex, factor, height, width, into)
+        device |= written
+        made |= set(written)
     if into is not None:
-        ctx.read_into([(device[name], into[name]) for name in key.outputs])
+        ctx.sync_lent([(device[name], into[name]) for name in key.outputs if name in made])
+        ctx.read_into([(device[name], into[name]) for name in key.outputs
+                       if name not in made])
         return into
     reads = [(device[name], channel_shape(name, height, width), CHANNELS[name][1])
              for name in key.outputs]

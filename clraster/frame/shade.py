@@ -154,16 +154,17 @@ def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
 
 def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneBuffers,
               frags: DeviceFragments, key: VariantKey, vertex: VertexOutput,
-              clock: StageClock) -> cl.Buffer:
-    """Shade the visibility buffer; returns the colour buffer (float4 per sample), its
-    kernels still running (their times charged to "shade" on `clock`)."""
+              clock: StageClock, out: cl.Buffer | None = None) -> cl.Buffer:
+    """Shade the visibility buffer into `out` (None: a new buffer); returns the colour
+    buffer (float4 per sample), its kernels still running (their times charged to
+    "shade" on `clock`)."""
     flat, dev = buffers.arrays.flat, buffers.device
     f32 = np.float32
     lights = ctx.upload(vertex.lights)
     lit = _light_records(ctx, buffers, key, vertex, lights, clock)
     smooth = key.shading != "flat"
     n_pixels = frags.height * frags.width
-    out = ctx.buffer(16 * n_pixels)
+    out = out if out is not None else ctx.buffer(16 * n_pixels)
     args = dict(
         tri_id=frags.tri_id, bary=frags.bary, faces=dev("faces", lambda: flat.faces),
         positions=dev("positions_f32", lambda: flat.positions.astype(f32)) if smooth else None,
