@@ -199,10 +199,15 @@ def level_probe(size: int = 256) -> cr.Texture:
 def test_level_of_detail_follows_the_coordinates_actually_sampled(ctx, scalar_ctx,
                                                                   interpolation, coordinates):
     size = 256
+    # not affine, so the kernel maps it per pixel; centred off the plane, its seam
+    # (behind the centre's reference) and poles lie away from the plane
     mapping = None if coordinates == "mesh uv" else Mapping.projection(
-        "planar", size=(4.0, 8.0, 1.0), axis=(0.0, 1.0, 0.0), reference=(0.0, 0.0, 1.0))
+        "spherical", radius=4.0, center=(0.0, -3.0, 10.0), reference=(0.0, 0.0, -1.0))
+    # the sphere's coordinates change slowly over the plane: scaled up, mid-pyramid levels
+    scale = (1.0, 1.0) if mapping is None else (24.0, 24.0)
     material = cr.Material(base_color=(1, 1, 1), ambient=1.0, diffuse=0.0, specular=0.0,
-                           texture=level_probe(size), mapping=mapping, filter="trilinear")
+                           texture=level_probe(size), mapping=mapping, filter="trilinear",
+                           uv_scale=scale)
     plane = cr.Mesh(cr.meshes.plane((4.0, 8.0)), material)
     scene = cr.Scene((plane,), camera=cr.Camera(eye=(0.0, 1.0, 5.0), target=(0.0, 0.0, -3.0),
                                                 fov_y=60))
@@ -316,4 +321,4 @@ def test_alpha_is_averaged_premultiplied_down_the_pyramid():
 def test_cut_outs_need_per_vertex_coordinates():
     with pytest.raises(ValueError, match="'mask' needs per-vertex texture coordinates"):
         cr.Material(texture=cr.Texture(np.ones((2, 2, 4))), alpha_mode="mask",
-                    mapping=Mapping.projection("planar"))
+                    mapping=Mapping.projection("spherical"))

@@ -148,7 +148,7 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
         if material.texture is not None:
             textures.append(material.texture)
             tex_index = len(textures) - 1
-            if mapping is not None and mapping.per_pixel:
+            if mapping is not None and mapping.in_kernel:
                 map_index = i
         rows, kind = mapping_rows(mapping, centroid=flat.centroids[i],
                                   eye=mesh.to_object(scene.camera.eye),

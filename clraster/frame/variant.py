@@ -86,7 +86,7 @@ class VariantKey:
         "color" nothing is lit or shaded; each other channel is written only if asked.
     vector_width: pixels one shading work-item shades at once, in vectors of that width
         (the device's preferred float width on CPUs); 1 shades one pixel per work-item
-        (GPUs, the ubershader, per-pixel mappings, several filters or aniso).
+        (GPUs, the ubershader, per-pixel mappings, several filters).
     """
 
     shading: str
@@ -206,7 +206,7 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
         light.intensity > 0 for light in lights)
     textured = [m.material for m in scene.meshes if m.material.texture is not None]
     pixel_maps = sorted({(m.mapping.surface, m.mapping.ray) for m in textured
-                         if m.mapping is not None and m.mapping.per_pixel})
+                         if m.mapping is not None and m.mapping.in_kernel})
     filters = tuple(sorted({filter or m.filter for m in textured}, key=FILTERS.index))
     return VariantKey(
         shading=shading, interpolation=interpolation,
@@ -215,7 +215,7 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
         directional_lights=sum(light.kind == "directional" for light in lights),
         cull=cull, tile_size=tile_size, spp=spp,
         filters=filters,
-        vertex_uv=any(m.mapping is None or not m.mapping.per_pixel for m in textured),
+        vertex_uv=any(m.mapping is None or not m.mapping.in_kernel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
         vector_width=vector_width if vector_shading(ubershader, filters, pixel_maps)
         and interpolation not in POLYGON_INTERPOLATIONS else 1,
@@ -227,7 +227,6 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
 def vector_shading(ubershader: bool, filters: tuple[str, ...],
                    pixel_mappings: list[tuple[str, str]]) -> bool:
     """Whether the vector shading kernel covers a variant: not the ubershader, and
-    textures only with per-vertex coordinates and one filter other than aniso (whose
-    probe count varies per pixel)."""
-    return not ubershader and not pixel_mappings and (
-        not filters or (len(filters) == 1 and filters[0] != "aniso"))
+    textures only with per-vertex coordinates and one filter (aniso's probe count
+    varies per pixel: lanes that need fewer are masked)."""
+    return not ubershader and not pixel_mappings and len(filters) <= 1

@@ -351,10 +351,9 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
  * code on SIMD lanes, but does not vectorize across work-items. Each lane gathers its
  * own triangle's vertices (lanes may lie on different triangles and materials);
  * empty lanes are masked and take the background. Textured variants come here only
- * with per-vertex coordinates and one filter other than aniso (VariantKey decides). */
-#if defined(TEXTURED) && (defined(PIXEL_MAPPING) || !defined(TEX_FILTER) \
-                          || TEX_FILTER == FILTER_ANISO)
-#error "the vector shading kernel samples per-vertex coordinates with one isotropic filter"
+ * with per-vertex coordinates and one filter (VariantKey decides). */
+#if defined(TEXTURED) && (defined(PIXEL_MAPPING) || !defined(TEX_FILTER))
+#error "the vector shading kernel samples per-vertex coordinates with one filter"
 #endif
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
@@ -489,7 +488,8 @@ inline vec3V level_lookup_v(__global const float *texels, __global const int *le
  * (an atlas row) with level-of-detail bias `bias`. */
 inline vec3V sample_v(__global const float4 *texels4, __global const int4 *levels4,
                       const int4 tex, const floatV s, const floatV t, const floatV dsx,
-                      const floatV dtx, const floatV dsy, const floatV dty, const float bias)
+                      const floatV dtx, const floatV dsy, const floatV dty, const float bias,
+                      const float max_aniso)
 {
     __global const float *texels = (__global const float *)texels4;
     __global const int *levels = (__global const int *)levels4;
@@ -503,16 +503,53 @@ inline vec3V sample_v(__global const float4 *texels4, __global const int4 *level
     const floatV ux = dsx * (float)base.y, vx = dtx * (float)base.z;
     const floatV uy = dsy * (float)base.y, vy = dty * (float)base.z;
     const floatV lx = sqrt(ux * ux + vx * vx), ly = sqrt(uy * uy + vy * vy);
-    const floatV rho = sqrt(0.5f * (lx * lx + ly * ly));
     const floatV top = (floatV)((float)(tex.y - 1));
+#if TEX_FILTER == FILTER_ANISO
+    /* texture.h's anisotropic filter on every lane: probes along the footprint's major
+     * axis, each trilinear at the level of its width across it; lanes that need fewer
+     * probes than the vector's most are masked on the extra ones */
+    const floatV major = fmax(lx, ly), minor = fmin(lx, ly);
+    const intV finite = isfinite(lx) & isfinite(ly);
+    const floatV ratio = select((floatV)(max_aniso), major / minor, minor > 0.0f);
+    const intV probes = select((intV)(1), convert_intV(clamp(ceil(ratio), 1.0f, max_aniso)),
+                               finite);
+    const floatV fprobes = convert_floatV(probes);
+    const floatV raw = log2(select((floatV)(INFINITY), major / fprobes, finite)) + bias;
+    const floatV lod = select(clamp(raw, 0.0f, (float)(tex.y - 1)), top, isnan(raw));
+    const intV l0 = min(convert_intV(lod), tex.y - 1), l1 = min(l0 + 1, tex.y - 1);
+    const floatV blend = lod - convert_floatV(l0);
+    const intV along_x = lx >= ly;
+    const floatV as = select(select(dsy, dsx, along_x), (floatV)(0.0f), !finite);
+    const floatV at = select(select(dty, dtx, along_x), (floatV)(0.0f), !finite);
+    vec3V sum = {(floatV)(0.0f), (floatV)(0.0f), (floatV)(0.0f)};
+    const int most = hmax(probes);
+    for (int i = 0; i < most; ++i) {
+        const intV on = i < probes;
+        const floatV offset = ((float)i + 0.5f) / fprobes - 0.5f;
+        const floatV ps = reduce_coord_v(s + offset * as, tex.z);
+        const floatV pt = reduce_coord_v(t + offset * at, tex.w);
+        const vec3V c = mix3v(level_lookup_v(texels, levels, base_row + l0, tex, ps, pt, true),
+                              level_lookup_v(texels, levels, base_row + l1, tex, ps, pt, true),
+                              select(blend, (floatV)(0.0f), l1 == l0));
+        sum.x += select((floatV)(0.0f), c.x, on);
+        sum.y += select((floatV)(0.0f), c.y, on);
+        sum.z += select((floatV)(0.0f), c.z, on);
+    }
+    sum.x /= fprobes;
+    sum.y /= fprobes;
+    sum.z /= fprobes;
+    return sum;
+#else
+    const floatV rho = sqrt(0.5f * (lx * lx + ly * ly));
     const floatV raw = log2(rho) + bias;
     const floatV lod = select(clamp(raw, 0.0f, (float)(tex.y - 1)), top, isnan(raw));
+#endif
 #if TEX_FILTER == FILTER_TRILINEAR
     const intV l0 = min(convert_intV(lod), tex.y - 1), l1 = min(l0 + 1, tex.y - 1);
     const floatV blend = lod - convert_floatV(l0);
     return mix3v(level_lookup_v(texels, levels, base_row + l0, tex, fs, ft, true),
                  level_lookup_v(texels, levels, base_row + l1, tex, fs, ft, true), blend);
-#else
+#elif TEX_FILTER != FILTER_ANISO
     return level_lookup_v(texels, levels, base_row + convert_intV(lod + 0.5f), tex, fs, ft,
                           TEX_FILTER == FILTER_BILINEAR_MIP);
 #endif
@@ -544,7 +581,8 @@ inline vec3V texture_lanes(const int p0, const int width, const float2 ndc_per_p
                            const floatV w0, const floatV w1, const floatV w2, const intV f0,
                            const intV f1, const intV f2, __global const float4 *texels,
                            __global const int4 *tex_levels, const int4 tex, const float bias,
-                           __global const float2 *uvs, __global const float4 *clip)
+                           const float max_aniso, __global const float2 *uvs,
+                           __global const float4 *clip)
 {
     /* each lane's pixel column and row */
     intV col = p0 % width + LANE_IDS, row = (intV)(p0 / width);
@@ -594,7 +632,7 @@ inline vec3V texture_lanes(const int p0, const int width, const float2 ndc_per_p
     return sample_v(texels, tex_levels, tex, w0 * u0 + w1 * u1 + w2 * u2,
                     w0 * v0 + w1 * v1 + w2 * v2, d0x * u0 + d1x * u1 + d2x * u2,
                     d0x * v0 + d1x * v1 + d2x * v2, d0y * u0 + d1y * u1 + d2y * u2,
-                    d0y * v0 + d1y * v1 + d2y * v2, bias);
+                    d0y * v0 + d1y * v1 + d2y * v2, bias, max_aniso);
 }
 #endif
 
@@ -667,7 +705,8 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
         if (same_material && mat_texture[mat.s0].x >= 0) {
             albedo = texture_lanes(p0, width, ndc_per_pixel, w0, w1, w2, f0, f1, f2,
                                    texels, tex_levels, textures[mat_texture[mat.s0].x],
-                                   mat_sampling[mat.s0].y, uvs, clip);
+                                   mat_sampling[mat.s0].y, mat_sampling[mat.s0].x, uvs,
+                                   clip);
         } else if (!same_material) {
             /* lanes on several materials: the scalar sampler, lane by lane */
             float ar[VW], ag[VW], ab[VW];

@@ -116,7 +116,7 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
         if uv and material.texture is not None:
             if mapping is None:
                 mesh_uv = mesh.data.uv[source]
-            elif not mapping.per_pixel:
+            elif not mapping.in_kernel:
                 split = vertex_uv(mapping, obj_p, obj_n if obj_n is not None else
                                   np.zeros_like(obj_p), faces,
                                   eye=mesh.to_object(scene.camera.eye),

@@ -150,6 +150,14 @@ class Mapping:
         return cls(surface=PROJECTIONS[kind], ray="surface_normal", **params)
 
     @property
+    def in_kernel(self) -> bool:
+        """Whether the shading kernel maps per pixel: `per_pixel`, unless the mapping is
+        affine in object space (a planar projection along its own normal), whose
+        per-vertex coordinates interpolated perspective-correctly are exact: those take
+        the per-vertex path (and the vector kernel)."""
+        return self.per_pixel and not (self.surface == "plane" and self.ray == "surface_normal")
+
+    @property
     def periodic_s(self) -> bool:
         """Whether s wraps around (cylinder and sphere): vertex UVs need seam splits."""
         return self.surface in ("cylinder", "sphere")

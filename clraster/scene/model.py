@@ -82,7 +82,7 @@ class Material:
         if not 0 <= cutoff <= 1:
             raise ValueError(f"material.alpha_cutoff: {cutoff!r} must be from 0 to 1")
         object.__setattr__(self, "alpha_cutoff", cutoff)
-        if self.alpha_mode == "mask" and self.mapping is not None and self.mapping.per_pixel:
+        if self.alpha_mode == "mask" and self.mapping is not None and self.mapping.in_kernel:
             raise ValueError("material.alpha_mode: 'mask' needs per-vertex texture "
                              "coordinates (the mesh's, or a mapping with per_pixel = false)")
 
