@@ -135,10 +135,13 @@ def textured_cylinder(per_pixel: bool, filter: str = "bilinear", segments: int =
 @pytest.mark.parametrize("transformed", [False, True])
 def test_mapped_render_matches_reference(ctx, per_pixel, transformed):
     scene = textured_cylinder(per_pixel)
-    if transformed:  # the checker repeated twice around, shifted and turned
-        mesh = scene.meshes[0]
+    if transformed:  # the checker repeated twice around, shifted and turned, on part of
+        mesh = scene.meshes[0]  # the cylinder (the seam still handled per vertex)
+        mapping = dataclasses.replace(mesh.material.mapping, angle_range=(20.0, 300.0),
+                                      height_range=(-0.8, 0.9))
         material = dataclasses.replace(mesh.material, uv_scale=(2.0, 1.0),
-                                       uv_offset=(0.1, 0.0), uv_rotation=10.0)
+                                       uv_offset=(0.1, 0.0), uv_rotation=10.0,
+                                       mapping=mapping)
         scene = dataclasses.replace(scene, meshes=(dataclasses.replace(
             mesh, material=material),))
     res = (64, 64)

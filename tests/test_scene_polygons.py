@@ -230,3 +230,17 @@ def test_polygon_interpolation_limits_are_errors(ctx, kwargs, message):
     textured = cr.Mesh(cr.meshes.plane(), cr.Material(texture=cr.Texture(np.ones((2, 2, 3)))))
     with pytest.raises(ValueError, match="not textures"):
         cr.render(ctx, cr.Scene((textured,)), resolution=(8, 8), interpolation="mean_value")
+
+
+def test_crease_splitting_works_on_polygon_corners():
+    vertices = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0)
+                         for z in (-1.0, 1.0)])
+    quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4],
+             [1, 5, 7, 3]]
+    vn, _ = normals_of(vertices, quads, "mean", crease_angle=60.0)
+    # every corner keeps its own quad's normal: 8 vertices x 3 quads = 24 output vertices
+    assert len(vn.normals) == 24
+    p = vertices[vn.source[vn.faces]]
+    own = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    own /= np.linalg.norm(own, axis=1, keepdims=True)
+    assert np.allclose(vn.normals[vn.faces], own[:, None, :])
