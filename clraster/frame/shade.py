@@ -14,6 +14,11 @@ from .raster import DeviceFragments
 from .variant import VariantKey
 from .vertex import VertexOutput
 
+# Pixels per work-group of the vector shading kernel (32 work-items of 16 lanes), and
+# work-items (pixels) per group of the scalar one on a CPU: measured best on PoCL.
+SHADE_GROUP_PIXELS = 512
+SCALAR_SHADE_GROUP = 256
+
 
 @kernel_args("shade.cl", "light_points")
 class LightPointsArgs(KernelArgs):
@@ -183,9 +188,19 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
                     polygon_corners=dev("polygon_corners", lambda: flat.polygon_corners),
                     clip=ctx.upload(vertex.clip.astype(f32)))
     if key.vector_width > 1:
+        # Work-groups of SHADE_GROUP_PIXELS pixels: left to itself PoCL makes groups so
+        # small that their scheduling costs as much as the shading of a small frame
+        # (textured spot at 480x270: 3.3 -> 1.8 ms; at 1920x1080: 23 -> 19 ms).
+        local = max(1, min(SHADE_GROUP_PIXELS // key.vector_width,
+                           ctx.device.max_work_group_size))
+        items = -(-n_pixels // key.vector_width)
         event = ctx.launch(ShadePixelsVecArgs(**args), key.shade_options(),
-                           (-(-n_pixels // key.vector_width),))
-    else:
+                           (-(-items // local) * local,), (local,))
+    elif ctx.device.type & cl.device_type.CPU:  # the same for the scalar kernel: 5-15 %
+        local = min(SCALAR_SHADE_GROUP, ctx.device.max_work_group_size)
+        event = ctx.launch(ShadePixelsArgs(**args), key.shade_options(),
+                           (-(-n_pixels // local) * local,), (local,))
+    else:  # a GPU driver sizes its own groups
         event = ctx.launch(ShadePixelsArgs(**args), key.shade_options(), (n_pixels,))
     clock.kernel("shade", event)
     return out
