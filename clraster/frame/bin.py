@@ -25,6 +25,8 @@ from .clock import StageClock
 from .setup import SetupTriangles
 from .variant import RasterKey
 
+# Faces per work-group of the scatter kernel.
+BIN_GROUP = 256
 
 @kernel_args("bin.cl", "bin_scatter")
 class BinScatterArgs(KernelArgs):
@@ -91,11 +93,14 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
     cursor = ctx.upload(offsets[:-1], writable=True)
     tile_tris = ctx.scratch("bin.tile_tris", 4 * max(int(offsets[-1]), 1))
     if offsets[-1]:
+        # Groups of BIN_GROUP faces: PoCL's own are small enough for their scheduling to
+        # show (the bunny's bin stage at 480x270: about 2.2 -> 1.3 ms).
+        group = min(BIN_GROUP, ctx.device.max_work_group_size)
         clock.kernel("bin", ctx.launch(BinScatterArgs(
             tris=setup.tris, tile_span=setup.tile_span, count=np.int32(setup.count),
             tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
             width=np.int32(width), height=np.int32(height), tile_cursor=cursor,
-            tile_tris=tile_tris), (), (setup.count,)))
+            tile_tris=tile_tris), (), (-(-setup.count // group) * group,), (group,)))
     return TileBins(tile_size=key.tile_size, tiles_x=tiles_x, tiles_y=tiles_y,
                     offsets=offsets, tri_index=tile_tris,
                     nonempty=np.flatnonzero(counts).astype(np.int32))
