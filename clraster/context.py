@@ -270,7 +270,7 @@ class Context:
         for (view, _), (_, array) in zip(mapped, pairs):
             if view.__array_interface__["data"][0] != array.__array_interface__["data"][0]:
                 array[...] = view
-            del view  # unmaps
+        # the maps end with `mapped`, on return
 
     def read(self, buffer: cl.Buffer, shape: tuple[int, ...], dtype) -> np.ndarray:
         """The contents of `buffer` as a numpy array, by mapping it: no copy on a CPU

@@ -80,8 +80,7 @@ def write_frame(path: str | Path, outputs: dict[str, np.ndarray], picture: str =
     "color" as sRGB with alpha, "normal" as a normal map (n / 2 + 0.5, alpha where a
     surface is), "uv" as red and green (clamped to [0, 1])."""
     path = Path(path)
-    check_output(path)
-    if path.suffix.lower() == ".exr":
+    if path.suffix.lower() == ".exr":  # _atomic_write checks the path before writing
         _write_exr(path, outputs)
         return
     if picture not in PICTURES:

@@ -203,6 +203,9 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
     view_proj = scene.camera.view_proj((height, width))
     clip = np.column_stack([flat.positions, np.ones(len(flat.positions))]) @ view_proj.T
     band = max(1, band_samples // (width * factor * factor))  # output rows per band
+    face_cull = [scene.meshes[i].cull for i in flat.face_mesh] \
+        if any(m.cull != "none" for m in scene.meshes) else None
+    seen = _cutouts(scene, flat)
     color = np.zeros((height, width, 4))
     depth = np.zeros((height, width))
     tri_id = np.zeros((height, width), np.int64)
@@ -210,10 +213,7 @@ def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
     for y0 in range(0, height, band):
         y1 = min(y0 + band, height)
         frags = rasterize(clip, flat.faces, (height * factor, width * factor), cull,
-                          rows=(y0 * factor, y1 * factor),
-                          face_cull=[scene.meshes[i].cull for i in flat.face_mesh]
-                          if any(m.cull != "none" for m in scene.meshes) else None,
-                          seen=_cutouts(scene, flat))
+                          rows=(y0 * factor, y1 * factor), face_cull=face_cull, seen=seen)
         rgb = _shade(scene, flat, clip, frags, shading, interpolation, specular_model)
         covered = frags.tri_id >= 0
         samples = np.where(covered[..., None],

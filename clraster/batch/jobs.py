@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import validate
 from ..frame.render import check_outputs
 from ..io import PICTURES
 from ..modes import FILTERS, INTERPOLATIONS, SHADINGS
@@ -79,17 +80,15 @@ def _job(table: dict[str, Any], index: int, base: Path) -> Job:
     if not scene.is_file():
         raise FileNotFoundError(f"{where}.scene: scene file not found: {scene}")
     w, h = table["resolution"]
-    if not (1 <= w <= 16384 and 1 <= h <= 16384):
-        raise ValueError(f"{where}.resolution: [{w}, {h}] must be from 1 to 16384 each "
+    limit = validate.MAX_RESOLUTION
+    if not (1 <= w <= limit and 1 <= h <= limit):
+        raise ValueError(f"{where}.resolution: [{w}, {h}] must be from 1 to {limit} each "
                          "([width, height])")
     options: dict[str, Any] = {}
     for key, allowed in (("shading", SHADINGS), ("interpolation", INTERPOLATIONS),
                          ("filter", FILTERS)):
         if key in table:
-            if table[key] not in allowed:
-                raise ValueError(f"{where}.{key}: {table[key]!r} is not one of "
-                                 f"{', '.join(map(repr, allowed))}")
-            options[key] = table[key]
+            options[key] = validate.choice(f"{where}.{key}", table[key], allowed)
     if "spp" in table:
         options["spp"] = table["spp"]
     if "outputs" in table:
@@ -97,13 +96,8 @@ def _job(table: dict[str, Any], index: int, base: Path) -> Job:
             options["outputs"] = check_outputs(table["outputs"])
         except ValueError as exc:
             raise ValueError(f"{where}.{exc}") from exc
-    fmt = table.get("format", "png")
-    if fmt not in FORMATS:
-        raise ValueError(f"{where}.format: {fmt!r} is not one of 'png', 'exr'")
-    picture = table.get("picture", "color")
-    if picture not in PICTURES:
-        raise ValueError(f"{where}.picture: {picture!r} is not one of "
-                         f"{', '.join(map(repr, PICTURES))}")
+    fmt = validate.choice(f"{where}.format", table.get("format", "png"), FORMATS)
+    picture = validate.choice(f"{where}.picture", table.get("picture", "color"), PICTURES)
     cameras = _cameras(table, where, base, scene, (h, w))
     return Job(name=table["name"], scene=scene, resolution=(h, w), options=options,
                format=fmt, picture=picture, cameras=cameras)

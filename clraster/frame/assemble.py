@@ -182,6 +182,37 @@ def _static_key(scene: Scene, key: VariantKey) -> tuple:
             tuple(mapping_needs_normals(m) for m in scene.meshes))
 
 
+def _f32(array: np.ndarray) -> np.ndarray:
+    return array.astype(np.float32)
+
+
+# Each named device buffer a SceneBuffers can make, from the assembled arrays: the one
+# place that says what a name holds (the stages ask by name; the copy is made once).
+DEVICE_ARRAYS: dict[str, Callable[[FrameArrays], np.ndarray]] = {
+    "faces": lambda a: a.flat.faces,
+    "face_mesh": lambda a: a.flat.face_mesh,
+    "vertex_mesh": lambda a: a.flat.vertex_mesh,
+    "positions_f32": lambda a: _f32(a.flat.positions),
+    "normals_f32": lambda a: _f32(a.flat.normals),
+    "face_centroids": lambda a: _f32(a.flat.face_centroids),
+    "face_normals": lambda a: _f32(a.flat.face_normals),
+    "face_polygon": lambda a: a.flat.face_polygon,
+    "polygon_offsets": lambda a: a.flat.polygon_offsets,
+    "polygon_corners": lambda a: a.flat.polygon_corners,
+    "materials": lambda a: a.materials,
+    "face_cull": lambda a: a.face_cull,
+    "uv": lambda a: a.uv,
+    "obj_positions": lambda a: a.obj_positions,
+    "obj_normals": lambda a: a.obj_normals,
+    "material_texture": lambda a: a.material_texture,
+    "material_sampling": lambda a: a.material_sampling,
+    "mapping_kinds": lambda a: a.mapping_kinds,
+    "texels": lambda a: a.atlas.texels,
+    "levels": lambda a: a.atlas.levels,
+    "textures": lambda a: a.atlas.textures,
+}
+
+
 class SceneBuffers:
     """A scene's assembled arrays and their device copies, kept between frames.
 
@@ -197,6 +228,10 @@ class SceneBuffers:
         self.arrays = arrays
         self._device: dict[str, cl.Buffer] = {}
         self.uploads: list[str] = []
+
+    def named(self, name: str) -> cl.Buffer:
+        """The device copy of the array DEVICE_ARRAYS names."""
+        return self.device(name, lambda: DEVICE_ARRAYS[name](self.arrays))
 
     def device(self, name: str, make: Callable[[], np.ndarray]) -> cl.Buffer:
         """The device copy of what `make()` returns, cached under `name` (make runs

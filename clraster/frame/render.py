@@ -42,8 +42,20 @@ from .vertex import run_vertex
 COLOR_BYTES_PER_PIXEL = 16
 
 
+class _Channels:
+    """Each channel of `self.outputs` also as an attribute (`frame.normal`), None when
+    it was not asked for."""
+
+    outputs: dict[str, np.ndarray]
+
+    def __getattr__(self, name: str) -> np.ndarray | None:
+        if name in OUTPUTS:
+            return self.outputs.get(name)
+        raise AttributeError(f"'{type(self).__name__}' object has no attribute '{name}'")
+
+
 @dataclass(frozen=True)
-class Frame:
+class Frame(_Channels):
     """A rendered frame: its output channels (render's `outputs`).
 
     outputs: each channel asked for by name (modes.OUTPUTS), (H, W) or (H, W, C):
@@ -74,12 +86,6 @@ class Frame:
     timings: dict[str, float] = field(default_factory=dict)
     builds: tuple = ()
     scene_cached: bool = False
-
-    def __getattr__(self, name: str) -> np.ndarray | None:
-        """Each channel by name (`frame.normal`), None when it was not asked for."""
-        if name in OUTPUTS:
-            return self.outputs.get(name)
-        raise AttributeError(f"'Frame' object has no attribute '{name}'")
 
     def write(self, path: str | Path, picture: str = "color") -> None:
         """`.exr`: every channel, float (see io.write_frame for the channel names).
@@ -130,19 +136,13 @@ def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 51
 
 
 @dataclass(frozen=True)
-class Batch:
+class Batch(_Channels):
     """Many views of one scene: `outputs` maps each channel to its views stacked,
     (N, H, W) or (N, H, W, C); `frames` holds a Frame per view whose arrays are views
     into those stacks."""
 
     outputs: dict[str, np.ndarray]
     frames: tuple[Frame, ...]
-
-    def __getattr__(self, name: str) -> np.ndarray | None:
-        """Each channel's stack by name (`batch.depth`), None when not asked for."""
-        if name in OUTPUTS:
-            return self.outputs.get(name)
-        raise AttributeError(f"'Batch' object has no attribute '{name}'")
 
 
 def render_batch(ctx: Context, scene: Scene, cameras: object, *,
@@ -245,7 +245,7 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     frags = rasterize_to_device(
         ctx, vertex.clip, buffers.arrays.flat.faces, height * factor, width * factor, key.raster,
         clock, features=key.runtime_features(),
-        faces_buffer=buffers.device("faces", lambda: buffers.arrays.flat.faces),
+        faces_buffer=buffers.named("faces"),
         surface=_raster_surface(buffers, key))
     color = None
     lent: tuple[str, ...] = ()
@@ -266,20 +266,19 @@ def _raster_surface(buffers, key: VariantKey) -> RasterSurface | None:
     """Per-mesh culling and the cut-outs' tables for the raster stage (None: neither)."""
     if not (key.face_cull or key.cutouts):
         return None
-    arrays, dev = buffers.arrays, buffers.device
+    named = buffers.named
     cutout = None
     if key.cutouts:
-        atlas = arrays.atlas
-        cutout = {"faces": dev("faces", lambda: arrays.flat.faces),
-                  "face_material": dev("face_mesh", lambda: arrays.flat.face_mesh),
-                  "mat_texture": dev("material_texture", lambda: arrays.material_texture),
-                  "materials": dev("materials", lambda: arrays.materials),
-                  "uvs": dev("uv", lambda: arrays.uv),
-                  "texels": dev("texels", lambda: atlas.texels),
-                  "tex_levels": dev("levels", lambda: atlas.levels),
-                  "textures": dev("textures", lambda: atlas.textures)}
+        cutout = {"faces": named("faces"),
+                  "face_material": named("face_mesh"),
+                  "mat_texture": named("material_texture"),
+                  "materials": named("materials"),
+                  "uvs": named("uv"),
+                  "texels": named("texels"),
+                  "tex_levels": named("levels"),
+                  "textures": named("textures")}
     return RasterSurface(
-        face_cull=dev("face_cull", lambda: arrays.face_cull) if key.face_cull else None,
+        face_cull=named("face_cull") if key.face_cull else None,
         cutout=cutout)
 
 

@@ -69,15 +69,13 @@ class WriteOutputsArgs(KernelArgs):
     view_depth_out: cl.Buffer | None = None
 
 
-def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
+def _write_outputs(ctx: Context, frags: DeviceFragments, options: tuple[str, ...],
                    buffers: SceneBuffers, vertex: VertexOutput, factor: int, height: int,
                    width: int, into: dict[str, np.ndarray] | None) -> dict[str, cl.Buffer]:
-    """write_outputs for the channels it makes (key.output_options), their buffers
-    (written straight into `into`'s arrays where it gives them)."""
-    options = key.output_options()
+    """write_outputs built with `options` (key.output_options) for the channels it
+    makes, their buffers (written straight into `into`'s arrays where it gives them)."""
     written = [o[len("-DOUT_"):].lower() for o in options if o.startswith("-DOUT_")]
-    arrays, dev = buffers.arrays, buffers.device
-    flat, f32 = arrays.flat, np.float32
+    named = buffers.named
     n = height * width
     out = {name: ctx.lend_writable(into[name]) if into is not None
            else ctx.buffer(channel_bytes((name,)) * n) for name in written}
@@ -85,21 +83,16 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
     pixel_mapped = "-DPIXEL_MAPPING" in options
     args = WriteOutputsArgs(
         tri_id=frags.tri_id, bary=frags.bary, depth=frags.depth, factor=np.int32(factor),
-        width=np.int32(width), height=np.int32(height), faces=dev("faces", lambda: flat.faces),
-        face_mesh=dev("face_mesh", lambda: flat.face_mesh),
-        positions=dev("positions_f32", lambda: flat.positions.astype(f32))
-        if uses & {"normal", "position"} else None,
-        normals=dev("normals_f32", lambda: flat.normals.astype(f32))
-        if "-DSMOOTH_NORMALS" in options else None,
-        eye=vertex.eye, uvs=dev("uv", lambda: arrays.uv) if "uv" in uses else None,
-        mat_texture=dev("material_texture", lambda: arrays.material_texture)
-        if pixel_mapped else None,
-        obj_positions=dev("obj_positions", lambda: arrays.obj_positions)
-        if pixel_mapped else None,
-        obj_normals=dev("obj_normals", lambda: arrays.obj_normals) if pixel_mapped else None,
+        width=np.int32(width), height=np.int32(height), faces=named("faces"),
+        face_mesh=named("face_mesh"),
+        positions=named("positions_f32") if uses & {"normal", "position"} else None,
+        normals=named("normals_f32") if "-DSMOOTH_NORMALS" in options else None,
+        eye=vertex.eye, uvs=named("uv") if "uv" in uses else None,
+        mat_texture=named("material_texture") if pixel_mapped else None,
+        obj_positions=named("obj_positions") if pixel_mapped else None,
+        obj_normals=named("obj_normals") if pixel_mapped else None,
         mappings=ctx.upload(vertex.mappings) if pixel_mapped else None,
-        mapping_kinds=dev("mapping_kinds", lambda: arrays.mapping_kinds)
-        if pixel_mapped else None,
+        mapping_kinds=named("mapping_kinds") if pixel_mapped else None,
         vertex_view_depth=ctx.upload(vertex.view_depth) if "view_depth" in uses else None,
         **{f"{name}_out": buf for name, buf in out.items()})
     ctx.launch(args, options, (width, height))
@@ -132,8 +125,10 @@ def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
     if factor == 1:
         device |= {name: getattr(frags, name) for name in ("depth", "tri_id")
                    if name in key.outputs}
-    if key.output_options():
-        written = _write_outputs(ctx, frags, key, buffers, vertex, factor, height, width, into)
+    options = key.output_options()
+    if options:
+        written = _write_outputs(ctx, frags, options, buffers, vertex, factor, height, width,
+                                 into)
         device |= written
         made |= set(written)
     if into is not None:

@@ -85,9 +85,9 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                    ) -> cl.Buffer | None:
     """Flat shading lights each face at its centroid, on the side the eye sees (only
     that side can be visible); Gouraud lights each vertex on each lit side."""
-    flat, dev = buffers.arrays.flat, buffers.device
+    flat, named = buffers.arrays.flat, buffers.named
     f32 = np.float32
-    common = dict(materials=dev("materials", lambda: buffers.arrays.materials), lights=lights,
+    common = dict(materials=named("materials"), lights=lights,
                   eye=vertex.eye, features=key.runtime_features())
     options = key.shade_options()
     if key.shading == "flat":
@@ -95,9 +95,9 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
         out = ctx.buffer(4 * key.lit_floats * n)
         if n:
             clock.kernel("shade", ctx.launch(LightPointsArgs(
-                positions=dev("face_centroids", lambda: flat.face_centroids.astype(f32)),
-                normals=dev("face_normals", lambda: flat.face_normals.astype(f32)),
-                material_index=dev("face_mesh", lambda: flat.face_mesh),
+                positions=named("face_centroids"),
+                normals=named("face_normals"),
+                material_index=named("face_mesh"),
                 colors=_colors(buffers, key, "face_colors"), count=np.int32(n),
                 stride=np.int32(1), offset=np.int32(0), sign=f32(1.0), orient=np.int32(1),
                 out=out, **common), options, (n,)))
@@ -110,9 +110,9 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
     for side, sign in ((1, 1.0), (2, -1.0)):
         if n and key.lit_sides & side:
             clock.kernel("shade", ctx.launch(LightPointsArgs(
-                positions=dev("positions_f32", lambda: flat.positions.astype(f32)),
-                normals=dev("normals_f32", lambda: flat.normals.astype(f32)),
-                material_index=dev("vertex_mesh", lambda: flat.vertex_mesh),
+                positions=named("positions_f32"),
+                normals=named("normals_f32"),
+                material_index=named("vertex_mesh"),
                 colors=_colors(buffers, key, "colors"), count=np.int32(n),
                 stride=np.int32(2 if both else 1), offset=np.int32(side - 1 if both else 0),
                 sign=f32(sign), orient=np.int32(0), out=out, **common), options, (n,)))
@@ -135,26 +135,21 @@ def _colors(buffers: SceneBuffers, key: VariantKey, name: str) -> cl.Buffer | No
 def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                vertex: VertexOutput) -> dict[str, cl.Buffer | None]:
     """The texturing arguments of shade_pixels (empty: all placeholders)."""
-    arrays, dev = buffers.arrays, buffers.device
+    arrays, named = buffers.arrays, buffers.named
     if not key.textured:
         if not key.ubershader:
             return {}
         # An ubershader's texture code runs only for materials this table marks.
-        return {"mat_texture": dev("no_texture", lambda: np.tile(
+        return {"mat_texture": buffers.device("no_texture", lambda: np.tile(
             np.array([-1, 0, -1, 0], np.int32), (len(arrays.materials), 1)))}
-    atlas = arrays.atlas
     pixel_mapped = arrays.obj_positions is not None
     return dict(
-        texels=dev("texels", lambda: atlas.texels), tex_levels=dev("levels", lambda: atlas.levels),
-        textures=dev("textures", lambda: atlas.textures),
-        mat_texture=dev("material_texture", lambda: arrays.material_texture),
-        mat_sampling=dev("material_sampling", lambda: arrays.material_sampling),
-        uvs=dev("uv", lambda: arrays.uv),
-        obj_positions=dev("obj_positions", lambda: arrays.obj_positions) if pixel_mapped
-        else None,
-        obj_normals=dev("obj_normals", lambda: arrays.obj_normals) if pixel_mapped else None,
+        texels=named("texels"), tex_levels=named("levels"), textures=named("textures"),
+        mat_texture=named("material_texture"), mat_sampling=named("material_sampling"),
+        uvs=named("uv"), obj_positions=named("obj_positions") if pixel_mapped else None,
+        obj_normals=named("obj_normals") if pixel_mapped else None,
         clip=ctx.upload(vertex.clip.astype(np.float32)), mappings=ctx.upload(vertex.mappings),
-        mapping_kinds=dev("mapping_kinds", lambda: arrays.mapping_kinds))
+        mapping_kinds=named("mapping_kinds"))
 
 
 def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneBuffers,
@@ -163,29 +158,28 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
     """Shade the visibility buffer into `out` (None: a new buffer); returns the colour
     buffer (float4 per sample), its kernels still running (their times charged to
     "shade" on `clock`)."""
-    flat, dev = buffers.arrays.flat, buffers.device
-    f32 = np.float32
+    named, f32 = buffers.named, np.float32
     lights = ctx.upload(vertex.lights)
     lit = _light_records(ctx, buffers, key, vertex, lights, clock)
     smooth = key.shading != "flat"
     n_pixels = frags.height * frags.width
     out = out if out is not None else ctx.buffer(16 * n_pixels)
     args = dict(
-        tri_id=frags.tri_id, bary=frags.bary, faces=dev("faces", lambda: flat.faces),
-        positions=dev("positions_f32", lambda: flat.positions.astype(f32)) if smooth else None,
-        normals=dev("normals_f32", lambda: flat.normals.astype(f32)) if smooth else None,
-        lit=lit, face_material=dev("face_mesh", lambda: flat.face_mesh),
+        tri_id=frags.tri_id, bary=frags.bary, faces=named("faces"),
+        positions=named("positions_f32") if smooth else None,
+        normals=named("normals_f32") if smooth else None,
+        lit=lit, face_material=named("face_mesh"),
         colors=_colors(buffers, key, "colors") if key.shading == "phong" else None,
-        materials=dev("materials", lambda: buffers.arrays.materials), lights=lights,
+        materials=named("materials"), lights=lights,
         eye=vertex.eye, background=np.array(scene_background, f32),
         width=np.int32(frags.width), n_pixels=np.int32(n_pixels),
         ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], f32),
         features=key.runtime_features(), out=out)
     args.update(_texturing(ctx, buffers, key, vertex))
     if key.polygon_weights:
-        args.update(face_polygon=dev("face_polygon", lambda: flat.face_polygon),
-                    polygon_offsets=dev("polygon_offsets", lambda: flat.polygon_offsets),
-                    polygon_corners=dev("polygon_corners", lambda: flat.polygon_corners),
+        args.update(face_polygon=named("face_polygon"),
+                    polygon_offsets=named("polygon_offsets"),
+                    polygon_corners=named("polygon_corners"),
                     clip=ctx.upload(vertex.clip.astype(f32)))
     if key.vector_width > 1:
         # Work-groups of SHADE_GROUP_PIXELS pixels: left to itself PoCL makes groups so

@@ -18,7 +18,7 @@ from .mapping import apply_st, vertex_uv
 from .meshes import place
 from .model import Mesh, Scene
 from .normals import face_normals, unit_vectors
-from .polygons import Polygons, mirrored
+from .polygons import Polygons, mirror_order, mirrored
 
 
 def surface_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -134,7 +134,7 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
             record = mesh.data.polygons or Polygons.of_triangles(mesh.data.faces)
             if np.linalg.det(mesh.transform[:3, :3]) < 0:  # as place() flips the faces
                 record = mirrored(record)
-                corners = None if corners is None else corners[_mirror_order(record)]
+                corners = None if corners is None else corners[mirror_order(record)]
             parts["poly_sizes"].append(np.diff(record.offsets))
             parts["poly_corners"].append((record.corners if corners is None else corners)
                                          + offset)
@@ -195,10 +195,3 @@ def _split_for_normals(mesh: Mesh, with_normals: bool):
         corners = vn.faces.reshape(-1)
     return data.vertices[vn.source], vn.faces, vn.normals, vn.source, corners
 
-
-def _mirror_order(record: Polygons) -> np.ndarray:
-    """For a mirrored Polygons record, the original corner each new corner was."""
-    sizes = np.diff(record.offsets)
-    start = np.repeat(record.offsets[:-1], sizes)
-    size = np.repeat(sizes, sizes)
-    return start + (size - (np.arange(len(record.corners)) - start)) % size

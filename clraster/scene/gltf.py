@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from .meshes import MeshData, _from_trimesh
+from .meshes import MeshData, from_trimesh
 from .model import Material, Mesh
 from .textures import Texture
 
@@ -64,7 +64,7 @@ def load_gltf(path: str | Path) -> tuple[Mesh, ...]:
         geometry = loaded.geometry[name]
         if not isinstance(geometry, trimesh.Trimesh):
             continue
-        data = _from_trimesh(geometry, path)
+        data = from_trimesh(geometry, path)
         pbr = getattr(geometry.visual, "material", None)
         spec = by_name.get(getattr(pbr, "name", None)) or (
             materials[0] if len(materials) == 1 else {})

@@ -122,14 +122,17 @@ def _parts(loaded: object, path: Path) -> list[MeshData]:
             matrix, name = loaded.graph[node]
             geom = loaded.geometry[name]
             if isinstance(geom, trimesh.Trimesh):
-                parts.append(_from_trimesh(geom, path).transformed(matrix))
+                parts.append(from_trimesh(geom, path).transformed(matrix))
         return parts
     if isinstance(loaded, trimesh.Trimesh):
-        return [_from_trimesh(loaded, path)]
+        return [from_trimesh(loaded, path)]
     return []
 
 
-def _from_trimesh(mesh: trimesh.Trimesh, path: Path) -> MeshData:
+def from_trimesh(mesh: trimesh.Trimesh, path: Path) -> MeshData:
+    """A trimesh mesh as MeshData: the file's own normals only, UVs with t running down,
+    vertex colours in linear light (`path` names the file in errors and decides how its
+    colours are encoded)."""
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.faces)
     if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):

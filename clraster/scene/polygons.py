@@ -148,14 +148,18 @@ def corner_angles(vertices: np.ndarray, polygons: Polygons) -> np.ndarray:
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def mirrored(polygons: Polygons) -> Polygons:
-    """Polygons wound the other way (c0, c_n-1, ..., c1), as `place` flips a mirrored
-    mesh's triangles."""
+def mirror_order(polygons: Polygons) -> np.ndarray:
+    """(K,) where each corner goes when every polygon is wound the other way (c0,
+    c_n-1, ..., c1): corner i of a polygon becomes corner n - i. The map is its own
+    inverse, so it also says which corner each new one was."""
     sizes = np.diff(polygons.offsets)
     start = np.repeat(polygons.offsets[:-1], sizes)
     size = np.repeat(sizes, sizes)
-    moved = start + (size - (np.arange(len(polygons.corners)) - start)) % size  # i -> n - i
-    corners = np.empty_like(polygons.corners)
-    corners[moved] = polygons.corners
-    return Polygons(corners=corners, offsets=polygons.offsets,
+    return start + (size - (np.arange(len(polygons.corners)) - start)) % size
+
+
+def mirrored(polygons: Polygons) -> Polygons:
+    """Polygons wound the other way, as `place` flips a mirrored mesh's triangles."""
+    moved = mirror_order(polygons)
+    return Polygons(corners=polygons.corners[moved], offsets=polygons.offsets,
                     face_corners=moved[polygons.face_corners][:, [0, 2, 1]].astype(np.int32))
