@@ -172,6 +172,9 @@ class Context:
         width = int(self.device.preferred_vector_width_float)
         self.vector_width = width if self.device.type & cl.device_type.CPU and width in (
             4, 8, 16) else 1
+        # Pixels the CPU raster kernel tests at once (a stamp: 16 as 4x4, 8 as 4x2, 4 as
+        # 2x2): the preferred float width, or 4 (SSE) where the device prefers scalars.
+        self.stamp_lanes = width if width in (4, 8, 16) else 4
 
     @property
     def name(self) -> str:

@@ -49,18 +49,22 @@ HALF_PIXEL = SUBPIXEL // 2
 # One triangle after setup (kernels/setup.cl writes it, kernels/raster.cl reads it).
 # Edge i is opposite vertex i; a x + b y + c is positive inside.
 RASTER_TRI_DTYPE = np.dtype([
-    ("c", np.int64, 3),        # edge constants
+    # Edge e at pixel (px, py): a px + b py + k >= 0 inside (the fill rule included);
+    # its value in fixed point is 256 (a px + b py + k) + its 9 bits of `frac`.
+    ("k", np.int64, 3),
     ("a", np.int32, 3),        # d/dx of the edge functions (per fixed-point unit)
     ("b", np.int32, 3),        # d/dy
     ("bbox", np.int32, 4),     # inclusive pixel bounds x0, y0, x1, y1, inside the frame
+    ("vx0", np.int32),         # vertex 0 in fixed point: where the depth plane is z0
+    ("vy0", np.int32),
     ("z0", np.float32),        # depth at vertex 0
-    ("dz1", np.float32),       # depth at vertex 1 minus z0
-    ("dz2", np.float32),       # depth at vertex 2 minus z0
-    ("inv_area", np.float32),  # 1 / (a x + b y + c summed over the three edges)
+    ("dzdx", np.float32),      # depth per fixed-point unit along x
+    ("dzdy", np.float32),      # and along y
+    ("inv_area", np.float32),  # 1 / (the three edge values summed)
     ("inv_w", np.float32, 3),  # 1 / w per vertex, scaled so the largest is 1
     ("orig_id", np.int32),     # the input triangle (a clipped piece names its source)
     ("clip_index", np.int32),  # -1, or the row of clip_weights (3 x 3 floats)
-    ("top_left", np.int32),    # bit i: edge i is a top or left edge and owns its pixels
+    ("frac", np.int32),        # bits 9e to 9e + 8: edge e's value less 256 (a px + ...)
 ], align=True)
 
 # A material as the shading kernels read it: one float8.
@@ -104,7 +108,8 @@ def header() -> str:
     for prefix, names in _NUMBERED:
         out += [f"#define {prefix}_{n.upper()} {i}" for i, n in enumerate(names)]
         out.append("")
-    out += [f"#define SUBPIXEL {SUBPIXEL}", f"#define HALF_PIXEL {HALF_PIXEL}", ""]
+    out += [f"#define SUBPIXEL_BITS {SUBPIXEL_BITS}", f"#define SUBPIXEL {SUBPIXEL}",
+            f"#define HALF_PIXEL {HALF_PIXEL}", ""]
     # Component selectors of a material's float8, e.g. m.MAT_AMBIENT.
     out += [f"#define MAT_{f.upper()} s{i}" for i, f in enumerate(MATERIAL_FIELDS[3:], 3)]
     out += ["#define MAT_BASE s012", ""]

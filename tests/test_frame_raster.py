@@ -255,9 +255,10 @@ def test_bad_input_is_rejected(ctx, kwargs, message):
 
 
 @pytest.mark.parametrize("tile_size", (4, *TILE_SIZES, 128))
-def test_serial_and_pixel_parallel_kernels_agree(ctx, tile_size):
-    """The tile-serial kernel (CPU default) and the pixel-parallel one (GPU default)
-    see every pixel's triangles in the same order: identical results."""
+def test_stamp_and_pixel_parallel_kernels_agree(ctx, tile_size):
+    """The tile-serial kernel (CPU default) at every stamp width and the pixel-parallel
+    one (GPU default) see every pixel's triangles in the same order: identical
+    results."""
     from clraster.frame.clock import StageClock
     from clraster.frame.raster import rasterize_to_device
     from clraster.frame.variant import RasterKey
@@ -269,12 +270,22 @@ def test_serial_and_pixel_parallel_kernels_agree(ctx, tile_size):
                     cam.view_proj((5, 7))).astype(np.float32)  # crosses the near plane
     pos = np.vstack([pos, floor])
     tris = np.vstack([tris, [[len(pos) - 3, len(pos) - 2, len(pos) - 1]]])
-    frags = [rasterize_to_device(ctx, pos, tris, 100, 140, RasterKey(tile_size=tile_size),
-                                 StageClock(), serial_tiles=serial).read(ctx)
-             for serial in (True, False)]
-    assert np.array_equal(frags[0].tri_id, frags[1].tri_id)
-    assert np.array_equal(frags[0].bary, frags[1].bary)
-    assert np.array_equal(frags[0].depth, frags[1].depth)
+    def frame(serial: bool, lanes: int = 4):
+        ctx.stamp_lanes = lanes
+        return rasterize_to_device(ctx, pos, tris, 100, 140, RasterKey(tile_size=tile_size),
+                                   StageClock(), serial_tiles=serial).read(ctx)
+
+    lanes = ctx.stamp_lanes
+    try:
+        pixel = frame(False)
+        stamps = [frame(True, n) for n in (4, 8, 16)]
+    finally:
+        ctx.stamp_lanes = lanes
+    assert (pixel.tri_id >= 0).mean() > 0.3  # the picture is not empty
+    for frags in stamps:
+        assert np.array_equal(frags.tri_id, pixel.tri_id)
+        assert np.array_equal(frags.bary, pixel.bary)
+        assert np.array_equal(frags.depth, pixel.depth)
 
 
 @pytest.mark.parametrize("tile_size", [4, 16, 64])

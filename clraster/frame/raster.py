@@ -95,8 +95,8 @@ class RasterSurface:
     cutout: dict[str, cl.Buffer] | None = None
 
 
-@kernel_args("raster.cl", "raster_tiles_serial")
-class SerialRasterArgs(_RasterArgs):
+@kernel_args("raster.cl", "raster_tiles_stamps")
+class StampRasterArgs(_RasterArgs):
     pass
 
 
@@ -111,9 +111,10 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
                cutout: dict[str, cl.Buffer] | None = None) -> DeviceFragments:
     """The visibility buffer of the binned triangles.
 
-    `serial_tiles`: one work-item per tile walking each triangle's own pixels (the
-    default on CPU devices, where it visits far fewer pixels) instead of one per pixel
-    (the default on GPUs); both give identical results.
+    `serial_tiles`: one work-item per tile walking each triangle's own stamps of
+    `ctx.stamp_lanes` pixels (the default on CPU devices, where it visits far fewer
+    pixels, a stamp's at once) instead of one work-item per pixel (the default on
+    GPUs); both give identical results.
     """
     q = ctx.queue
     n_pixels = height * width
@@ -127,7 +128,7 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
         cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
     if bins.nonempty.size:
         n_tiles = bins.tiles_x * bins.tiles_y
-        record = SerialRasterArgs if serial_tiles else PixelRasterArgs
+        record = StampRasterArgs if serial_tiles else PixelRasterArgs
         args = record(
             tiles=ctx.upload(np.arange(n_tiles, dtype=np.int32) if serial_tiles
                              else bins.nonempty),
@@ -139,7 +140,8 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             features=features if features is not None else np.zeros(8, np.int32),
             out_id=out_id, out_depth=out_depth, out_bary=out_bary, **(cutout or {}))
         if serial_tiles:
-            event = ctx.launch(args, key.build_options(), (n_tiles,), (1,))
+            event = ctx.launch(args, (*key.build_options(), f"-DVW={ctx.stamp_lanes}"),
+                               (n_tiles,), (1,))
         else:
             group = min(key.tile_size, 16)
             per_tile = (key.tile_size // group) ** 2

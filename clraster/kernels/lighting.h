@@ -12,6 +12,7 @@
 #define CLRASTER_LIGHTING_H
 
 #include "features.h"
+#include "inline_ops.h"
 
 /* The two terms of the colour: colour = albedo * diffuse + specular. */
 typedef struct {
@@ -24,7 +25,7 @@ typedef struct {
  * ln x <= x - 1, x ** y <= exp(-y (1 - x)): past y (1 - x) > 17 the result is below
  * 5e-8, under a float32 step of any visible colour, and is returned as 0 without
  * the two transcendental calls (most pixels, away from the highlight). */
-inline float spec_pow(const float x, const float y)
+INLINE float spec_pow(const float x, const float y)
 {
     if (y * (1.0f - x) > 17.0f)
         return 0.0f;
@@ -33,7 +34,7 @@ inline float spec_pow(const float x, const float y)
 
 /* n: unit normal, already turned towards the side being lit. n_point, n_dir and
  * specular are constants in a specialized build. */
-inline Lit light_point(const float3 p, const float3 n, const float3 eye, const float8 m,
+INLINE Lit light_point(const float3 p, const float3 n, const float3 eye, const float8 m,
                        __global const float4 *lights, const int n_point, const int n_dir,
                        const int specular)
 {

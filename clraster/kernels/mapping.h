@@ -13,12 +13,13 @@
 #define CLRASTER_MAPPING_H
 
 #include "modes.h"  /* SURFACE_*, RAY_* */
+#include "inline_ops.h"
 #define M_TWO_PI_F 6.28318530717958647692f
 
 /* A vector and its derivatives along screen x and y. */
 typedef struct { float3 v, dx, dy; } dvec3;
 
-inline dvec3 dv_normalize(const dvec3 a)
+INLINE dvec3 dv_normalize(const dvec3 a)
 {
     const float len = length(a.v);
     dvec3 r;
@@ -32,10 +33,10 @@ inline dvec3 dv_normalize(const dvec3 a)
     return r;
 }
 
-inline float3 drop_axis(const float3 v, const float3 axis) { return v - axis * dot(v, axis); }
+INLINE float3 drop_axis(const float3 v, const float3 axis) { return v - axis * dot(v, axis); }
 
 /* The ray direction of O-mapping `ray` and its derivatives. */
-inline dvec3 ray_direction(const int surface, const int ray, __global const float4 *m,
+INLINE dvec3 ray_direction(const int surface, const int ray, __global const float4 *m,
                            const dvec3 p, const dvec3 n)
 {
     dvec3 d;
@@ -86,14 +87,14 @@ inline dvec3 ray_direction(const int surface, const int ray, __global const floa
 }
 
 /* The first root at or ahead of the start, else the nearest behind. */
-inline float pick_root(const float t0, const float t1)
+INLINE float pick_root(const float t0, const float t1)
 {
     const float lo = fmin(t0, t1), hi = fmax(t0, t1);
     return lo >= 0.0f ? lo : hi;
 }
 
 /* Ray parameter of the hit and the surface gradient there; false if it misses. */
-inline bool intersect(const int surface, __global const float4 *m, const float3 p,
+INLINE bool intersect(const int surface, __global const float4 *m, const float3 p,
                       const float3 d, float *t_out, float3 *grad)
 {
     const float3 c = m[0].xyz, axis = m[2].xyz;
@@ -140,7 +141,7 @@ inline bool intersect(const int surface, __global const float4 *m, const float3 
 }
 
 /* (s, t) and its derivatives of a surface point Q (relative to the centre). */
-inline float2 parametrize(const int surface, __global const float4 *m, const dvec3 q,
+INLINE float2 parametrize(const int surface, __global const float4 *m, const dvec3 q,
                           float2 *dst_dx, float2 *dst_dy)
 {
     const float3 third = m[1].xyz, axis = m[2].xyz, ref = m[3].xyz;
@@ -199,7 +200,7 @@ inline float2 parametrize(const int surface, __global const float4 *m, const dve
 
 /* Texture coordinates of object-space point p with unit normal n (both with
  * screen derivatives) under mapping m / kind (surface, ray). */
-inline float2 map_pixel(__global const float4 *m, const int2 kind, const dvec3 p, const dvec3 n,
+INLINE float2 map_pixel(__global const float4 *m, const int2 kind, const dvec3 p, const dvec3 n,
                         float2 *dst_dx, float2 *dst_dy)
 {
     const int surface = kind.x;

@@ -40,6 +40,7 @@
 #define ALPHA_OPAQUE 0
 #define ALPHA_MASK 1
 
+#define SUBPIXEL_BITS 8
 #define SUBPIXEL 256
 #define HALF_PIXEL 128
 
@@ -62,18 +63,20 @@
 #define UV_ROW_T 8
 
 typedef struct {
-    long c[3];
+    long k[3];
     int a[3];
     int b[3];
     int bbox[4];
+    int vx0;
+    int vy0;
     float z0;
-    float dz1;
-    float dz2;
+    float dzdx;
+    float dzdy;
     float inv_area;
     float inv_w[3];
     int orig_id;
     int clip_index;
-    int top_left;
+    int frac;
 } RasterTri;
 
 #endif

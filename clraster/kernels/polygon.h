@@ -13,8 +13,9 @@
 #define CLRASTER_POLYGON_H
 
 #include "modes.h"
+#include "inline_ops.h"
 
-inline void scanline_weights(const float2 *p, const int n, const float2 q, float *w)
+INLINE void scanline_weights(const float2 *p, const int n, const float2 q, float *w)
 {
     for (int i = 0; i < n; ++i)
         w[i] = 0.0f;
@@ -46,7 +47,7 @@ inline void scanline_weights(const float2 *p, const int n, const float2 q, float
     w[(eb + 1) % n] += s * ub;
 }
 
-inline void mean_value_weights(const float2 *p, const int n, const float2 q, float *w)
+INLINE void mean_value_weights(const float2 *p, const int n, const float2 q, float *w)
 {
     float2 d[MAX_POLYGON_CORNERS];
     float r[MAX_POLYGON_CORNERS];

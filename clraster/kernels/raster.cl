@@ -1,14 +1,22 @@
-/* Tile rasterizer: one work-group per (non-empty tile, GROUP x GROUP block of it),
- * one work-item per pixel. Each pixel walks its tile's triangle list, keeps the nearest
- * depth (ties keep the triangle submitted first, whatever the list's order) and writes
- * a visibility buffer: triangle id, barycentric weights, depth.
+/* Tile rasterizers writing a visibility buffer (triangle id, barycentric weights,
+ * depth); each pixel keeps the nearest depth (ties keep the triangle submitted first,
+ * whatever the list's order). Two forms with identical results:
+ * raster_tiles, one work-group per (non-empty tile, GROUP x GROUP block of it) and one
+ * work-item per pixel walking its tile's list (GPUs); raster_tiles_stamps, one
+ * work-item per tile testing VW pixels at once, a stamp of the tile (CPUs, whose
+ * OpenCL does not vectorize across work-items).
  *
- * Build options: TILE_SIZE (power of two); SCREEN_WEIGHTS to write screen-space
- * instead of perspective-correct weights (docs/shading-methods.md, section 5); with
- * UBERSHADER=1 the `features` argument's s5 chooses that at run time instead;
- * CUTOUTS when some material cuts its texture out (alpha_mode "mask"): a candidate
- * of such a material wins a pixel only where its texture's alpha reaches the cutoff. */
+ * Build options: TILE_SIZE (power of two); VW (4, 8 or 16: the stamp's pixels, for
+ * raster_tiles_stamps); SCREEN_WEIGHTS to write screen-space instead of
+ * perspective-correct weights (docs/shading-methods.md, section 5); with UBERSHADER=1
+ * the `features` argument's s5 chooses that at run time instead; CUTOUTS when some
+ * material cuts its texture out (alpha_mode "mask"): a candidate of such a material
+ * wins a pixel only where its texture's alpha reaches the cutoff. */
 #include "raster_common.h"
+#include "inline_ops.h"
+
+/* Products and sums rounded one by one, the same in every kernel and lane width. */
+#pragma OPENCL FP_CONTRACT OFF
 #ifdef CUTOUTS
 #include "texture.h"
 #endif
@@ -33,14 +41,12 @@
 
 /* The weights of the input triangle behind RasterTri r at pixel (px, py), as the
  * visibility buffer stores them (clipped pieces mapped back to their input face). */
-inline float2 fragment_weights(__global const RasterTri *r, __global const float *clip_weights,
+INLINE float2 fragment_weights(__global const RasterTri *r, __global const float *clip_weights,
                                const int px, const int py, const int8 features)
 {
-    const long fx = (long)px * SUBPIXEL + HALF_PIXEL;
-    const long fy = (long)py * SUBPIXEL + HALF_PIXEL;
-    float w0 = (float)(r->a[0] * fx + r->b[0] * fy + r->c[0]) * r->inv_area;
-    float w1 = (float)(r->a[1] * fx + r->b[1] * fy + r->c[1]) * r->inv_area;
-    float w2 = (float)(r->a[2] * fx + r->b[2] * fy + r->c[2]) * r->inv_area;
+    float w0 = (float)edge_value(r, 0, px, py) * r->inv_area;
+    float w1 = (float)edge_value(r, 1, px, py) * r->inv_area;
+    float w2 = (float)edge_value(r, 2, px, py) * r->inv_area;
 #if UBERSHADER
     if (!features.s5) {
 #endif
@@ -66,7 +72,7 @@ inline float2 fragment_weights(__global const RasterTri *r, __global const float
 }
 
 /* The winning triangle's outputs at pixel (px, py). */
-inline void write_fragment(__global const RasterTri *tris, __global const float *clip_weights,
+INLINE void write_fragment(__global const RasterTri *tris, __global const float *clip_weights,
                            const int best, const float best_z, const int px, const int py,
                            const int width, const int8 features, __global int *out_id,
                            __global float *out_depth, __global float2 *out_bary)
@@ -74,7 +80,7 @@ inline void write_fragment(__global const RasterTri *tris, __global const float 
     __global const RasterTri *r = &tris[best];
     const int p = py * width + px;
     out_id[p] = r->orig_id;
-    out_depth[p] = fmax(best_z, 0.0f);
+    out_depth[p] = MAX_OF(best_z, 0.0f);
     out_bary[p] = fragment_weights(r, clip_weights, px, py, features);
 }
 
@@ -82,7 +88,7 @@ inline void write_fragment(__global const RasterTri *tris, __global const float 
 /* Whether RasterTri r is seen at pixel (px, py): not a cut-out there. A masked
  * material's texture alpha (level 0, bilinear, at the interpolated coordinates) must
  * reach its cutoff; every other material is opaque. */
-inline bool opaque_at(__global const RasterTri *r, __global const float *clip_weights,
+INLINE bool opaque_at(__global const RasterTri *r, __global const float *clip_weights,
                       const int px, const int py, const int8 features, MASK_PARAMS)
 {
     const int mat = face_material[r->orig_id];
@@ -101,11 +107,14 @@ inline bool opaque_at(__global const RasterTri *r, __global const float *clip_we
 #endif
 
 
-/* The depth of triangle r at a pixel whose edge values are e1, e2 (as in both kernels,
- * so they agree bit for bit). */
-inline float tri_depth(__global const RasterTri *r, const long e1, const long e2)
+/* The depth of triangle r at pixel centre (px, py): its plane through vertex 0, the
+ * offsets exact in fixed point and nothing fused (FP_CONTRACT OFF above), so both
+ * kernels (one pixel or VW at once) agree bit for bit, whatever the tile. */
+INLINE float plane_depth(__global const RasterTri *r, const int px, const int py)
 {
-    return r->z0 + (float)e1 * r->inv_area * r->dz1 + (float)e2 * r->inv_area * r->dz2;
+    const float dx = (float)(px * SUBPIXEL + HALF_PIXEL - r->vx0);
+    const float dy = (float)(py * SUBPIXEL + HALF_PIXEL - r->vy0);
+    return r->z0 + (r->dzdy * dy + r->dzdx * dx);
 }
 
 __kernel __attribute__((reqd_work_group_size(GROUP, GROUP, 1)))
@@ -131,9 +140,6 @@ void raster_tiles(__global const int *tiles,
                    + (int)get_local_id(1);
     if (px >= width || py >= height)
         return;
-    const long fx = (long)px * SUBPIXEL + HALF_PIXEL;
-    const long fy = (long)py * SUBPIXEL + HALF_PIXEL;
-
     float best_z = INFINITY;
     int best = -1;
     const int end = tile_offsets[tile + 1];
@@ -142,14 +148,9 @@ void raster_tiles(__global const int *tiles,
         __global const RasterTri *r = &tris[t];
         if (px < r->bbox[0] || px > r->bbox[2] || py < r->bbox[1] || py > r->bbox[3])
             continue;
-        const int tl = r->top_left;
-        const long e0 = r->a[0] * fx + r->b[0] * fy + r->c[0];
-        const long e1 = r->a[1] * fx + r->b[1] * fy + r->c[1];
-        const long e2 = r->a[2] * fx + r->b[2] * fy + r->c[2];
-        /* Inside: e > 0, or e == 0 on an edge that owns its pixels (top-left rule). */
-        if (e0 + (tl & 1) <= 0 || e1 + ((tl >> 1) & 1) <= 0 || e2 + ((tl >> 2) & 1) <= 0)
+        if (!INSIDE(r, px, py))
             continue;
-        const float z = tri_depth(r, e1, e2);
+        const float z = plane_depth(r, px, py);
         if (z <= 1.0f && NEARER(z, r->orig_id, best_z, best, tris) && SEEN(r, px, py)) {
             best_z = z;
             best = t;
@@ -162,13 +163,48 @@ void raster_tiles(__global const int *tiles,
                    out_bary);
 }
 
-/* The same visibility, one work-item per tile walking each triangle's pixels inside
- * the tile (its bounding box clipped to the tile): on a CPU this visits a small
- * triangle's few pixels instead of testing it at all 256, and the inner loop over a
- * row is plain, vectorizable code. It runs over every tile and writes every pixel,
- * empty ones too, so the frame needs no clearing first. Results are identical to
- * raster_tiles: every pixel sees the same triangles in the same order. */
-__kernel void raster_tiles_serial(__global const int *tiles,
+#ifdef VW
+#include "vector.h"
+/* A stamp: VW pixels of a tile tested at once, STAMP_W x STAMP_H (lane l at column
+ * l % STAMP_W, row l / STAMP_W); the tile's depth and winner arrays hold stamp after
+ * stamp, so each stamp is one vector load and store. */
+#if VW == 16
+#define STAMP_W 4
+#define STAMP_H 4
+#elif VW == 8
+#define STAMP_W 4
+#define STAMP_H 2
+#else
+#define STAMP_W 2
+#define STAMP_H 2
+#endif
+#define STAMPS_X (TILE_SIZE / STAMP_W)
+/* Triangles reaching at most this many pixel centres of a tile are tested pixel by
+ * pixel: cheaper than a stamp's vector set-up (the 1.3M-triangle icosphere's raster
+ * at 1920x1080: 50 ms with every triangle in stamps, 39 with this; 6 or 9 measure the
+ * same as 4). */
+#define SCALAR_PIXELS 4
+/* Where the tile's pixel (i, j) lies in those arrays. */
+#define STAMP_AT(i, j) ((((j) / STAMP_H) * STAMPS_X + (i) / STAMP_W) * VW \
+                        + ((j) % STAMP_H) * STAMP_W + (i) % STAMP_W)
+
+/* An edge's value at a stamp's first pixel, clamped to +-2^30, keeps its sign at every
+ * lane: a lane adds a i + b j with i, j <= 3 and |a|, |b| < 2^26 (the guard band,
+ * frame/clip.py), at most 6 * 2^26 < 2^29, so the sum fits an int. */
+#define EDGE_LIMIT (1L << 30)
+#define EDGE_AT_STAMP(k) ((intV)((int)CLAMP_TO((k), -EDGE_LIMIT, EDGE_LIMIT)))
+
+#define ORIG_LANE(k) tris[MAX_OF(best.s##k, 0)].orig_id
+#ifdef CUTOUTS
+#define SEEN_LANE(k) (!nearer.s##k || opaque_at(r, clip_weights, px + lane_x.s##k, \
+    py + lane_y.s##k, features, MASK_VALUES) ? -1 : 0)
+#endif
+
+/* One work-item per tile (every tile: it writes every pixel, empty ones too, so the
+ * frame needs no clearing), walking each triangle's stamps inside the tile (its
+ * bounding box clipped to the tile). Every pixel sees the same triangles in the same
+ * order with the same arithmetic as raster_tiles, so the results are identical. */
+__kernel void raster_tiles_stamps(__global const int *tiles,
                                   __global const int *tile_offsets,
                                   __global const int *tile_tris,
                                   __global const RasterTri *tris,
@@ -184,53 +220,98 @@ __kernel void raster_tiles_serial(__global const int *tiles,
 {
     const int tile = tiles[get_global_id(0)];
     const int x0 = (tile % tiles_x) * TILE_SIZE, y0 = (tile / tiles_x) * TILE_SIZE;
-    float depth[TILE_SIZE * TILE_SIZE];
-    int winner[TILE_SIZE * TILE_SIZE];
-    for (int i = 0; i < TILE_SIZE * TILE_SIZE; ++i) {
-        depth[i] = INFINITY;
-        winner[i] = -1;
+    /* Vector arrays: each stamp aligned to its vector (a split one costs twice). */
+    floatV depth_v[TILE_SIZE * TILE_SIZE / VW];
+    intV winner_v[TILE_SIZE * TILE_SIZE / VW];
+    for (int s = 0; s < TILE_SIZE * TILE_SIZE / VW; ++s) {
+        depth_v[s] = (floatV)(INFINITY);
+        winner_v[s] = (intV)(-1);
     }
+    float *depth = (float *)depth_v;
+    int *winner = (int *)winner_v;
+    const intV lane_x = LANE_IDS % STAMP_W, lane_y = LANE_IDS / STAMP_W;
     const int end = tile_offsets[tile + 1];
     for (int k = tile_offsets[tile]; k < end; ++k) {
         const int t = tile_tris[k];
         __global const RasterTri *r = &tris[t];
-        const int bx0 = max(r->bbox[0], x0), bx1 = min(r->bbox[2], x0 + TILE_SIZE - 1);
-        const int by0 = max(r->bbox[1], y0), by1 = min(r->bbox[3], y0 + TILE_SIZE - 1);
-        const long a0 = r->a[0], a1 = r->a[1], a2 = r->a[2];
-        const int tl = r->top_left;
-        const long t0 = -(long)(tl & 1), t1 = -(long)((tl >> 1) & 1), t2 = -(long)((tl >> 2) & 1);
-        const long s0 = a0 * SUBPIXEL, s1 = a1 * SUBPIXEL, s2 = a2 * SUBPIXEL;
-        for (int py = by0; py <= by1; ++py) {
-            const long fy = (long)py * SUBPIXEL + HALF_PIXEL;
-            const long fx0 = (long)bx0 * SUBPIXEL + HALF_PIXEL;
-            long e0 = a0 * fx0 + r->b[0] * fy + r->c[0];
-            long e1 = a1 * fx0 + r->b[1] * fy + r->c[1];
-            long e2 = a2 * fx0 + r->b[2] * fy + r->c[2];
-            const int row = (py - y0) * TILE_SIZE - x0;
-            /* one pixel to the right adds a * 256 to each edge function: exact */
-            for (int px = bx0; px <= bx1; ++px, e0 += s0, e1 += s1, e2 += s2) {
-                /* inside: e > 0, or e == 0 on an owning edge (e > -bit) */
-                if (e0 > t0 && e1 > t1 && e2 > t2) {
-                    const float z = tri_depth(r, e1, e2);
-                    if (z <= 1.0f && NEARER(z, r->orig_id, depth[row + px], winner[row + px],
-                                            tris) && SEEN(r, px, py)) {
-                        depth[row + px] = z;
-                        winner[row + px] = t;
+        const int bx0 = MAX_OF(r->bbox[0], x0), bx1 = MIN_OF(r->bbox[2], x0 + TILE_SIZE - 1);
+        const int by0 = MAX_OF(r->bbox[1], y0), by1 = MIN_OF(r->bbox[3], y0 + TILE_SIZE - 1);
+        if (bx0 > bx1 || by0 > by1)
+            continue;
+        if ((bx1 - bx0 + 1) * (by1 - by0 + 1) <= SCALAR_PIXELS) {
+            /* A few pixel centres in reach (most triangles of a dense mesh): cheaper one
+             * by one than as stamps, with the same arithmetic. */
+            for (int py = by0; py <= by1; ++py)
+                for (int px = bx0; px <= bx1; ++px) {
+                    if (!INSIDE(r, px, py))
+                        continue;
+                    const int at = STAMP_AT(px - x0, py - y0);
+                    const float z = plane_depth(r, px, py);
+                    if (z <= 1.0f && NEARER(z, r->orig_id, depth[at], winner[at], tris)
+                        && SEEN(r, px, py)) {
+                        depth[at] = z;
+                        winner[at] = t;
                     }
                 }
+            continue;
+        }
+        const int sx0 = (bx0 - x0) / STAMP_W, sx1 = (bx1 - x0) / STAMP_W;
+        const int sy0 = (by0 - y0) / STAMP_H, sy1 = (by1 - y0) / STAMP_H;
+        /* The edge tests at the first stamp's first pixel, stepped by a stamp. */
+        const int first_x = x0 + sx0 * STAMP_W, first_y = y0 + sy0 * STAMP_H;
+        const long a0 = r->a[0], a1 = r->a[1], a2 = r->a[2];
+        const long b0 = r->b[0], b1 = r->b[1], b2 = r->b[2];
+        long row0 = a0 * first_x + b0 * first_y + r->k[0];
+        long row1 = a1 * first_x + b1 * first_y + r->k[1];
+        long row2 = a2 * first_x + b2 * first_y + r->k[2];
+        const intV lane0 = r->a[0] * lane_x + r->b[0] * lane_y;
+        const intV lane1 = r->a[1] * lane_x + r->b[1] * lane_y;
+        const intV lane2 = r->a[2] * lane_x + r->b[2] * lane_y;
+        for (int sy = sy0; sy <= sy1; ++sy) {
+            long e0 = row0, e1 = row1, e2 = row2;
+            for (int sx = sx0; sx <= sx1; ++sx) {
+                const intV inside = ((EDGE_AT_STAMP(e0) + lane0) | (EDGE_AT_STAMP(e1) + lane1)
+                                     | (EDGE_AT_STAMP(e2) + lane2)) >= 0;
+                e0 += a0 * STAMP_W;
+                e1 += a1 * STAMP_W;
+                e2 += a2 * STAMP_W;
+                if (!any_lane(inside))
+                    continue;
+                const int px = x0 + sx * STAMP_W, py = y0 + sy * STAMP_H;
+                const floatV dx = convert_floatV((px + lane_x) * SUBPIXEL + HALF_PIXEL - r->vx0);
+                const floatV dy = convert_floatV((py + lane_y) * SUBPIXEL + HALF_PIXEL - r->vy0);
+                const floatV z = r->z0 + (r->dzdy * dy + r->dzdx * dx);
+                const int s = sy * STAMPS_X + sx;
+                const floatV best_z = depth_v[s];
+                const intV best = winner_v[s];
+                const intV candidate = inside & (z <= 1.0f);
+                intV nearer = candidate & (z < best_z);
+                const intV tie = candidate & (z == best_z);
+                if (any_lane(tie))  /* NEARER: of equal depths the earlier input face */
+                    nearer |= tie & ((intV)(r->orig_id) < (intV)(LANES(ORIG_LANE)));
+#ifdef CUTOUTS
+                if (any_lane(nearer))
+                    nearer &= (intV)(LANES(SEEN_LANE));
+#endif
+                if (any_lane(nearer)) {
+                    depth_v[s] = SELECT(best_z, z, nearer);
+                    winner_v[s] = SELECT(best, (intV)(t), nearer);
+                }
             }
+            row0 += b0 * STAMP_H;
+            row1 += b1 * STAMP_H;
+            row2 += b2 * STAMP_H;
         }
     }
-    for (int j = 0; j < TILE_SIZE; ++j) {
+    for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j) {
         const int py = y0 + j;
-        for (int i = 0; i < TILE_SIZE; ++i) {
+        for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
             const int px = x0 + i;
-            const int best = winner[j * TILE_SIZE + i];
-            if (px >= width || py >= height)
-                continue;
+            const int at = STAMP_AT(i, j);
+            const int best = winner[at];
             if (best >= 0) {
-                write_fragment(tris, clip_weights, best, depth[j * TILE_SIZE + i], px, py, width,
-                               features, out_id, out_depth, out_bary);
+                write_fragment(tris, clip_weights, best, depth[at], px, py, width, features,
+                               out_id, out_depth, out_bary);
             } else {
                 const int p = py * width + px;
                 out_id[p] = -1;
@@ -240,3 +321,4 @@ __kernel void raster_tiles_serial(__global const int *tiles,
         }
     }
 }
+#endif

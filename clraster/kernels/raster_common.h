@@ -1,33 +1,44 @@
 /* One triangle after setup: RasterTri, generated into modes.h from modes.RASTER_TRI_DTYPE.
  * Edge i is opposite vertex i; in fixed point (8 fractional bits, y down) the edge
- * function a[i] x + b[i] y + c[i] is positive inside and, divided by the sum of
- * all three, is the screen-space barycentric weight of vertex i. */
+ * function is positive inside and, divided by the sum of all three, is the
+ * screen-space barycentric weight of vertex i. setup.cl stores it in pixel steps
+ * (RasterTri.k, a, b), the fill rule folded in, so inside tests need no fixed point. */
 #ifndef CLRASTER_RASTER_COMMON_H
 #define CLRASTER_RASTER_COMMON_H
 
 #include "modes.h"  /* RasterTri (modes.RASTER_TRI_DTYPE), SUBPIXEL, HALF_PIXEL */
+#include "inline_ops.h"
 
 /* A tile's triangles, binned (bin.cl): the tile range of triangle bounds as short4
  * (tx0, ty0, tx1, ty1); EMPTY_SPAN where setup dropped the face. */
 #define EMPTY_SPAN ((short4)(1, 1, 0, 0))
 
+/* Whether pixel (px, py) is inside edge e of RasterTri r (the fill rule included), and
+ * inside all three (macros: r may point to any address space). */
+#define INSIDE_EDGE(r, e, px, py) ((long)(r)->a[e] * (px) + (long)(r)->b[e] * (py) + (r)->k[e] >= 0)
+#define INSIDE(r, px, py) (INSIDE_EDGE(r, 0, px, py) && INSIDE_EDGE(r, 1, px, py) \
+                           && INSIDE_EDGE(r, 2, px, py))
+
+/* Edge e's exact value at the centre of pixel (px, py), in fixed point. */
+INLINE long edge_value(__global const RasterTri *r, const int e, const int px, const int py)
+{
+    return ((long)r->a[e] * px + (long)r->b[e] * py + r->k[e]) * SUBPIXEL
+           + ((r->frac >> (9 * e)) & 511);
+}
+
 /* Whether the tile (tx, ty) of side 1 << shift may hold a pixel centre triangle r
  * covers: no edge rejects every pixel centre of the tile, each edge tested at the
  * tile's pixel centre where it is largest. frame/bin.py's numpy reference path makes
  * the same test, so both bin the same (triangle, tile) pairs. */
-inline bool tile_may_hold(const RasterTri *r, const int tx, const int ty, const int shift,
+INLINE bool tile_may_hold(const RasterTri *r, const int tx, const int ty, const int shift,
                           const int width, const int height)
 {
     const int x0 = tx << shift, y0 = ty << shift;
-    const int x1 = min(x0 + (1 << shift) - 1, width - 1);
-    const int y1 = min(y0 + (1 << shift) - 1, height - 1);
-    for (int e = 0; e < 3; ++e) {
-        const long a = r->a[e], b = r->b[e];
-        const long px = (long)(a > 0 ? x1 : x0) * SUBPIXEL + HALF_PIXEL;
-        const long py = (long)(b > 0 ? y1 : y0) * SUBPIXEL + HALF_PIXEL;
-        if (a * px + b * py + r->c[e] + ((r->top_left >> e) & 1) <= 0)
+    const int x1 = MIN_OF(x0 + (1 << shift) - 1, width - 1);
+    const int y1 = MIN_OF(y0 + (1 << shift) - 1, height - 1);
+    for (int e = 0; e < 3; ++e)
+        if (!INSIDE_EDGE(r, e, r->a[e] > 0 ? x1 : x0, r->b[e] > 0 ? y1 : y0))
             return false;
-    }
     return true;
 }
 

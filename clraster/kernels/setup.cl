@@ -11,7 +11,7 @@
 
 /* Face i's RasterTri (written to out[i]) and its tile range (EMPTY_SPAN when it is
  * dropped); *tri gets the RasterTri for the tile tests. */
-inline short4 setup_face(const int i, __global const int *faces, __global const int *vx,
+INLINE short4 setup_face(const int i, __global const int *faces, __global const int *vx,
                          __global const int *vy, __global const float *depth_hi,
                          __global const float *depth_lo, __global const float *inv_w,
                          __global const uchar *skip, const int has_skip,
@@ -35,13 +35,13 @@ inline short4 setup_face(const int i, __global const int *faces, __global const 
         const int own = face_cull[i < n_input ? i : piece_orig[i - n_input]];
         keep = keep && (own == CULL_BACK ? area2 < 0 : own == CULL_FRONT ? area2 > 0 : true);
     }
-    const long lo_x = min(min(x[0], x[1]), x[2]), hi_x = max(max(x[0], x[1]), x[2]);
-    const long lo_y = min(min(y[0], y[1]), y[2]), hi_y = max(max(y[0], y[1]), y[2]);
+    const long lo_x = MIN_OF(MIN_OF(x[0], x[1]), x[2]), hi_x = MAX_OF(MAX_OF(x[0], x[1]), x[2]);
+    const long lo_y = MIN_OF(MIN_OF(y[0], y[1]), y[2]), hi_y = MAX_OF(MAX_OF(y[0], y[1]), y[2]);
     /* Pixel centres p * 256 + 128 within [lo, hi]; >> is floor division here. */
-    const int px0 = (int)max(-((HALF_PIXEL - lo_x) >> 8), 0L);
-    const int py0 = (int)max(-((HALF_PIXEL - lo_y) >> 8), 0L);
-    const int px1 = (int)min((hi_x - HALF_PIXEL) >> 8, (long)(width - 1));
-    const int py1 = (int)min((hi_y - HALF_PIXEL) >> 8, (long)(height - 1));
+    const int px0 = (int)MAX_OF(-((HALF_PIXEL - lo_x) >> 8), 0L);
+    const int py0 = (int)MAX_OF(-((HALF_PIXEL - lo_y) >> 8), 0L);
+    const int px1 = (int)MIN_OF((hi_x - HALF_PIXEL) >> 8, (long)(width - 1));
+    const int py1 = (int)MIN_OF((hi_y - HALF_PIXEL) >> 8, (long)(height - 1));
     keep = keep && px0 <= px1 && py0 <= py1;
     if (!keep) {
         out[i].bbox[0] = 1;
@@ -50,31 +50,46 @@ inline short4 setup_face(const int i, __global const int *faces, __global const 
     }
     const long sign = area2 < 0 ? -1 : 1;
     RasterTri r;
-    int top_left = 0;
+    int frac = 0;
     for (int e = 0; e < 3; ++e) {
         const int j = (e + 1) % 3, k = (e + 2) % 3;
         const long a = (y[j] - y[k]) * sign, b = (x[k] - x[j]) * sign;
+        const long c = (x[j] * y[k] - x[k] * y[j]) * sign;
         r.a[e] = (int)a;
         r.b[e] = (int)b;
-        r.c[e] = (x[j] * y[k] - x[k] * y[j]) * sign;
-        top_left |= (a > 0 || (a == 0 && b > 0)) << e;
+        /* At pixel centre (px, py) the edge is 256 (a px + b py) + d, that is
+         * 256 (a px + b py + q) + rem with 0 <= rem < 256. Inside: the edge > 0, or == 0
+         * on a top or left edge, which owns its pixels; so a px + b py + q - thr >= 0,
+         * an integer test in pixel steps, with thr = 1 exactly where rem + owns is 0. */
+        const long d = HALF_PIXEL * (a + b) + c;
+        const long rem = d & (SUBPIXEL - 1);
+        const int owns = a > 0 || (a == 0 && b > 0);
+        const int thr = rem + owns > 0 ? 0 : 1;
+        r.k[e] = (d >> SUBPIXEL_BITS) - thr;
+        frac |= (int)(rem + (thr << SUBPIXEL_BITS)) << (9 * e);
     }
     r.bbox[0] = px0;
     r.bbox[1] = py0;
     r.bbox[2] = px1;
     r.bbox[3] = py1;
-    r.z0 = depth_hi[f0] + depth_lo[f0];
-    r.dz1 = (depth_hi[f1] - depth_hi[f0]) + (depth_lo[f1] - depth_lo[f0]);
-    r.dz2 = (depth_hi[f2] - depth_hi[f0]) + (depth_lo[f2] - depth_lo[f0]);
     r.inv_area = 1.0f / (float)(area2 < 0 ? -area2 : area2);
+    /* The depth plane through vertex 0: edge e's function grows by a[e] per unit of x,
+     * and (e1 dz1 + e2 dz2) inv_area is the depth above z0. */
+    const float dz1 = (depth_hi[f1] - depth_hi[f0]) + (depth_lo[f1] - depth_lo[f0]);
+    const float dz2 = (depth_hi[f2] - depth_hi[f0]) + (depth_lo[f2] - depth_lo[f0]);
+    r.vx0 = (int)x[0];
+    r.vy0 = (int)y[0];
+    r.z0 = depth_hi[f0] + depth_lo[f0];
+    r.dzdx = ((float)r.a[1] * dz1 + (float)r.a[2] * dz2) * r.inv_area;
+    r.dzdy = ((float)r.b[1] * dz1 + (float)r.b[2] * dz2) * r.inv_area;
     const float w0 = inv_w[f0], w1 = inv_w[f1], w2 = inv_w[f2];
-    const float scale = 1.0f / fmax(fmax(w0, w1), w2);
+    const float scale = 1.0f / MAX_OF(MAX_OF(w0, w1), w2);
     r.inv_w[0] = w0 * scale;
     r.inv_w[1] = w1 * scale;
     r.inv_w[2] = w2 * scale;
     r.orig_id = i < n_input ? i : piece_orig[i - n_input];
     r.clip_index = i < n_input ? -1 : i - n_input;
-    r.top_left = top_left;
+    r.frac = frac;
     out[i] = r;
     *tri = r;
     return (short4)(px0 >> tile_shift, py0 >> tile_shift, px1 >> tile_shift, py1 >> tile_shift);

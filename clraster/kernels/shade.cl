@@ -27,7 +27,7 @@
 #define SIDES_STORED (LIT_SIDES_NOW == 3 ? 2 : 1)
 
 
-inline void store_lit(const Lit lit, const float3 base, const int i, __global float *out)
+INLINE void store_lit(const Lit lit, const float3 base, const int i, __global float *out)
 {
 #ifdef TEXTURED
     vstore3(base * lit.diffuse, 2 * i, out);
@@ -38,7 +38,7 @@ inline void store_lit(const Lit lit, const float3 base, const int i, __global fl
 }
 
 /* Colour of a stored lighting record (interpolated or not) under an albedo factor. */
-inline float3 lit_color(__global const float *lit, const int i, const float3 albedo_scale)
+INLINE float3 lit_color(__global const float *lit, const int i, const float3 albedo_scale)
 {
 #ifdef TEXTURED
     return albedo_scale * load3(lit, 2 * i) + load3(lit, 2 * i + 1);
@@ -78,7 +78,7 @@ __kernel void light_points(__global const float *positions, __global const float
 
 #if HAS_SIDES(3)
 /* Whether the triangle faces away from the eye (as seen through point p on it). */
-inline bool back_facing(const float3 p0, const float3 p1, const float3 p2, const float3 p,
+INLINE bool back_facing(const float3 p0, const float3 p1, const float3 p2, const float3 p,
                         const float3 eye)
 {
     return dot(cross(p1 - p0, p2 - p0), eye - p) < 0.0f;
@@ -89,7 +89,7 @@ inline bool back_facing(const float3 p0, const float3 p1, const float3 p2, const
 /* Screen-space derivatives of the perspective-correct weights b of the triangle with
  * clip-space vertices c0, c1, c2 at NDC point ndc (2D homogeneous: the rows r_i of
  * adj(V) give b_i ~ r_i . (x, y, 1)); valid for vertices behind the eye too. */
-inline void weight_derivatives(const float4 c0, const float4 c1, const float4 c2,
+INLINE void weight_derivatives(const float4 c0, const float4 c1, const float4 c2,
                                const float2 ndc, const float2 ndc_per_pixel,
                                const float3 b, float3 *db_dx, float3 *db_dy)
 {
@@ -106,7 +106,7 @@ inline void weight_derivatives(const float4 c0, const float4 c1, const float4 c2
 /* Screen-space derivatives of screen-space (affine) weights: constant over a triangle,
  * from its vertices' NDC positions. False where a vertex is behind the eye (no affine
  * screen weights) or the triangle has no area on screen. */
-inline bool screen_weight_derivatives(const float4 c0, const float4 c1, const float4 c2,
+INLINE bool screen_weight_derivatives(const float4 c0, const float4 c1, const float4 c2,
                                       const float2 ndc_per_pixel, float3 *db_dx,
                                       float3 *db_dy)
 {
@@ -127,7 +127,7 @@ inline bool screen_weight_derivatives(const float4 c0, const float4 c1, const fl
 /* The texture factor of pixel p on triangle t (1 where its material has no texture):
  * texture coordinates interpolated or mapped per pixel, their screen derivatives from
  * the 2D-homogeneous weights, a filtered lookup. */
-inline float3 albedo_scale_at(const int p, const int t, const int3 f, const float3 w,
+INLINE float3 albedo_scale_at(const int p, const int t, const int3 f, const float3 w,
                               const int mat, const int width, const float2 ndc_per_pixel,
                               __global const float4 *texels, __global const int4 *tex_levels,
                               __global const int4 *textures, __global const int4 *mat_texture,
@@ -188,7 +188,7 @@ inline float3 albedo_scale_at(const int p, const int t, const int3 f, const floa
 #ifdef POLYGON_WEIGHTS
 /* The corners (vertices) of the polygon triangle t belongs to and their weights at
  * pixel p; its own three with weights w where a corner lies behind the eye. */
-inline int polygon_corners_at(const int p, const int t, const int3 f, const float3 w,
+INLINE int polygon_corners_at(const int p, const int t, const int3 f, const float3 w,
                               const int width, const float2 ndc_per_pixel,
                               __global const int *face_polygon,
                               __global const int *polygon_offsets,
@@ -355,50 +355,26 @@ __kernel void shade_pixels(__global const int *tri_id, __global const float2 *ba
 #if defined(TEXTURED) && (defined(PIXEL_MAPPING) || !defined(TEX_FILTER))
 #error "the vector shading kernel samples per-vertex coordinates with one filter"
 #endif
-#define CAT_(a, b) a##b
-#define CAT(a, b) CAT_(a, b)
-#define floatV CAT(float, VW)
-#define intV CAT(int, VW)
-#define LOADV CAT(vload, VW)
-#define convert_floatV CAT(convert_float, VW)
-#define convert_intV CAT(convert_int, VW)
-/* LANES(F): F of each lane's component suffix, comma-separated; EACH_LANE: not. */
-#if VW == 16
-#define LANES(F) F(0), F(1), F(2), F(3), F(4), F(5), F(6), F(7), F(8), F(9), F(a), F(b), \
-                 F(c), F(d), F(e), F(f)
-#define EACH_LANE(F) F(0) F(1) F(2) F(3) F(4) F(5) F(6) F(7) F(8) F(9) F(a) F(b) F(c) F(d) \
-                     F(e) F(f)
-#define LANE_IDS ((intV)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
-#elif VW == 8
-#define LANES(F) F(0), F(1), F(2), F(3), F(4), F(5), F(6), F(7)
-#define EACH_LANE(F) F(0) F(1) F(2) F(3) F(4) F(5) F(6) F(7)
-#define LANE_IDS ((intV)(0, 1, 2, 3, 4, 5, 6, 7))
-#elif VW == 4
-#define LANES(F) F(0), F(1), F(2), F(3)
-#define EACH_LANE(F) F(0) F(1) F(2) F(3)
-#define LANE_IDS ((intV)(0, 1, 2, 3))
-#else
-#error "VW must be 4, 8 or 16"
-#endif
+#include "vector.h"
 
 #define GATHER_LANE(k) base[index.s##k]
-inline floatV gather(__global const float *base, const intV index)
+INLINE floatV gather(__global const float *base, const intV index)
 {
     return (floatV)(LANES(GATHER_LANE));
 }
-inline intV gather_int(__global const int *base, const intV index)
+INLINE intV gather_int(__global const int *base, const intV index)
 {
     return (intV)(LANES(GATHER_LANE));
 }
 
 /* Three components of a vertex array (x, y, z at 3 i + 0, 1, 2) for every lane. */
 typedef struct { floatV x, y, z; } vec3V;
-inline vec3V gather3(__global const float *a, const intV i)
+INLINE vec3V gather3(__global const float *a, const intV i)
 {
     vec3V v = {gather(a, 3 * i), gather(a, 3 * i + 1), gather(a, 3 * i + 2)};
     return v;
 }
-inline vec3V interp3v(const vec3V a, const vec3V b, const vec3V c, const floatV w0,
+INLINE vec3V interp3v(const vec3V a, const vec3V b, const vec3V c, const floatV w0,
                       const floatV w1, const floatV w2)
 {
     vec3V v = {w0 * a.x + w1 * b.x + w2 * c.x, w0 * a.y + w1 * b.y + w2 * c.y,
@@ -408,14 +384,14 @@ inline vec3V interp3v(const vec3V a, const vec3V b, const vec3V c, const floatV 
 
 /* spec_pow (lighting.h) on every lane: the transcendental pair only runs when some
  * lane can reach 5e-8. */
-inline floatV spec_pow_v(const floatV x, const floatV y)
+INLINE floatV spec_pow_v(const floatV x, const floatV y)
 {
     const floatV zero = (floatV)(0.0f);
     const intV cut = y * (1.0f - x) > 17.0f;
-    if (all(cut))
+    if (all_lanes(cut))
         return zero;
-    const floatV at_zero = select(zero, (floatV)(1.0f), y == 0.0f);
-    return select(select(at_zero, exp2(y * log2(x)), x > 0.0f), zero, cut);
+    const floatV at_zero = SELECT(zero, (floatV)(1.0f), y == 0.0f);
+    return SELECT(SELECT(at_zero, exp2(y * log2(x)), x > 0.0f), zero, cut);
 }
 
 
@@ -424,57 +400,57 @@ inline floatV spec_pow_v(const floatV x, const floatV y)
     : (floatV)(LANES(MAT_LANE_##FIELD_NAME)))
 
 /* The largest lane. */
-inline int hmax(const intV v)
+INLINE int hmax(const intV v)
 {
 #if VW == 16
-    const int8 a = max(v.lo, v.hi);
+    const int8 a = MAX_OF(v.lo, v.hi);
 #elif VW == 8
     const int8 a = v;
 #endif
 #if VW >= 8
-    const int4 b = max(a.lo, a.hi);
+    const int4 b = MAX_OF(a.lo, a.hi);
 #else
     const int4 b = v;
 #endif
-    const int2 c = max(b.lo, b.hi);
-    return max(c.x, c.y);
+    const int2 c = MAX_OF(b.lo, b.hi);
+    return MAX_OF(c.x, c.y);
 }
 
 #ifdef TEXTURED
 /* texture.h's wrapping and folding on every lane. */
-DEFINE_REDUCE_COORD(reduce_coord_v, floatV)
-DEFINE_WRAP_TEXEL(wrap_texel_v, intV, select)
+DEFINE_REDUCE_COORD(reduce_coord_v, floatV, floor_v)
+DEFINE_WRAP_TEXEL(wrap_texel_v, intV)
 
 /* The RGB of texel `index` (into the atlas) of every lane. */
-inline vec3V texel_v(__global const float *texels, const intV index)
+INLINE vec3V texel_v(__global const float *texels, const intV index)
 {
     vec3V v = {gather(texels, 4 * index), gather(texels, 4 * index + 1),
                gather(texels, 4 * index + 2)};
     return v;
 }
 
-inline vec3V mix3v(const vec3V a, const vec3V b, const floatV t)
+INLINE vec3V mix3v(const vec3V a, const vec3V b, const floatV t)
 {
-    vec3V v = {mix(a.x, b.x, t), mix(a.y, b.y, t), mix(a.z, b.z, t)};
+    vec3V v = {MIX(a.x, b.x, t), MIX(a.y, b.y, t), MIX(a.z, b.z, t)};
     return v;
 }
 
 /* One level (atlas row `row` of every lane) at folded coordinates: texture.h's
  * bilinear_folded, or its nearest texel. */
-inline vec3V level_lookup_v(__global const float *texels, __global const int *levels,
+INLINE vec3V level_lookup_v(__global const float *texels, __global const int *levels,
                             const intV row, const int4 tex, const floatV fs, const floatV ft,
                             const bool bilinear)
 {
     const intV first = gather_int(levels, 4 * row), w = gather_int(levels, 4 * row + 1),
                h = gather_int(levels, 4 * row + 2);
     if (!bilinear) {
-        const intV x = convert_intV(floor(fs * convert_floatV(w)));
-        const intV y = convert_intV(floor(ft * convert_floatV(h)));
+        const intV x = convert_intV(floor_v(fs * convert_floatV(w)));
+        const intV y = convert_intV(floor_v(ft * convert_floatV(h)));
         return texel_v(texels, first + wrap_texel_v(y, h, tex.w) * w
                                + wrap_texel_v(x, w, tex.z));
     }
     const floatV x = fs * convert_floatV(w) - 0.5f, y = ft * convert_floatV(h) - 0.5f;
-    const floatV fx0 = floor(x), fy0 = floor(y);
+    const floatV fx0 = floor_v(x), fy0 = floor_v(y);
     const intV x0 = convert_intV(fx0), y0 = convert_intV(fy0);
     const floatV ax = x - fx0, ay = y - fy0;
     const intV c0 = wrap_texel_v(x0, w, tex.z), c1 = wrap_texel_v(x0 + 1, w, tex.z);
@@ -486,7 +462,7 @@ inline vec3V level_lookup_v(__global const float *texels, __global const int *le
 
 /* texture.h's sample_texture for TEX_FILTER on every lane, all lanes in texture `tex`
  * (an atlas row) with level-of-detail bias `bias`. */
-inline vec3V sample_v(__global const float4 *texels4, __global const int4 *levels4,
+INLINE vec3V sample_v(__global const float4 *texels4, __global const int4 *levels4,
                       const int4 tex, const floatV s, const floatV t, const floatV dsx,
                       const floatV dtx, const floatV dsy, const floatV dty, const float bias,
                       const float max_aniso)
@@ -508,19 +484,19 @@ inline vec3V sample_v(__global const float4 *texels4, __global const int4 *level
     /* texture.h's anisotropic filter on every lane: probes along the footprint's major
      * axis, each trilinear at the level of its width across it; lanes that need fewer
      * probes than the vector's most are masked on the extra ones */
-    const floatV major = fmax(lx, ly), minor = fmin(lx, ly);
-    const intV finite = isfinite(lx) & isfinite(ly);
-    const floatV ratio = select((floatV)(max_aniso), major / minor, minor > 0.0f);
-    const intV probes = select((intV)(1), convert_intV(clamp(ceil(ratio), 1.0f, max_aniso)),
+    const floatV major = MAX_OF(lx, ly), minor = MIN_OF(lx, ly);
+    const intV finite = IS_FINITE(lx) & IS_FINITE(ly);
+    const floatV ratio = SELECT((floatV)(max_aniso), major / minor, minor > 0.0f);
+    const intV probes = SELECT((intV)(1), convert_intV(CLAMP_TO(ceil(ratio), 1.0f, max_aniso)),
                                finite);
     const floatV fprobes = convert_floatV(probes);
-    const floatV raw = log2(select((floatV)(INFINITY), major / fprobes, finite)) + bias;
-    const floatV lod = select(clamp(raw, 0.0f, (float)(tex.y - 1)), top, isnan(raw));
-    const intV l0 = min(convert_intV(lod), tex.y - 1), l1 = min(l0 + 1, tex.y - 1);
+    const floatV raw = log2(SELECT((floatV)(INFINITY), major / fprobes, finite)) + bias;
+    const floatV lod = SELECT(CLAMP_TO(raw, 0.0f, (float)(tex.y - 1)), top, IS_NAN(raw));
+    const intV l0 = MIN_OF(convert_intV(lod), tex.y - 1), l1 = MIN_OF(l0 + 1, tex.y - 1);
     const floatV blend = lod - convert_floatV(l0);
     const intV along_x = lx >= ly;
-    const floatV as = select(select(dsy, dsx, along_x), (floatV)(0.0f), !finite);
-    const floatV at = select(select(dty, dtx, along_x), (floatV)(0.0f), !finite);
+    const floatV as = SELECT(SELECT(dsy, dsx, along_x), (floatV)(0.0f), !finite);
+    const floatV at = SELECT(SELECT(dty, dtx, along_x), (floatV)(0.0f), !finite);
     vec3V sum = {(floatV)(0.0f), (floatV)(0.0f), (floatV)(0.0f)};
     const int most = hmax(probes);
     for (int i = 0; i < most; ++i) {
@@ -530,10 +506,10 @@ inline vec3V sample_v(__global const float4 *texels4, __global const int4 *level
         const floatV pt = reduce_coord_v(t + offset * at, tex.w);
         const vec3V c = mix3v(level_lookup_v(texels, levels, base_row + l0, tex, ps, pt, true),
                               level_lookup_v(texels, levels, base_row + l1, tex, ps, pt, true),
-                              select(blend, (floatV)(0.0f), l1 == l0));
-        sum.x += select((floatV)(0.0f), c.x, on);
-        sum.y += select((floatV)(0.0f), c.y, on);
-        sum.z += select((floatV)(0.0f), c.z, on);
+                              SELECT(blend, (floatV)(0.0f), l1 == l0));
+        sum.x += SELECT((floatV)(0.0f), c.x, on);
+        sum.y += SELECT((floatV)(0.0f), c.y, on);
+        sum.z += SELECT((floatV)(0.0f), c.z, on);
     }
     sum.x /= fprobes;
     sum.y /= fprobes;
@@ -542,10 +518,10 @@ inline vec3V sample_v(__global const float4 *texels4, __global const int4 *level
 #else
     const floatV rho = sqrt(0.5f * (lx * lx + ly * ly));
     const floatV raw = log2(rho) + bias;
-    const floatV lod = select(clamp(raw, 0.0f, (float)(tex.y - 1)), top, isnan(raw));
+    const floatV lod = SELECT(CLAMP_TO(raw, 0.0f, (float)(tex.y - 1)), top, IS_NAN(raw));
 #endif
 #if TEX_FILTER == FILTER_TRILINEAR
-    const intV l0 = min(convert_intV(lod), tex.y - 1), l1 = min(l0 + 1, tex.y - 1);
+    const intV l0 = MIN_OF(convert_intV(lod), tex.y - 1), l1 = MIN_OF(l0 + 1, tex.y - 1);
     const floatV blend = lod - convert_floatV(l0);
     return mix3v(level_lookup_v(texels, levels, base_row + l0, tex, fs, ft, true),
                  level_lookup_v(texels, levels, base_row + l1, tex, fs, ft, true), blend);
@@ -560,14 +536,14 @@ inline vec3V sample_v(__global const float4 *texels4, __global const int4 *level
 /* A lighting record's colour on every lane (lit_color): with a texture,
  * albedo * diffuse + specular, else the stored colour. */
 #ifdef TEXTURED
-inline vec3V lit_record_v(__global const float *lit, const intV i, const vec3V albedo)
+INLINE vec3V lit_record_v(__global const float *lit, const intV i, const vec3V albedo)
 {
     const vec3V d = gather3(lit, 2 * i), s = gather3(lit, 2 * i + 1);
     vec3V c = {albedo.x * d.x + s.x, albedo.y * d.y + s.y, albedo.z * d.z + s.z};
     return c;
 }
 #else
-inline vec3V lit_record_v(__global const float *lit, const intV i, const vec3V albedo)
+INLINE vec3V lit_record_v(__global const float *lit, const intV i, const vec3V albedo)
 {
     return gather3(lit, i);
 }
@@ -577,7 +553,7 @@ inline vec3V lit_record_v(__global const float *lit, const intV i, const vec3V a
 /* albedo_scale_at for every lane of a one-material vector: texture coordinates and
  * their screen derivatives (the 2D-homogeneous weights of shade.cl's
  * weight_derivatives), then the filter. */
-inline vec3V texture_lanes(const int p0, const int width, const float2 ndc_per_pixel,
+INLINE vec3V texture_lanes(const int p0, const int width, const float2 ndc_per_pixel,
                            const floatV w0, const floatV w1, const floatV w2, const intV f0,
                            const intV f1, const intV f2, __global const float4 *texels,
                            __global const int4 *tex_levels, const int4 tex, const float bias,
@@ -586,10 +562,10 @@ inline vec3V texture_lanes(const int p0, const int width, const float2 ndc_per_p
 {
     /* each lane's pixel column and row */
     intV col = p0 % width + LANE_IDS, row = (intV)(p0 / width);
-    while (any(col >= width)) {
+    while (any_lane(col >= width)) {
         const intV wrap = col >= width;
-        col = select(col, col - width, wrap);
-        row = select(row, row + 1, wrap);
+        col = SELECT(col, col - width, wrap);
+        row = SELECT(row, row + 1, wrap);
     }
     const floatV nx = (convert_floatV(col) + 0.5f) * ndc_per_pixel.x - 1.0f;
     const floatV ny = 1.0f + (convert_floatV(row) + 0.5f) * ndc_per_pixel.y;
@@ -603,7 +579,7 @@ inline vec3V texture_lanes(const int p0, const int width, const float2 ndc_per_p
     const floatV r2x = ay * bw - aw * by, r2y = aw * bx - ax * bw, r2z = ax * by - ay * bx;
     const floatV sum = (r0x * nx + r0y * ny + r0z) + (r1x * nx + r1y * ny + r1z)
                      + (r2x * nx + r2y * ny + r2z);
-    const floatV inv = select((floatV)(0.0f), 1.0f / sum, sum != 0.0f);
+    const floatV inv = SELECT((floatV)(0.0f), 1.0f / sum, sum != 0.0f);
     const floatV sx = r0x + r1x + r2x, sy = r0y + r1y + r2y;
     const floatV kx = inv * ndc_per_pixel.x, ky = inv * ndc_per_pixel.y;
     floatV d0x = (r0x - w0 * sx) * kx, d1x = (r1x - w1 * sx) * kx, d2x = (r2x - w2 * sx) * kx;
@@ -617,12 +593,12 @@ inline vec3V texture_lanes(const int p0, const int width, const float2 ndc_per_p
         const intV ok = (aw > 0.0f) & (bw > 0.0f) & (cw > 0.0f) & (det != 0.0f);
         const floatV sxk = ndc_per_pixel.x / det, syk = ndc_per_pixel.y / det;
         const floatV b1x = e2y * sxk, b2x = -e1y * sxk, b1y = -e2x * syk, b2y = e1x * syk;
-        d0x = select(d0x, -(b1x + b2x), ok);
-        d1x = select(d1x, b1x, ok);
-        d2x = select(d2x, b2x, ok);
-        d0y = select(d0y, -(b1y + b2y), ok);
-        d1y = select(d1y, b1y, ok);
-        d2y = select(d2y, b2y, ok);
+        d0x = SELECT(d0x, -(b1x + b2x), ok);
+        d1x = SELECT(d1x, b1x, ok);
+        d2x = SELECT(d2x, b2x, ok);
+        d0y = SELECT(d0y, -(b1y + b2y), ok);
+        d1y = SELECT(d1y, b1y, ok);
+        d2y = SELECT(d2y, b2y, ok);
     }
 #endif
     __global const float *uv = (__global const float *)uvs;
@@ -682,17 +658,17 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
         return;
     const intV pix = p0 + LANE_IDS;
     const intV inside = pix < n_pixels;
-    const intV safe_pix = min(pix, n_pixels - 1);
+    const intV safe_pix = MIN_OF(pix, n_pixels - 1);
     const intV t_raw = p0 + VW <= n_pixels ? LOADV(0, tri_id + p0)
-                                           : select((intV)(-1), gather_int(tri_id, safe_pix), inside);
+                                           : SELECT((intV)(-1), gather_int(tri_id, safe_pix), inside);
     const intV covered = t_raw >= 0;
     floatV r = (floatV)(0.0f), g = r, b = r;
-    if (any(covered)) {
+    if (any_lane(covered)) {
         /* Empty lanes take a covered lane's triangle (then are masked): every lane reads
          * valid data, and a one-material vector stays one material. */
-        const intV t = select((intV)(hmax(t_raw)), t_raw, covered);
+        const intV t = SELECT((intV)(hmax(t_raw)), t_raw, covered);
         const intV mat = gather_int(face_material, t);
-        const bool same_material = all(mat == mat.s0);
+        const bool same_material = all_lanes(mat == mat.s0);
 #if SHADING != SHADE_FLAT || defined(TEXTURED)
         __global const float *bary_f = (__global const float *)bary;
         const floatV w1 = gather(bary_f, 2 * safe_pix), w2 = gather(bary_f, 2 * safe_pix + 1);
@@ -713,7 +689,7 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
             int ts[VW];
             CAT(vstore, VW)(t, 0, ts);
             for (int k = 0; k < VW; ++k) {
-                const int q = min(p0 + k, n_pixels - 1);
+                const int q = MIN_OF(p0 + k, n_pixels - 1);
                 const int tk = ts[k];
                 const int3 f = vload3(tk, faces);
                 const float2 bk = bary[q];
@@ -752,7 +728,7 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
 #endif
 #if SHADING == SHADE_GOURAUD
         /* records: per vertex the front one, then (both sides lit) the back one */
-        const intV side = LIT_SIDES == 3 ? select((intV)(0), (intV)(1), back) : (intV)(0);
+        const intV side = LIT_SIDES == 3 ? SELECT((intV)(0), (intV)(1), back) : (intV)(0);
         const vec3V c0 = lit_record_v(lit, SIDES_STORED * f0 + side, albedo),
                     c1 = lit_record_v(lit, SIDES_STORED * f1 + side, albedo),
                     c2 = lit_record_v(lit, SIDES_STORED * f2 + side, albedo);
@@ -767,10 +743,10 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
         /* Opposite vertex normals can cancel; the face normal is the fallback. */
         const floatV ig = rsqrt(gx * gx + gy * gy + gz * gz);
         const intV cancelled = len <= 1e-12f;
-        const floatV sign = select((floatV)(1.0f), (floatV)(-1.0f), back);
-        n.x = sign * select(n.x / len, gx * ig, cancelled);
-        n.y = sign * select(n.y / len, gy * ig, cancelled);
-        n.z = sign * select(n.z / len, gz * ig, cancelled);
+        const floatV sign = SELECT((floatV)(1.0f), (floatV)(-1.0f), back);
+        n.x = sign * SELECT(n.x / len, gx * ig, cancelled);
+        n.y = sign * SELECT(n.y / len, gy * ig, cancelled);
+        n.z = sign * SELECT(n.z / len, gz * ig, cancelled);
         const floatV kd = MATERIAL_V(MAT_DIFFUSE);
         floatV dr = MATERIAL_V(MAT_AMBIENT), dg = dr, db = dr;
         floatV sr = (floatV)(0.0f), sg = sr, sb = sr;
@@ -795,7 +771,7 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
                 lz *= il;
             }
             const floatV ndl = n.x * lx + n.y * ly + n.z * lz;
-            const floatV on = select((floatV)(0.0f), (floatV)(1.0f), ndl > 0.0f);
+            const floatV on = SELECT((floatV)(0.0f), (floatV)(1.0f), ndl > 0.0f);
             const float3 radiance = lights[2 * i + 1].xyz;
             const floatV d = on * kd * ndl;
             dr += radiance.x * d;
@@ -810,7 +786,7 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
             const floatV x = (n.x * hx + n.y * hy + n.z * hz) * rsqrt(hx * hx + hy * hy + hz * hz);
 #endif
 #if SPECULAR != SPEC_NONE
-            const floatV s = on * ks * spec_pow_v(fmax(x, 0.0f), kn);
+            const floatV s = on * ks * spec_pow_v(MAX_OF(x, 0.0f), kn);
             sr += radiance.x * s;
             sg += radiance.y * s;
             sb += radiance.z * s;

@@ -11,6 +11,7 @@
 #define CLRASTER_TEXTURE_H
 
 #include "modes.h"  /* FILTER_*, WRAP_* */
+#include "inline_ops.h"
 
 #ifdef TEX_FILTER
 #define FILTER_USED(f) (TEX_FILTER == (f))
@@ -19,45 +20,43 @@
 #endif
 
 /* Fold a coordinate (in [0, 1] units) into a range where texel indices cannot
- * overflow, without changing what it samples. A macro defines it for a float type T,
- * so the vector shading kernel's lanes fold exactly as one pixel does. */
-#define DEFINE_REDUCE_COORD(NAME, T) \
-    inline T NAME(const T s, const int mode) \
+ * overflow, without changing what it samples. A macro defines it for a float type T
+ * and its FLOOR, so the vector shading kernel's lanes fold exactly as one pixel does. */
+#define DEFINE_REDUCE_COORD(NAME, T, FLOOR) \
+    INLINE T NAME(const T s, const int mode) \
     { \
         if (mode == WRAP_REPEAT) \
-            return s - floor(s); \
+            return s - FLOOR(s); \
         if (mode == WRAP_MIRROR) \
-            return s - 2.0f * floor(0.5f * s); \
-        return clamp(s, -1.0f, 2.0f); \
+            return s - 2.0f * FLOOR(0.5f * s); \
+        return CLAMP_TO(s, -1.0f, 2.0f); \
     }
 
 /* A texel index of a coordinate folded by reduce_coord (so i lies in [-n, 2n] for
- * repeat and in [-1, 2n] for mirror) brought into [0, n): no integer division.
- * SEL(a, b, c) picks b where c holds: the ternary for an int (measured faster than
- * select() in the scalar sampler), select() for int vectors. */
-#define DEFINE_WRAP_TEXEL(NAME, T_I, SEL) \
-    inline T_I NAME(const T_I i, const T_I n, const int mode) \
+ * repeat and in [-1, 2n] for mirror) brought into [0, n): no integer division. For
+ * an int or an int vector T_I. */
+#define DEFINE_WRAP_TEXEL(NAME, T_I) \
+    INLINE T_I NAME(const T_I i, const T_I n, const int mode) \
     { \
         if (mode == WRAP_CLAMP) \
-            return clamp(i, (T_I)(0), n - 1); \
+            return CLAMP_TO(i, (T_I)(0), n - 1); \
         if (mode == WRAP_REPEAT) \
-            return SEL(SEL(i, i - n, i >= n), i + n, i < 0); \
-        const T_I p = SEL(SEL(i, i - 2 * n, i >= 2 * n), i + 2 * n, i < 0); \
-        return SEL(2 * n - 1 - p, p, p < n); \
+            return SELECT(SELECT(i, i - n, i >= n), i + n, i < 0); \
+        const T_I p = SELECT(SELECT(i, i - 2 * n, i >= 2 * n), i + 2 * n, i < 0); \
+        return SELECT(2 * n - 1 - p, p, p < n); \
     }
-#define TERNARY(a, b, c) ((c) ? (b) : (a))
 
-DEFINE_REDUCE_COORD(reduce_coord, float)
-DEFINE_WRAP_TEXEL(wrap_texel, int, TERNARY)
+DEFINE_REDUCE_COORD(reduce_coord, float, floor)
+DEFINE_WRAP_TEXEL(wrap_texel, int)
 
-inline float4 fetch_texel(__global const float4 *texels, const int4 level, const int4 tex,
+INLINE float4 fetch_texel(__global const float4 *texels, const int4 level, const int4 tex,
                           const int x, const int y)
 {
     return texels[level.x + wrap_texel(y, level.z, tex.w) * level.y
                   + wrap_texel(x, level.y, tex.z)];
 }
 
-inline float4 sample_nearest(__global const float4 *texels, const int4 level, const int4 tex,
+INLINE float4 sample_nearest(__global const float4 *texels, const int4 level, const int4 tex,
                              const float2 st)
 {
     const float x = reduce_coord(st.x, tex.z) * level.y;
@@ -65,14 +64,14 @@ inline float4 sample_nearest(__global const float4 *texels, const int4 level, co
     return fetch_texel(texels, level, tex, (int)floor(x), (int)floor(y));
 }
 
-inline float2 reduce_st(const float2 st, const int4 tex)
+INLINE float2 reduce_st(const float2 st, const int4 tex)
 {
     return (float2)(reduce_coord(st.x, tex.z), reduce_coord(st.y, tex.w));
 }
 
 /* Bilinear in one level at coordinates already folded by reduce_st. Each of the two
  * columns and two rows is wrapped once, not once per tap. */
-inline float4 bilinear_folded(__global const float4 *texels, const int4 level, const int4 tex,
+INLINE float4 bilinear_folded(__global const float4 *texels, const int4 level, const int4 tex,
                               const float2 folded)
 {
     const float x = folded.x * (float)level.y - 0.5f;
@@ -86,7 +85,7 @@ inline float4 bilinear_folded(__global const float4 *texels, const int4 level, c
     return mix(mix(r0[c0], r0[c1], ax), mix(r1[c0], r1[c1], ax), ay);
 }
 
-inline float4 sample_bilinear(__global const float4 *texels, const int4 level, const int4 tex,
+INLINE float4 sample_bilinear(__global const float4 *texels, const int4 level, const int4 tex,
                               const float2 st)
 {
     return bilinear_folded(texels, level, tex, reduce_st(st, tex));
@@ -94,7 +93,7 @@ inline float4 sample_bilinear(__global const float4 *texels, const int4 level, c
 
 /* Level of detail in [0, n_levels - 1] from a footprint `rho` in level-0 texels.
  * Zero, huge and non-finite footprints give a defined level. */
-inline float clamp_lod(const float rho, const float bias, const int n_levels)
+INLINE float clamp_lod(const float rho, const float bias, const int n_levels)
 {
     const float lod = log2(rho) + bias;
     if (isnan(lod))
@@ -105,7 +104,7 @@ inline float clamp_lod(const float rho, const float bias, const int n_levels)
 /* Trilinear between the two levels around `lod` (in [0, levels - 1]); `probes`
  * lookups at st + ((i + 0.5) / probes - 1/2) axis, averaged (1 probe: plain
  * trilinear). The levels are found once for all probes. */
-inline float4 sample_trilinear_probes(__global const float4 *texels,
+INLINE float4 sample_trilinear_probes(__global const float4 *texels,
                                       __global const int4 *levels, const int4 tex,
                                       const float2 st, const float lod, const float2 axis,
                                       const int probes)
@@ -126,7 +125,7 @@ inline float4 sample_trilinear_probes(__global const float4 *texels,
     return sum / (float)probes;
 }
 
-inline float4 sample_texture(__global const float4 *texels, __global const int4 *levels,
+INLINE float4 sample_texture(__global const float4 *texels, __global const int4 *levels,
                              const int4 tex, const float2 st, const float2 dst_dx,
                              const float2 dst_dy, const int filter, const float max_aniso,
                              const float lod_bias)

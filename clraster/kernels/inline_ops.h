@@ -1,0 +1,23 @@
+/* Inlining forced, and min, max, clamp and select as plain operators, for hot loops. PoCL 3.0 (LLVM 14)
+ * keeps its builtin library's functions out of line when the host CPU's target
+ * features differ from the library build's (a skylake-avx512 library on an Ice Lake
+ * host: every min, any or select was a call, vector registers spilled around it);
+ * operators compile to the instructions themselves on every OpenCL. */
+#ifndef CLRASTER_INLINE_OPS_H
+#define CLRASTER_INLINE_OPS_H
+
+/* Functions the compiler must inline (PoCL left small helpers as calls, too). */
+#define INLINE inline __attribute__((always_inline))
+
+#define MIN_OF(a, b) ((a) < (b) ? (a) : (b))
+#define MAX_OF(a, b) ((a) > (b) ? (a) : (b))
+#define CLAMP_TO(x, lo, hi) MIN_OF(MAX_OF(x, lo), hi)
+/* select(a, b, mask): b where the mask holds (for vectors: the lane's sign bit). */
+#define SELECT(a, b, mask) ((mask) ? (b) : (a))
+/* mix as the OpenCL specification defines it. */
+#define MIX(a, b, t) ((a) + ((b) - (a)) * (t))
+/* isnan and isfinite as masks (-1 true in vector lanes). */
+#define IS_NAN(x) ((x) != (x))
+#define IS_FINITE(x) ((x) - (x) == 0.0f)
+
+#endif
