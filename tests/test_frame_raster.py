@@ -339,3 +339,60 @@ def test_ties_keep_the_earlier_triangle_whatever_the_list_order(ctx):
         frags = cr.rasterize(ctx, pos, tris, (32, 32))
         covered = frags.tri_id >= 0
         assert covered.sum() > 500 and (frags.tri_id[covered] < 2).all()
+
+
+def _projected_scene(offset: float):
+    """A bunny-sized random cloud of triangles in front of the camera, shifted by
+    `offset` along the view axis (a large shift puts vertices behind the near plane)."""
+    rng = np.random.default_rng(23)
+    verts = rng.uniform(-1, 1, (3000, 3)) * [1.5, 1.0, 1.0] + [0, 0, offset]
+    faces = rng.integers(0, len(verts), (2000, 3))
+    mesh = cr.Mesh(cr.MeshData(verts, faces))
+    return cr.Scene((mesh,), camera=cr.Camera(eye=(0, 0, 4), target=(0, 0, 0), near=0.1))
+
+
+def test_device_projection_is_the_host_path_bit_for_bit(ctx):
+    """kernels/vertex.cl's transform and snap give the numpy stages' arrays exactly, so a
+    frame is the same whichever ran them."""
+    from clraster.frame.assemble import scene_buffers
+    from clraster.frame.clip import screen_geometry
+    from clraster.frame.variant import variant_for
+    from clraster.frame.vertex import project_on_device, run_vertex
+
+    if "cl_khr_fp64" not in ctx.device.extensions:
+        pytest.skip("the device has no float64: frames take the host path")
+    scene = _projected_scene(0.0)
+    key = variant_for(scene, shading="phong", interpolation="perspective",
+                      specular_model="phong", cull="none", tile_size=16, spp=1)
+    buffers, _ = scene_buffers(ctx, scene, key)
+    h, w = 90, 160
+    projected = project_on_device(ctx, buffers, scene.camera.view_proj((h, w)), h, w)
+    assert projected is not None
+    host_clip = run_vertex(scene, buffers.arrays, (h, w)).clip
+    host = screen_geometry(host_clip, buffers.arrays.flat.faces, h, w)
+    assert host.skip is None  # every vertex inside: the host path snapped them too
+    for name, dtype in (("x", np.int32), ("y", np.int32), ("depth_hi", np.float32),
+                        ("depth_lo", np.float32), ("inv_w", np.float32)):
+        device = ctx.read(getattr(projected.screen, name), (len(host_clip),), dtype)
+        assert np.array_equal(device, getattr(host, name)), name
+    clip = ctx.read(projected.clip, (len(host_clip), 4), np.float32)
+    assert np.array_equal(clip, host_clip.astype(np.float32))
+
+
+def test_device_projection_leaves_clipping_to_the_host(ctx):
+    """A vertex behind the near plane: the device path declines and the frame, clipped
+    on the host, draws as the reference."""
+    from clraster.frame.assemble import scene_buffers
+    from clraster.frame.variant import variant_for
+    from clraster.frame.vertex import project_on_device
+
+    scene = _projected_scene(3.5)  # vertices up to z = 4.5, behind the eye at z = 4
+    key = variant_for(scene, shading="phong", interpolation="perspective",
+                      specular_model="phong", cull="none", tile_size=16, spp=1)
+    buffers, _ = scene_buffers(ctx, scene, key)
+    assert project_on_device(ctx, buffers, scene.camera.view_proj((60, 80)), 60, 80) is None
+    frame = cr.render(ctx, scene, resolution=(60, 80))
+    ref = reference.render(scene, resolution=(60, 80), spp=1)
+    assert (frame.tri_id >= 0).mean() > 0.3
+    # Ids may differ only where two triangles' depths are within float32 rounding.
+    assert (frame.tri_id != ref.tri_id).mean() < 0.002

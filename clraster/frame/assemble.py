@@ -193,6 +193,7 @@ DEVICE_ARRAYS: dict[str, Callable[[FrameArrays], np.ndarray]] = {
     "face_mesh": lambda a: a.flat.face_mesh,
     "vertex_mesh": lambda a: a.flat.vertex_mesh,
     "positions_f32": lambda a: _f32(a.flat.positions),
+    "positions_f64": lambda a: a.flat.positions.astype(np.float64, copy=False),
     "normals_f32": lambda a: _f32(a.flat.normals),
     "face_centroids": lambda a: _f32(a.flat.face_centroids),
     "face_normals": lambda a: _f32(a.flat.face_normals),

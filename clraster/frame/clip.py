@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
+import pyopencl as cl
 
 from ..modes import SUBPIXEL
 
@@ -193,6 +194,8 @@ class ScreenGeometry:
     depth_hi, depth_lo: (V,) float32 NDC z mapped to [0, 1], as a float64 split in two
         float32 (depth = hi + lo), so depth differences keep float64 accuracy.
     inv_w: (V,) float32 1 / w.
+    (These five are device buffers of the same layout where the device projected
+    the vertices: vertex.project_on_device.)
     faces: (T, 3) int32: the M input faces, then one per clipped piece.
     skip: (M,) uint8 where setup must drop an input face (wholly outside a plane, or
         replaced by its pieces), or None when it drops none.
@@ -200,11 +203,11 @@ class ScreenGeometry:
         row k the weights of piece vertex k with respect to that input face.
     """
 
-    x: np.ndarray
-    y: np.ndarray
-    depth_hi: np.ndarray
-    depth_lo: np.ndarray
-    inv_w: np.ndarray
+    x: np.ndarray | cl.Buffer
+    y: np.ndarray | cl.Buffer
+    depth_hi: np.ndarray | cl.Buffer
+    depth_lo: np.ndarray | cl.Buffer
+    inv_w: np.ndarray | cl.Buffer
     faces: np.ndarray
     skip: np.ndarray | None
     piece_orig: np.ndarray

@@ -16,7 +16,7 @@ from .. import validate
 from ..context import Context, KernelArgs, kernel_args
 from ..modes import CULL_MODES
 from .bin import TileBins, bin_on_device, bin_triangles
-from .clip import screen_geometry
+from .clip import ScreenGeometry, screen_geometry
 from .clock import StageClock
 from .setup import SetupTriangles, run_setup
 from .variant import RasterKey
@@ -157,13 +157,15 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
                         features: np.ndarray | None = None, serial_tiles: bool | None = None,
                         faces_buffer: cl.Buffer | None = None,
                         host_binning: bool = False,
-                        surface: RasterSurface | None = None) -> DeviceFragments:
+                        surface: RasterSurface | None = None,
+                        screen: ScreenGeometry | None = None) -> DeviceFragments:
     """Clip, setup, bin and raster (arguments already checked), each timed on `clock`.
     `host_binning`: bin in numpy (bin.bin_triangles, the reference) instead of on the
     device; the visibility buffer is the same. `surface`: per-face culling and
-    cut-outs (RasterSurface)."""
+    cut-outs (RasterSurface). `screen`: the clip stage's result already made on the
+    device (vertex.project_on_device; then `clip` is unused)."""
     surface = surface or RasterSurface()
-    geo = screen_geometry(clip, faces, height, width)
+    geo = screen if screen is not None else screen_geometry(clip, faces, height, width)
     clock.lap("clip")
     setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull)
     clock.lap("setup")

@@ -36,7 +36,7 @@ from .raster import RASTER_BYTES_PER_PIXEL, RasterSurface, rasterize_to_device
 from .resolve import CHANNELS, channel_bytes, channel_shape, run_resolve
 from .shade import run_shade
 from .variant import VariantKey, variant_for
-from .vertex import run_vertex
+from .vertex import project_on_device, run_vertex
 
 # Device bytes per sample beyond the visibility buffer: the shaded colour.
 COLOR_BYTES_PER_PIXEL = 16
@@ -238,15 +238,18 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     builds_before = len(ctx.builds)
     clock = StageClock()
     buffers, cached = scene_buffers(ctx, scene, key)
-    vertex = run_vertex(scene, buffers.arrays, (height, width),
-                        view_depth="view_depth" in key.outputs)
-    clock.lap("vertex")
     factor = math.isqrt(key.spp)
+    projected = project_on_device(ctx, buffers, scene.camera.view_proj((height, width)),
+                                  height * factor, width * factor)
+    vertex = run_vertex(scene, buffers.arrays, (height, width),
+                        view_depth="view_depth" in key.outputs,
+                        device_clip=projected.clip if projected else None)
+    clock.lap("vertex")
     frags = rasterize_to_device(
         ctx, vertex.clip, buffers.arrays.flat.faces, height * factor, width * factor, key.raster,
         clock, features=key.runtime_features(),
         faces_buffer=buffers.named("faces"),
-        surface=_raster_surface(buffers, key))
+        surface=_raster_surface(buffers, key), screen=projected.screen if projected else None)
     color = None
     lent: tuple[str, ...] = ()
     if key.shaded:

@@ -83,11 +83,13 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     if n_faces:
         faces = faces_buffer if faces_buffer is not None and not geo.piece_orig.size \
             else ctx.upload(geo.faces)
+        # geo outlives the wait for the counts below: the device may read it in place
+        vertices = {name: array if isinstance(array, cl.Buffer) else ctx.lend(array)
+                    for name, array in (("vx", geo.x), ("vy", geo.y),
+                                        ("depth_hi", geo.depth_hi),
+                                        ("depth_lo", geo.depth_lo), ("inv_w", geo.inv_w))}
         args = SetupArgs(
-            # geo outlives the wait for the counts below: the device may read it in place
-            faces=faces, vx=ctx.lend(geo.x), vy=ctx.lend(geo.y),
-            depth_hi=ctx.lend(geo.depth_hi), depth_lo=ctx.lend(geo.depth_lo),
-            inv_w=ctx.lend(geo.inv_w),
+            faces=faces, **vertices,
             skip=None if geo.skip is None else ctx.upload(geo.skip),
             has_skip=np.int32(geo.skip is not None), piece_orig=ctx.upload(geo.piece_orig),
             n_input=np.int32(geo.n_input_faces), count=np.int32(n_faces),

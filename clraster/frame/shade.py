@@ -148,7 +148,7 @@ def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
         mat_texture=named("material_texture"), mat_sampling=named("material_sampling"),
         uvs=named("uv"), obj_positions=named("obj_positions") if pixel_mapped else None,
         obj_normals=named("obj_normals") if pixel_mapped else None,
-        clip=ctx.upload(vertex.clip.astype(np.float32)), mappings=ctx.upload(vertex.mappings),
+        clip=vertex.clip_buffer(ctx), mappings=ctx.upload(vertex.mappings),
         mapping_kinds=named("mapping_kinds"))
 
 
@@ -180,7 +180,7 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         args.update(face_polygon=named("face_polygon"),
                     polygon_offsets=named("polygon_offsets"),
                     polygon_corners=named("polygon_corners"),
-                    clip=ctx.upload(vertex.clip.astype(f32)))
+                    clip=vertex.clip_buffer(ctx))
     if key.vector_width > 1:
         # Work-groups of SHADE_GROUP_PIXELS pixels: left to itself PoCL makes groups so
         # small that their scheduling costs as much as the shading of a small frame

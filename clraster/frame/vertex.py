@@ -1,7 +1,11 @@
 """Vertex stage: world to clip space, and the per-frame data that follows the camera.
 
 Everything that changes when only the camera or the lights change is made here, so
-the assembled scene stays on the device between frames.
+the assembled scene stays on the device between frames. On a device with float64,
+`project_on_device` runs this stage's transform and the clip stage's common case
+(every vertex inside the clip planes: snap to fixed point) in one kernel
+(kernels/vertex.cl), bit for bit as the numpy path here and in clip.py, which stays
+for the frames that need clipping and as the reference.
 """
 
 from __future__ import annotations
@@ -9,15 +13,27 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pyopencl as cl
 
-from ..modes import EYE_ROW, MAPPING_ROWS
+from ..context import Context, KernelArgs, kernel_args
+from ..modes import EYE_ROW, MAPPING_ROWS, SUBPIXEL
 from ..scene.model import Scene, look_at
-from .assemble import FrameArrays
+from .assemble import FrameArrays, SceneBuffers
+from .clip import GUARD_BAND_PX, ScreenGeometry
 
 
 def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
-    """World points (N, 3) to clip space (N, 4), float64."""
-    return vertices @ view_proj[:, :3].T + view_proj[:, 3]
+    """World points (N, 3) to clip space (N, 4), float64, each row of `view_proj`
+    summed left to right (as kernels/vertex.cl does, so both agree bit for bit)."""
+    v = np.asarray(vertices, np.float64)
+    out = np.empty((len(v), 4))
+    for r, row in enumerate(view_proj):
+        column = v[:, 0] * row[0]
+        column += v[:, 1] * row[1]
+        column += v[:, 2] * row[2]
+        column += row[3]
+        out[:, r] = column
+    return out
 
 
 def light_rows(scene: Scene) -> np.ndarray:
@@ -46,18 +62,30 @@ class VertexOutput:
     view_depth: (N,) float32 distance of each vertex in front of the camera, along the
         view axis (the "view_depth" output), or None when not asked."""
 
-    clip: np.ndarray
+    clip: np.ndarray | None
     eye: np.ndarray
     lights: np.ndarray
     mappings: np.ndarray | None
     view_depth: np.ndarray | None = None
+    # When the device projected the vertices (project_on_device): the clip-space
+    # positions there, and clip is None.
+    device_clip: cl.Buffer | None = None
+
+    def clip_buffer(self, ctx: Context) -> cl.Buffer:
+        """The clip-space positions as float4 on the device."""
+        if self.device_clip is not None:
+            return self.device_clip
+        return ctx.upload(self.clip.astype(np.float32))
 
 
 def run_vertex(scene: Scene, arrays: FrameArrays, resolution: tuple[int, int], *,
-               view_depth: bool = False) -> VertexOutput:
+               view_depth: bool = False, device_clip: cl.Buffer | None = None
+               ) -> VertexOutput:
+    """The stage's outputs; `device_clip`: project_on_device made the clip-space
+    positions (then none are made here)."""
     camera = scene.camera
     positions = arrays.flat.positions
-    clip = to_clip(positions, camera.view_proj(resolution))
+    clip = to_clip(positions, camera.view_proj(resolution)) if device_clip is None else None
     depth = None
     if view_depth:  # the view looks down -z
         view_z = look_at(camera.eye, camera.target, camera.up)[2]
@@ -68,4 +96,60 @@ def run_vertex(scene: Scene, arrays: FrameArrays, resolution: tuple[int, int], *
         for i, mesh in enumerate(scene.meshes):
             mappings[MAPPING_ROWS * i + EYE_ROW, :3] = mesh.to_object(scene.camera.eye)
     return VertexOutput(clip=clip, eye=np.array([*scene.camera.eye, 0.0], np.float32),
-                        lights=light_rows(scene), mappings=mappings, view_depth=depth)
+                        lights=light_rows(scene), mappings=mappings, view_depth=depth,
+                        device_clip=device_clip)
+
+
+@kernel_args("vertex.cl", "project_vertices")
+class ProjectArgs(KernelArgs):
+    positions: cl.Buffer      # (N, 3) float64 world positions
+    m: np.ndarray             # (16,) float64 view-projection matrix, row-major
+    count: np.int32
+    guard_x: np.float64       # clip_planes' guard band: |x| <= guard_x w
+    guard_y: np.float64
+    scale_x: np.float64       # NDC to fixed point: half the raster's width in units
+    scale_y: np.float64
+    clip: cl.Buffer           # (N,) float4 out
+    vx: cl.Buffer             # (N,) int32 out: ScreenGeometry's arrays
+    vy: cl.Buffer
+    depth_hi: cl.Buffer
+    depth_lo: cl.Buffer
+    inv_w: cl.Buffer
+    outside: cl.Buffer        # int32 count of vertices outside a clip plane, zeroed
+
+
+@dataclass(frozen=True)
+class DeviceProjection:
+    """project_on_device's results: the clip-space positions (N,) float4 and the
+    screen geometry (its vertex arrays device buffers) of the input faces."""
+
+    clip: cl.Buffer
+    screen: ScreenGeometry
+
+
+def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray,
+                      height: int, width: int) -> DeviceProjection | None:
+    """The vertices to clip space and, when every one lies inside the clip planes, to
+    the fixed-point screen of a height x width raster, on the device. None where some
+    vertex lies outside (the host then clips: clip.screen_geometry) or the device has
+    no float64 (bit-identical results need it)."""
+    faces = buffers.arrays.flat.faces
+    n = len(buffers.arrays.flat.positions)
+    if not n or "cl_khr_fp64" not in ctx.device.extensions:
+        return None
+    outside = ctx.upload(np.zeros(1, np.int32), writable=True)
+    out = {name: ctx.buffer(nbytes * n) for name, nbytes in (
+        ("clip", 16), ("vx", 4), ("vy", 4), ("depth_hi", 4), ("depth_lo", 4), ("inv_w", 4))}
+    ctx.launch(ProjectArgs(
+        positions=buffers.named("positions_f64"),
+        m=np.ascontiguousarray(view_proj, np.float64).reshape(16), count=np.int32(n),
+        guard_x=np.float64(GUARD_BAND_PX * 2.0 / width),
+        guard_y=np.float64(GUARD_BAND_PX * 2.0 / height),
+        scale_x=np.float64(0.5 * width * SUBPIXEL), scale_y=np.float64(0.5 * height * SUBPIXEL),
+        outside=outside, **out), (), (n,))
+    if ctx.read(outside, (1,), np.int32)[0]:
+        return None
+    no_pieces = (np.zeros(0, np.int32), np.zeros((0, 3, 3), np.float32))
+    return DeviceProjection(clip=out["clip"], screen=ScreenGeometry(
+        out["vx"], out["vy"], out["depth_hi"], out["depth_lo"], out["inv_w"], faces, None,
+        *no_pieces))
