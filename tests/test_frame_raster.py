@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from helpers import away_from_edges, clip_from_ndc, pixels_to_ndc
@@ -366,7 +368,8 @@ def test_device_projection_is_the_host_path_bit_for_bit(ctx):
                       specular_model="phong", cull="none", tile_size=16, spp=1)
     buffers, _ = scene_buffers(ctx, scene, key)
     h, w = 90, 160
-    projected = project_on_device(ctx, buffers, scene.camera.view_proj((h, w)), h, w)
+    projected = project_on_device(ctx, buffers, scene.camera.view_proj((h, w)), h, w,
+                                  min_vertices=0)
     assert projected is not None
     host_clip = run_vertex(scene, buffers.arrays, (h, w)).clip
     host = screen_geometry(host_clip, buffers.arrays.flat.faces, h, w)
@@ -390,9 +393,26 @@ def test_device_projection_leaves_clipping_to_the_host(ctx):
     key = variant_for(scene, shading="phong", interpolation="perspective",
                       specular_model="phong", cull="none", tile_size=16, spp=1)
     buffers, _ = scene_buffers(ctx, scene, key)
-    assert project_on_device(ctx, buffers, scene.camera.view_proj((60, 80)), 60, 80) is None
+    assert project_on_device(ctx, buffers, scene.camera.view_proj((60, 80)), 60, 80,
+                             min_vertices=0) is None
     frame = cr.render(ctx, scene, resolution=(60, 80))
     ref = reference.render(scene, resolution=(60, 80), spp=1)
     assert (frame.tri_id >= 0).mean() > 0.3
     # Ids may differ only where two triangles' depths are within float32 rounding.
     assert (frame.tri_id != ref.tri_id).mean() < 0.002
+
+
+def test_frames_are_equal_with_and_without_device_projection(ctx, monkeypatch):
+    """The same bunny frame whether its vertices were projected on the device or by the
+    numpy stages (the device path needs DEVICE_PROJECTION_MIN_VERTICES vertices)."""
+    import clraster.frame.render as render_module
+    from clraster.frame.vertex import DEVICE_PROJECTION_MIN_VERTICES
+
+    scene = cr.load_scene(Path(__file__).resolve().parents[1] / "configs/scenes/bunny.toml")
+    assert sum(len(m.data.vertices) for m in scene.meshes) >= DEVICE_PROJECTION_MIN_VERTICES
+    device = cr.render(ctx, scene, resolution=(120, 160))
+    monkeypatch.setattr(render_module, "project_on_device", lambda *args, **kwargs: None)
+    host = cr.render(ctx, scene, resolution=(120, 160))
+    assert (host.tri_id >= 0).mean() > 0.1  # the bunny covers some of the frame
+    for name in ("color", "depth", "tri_id"):
+        assert np.array_equal(getattr(device, name), getattr(host, name)), name

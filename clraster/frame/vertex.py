@@ -127,15 +127,24 @@ class DeviceProjection:
     screen: ScreenGeometry
 
 
+# Below this many vertices the host's stages are quicker than the kernel and its
+# wait (at 480x270: a 3k-vertex mesh 0.26 ms on the host against 0.38 on the device,
+# the 35k-vertex bunny 1.1 against 0.7-1.0).
+DEVICE_PROJECTION_MIN_VERTICES = 16384
+
+
 def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray,
-                      height: int, width: int) -> DeviceProjection | None:
+                      height: int, width: int, *,
+                      min_vertices: int = DEVICE_PROJECTION_MIN_VERTICES
+                      ) -> DeviceProjection | None:
     """The vertices to clip space and, when every one lies inside the clip planes, to
     the fixed-point screen of a height x width raster, on the device. None where some
-    vertex lies outside (the host then clips: clip.screen_geometry) or the device has
-    no float64 (bit-identical results need it)."""
+    vertex lies outside (the host then clips: clip.screen_geometry), the device has
+    no float64 (bit-identical results need it) or the scene has fewer than
+    `min_vertices` vertices."""
     faces = buffers.arrays.flat.faces
     n = len(buffers.arrays.flat.positions)
-    if not n or "cl_khr_fp64" not in ctx.device.extensions:
+    if n < max(min_vertices, 1) or "cl_khr_fp64" not in ctx.device.extensions:
         return None
     outside = ctx.upload(np.zeros(1, np.int32), writable=True)
     out = {name: ctx.buffer(nbytes * n) for name, nbytes in (
