@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import clraster as cr
 from clraster import load_scene
 from clraster.bench import peer
 from clraster.bench import run as bench
@@ -106,7 +107,9 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
     for r in peer_rows:
         assert r["ours_min_ms"] <= r["ours_ms"] <= r["ours_max_ms"]
         assert 0 < r["limit_ms"] < r["ours_ms"] and r["of_limit"] > 1
-    assert saved["peer"]["bandwidth_gbs"] > 0.1
+        assert r["limit_ms"] == max(r["memory_ms"], r["arithmetic_ms"]) > 0
+    assert saved["peer"]["bandwidth_gbs"] > 0.1 and saved["peer"]["peak_gflops"] > 0.1
+    assert "arithmetic ms" in text
     fixed = saved["fixed_cost"]
     assert fixed["resolution"] == [480, 270] and fixed["min_ms"] <= fixed["median_ms"]
     assert "## The fixed cost of a frame" in text
@@ -215,3 +218,18 @@ def test_mach_band_measure_sees_a_kink_at_an_edge():
     smooth = np.tile(x ** 2, (5, 1))
     assert bench.mach_band_ratio(kinked, ids)["ratio"] > 100
     assert bench.mach_band_ratio(smooth, ids)["ratio"] < 2
+
+
+def test_frame_flops_counts_a_full_screen_quad():
+    """Two triangles exactly covering the frame: W x H fragments, each pixel shaded."""
+    h, w = 30, 40
+    cam = cr.Camera(eye=(0, 0, 2), target=(0, 0, 0), fov_y=90.0)
+    # At distance 2 with a 90 degree field, the frame spans y in [-2, 2], x in [-8/3, 8/3].
+    quad = cr.MeshData(np.array([[-8 / 3, -2, 0], [8 / 3, -2, 0], [8 / 3, 2, 0], [-8 / 3, 2, 0]]),
+                       np.array([[0, 1, 2], [0, 2, 3]]))
+    scene = cr.Scene((cr.Mesh(quad),), camera=cam,
+                     lights=(cr.Light(kind="directional", direction=(0, 0, -1)),))
+    expected = (bench.FLOPS_PER_VERTEX * 4 + bench.FLOPS_PER_TRIANGLE * 2
+                + bench.FLOPS_PER_FRAGMENT * w * h
+                + (bench.FLOPS_PER_SHADED_PIXEL + bench.FLOPS_PER_LIGHT) * 100)
+    assert bench.frame_flops(scene, (h, w), shaded_pixels=100) == pytest.approx(expected)

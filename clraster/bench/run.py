@@ -405,9 +405,11 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
         report["scenes"].append(entry)
         report["ubershader"].append(uber)
 
-    bandwidth = copy_bandwidth(ctx)
+    bandwidth, flops = copy_bandwidth(ctx), peak_flops(ctx)
     report["peer"]["bandwidth_gbs"] = bandwidth / 1e9
-    report["peer"]["scenes"] = _peer_section(ctx, gl, settings, progress_bars, bandwidth)
+    report["peer"]["peak_gflops"] = flops / 1e9
+    report["peer"]["scenes"] = _peer_section(ctx, gl, settings, progress_bars, bandwidth,
+                                             flops)
     report["fixed_cost"] = fixed_cost(ctx, runs=max(settings.peer_runs, 5) * 5)
     report["scaling"] = _scaling_section(ctx, gl, settings, out, progress_bars)
     report["batch"] = _batch_section(ctx, gl, settings) if settings.batch else {}
@@ -533,6 +535,67 @@ def copy_bandwidth(ctx, nbytes: int = 1 << 27, runs: int = 5) -> float:
     return 2 * nbytes / best
 
 
+def peak_flops(ctx, runs: int = 5) -> float:
+    """The device's float throughput in flop/s, as a kernel of independent multiply-adds
+    on vectors of its preferred width measures it (the best of `runs`; a multiply-add
+    counts two)."""
+    import pyopencl as cl
+
+    width = max(int(ctx.device.preferred_vector_width_float), 1)
+    vector = f"float{width}" if width > 1 else "float"
+    chains, steps = 8, 4096
+    body = "; ".join(f"x{k} = x{k} * a + b" for k in range(chains))
+    source = (f"__kernel void fma_peak(__global {vector} *out, const float a, const float b) {{"
+              f" {vector} " + ", ".join(f"x{k} = ({vector})(get_global_id(0) + {k})"
+                                      for k in range(chains)) +
+              f"; for (int i = 0; i < {steps}; ++i) {{ {body}; }} out[get_global_id(0)] = "
+              + " + ".join(f"x{k}" for k in range(chains)) + "; }")
+    kernel = cl.Kernel(cl.Program(ctx.cl_context, source).build(), "fma_peak")
+    items = 64 * max(int(ctx.device.max_compute_units), 1)
+    out = ctx.buffer(4 * width * items)
+    best = float("inf")
+    for _ in range(runs + 1):
+        start = time.perf_counter()
+        kernel(ctx.queue, (items,), None, out, np.float32(0.999), np.float32(1e-3))
+        ctx.queue.finish()
+        best = min(best, time.perf_counter() - start)
+    return 2.0 * chains * steps * width * items / best
+
+
+# Floating-point operations a frame cannot do without, per item (frame_flops).
+FLOPS_PER_VERTEX = 32          # 3x4 transform, the divide by w, the viewport
+FLOPS_PER_TRIANGLE = 30        # edge coefficients, area, depth plane
+FLOPS_PER_FRAGMENT = 5         # three edge steps, a depth step, the depth test
+FLOPS_PER_SHADED_PIXEL = 50    # perspective weights; normal, position and uv interpolated
+FLOPS_PER_LIGHT = 40           # light and half vectors, two dot products, the power
+FLOPS_PER_TEXTURE = 80         # level of detail and two bilinear lookups, trilinear
+
+
+def frame_flops(scene: Scene, resolution: tuple[int, int], shaded_pixels: int) -> float:
+    """A floor on a frame's arithmetic, from operation counts (FLOPS_PER_*): its
+    vertices projected, triangles set up, every fragment tested (the pixel centres the
+    triangles cover, hidden ones too: their summed screen area), every visible pixel
+    shaded once, Phong per light, one trilinear lookup where textured (anisotropic
+    filtering's extra probes not counted)."""
+    from ..frame.vertex import to_clip
+    from ..scene.flatten import flatten
+
+    h, w = resolution
+    flat = flatten(scene, normals=False, uv=False)
+    clip = to_clip(flat.positions, scene.camera.view_proj(resolution))
+    corners = clip[flat.faces]                                   # (T, 3, 4)
+    front = (corners[..., 3] > 0).all(axis=1)
+    xy = corners[front, :, :2] / corners[front, :, 3:]
+    xy = (np.clip(xy, -1.0, 1.0) + 1.0) * 0.5 * np.array([w, h])  # pixels, clipped to frame
+    e1, e2 = xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]
+    fragments = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+    textured = any(m.material.texture is not None for m in scene.meshes)
+    per_pixel = FLOPS_PER_SHADED_PIXEL + FLOPS_PER_LIGHT * len(scene.lights) + (
+        FLOPS_PER_TEXTURE if textured else 0)
+    return (FLOPS_PER_VERTEX * len(flat.positions) + FLOPS_PER_TRIANGLE * len(flat.faces)
+            + FLOPS_PER_FRAGMENT * fragments + per_pixel * shaded_pixels)
+
+
 def frame_bytes(scene: Scene, resolution: tuple[int, int]) -> int:
     """The least a frame must move: its outputs written (colour float4, depth, id) and,
     read once, the scene's vertices (position and normal, float32), faces and texels."""
@@ -565,8 +628,8 @@ def fixed_cost(ctx, runs: int, resolution: tuple[int, int] = (270, 480)) -> dict
             "stages_ms": {k: 1e3 * v for k, v in frame.timings.items()}}
 
 
-def _peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: float
-                  ) -> list[dict]:
+def _peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: float,
+                  flops: float) -> list[dict]:
     """The peer scenes at each peer resolution: both renderers, frames alternating."""
     from tqdm import tqdm
 
@@ -599,11 +662,14 @@ def _peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: f
                         renderer.render()
                         theirs.append(time.perf_counter() - start)
                     bar.update(1)
-            limit = frame_bytes(scene, (h, w)) / bandwidth
+            memory = frame_bytes(scene, (h, w)) / bandwidth
+            arithmetic = frame_flops(scene, (h, w), int((frame.tri_id >= 0).sum())) / flops
+            limit = max(memory, arithmetic)
             row = {"scene": ps["name"], "resolution": [w, h], "triangles": int(
                        sum(len(m.data.faces) for m in scene.meshes)),
                    "ours_ms": 1e3 * statistics.median(ours), "ours_min_ms": 1e3 * min(ours),
-                   "ours_max_ms": 1e3 * max(ours), "limit_ms": 1e3 * limit,
+                   "ours_max_ms": 1e3 * max(ours), "memory_ms": 1e3 * memory,
+                   "arithmetic_ms": 1e3 * arithmetic, "limit_ms": 1e3 * limit,
                    "of_limit": statistics.median(ours) / limit,
                    "stages_ms": {k: 1e3 * statistics.median(s[k] for s in stages)
                                  for k in stages[0]}}
@@ -1053,14 +1119,22 @@ def _md_peer(report: dict) -> list[str]:
                   "anisotropic) and lights uploaded once; a frame sets the camera uniforms, "
                   "clears, draws each mesh with its material's uniforms, and reads colour "
                   "and depth back into numpy (`clraster/bench/peer.py`).", "",
-                  f"The limit: the bytes a frame must move at least (its colour, depth and "
-                  f"id written, the vertices, faces and texels read once) over the bandwidth "
-                  f"a float4 copy kernel measures on the device ({_fmt(bw, 1)} GB/s); "
-                  f"`x limit` is clraster's time over it. No arithmetic bound is given: the "
-                  f"kernels' instruction mix was not counted.", "",
+                  f"The machine's limit is the larger of two floors. Memory: the bytes a "
+                  f"frame must move at least (its colour, depth and id written, the "
+                  f"vertices, faces and texels read once) over the bandwidth a float4 copy "
+                  f"kernel measures on the device ({_fmt(bw, 1)} GB/s). Arithmetic: the "
+                  f"floating-point operations it cannot do without, estimated from "
+                  f"operation counts (per vertex {FLOPS_PER_VERTEX}, per triangle "
+                  f"{FLOPS_PER_TRIANGLE}, per fragment tested {FLOPS_PER_FRAGMENT} (the "
+                  f"triangles' summed screen area, hidden ones too), per visible pixel "
+                  f"{FLOPS_PER_SHADED_PIXEL}, {FLOPS_PER_LIGHT} a light, "
+                  f"{FLOPS_PER_TEXTURE} for a trilinear lookup; anisotropic filtering's "
+                  f"extra probes not counted, so a lower bound), over the rate a kernel of "
+                  f"independent multiply-adds measures ({_fmt(peer.get('peak_gflops'), 0)} "
+                  f"GFLOP/s). `x limit` is clraster's time over the larger.", "",
                   "| scene | resolution | triangles | clraster ms | llvmpipe ms | ratio | of 2x "
-                  "| limit ms | x limit | largest stage | clraster stages (ms) |",
-                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|"]
+                  "| memory ms | arithmetic ms | x limit | largest stage | clraster stages (ms) |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|"]
         for r in rows:
             stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
             top = max(r["stages_ms"], key=r["stages_ms"].get)
@@ -1071,8 +1145,9 @@ def _md_peer(report: dict) -> list[str]:
             lines.append(f"| {r['scene']} | {r['resolution'][0]}x{r['resolution'][1]} | "
                          f"{r['triangles']} | {_fmt(r['ours_ms'])} ({_fmt(r['ours_min_ms'])}-"
                          f"{_fmt(r['ours_max_ms'])}) | {theirs} | {_fmt(ratio)} | "
-                         f"{_fmt(ratio / 2 if ratio else None)} | {_fmt(r['limit_ms'])} | "
-                         f"{_fmt(r['of_limit'], 1)} | {top} ({share:.0%}) | {stages} |")
+                         f"{_fmt(ratio / 2 if ratio else None)} | {_fmt(r['memory_ms'])} | "
+                         f"{_fmt(r['arithmetic_ms'])} | {_fmt(r['of_limit'], 1)} | "
+                         f"{top} ({share:.0%}) | {stages} |")
         lines.append("")
     return lines
 
