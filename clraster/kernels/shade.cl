@@ -424,8 +424,15 @@ DEFINE_WRAP_TEXEL(wrap_texel_v, intV)
 /* The RGB of texel `index` (into the atlas) of every lane. */
 INLINE vec3V texel_v(__global const float *texels, const intV index)
 {
-    vec3V v = {gather(texels, 4 * index), gather(texels, 4 * index + 1),
-               gather(texels, 4 * index + 2)};
+    /* one float4 load a lane, then its components apart: a third of the loads of
+     * three scalar gathers */
+    __global const float4 *texels4 = (__global const float4 *)texels;
+#define TEXEL_LANE(k) const float4 t##k = texels4[index.s##k];
+    EACH_LANE(TEXEL_LANE)
+#define TEXEL_X(k) t##k.x
+#define TEXEL_Y(k) t##k.y
+#define TEXEL_Z(k) t##k.z
+    vec3V v = {(floatV)(LANES(TEXEL_X)), (floatV)(LANES(TEXEL_Y)), (floatV)(LANES(TEXEL_Z))};
     return v;
 }
 
