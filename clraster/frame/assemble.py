@@ -182,6 +182,13 @@ def _static_key(scene: Scene, key: VariantKey) -> tuple:
             tuple(mapping_needs_normals(m) for m in scene.meshes))
 
 
+def _f32x4(array: np.ndarray) -> np.ndarray:
+    """(N, 3) as (N, 4) float32, the fourth column 0."""
+    out = np.zeros((len(array), 4), np.float32)
+    out[:, :3] = array
+    return out
+
+
 def _f32(array: np.ndarray) -> np.ndarray:
     return array.astype(np.float32)
 
@@ -193,6 +200,9 @@ DEVICE_ARRAYS: dict[str, Callable[[FrameArrays], np.ndarray]] = {
     "face_mesh": lambda a: a.flat.face_mesh,
     "vertex_mesh": lambda a: a.flat.vertex_mesh,
     "positions_f32": lambda a: _f32(a.flat.positions),
+    # The vector shading kernel loads each lane's vertex as one float4.
+    "positions_f32x4": lambda a: _f32x4(a.flat.positions),
+    "normals_f32x4": lambda a: _f32x4(a.flat.normals),
     "positions_f64": lambda a: a.flat.positions.astype(np.float64, copy=False),
     "normals_f32": lambda a: _f32(a.flat.normals),
     "face_centroids": lambda a: _f32(a.flat.face_centroids),

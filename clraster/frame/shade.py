@@ -162,12 +162,13 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
     lights = ctx.upload(vertex.lights)
     lit = _light_records(ctx, buffers, key, vertex, lights, clock)
     smooth = key.shading != "flat"
+    vector = "x4" if key.vector_width > 1 else ""  # its kernel reads float4 vertices
     n_pixels = frags.height * frags.width
     out = out if out is not None else ctx.buffer(16 * n_pixels)
     args = dict(
         tri_id=frags.tri_id, bary=frags.bary, faces=named("faces"),
-        positions=named("positions_f32") if smooth else None,
-        normals=named("normals_f32") if smooth else None,
+        positions=named(f"positions_f32{vector}") if smooth else None,
+        normals=named(f"normals_f32{vector}") if smooth else None,
         lit=lit, face_material=named("face_mesh"),
         colors=_colors(buffers, key, "colors") if key.shading == "phong" else None,
         materials=named("materials"), lights=lights,
