@@ -13,6 +13,7 @@ from typing import ClassVar
 
 import numpy as np
 import pyopencl as cl
+import pyopencl.cltypes as cltypes
 
 KERNEL_DIR = Path(__file__).resolve().parent / "kernels"
 
@@ -93,6 +94,20 @@ def _pick_device(selector: str | int | None) -> cl.Device:
     raise ValueError(f"{name}: no OpenCL device matches '{selector}'; available: {names}")
 
 
+def _scalar_dtype(value: object) -> np.dtype | None:
+    """The numpy dtype pyopencl packs a kernel argument with: None for buffers and
+    local memory, the scalar's own, or the OpenCL vector type of a 1-D array (an int8
+    argument as 8 int32)."""
+    if isinstance(value, cl.MemoryObjectHolder | cl.LocalMemory):
+        return None
+    if isinstance(value, np.ndarray):
+        return cltypes.vec_types[(value.dtype, value.size)]
+    if isinstance(value, np.generic):
+        return value.dtype
+    raise TypeError(f"kernel argument {value!r}: expected a buffer, local memory, a numpy "
+                    "scalar or a 1-D numpy array of a vector's size")
+
+
 @dataclass(frozen=True)
 class KernelArgs:
     """Base of a kernel's argument record: a frozen dataclass whose fields are, in
@@ -161,6 +176,7 @@ class Context:
             self.cl_context, properties=cl.command_queue_properties.PROFILING_ENABLE)
         self._programs: dict[tuple[str, tuple[str, ...]], cl.Program] = {}
         self._kernels: dict[tuple[str, tuple[str, ...], str], cl.Kernel] = {}
+        self._typed_kernels: set[tuple[str, tuple[str, ...], str]] = set()
         # render.scene_buffers keeps each scene's arrays and device copies here.
         self.scene_cache: dict = {}
         self.builds: list[BuildRecord] = []
@@ -223,8 +239,15 @@ class Context:
     def launch(self, args: KernelArgs, options: tuple[str, ...], global_size: tuple[int, ...],
                local_size: tuple[int, ...] | None = None) -> cl.Event:
         """Enqueue the kernel of `args` (built with `options`) over `global_size`."""
-        kernel = self.kernel(args.kernel_file, options, args.kernel_name)
+        key = (args.kernel_file, options, args.kernel_name)
+        kernel = self.kernel(*key)
         values = [self.placeholder if v is None else v for v in args.values()]
+        if key not in self._typed_kernels:
+            # Declared scalar types let pyopencl pack each value directly: untyped, a
+            # numpy scalar or vector argument cost about 14 us to set (a frame's
+            # launches 0.3-0.5 ms), typed about 1.
+            kernel.set_scalar_arg_dtypes([_scalar_dtype(v) for v in values])
+            self._typed_kernels.add(key)
         return kernel(self.queue, global_size, local_size, *values)
 
     @property
