@@ -535,10 +535,10 @@ def copy_bandwidth(ctx, nbytes: int = 1 << 27, runs: int = 5) -> float:
     return 2 * nbytes / best
 
 
-def peak_flops(ctx, runs: int = 5) -> float:
+def peak_flops(ctx, runs: int = 20) -> float:
     """The device's float throughput in flop/s, as a kernel of independent multiply-adds
-    on vectors of its preferred width measures it (the best of `runs`; a multiply-add
-    counts two)."""
+    on vectors of its preferred width measures it (the best of `runs`, a few ms each: on
+    the shared machine single runs vary by 2x; a multiply-add counts two)."""
     import pyopencl as cl
 
     width = max(int(ctx.device.preferred_vector_width_float), 1)
@@ -551,7 +551,7 @@ def peak_flops(ctx, runs: int = 5) -> float:
               f"; for (int i = 0; i < {steps}; ++i) {{ {body}; }} out[get_global_id(0)] = "
               + " + ".join(f"x{k}" for k in range(chains)) + "; }")
     kernel = cl.Kernel(cl.Program(ctx.cl_context, source).build(), "fma_peak")
-    items = 64 * max(int(ctx.device.max_compute_units), 1)
+    items = 256 * max(int(ctx.device.max_compute_units), 1)
     out = ctx.buffer(4 * width * items)
     best = float("inf")
     for _ in range(runs + 1):
