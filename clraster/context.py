@@ -191,6 +191,9 @@ class Context:
         # Pixels the CPU raster kernel tests at once (a stamp: 16 as 4x4, 8 as 4x2, 4 as
         # 2x2): the preferred float width, or 4 (SSE) where the device prefers scalars.
         self.stamp_lanes = width if width in (4, 8, 16) else 4
+        # The raster kernel: one work-item per tile testing stamps (True, CPUs) or one per
+        # pixel (False, GPUs); both give identical results.
+        self.stamp_raster = bool(self.device.type & cl.device_type.CPU)
 
     @property
     def name(self) -> str:

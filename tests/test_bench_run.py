@@ -110,6 +110,16 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
         assert r["limit_ms"] == max(r["memory_ms"], r["arithmetic_ms"]) > 0
     assert saved["peer"]["bandwidth_gbs"] > 0.1 and saved["peer"]["peak_gflops"] > 0.1
     assert "arithmetic ms" in text
+    forms = saved["kernel_forms"]
+    assert {r["form"] for r in forms} == {"default", "scalar shading", "per-pixel raster"}
+    for r in forms:  # the raster forms agree exactly; every form draws the same ids
+        assert r["same_ids"] and r["median_ms"] > 0
+        if r["form"] == "per-pixel raster":
+            assert r["max_color_difference"] == 0.0
+        else:  # the scalar shading kernel rounds differently (tests/test_frame_variant.py)
+            assert r["max_color_difference"] < 1e-3
+    assert {r["vector_width"] for r in forms if r["form"] == "scalar shading"} == {1}
+    assert "## Vector and scalar kernels" in text
     fixed = saved["fixed_cost"]
     assert fixed["resolution"] == [480, 270] and fixed["min_ms"] <= fixed["median_ms"]
     assert "## The fixed cost of a frame" in text

@@ -411,6 +411,7 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     report["peer"]["scenes"] = _peer_section(ctx, gl, settings, progress_bars, bandwidth,
                                              flops)
     report["fixed_cost"] = fixed_cost(ctx, runs=max(settings.peer_runs, 5) * 5)
+    report["kernel_forms"] = _kernel_forms_section(ctx, settings, progress_bars)
     report["scaling"] = _scaling_section(ctx, gl, settings, out, progress_bars)
     report["batch"] = _batch_section(ctx, gl, settings) if settings.batch else {}
     report["polygons"] = _polygon_section(ctx, out)
@@ -680,6 +681,62 @@ def _peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: f
                            ratio=statistics.median(theirs) / statistics.median(ours))
                 renderer.release()
             rows.append(row)
+    return rows
+
+
+# The kernel forms the "Vector and scalar kernels" section times: Context settings
+# beside the defaults (a CPU's stamp raster and vector shading).
+KERNEL_FORMS = {
+    "default": {},
+    "scalar shading": {"vector_width": 1},
+    "per-pixel raster": {"stamp_raster": False},
+}
+
+
+def _kernel_forms_section(ctx, settings: Settings, progress_bars: bool) -> list[dict]:
+    """Each peer scene at the report's resolution with each of KERNEL_FORMS, frames
+    interleaved in shuffled rounds: frame, raster and shade medians, whether the ids
+    are the default's and the largest colour difference from it."""
+    from tqdm import tqdm
+
+    from ..context import Context
+
+    contexts = {}
+    for name, attrs in KERNEL_FORMS.items():
+        contexts[name] = form = Context(ctx.device) if attrs else ctx
+        for attr, value in attrs.items():
+            setattr(form, attr, value)
+    h, w = settings.resolution
+    rows = []
+    for ps in settings.peer_scenes:
+        scene = load_scene((settings.config_dir / ps["file"]).resolve())
+        kwargs = {"resolution": (h, w), "shading": ps.get("shading", "phong")}
+        if "filter" in ps:
+            kwargs["filter"] = ps["filter"]
+        with tqdm(total=len(contexts) * (settings.runs + 1), desc=f"kernel forms: {ps['name']}",
+                  disable=not progress_bars, file=sys.stderr) as bar:
+            timed = {name: {"frame": render(form, scene, **kwargs), "times": [], "stages": []}
+                     for name, form in contexts.items()}  # warm-ups: builds, uploads
+            bar.update(len(contexts))
+            for _ in range(settings.runs):
+                for name in random.Random(len(rows)).sample(list(contexts), len(contexts)):
+                    start = time.perf_counter()
+                    frame = render(contexts[name], scene, **kwargs)
+                    timed[name]["times"].append(time.perf_counter() - start)
+                    timed[name]["stages"].append(frame.timings)
+                    timed[name]["frame"] = frame
+                    bar.update(1)
+        base = timed["default"]["frame"]
+        for name, t in timed.items():
+            frame = t["frame"]
+            rows.append({
+                "scene": ps["name"], "form": name, "resolution": [w, h],
+                "vector_width": frame.variant.vector_width,
+                "median_ms": 1e3 * statistics.median(t["times"]),
+                "raster_ms": 1e3 * statistics.median(s["raster"] for s in t["stages"]),
+                "shade_ms": 1e3 * statistics.median(s.get("shade", 0.0) for s in t["stages"]),
+                "same_ids": bool(np.array_equal(frame.tri_id, base.tri_id)),
+                "max_color_difference": float(np.abs(frame.color - base.color).max())})
     return rows
 
 
@@ -1152,6 +1209,31 @@ def _md_peer(report: dict) -> list[str]:
     return lines
 
 
+def _md_kernel_forms(report: dict) -> list[str]:
+    """The vector kernels against their scalar forms."""
+    rows = report.get("kernel_forms")
+    if not rows:
+        return []
+    w, h = rows[0]["resolution"]
+    lines = ["## Vector and scalar kernels", "",
+             f"Each peer scene at {w}x{h} with the CPU's kernels (the stamp raster, shading "
+             f"{rows[0]['vector_width']} pixels a work-item) against the scalar forms kept "
+             "for GPUs: shading one pixel a work-item (`Context.vector_width = 1`), and the "
+             "raster's one work-item a pixel (`Context.stamp_raster = False`); frames "
+             "interleaved, medians; whether the triangle ids equal the default's and the "
+             "largest colour difference from it (the raster forms must agree exactly; the "
+             "shading forms round differently, by about 1e-5, more where a pixel's level "
+             "of detail sits on a mip level's boundary).", "",
+             "| scene | kernels | frame ms | raster ms | shade ms | same ids | "
+             "colour difference |",
+             "|---|---|---:|---:|---:|---|---:|"]
+    for r in rows:
+        lines.append(f"| {r['scene']} | {r['form']} | {_fmt(r['median_ms'])} | "
+                     f"{_fmt(r['raster_ms'])} | {_fmt(r['shade_ms'])} | {r['same_ids']} | "
+                     f"{r['max_color_difference']:.1e} |")
+    return lines + [""]
+
+
 def _md_fixed_cost(report: dict) -> list[str]:
     """The fixed cost of a frame."""
     lines: list[str] = []
@@ -1265,7 +1347,8 @@ def _md_polygons(report: dict) -> list[str]:
 
 def markdown(report: dict) -> str:
     lines = []
-    for section in (_md_header, _md_scenes, _md_ubershader, _md_peer, _md_fixed_cost,
+    for section in (_md_header, _md_scenes, _md_ubershader, _md_peer, _md_kernel_forms,
+                    _md_fixed_cost,
                      _md_batch, _md_polygons, _md_stability, _md_scaling):
         lines += section(report)
     return "\n".join(lines)

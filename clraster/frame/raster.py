@@ -112,16 +112,16 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
     """The visibility buffer of the binned triangles.
 
     `serial_tiles`: one work-item per tile walking each triangle's own stamps of
-    `ctx.stamp_lanes` pixels (the default on CPU devices, where it visits far fewer
-    pixels, a stamp's at once) instead of one work-item per pixel (the default on
-    GPUs); both give identical results.
+    `ctx.stamp_lanes` pixels (on CPU devices, where it visits far fewer pixels, a
+    stamp's at once) instead of one work-item per pixel (on GPUs); None takes
+    `ctx.stamp_raster`. Both give identical results.
     """
     q = ctx.queue
     n_pixels = height * width
     out_id, out_depth = ctx.buffer(4 * n_pixels), ctx.buffer(4 * n_pixels)
     out_bary = ctx.buffer(8 * n_pixels)
     if serial_tiles is None:
-        serial_tiles = bool(ctx.device.type & cl.device_type.CPU)
+        serial_tiles = ctx.stamp_raster
     if not serial_tiles or not bins.nonempty.size:  # the serial kernel writes every pixel
         cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
         cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
