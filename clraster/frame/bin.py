@@ -32,6 +32,8 @@ BIN_GROUP = 256
 class BinScatterArgs(KernelArgs):
     tris: cl.Buffer           # setup's RasterTri
     tile_span: cl.Buffer      # setup's short4 tile ranges
+    tile_slot: cl.Buffer      # setup's slots of single-tile faces
+    tile_offsets: cl.Buffer   # (tiles,) int32 first slot of each tile's list
     count: np.int32
     tile_shift: np.int32
     tiles_x: np.int32
@@ -90,14 +92,16 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
     tiles_x, tiles_y = key.tiles(width, height)
     counts = setup.tile_counts
     offsets = _offsets(counts)
-    cursor = ctx.upload(offsets[:-1], writable=True)
+    # Faces spanning several tiles follow each tile's single-tile faces.
+    cursor = ctx.upload(offsets[:-1] + setup.single_counts, writable=True)
     tile_tris = ctx.scratch("bin.tile_tris", 4 * max(int(offsets[-1]), 1))
     if offsets[-1]:
         # Groups of BIN_GROUP faces: PoCL's own are small enough for their scheduling to
         # show (the bunny's bin stage at 480x270: about 2.2 -> 1.3 ms).
         group = min(BIN_GROUP, ctx.device.max_work_group_size)
         clock.kernel("bin", ctx.launch(BinScatterArgs(
-            tris=setup.tris, tile_span=setup.tile_span, count=np.int32(setup.count),
+            tris=setup.tris, tile_span=setup.tile_span, tile_slot=setup.tile_slot,
+            tile_offsets=ctx.upload(offsets[:-1]), count=np.int32(setup.count),
             tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
             width=np.int32(width), height=np.int32(height), tile_cursor=cursor,
             tile_tris=tile_tris), (), (-(-setup.count // group) * group,), (group,)))

@@ -44,19 +44,25 @@ class SetupArgs(KernelArgs):
     out: cl.Buffer            # (T,) RasterTri
     tile_span: cl.Buffer      # (T,) short4 tile range (tx0, ty0, tx1, ty1), empty if dropped
     tile_counts: cl.Buffer    # (tiles,) int32, zeroed: triangles per tile
+    single_counts: cl.Buffer  # (tiles,) int32, zeroed: the single-tile faces among them
+    tile_slot: cl.Buffer      # (T,) int32 out: a single-tile face's slot among those
     local_counts: cl.LocalMemory  # (tiles,) int32 per work-group, or 4 bytes unused
 
 
 @dataclass(frozen=True)
 class SetupTriangles:
-    """On the device: tris (T,) RasterTri; tile_span (T,) short4 tile ranges. On the
-    host: tile_counts (tiles_x * tiles_y,) int32, how many triangles each tile's list
-    will hold (read back, the stage's one wait for the device)."""
+    """On the device: tris (T,) RasterTri; tile_span (T,) short4 tile ranges; tile_slot
+    (T,) int32, a face in a single tile its slot among that tile's single-tile faces
+    (which come first in its list). On the host (read back, the stage's one wait for
+    the device): tile_counts (tiles_x * tiles_y,) int32, how many triangles each tile's
+    list will hold; single_counts, how many of them lie in that tile alone."""
 
     count: int
     tris: cl.Buffer
     tile_span: cl.Buffer
+    tile_slot: cl.Buffer
     tile_counts: np.ndarray
+    single_counts: np.ndarray
 
     def bbox(self, ctx: Context) -> np.ndarray:
         """(T, 4) int32 inclusive pixel bounds x0, y0, x1, y1 (x0 > x1 where setup
@@ -78,8 +84,12 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     counts = np.zeros(tiles_x * tiles_y, np.int32)
     # Per-work-group counts in local memory where the tile table fits comfortably.
     use_local = counts.nbytes <= ctx.device.local_mem_size // 2
+    singles = np.zeros_like(counts)
     tile_counts = ctx.scratch("setup.tile_counts", counts.nbytes)
-    cl.enqueue_fill_buffer(ctx.queue, tile_counts, np.int32(0), 0, counts.nbytes)
+    single_counts = ctx.scratch("setup.single_counts", counts.nbytes)
+    for buffer in (tile_counts, single_counts):
+        cl.enqueue_fill_buffer(ctx.queue, buffer, np.int32(0), 0, counts.nbytes)
+    tile_slot = ctx.scratch("setup.tile_slot", 4 * n_faces)
     if n_faces:
         faces = faces_buffer if faces_buffer is not None and not geo.piece_orig.size \
             else ctx.upload(geo.faces)
@@ -98,9 +108,11 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             has_face_cull=np.int32(face_cull is not None),
             tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
             n_tiles=np.int32(counts.size), use_local=np.int32(use_local), out=tris,
-            tile_span=tile_span, tile_counts=tile_counts,
-            local_counts=cl.LocalMemory(counts.nbytes if use_local else 4))
+            tile_span=tile_span, tile_counts=tile_counts, single_counts=single_counts,
+            tile_slot=tile_slot, local_counts=cl.LocalMemory(counts.nbytes if use_local else 4))
         group = min(SETUP_GROUP, ctx.device.max_work_group_size)
         ctx.launch(args, (), (-(-n_faces // group) * group,), (group,))
-        cl.enqueue_copy(ctx.queue, counts, tile_counts)
-    return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span, tile_counts=counts)
+        cl.enqueue_copy(ctx.queue, singles, single_counts, is_blocking=False)
+        cl.enqueue_copy(ctx.queue, counts, tile_counts)  # the in-order queue: both done
+    return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span, tile_slot=tile_slot,
+                          tile_counts=counts, single_counts=singles)

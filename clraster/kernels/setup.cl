@@ -95,10 +95,13 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
     return (short4)(px0 >> tile_shift, py0 >> tile_shift, px1 >> tile_shift, py1 >> tile_shift);
 }
 
-/* Count each kept face in every tile it may touch (bin.cl then fills the lists). With
- * use_local, a work-group counts in local memory and adds its nonzero counts to the
- * global ones once: far fewer contended atomics where many small triangles share few
- * tiles. */
+/* Count each kept face in every tile it may touch (bin.cl then fills the lists), and
+ * give each face that lies in a single tile (most of a dense mesh's) its slot among
+ * that tile's single-tile faces, so the lists fill without an atomic for them: a
+ * tile's list holds its single-tile faces first (tile_slot), then the others
+ * (single_counts says where those begin). With use_local, a work-group counts its
+ * single-tile faces in local memory and reserves each tile's run of slots with one
+ * global atomic; the few faces spanning several tiles count globally. */
 __kernel void setup_triangles(__global const int *faces, __global const int *vx,
                               __global const int *vy, __global const float *depth_hi,
                               __global const float *depth_lo, __global const float *inv_w,
@@ -110,37 +113,51 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
                               const int n_tiles, const int use_local,
                               __global RasterTri *out, __global short4 *tile_span,
                               volatile __global int *tile_counts,
+                              volatile __global int *single_counts, __global int *tile_slot,
                               volatile __local int *local_counts)
 {
     const int i = get_global_id(0);
     const int lid = get_local_id(0), lsize = get_local_size(0);
-    if (use_local) {
+    /* The barriers are unconditional: PoCL mishandles a work-item's values kept across
+     * a barrier inside a branch (the slots came out as garbage), uniform or not. */
+    if (use_local)
         for (int b = lid; b < n_tiles; b += lsize)
             local_counts[b] = 0;
-        barrier(CLK_LOCAL_MEM_FENCE);
-    }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    int single_tile = -1, slot = 0;
     if (i < count) {
         RasterTri r;
         const short4 t = setup_face(i, faces, vx, vy, depth_hi, depth_lo, inv_w, skip, has_skip,
                                     piece_orig, n_input, width, height, cull, face_cull,
                                     has_face_cull, tile_shift, out, &r);
         tile_span[i] = t;
-        const bool single = t.x == t.z && t.y == t.w;
-        for (int ty = t.y; ty <= t.w; ++ty)
-            for (int tx = t.x; tx <= t.z; ++tx)
-                if (single || tile_may_hold(&r, tx, ty, tile_shift, width, height)) {
-                    if (use_local)
-                        atomic_inc(&local_counts[ty * tiles_x + tx]);
-                    else
+        if (t.x == t.z && t.y == t.w) {
+            single_tile = t.y * tiles_x + t.x;
+            if (use_local) {
+                slot = atomic_inc(&local_counts[single_tile]);
+            } else {
+                slot = atomic_inc(&single_counts[single_tile]);
+                atomic_inc(&tile_counts[single_tile]);
+            }
+        } else {
+            for (int ty = t.y; ty <= t.w; ++ty)
+                for (int tx = t.x; tx <= t.z; ++tx)
+                    if (tile_may_hold(&r, tx, ty, tile_shift, width, height))
                         atomic_inc(&tile_counts[ty * tiles_x + tx]);
-                }
-    }
-    if (use_local) {
-        barrier(CLK_LOCAL_MEM_FENCE);
-        for (int b = lid; b < n_tiles; b += lsize) {
-            const int c = local_counts[b];
-            if (c)
-                atomic_add(&tile_counts[b], c);
         }
     }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    /* each tile's run of this group's single-tile faces: its first slot replaces the
+     * count */
+    if (use_local)
+        for (int b = lid; b < n_tiles; b += lsize) {
+            const int c = local_counts[b];
+            if (c) {
+                atomic_add(&tile_counts[b], c);
+                local_counts[b] = atomic_add(&single_counts[b], c);
+            }
+        }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    if (single_tile >= 0)
+        tile_slot[i] = use_local ? slot + local_counts[single_tile] : slot;
 }
