@@ -714,7 +714,7 @@ __kernel void shade_pixels_vec(__global const int *tri_id, __global const float2
             /* lanes on several materials: the scalar sampler, lane by lane */
             float ar[VW], ag[VW], ab[VW];
             int ts[VW];
-            CAT(vstore, VW)(t, 0, ts);
+            STOREV(t, 0, ts);
             for (int k = 0; k < VW; ++k) {
                 const int q = MIN_OF(p0 + k, n_pixels - 1);
                 const int tk = ts[k];

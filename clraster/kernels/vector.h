@@ -31,7 +31,6 @@
 #error "VW must be 4, 8 or 16"
 #endif
 
-
 #include "inline_ops.h"
 
 /* Whether some or every lane of a mask (lanes 0 or -1) is set, with operators only. */
