@@ -416,3 +416,32 @@ def test_frames_are_equal_with_and_without_device_projection(ctx, monkeypatch):
     assert (host.tri_id >= 0).mean() > 0.1  # the bunny covers some of the frame
     for name in ("color", "depth", "tri_id"):
         assert np.array_equal(getattr(device, name), getattr(host, name)), name
+
+
+def test_device_projection_rounds_halves_to_even_as_numpy(ctx):
+    """Vertices that land exactly halfway between two fixed-point units snap as
+    np.rint does (halves to even) on the device too: with the identity as the
+    view-projection on a 2x2 raster, x = (n + 0.5) / 256 - 1 lands on n + 0.5."""
+    from clraster.frame.assemble import scene_buffers
+    from clraster.frame.clip import screen_geometry
+    from clraster.frame.variant import variant_for
+    from clraster.frame.vertex import project_on_device, to_clip
+
+    if "cl_khr_fp64" not in ctx.device.extensions:
+        pytest.skip("the device has no float64: frames take the host path")
+    n = np.arange(-300, 300)
+    halves = (n + 0.5) / 256 - 1
+    verts = np.stack([halves, halves[::-1], np.zeros_like(halves)], axis=1)
+    faces = np.arange(len(verts) - len(verts) % 3).reshape(-1, 3)
+    scene = cr.Scene((cr.Mesh(cr.MeshData(verts, faces)),))
+    key = variant_for(scene, shading="flat", interpolation="perspective",
+                      specular_model="phong", cull="none", tile_size=16, spp=1)
+    buffers, _ = scene_buffers(ctx, scene, key)
+    identity = np.eye(4)
+    projected = project_on_device(ctx, buffers, identity, 2, 2, min_vertices=0)
+    host = screen_geometry(to_clip(buffers.arrays.flat.positions, identity),
+                           buffers.arrays.flat.faces, 2, 2)
+    x = ctx.read(projected.screen.x, (len(verts),), np.int32)
+    assert np.array_equal(x, host.x)
+    assert np.array_equal(x, np.rint(n + 0.5).astype(np.int32))  # ties went to even
+    assert set(x % 2) == {0}

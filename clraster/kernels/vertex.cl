@@ -13,6 +13,15 @@
 /* frame/clip.py's MIN_W: points must lie strictly in front of the eye. */
 #define MIN_W 1e-20
 
+/* rint (numpy's rint: halves to even) by adding and taking away 2^52, exact for
+ * |v| < 2^52 in the default rounding mode (here |v| < 2^26, the guard band), without
+ * the library call PoCL leaves in place (inline_ops.h says why). */
+INLINE double round_even(const double v)
+{
+    const double big = 4503599627370496.0;  /* 2^52 */
+    return v >= 0.0 ? (v + big) - big : (v - big) + big;
+}
+
 __kernel void project_vertices(__global const double *positions, const double16 m,
                                const int count, const double guard_x, const double guard_y,
                                const double scale_x, const double scale_y,
@@ -38,8 +47,8 @@ __kernel void project_vertices(__global const double *positions, const double16 
     }
     /* clip._project_inside */
     const double rw = 1.0 / w;
-    vx[i] = (int)rint((x * rw + 1.0) * scale_x);
-    vy[i] = (int)rint((1.0 - y * rw) * scale_y);
+    vx[i] = (int)round_even((x * rw + 1.0) * scale_x);
+    vy[i] = (int)round_even((1.0 - y * rw) * scale_y);
     const double depth = z * rw * 0.5 + 0.5;
     const float hi = (float)depth;
     depth_hi[i] = hi;
