@@ -1,6 +1,7 @@
-"""Setup stage, on the device: per face, exact integer edge functions, the area sign
-after snapping (zero area: culled), the cull mode, the top-left fill rule as bits,
-depth and 1/w, pixel bounds, and each tile's count of triangles for the bin stage."""
+"""Setup stage, on the device: per face, exact integer edge functions (in pixel steps,
+the top-left fill rule folded in), the area sign after snapping (zero area: culled),
+the cull mode, depth and 1/w, pixel bounds, and for the bin stage each tile's count of
+triangles and the slots of the faces that lie in one tile."""
 
 from __future__ import annotations
 

@@ -1,7 +1,8 @@
 /* Triangle setup, one work-item per face: edge functions in exact integer
  * arithmetic, the area sign decided after snapping (zero area: culled), culling,
- * the top-left fill rule as bits, depth and 1/w planes, the pixel bounds, and the count
- * of triangles in each tile (bin.cl then lists them). frame/clip.py explains the fixed
+ * the top-left fill rule folded into the edges' constants, depth and 1/w planes, the
+ * pixel bounds, the count of triangles in each tile and the slots of single-tile
+ * faces (bin.cl then lists them). frame/clip.py explains the fixed
  * point and why int64 never overflows.
  *
  * Faces [0, n_input) are the input faces (skip[i] drops one: wholly outside a
