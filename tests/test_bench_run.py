@@ -98,7 +98,9 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
     # The mapping variants of the teapot each have their own reference.
     assert len(list((out / "teapot_two_part").glob("reference-*.png"))) == 2
     uber = saved["ubershader"][0]
-    assert uber["same_image"] and uber["ubershader_ms"] > 0
+    # The ubershader rounds as the scalar kernel (tests/test_frame_variant.py's bound).
+    assert uber["same_ids"] and uber["max_color_difference"] < 1e-4
+    assert uber["ubershader_ms"] > 0
     assert saved["programs_built"] >= 4
     text = (out / "report.md").read_text()
     assert "## spot_textured" in text and "ubershader" in text and "## Scaling" in text

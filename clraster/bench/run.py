@@ -450,8 +450,10 @@ def _scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: 
         "ubershader_ms": 1e3 * uber["median_s"], "specialized_build_ms": rows[0]["build_ms"],
         "ubershader_build_ms": 1e3 * uber["build_s"],
         "speedup": 1e3 * uber["median_s"] / rows[0]["median_ms"],
-        "same_image": bool(np.abs(uber["frame"].color - timed["default"]["frame"].color
-                                  ).max() < 1e-5)}
+        "same_ids": bool(np.array_equal(uber["frame"].tri_id,
+                                        timed["default"]["frame"].tri_id)),
+        "max_color_difference": float(np.abs(uber["frame"].color
+                                             - timed["default"]["frame"].color).max())}
     entry = {"scene": sc["name"], "file": sc["file"], "rows": rows}
     if gl is not None:
         entry["llvmpipe"] = _scene_llvmpipe(gl, base, settings, sc, refs[json.dumps(
@@ -1144,14 +1146,17 @@ def _md_ubershader(report: dict) -> list[str]:
     lines += ["## Specialized kernels against the ubershader", "",
               "The same default variant of each scene, built for what it needs against one "
               "program with every feature compiled in and chosen at run time; measured in the "
-              "same interleaved runs.", "",
+              "same interleaved runs; whether the ids agree and the largest colour "
+              "difference (the ubershader shades one pixel a work-item, so it rounds as "
+              "the scalar kernel does: see the vector and scalar kernels below).", "",
               "| scene | specialized ms | ubershader ms | ubershader / specialized | "
-              "build ms (specialized) | build ms (ubershader) | same image |",
-              "|---|---:|---:|---:|---:|---:|---|"]
+              "build ms (specialized) | build ms (ubershader) | same ids | colour difference |",
+              "|---|---:|---:|---:|---:|---:|---|---:|"]
     for u in report["ubershader"]:
         lines.append(f"| {u['scene']} | {_fmt(u['specialized_ms'])} | {_fmt(u['ubershader_ms'])} "
                      f"| {_fmt(u['speedup'])} | {_fmt(u['specialized_build_ms'], 0)} | "
-                     f"{_fmt(u['ubershader_build_ms'], 0)} | {u['same_image']} |")
+                     f"{_fmt(u['ubershader_build_ms'], 0)} | {u['same_ids']} | "
+                     f"{u['max_color_difference']:.1e} |")
     lines += ["", f"Distinct programs built in this run: {report['programs_built']}.", ""]
     return lines
 
