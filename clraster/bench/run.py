@@ -269,12 +269,11 @@ def prefetch_references(settings: Settings, cache_dir: Path, client) -> int:
 # ---------------------------------------------------------------------------------
 # Timing
 
-def _time_frames(ctx, jobs: dict[str, tuple[Scene, dict]], runs: int, progress
-                 ) -> dict[str, dict]:
-    """Warm up every job, then `runs` interleaved rounds; medians, min, max, stages."""
-
+def _time_frames(jobs: dict[str, tuple], runs: int, progress) -> dict[str, dict]:
+    """Warm up every job (Context, scene, render options), then `runs` interleaved
+    rounds; medians, min, max, stages."""
     results: dict[str, dict] = {}
-    for name, (scene, kwargs) in jobs.items():
+    for name, (ctx, scene, kwargs) in jobs.items():
         builds = len(ctx.builds)
         frame = render(ctx, scene, **kwargs)
         results[name] = {"build_s": sum(b.seconds for b in ctx.builds[builds:]),
@@ -286,7 +285,7 @@ def _time_frames(ctx, jobs: dict[str, tuple[Scene, dict]], runs: int, progress
     for _ in range(runs):
         rng.shuffle(order)
         for name in order:
-            scene, kwargs = jobs[name]
+            ctx, scene, kwargs = jobs[name]
             start = time.perf_counter()
             frame = render(ctx, scene, **kwargs)
             results[name]["times"].append(time.perf_counter() - start)
@@ -434,12 +433,12 @@ def _scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: 
     listed = [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]
     aliases = distinct_variants(base, listed)
     variants = [v for v in listed if v.name in aliases]
-    jobs = {v.name: (apply_variant(base, v), {"resolution": (h, w), **v.render})
+    jobs = {v.name: (ctx, apply_variant(base, v), {"resolution": (h, w), **v.render})
             for v in variants}
-    jobs["default (ubershader)"] = (base, {"resolution": (h, w), "ubershader": True})
+    jobs["default (ubershader)"] = (ctx, base, {"resolution": (h, w), "ubershader": True})
     with tqdm(total=len(jobs) * (settings.runs + 1), desc=f"{sc['name']}: variants",
               disable=not progress_bars, file=sys.stderr) as bar:
-        timed = _time_frames(ctx, jobs, settings.runs, bar)
+        timed = _time_frames(jobs, settings.runs, bar)
     rows, refs = _variant_rows(settings, sc, scene_path, base, variants, timed, out, cache_dir,
                                progress_bars)
     for row in rows:
@@ -631,6 +630,12 @@ def fixed_cost(ctx, runs: int, resolution: tuple[int, int] = (270, 480)) -> dict
             "stages_ms": {k: 1e3 * v for k, v in frame.timings.items()}}
 
 
+def _peer_render_options(ps: dict, resolution: tuple[int, int]) -> dict:
+    """render()'s options for a peer scene of the config at `resolution` (H, W)."""
+    return {"resolution": resolution, "shading": ps.get("shading", "phong"),
+            **({"filter": ps["filter"]} if "filter" in ps else {})}
+
+
 def _peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: float,
                   flops: float) -> list[dict]:
     """The peer scenes at each peer resolution: both renderers, frames alternating."""
@@ -642,9 +647,7 @@ def _peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: f
     for h, w in settings.peer_resolutions:
         for ps in settings.peer_scenes:
             scene = load_scene((settings.config_dir / ps["file"]).resolve())
-            kwargs = {"resolution": (h, w), "shading": ps.get("shading", "phong")}
-            if "filter" in ps:
-                kwargs["filter"] = ps["filter"]
+            kwargs = _peer_render_options(ps, (h, w))
             renderer = None
             if gl is not None:
                 renderer = LlvmpipeRenderer(gl, scene, resolution=(h, w),
@@ -712,31 +715,20 @@ def _kernel_forms_section(ctx, settings: Settings, progress_bars: bool) -> list[
     rows = []
     for ps in settings.peer_scenes:
         scene = load_scene((settings.config_dir / ps["file"]).resolve())
-        kwargs = {"resolution": (h, w), "shading": ps.get("shading", "phong")}
-        if "filter" in ps:
-            kwargs["filter"] = ps["filter"]
+        kwargs = _peer_render_options(ps, (h, w))
         with tqdm(total=len(contexts) * (settings.runs + 1), desc=f"kernel forms: {ps['name']}",
                   disable=not progress_bars, file=sys.stderr) as bar:
-            timed = {name: {"frame": render(form, scene, **kwargs), "times": [], "stages": []}
-                     for name, form in contexts.items()}  # warm-ups: builds, uploads
-            bar.update(len(contexts))
-            for _ in range(settings.runs):
-                for name in random.Random(len(rows)).sample(list(contexts), len(contexts)):
-                    start = time.perf_counter()
-                    frame = render(contexts[name], scene, **kwargs)
-                    timed[name]["times"].append(time.perf_counter() - start)
-                    timed[name]["stages"].append(frame.timings)
-                    timed[name]["frame"] = frame
-                    bar.update(1)
+            timed = _time_frames({name: (form, scene, kwargs)
+                                  for name, form in contexts.items()}, settings.runs, bar)
         base = timed["default"]["frame"]
         for name, t in timed.items():
             frame = t["frame"]
             rows.append({
                 "scene": ps["name"], "form": name, "resolution": [w, h],
                 "vector_width": frame.variant.vector_width,
-                "median_ms": 1e3 * statistics.median(t["times"]),
-                "raster_ms": 1e3 * statistics.median(s["raster"] for s in t["stages"]),
-                "shade_ms": 1e3 * statistics.median(s.get("shade", 0.0) for s in t["stages"]),
+                "median_ms": 1e3 * t["median_s"],
+                "raster_ms": 1e3 * t["stage_median_s"]["raster"],
+                "shade_ms": 1e3 * t["stage_median_s"].get("shade", 0.0),
                 "same_ids": bool(np.array_equal(frame.tri_id, base.tri_id)),
                 "max_color_difference": float(np.abs(frame.color - base.color).max())})
     return rows

@@ -38,10 +38,15 @@ MIN_W = 1e-20
 EXACT_ABOVE = 2.0**30
 
 
+def guard_band(height: int, width: int) -> tuple[float, float]:
+    """(gx, gy): a clip-space point lies within the guard band where |x| <= gx w and
+    |y| <= gy w."""
+    return GUARD_BAND_PX * 2.0 / width, GUARD_BAND_PX * 2.0 / height
+
+
 def clip_planes(height: int, width: int) -> np.ndarray:
     """(6, 5) rows (a, b, c, d, e): a point is inside where a x + b y + c z + d w + e >= 0."""
-    gx = GUARD_BAND_PX * 2.0 / width
-    gy = GUARD_BAND_PX * 2.0 / height
+    gx, gy = guard_band(height, width)
     return np.array([
         [0.0, 0.0, 1.0, 1.0, 0.0],     # near: z >= -w
         [0.0, 0.0, 0.0, 1.0, -MIN_W],  # in front of the eye
@@ -213,6 +218,13 @@ class ScreenGeometry:
     piece_orig: np.ndarray
     clip_weights: np.ndarray
 
+    @classmethod
+    def unclipped(cls, x, y, depth_hi, depth_lo, inv_w, faces: np.ndarray,
+                  skip: np.ndarray | None = None) -> ScreenGeometry:
+        """The geometry of a frame with nothing cut into pieces."""
+        return cls(x, y, depth_hi, depth_lo, inv_w, faces, skip, np.zeros(0, np.int32),
+                   np.zeros((0, 3, 3), np.float32))
+
     @property
     def n_input_faces(self) -> int:
         return self.faces.shape[0] - self.piece_orig.shape[0]
@@ -249,7 +261,7 @@ def _all_inside(clip: np.ndarray, height: int, width: int) -> bool:
     x, y, z, w = clip[:, 0], clip[:, 1], clip[:, 2], clip[:, 3]
     if not len(w) or w.min() < MIN_W or (z + w).min() < 0:
         return bool(len(w) == 0)
-    gx, gy = GUARD_BAND_PX * 2.0 / width, GUARD_BAND_PX * 2.0 / height
+    gx, gy = guard_band(height, width)
     return bool((np.abs(x) <= gx * w).all() and (np.abs(y) <= gy * w).all())
 
 
@@ -282,10 +294,9 @@ def screen_geometry(clip: np.ndarray, faces: np.ndarray, height: int, width: int
     """Snap the vertices; cull faces wholly outside a plane and clip those crossing one
     (only when some vertex lies outside a clip plane is anything per face done here)."""
     clip = clip.astype(np.float64, copy=False)
-    no_pieces = (np.zeros(0, np.int32), np.zeros((0, 3, 3), np.float32))
     if _all_inside(clip, height, width):
         # Setup culls what lies off the screen itself; nothing needs cutting.
-        return ScreenGeometry(*_project_inside(clip, height, width), faces, None, *no_pieces)
+        return ScreenGeometry.unclipped(*_project_inside(clip, height, width), faces)
     planes = clip_planes(height, width)
     clip_mask = (1 << len(planes)) - 1
     code = _outcodes(clip, np.concatenate([planes, _VIEW_PLANES])).astype(np.uint16)
@@ -299,7 +310,7 @@ def screen_geometry(clip: np.ndarray, faces: np.ndarray, height: int, width: int
     skip = (culled | needs_clip).astype(np.uint8)
     clipped = np.flatnonzero(needs_clip)
     if not clipped.size:
-        return ScreenGeometry(x, y, hi, lo, inv_w, faces, skip, *no_pieces)
+        return ScreenGeometry.unclipped(x, y, hi, lo, inv_w, faces, skip)
     pieces = clip_triangles(clip[faces[clipped]], planes)
     px, py, phi, plo, pinv_w = _project(pieces.pos.reshape(-1, 4), height, width)
     n = len(clip)

@@ -19,7 +19,7 @@ from ..context import Context, KernelArgs, kernel_args
 from ..modes import EYE_ROW, MAPPING_ROWS, SUBPIXEL
 from ..scene.model import Scene, look_at
 from .assemble import FrameArrays, SceneBuffers
-from .clip import GUARD_BAND_PX, ScreenGeometry
+from .clip import ScreenGeometry, guard_band
 
 
 def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
@@ -147,18 +147,17 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
     if n < max(min_vertices, 1) or "cl_khr_fp64" not in ctx.device.extensions:
         return None
     outside = ctx.upload(np.zeros(1, np.int32), writable=True)
-    out = {name: ctx.buffer(nbytes * n) for name, nbytes in (
+    # Read only within the frame (setup, shading): a Context's buffers, reused.
+    out = {name: ctx.scratch(f"vertex.{name}", nbytes * n) for name, nbytes in (
         ("clip", 16), ("vx", 4), ("vy", 4), ("depth_hi", 4), ("depth_lo", 4), ("inv_w", 4))}
+    guard_x, guard_y = guard_band(height, width)
     ctx.launch(ProjectArgs(
         positions=buffers.named("positions_f64"),
         m=np.ascontiguousarray(view_proj, np.float64).reshape(16), count=np.int32(n),
-        guard_x=np.float64(GUARD_BAND_PX * 2.0 / width),
-        guard_y=np.float64(GUARD_BAND_PX * 2.0 / height),
+        guard_x=np.float64(guard_x), guard_y=np.float64(guard_y),
         scale_x=np.float64(0.5 * width * SUBPIXEL), scale_y=np.float64(0.5 * height * SUBPIXEL),
         outside=outside, **out), (), (n,))
     if ctx.read(outside, (1,), np.int32)[0]:
         return None
-    no_pieces = (np.zeros(0, np.int32), np.zeros((0, 3, 3), np.float32))
-    return DeviceProjection(clip=out["clip"], screen=ScreenGeometry(
-        out["vx"], out["vy"], out["depth_hi"], out["depth_lo"], out["inv_w"], faces, None,
-        *no_pieces))
+    return DeviceProjection(clip=out["clip"], screen=ScreenGeometry.unclipped(
+        out["vx"], out["vy"], out["depth_hi"], out["depth_lo"], out["inv_w"], faces))

@@ -12,8 +12,7 @@
  * the `features` argument's s5 chooses that at run time instead; CUTOUTS when some
  * material cuts its texture out (alpha_mode "mask"): a candidate of such a material
  * wins a pixel only where its texture's alpha reaches the cutoff. */
-#include "raster_common.h"
-#include "inline_ops.h"
+#include "raster_common.h"  /* and inline_ops.h */
 
 /* Products and sums rounded one by one, the same in every kernel and lane width. */
 #pragma OPENCL FP_CONTRACT OFF
