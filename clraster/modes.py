@@ -55,11 +55,11 @@ RASTER_TRI_DTYPE = np.dtype([
     ("a", np.int32, 3),        # d/dx of the edge functions (per fixed-point unit)
     ("b", np.int32, 3),        # d/dy
     ("bbox", np.int32, 4),     # inclusive pixel bounds x0, y0, x1, y1, inside the frame
-    ("vx0", np.int32),         # vertex 0 in fixed point: where the depth plane is z0
-    ("vy0", np.int32),
-    ("z0", np.float32),        # depth at vertex 0
-    ("dzdx", np.float32),      # depth per fixed-point unit along x
-    ("dzdy", np.float32),      # and along y
+    # Depth: zb + sum over e of (edge e's value) dz[e], with zb the vertex of least
+    # depth and dz[e] its depth difference to vertex e over the summed edge values
+    # (dz of the least vertex is 0); every term is >= 0 inside (kernels/raster.cl).
+    ("zb", np.float32),
+    ("dz", np.float32, 3),
     ("inv_area", np.float32),  # 1 / (the three edge values summed)
     ("inv_w", np.float32, 3),  # 1 / w per vertex, scaled so the largest is 1
     ("orig_id", np.int32),     # the input triangle (a clipped piece names its source)

@@ -34,11 +34,25 @@ from .scene.textures import Texture, as_rgba, wrap_index
 
 @dataclass(frozen=True)
 class ReferenceFragments:
-    """Like raster.Fragments, in float64; the same -1 / +inf / 0 padding."""
+    """Like raster.Fragments, in float64; the same -1 / +inf / 0 padding.
+
+    With rasterize's `snap_px`, also: decided (H, W) bool, the pixel centres whose
+    winner (or emptiness) cannot change when every vertex moves by up to snap_px
+    pixels (the snapping of a fixed-point rasterizer); bary_bound and depth_bound
+    (H, W), how far the winner's weights and depth can move there (0 where empty)."""
 
     tri_id: np.ndarray
     bary: np.ndarray
     depth: np.ndarray
+    decided: np.ndarray | None = None
+    bary_bound: np.ndarray | None = None
+    depth_bound: np.ndarray | None = None
+
+
+# Float32 depth is stored and evaluated within a few units in the last place of 1;
+# float32 weights, through a clipped piece's 3x3 weight matrix, within a few 1e-5.
+DEPTH_FLOAT_ERROR = 4e-6
+WEIGHT_FLOAT_ERROR = 5e-5
 
 
 def sample_grid(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
@@ -51,14 +65,26 @@ def sample_grid(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
 def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
               cull: str = "none", rows: tuple[int, int] | None = None, *,
               face_cull: list[str] | None = None,
-              seen: Callable[[int, np.ndarray], np.ndarray] | None = None
-              ) -> ReferenceFragments:
+              seen: Callable[[int, np.ndarray], np.ndarray] | None = None,
+              snap_px: float | None = None) -> ReferenceFragments:
     """Visibility at every pixel centre, nearest depth first, ties to the earlier triangle.
 
     rows: only image rows [first, last) (the result then has last - first rows).
     face_cull: each face's own cull mode, besides `cull`. seen(t, weights (3, K)):
     whether face t is there at those points (cut-outs); None: everywhere.
+    snap_px: also say where the result is decided under vertex moves of that size
+    (ReferenceFragments.decided; not with `seen`).
+
+    Margins: moving each vertex by at most s pixels moves each point of the triangle
+    (a convex combination of its vertices) by at most s, so a pixel centre farther
+    than s from all three edge lines keeps its side of each, and the depth and weights
+    there change by at most s times their screen gradients. An edge line's distance
+    is beta_i over its gradient; depth is affine in the screen, so the near and far
+    planes are lines of it too. Where two triangles cover a pixel centre, their depths
+    must differ by more than both bounds for the nearer one to be sure.
     """
+    if snap_px is not None and seen is not None:
+        raise ValueError("snap_px: the margins of cut-outs are not defined")
     full_height, width = resolution
     first, last = rows if rows is not None else (0, full_height)
     height = last - first
@@ -68,8 +94,16 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
     tri_id = np.full((height, width), -1, np.int64)
     bary = np.zeros((height, width, 2))
     depth = np.full((height, width), np.inf)
-    for t, face in enumerate(np.asarray(faces)):
-        v = clip[face]                       # (3, 4)
+    margins = snap_px is not None
+    if margins:
+        decided = np.ones((height, width), bool)
+        bary_bound = np.zeros((height, width))
+        depth_bound = np.zeros((height, width))
+        # d(NDC)/d(pixel) along x and y: gradients in pixels from gradients in NDC.
+        per_px = np.array([2.0 / width, -2.0 / full_height])
+    faces = np.asarray(faces)
+    for t in _reaching(clip, faces, (full_height, width), (first, last), snap_px or 0.0):
+        v = clip[faces[t]]                   # (3, 4)
         m = v[:, [0, 1, 3]].T               # columns: vertices; rows: x, y, w
         det = np.linalg.det(m)
         if det == 0 or not np.isfinite(det):
@@ -84,7 +118,8 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
         if rows.stop <= rows.start or cols.stop <= cols.start:
             continue
         px, py = sx[rows, cols], sy[rows, cols]
-        beta = np.linalg.solve(m, np.stack([px.ravel(), py.ravel(), np.ones(px.size)]))
+        points = np.stack([px.ravel(), py.ravel(), np.ones(px.size)])
+        beta = np.linalg.solve(m, points)
         total = beta.sum(axis=0)
         inside = (beta >= 0).all(axis=0) & (total > 0)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -94,6 +129,20 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
         inside &= (z01 >= 0) & (z01 <= 1)
         region_depth = depth[rows, cols].ravel()
         win = inside & (z01 < region_depth)
+        if margins:
+            region = (rows, cols)
+            here_z, here_b = _snap_bounds(m, v[:, 2], beta, total, per_px, snap_px)
+            with np.errstate(divide="ignore", invalid="ignore"):  # a line at infinity
+                dist = np.abs(beta) / np.linalg.norm(np.linalg.inv(m)[:, :2] * per_px,
+                                                     axis=1)[:, None]
+            sure_in = (beta > 0).all(axis=0) & (dist > snap_px).all(axis=0) \
+                & (z01 > here_z) & (z01 < 1 - here_z)
+            sure_out = ((beta < 0) & (dist > snap_px)).any(axis=0) \
+                | (z01 < -here_z) | (z01 > 1 + here_z)
+            held = np.isfinite(region_depth)
+            rival_z = depth_bound[region].ravel()
+            close = sure_in & held & (np.abs(z01 - region_depth) <= here_z + rival_z)
+            decided[region] &= (~(~sure_in & ~sure_out) & ~close).reshape(px.shape)
         if seen is not None and win.any():
             win[win] = seen(t, b[:, win])
         if not win.any():
@@ -107,7 +156,54 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
         tri_id[rows, cols] = sub_id.reshape(shape)
         bary[rows, cols] = sub_bary.reshape(*shape, 2)
         depth[rows, cols] = region_depth.reshape(shape)
-    return ReferenceFragments(tri_id=tri_id, bary=bary, depth=depth)
+        if margins:
+            for bound, value in ((bary_bound, here_b), (depth_bound, here_z)):
+                sub = bound[region].ravel()
+                sub[win] = value[win]
+                bound[region] = sub.reshape(shape)
+    if not margins:
+        return ReferenceFragments(tri_id=tri_id, bary=bary, depth=depth)
+    return ReferenceFragments(tri_id=tri_id, bary=bary, depth=depth, decided=decided,
+                              bary_bound=bary_bound, depth_bound=depth_bound)
+
+
+def _snap_bounds(m: np.ndarray, z: np.ndarray, beta: np.ndarray, total: np.ndarray,
+                 per_px: np.ndarray, snap_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far depth and the perspective-correct weights at each point (K,) can move
+    when the vertices move by snap_px: twice snap_px times their screen gradient
+    (first order, doubled for the rest), plus float32's part."""
+    inv = np.linalg.inv(m)
+    grad_beta = inv[:, :2] * per_px                    # (3, 2) d beta / d pixel
+    depth_grad = 0.5 * np.linalg.norm(z @ grad_beta)   # z01 is affine in the screen
+    grad_total = grad_beta.sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # d(beta_i / total) = (g_i total - beta_i g_total) / total^2, per axis
+        g = (grad_beta[:, None, :] * total[None, :, None]
+             - beta[:, :, None] * grad_total[None, None, :]) / (total ** 2)[None, :, None]
+        weight_grad = np.nan_to_num(np.linalg.norm(g, axis=2).max(axis=0), nan=np.inf)
+    depth_bound = np.full(total.shape, 2 * snap_px * depth_grad + DEPTH_FLOAT_ERROR)
+    return depth_bound, 2 * snap_px * weight_grad + WEIGHT_FLOAT_ERROR
+
+
+def _reaching(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
+              rows: tuple[int, int], margin: float) -> np.ndarray:
+    """The faces that may reach a pixel centre of image rows [first, last) (within
+    `margin` pixels): those with a vertex at or behind the eye, and those whose screen
+    bounding box, grown by the margin, holds a pixel centre. One vectorized pass, so
+    the loop over faces skips the many of a dense mesh that reach none."""
+    height, width = resolution
+    v = clip[faces]                                     # (M, 3, 4)
+    behind = (v[..., 3] <= 0).any(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = (v[..., 0] / v[..., 3] + 1) * 0.5 * width - 0.5     # pixel-centre units
+        y = (1 - v[..., 1] / v[..., 3]) * 0.5 * height - 0.5
+    slack = margin + 1e-6  # the division's rounding
+    x0, x1 = np.ceil(x.min(axis=1) - slack), np.floor(x.max(axis=1) + slack)
+    y0, y1 = np.ceil(y.min(axis=1) - slack), np.floor(y.max(axis=1) + slack)
+    reach = (x0 <= np.minimum(x1, width - 1)) & (np.maximum(x0, 0) <= x1) \
+        & (np.maximum(y0, rows[0]) <= np.minimum(y1, rows[1] - 1))
+    return np.flatnonzero(behind | (reach & np.isfinite(x).all(axis=1)
+                                    & np.isfinite(y).all(axis=1)))
 
 
 def _candidate_region(v: np.ndarray, height: int, width: int) -> tuple[slice, slice]:

@@ -67,11 +67,8 @@ typedef struct {
     int a[3];
     int b[3];
     int bbox[4];
-    int vx0;
-    int vy0;
-    float z0;
-    float dzdx;
-    float dzdy;
+    float zb;
+    float dz[3];
     float inv_area;
     float inv_w[3];
     int orig_id;

@@ -106,14 +106,31 @@ INLINE bool opaque_at(__global const RasterTri *r, __global const float *clip_we
 #endif
 
 
-/* The depth of triangle r at pixel centre (px, py): its plane through vertex 0, the
- * offsets exact in fixed point and nothing fused (FP_CONTRACT OFF above), so both
- * kernels (one pixel or VW at once) agree bit for bit, whatever the tile. */
-INLINE float plane_depth(__global const RasterTri *r, const int px, const int py)
+/* Depth of triangle r at a pixel centre, in the same arithmetic in every kernel and
+ * lane width (nothing fused: FP_CONTRACT OFF above), so all forms agree bit for bit:
+ * the frame is cut in 4x4 blocks; block_depth is the depth at a block's first pixel,
+ * from the exact edge values there (setup.cl: the least depth plus non-negative
+ * terms, accurate however far the vertices lie), and offset_depth the change from
+ * there to pixel (i, j) of the block (0 <= i, j <= 3), from exact edge steps. */
+INLINE float block_depth(__global const RasterTri *r, const int bx, const int by)
 {
-    const float dx = (float)(px * SUBPIXEL + HALF_PIXEL - r->vx0);
-    const float dy = (float)(py * SUBPIXEL + HALF_PIXEL - r->vy0);
-    return r->z0 + (r->dzdy * dy + r->dzdx * dx);
+    return r->zb + (((float)edge_value(r, 0, bx, by) * r->dz[0]
+                     + (float)edge_value(r, 1, bx, by) * r->dz[1])
+                    + (float)edge_value(r, 2, bx, by) * r->dz[2]);
+}
+
+/* Edge e's step from a block's first pixel to its pixel (i, j), in pixel units. */
+#define EDGE_STEP(r, e, i, j) ((r)->a[e] * (i) + (r)->b[e] * (j))
+#define OFFSET_DEPTH(r, step0, step1, step2) \
+    ((step0) * ((r)->dz[0] * SUBPIXEL) + (step1) * ((r)->dz[1] * SUBPIXEL) \
+     + (step2) * ((r)->dz[2] * SUBPIXEL))
+
+INLINE float pixel_depth(__global const RasterTri *r, const int px, const int py)
+{
+    const int i = px & 3, j = py & 3;
+    return block_depth(r, px - i, py - j)
+           + OFFSET_DEPTH(r, (float)EDGE_STEP(r, 0, i, j), (float)EDGE_STEP(r, 1, i, j),
+                          (float)EDGE_STEP(r, 2, i, j));
 }
 
 __kernel __attribute__((reqd_work_group_size(GROUP, GROUP, 1)))
@@ -149,7 +166,7 @@ void raster_tiles(__global const int *tiles,
             continue;
         if (!INSIDE(r, px, py))
             continue;
-        const float z = plane_depth(r, px, py);
+        const float z = pixel_depth(r, px, py);
         if (z <= 1.0f && NEARER(z, r->orig_id, best_z, best, tris) && SEEN(r, px, py)) {
             best_z = z;
             best = t;
@@ -178,6 +195,8 @@ void raster_tiles(__global const int *tiles,
 #define STAMP_H 2
 #endif
 #define STAMPS_X (TILE_SIZE / STAMP_W)
+/* Stamps in a 4x4 block of the frame (depth is evaluated per block: pixel_depth). */
+#define BLOCK_STAMPS (16 / VW)
 /* Triangles reaching at most this many pixel centres of a tile are tested pixel by
  * pixel: cheaper than a stamp's vector set-up (the 1.3M-triangle icosphere's raster
  * at 1920x1080: 50 ms with every triangle in stamps, 39 with this; 6 or 9 measure the
@@ -245,7 +264,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                     if (!INSIDE(r, px, py))
                         continue;
                     const int at = STAMP_AT(px - x0, py - y0);
-                    const float z = plane_depth(r, px, py);
+                    const float z = pixel_depth(r, px, py);
                     if (z <= 1.0f && NEARER(z, r->orig_id, depth[at], winner[at], tris)
                         && SEEN(r, px, py)) {
                         depth[at] = z;
@@ -266,6 +285,16 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
         const intV lane0 = r->a[0] * lane_x + r->b[0] * lane_y;
         const intV lane1 = r->a[1] * lane_x + r->b[1] * lane_y;
         const intV lane2 = r->a[2] * lane_x + r->b[2] * lane_y;
+        /* Each stamp's depth offsets from its 4x4 block's first pixel (pixel_depth):
+         * one vector for each place a stamp takes in a block. */
+        floatV depth_offset[BLOCK_STAMPS];
+        for (int q = 0; q < BLOCK_STAMPS; ++q) {
+            const intV i = lane_x + (q % (4 / STAMP_W)) * STAMP_W;
+            const intV j = lane_y + (q / (4 / STAMP_W)) * STAMP_H;
+            depth_offset[q] = OFFSET_DEPTH(r, convert_floatV(EDGE_STEP(r, 0, i, j)),
+                                           convert_floatV(EDGE_STEP(r, 1, i, j)),
+                                           convert_floatV(EDGE_STEP(r, 2, i, j)));
+        }
         for (int sy = sy0; sy <= sy1; ++sy) {
             long e0 = row0, e1 = row1, e2 = row2;
             for (int sx = sx0; sx <= sx1; ++sx) {
@@ -277,9 +306,8 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                 if (!any_lane(inside))
                     continue;
                 const int px = x0 + sx * STAMP_W, py = y0 + sy * STAMP_H;
-                const floatV dx = convert_floatV((px + lane_x) * SUBPIXEL + HALF_PIXEL - r->vx0);
-                const floatV dy = convert_floatV((py + lane_y) * SUBPIXEL + HALF_PIXEL - r->vy0);
-                const floatV z = r->z0 + (r->dzdy * dy + r->dzdx * dx);
+                const int q = ((px & 3) / STAMP_W) + ((py & 3) / STAMP_H) * (4 / STAMP_W);
+                const floatV z = block_depth(r, px & ~3, py & ~3) + depth_offset[q];
                 const int s = sy * STAMPS_X + sx;
                 const floatV best_z = depth_v[s];
                 const intV best = winner_v[s];

@@ -10,6 +10,9 @@
  * pieces, piece k of input face piece_orig[k]. */
 #include "raster_common.h"
 
+/* Larger depths are capped (every pixel at or past 1 is behind the far plane). */
+#define DEPTH_CAP 0x1p64f
+
 /* Face i's RasterTri (written to out[i]) and its tile range (EMPTY_SPAN when it is
  * dropped); *tri gets the RasterTri for the tile tests. */
 INLINE short4 setup_face(const int i, __global const int *faces, __global const int *vx,
@@ -74,15 +77,26 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
     r.bbox[2] = px1;
     r.bbox[3] = py1;
     r.inv_area = 1.0f / (float)(area2 < 0 ? -area2 : area2);
-    /* The depth plane through vertex 0: edge e's function grows by a[e] per unit of x,
-     * and (e1 dz1 + e2 dz2) inv_area is the depth above z0. */
-    const float dz1 = (depth_hi[f1] - depth_hi[f0]) + (depth_lo[f1] - depth_lo[f0]);
-    const float dz2 = (depth_hi[f2] - depth_hi[f0]) + (depth_lo[f2] - depth_lo[f0]);
-    r.vx0 = (int)x[0];
-    r.vy0 = (int)y[0];
-    r.z0 = depth_hi[f0] + depth_lo[f0];
-    r.dzdx = ((float)r.a[1] * dz1 + (float)r.a[2] * dz2) * r.inv_area;
-    r.dzdy = ((float)r.b[1] * dz1 + (float)r.b[2] * dz2) * r.inv_area;
+    /* Depth as raster.cl evaluates it: from the vertex of least depth, each other
+     * vertex's depth above it times its weight (edge value * inv_area). After
+     * near-plane clipping every depth is >= 0, so inside the triangle each term is
+     * >= 0 and nothing cancels, however far off-screen a vertex lies (a plane through
+     * one vertex lost all accuracy there: issue 21's triangle). Depths past
+     * DEPTH_CAP (beyond the far plane, where only w -> 0 puts them) are capped so no
+     * term overflows; a pixel they change lies past the far plane either way. */
+    const int f[3] = {f0, f1, f2};
+    float hi[3], lo[3];
+    for (int e = 0; e < 3; ++e) {
+        const float h = depth_hi[f[e]];
+        hi[e] = h < DEPTH_CAP ? h : DEPTH_CAP;
+        lo[e] = h < DEPTH_CAP ? depth_lo[f[e]] : 0.0f;
+    }
+    const int least = hi[1] + lo[1] < hi[0] + lo[0]
+        ? (hi[2] + lo[2] < hi[1] + lo[1] ? 2 : 1) : (hi[2] + lo[2] < hi[0] + lo[0] ? 2 : 0);
+    r.zb = hi[least] + lo[least];
+    for (int e = 0; e < 3; ++e)
+        r.dz[e] = e == least ? 0.0f
+                  : ((hi[e] - hi[least]) + (lo[e] - lo[least])) * r.inv_area;
     const float w0 = inv_w[f0], w1 = inv_w[f1], w2 = inv_w[f2];
     const float scale = 1.0f / MAX_OF(MAX_OF(w0, w1), w2);
     r.inv_w[0] = w0 * scale;
