@@ -99,7 +99,16 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--verbose", "-v", action="store_true",
                    help="print the kernel variant, builds and per-stage times")
 
-    sub.add_parser("info", help="list OpenCL devices and the one chosen")
+    sub.add_parser("info", help="list OpenCL devices, the one chosen, and how to check it")
+
+    c = sub.add_parser("check", help="a conformance self-check of an OpenCL device: every "
+                                     "kernel against its float64 or numpy form",
+                       formatter_class=defaults)
+    c.add_argument("--device", default=None,
+                   help="OpenCL device: index or name substring (see `clraster info`; "
+                        "default: CLRASTER_DEVICE, else the first)")
+    c.add_argument("--quick", action="store_true",
+                   help="fewer cases and tile sizes: under a minute on two cores")
 
     j = sub.add_parser("batch", help="render the frames of a jobs file on dask.distributed",
                        formatter_class=defaults)
@@ -163,6 +172,10 @@ def _run(args: argparse.Namespace) -> int:
             return _info()
         if args.command == "bench":
             return _bench(args)
+        if args.command == "check":
+            from .conformance import selfcheck
+
+            return _in_worker(lambda: selfcheck.main(args.device, args.quick))
         if args.command == "batch":
             return _batch(args)
         return _render(args)
@@ -280,6 +293,7 @@ def _info() -> int:
     for dev in list_devices():
         print(dev.describe())
     print(f"chosen: {Context().name}")
+    print("check that a device renders correctly: clraster check [--device SEL] [--quick]")
     return 0
 
 
@@ -297,6 +311,8 @@ def _render(args: argparse.Namespace) -> int:
         print(f"clraster: warning: {args.scene} has no meshes; the image is the background",
               file=sys.stderr)
     ctx = Context(args.device)
+    if args.verbose:  # first, so a watcher knows the frames have begun
+        print(f"device: {ctx.name}", flush=True)
 
     def one_frame():
         start = time.perf_counter()
@@ -321,7 +337,6 @@ def _render(args: argparse.Namespace) -> int:
     else:
         print(f"frame time: {first * 1000:.1f} ms (first frame: includes kernel builds)")
     if args.verbose:
-        print(f"device: {ctx.name}")
         print(f"variant: {frame.variant}")
         for build in ctx.builds:
             print(f"built {build.kernel_file} {' '.join(build.options)} "

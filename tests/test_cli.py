@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
-import time
+import threading
 
 import numpy as np
 import pytest
@@ -167,26 +168,44 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "x.png").exists()
 
 
-def test_ctrl_c_during_a_long_kernel_exits_promptly(tmp_path):
-    # A 4096x4096 frame at 16 spp keeps one kernel busy for seconds on this machine, so
-    # the signal lands inside a kernel; without the render thread the process would
-    # exit only once that kernel (and PoCL's shutdown) finished.
-    out = tmp_path / "big.png"
+def test_ctrl_c_while_frames_render_exits_130_with_one_line(tmp_path):
+    """SIGINT once the frames have begun (the verbose device line comes first): exit
+    130, the one line, nothing written, whatever the machine's load (no clock)."""
+    out = tmp_path / "x.png"
     process = subprocess.Popen(
         [sys.executable, "-m", "clraster", "render", "configs/scenes/spot_textured.toml",
-         "--resolution", "4096x4096", "--spp", "16", "--repeat", "50", "-o", str(out)],
+         "--resolution", "64x64", "--repeat", "1000000000", "-v", "-o", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6)  # start-up, scene load and kernel builds (cached on disk) are behind it
-    assert process.poll() is None, process.communicate()
+    assert process.stdout.readline().startswith("device: ")
     process.send_signal(signal.SIGINT)
-    start = time.monotonic()
-    _, err = process.communicate(timeout=60)
-    waited = time.monotonic() - start
+    rest, err = process.communicate(timeout=600)  # guards against a hang only
     assert process.returncode == 130
     assert err.strip() == "clraster: interrupted; nothing was written"
-    # The main thread polls every 50 ms; 2 s leaves room for a loaded machine.
-    assert waited < 2.0, waited
+    assert rest == ""  # no frame report: the frames stopped
     assert list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_is_seen_while_a_kernel_still_runs():
+    """The render thread's wait does not hold the main thread: the interrupt reaches it
+    while the work (a kernel that has not returned, here an event never set) goes on."""
+    import clraster.cli as cli
+
+    never = threading.Event()
+    started = threading.Event()
+
+    def long_kernel():
+        started.set()
+        never.wait()
+
+    def interrupt():
+        started.wait()
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        cli._in_worker(long_kernel)
+    assert not never.is_set()  # the "kernel" was still running when main saw Ctrl-C
+    never.set()
 
 
 def test_verbose_announces_the_t_junction_scan_of_a_large_mesh(tmp_path, capsys, monkeypatch):

@@ -132,3 +132,43 @@ def test_rasterize_on_the_per_pixel_kernel_matches_stamps(ctx):
                      case.faces, case.resolution)
     assert np.array_equal(a.tri_id, b.tri_id) and np.array_equal(a.depth, b.depth) \
         and np.array_equal(a.bary, b.bary)
+
+
+def test_check_passes_on_this_device(ctx):
+    from clraster.conformance import selfcheck
+
+    results = selfcheck.run_check(ctx, quick=True)
+    assert {r.group for r in results} == {"fill rule", "raster", "vertex kernel", "sampler",
+                                          "shading"}
+    assert {r.name for r in results if r.group == "raster"} == set(conformance.PATHS)
+    failed = [r.line() for r in results if not r.passed]
+    assert not failed, "\n".join(failed)
+
+
+@pytest.mark.parametrize("passed", [True, False])
+def test_check_command_prints_each_case_and_exits_0_only_if_all_pass(monkeypatch, capsys,
+                                                                    passed):
+    from clraster.cli import main
+    from clraster.conformance import selfcheck
+
+    canned = [selfcheck.CheckResult("fill rule", "shared edges", True, 0, 0, "ok"),
+              selfcheck.CheckResult("sampler", "bilinear", passed, 3e-5, 2e-5, "500 lookups")]
+
+    def fake(ctx, *, quick, on_result):
+        for r in canned:
+            on_result(r)
+        return canned
+
+    monkeypatch.setattr(selfcheck, "run_check", fake)
+    assert main(["check", "--quick"]) == (0 if passed else 1)
+    out = capsys.readouterr().out.splitlines()
+    assert out[1].startswith("PASS  fill rule: shared edges")
+    assert out[2].startswith(("PASS" if passed else "FAIL") + "  sampler: bilinear")
+    assert out[-1].startswith(f"clraster check: {1 + passed} passed, {1 - passed} failed on ")
+
+
+def test_info_names_the_check_command(capsys):
+    from clraster.cli import main
+
+    assert main(["info"]) == 0
+    assert "clraster check" in capsys.readouterr().out

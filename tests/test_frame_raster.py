@@ -356,30 +356,12 @@ def _projected_scene(offset: float):
 def test_device_projection_is_the_host_path_bit_for_bit(ctx):
     """kernels/vertex.cl's transform and snap give the numpy stages' arrays exactly, so a
     frame is the same whichever ran them."""
-    from clraster.frame.assemble import scene_buffers
-    from clraster.frame.clip import screen_geometry
-    from clraster.frame.variant import variant_for
-    from clraster.frame.vertex import project_on_device, run_vertex
+    from clraster.conformance.selfcheck import vertex_kernel_mismatches
 
     if "cl_khr_fp64" not in ctx.device.extensions:
         pytest.skip("the device has no float64: frames take the host path")
-    scene = _projected_scene(0.0)
-    key = variant_for(scene, shading="phong", interpolation="perspective",
-                      specular_model="phong", cull="none", tile_size=16, spp=1)
-    buffers, _ = scene_buffers(ctx, scene, key)
-    h, w = 90, 160
-    projected = project_on_device(ctx, buffers, scene.camera.view_proj((h, w)), h, w,
-                                  min_vertices=0)
-    assert projected is not None
-    host_clip = run_vertex(scene, buffers.arrays, (h, w)).clip
-    host = screen_geometry(host_clip, buffers.arrays.flat.faces, h, w)
-    assert host.skip is None  # every vertex inside: the host path snapped them too
-    for name, dtype in (("x", np.int32), ("y", np.int32), ("depth_hi", np.float32),
-                        ("depth_lo", np.float32), ("inv_w", np.float32)):
-        device = ctx.read(getattr(projected.screen, name), (len(host_clip),), dtype)
-        assert np.array_equal(device, getattr(host, name)), name
-    clip = ctx.read(projected.clip, (len(host_clip), 4), np.float32)
-    assert np.array_equal(clip, host_clip.astype(np.float32))
+    wrong, compared = vertex_kernel_mismatches(ctx, _projected_scene(0.0), (90, 160))
+    assert wrong == 0 and compared > 0
 
 
 def test_device_projection_leaves_clipping_to_the_host(ctx):

@@ -64,7 +64,7 @@ def _raster_case(ctx, name, pos, tris, res, bound, metric="weight error") -> Cas
                       finite, same)
 
 
-def _render_case(ctx, name, scene, res, bound, **kw) -> CaseResult:
+def render_case(ctx, name, scene, res, bound, **kw) -> CaseResult:
     frames = [render(ctx, scene, resolution=res, tile_size=t, **kw) for t in TILES]
     same = all(np.array_equal(f.color, frames[0].color) for f in frames[1:])
     ref = reference.render(scene, resolution=res, shading=kw.get("shading", "phong"))
@@ -75,7 +75,7 @@ def _render_case(ctx, name, scene, res, bound, **kw) -> CaseResult:
                       bound, bool(np.isfinite(f.color).all()), same)
 
 
-def _sphere(material: Material | None = None, lights=None, camera=None) -> Scene:
+def sphere(material: Material | None = None, lights=None, camera=None) -> Scene:
     mesh = Mesh(icosphere(2), material or Material(base_color=(0.9, 0.6, 0.4), specular=0.5))
     return Scene((mesh,), camera=camera or Camera(eye=(0.5, 1.0, 3.0)),
                  lights=lights or (Light(direction=(-1, -1, -1)),
@@ -155,13 +155,13 @@ def corrugated_normals(ctx: Context) -> CaseResult:
                                                                  for i in range(8)])
     scene = Scene((Mesh(MeshData(verts, faces), normal_weighting="mean"),),
                   camera=Camera(eye=(0.3, 0.2, 3.0)))
-    return _render_case(ctx, "normals that cancel (corrugated)", scene, (40, 40), 5e-3)
+    return render_case(ctx, "normals that cancel (corrugated)", scene, (40, 40), 5e-3)
 
 
 def stiff_specular(ctx: Context) -> CaseResult:
     """7. A specular exponent of 1e4: highlights thinner than a pixel."""
-    scene = _sphere(Material(base_color=(0.9, 0.6, 0.4), specular=1.0, shininess=1e4))
-    return _render_case(ctx, "specular exponent 1e4", scene, (48, 48), 5e-3)
+    scene = sphere(Material(base_color=(0.9, 0.6, 0.4), specular=1.0, shininess=1e4))
+    return render_case(ctx, "specular exponent 1e4", scene, (48, 48), 5e-3)
 
 
 def many_lights(ctx: Context) -> CaseResult:
@@ -170,7 +170,7 @@ def many_lights(ctx: Context) -> CaseResult:
     lights = tuple(Light("point", position=tuple(p), intensity=0.05)
                    for p in rng.normal(size=(40, 3)) * 3)
     lights += (Light("point", position=(0.0, 1.0, 0.0), intensity=0.5),)
-    return _render_case(ctx, "41 lights, one on the surface", _sphere(lights=lights),
+    return render_case(ctx, "41 lights, one on the surface", sphere(lights=lights),
                         (40, 40), 1e-2)
 
 
@@ -196,11 +196,11 @@ def texture_extremes(ctx: Context) -> CaseResult:
 
 def resolutions(ctx: Context) -> CaseResult:
     """9. 1x1 and 1x4096 frames, a size no tile divides."""
-    scene = _sphere()
+    scene = sphere()
     worst = 0.0
     finite = True
     for res in ((1, 1), (1, 4096), (37, 101)):
-        case = _render_case(ctx, "", scene, res, 1.0)
+        case = render_case(ctx, "", scene, res, 1.0)
         worst = max(worst, case.worst)
         finite &= case.finite
     return CaseResult("resolutions 1x1, 1x4096, 37x101", "color error", worst, worst, 5e-3,
@@ -209,7 +209,7 @@ def resolutions(ctx: Context) -> CaseResult:
 
 def precision(ctx: Context) -> CaseResult:
     """10. A plain scene: the float32 kernels against the float64 reference."""
-    return _render_case(ctx, "precision: float32 kernels, float64 reference", _sphere(),
+    return render_case(ctx, "precision: float32 kernels, float64 reference", sphere(),
                         (64, 64), 5e-3)
 
 
