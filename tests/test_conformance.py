@@ -172,3 +172,16 @@ def test_info_names_the_check_command(capsys):
 
     assert main(["info"]) == 0
     assert "clraster check" in capsys.readouterr().out
+
+
+def test_bench_section_counts_by_path_and_lists_failures():
+    from clraster.bench import conformance as section
+
+    result = section.run_section(len(conformance.PATHS), 4)
+    assert {p["path"] for p in result["paths"]} == set(conformance.PATHS)
+    assert sum(p["cases"] for p in result["paths"]) == len(conformance.PATHS)
+    assert result["failures"] == [] and result["seed"] == 4
+    text = "\n".join(section.markdown(result))
+    assert "0 failing cases" in text and "| near-1 | 1 | 0 |" in text
+    broken = dict(result, failures=["clraster.conformance.run_case(ctx, ...)"])
+    assert "- `clraster.conformance.run_case(ctx, ...)`" in "\n".join(section.markdown(broken))

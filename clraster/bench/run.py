@@ -35,7 +35,7 @@ from ..scene.mapping import Mapping
 from ..scene.model import Scene
 from ..scene.textures import Texture
 from ..scene.toml import load_scene, scene_files
-from . import metrics, stability
+from . import conformance, metrics, stability
 
 CONTENT_MAPPING_FIELDS = tuple(f.name for f in dataclasses.fields(Mapping) if f.name != "per_pixel")
 # What a reference image depends on: the oracle and the scene code it reads.
@@ -149,6 +149,7 @@ class Settings:
     scaling: dict
     config_dir: Path
     batch: dict = field(default_factory=dict)
+    conformance: dict = field(default_factory=dict)  # cases, seed of the harness run
 
 
 def _hw(value: Any, name: str) -> tuple[int, int]:
@@ -189,7 +190,9 @@ def load_config(path: str | Path, quick: bool) -> Settings:
             "peer_resolutions", peer.get("resolutions", [[1920, 1080], [480, 270]]))),
         peer_scenes=tuple(peer_scenes),
         peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
-        scaling=scaling, config_dir=path.parent, batch=_batch_settings(doc, q))
+        scaling=scaling, config_dir=path.parent, batch=_batch_settings(doc, q),
+        conformance={"cases": int(q.get("conformance_cases", doc.get("conformance", {}).get(
+            "cases", 100_000))), "seed": int(doc.get("conformance", {}).get("seed", 21))})
 
 
 def _batch_settings(doc: dict, quick: dict) -> dict:
@@ -415,6 +418,9 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     report["batch"] = _batch_section(ctx, gl, settings) if settings.batch else {}
     report["polygons"] = _polygon_section(ctx, out)
     report["stability"] = [dict(dataclasses.asdict(r), ok=r.ok) for r in stability.run_all(ctx)]
+    report["conformance"] = conformance.run_section(settings.conformance["cases"],
+                                                    settings.conformance["seed"],
+                                                    workers=settings.threads)
     report["programs_built"] = len({(b.kernel_file, b.options) for b in ctx.builds})
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
     (out / "report.md").write_text(markdown(report))
@@ -1264,6 +1270,11 @@ def _md_stability(report: dict) -> list[str]:
     return lines
 
 
+def _md_conformance(report: dict) -> list[str]:
+    """The differential harness: mismatches by path."""
+    return conformance.markdown(report.get("conformance", {}))
+
+
 def _md_scaling(report: dict) -> list[str]:
     """Scaling with triangles, resolution and tile size."""
     lines: list[str] = []
@@ -1346,6 +1357,6 @@ def markdown(report: dict) -> str:
     lines = []
     for section in (_md_header, _md_scenes, _md_ubershader, _md_peer, _md_kernel_forms,
                     _md_fixed_cost,
-                     _md_batch, _md_polygons, _md_stability, _md_scaling):
+                     _md_batch, _md_polygons, _md_stability, _md_conformance, _md_scaling):
         lines += section(report)
     return "\n".join(lines)
