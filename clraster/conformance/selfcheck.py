@@ -11,10 +11,12 @@ form, and shading against the reference renderer."""
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
+import pyopencl as cl
 
 from .. import reference
 from ..bench import stability
@@ -211,6 +213,9 @@ def run_check(ctx: Context, *, quick: bool = False, seed: int = 21,
 
 def main(device: object, quick: bool) -> int:
     """`clraster check`: each result as a line, a summary line; 0 only if all pass."""
+    # the drivers' build logs (warnings of forms the device is not tuned for) are not
+    # the check's results
+    warnings.filterwarnings("ignore", category=cl.CompilerWarning)
     ctx = Context(device)
     print(f"clraster check on {ctx.name} ({'quick' if quick else 'full'})", flush=True)
     start = time.perf_counter()
