@@ -8,6 +8,7 @@ from .frame.raster import Fragments, rasterize
 from .frame.render import Batch, Frame, render, render_batch
 from .frame.sample import sample
 from .frame.variant import VariantKey
+from .options import RenderOptions
 from .scene import meshes, textures
 from .scene.gltf import load_gltf
 from .scene.mapping import Mapping
@@ -24,7 +25,7 @@ except PackageNotFoundError:  # run from a source tree that was never installed
 
 __all__ = [
     "Batch", "Camera", "Context", "Fragments", "Frame", "Light", "Mapping", "Material", "Mesh",
-    "MeshData", "Scene", "Texture", "VariantKey", "VertexNormals", "interpolate",
+    "MeshData", "RenderOptions", "Scene", "Texture", "VariantKey", "VertexNormals", "interpolate",
     "list_devices", "load_gltf", "load_mesh", "load_scene", "meshes", "rasterize", "render",
     "render_batch", "sample", "textures", "vertex_normals",
 ]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import statistics
 import sys
@@ -16,15 +17,9 @@ from . import validate
 from .context import Context, list_devices
 from .frame.render import render
 from .io import FORMATS, PICTURES, check_output
-from .modes import (
-    CULL_MODES,
-    DEFAULT_OUTPUTS,
-    FILTERS,
-    INTERPOLATIONS,
-    OUTPUTS,
-    SHADINGS,
-    SPECULAR_MODELS,
-)
+from .modes import OUTPUTS
+from .options import FIELDS as option_fields
+from .options import RenderOptions
 from .scene.normals import find_t_junctions
 from .scene.toml import load_scene
 
@@ -57,6 +52,27 @@ def _resolution(text: str) -> tuple[int, int]:
     return h, w
 
 
+def _option_flags(parser: argparse.ArgumentParser) -> None:
+    """A flag for each RenderOptions field the CLI takes, its default, choices and help
+    from the record."""
+    for f in option_fields:
+        if not f.metadata["cli"]:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        choices = f.metadata["choices"]
+        if f.name == "outputs":
+            parser.add_argument(flag, type=_outputs, default=",".join(f.default),
+                                metavar="NAMES", help=f.metadata["help"] + ", comma-separated "
+                                "(an EXR gets them all)")
+        elif f.type in ("int", int):
+            parser.add_argument(flag, type=int, default=f.default, choices=choices,
+                                metavar="N" if choices is None else None,
+                                help=f.metadata["help"])
+        else:
+            parser.add_argument(flag, choices=choices, default=f.default,
+                                help=f.metadata["help"])
+
+
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -70,26 +86,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scene", help="scene file (.toml)")
     r.add_argument("-o", "--output", required=True,
                    help=f"output image ({', '.join(FORMATS)})")
-    r.add_argument("--outputs", type=_outputs, default=",".join(DEFAULT_OUTPUTS),
-                   metavar="NAMES", help=f"channels to render, comma-separated, from "
-                                         f"{', '.join(OUTPUTS)} (an EXR gets them all)")
     r.add_argument("--output-png-of", choices=PICTURES, default="color", metavar="CHANNEL",
                    help=f"the channel a PNG shows: {', '.join(PICTURES)} (a normal map: "
                         "n / 2 + 0.5)")
     r.add_argument("--resolution", type=_resolution, default="960x540", metavar="WxH",
                    help="image size, width x height")
-    r.add_argument("--shading", choices=SHADINGS, default="phong", help="shading method")
-    r.add_argument("--interpolation", choices=INTERPOLATIONS, default="perspective",
-                   help="how attributes are interpolated across a triangle")
-    r.add_argument("--specular-model", choices=SPECULAR_MODELS, default="phong",
-                   help="R.V (phong) or N.H (blinn)")
-    r.add_argument("--cull", choices=CULL_MODES, default="none", help="faces not drawn")
-    r.add_argument("--filter", choices=FILTERS, default=None,
-                   help="texture filter for every textured material (None: each "
-                        "material's own)")
-    r.add_argument("--spp", type=int, default=1, help="samples per pixel, a square number")
-    r.add_argument("--tile-size", type=int, default=16, choices=validate.TILE_SIZES,
-                   help="binning tile side in pixels")
+    _option_flags(r)
     r.add_argument("--device", default=None,
                    help="OpenCL device: index or name substring (None: CLRASTER_DEVICE, "
                         "else the first)")
@@ -310,17 +312,16 @@ def _render(args: argparse.Namespace) -> int:
     if not scene.meshes:
         print(f"clraster: warning: {args.scene} has no meshes; the image is the background",
               file=sys.stderr)
+    options = RenderOptions(**{f.name: getattr(args, f.name) for f in option_fields
+                               if f.metadata["cli"]})
+    options = dataclasses.replace(options, outputs=_with_picture(options.outputs, args))
     ctx = Context(args.device)
     if args.verbose:  # first, so a watcher knows the frames have begun
         print(f"device: {ctx.name}", flush=True)
 
     def one_frame():
         start = time.perf_counter()
-        frame = render(ctx, scene, resolution=args.resolution, shading=args.shading,
-                       interpolation=args.interpolation, spp=args.spp,
-                       tile_size=args.tile_size, cull=args.cull,
-                       specular_model=args.specular_model, filter=args.filter,
-                       outputs=_with_picture(args.outputs, args))
+        frame = render(ctx, scene, options, resolution=args.resolution)
         return frame, time.perf_counter() - start
 
     frame, first = _in_worker(one_frame)
@@ -329,7 +330,7 @@ def _render(args: argparse.Namespace) -> int:
     frame.write(args.output, args.output_png_of)
     h, w = args.resolution
     times = sorted(t for _, t in frames)
-    print(f"wrote {args.output} ({w}x{h}, {args.shading}, {args.spp} spp)")
+    print(f"wrote {args.output} ({w}x{h}, {options.shading}, {options.spp} spp)")
     if repeat > 1:
         print(f"frame time over {repeat} frames after a warm-up: median "
               f"{statistics.median(times) * 1000:.1f} ms, min {times[0] * 1000:.1f} ms, "

@@ -8,10 +8,11 @@ positive for all three vertices exactly when the sample sees the triangle in fro
 the eye; beta / sum(beta) are the perspective-correct weights and 1 / sum(beta) the
 w there. Near and far are tested per sample on the interpolated depth.
 
-It imports only scene/: the meshes reach it through scene/flatten.py, the one place
-that places them in the world (shared because it defines what the scene is, not how
-it is drawn); clip space, visibility, lighting and texturing are its own. Shading is the
-lighting model of kernels/lighting.h, written again in numpy. Textures are point
+It imports only scene/ and the options record: the meshes reach it through
+scene/flatten.py, the one place that places them in the world (shared because it
+defines what the scene is, not how it is drawn); clip space, visibility, lighting
+and texturing are its own. Shading is the lighting model of kernels/lighting.h,
+written again in numpy. Textures are point
 sampled per sample with bilinear reconstruction of level 0 (no pyramid): with many
 samples per pixel that is the pixel's true average, the ground truth every filter
 is measured against.
@@ -22,9 +23,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from .options import RenderOptions
 from .scene.flatten import FlatScene, flatten
 from .scene.mapping import apply_st, map_points
 from .scene.model import Light, Scene
@@ -284,14 +287,19 @@ class ReferenceFrame:
     tri_id: np.ndarray  # (H, W)
 
 
-def render(scene: Scene, *, resolution: tuple[int, int], shading: str = "phong",
-           interpolation: str = "perspective", spp: int = 1, cull: str = "none",
-           specular_model: str = "phong", band_samples: int = 2_000_000) -> ReferenceFrame:
-    """The same image as clraster.render, in float64, from `spp` (a square) samples.
+def render(scene: Scene, options: RenderOptions | None = None, *,
+           resolution: tuple[int, int], band_samples: int = 2_000_000,
+           **overrides: Any) -> ReferenceFrame:
+    """The same image as clraster.render, in float64, from options.spp (a square)
+    samples; options as render() takes them (the truth has no tile size or texture
+    filter: those, the ubershader and the outputs do not change it).
 
     The frame is made in bands of rows holding at most about `band_samples` samples,
     which bounds the memory whatever the resolution and spp.
     """
+    options = RenderOptions.of(options, "reference.render", **overrides)
+    shading, interpolation, spp = options.shading, options.interpolation, options.spp
+    cull, specular_model = options.cull, options.specular_model
     height, width = resolution
     factor = math.isqrt(spp)
     textured = any(m.material.texture is not None for m in scene.meshes)

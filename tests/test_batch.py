@@ -64,7 +64,7 @@ def single_process(job, view: int, path: Path) -> bytes:
     """The frame as one process renders and writes it."""
     ctx = cr.Context()
     scene = dataclasses.replace(cr.load_scene(job.scene), camera=job.cameras[view])
-    frame = cr.render(ctx, scene, resolution=job.resolution, **job.options)
+    frame = cr.render(ctx, scene, job.options, resolution=job.resolution)
     frame.write(path, job.picture)
     return path.read_bytes()
 

@@ -11,6 +11,7 @@ from helpers import away_from_edges, clip_from_ndc, pixels_to_ndc
 import clraster as cr
 from clraster import reference
 from clraster.frame.vertex import to_clip
+from clraster.options import RenderOptions
 
 TILE_SIZES = (8, 16, 32, 64)
 
@@ -372,8 +373,7 @@ def test_device_projection_leaves_clipping_to_the_host(ctx):
     from clraster.frame.vertex import project_on_device
 
     scene = _projected_scene(3.5)  # vertices up to z = 4.5, behind the eye at z = 4
-    key = variant_for(scene, shading="phong", interpolation="perspective",
-                      specular_model="phong", cull="none", tile_size=16, spp=1)
+    key = variant_for(scene, RenderOptions())
     buffers, _ = scene_buffers(ctx, scene, key)
     assert project_on_device(ctx, buffers, scene.camera.view_proj((60, 80)), 60, 80,
                              min_vertices=0) is None
@@ -416,8 +416,7 @@ def test_device_projection_rounds_halves_to_even_as_numpy(ctx):
     verts = np.stack([halves, halves[::-1], np.zeros_like(halves)], axis=1)
     faces = np.arange(len(verts) - len(verts) % 3).reshape(-1, 3)
     scene = cr.Scene((cr.Mesh(cr.MeshData(verts, faces)),))
-    key = variant_for(scene, shading="flat", interpolation="perspective",
-                      specular_model="phong", cull="none", tile_size=16, spp=1)
+    key = variant_for(scene, RenderOptions(shading="flat"))
     buffers, _ = scene_buffers(ctx, scene, key)
     identity = np.eye(4)
     projected = project_on_device(ctx, buffers, identity, 2, 2, min_vertices=0)

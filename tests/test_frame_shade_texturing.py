@@ -12,6 +12,7 @@ from helpers import away_from_edges
 import clraster as cr
 from clraster import reference
 from clraster.cli import main
+from clraster.options import RenderOptions
 from clraster.scene.mapping import Mapping
 
 
@@ -287,8 +288,7 @@ def test_cut_outs_in_both_raster_kernels_and_the_ubershader(ctx):
     from clraster.frame.vertex import run_vertex
 
     scene = fence_scene()
-    key = variant_for(scene, shading="phong", interpolation="perspective",
-                      specular_model="phong", cull="none", tile_size=16, spp=1)
+    key = variant_for(scene, RenderOptions())
     buffers, _ = scene_buffers(ctx, scene, key)
     vertex = run_vertex(scene, buffers.arrays, (40, 40))
     ids = [rasterize_to_device(ctx, vertex.clip, buffers.arrays.flat.faces, 40, 40,

@@ -27,6 +27,7 @@ from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_wo
 from tqdm import tqdm
 
 from ..frame.render import render_batch
+from ..options import RenderOptions
 from ..scene.model import Camera, Scene
 from ..scene.toml import load_scene, scene_files
 from .jobs import Job
@@ -43,7 +44,7 @@ class FrameTask:
     scene: str              # a path the worker can read, or its name inside `bundle`
     camera: Camera
     resolution: tuple[int, int]
-    options: dict[str, Any]
+    options: RenderOptions
     picture: str
     path: str               # the output file
     input_hash: str
@@ -123,7 +124,7 @@ def render_frames(tasks: tuple[FrameTask, ...], bundle: dict[str, bytes] | None 
     first = tasks[0]
     scene = state.scene(first.scene, bundle)
     frames = render_batch(state.ctx, scene, [t.camera for t in tasks],
-                          resolution=first.resolution, **first.options).frames
+                          first.options, resolution=first.resolution).frames
     for task, frame in zip(tasks, frames):
         frame.write(task.path, task.picture)
     seconds = (time.perf_counter() - start) / len(tasks)
@@ -154,14 +155,14 @@ def frame_tasks(jobs: tuple[Job, ...], out: Path, *, shipped: bool = False
         for f in files:
             scene_hash.update(f.read_bytes())
         digits = max(4, len(str(len(job.cameras) - 1)))
-        options = dict(job.options)
+        options = job.options.changed()  # what the job set: its hash
         for view, camera in enumerate(job.cameras):
             h = scene_hash.copy()
             h.update(json.dumps([options, job.resolution, job.format, job.picture,
                                  repr(camera)], sort_keys=True, default=str).encode())
             tasks.append(FrameTask(
                 job=job.name, view=view, scene=job.scene.name if shipped else str(job.scene),
-                camera=camera, resolution=job.resolution, options=options,
+                camera=camera, resolution=job.resolution, options=job.options,
                 picture=job.picture,
                 path=str(out / job.name / f"{view:0{digits}d}.{job.format}"),
                 input_hash=h.hexdigest()[:32]))

@@ -16,15 +16,18 @@ from typing import Any
 import numpy as np
 
 from .. import validate
-from ..frame.render import check_outputs
 from ..io import PICTURES
-from ..modes import FILTERS, INTERPOLATIONS, SHADINGS
+from ..options import FIELDS as option_fields
+from ..options import RenderOptions
 from ..scene.model import Camera
 from ..scene.toml import Vec3, camera_from_table, check_table, load_scene, read_toml
 
 FORMATS = ("png", "exr")
-JOB_KEYS = {"name": str, "scene": str, "resolution": tuple[int, int], "shading": str,
-            "interpolation": str, "spp": int, "filter": str, "outputs": list[str],
+# A job's render options: RenderOptions' fields (all but the ubershader, a benchmark's
+# baseline), each of its own type.
+OPTION_KEYS = {f.name: list[str] if f.name == "outputs" else
+               str if f.name == "filter" else f.type for f in option_fields if f.metadata["cli"]}
+JOB_KEYS = {"name": str, "scene": str, "resolution": tuple[int, int], **OPTION_KEYS,
             "format": str, "picture": str, "cameras": list[dict], "orbit": dict,
             "camera_file": str, "K": tuple[Vec3, Vec3, Vec3]}
 ORBIT_KEYS = {"views": int, "elevation": float}
@@ -32,13 +35,13 @@ ORBIT_KEYS = {"views": int, "elevation": float}
 
 @dataclass(frozen=True)
 class Job:
-    """One job: a scene seen from each of `cameras`, rendered with `options` (render()'s
-    keywords), each view written as `format` ("png" shows the channel `picture`)."""
+    """One job: a scene seen from each of `cameras`, rendered with `options`, each view
+    written as `format` ("png" shows the channel `picture`)."""
 
     name: str
     scene: Path
     resolution: tuple[int, int]      # (H, W)
-    options: dict[str, Any]
+    options: RenderOptions
     format: str
     picture: str
     cameras: tuple[Camera, ...]
@@ -84,18 +87,10 @@ def _job(table: dict[str, Any], index: int, base: Path) -> Job:
     if not (1 <= w <= limit and 1 <= h <= limit):
         raise ValueError(f"{where}.resolution: [{w}, {h}] must be from 1 to {limit} each "
                          "([width, height])")
-    options: dict[str, Any] = {}
-    for key, allowed in (("shading", SHADINGS), ("interpolation", INTERPOLATIONS),
-                         ("filter", FILTERS)):
-        if key in table:
-            options[key] = validate.choice(f"{where}.{key}", table[key], allowed)
-    if "spp" in table:
-        options["spp"] = table["spp"]
-    if "outputs" in table:
-        try:
-            options["outputs"] = check_outputs(table["outputs"])
-        except ValueError as exc:
-            raise ValueError(f"{where}.{exc}") from exc
+    try:
+        options = RenderOptions(**{k: table[k] for k in OPTION_KEYS if k in table})
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{where}.{exc}") from exc
     fmt = validate.choice(f"{where}.format", table.get("format", "png"), FORMATS)
     picture = validate.choice(f"{where}.picture", table.get("picture", "color"), PICTURES)
     cameras = _cameras(table, where, base, scene, (h, w))

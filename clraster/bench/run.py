@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import json
 import os
 import platform
@@ -31,6 +30,7 @@ import numpy as np
 
 from .. import io, reference, validate
 from ..frame.render import render
+from ..options import RenderOptions
 from ..scene.mapping import Mapping
 from ..scene.model import Scene
 from ..scene.textures import Texture
@@ -97,17 +97,12 @@ def apply_variant(scene: Scene, v: Variant, *, for_reference: bool = False) -> S
     return dataclasses.replace(scene, meshes=tuple(meshes))
 
 
-# render()'s keyword defaults: a variant's options are compared with these filled in.
-RENDER_DEFAULTS = {name: p.default for name, p in inspect.signature(render).parameters.items()
-                   if p.kind is inspect.Parameter.KEYWORD_ONLY and name != "ubershader"}
-
-
 def configuration(scene: Scene, render_options: dict) -> str:
     """What decides a variant's frame: the render options with their defaults filled in
     and each mesh's geometry, normals, material and texture. Variants with the same
     configuration are one frame under several names (`phong` is the default of a Phong
     scene) and get one row that names them all."""
-    options = {**RENDER_DEFAULTS, **render_options}
+    options = dataclasses.asdict(RenderOptions.of(None, "variant", **render_options))
     forced_filter = options.pop("filter")
     meshes = []
     for mesh in scene.meshes:

@@ -27,6 +27,7 @@ from ..frame.raster import rasterize
 from ..frame.sample import sample
 from ..frame.variant import variant_for
 from ..frame.vertex import project_on_device, to_clip
+from ..options import RenderOptions
 from ..scene.meshes import MeshData, uv_sphere
 from ..scene.model import Camera, Material, Mesh, Scene
 from ..scene.textures import Texture
@@ -116,8 +117,7 @@ def vertex_kernel_mismatches(ctx: Context, scene: Scene, resolution: tuple[int, 
     positions and fixed-point screen and the numpy path's; None where the kernel
     declines the frame (a vertex outside the view). Forces the kernel whatever the
     vertex count."""
-    key = variant_for(scene, shading="flat", interpolation="perspective",
-                      specular_model="phong", cull="none", tile_size=16, spp=1)
+    key = variant_for(scene, RenderOptions(shading="flat"))
     buffers, _ = scene_buffers(ctx, scene, key)
     view_proj = scene.camera.view_proj(resolution)
     device = project_on_device(ctx, buffers, view_proj, *resolution, min_vertices=0)

@@ -8,27 +8,18 @@
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .. import validate
 from ..context import Context
 from ..io import write_frame
-from ..modes import (
-    CULL_MODES,
-    DEFAULT_OUTPUTS,
-    FILTERS,
-    INTERPOLATIONS,
-    MAX_POLYGON_CORNERS,
-    OUTPUTS,
-    POLYGON_INTERPOLATIONS,
-    SHADINGS,
-    SPECULAR_MODELS,
-)
+from ..modes import DEFAULT_OUTPUTS, MAX_POLYGON_CORNERS, OUTPUTS, POLYGON_INTERPOLATIONS
+from ..options import RenderOptions
 from ..scene.model import Camera, Scene
 from .assemble import scene_buffers
 from .clock import StageClock
@@ -111,27 +102,25 @@ def check_memory(ctx: Context, height: int, width: int, spp: int,
             f"GiB per buffer")
 
 
-def render(ctx: Context, scene: Scene, *, resolution: tuple[int, int] = (512, 512),
-           shading: str = "phong", interpolation: str = "perspective", spp: int = 1,
-           tile_size: int = 16, cull: str = "none", specular_model: str = "phong",
-           filter: str | None = None, ubershader: bool = False,
-           outputs: tuple[str, ...] | list[str] = DEFAULT_OUTPUTS) -> Frame:
-    """Render `scene` at resolution (H, W).
+def render(ctx: Context, scene: Scene, options: RenderOptions | None = None, *,
+           resolution: tuple[int, int] = (512, 512), **overrides: Any) -> Frame:
+    """Render `scene` at resolution (H, W) with `options` (clraster.RenderOptions,
+    default: its defaults), any of whose fields may also be given by name:
 
     shading: "flat" (lit once per face), "gouraud" (lit per vertex, colours
         interpolated) or "phong" (normals interpolated, lit per pixel).
-    interpolation: "perspective" (correct) or "screen" (affine in screen space).
+    interpolation: "perspective" (correct) or "screen" (affine in screen space);
+        "scanline" and "mean_value" interpolate across whole polygons.
     spp: samples per pixel, a square number (1, 4, 9, 16, ...): a regular grid.
-    cull: "none", "back" or "front". specular_model: "phong" (R.V) or "blinn" (N.H).
+    tile_size: 4 to 128. cull: "none", "back" or "front". specular_model: "phong"
+        (R.V) or "blinn" (N.H).
     filter: a texture filter for every textured material (None: each its own).
     ubershader: run one program with every feature compiled in, chosen at run time
         (the benchmarks' baseline for specialized kernels; same image).
     outputs: the channels to make and read back (Frame says what each holds); only
         these are computed: without "color" nothing is lit or shaded.
     """
-    job = _job(ctx, scene, resolution, shading=shading, interpolation=interpolation,
-               spp=spp, tile_size=tile_size, cull=cull, specular_model=specular_model,
-               filter=filter, ubershader=ubershader, outputs=outputs)
+    job = _job(ctx, scene, resolution, RenderOptions.of(options, "render", **overrides))
     return _render_view(ctx, scene, job)
 
 
@@ -145,8 +134,9 @@ class Batch(_Channels):
     frames: tuple[Frame, ...]
 
 
-def render_batch(ctx: Context, scene: Scene, cameras: object, *,
-                 resolution: tuple[int, int] = (512, 512), **options: object) -> Batch:
+def render_batch(ctx: Context, scene: Scene, cameras: object,
+                 options: RenderOptions | None = None, *,
+                 resolution: tuple[int, int] = (512, 512), **overrides: Any) -> Batch:
     """Render `scene` from each of `cameras` (a sequence of Camera), with render()'s
     options. The scene is checked, specialized and uploaded once; per view only the
     camera's data travels. The images equal those of one render() call per camera."""
@@ -159,11 +149,7 @@ def render_batch(ctx: Context, scene: Scene, cameras: object, *,
                         f"{type(cameras).__name__}") from None
     if not cameras or not all(isinstance(c, Camera) for c in cameras):
         raise TypeError("cameras: expected a non-empty sequence of clraster.Camera")
-    unknown = sorted(set(options) - set(RENDER_OPTIONS))
-    if unknown:
-        raise TypeError(f"render_batch: unknown option '{unknown[0]}' (allowed: "
-                        f"{', '.join(RENDER_OPTIONS)})")
-    job = _job(ctx, scene, resolution, **options)  # type: ignore[arg-type]
+    job = _job(ctx, scene, resolution, RenderOptions.of(options, "render_batch", **overrides))
     # Each view is copied straight into its slice of the stacks, so its device buffers
     # are free (and reused, already faulted in) for the next view.
     stacks = {name: np.empty((len(cameras), *channel_shape(name, job.height, job.width)),
@@ -183,35 +169,15 @@ class _Job:
     key: VariantKey
 
 
-def _job(ctx: Context, scene: Scene, resolution: object, *, shading: str = "phong",
-         interpolation: str = "perspective", spp: int = 1, tile_size: int = 16,
-         cull: str = "none", specular_model: str = "phong", filter: str | None = None,
-         ubershader: bool = False, outputs: object = DEFAULT_OUTPUTS) -> _Job:
+def _job(ctx: Context, scene: Scene, resolution: object, options: RenderOptions) -> _Job:
+    """The checks that need the scene and the device, and the kernel variant."""
     if not isinstance(scene, Scene):
         raise TypeError(f"scene: expected a clraster.Scene, got {type(scene).__name__}")
     height, width = validate.resolution(resolution)
-    validate.choice("shading", shading, SHADINGS)
-    validate.choice("interpolation", interpolation, INTERPOLATIONS)
-    validate.choice("cull", cull, CULL_MODES)
-    validate.choice("specular_model", specular_model, SPECULAR_MODELS)
-    if filter is not None:
-        validate.choice("filter", filter, FILTERS)
-    spp = validate.positive_int("spp", spp, maximum=256)
-    if math.isqrt(spp) ** 2 != spp:
-        raise ValueError(f"spp: {spp} is not a square number (allowed: 1, 4, 9, 16, ..., 256)")
-    tile_size = validate.tile_size(tile_size)
-    outputs = check_outputs(outputs)
-    if interpolation in POLYGON_INTERPOLATIONS:
-        _check_polygon_interpolation(scene, interpolation, ubershader)
-    check_memory(ctx, height, width, spp, outputs)
-    key = variant_for(scene, shading=shading, interpolation=interpolation,
-                      specular_model=specular_model, cull=cull, tile_size=tile_size, spp=spp,
-                      filter=filter, ubershader=ubershader, vector_width=ctx.vector_width,
-                      outputs=outputs)
-    return _Job(height, width, key)
-
-
-RENDER_OPTIONS = tuple(inspect.signature(_job).parameters)[3:]
+    if options.interpolation in POLYGON_INTERPOLATIONS:
+        _check_polygon_interpolation(scene, options.interpolation, options.ubershader)
+    check_memory(ctx, height, width, options.spp, options.outputs)
+    return _Job(height, width, variant_for(scene, options, vector_width=ctx.vector_width))
 
 
 def _check_polygon_interpolation(scene: Scene, interpolation: str, ubershader: bool) -> None:
@@ -283,15 +249,3 @@ def _raster_surface(buffers, key: VariantKey) -> RasterSurface | None:
     return RasterSurface(
         face_cull=named("face_cull") if key.face_cull else None,
         cutout=cutout)
-
-
-def check_outputs(outputs: object) -> tuple[str, ...]:
-    """`outputs` as distinct channel names in their canonical order (modes.OUTPUTS)."""
-    if isinstance(outputs, str) or not isinstance(outputs, tuple | list) or not outputs:
-        raise ValueError(f"outputs: expected a non-empty list of channel names (from "
-                         f"{', '.join(OUTPUTS)}), got {outputs!r}")
-    for name in outputs:
-        validate.choice("outputs", name, OUTPUTS)
-    if len(set(outputs)) != len(outputs):
-        raise ValueError(f"outputs: {list(outputs)} names a channel twice")
-    return tuple(o for o in OUTPUTS if o in outputs)

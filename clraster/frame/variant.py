@@ -22,6 +22,7 @@ from ..modes import (
     SHADINGS,
     SPECULARS,
 )
+from ..options import RenderOptions
 from ..scene.model import Scene
 
 
@@ -195,25 +196,25 @@ class VariantKey:
                          self.directional_lights, int(self.screen_weights), 0, 0], np.int32)
 
 
-def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_model: str,
-                cull: str, tile_size: int, spp: int, filter: str | None = None,
-                ubershader: bool = False, vector_width: int = 1,
-                outputs: tuple[str, ...] = DEFAULT_OUTPUTS) -> VariantKey:
-    """The kernel variant for this scene and these options (`filter` overrides every
-    textured material's filter)."""
+def variant_for(scene: Scene, options: RenderOptions, *, vector_width: int = 1
+                ) -> VariantKey:
+    """The kernel variant for this scene and these options (`options.filter` overrides
+    every textured material's filter)."""
+    shading, interpolation, ubershader = options.shading, options.interpolation, \
+        options.ubershader
     lights = scene.lights
     specular_used = any(m.material.specular > 0 for m in scene.meshes) and any(
         light.intensity > 0 for light in lights)
     textured = [m.material for m in scene.meshes if m.material.texture is not None]
     pixel_maps = sorted({(m.mapping.surface, m.mapping.ray) for m in textured
                          if m.mapping is not None and m.mapping.in_kernel})
-    filters = tuple(sorted({filter or m.filter for m in textured}, key=FILTERS.index))
+    filters = tuple(sorted({options.filter or m.filter for m in textured}, key=FILTERS.index))
     return VariantKey(
         shading=shading, interpolation=interpolation,
-        specular_term=specular_model if specular_used else "none",
+        specular_term=options.specular_model if specular_used else "none",
         point_lights=sum(light.kind == "point" for light in lights),
         directional_lights=sum(light.kind == "directional" for light in lights),
-        cull=cull, tile_size=tile_size, spp=spp,
+        cull=options.cull, tile_size=options.tile_size, spp=options.spp,
         filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.in_kernel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
@@ -221,7 +222,7 @@ def variant_for(scene: Scene, *, shading: str, interpolation: str, specular_mode
         and interpolation not in POLYGON_INTERPOLATIONS else 1,
         vertex_colors=any(m.data.colors is not None for m in scene.meshes),
         cutouts=any(m.alpha_mode == "mask" for m in textured),
-        face_cull=any(m.cull != "none" for m in scene.meshes), outputs=outputs)
+        face_cull=any(m.cull != "none" for m in scene.meshes), outputs=options.outputs)
 
 
 def vector_shading(ubershader: bool, filters: tuple[str, ...],
