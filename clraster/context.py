@@ -161,6 +161,40 @@ def _pocl_cache_entries() -> int | None:
         return None
 
 
+@dataclass(frozen=True)
+class DevicePolicy:
+    """How the kernels use a device, derived from its limits (Context.policy; replace
+    it to run another form: `ctx.policy = dataclasses.replace(ctx.policy,
+    vector_width=1)`).
+
+    vector_width: pixels one shading work-item shades at once, in vectors: the
+        preferred float width on a CPU, whose OpenCL does not vectorize across
+        work-items; 1 shades one pixel per work-item (GPUs).
+    stamp_lanes: pixels the raster kernel tests at once, a stamp (4x4 at 16 lanes, 4x2
+        at 8, 2x2 at 4) with one work-item per tile (CPUs); 0 runs the per-pixel
+        raster kernel, a work-item per pixel (GPUs). Both give identical results.
+    """
+
+    vector_width: int
+    stamp_lanes: int
+
+    def __post_init__(self) -> None:
+        if self.vector_width not in (1, 4, 8, 16):
+            raise ValueError(f"vector_width: {self.vector_width!r} is not 1, 4, 8 or 16")
+        if self.stamp_lanes not in (0, 4, 8, 16):
+            raise ValueError(f"stamp_lanes: {self.stamp_lanes!r} is not 0, 4, 8 or 16")
+
+    @classmethod
+    def for_device(cls, device: cl.Device) -> DevicePolicy:
+        """A CPU's preferred float width for both (the raster at least 4: SSE, where
+        the device prefers scalars); on a GPU the scalar and per-pixel kernels."""
+        width = int(device.preferred_vector_width_float)
+        if not device.type & cl.device_type.CPU:
+            return cls(vector_width=1, stamp_lanes=0)
+        return cls(vector_width=width if width in (4, 8, 16) else 1,
+                   stamp_lanes=width if width in (4, 8, 16) else 4)
+
+
 class Context:
     """An OpenCL context and queue on one device, with memoized kernel programs.
 
@@ -177,23 +211,13 @@ class Context:
         self._programs: dict[tuple[str, tuple[str, ...]], cl.Program] = {}
         self._kernels: dict[tuple[str, tuple[str, ...], str], cl.Kernel] = {}
         self._typed_kernels: set[tuple[str, tuple[str, ...], str]] = set()
-        # render.scene_buffers keeps each scene's arrays and device copies here.
-        self.scene_cache: dict = {}
+        # Caches of other stages that live as long as the context, by name (assemble
+        # keeps each scene's device buffers under "scenes").
+        self.caches: dict[str, dict] = {}
         self.builds: list[BuildRecord] = []
         self._placeholder: cl.Buffer | None = None
         self._scratch: dict[str, tuple[cl.Buffer, int]] = {}
-        # Pixels a shading work-item takes at once: the device's preferred float vector
-        # width on a CPU, whose OpenCL does not vectorize across work-items; 1 on GPUs.
-        # Set it to 1 to shade one pixel per work-item (the scalar kernel).
-        width = int(self.device.preferred_vector_width_float)
-        self.vector_width = width if self.device.type & cl.device_type.CPU and width in (
-            4, 8, 16) else 1
-        # Pixels the CPU raster kernel tests at once (a stamp: 16 as 4x4, 8 as 4x2, 4 as
-        # 2x2): the preferred float width, or 4 (SSE) where the device prefers scalars.
-        self.stamp_lanes = width if width in (4, 8, 16) else 4
-        # The raster kernel: one work-item per tile testing stamps (True, CPUs) or one per
-        # pixel (False, GPUs); both give identical results.
-        self.stamp_raster = bool(self.device.type & cl.device_type.CPU)
+        self.policy = DevicePolicy.for_device(self.device)
 
     @property
     def name(self) -> str:

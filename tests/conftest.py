@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 import clraster as cr
@@ -20,5 +22,5 @@ def ctx(request) -> cr.Context:
 def scalar_ctx(ctx) -> cr.Context:
     """A Context on the same device that shades one pixel per work-item."""
     scalar = cr.Context(ctx.device)
-    scalar.vector_width = 1
+    scalar.policy = dataclasses.replace(scalar.policy, vector_width=1)
     return scalar

@@ -273,17 +273,13 @@ def test_stamp_and_pixel_parallel_kernels_agree(ctx, tile_size):
                     cam.view_proj((5, 7))).astype(np.float32)  # crosses the near plane
     pos = np.vstack([pos, floor])
     tris = np.vstack([tris, [[len(pos) - 3, len(pos) - 2, len(pos) - 1]]])
-    def frame(serial: bool, lanes: int = 4):
-        ctx.stamp_lanes = lanes
-        return rasterize_to_device(ctx, pos, tris, 100, 140, RasterKey(tile_size=tile_size),
-                                   StageClock(), serial_tiles=serial).read(ctx)
+    def frame(lanes: int):
+        return rasterize_to_device(ctx, pos, tris, 100, 140,
+                                   RasterKey(tile_size=tile_size, stamp_lanes=lanes),
+                                   StageClock()).read(ctx)
 
-    lanes = ctx.stamp_lanes
-    try:
-        pixel = frame(False)
-        stamps = [frame(True, n) for n in (4, 8, 16)]
-    finally:
-        ctx.stamp_lanes = lanes
+    pixel = frame(0)
+    stamps = [frame(n) for n in (4, 8, 16)]
     assert (pixel.tri_id >= 0).mean() > 0.3  # the picture is not empty
     for frags in stamps:
         assert np.array_equal(frags.tri_id, pixel.tri_id)

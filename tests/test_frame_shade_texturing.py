@@ -282,8 +282,7 @@ def test_cut_outs_show_what_lies_behind_as_the_reference_does(ctx):
 def test_cut_outs_in_both_raster_kernels_and_the_ubershader(ctx):
     from clraster.frame.assemble import scene_buffers
     from clraster.frame.clock import StageClock
-    from clraster.frame.raster import rasterize_to_device
-    from clraster.frame.render import _raster_surface
+    from clraster.frame.raster import raster_surface, rasterize_to_device
     from clraster.frame.variant import variant_for
     from clraster.frame.vertex import run_vertex
 
@@ -292,9 +291,9 @@ def test_cut_outs_in_both_raster_kernels_and_the_ubershader(ctx):
     buffers, _ = scene_buffers(ctx, scene, key)
     vertex = run_vertex(scene, buffers.arrays, (40, 40))
     ids = [rasterize_to_device(ctx, vertex.clip, buffers.arrays.flat.faces, 40, 40,
-                               key.raster, StageClock(), serial_tiles=serial,
-                               surface=_raster_surface(buffers, key)).read(ctx).tri_id
-           for serial in (True, False)]
+                               dataclasses.replace(key.raster, stamp_lanes=lanes), StageClock(),
+                               surface=raster_surface(buffers, key)).read(ctx).tri_id
+           for lanes in (4, 0)]
     assert np.array_equal(ids[0], ids[1])
     uber = cr.render(ctx, scene, resolution=(40, 40), ubershader=True)
     assert np.array_equal(uber.tri_id, ids[0])

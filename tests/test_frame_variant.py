@@ -46,12 +46,12 @@ def test_vector_shading_matches_the_scalar_kernel(ctx, scalar_ctx, name, shading
     coordinates; their rounding (a relative 1e-5 where those cancel) moves the
     trilinear level by that over ln 2 and the colour by that times the contrast between
     two levels (at most 1): 5e-5 bounds it."""
-    if ctx.vector_width == 1:
+    if ctx.policy.vector_width == 1:
         pytest.skip(f"{ctx.name} shades one pixel per work-item: nothing to compare")
     scene = cr.load_scene(f"configs/scenes/{name}.toml")
     vector = cr.render(ctx, scene, resolution=(90, 160), shading=shading)
     scalar = cr.render(scalar_ctx, scene, resolution=(90, 160), shading=shading)
-    assert vector.variant.vector_width == ctx.vector_width
+    assert vector.variant.vector_width == ctx.policy.vector_width
     assert scalar.variant.vector_width == 1
     assert np.array_equal(vector.tri_id, scalar.tri_id)
     assert np.abs(vector.color - scalar.color).max() < 5e-5
@@ -131,3 +131,24 @@ def test_a_second_process_does_not_rebuild(ctx, tmp_path):
     # A driver whose own cache clraster cannot see reports "driver" both times.
     assert set(runs[0].split(",")) == {"compiled"} or runs[0] == runs[1] == "driver,driver"
     assert "compiled" not in runs[1], runs
+
+
+def test_the_key_carries_the_raster_form_and_the_channels_each_stage_writes():
+    """Typed facts, printed as build options only at the kernel boundary."""
+    from clraster.context import DevicePolicy
+    from clraster.frame.variant import variant_for
+    from clraster.options import RenderOptions
+
+    scene = cr.load_scene("configs/scenes/spot.toml")
+    options = RenderOptions(outputs=("color", "depth", "normal"))
+    key = variant_for(scene, options, DevicePolicy(vector_width=8, stamp_lanes=16))
+    assert key.raster.stamps and "-DVW=16" in key.raster.build_options()
+    assert key.raster_outputs == ("depth",) and key.written_outputs == ("normal",)
+    assert key.smooth_normals and key.output_options() == ("-DOUT_NORMAL", "-DSMOOTH_NORMALS")
+    pixels = variant_for(scene, RenderOptions(spp=4, outputs=options.outputs))
+    assert not pixels.raster.stamps and not any("VW" in o for o in pixels.raster.build_options())
+    assert pixels.spp_factor == 2 and pixels.raster_outputs == ()
+    assert pixels.written_outputs == ("depth", "normal")
+    flat = variant_for(scene, RenderOptions(shading="flat", outputs=("normal",)))
+    assert not flat.smooth_normals and flat.output_options() == ("-DOUT_NORMAL",)
+    assert variant_for(scene, RenderOptions(filter="aniso")).filter_override == "aniso"

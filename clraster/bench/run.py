@@ -690,12 +690,12 @@ def _peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: f
     return rows
 
 
-# The kernel forms the "Vector and scalar kernels" section times: Context settings
+# The kernel forms the "Vector and scalar kernels" section times: DevicePolicy fields
 # beside the defaults (a CPU's stamp raster and vector shading).
 KERNEL_FORMS = {
     "default": {},
     "scalar shading": {"vector_width": 1},
-    "per-pixel raster": {"stamp_raster": False},
+    "per-pixel raster": {"stamp_lanes": 0},
 }
 
 
@@ -710,8 +710,7 @@ def _kernel_forms_section(ctx, settings: Settings, progress_bars: bool) -> list[
     contexts = {}
     for name, attrs in KERNEL_FORMS.items():
         contexts[name] = form = Context(ctx.device) if attrs else ctx
-        for attr, value in attrs.items():
-            setattr(form, attr, value)
+        form.policy = dataclasses.replace(form.policy, **attrs)
     h, w = settings.resolution
     rows = []
     for ps in settings.peer_scenes:

@@ -11,6 +11,7 @@ bounds (twice the snap margin times their screen gradients, plus float32's part)
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
@@ -92,9 +93,7 @@ class FormContexts:
         ctx = self._contexts.get(key)
         if ctx is None:
             ctx = self._contexts[key] = Context(self.base.device)
-            ctx.stamp_raster = form.kernel == "stamps"
-            if ctx.stamp_raster:
-                ctx.stamp_lanes = form.lanes
+            ctx.policy = dataclasses.replace(ctx.policy, stamp_lanes=form.lanes)
         return ctx
 
 

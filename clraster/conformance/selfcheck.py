@@ -57,10 +57,11 @@ class CheckResult:
 
 def device_forms(ctx: Context, quick: bool) -> tuple[RasterForm, ...]:
     """The raster forms a device renders with: its stamp kernel at its own width and
-    the per-pixel kernel, at every tile size (a few with `quick`)."""
+    the per-pixel kernel, at every tile size (a few with `quick`); a device whose
+    policy is the per-pixel kernel (a GPU) runs the stamp kernel at 4 lanes too."""
     tiles = (8, 16, 64) if quick else TILE_SIZES
     return tuple(RasterForm(kernel, lanes, t) for kernel, lanes in
-                 (("stamps", ctx.stamp_lanes), ("pixels", 0)) for t in tiles)
+                 (("stamps", ctx.policy.stamp_lanes or 4), ("pixels", 0)) for t in tiles)
 
 
 def check_fill_rule(ctx: Context, forms: tuple[RasterForm, ...]) -> Iterator[CheckResult]:

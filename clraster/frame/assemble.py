@@ -157,8 +157,7 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
                                          np.zeros(4, np.int32))
         map_rows.append(rows)
         map_kinds.append(kind)
-        # One filter in the key is every material's (a render's filter override).
-        used = key.filters[0] if len(key.filters) == 1 else material.filter
+        used = key.filter_override or material.filter
         mat_tex.append([tex_index, FILTERS.index(used), map_index,
                         ALPHA_MODES.index(material.alpha_mode)])
         mat_samp.append([material.max_aniso, material.lod_bias, 0.0, 0.0])
@@ -276,7 +275,7 @@ def _nbytes(arrays: FrameArrays) -> int:
 def scene_buffers(ctx: Context, scene: Scene, key: VariantKey) -> tuple[SceneBuffers, bool]:
     """The cached SceneBuffers of these meshes for this variant, or new ones; and
     whether they came from the cache."""
-    cache = ctx.scene_cache
+    cache = ctx.caches.setdefault("scenes", {})
     ident = (tuple(id(m) for m in scene.meshes), _static_key(scene, key))
     entry = cache.get(ident)
     if entry is not None and all(a is b for a, b in zip(entry.meshes, scene.meshes)):

@@ -15,11 +15,12 @@ import pyopencl as cl
 from .. import validate
 from ..context import Context, KernelArgs, kernel_args
 from ..modes import CULL_MODES
+from .assemble import SceneBuffers
 from .bin import TileBins, bin_on_device, bin_triangles
 from .clip import ScreenGeometry, screen_geometry
 from .clock import StageClock
 from .setup import SetupTriangles, run_setup
-from .variant import RasterKey
+from .variant import RasterKey, VariantKey
 
 # Every buffer the raster kernel writes, per pixel: id, depth, two weights.
 RASTER_BYTES_PER_PIXEL = 4 + 4 + 8
@@ -95,6 +96,22 @@ class RasterSurface:
     cutout: dict[str, cl.Buffer] | None = None
 
 
+def raster_surface(buffers: SceneBuffers, key: VariantKey) -> RasterSurface | None:
+    """Per-mesh culling and the cut-outs' tables of a scene's buffers for the raster
+    stage (None: neither)."""
+    if not (key.face_cull or key.cutouts):
+        return None
+    named = buffers.named
+    cutout = None
+    if key.cutouts:
+        cutout = {"faces": named("faces"), "face_material": named("face_mesh"),
+                  "mat_texture": named("material_texture"), "materials": named("materials"),
+                  "uvs": named("uv"), "texels": named("texels"), "tex_levels": named("levels"),
+                  "textures": named("textures")}
+    return RasterSurface(face_cull=named("face_cull") if key.face_cull else None,
+                         cutout=cutout)
+
+
 @kernel_args("raster.cl", "raster_tiles_stamps")
 class StampRasterArgs(_RasterArgs):
     pass
@@ -107,21 +124,18 @@ class PixelRasterArgs(_RasterArgs):
 
 def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights: np.ndarray,
                key: RasterKey, height: int, width: int, clock: StageClock, *,
-               features: np.ndarray | None = None, serial_tiles: bool | None = None,
+               features: np.ndarray | None = None,
                cutout: dict[str, cl.Buffer] | None = None) -> DeviceFragments:
-    """The visibility buffer of the binned triangles.
-
-    `serial_tiles`: one work-item per tile walking each triangle's own stamps of
-    `ctx.stamp_lanes` pixels (on CPU devices, where it visits far fewer pixels, a
-    stamp's at once) instead of one work-item per pixel (on GPUs); None takes
-    `ctx.stamp_raster`. Both give identical results.
+    """The visibility buffer of the binned triangles, by the kernel key.stamp_lanes
+    names: one work-item per tile walking each triangle's own stamps (on CPU devices,
+    where it visits far fewer pixels, a stamp's at once), or one work-item per pixel
+    (on GPUs). Both give identical results.
     """
     q = ctx.queue
     n_pixels = height * width
     out_id, out_depth = ctx.buffer(4 * n_pixels), ctx.buffer(4 * n_pixels)
     out_bary = ctx.buffer(8 * n_pixels)
-    if serial_tiles is None:
-        serial_tiles = ctx.stamp_raster
+    serial_tiles = key.stamps
     if not serial_tiles or not bins.nonempty.size:  # the serial kernel writes every pixel
         cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
         cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
@@ -140,8 +154,7 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             features=features if features is not None else np.zeros(8, np.int32),
             out_id=out_id, out_depth=out_depth, out_bary=out_bary, **(cutout or {}))
         if serial_tiles:
-            event = ctx.launch(args, (*key.build_options(), f"-DVW={ctx.stamp_lanes}"),
-                               (n_tiles,), (1,))
+            event = ctx.launch(args, key.build_options(), (n_tiles,), (1,))
         else:
             group = min(key.tile_size, 16)
             per_tile = (key.tile_size // group) ** 2
@@ -154,7 +167,7 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
 
 def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, height: int,
                         width: int, key: RasterKey, clock: StageClock, *,
-                        features: np.ndarray | None = None, serial_tiles: bool | None = None,
+                        features: np.ndarray | None = None,
                         faces_buffer: cl.Buffer | None = None,
                         host_binning: bool = False,
                         surface: RasterSurface | None = None,
@@ -175,7 +188,7 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
         bins = bin_on_device(ctx, setup, key, height, width, clock)
     clock.lap("bin")
     frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width, clock,
-                       features=features, serial_tiles=serial_tiles, cutout=surface.cutout)
+                       features=features, cutout=surface.cutout)
     clock.lap("raster")
     return frags
 
@@ -199,5 +212,6 @@ def rasterize(ctx: Context, clip: object, faces: object, resolution: tuple[int, 
     clip, faces = check_geometry(clip, faces)
     height, width = validate.resolution(resolution)
     key = RasterKey(tile_size=validate.tile_size(tile_size),
-                    cull=validate.choice("cull", cull, CULL_MODES))
+                    cull=validate.choice("cull", cull, CULL_MODES),
+                    stamp_lanes=ctx.policy.stamp_lanes)
     return rasterize_to_device(ctx, clip, faces, height, width, key, StageClock()).read(ctx)

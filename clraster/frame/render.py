@@ -8,7 +8,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ from ..options import RenderOptions
 from ..scene.model import Camera, Scene
 from .assemble import scene_buffers
 from .clock import StageClock
-from .raster import RASTER_BYTES_PER_PIXEL, RasterSurface, rasterize_to_device
+from .raster import RASTER_BYTES_PER_PIXEL, raster_surface, rasterize_to_device
 from .resolve import CHANNELS, channel_bytes, channel_shape, run_resolve
 from .shade import run_shade
 from .variant import VariantKey, variant_for
@@ -177,7 +176,7 @@ def _job(ctx: Context, scene: Scene, resolution: object, options: RenderOptions)
     if options.interpolation in POLYGON_INTERPOLATIONS:
         _check_polygon_interpolation(scene, options.interpolation, options.ubershader)
     check_memory(ctx, height, width, options.spp, options.outputs)
-    return _Job(height, width, variant_for(scene, options, vector_width=ctx.vector_width))
+    return _Job(height, width, variant_for(scene, options, ctx.policy))
 
 
 def _check_polygon_interpolation(scene: Scene, interpolation: str, ubershader: bool) -> None:
@@ -204,7 +203,7 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     builds_before = len(ctx.builds)
     clock = StageClock()
     buffers, cached = scene_buffers(ctx, scene, key)
-    factor = math.isqrt(key.spp)
+    factor = key.spp_factor
     projected = project_on_device(ctx, buffers, scene.camera.view_proj((height, width)),
                                   height * factor, width * factor)
     vertex = run_vertex(scene, buffers.arrays, (height, width),
@@ -215,7 +214,7 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
         ctx, vertex.clip, buffers.arrays.flat.faces, height * factor, width * factor, key.raster,
         clock, features=key.runtime_features(),
         faces_buffer=buffers.named("faces"),
-        surface=_raster_surface(buffers, key), screen=projected.screen if projected else None)
+        surface=raster_surface(buffers, key), screen=projected.screen if projected else None)
     color = None
     lent: tuple[str, ...] = ()
     if key.shaded:
@@ -229,23 +228,3 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     clock.lap("resolve+readback")
     return Frame(outputs=channels, variant=key, timings=clock.settle("resolve+readback"),
                  builds=tuple(ctx.builds[builds_before:]), scene_cached=cached)
-
-
-def _raster_surface(buffers, key: VariantKey) -> RasterSurface | None:
-    """Per-mesh culling and the cut-outs' tables for the raster stage (None: neither)."""
-    if not (key.face_cull or key.cutouts):
-        return None
-    named = buffers.named
-    cutout = None
-    if key.cutouts:
-        cutout = {"faces": named("faces"),
-                  "face_material": named("face_mesh"),
-                  "mat_texture": named("material_texture"),
-                  "materials": named("materials"),
-                  "uvs": named("uv"),
-                  "texels": named("texels"),
-                  "tex_levels": named("levels"),
-                  "textures": named("textures")}
-    return RasterSurface(
-        face_cull=named("face_cull") if key.face_cull else None,
-        cutout=cutout)

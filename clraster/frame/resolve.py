@@ -69,24 +69,23 @@ class WriteOutputsArgs(KernelArgs):
     view_depth_out: cl.Buffer | None = None
 
 
-def _write_outputs(ctx: Context, frags: DeviceFragments, options: tuple[str, ...],
+def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
                    buffers: SceneBuffers, vertex: VertexOutput, factor: int, height: int,
                    width: int, into: dict[str, np.ndarray] | None) -> dict[str, cl.Buffer]:
-    """write_outputs built with `options` (key.output_options) for the channels it
-    makes, their buffers (written straight into `into`'s arrays where it gives them)."""
-    written = [o[len("-DOUT_"):].lower() for o in options if o.startswith("-DOUT_")]
+    """write_outputs for the channels it makes (key.written_outputs), their buffers
+    (written straight into `into`'s arrays where it gives them)."""
     named = buffers.named
     n = height * width
     out = {name: ctx.lend_writable(into[name]) if into is not None
-           else ctx.buffer(channel_bytes((name,)) * n) for name in written}
-    uses = set(written)
-    pixel_mapped = "-DPIXEL_MAPPING" in options
+           else ctx.buffer(channel_bytes((name,)) * n) for name in key.written_outputs}
+    uses = set(key.written_outputs)
+    pixel_mapped = key.pixel_mapped_uv
     args = WriteOutputsArgs(
         tri_id=frags.tri_id, bary=frags.bary, depth=frags.depth, factor=np.int32(factor),
         width=np.int32(width), height=np.int32(height), faces=named("faces"),
         face_mesh=named("face_mesh"),
         positions=named("positions_f32") if uses & {"normal", "position"} else None,
-        normals=named("normals_f32") if "-DSMOOTH_NORMALS" in options else None,
+        normals=named("normals_f32") if key.smooth_normals else None,
         eye=vertex.eye, uvs=named("uv") if "uv" in uses else None,
         mat_texture=named("material_texture") if pixel_mapped else None,
         obj_positions=named("obj_positions") if pixel_mapped else None,
@@ -95,7 +94,7 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, options: tuple[str, ...
         mapping_kinds=named("mapping_kinds") if pixel_mapped else None,
         vertex_view_depth=ctx.upload(vertex.view_depth) if "view_depth" in uses else None,
         **{f"{name}_out": buf for name, buf in out.items()})
-    ctx.launch(args, options, (width, height))
+    ctx.launch(args, key.output_options(), (width, height))
     return out
 
 
@@ -108,7 +107,7 @@ def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
     those arrays: kernels write the channels they make straight into them (`lent`
     names those the caller's buffers already hold, as the shaded colour), the raster's
     own buffers are copied."""
-    factor = frags.width // width
+    factor = key.spp_factor
     device: dict[str, cl.Buffer] = {}
     made = set(lent)
     if key.shaded:
@@ -122,12 +121,9 @@ def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
             ctx.launch(args, (), (width, height))
             device["color"] = args.color_out
             made.add("color")
-    if factor == 1:
-        device |= {name: getattr(frags, name) for name in ("depth", "tri_id")
-                   if name in key.outputs}
-    options = key.output_options()
-    if options:
-        written = _write_outputs(ctx, frags, options, buffers, vertex, factor, height, width,
+    device |= {name: getattr(frags, name) for name in key.raster_outputs}
+    if key.written_outputs:
+        written = _write_outputs(ctx, frags, key, buffers, vertex, factor, height, width,
                                  into)
         device |= written
         made |= set(written)

@@ -8,10 +8,12 @@ carrier of the render options the stages need (tile size, filters, cull mode ...
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..context import DevicePolicy
 from ..modes import (
     DEFAULT_OUTPUTS,
     FILTERS,
@@ -25,6 +27,9 @@ from ..modes import (
 from ..options import RenderOptions
 from ..scene.model import Scene
 
+# The channels the raster stage's own buffers hold, one sample per pixel.
+RASTER_CHANNELS = ("depth", "tri_id")
+
 
 @dataclass(frozen=True)
 class RasterKey:
@@ -34,6 +39,9 @@ class RasterKey:
     screen_weights: write screen-space instead of perspective-correct weights.
     ubershader: pick screen_weights at run time (the benchmark's baseline).
     cutouts: some material's texture alpha decides visibility (alpha_mode "mask").
+    stamp_lanes: the raster kernel: one work-item per tile testing stamps of this many
+        pixels (4, 8, 16: CPUs), or 0: one work-item per pixel (GPUs); both give
+        identical results (context.DevicePolicy).
     """
 
     tile_size: int = 16
@@ -41,6 +49,12 @@ class RasterKey:
     screen_weights: bool = False
     ubershader: bool = False
     cutouts: bool = False
+    stamp_lanes: int = 0
+
+    @property
+    def stamps(self) -> bool:
+        """Whether the stamp kernel (raster_tiles_stamps) runs."""
+        return self.stamp_lanes > 0
 
     @property
     def tile_shift(self) -> int:
@@ -54,10 +68,11 @@ class RasterKey:
     def build_options(self) -> tuple[str, ...]:
         """Build options of kernels/raster.cl."""
         cutouts = ("-DCUTOUTS",) if self.cutouts else ()
+        stamps = (f"-DVW={self.stamp_lanes}",) if self.stamps else ()
         if self.ubershader:
-            return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1", *cutouts)
+            return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1", *cutouts, *stamps)
         return (f"-DTILE_SIZE={self.tile_size}",) + (
-            ("-DSCREEN_WEIGHTS",) if self.screen_weights else ()) + cutouts
+            ("-DSCREEN_WEIGHTS",) if self.screen_weights else ()) + cutouts + stamps
 
 
 @dataclass(frozen=True)
@@ -88,6 +103,8 @@ class VariantKey:
     vector_width: pixels one shading work-item shades at once, in vectors of that width
         (the device's preferred float width on CPUs); 1 shades one pixel per work-item
         (GPUs, the ubershader, per-pixel mappings, several filters).
+    stamp_lanes: the raster kernel's form (RasterKey.stamp_lanes).
+    filter_override: render's `filter` (then every textured material uses it), or None.
     """
 
     shading: str
@@ -107,10 +124,35 @@ class VariantKey:
     cutouts: bool = False
     face_cull: bool = False
     outputs: tuple[str, ...] = DEFAULT_OUTPUTS
+    stamp_lanes: int = 0
+    filter_override: str | None = None
 
     @property
     def shaded(self) -> bool:
         return "color" in self.outputs
+
+    @property
+    def spp_factor(self) -> int:
+        """Samples per pixel along each axis (spp is its square)."""
+        return math.isqrt(self.spp)
+
+    @property
+    def raster_outputs(self) -> tuple[str, ...]:
+        """The channels read straight from the raster's buffers: depth and tri_id, when
+        a sample is a pixel."""
+        return tuple(o for o in self.outputs if o in RASTER_CHANNELS and self.spp == 1)
+
+    @property
+    def written_outputs(self) -> tuple[str, ...]:
+        """The channels kernels/outputs.cl writes: every channel but colour that the
+        raster's buffers do not give (with supersampling, depth and tri_id of the
+        sample nearest each pixel centre too)."""
+        return tuple(o for o in self.outputs if o != "color" and o not in self.raster_outputs)
+
+    @property
+    def smooth_normals(self) -> bool:
+        """The normal channel interpolates vertex normals (else the face's)."""
+        return "normal" in self.written_outputs and self.shading != "flat"
 
     @property
     def needs_normals(self) -> bool:
@@ -120,17 +162,17 @@ class VariantKey:
     def needs_uv(self) -> bool:
         return self.textured or "uv" in self.outputs
 
+    @property
+    def pixel_mapped_uv(self) -> bool:
+        """The uv channel evaluates per-pixel mappings."""
+        return "uv" in self.written_outputs and bool(self.pixel_mappings)
+
     def output_options(self) -> tuple[str, ...]:
-        """Build options of kernels/outputs.cl's write_outputs: the channels it writes
-        (with supersampling also the centre sample's id and depth)."""
-        written = [o for o in self.outputs if o not in DEFAULT_OUTPUTS
-                   or (o != "color" and self.spp > 1)]
-        options = [f"-DOUT_{o.upper()}" for o in written]
-        if "normal" in written and self.shading != "flat":
-            options.append("-DSMOOTH_NORMALS")
-        if "uv" in written and self.pixel_mappings:
-            options.append("-DPIXEL_MAPPING")
-        return tuple(options)
+        """Build options of kernels/outputs.cl's write_outputs (written_outputs,
+        smooth_normals, pixel_mapped_uv)."""
+        return tuple(f"-DOUT_{o.upper()}" for o in self.written_outputs) + (
+            ("-DSMOOTH_NORMALS",) if self.smooth_normals else ()) + (
+            ("-DPIXEL_MAPPING",) if self.pixel_mapped_uv else ())
 
     @property
     def textured(self) -> bool:
@@ -160,7 +202,7 @@ class VariantKey:
     def raster(self) -> RasterKey:
         return RasterKey(tile_size=self.tile_size, cull=self.cull,
                          screen_weights=self.screen_weights, ubershader=self.ubershader,
-                         cutouts=self.cutouts)
+                         cutouts=self.cutouts, stamp_lanes=self.stamp_lanes)
 
     def texture_options(self) -> tuple[str, ...]:
         if not self.textured:
@@ -196,10 +238,12 @@ class VariantKey:
                          self.directional_lights, int(self.screen_weights), 0, 0], np.int32)
 
 
-def variant_for(scene: Scene, options: RenderOptions, *, vector_width: int = 1
+def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | None = None
                 ) -> VariantKey:
-    """The kernel variant for this scene and these options (`options.filter` overrides
-    every textured material's filter)."""
+    """The kernel variant for this scene, these options (`options.filter` overrides
+    every textured material's filter) and the device's policy (None: the scalar and
+    per-pixel kernels)."""
+    policy = policy or DevicePolicy(vector_width=1, stamp_lanes=0)
     shading, interpolation, ubershader = options.shading, options.interpolation, \
         options.ubershader
     lights = scene.lights
@@ -218,11 +262,12 @@ def variant_for(scene: Scene, options: RenderOptions, *, vector_width: int = 1
         filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.in_kernel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
-        vector_width=vector_width if vector_shading(ubershader, filters, pixel_maps)
+        vector_width=policy.vector_width if vector_shading(ubershader, filters, pixel_maps)
         and interpolation not in POLYGON_INTERPOLATIONS else 1,
         vertex_colors=any(m.data.colors is not None for m in scene.meshes),
         cutouts=any(m.alpha_mode == "mask" for m in textured),
-        face_cull=any(m.cull != "none" for m in scene.meshes), outputs=options.outputs)
+        face_cull=any(m.cull != "none" for m in scene.meshes), outputs=options.outputs,
+        stamp_lanes=policy.stamp_lanes, filter_override=options.filter)
 
 
 def vector_shading(ubershader: bool, filters: tuple[str, ...],
