@@ -1,4 +1,5 @@
-"""The README's two set-up commands are the ones CI runs."""
+"""The README's two set-up commands are the ones CI runs, and every code line of the
+README and docs/ runs."""
 
 from __future__ import annotations
 
@@ -89,9 +90,9 @@ def test_toml_blocks_load(doc, in_scratch):
 
 
 def _api_cells() -> list[str]:
-    """The code spans of the first column of the README's API table."""
-    readme = (ROOT / "README.md").read_text()
-    table = readme.split("### API", 1)[1].split("\n\n", 2)[1]
+    """The code spans of the first column of the user guide's API table."""
+    guide = (ROOT / "docs" / "user-guide.md").read_text()
+    table = guide.split("### API", 1)[1].split("\n\n", 2)[1]
     cells = []
     for row in table.splitlines()[2:]:
         first = row.split(" | ", 1)[0]
@@ -168,3 +169,12 @@ def test_api_table_cells_call_what_exists(cell, ctx, tmp_path):
     takes_any = any(p.kind is p.VAR_KEYWORD for p in params.values())
     for keyword in call.keywords:
         assert keyword.arg is None or takes_any or keyword.arg in params, (cell, keyword.arg)
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_relative_links_resolve(doc):
+    """Every link and picture to a file of the repository names one that exists."""
+    for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", doc.read_text()):
+        if "://" in target:
+            continue
+        assert (doc.parent / target).exists(), f"{doc.name}: {target}"
