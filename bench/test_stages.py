@@ -57,5 +57,4 @@ def test_pyramid(benchmark):
 
 def test_variant_for(benchmark):
     scene = cr.load_scene("configs/scenes/mapped_shapes.toml")
-    benchmark(variant_for, scene, shading="phong", interpolation="perspective",
-              specular_model="phong", cull="none", tile_size=16, spp=1)
+    benchmark(variant_for, scene, cr.RenderOptions())

@@ -11,8 +11,7 @@ import pytest
 
 import clraster as cr
 from clraster import load_scene
-from clraster.bench import peer
-from clraster.bench import run as bench
+from clraster.bench import config, limits, peer, polygons, references, run, timing
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -79,7 +78,7 @@ def tiny_config(tmp_path):
 def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
     monkeypatch.setenv("CLRASTER_REFERENCE_CACHE", str(tmp_path / "refs"))
     out = tmp_path / "out"
-    report = bench.run(tiny_config, quick=False, out=out, command="test", progress_bars=False)
+    report = run.run(tiny_config, quick=False, out=out, command="test", progress_bars=False)
     saved = json.loads((out / "report.json").read_text())
     assert saved["settings"]["runs"] == 2
     spot = saved["scenes"][0]
@@ -142,17 +141,18 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
 
 
 def test_references_are_cached_under_their_key(tiny_config, tmp_path):
-    settings = bench.load_config(tiny_config, quick=False)
+    settings = config.load_config(tiny_config, quick=False)
     sc = settings.scenes[1]
     path = Path(sc["file"])
-    scene = bench.load_scene(path)
+    scene = cr.load_scene(path)
     v1, v2 = settings.groups["m"]
-    assert bench.reference_key(path, v1, (9, 16), 4) == bench.reference_key(path, v2, (9, 16), 4)
-    assert bench.reference_key(path, v1, (9, 16), 4) != bench.reference_key(
-        path, bench.BASELINE, (9, 16), 4)
-    first, hit = bench.cached_reference(path, scene, v1, (9, 16), 4, tmp_path)
+    key = references.reference_key
+    assert key(path, v1, (9, 16), 4) == key(path, v2, (9, 16), 4)
+    assert references.reference_key(path, v1, (9, 16), 4) != references.reference_key(
+        path, config.BASELINE, (9, 16), 4)
+    first, hit = references.cached_reference(path, scene, v1, (9, 16), 4, tmp_path)
     assert not hit
-    second, hit = bench.cached_reference(path, scene, v2, (9, 16), 4, tmp_path)
+    second, hit = references.cached_reference(path, scene, v2, (9, 16), 4, tmp_path)
     assert hit and np.allclose(first, second, atol=1e-6)
 
 
@@ -163,23 +163,23 @@ def test_missing_peer_is_reported_not_hidden(tiny_config, tmp_path, monkeypatch)
     monkeypatch.setattr(peer, "open_llvmpipe", unavailable)
     monkeypatch.setenv("CLRASTER_REFERENCE_CACHE", str(tmp_path / "refs"))
     out = tmp_path / "out"
-    bench.run(tiny_config, quick=False, out=out, command="test", progress_bars=False)
+    run.run(tiny_config, quick=False, out=out, command="test", progress_bars=False)
     text = (out / "report.md").read_text()
     assert "**llvmpipe: not measured**" in text and "apt-get install" in text
 
 
 def test_pareto_front():
     points = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 1.0), (0.5, 9.0)]
-    assert bench.pareto_front(points) == [4, 0, 1, 3]
+    assert timing.pareto_front(points) == [4, 0, 1, 3]
 
 
 def test_bad_config(tmp_path):
     with pytest.raises(FileNotFoundError, match="bench config not found"):
-        bench.load_config(tmp_path / "none.toml", quick=False)
+        config.load_config(tmp_path / "none.toml", quick=False)
     bad = tmp_path / "b.toml"
     bad.write_text('[[scenes]]\nname = "x"\nfile = "x.toml"\ngroups = ["nope"]\n')
     with pytest.raises(ValueError, match="unknown group 'nope'"):
-        bench.load_config(bad, quick=False)
+        config.load_config(bad, quick=False)
 
 
 
@@ -189,9 +189,9 @@ def test_render_only_variants_share_the_scenes_cached_buffers():
     renderer's scene cache (keyed by mesh identity) serves every such variant and the
     tables time frames, not re-assembly after evictions."""
     scene = load_scene(ROOT / "configs/scenes/spot_textured.toml")
-    same = bench.apply_variant(scene, bench.Variant("flat", "g", render={"shading": "flat"}))
+    same = config.apply_variant(scene, config.Variant("flat", "g", render={"shading": "flat"}))
     assert all(a is b for a, b in zip(same.meshes, scene.meshes))
-    other = bench.apply_variant(scene, bench.Variant("dull", "g", material={"specular": 0.0}))
+    other = config.apply_variant(scene, config.Variant("dull", "g", material={"specular": 0.0}))
     assert other.meshes[0] is not scene.meshes[0]
     assert other.meshes[0].material.specular == 0.0
 
@@ -201,24 +201,24 @@ def test_frame_bytes_counts_outputs_vertices_faces_and_texels():
     mesh = scene.meshes[0]
     expected = (10 * 20 * 24 + 24 * len(mesh.data.vertices) + 12 * len(mesh.data.faces)
                 + 16 * mesh.material.texture.texel_count)
-    assert bench.frame_bytes(scene, (10, 20)) == expected
+    assert limits.frame_bytes(scene, (10, 20)) == expected
 
 
 def test_variants_that_make_the_same_frame_share_one_row():
     scene = load_scene("configs/scenes/spot_textured.toml")  # phong, trilinear, area normals
-    variants = [bench.BASELINE,
-                bench.Variant("phong", "shading", render={"shading": "phong"}),
-                bench.Variant("flat", "shading", render={"shading": "flat"}),
-                bench.Variant("trilinear", "filter", render={"filter": "trilinear"}),
-                bench.Variant("bilinear", "filter", render={"filter": "bilinear"}),
-                bench.Variant("normals-area", "normals", mesh={"normal_weighting": "area"}),
-                bench.Variant("normals-mean", "normals", mesh={"normal_weighting": "mean"}),
-                bench.Variant("mip-box", "mip_filter", render={"filter": "trilinear"},
+    variants = [config.BASELINE,
+                config.Variant("phong", "shading", render={"shading": "phong"}),
+                config.Variant("flat", "shading", render={"shading": "flat"}),
+                config.Variant("trilinear", "filter", render={"filter": "trilinear"}),
+                config.Variant("bilinear", "filter", render={"filter": "bilinear"}),
+                config.Variant("normals-area", "normals", mesh={"normal_weighting": "area"}),
+                config.Variant("normals-mean", "normals", mesh={"normal_weighting": "mean"}),
+                config.Variant("mip-box", "mip_filter", render={"filter": "trilinear"},
                               texture={"mip_filter": "box"}),
-                bench.Variant("mip-lanczos", "mip_filter", texture={"mip_filter": "lanczos"}),
-                bench.Variant("tile-16", "tile_size", render={"tile_size": 16},
+                config.Variant("mip-lanczos", "mip_filter", texture={"mip_filter": "lanczos"}),
+                config.Variant("tile-16", "tile_size", render={"tile_size": 16},
                               speed_only=True)]
-    assert bench.distinct_variants(scene, variants) == {
+    assert config.distinct_variants(scene, variants) == {
         "default": ["phong", "trilinear", "normals-area", "mip-box"], "flat": [],
         "bilinear": [], "normals-mean": [], "mip-lanczos": [], "tile-16": []}
 
@@ -228,8 +228,8 @@ def test_mach_band_measure_sees_a_kink_at_an_edge():
     kinked = np.tile(np.where(x < 0.5, x, 0.5 + 3 * (x - 0.5)), (5, 1))  # slope 1, then 3
     ids = np.tile(np.where(x < 0.5, 0, 1), (5, 1))
     smooth = np.tile(x ** 2, (5, 1))
-    assert bench.mach_band_ratio(kinked, ids)["ratio"] > 100
-    assert bench.mach_band_ratio(smooth, ids)["ratio"] < 2
+    assert polygons.mach_band_ratio(kinked, ids)["ratio"] > 100
+    assert polygons.mach_band_ratio(smooth, ids)["ratio"] < 2
 
 
 def test_frame_flops_counts_a_full_screen_quad():
@@ -241,7 +241,7 @@ def test_frame_flops_counts_a_full_screen_quad():
                        np.array([[0, 1, 2], [0, 2, 3]]))
     scene = cr.Scene((cr.Mesh(quad),), camera=cam,
                      lights=(cr.Light(kind="directional", direction=(0, 0, -1)),))
-    expected = (bench.FLOPS_PER_VERTEX * 4 + bench.FLOPS_PER_TRIANGLE * 2
-                + bench.FLOPS_PER_FRAGMENT * w * h
-                + (bench.FLOPS_PER_SHADED_PIXEL + bench.FLOPS_PER_LIGHT) * 100)
-    assert bench.frame_flops(scene, (h, w), shaded_pixels=100) == pytest.approx(expected)
+    expected = (limits.FLOPS_PER_VERTEX * 4 + limits.FLOPS_PER_TRIANGLE * 2
+                + limits.FLOPS_PER_FRAGMENT * w * h
+                + (limits.FLOPS_PER_SHADED_PIXEL + limits.FLOPS_PER_LIGHT) * 100)
+    assert limits.frame_flops(scene, (h, w), shaded_pixels=100) == pytest.approx(expected)

@@ -1,0 +1,183 @@
+"""The error-against-time section: every variant of each scene timed (interleaved) with
+its error against the reference, the ubershader baseline, and llvmpipe on the scene's
+default."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import io
+from ..scene.model import Scene
+from ..scene.toml import load_scene
+from . import metrics
+from .charts import error_chart
+from .config import BASELINE, Settings, Variant, apply_variant, distinct_variants
+from .references import cached_reference
+from .text import fmt
+from .timing import time_frames, time_peer
+
+
+def _save_images(folder: Path, name: str, color: np.ndarray, ref: np.ndarray | None) -> dict:
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {}
+    for ext in (".png", ".exr"):
+        io.write_image(folder / f"{name}{ext}", color)
+        files[ext[1:]] = f"{folder.name}/{name}{ext}"
+    if ref is not None:
+        diff = np.abs(metrics.composite(color) - metrics.composite(ref))
+        scaled = np.dstack([np.clip(diff * 4, 0, 1), np.ones(diff.shape[:2])]).astype(np.float32)
+        io.write_image(folder / f"{name}-diff.png", scaled)
+        files["diff"] = f"{folder.name}/{name}-diff.png"
+    return files
+
+
+def scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: Path,
+                   progress_bars: bool) -> tuple[dict, dict]:
+    """One scene's table: every variant timed (interleaved), its error against the
+    reference, the ubershader baseline, and llvmpipe on the scene's default."""
+    from tqdm import tqdm
+
+    h, w = settings.resolution
+    scene_path = (settings.config_dir / sc["file"]).resolve()
+    base = load_scene(scene_path)
+    listed = [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]
+    aliases = distinct_variants(base, listed)
+    variants = [v for v in listed if v.name in aliases]
+    jobs = {v.name: (ctx, apply_variant(base, v), {"resolution": (h, w), **v.render})
+            for v in variants}
+    jobs["default (ubershader)"] = (ctx, base, {"resolution": (h, w), "ubershader": True})
+    with tqdm(total=len(jobs) * (settings.runs + 1), desc=f"{sc['name']}: variants",
+              disable=not progress_bars, file=sys.stderr) as bar:
+        timed = time_frames(jobs, settings.runs, bar)
+    rows, refs = _variant_rows(settings, sc, scene_path, base, variants, timed, out, cache_dir,
+                               progress_bars)
+    for row in rows:
+        row["aliases"] = aliases[row["variant"]]
+    uber = timed["default (ubershader)"]
+    uber_row = {
+        "scene": sc["name"], "specialized_ms": rows[0]["median_ms"],
+        "ubershader_ms": 1e3 * uber["median_s"], "specialized_build_ms": rows[0]["build_ms"],
+        "ubershader_build_ms": 1e3 * uber["build_s"],
+        "speedup": 1e3 * uber["median_s"] / rows[0]["median_ms"],
+        "same_ids": bool(np.array_equal(uber["frame"].tri_id,
+                                        timed["default"]["frame"].tri_id)),
+        "max_color_difference": float(np.abs(uber["frame"].color
+                                             - timed["default"]["frame"].color).max())}
+    entry = {"scene": sc["name"], "file": sc["file"], "rows": rows}
+    if gl is not None:
+        entry["llvmpipe"] = _scene_llvmpipe(gl, base, settings, sc, refs[json.dumps(
+            BASELINE.content())], rows[0]["median_ms"], out, progress_bars)
+    entry["chart"] = error_chart(out, sc["name"], rows, entry.get("llvmpipe"))
+    return entry, uber_row
+
+
+def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
+                  variants: list[Variant], timed: dict, out: Path, cache_dir: Path,
+                  progress_bars: bool) -> tuple[list[dict], dict[str, np.ndarray]]:
+    """Each variant's row (times, stages, images, errors) and the references by content."""
+    from tqdm import tqdm
+
+    h, w = settings.resolution
+    rows = []
+    refs: dict[str, np.ndarray] = {}
+    with tqdm(total=len(variants), desc=f"{sc['name']}: errors", disable=not progress_bars,
+              file=sys.stderr) as bar:
+        for v in variants:
+            key = json.dumps(v.content(), sort_keys=True)
+            if key not in refs:
+                refs[key], _ = cached_reference(scene_path, base, v, (h, w),
+                                                settings.reference_spp, cache_dir)
+                _save_images(out / sc["name"], f"reference-{len(refs)}", refs[key], None)
+            t = timed[v.name]
+            color = t["frame"].color
+            row = {"variant": v.name, "group": v.group, "speed_only": v.speed_only,
+                   "median_ms": 1e3 * t["median_s"], "min_ms": 1e3 * t["min_s"],
+                   "max_ms": 1e3 * t["max_s"], "build_ms": 1e3 * t["build_s"],
+                   "builds": t["builds"],
+                   "stages_ms": {k: 1e3 * x for k, x in t["stage_median_s"].items()},
+                   "images": _save_images(out / sc["name"], v.name, color, refs[key])}
+            if not v.speed_only:
+                row.update(rmse=metrics.rmse(color, refs[key]),
+                           psnr=metrics.psnr(color, refs[key]),
+                           flip=metrics.flip(color, refs[key]))
+            rows.append(row)
+            bar.update(1)
+    return rows, refs
+
+
+def _scene_llvmpipe(gl, base: Scene, settings: Settings, sc: dict, ref: np.ndarray,
+                    ours_ms: float, out: Path, progress_bars: bool) -> dict:
+    """llvmpipe on the scene's default: time, error, ratio to clraster's default."""
+    from tqdm import tqdm
+
+    from .peer import LlvmpipeRenderer
+
+    textured = [m.material for m in base.meshes if m.material.texture is not None]
+    renderer = LlvmpipeRenderer(gl, base, resolution=settings.resolution, shading="phong",
+                                filter=textured[0].filter if textured else "trilinear",
+                                max_aniso=textured[0].max_aniso if textured else 16)
+    with tqdm(total=settings.runs + 1, desc=f"{sc['name']}: llvmpipe",
+              disable=not progress_bars, file=sys.stderr) as bar:
+        p = time_peer(renderer, settings.runs, bar)
+    renderer.release()
+    return {"median_ms": 1e3 * p["median_s"], "min_ms": 1e3 * p["min_s"],
+            "max_ms": 1e3 * p["max_s"], "rmse": metrics.rmse(p["image"], ref),
+            "psnr": metrics.psnr(p["image"], ref), "flip": metrics.flip(p["image"], ref),
+            "ratio": 1e3 * p["median_s"] / ours_ms,
+            "images": _save_images(out / sc["name"], "llvmpipe", p["image"], ref)}
+
+
+def md_scenes(report: dict) -> list[str]:
+    """One table and chart per scene."""
+    lines: list[str] = []
+    for entry in report["scenes"]:
+        lines += [f"## {entry['scene']}", "", f"![error against time]({entry['chart']})", "",
+                  "| variant | group | median ms | min-max ms | build ms | RMSE | PSNR dB | FLIP "
+                  "| stages (ms) | images |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---|---|"]
+        for r in entry["rows"]:
+            stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
+            img = r["images"]
+            links = f"[png]({img['png']}) [exr]({img['exr']})" + (
+                f" [diff]({img['diff']})" if "diff" in img else "")
+            mark = "*" if r.get("pareto") else ""
+            also = f" (= {', '.join(r['aliases'])})" if r.get("aliases") else ""
+            lines.append(
+                f"| {r['variant']}{mark}{also} | {r['group']} | {fmt(r['median_ms'])} | "
+                f"{fmt(r['min_ms'])}-{fmt(r['max_ms'])} | {fmt(r['build_ms'], 0)} | "
+                f"{fmt(r.get('rmse'), 5)} | {fmt(r.get('psnr'), 1)} | "
+                f"{fmt(r.get('flip'), 4)} | {stages} | {links} |")
+        if "llvmpipe" in entry:
+            p = entry["llvmpipe"]
+            lines += ["", f"llvmpipe (Phong, the scene's own texture filter, per-vertex "
+                      f"coordinates for per-pixel mappings): {fmt(p['median_ms'])} ms "
+                      f"({fmt(p['min_ms'])}-{fmt(p['max_ms'])}), RMSE {fmt(p['rmse'], 5)}, "
+                      f"PSNR {fmt(p['psnr'], 1)} dB; llvmpipe / clraster default frame time: "
+                      f"**{fmt(p['ratio'])}** ([png]({p['images']['png']}))."]
+        lines.append("")
+    return lines
+
+
+def md_ubershader(report: dict) -> list[str]:
+    """Specialized kernels against the ubershader."""
+    lines: list[str] = []
+    lines += ["## Specialized kernels against the ubershader", "",
+              "The same default variant of each scene, built for what it needs against one "
+              "program with every feature compiled in and chosen at run time; measured in the "
+              "same interleaved runs; whether the ids agree and the largest colour "
+              "difference (the ubershader shades one pixel a work-item, so it rounds as "
+              "the scalar kernel does: see the vector and scalar kernels below).", "",
+              "| scene | specialized ms | ubershader ms | ubershader / specialized | "
+              "build ms (specialized) | build ms (ubershader) | same ids | colour difference |",
+              "|---|---:|---:|---:|---:|---:|---|---:|"]
+    for u in report["ubershader"]:
+        lines.append(f"| {u['scene']} | {fmt(u['specialized_ms'])} | {fmt(u['ubershader_ms'])} "
+                     f"| {fmt(u['speedup'])} | {fmt(u['specialized_build_ms'], 0)} | "
+                     f"{fmt(u['ubershader_build_ms'], 0)} | {u['same_ids']} | "
+                     f"{u['max_color_difference']:.1e} |")
+    lines += ["", f"Distinct programs built in this run: {report['programs_built']}.", ""]
+    return lines
