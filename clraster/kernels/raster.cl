@@ -111,12 +111,22 @@ INLINE bool opaque_at(__global const RasterTri *r, __global const float *clip_we
  * the frame is cut in 4x4 blocks; block_depth is the depth at a block's first pixel,
  * from the exact edge values there (setup.cl: the least depth plus non-negative
  * terms, accurate however far the vertices lie), and offset_depth the change from
- * there to pixel (i, j) of the block (0 <= i, j <= 3), from exact edge steps. */
+ * there to pixel (i, j) of the block (0 <= i, j <= 3), from exact edge steps.
+ * depth_at_edges: the depth where the edges are e0, e1, e2 in pixel steps (at a
+ * block's first pixel; the stamp kernel has them stepped already). */
+INLINE float depth_at_edges(__global const RasterTri *r, const long e0, const long e1,
+                            const long e2)
+{
+    return r->zb + (((float)FIXED_EDGE(r, 0, e0) * r->dz[0]
+                     + (float)FIXED_EDGE(r, 1, e1) * r->dz[1])
+                    + (float)FIXED_EDGE(r, 2, e2) * r->dz[2]);
+}
+
 INLINE float block_depth(__global const RasterTri *r, const int bx, const int by)
 {
-    return r->zb + (((float)edge_value(r, 0, bx, by) * r->dz[0]
-                     + (float)edge_value(r, 1, bx, by) * r->dz[1])
-                    + (float)edge_value(r, 2, bx, by) * r->dz[2]);
+    return depth_at_edges(r, (long)r->a[0] * bx + (long)r->b[0] * by + r->k[0],
+                          (long)r->a[1] * bx + (long)r->b[1] * by + r->k[1],
+                          (long)r->a[2] * bx + (long)r->b[2] * by + r->k[2]);
 }
 
 /* Edge e's step from a block's first pixel to its pixel (i, j), in pixel units. */
@@ -297,17 +307,19 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
         }
         for (int sy = sy0; sy <= sy1; ++sy) {
             long e0 = row0, e1 = row1, e2 = row2;
-            for (int sx = sx0; sx <= sx1; ++sx) {
+            for (int sx = sx0; sx <= sx1;
+                 ++sx, e0 += a0 * STAMP_W, e1 += a1 * STAMP_W, e2 += a2 * STAMP_W) {
                 const intV inside = ((EDGE_AT_STAMP(e0) + lane0) | (EDGE_AT_STAMP(e1) + lane1)
                                      | (EDGE_AT_STAMP(e2) + lane2)) >= 0;
-                e0 += a0 * STAMP_W;
-                e1 += a1 * STAMP_W;
-                e2 += a2 * STAMP_W;
                 if (!any_lane(inside))
                     continue;
                 const int px = x0 + sx * STAMP_W, py = y0 + sy * STAMP_H;
-                const int q = ((px & 3) / STAMP_W) + ((py & 3) / STAMP_H) * (4 / STAMP_W);
-                const floatV z = block_depth(r, px & ~3, py & ~3) + depth_offset[q];
+                /* the stamp's place in its 4x4 block, and the edges at the block's first
+                 * pixel (block_depth's values, from the stepped ones) */
+                const int bi = px & 3, bj = py & 3;
+                const int q = (bi / STAMP_W) + (bj / STAMP_H) * (4 / STAMP_W);
+                const floatV z = depth_at_edges(r, e0 - a0 * bi - b0 * bj, e1 - a1 * bi - b1 * bj,
+                                                e2 - a2 * bi - b2 * bj) + depth_offset[q];
                 const int s = sy * STAMPS_X + sx;
                 const floatV best_z = depth_v[s];
                 const intV best = winner_v[s];

@@ -19,11 +19,14 @@
 #define INSIDE(r, px, py) (INSIDE_EDGE(r, 0, px, py) && INSIDE_EDGE(r, 1, px, py) \
                            && INSIDE_EDGE(r, 2, px, py))
 
+/* Edge e's exact value in fixed point at a pixel centre where it is `steps` in pixel
+ * steps (a px + b py + k). */
+#define FIXED_EDGE(r, e, steps) ((steps) * SUBPIXEL + (((r)->frac >> (9 * (e))) & 511))
+
 /* Edge e's exact value at the centre of pixel (px, py), in fixed point. */
 INLINE long edge_value(__global const RasterTri *r, const int e, const int px, const int py)
 {
-    return ((long)r->a[e] * px + (long)r->b[e] * py + r->k[e]) * SUBPIXEL
-           + ((r->frac >> (9 * e)) & 511);
+    return FIXED_EDGE(r, e, (long)r->a[e] * px + (long)r->b[e] * py + r->k[e]);
 }
 
 /* Whether the tile (tx, ty) of side 1 << shift may hold a pixel centre triangle r
