@@ -9,6 +9,8 @@ Device structs are described here too, as numpy dtypes the header is generated f
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 SHADINGS = ("flat", "gouraud", "phong")
@@ -45,6 +47,9 @@ _NUMBERED = (
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS
 HALF_PIXEL = SUBPIXEL // 2
+# Vertex depths (NDC z mapped to [0, 1]) are capped here: past the far plane either
+# way, and small enough that setup's depth terms (kernels/raster.cl) stay finite.
+DEPTH_CAP = 2.0**64
 
 # One triangle after setup (kernels/setup.cl writes it, kernels/raster.cl reads it).
 # Edge i is opposite vertex i; a x + b y + c is positive inside.
@@ -109,7 +114,8 @@ def header() -> str:
         out += [f"#define {prefix}_{n.upper()} {i}" for i, n in enumerate(names)]
         out.append("")
     out += [f"#define SUBPIXEL_BITS {SUBPIXEL_BITS}", f"#define SUBPIXEL {SUBPIXEL}",
-            f"#define HALF_PIXEL {HALF_PIXEL}", ""]
+            f"#define HALF_PIXEL {HALF_PIXEL}",
+            f"#define DEPTH_CAP 0x1p{int(math.log2(DEPTH_CAP))}  /* double: vertex.cl */", ""]
     # Component selectors of a material's float8, e.g. m.MAT_AMBIENT.
     out += [f"#define MAT_{f.upper()} s{i}" for i, f in enumerate(MATERIAL_FIELDS[3:], 3)]
     out += ["#define MAT_BASE s012", ""]

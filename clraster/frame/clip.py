@@ -27,7 +27,7 @@ from fractions import Fraction
 import numpy as np
 import pyopencl as cl
 
-from ..modes import SUBPIXEL
+from ..modes import DEPTH_CAP, SUBPIXEL
 
 GUARD_BAND_PX = 2**16
 # Points must stay strictly in front of the eye; this is far below any near plane.
@@ -196,8 +196,9 @@ class ScreenGeometry:
     x, y: (V,) int32 fixed-point screen coordinates (y down, 8 fractional bits) of
         the N input vertices, then of the 3 vertices of each clipped piece. An input
         vertex outside a clip plane holds 0: no face that setup keeps uses it.
-    depth_hi, depth_lo: (V,) float32 NDC z mapped to [0, 1], as a float64 split in two
-        float32 (depth = hi + lo), so depth differences keep float64 accuracy.
+    depth_hi, depth_lo: (V,) float32 NDC z mapped to [0, 1] (at most modes.DEPTH_CAP),
+        as a float64 split in two float32 (depth = hi + lo), so depth differences keep
+        float64 accuracy.
     inv_w: (V,) float32 1 / w.
     (These five are device buffers of the same layout where the device projected
     the vertices: vertex.project_on_device.)
@@ -237,7 +238,7 @@ def _project(pos: np.ndarray, height: int, width: int):
         inv_w = 1.0 / pos[..., 3]
         sx = (pos[..., 0] * inv_w + 1.0) * (0.5 * width * SUBPIXEL)
         sy = (1.0 - pos[..., 1] * inv_w) * (0.5 * height * SUBPIXEL)
-        depth = pos[..., 2] * inv_w * 0.5 + 0.5
+        depth = np.minimum(pos[..., 2] * inv_w * 0.5 + 0.5, DEPTH_CAP)
     # Clipping keeps points inside the guard band (|coordinates| < 2**25); the clamp
     # only makes sure a point on its boundary can never cast out of the int32 range.
     limit = 2.0**26
@@ -284,6 +285,7 @@ def _project_inside(clip: np.ndarray, height: int, width: int):
     depth = clip[:, 2] * inv_w
     depth *= 0.5
     depth += 0.5
+    np.minimum(depth, DEPTH_CAP, out=depth)
     hi = depth.astype(np.float32)
     depth -= hi
     return x, y, hi, depth.astype(np.float32), inv_w.astype(np.float32)

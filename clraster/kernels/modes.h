@@ -43,6 +43,7 @@
 #define SUBPIXEL_BITS 8
 #define SUBPIXEL 256
 #define HALF_PIXEL 128
+#define DEPTH_CAP 0x1p64  /* double: vertex.cl */
 
 #define MAT_AMBIENT s3
 #define MAT_DIFFUSE s4

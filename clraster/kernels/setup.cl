@@ -10,9 +10,6 @@
  * pieces, piece k of input face piece_orig[k]. */
 #include "raster_common.h"
 
-/* Larger depths are capped (every pixel at or past 1 is behind the far plane). */
-#define DEPTH_CAP 0x1p64f
-
 /* Face i's RasterTri (written to out[i]) and its tile range (EMPTY_SPAN when it is
  * dropped); *tri gets the RasterTri for the tile tests. */
 INLINE short4 setup_face(const int i, __global const int *faces, __global const int *vx,
@@ -81,22 +78,19 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
      * vertex's depth above it times its weight (edge value * inv_area). After
      * near-plane clipping every depth is >= 0, so inside the triangle each term is
      * >= 0 and nothing cancels, however far off-screen a vertex lies (a plane through
-     * one vertex lost all accuracy there: issue 21's triangle). Depths past
-     * DEPTH_CAP (beyond the far plane, where only w -> 0 puts them) are capped so no
-     * term overflows; a pixel they change lies past the far plane either way. */
-    const int f[3] = {f0, f1, f2};
-    float hi[3], lo[3];
-    for (int e = 0; e < 3; ++e) {
-        const float h = depth_hi[f[e]];
-        hi[e] = h < DEPTH_CAP ? h : DEPTH_CAP;
-        lo[e] = h < DEPTH_CAP ? depth_lo[f[e]] : 0.0f;
-    }
-    const int least = hi[1] + lo[1] < hi[0] + lo[0]
-        ? (hi[2] + lo[2] < hi[1] + lo[1] ? 2 : 1) : (hi[2] + lo[2] < hi[0] + lo[0] ? 2 : 0);
-    r.zb = hi[least] + lo[least];
-    for (int e = 0; e < 3; ++e)
-        r.dz[e] = e == least ? 0.0f
-                  : ((hi[e] - hi[least]) + (lo[e] - lo[least])) * r.inv_area;
+     * one vertex lost all accuracy there: issue 21's triangle). Vertex depths are at
+     * most DEPTH_CAP (the clip stage), so no term overflows. Straight-line code: a
+     * private array indexed by the least vertex would live in memory. */
+    const float h0 = depth_hi[f0], h1 = depth_hi[f1], h2 = depth_hi[f2];
+    const float l0 = depth_lo[f0], l1 = depth_lo[f1], l2 = depth_lo[f2];
+    const float z0 = h0 + l0, z1 = h1 + l1, z2 = h2 + l2;
+    const int least = z1 < z0 ? (z2 < z1 ? 2 : 1) : (z2 < z0 ? 2 : 0);
+    const float hb = least == 0 ? h0 : least == 1 ? h1 : h2;
+    const float lb = least == 0 ? l0 : least == 1 ? l1 : l2;
+    r.zb = least == 0 ? z0 : least == 1 ? z1 : z2;
+    r.dz[0] = least == 0 ? 0.0f : ((h0 - hb) + (l0 - lb)) * r.inv_area;
+    r.dz[1] = least == 1 ? 0.0f : ((h1 - hb) + (l1 - lb)) * r.inv_area;
+    r.dz[2] = least == 2 ? 0.0f : ((h2 - hb) + (l2 - lb)) * r.inv_area;
     const float w0 = inv_w[f0], w1 = inv_w[f1], w2 = inv_w[f2];
     const float scale = 1.0f / MAX_OF(MAX_OF(w0, w1), w2);
     r.inv_w[0] = w0 * scale;

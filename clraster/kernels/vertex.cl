@@ -9,6 +9,7 @@
 #pragma OPENCL FP_CONTRACT OFF
 
 #include "inline_ops.h"
+#include "modes.h"  /* DEPTH_CAP */
 
 /* frame/clip.py's MIN_W: points must lie strictly in front of the eye. */
 #define MIN_W 1e-20
@@ -49,7 +50,8 @@ __kernel void project_vertices(__global const double *positions, const double16 
     const double rw = 1.0 / w;
     vx[i] = (int)round_even((x * rw + 1.0) * scale_x);
     vy[i] = (int)round_even((1.0 - y * rw) * scale_y);
-    const double depth = z * rw * 0.5 + 0.5;
+    const double d = z * rw * 0.5 + 0.5;
+    const double depth = d < DEPTH_CAP ? d : DEPTH_CAP;  /* clip.DEPTH_CAP */
     const float hi = (float)depth;
     depth_hi[i] = hi;
     depth_lo[i] = (float)(depth - hi);
