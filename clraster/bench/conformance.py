@@ -65,7 +65,7 @@ def markdown(section: dict) -> list[str]:
     if not section:
         return []
     failures = sum(p["failures"] for p in section["paths"])
-    lines = ["## Conformance: every path against the float64 oracle", "",
+    lines = ["## Stability: every path against the float64 oracle", "",
              f"{section['cases']} random cases (seed {section['seed']}: "
              f"`clraster.conformance.draw_cases({section['cases']}, {section['seed']})`), "
              f"each on one of the {section['forms']} raster forms in turn (stamps of 4, 8 "
