@@ -22,6 +22,10 @@ reference_spp = 4
 runs = 2
 threads = 2
 
+[conformance]
+cases = 12
+seed = 3
+
 [[scenes]]
 name = "spot_textured"
 file = "{root}/configs/scenes/spot_textured.toml"
@@ -82,6 +86,8 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
     saved = json.loads((out / "report.json").read_text())
     assert saved["settings"]["runs"] == 2
     spot = saved["scenes"][0]
+    assert saved["conformance"]["cases"] == 12 and saved["conformance"]["failures"] == []
+    assert "## Stability: every path against the float64 oracle" in (out / "report.md").read_text()
     names = [r["variant"] for r in spot["rows"]]
     assert names == ["default", "flat", "aniso-4", "lanczos", "tile-8"]
     for r in spot["rows"]:

@@ -126,7 +126,8 @@ class Settings:
     scaling: dict
     config_dir: Path
     batch: dict = field(default_factory=dict)
-    conformance: dict = field(default_factory=dict)  # cases, seed of the harness run
+    # cases and seed of the harness run ([conformance]; 0 cases: the section is not run)
+    conformance: dict = field(default_factory=dict)
 
 
 def _hw(value: Any, name: str) -> tuple[int, int]:
@@ -169,7 +170,7 @@ def load_config(path: str | Path, quick: bool) -> Settings:
         peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
         scaling=scaling, config_dir=path.parent, batch=_batch_settings(doc, q),
         conformance={"cases": int(q.get("conformance_cases", doc.get("conformance", {}).get(
-            "cases", 100_000))), "seed": int(doc.get("conformance", {}).get("seed", 21))})
+            "cases", 0))), "seed": int(doc.get("conformance", {}).get("seed", 21))})
 
 
 def _batch_settings(doc: dict, quick: dict) -> dict:

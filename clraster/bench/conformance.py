@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import multiprocessing
 import os
 import platform
 import time
@@ -44,7 +45,10 @@ def run_section(cases: int, seed: int, workers: int = 1) -> dict:
     chunks = [drawn[k:k + CHUNK] for k in range(0, len(drawn), CHUNK)]
     start = time.perf_counter()
     if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
+        # spawned, not forked: a fork of a process whose OpenCL runtime has started
+        # its threads can hang in the child (the benchmark's own Context is open)
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")
+                                 ) as pool:
             rows = [row for part in pool.map(_run_chunk, chunks) for row in part]
     else:
         rows = [row for part in map(_run_chunk, chunks) for row in part]

@@ -99,9 +99,10 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     report["batch"] = batch_section(ctx, gl, settings) if settings.batch else {}
     report["polygons"] = polygon_section(ctx, out)
     report["stability"] = [dict(dataclasses.asdict(r), ok=r.ok) for r in stability.run_all(ctx)]
-    report["conformance"] = conformance.run_section(settings.conformance["cases"],
-                                                    settings.conformance["seed"],
-                                                    workers=settings.threads)
+    if settings.conformance["cases"]:
+        report["conformance"] = conformance.run_section(settings.conformance["cases"],
+                                                        settings.conformance["seed"],
+                                                        workers=settings.threads)
     report["programs_built"] = len({(b.kernel_file, b.options) for b in ctx.builds})
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
     (out / "report.md").write_text(markdown(report))
