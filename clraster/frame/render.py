@@ -103,21 +103,10 @@ def check_memory(ctx: Context, height: int, width: int, spp: int,
 
 def render(ctx: Context, scene: Scene, options: RenderOptions | None = None, *,
            resolution: tuple[int, int] = (512, 512), **overrides: Any) -> Frame:
-    """Render `scene` at resolution (H, W) with `options` (clraster.RenderOptions,
-    default: its defaults), any of whose fields may also be given by name:
-
-    shading: "flat" (lit once per face), "gouraud" (lit per vertex, colours
-        interpolated) or "phong" (normals interpolated, lit per pixel).
-    interpolation: "perspective" (correct) or "screen" (affine in screen space);
-        "scanline" and "mean_value" interpolate across whole polygons.
-    spp: samples per pixel, a square number (1, 4, 9, 16, ...): a regular grid.
-    tile_size: 4 to 128. cull: "none", "back" or "front". specular_model: "phong"
-        (R.V) or "blinn" (N.H).
-    filter: a texture filter for every textured material (None: each its own).
-    ubershader: run one program with every feature compiled in, chosen at run time
-        (the benchmarks' baseline for specialized kernels; same image).
-    outputs: the channels to make and read back (Frame says what each holds); only
-        these are computed: without "color" nothing is lit or shaded.
+    """Render `scene` at resolution (H, W) with `options`, a clraster.RenderOptions
+    (default: its defaults; it documents every option), any of whose fields may also
+    be given by name: render(ctx, scene, shading="gouraud", spp=4). Only the channels
+    of options.outputs are computed: without "color" nothing is lit or shaded.
     """
     job = _job(ctx, scene, resolution, RenderOptions.of(options, "render", **overrides))
     return _render_view(ctx, scene, job)
