@@ -175,7 +175,10 @@ def test_ctrl_c_while_frames_render_exits_130_with_one_line(tmp_path):
     process = subprocess.Popen(
         [sys.executable, "-m", "clraster", "render", "configs/scenes/spot_textured.toml",
          "--resolution", "64x64", "--repeat", "1000000000", "-v", "-o", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # a shell starts background jobs with SIGINT ignored, and Python keeps that:
+        # the child gets the default, as a terminal's process has
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert process.stdout.readline().startswith("device: ")
     process.send_signal(signal.SIGINT)
     rest, err = process.communicate(timeout=600)  # guards against a hang only
@@ -201,11 +204,17 @@ def test_ctrl_c_is_seen_while_a_kernel_still_runs():
         started.wait()
         os.kill(os.getpid(), signal.SIGINT)
 
-    threading.Thread(target=interrupt, daemon=True).start()
-    with pytest.raises(KeyboardInterrupt):
-        cli._in_worker(long_kernel)
-    assert not never.is_set()  # the "kernel" was still running when main saw Ctrl-C
-    never.set()
+    # Python's own handler, whatever the shell started this process with (a background
+    # job has SIGINT ignored)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Thread(target=interrupt, daemon=True).start()
+        with pytest.raises(KeyboardInterrupt):
+            cli._in_worker(long_kernel)
+        assert not never.is_set()  # the "kernel" was still running when main saw Ctrl-C
+    finally:
+        never.set()
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_verbose_announces_the_t_junction_scan_of_a_large_mesh(tmp_path, capsys, monkeypatch):
