@@ -18,7 +18,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from ..conformance import FORMS, FormContexts, draw_cases, run_case, summarize
+from ..conformance import FORMS, FormContexts, Verdict, draw_cases, run_case, summarize
 from ..conformance.cases import make_case
 from ..context import Context
 
@@ -53,8 +53,6 @@ def run_section(cases: int, seed: int, workers: int = 1) -> dict:
     else:
         rows = [row for part in map(_run_chunk, chunks) for row in part]
     seconds = time.perf_counter() - start
-    from ..conformance import Verdict
-
     verdicts = [Verdict(**row) for row in rows]
     paths = [dict(dataclasses.asdict(s), first_failure=None if s.first_failure is None
                   else s.first_failure.replay()) for s in summarize(verdicts)]
