@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -216,13 +217,8 @@ def _mesh_device(rng, seed):
     return _mesh_case("mesh-device", seed, _resolution(rng), mesh, camera)
 
 
-def _near_one(rng, seed):
-    return _behind_near(rng, seed, 1, "near-1")
-
-
-def _near_two(rng, seed):
-    return _behind_near(rng, seed, 2, "near-2")
-
+_near_one = partial(_behind_near, count=1, path="near-1")
+_near_two = partial(_behind_near, count=2, path="near-2")
 
 # Each path's generator, and how often a run draws it (mesh cases cost more).
 GENERATORS: dict[str, tuple[Callable[[np.random.Generator, int], RasterCase], float]] = {

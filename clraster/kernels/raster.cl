@@ -110,8 +110,8 @@ INLINE bool opaque_at(__global const RasterTri *r, __global const float *clip_we
  * lane width (nothing fused: FP_CONTRACT OFF above), so all forms agree bit for bit:
  * the frame is cut in 4x4 blocks; block_depth is the depth at a block's first pixel,
  * from the exact edge values there (setup.cl: the least depth plus non-negative
- * terms, accurate however far the vertices lie), and offset_depth the change from
- * there to pixel (i, j) of the block (0 <= i, j <= 3), from exact edge steps.
+ * terms, accurate however far the vertices lie), and the change from
+ * there to pixel (i, j) of the block (0 <= i, j <= 3), OFFSET_DEPTH of exact edge steps.
  * depth_at_edges: the depth where the edges are e0, e1, e2 in pixel steps (at a
  * block's first pixel; the stamp kernel has them stepped already). */
 INLINE float depth_at_edges(__global const RasterTri *r, const long e0, const long e1,
@@ -124,9 +124,8 @@ INLINE float depth_at_edges(__global const RasterTri *r, const long e0, const lo
 
 INLINE float block_depth(__global const RasterTri *r, const int bx, const int by)
 {
-    return depth_at_edges(r, (long)r->a[0] * bx + (long)r->b[0] * by + r->k[0],
-                          (long)r->a[1] * bx + (long)r->b[1] * by + r->k[1],
-                          (long)r->a[2] * bx + (long)r->b[2] * by + r->k[2]);
+    return depth_at_edges(r, EDGE_STEPS(r, 0, bx, by), EDGE_STEPS(r, 1, bx, by),
+                          EDGE_STEPS(r, 2, bx, by));
 }
 
 /* Edge e's step from a block's first pixel to its pixel (i, j), in pixel units. */

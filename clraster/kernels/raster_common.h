@@ -13,9 +13,11 @@
  * (tx0, ty0, tx1, ty1); EMPTY_SPAN where setup dropped the face. */
 #define EMPTY_SPAN ((short4)(1, 1, 0, 0))
 
-/* Whether pixel (px, py) is inside edge e of RasterTri r (the fill rule included), and
- * inside all three (macros: r may point to any address space). */
-#define INSIDE_EDGE(r, e, px, py) ((long)(r)->a[e] * (px) + (long)(r)->b[e] * (py) + (r)->k[e] >= 0)
+/* Edge e of RasterTri r at pixel (px, py) in pixel steps (a px + b py + k); whether
+ * the pixel is inside edge e (the fill rule included), and inside all three (macros:
+ * r may point to any address space). */
+#define EDGE_STEPS(r, e, px, py) ((long)(r)->a[e] * (px) + (long)(r)->b[e] * (py) + (r)->k[e])
+#define INSIDE_EDGE(r, e, px, py) (EDGE_STEPS(r, e, px, py) >= 0)
 #define INSIDE(r, px, py) (INSIDE_EDGE(r, 0, px, py) && INSIDE_EDGE(r, 1, px, py) \
                            && INSIDE_EDGE(r, 2, px, py))
 
@@ -26,7 +28,7 @@
 /* Edge e's exact value at the centre of pixel (px, py), in fixed point. */
 INLINE long edge_value(__global const RasterTri *r, const int e, const int px, const int py)
 {
-    return FIXED_EDGE(r, e, (long)r->a[e] * px + (long)r->b[e] * py + r->k[e]);
+    return FIXED_EDGE(r, e, EDGE_STEPS(r, e, px, py));
 }
 
 /* Whether the tile (tx, ty) of side 1 << shift may hold a pixel centre triangle r
