@@ -8,7 +8,9 @@ machine's noise hits both alike. It renders the benchmark's peer scenes
 (configs/bench.toml) at each peer resolution, 7 frames after a warm-up, and prints the
 median frame time of each tree and the speed-up. `--images` also renders every example
 scene in several modes in both trees and reports the renders that are not bit for bit
-equal. Both trees run with this checkout's virtual environment.
+equal (with the largest difference), and how closely the one-pixel and the vector
+shading kernels agree in each tree. Both trees run with this checkout's virtual
+environment.
 """
 
 from __future__ import annotations
@@ -49,9 +51,11 @@ print(json.dumps(out))
 """
 
 IMAGES = r"""
-import glob, sys, numpy as np
+import dataclasses, glob, sys, numpy as np
 import clraster as cr
 ctx = cr.Context()
+scalar = cr.Context(ctx.device)  # the same device shading one pixel per work-item
+scalar.policy = dataclasses.replace(scalar.policy, vector_width=1)
 out = {}
 for path in sorted(glob.glob("configs/scenes/*.toml")):
     scene = cr.load_scene(path)
@@ -62,6 +66,8 @@ for path in sorted(glob.glob("configs/scenes/*.toml")):
             name = f"{path}-{shading}-{sorted(opts.items())}"
             for part in ("color", "depth", "tri_id"):
                 out[f"{name}-{part}"] = getattr(f, part)
+            out[f"{name}-color-one-pixel"] = cr.render(
+                scalar, scene, resolution=(96, 128), shading=shading, **opts).color
 np.savez(sys.argv[1], **out)
 """
 
@@ -71,6 +77,18 @@ def _run(tree: Path, code: str, *args: str) -> str:
            "POCL_CPU_MAX_CU_COUNT": "2"}
     return subprocess.run([sys.executable, "-c", code, *args], cwd=tree, env=env,
                           check=True, capture_output=True, text=True).stdout
+
+
+def _print_form_agreement(tree: str, arrays) -> None:
+    """How far the vector shading kernel's colours lie from the one-pixel kernel's."""
+    import numpy as np
+
+    pairs = [(arrays[k[:-len("-one-pixel")]], arrays[k]) for k in arrays.files
+             if k.endswith("-one-pixel")]
+    diff = np.concatenate([np.abs(v - s).ravel() for v, s in pairs])
+    print(f"{tree}: one-pixel vs vector shading over {len(pairs)} renders: "
+          f"{np.count_nonzero(diff)} of {diff.size} colour values differ, largest "
+          f"{diff.max():.3g}, mean {diff.mean():.3g}")
 
 
 def main() -> None:
@@ -107,7 +125,9 @@ def main() -> None:
                 differ = [k for k in a.files if not np.array_equal(a[k], b[k])]
                 print(f"{len(a.files)} arrays compared, {len(differ)} not bit-identical")
                 for k in differ[:20]:
-                    print("  ", k)
+                    print(f"   {k}: largest difference {np.abs(a[k] - b[k]).max():.3g}")
+                for name, arrays in (("before", a), ("now", b)):
+                    _print_form_agreement(name, arrays)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
                             str(old)], check=True, capture_output=True)

@@ -36,16 +36,16 @@ def test_specialized_equals_ubershader(scalar_ctx, name, shading, interpolation,
     assert np.abs(special.color - uber.color).max() < 1e-5
 
 
-@pytest.mark.parametrize("name", ["spot", "spot_textured", "bunny", "overdraw"])
+@pytest.mark.parametrize("name", ["spot", "spot_textured", "bunny", "overdraw", "mapped_shapes",
+                                  "teapot_two_part", "grazing_plane"])
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 def test_vector_shading_matches_the_scalar_kernel(ctx, scalar_ctx, name, shading):
-    """VW pixels per work-item gives one pixel per work-item's image. The vector form
-    evaluates the same formulas in another order (explicit products for dot, cross and
-    length, the vector math library's log2 and exp2): float32 rounding, a few 1e-7 in
-    lighting. Texture derivatives come from differences of products of clip
-    coordinates; their rounding (a relative 1e-5 where those cancel) moves the
-    trilinear level by that over ln 2 and the colour by that times the contrast between
-    two levels (at most 1): 5e-5 bounds it."""
+    """VW pixels per work-item gives one pixel per work-item's image: both kernels are
+    one source (kernels/shade_lanes.h) at two widths. Only where the compiler contracts
+    a*b+c into a fused multiply-add in one width and not the other can a float32
+    result differ, by its last bit: a colour in [0, 1] by 1.2e-7 (2^-23), and through
+    a texture's level of detail by that times the contrast between two levels, so
+    5e-7 bounds it (the forms written apart differed by up to 1.3e-5)."""
     if ctx.policy.vector_width == 1:
         pytest.skip(f"{ctx.name} shades one pixel per work-item: nothing to compare")
     scene = cr.load_scene(f"configs/scenes/{name}.toml")
@@ -54,7 +54,7 @@ def test_vector_shading_matches_the_scalar_kernel(ctx, scalar_ctx, name, shading
     assert vector.variant.vector_width == ctx.policy.vector_width
     assert scalar.variant.vector_width == 1
     assert np.array_equal(vector.tri_id, scalar.tri_id)
-    assert np.abs(vector.color - scalar.color).max() < 5e-5
+    assert np.abs(vector.color - scalar.color).max() < 5e-7
 
 
 def test_texture_free_scene_builds_no_texture_code(ctx):

@@ -62,27 +62,34 @@ def test_raster_tri_layout_matches_device(ctx):
     assert out.tolist() == [dtype.itemsize] + [dtype.fields[n][1] for n in dtype.names]
 
 
-def _kernel_parameters(source: str, name: str) -> list[str]:
-    source = re.sub(r"/\*.*?\*/", "", source, flags=re.S)  # comments may hold parentheses
-    match = re.search(r"\bvoid\s+" + name + r"\s*\(([^)]*)\)", source)
-    assert match, f"kernel {name} not found"
-    return [re.sub(r"\[.*\]", "", p).split()[-1].lstrip("*") for p in match.group(1).split(",")]
+# Options under which every kernel of every file is compiled (the stamp raster and the
+# vector shading kernel exist only with VW), with the parameters' names kept.
+EVERY_KERNEL = ["-DVW=4", "-DTILE_SIZE=16", "-DTEX_FILTER=0", "-cl-kernel-arg-info"]
 
 
-def test_every_argument_record_follows_its_kernel():
+def _kernels(ctx, path) -> dict[str, list[str]]:
+    """Each kernel of a file and its parameters' names, as the device compiled them (the
+    shading kernels' list is one macro both forms expand)."""
+    program = cl.Program(ctx.cl_context, path.read_text()).build(
+        options=["-I", str(KERNEL_DIR), *EVERY_KERNEL])
+    return {k.function_name: [k.get_arg_info(i, cl.kernel_arg_info.NAME)
+                              for i in range(k.num_args)] for k in program.all_kernels()}
+
+
+def test_every_argument_record_follows_its_kernel(ctx):
     """Each record's fields are its kernel's parameters, by name and in order, so a
     kernel's arguments change in one place: its record."""
     assert len(KERNEL_RECORDS) >= 8
+    compiled = {path.name: _kernels(ctx, path) for path in KERNEL_DIR.glob("*.cl")}
     for record in KERNEL_RECORDS:
-        source = (KERNEL_DIR / record.kernel_file).read_text()
         fields = [f.name for f in dataclasses.fields(record)]
-        assert fields == _kernel_parameters(source, record.kernel_name), record.__name__
+        assert fields == compiled[record.kernel_file][record.kernel_name], record.__name__
 
 
-def test_every_launched_kernel_has_a_record():
+def test_every_launched_kernel_has_a_record(ctx):
     records = {(r.kernel_file, r.kernel_name) for r in KERNEL_RECORDS}
     for path in KERNEL_DIR.glob("*.cl"):
-        for name in re.findall(r"__kernel\b[^{;]*?\bvoid\s+(\w+)\s*\(", path.read_text()):
+        for name in _kernels(ctx, path):
             assert (path.name, name) in records, f"{path.name}: {name} has no argument record"
 
 

@@ -32,7 +32,7 @@ class LightPointsArgs(KernelArgs):
     count: np.int32
     stride: np.int32           # records per point in `out` (2 with both sides lit)
     offset: np.int32           # which of them this launch writes
-    sign: np.float32           # +1 front side, -1 back side
+    normal_sign: np.float32    # +1 front side, -1 back side
     orient: np.int32           # turn normals towards the eye (flat shading)
     features: np.ndarray
     out: cl.Buffer             # key.lit_floats floats per record
@@ -43,8 +43,8 @@ class ShadePixelsArgs(KernelArgs):
     tri_id: cl.Buffer
     bary: cl.Buffer
     faces: cl.Buffer
-    positions: cl.Buffer | None = None  # (N, 3) float32 world space (Gouraud, Phong)
-    normals: cl.Buffer | None = None    # (N, 3) float32 (Gouraud, Phong)
+    positions: cl.Buffer | None = None  # (N, 4) float32 world space, w unused (Gouraud, Phong)
+    normals: cl.Buffer | None = None    # (N, 4) float32, w unused (Gouraud, Phong)
     lit: cl.Buffer | None = None        # lighting records (flat, Gouraud)
     face_material: cl.Buffer
     colors: cl.Buffer | None = None     # (N, 3) float32 vertex colours (Phong)
@@ -99,7 +99,7 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                 normals=named("face_normals"),
                 material_index=named("face_mesh"),
                 colors=_colors(buffers, key, "face_colors"), count=np.int32(n),
-                stride=np.int32(1), offset=np.int32(0), sign=f32(1.0), orient=np.int32(1),
+                stride=np.int32(1), offset=np.int32(0), normal_sign=f32(1.0), orient=np.int32(1),
                 out=out, **common), options, (n,)))
         return out
     if key.shading != "gouraud":
@@ -115,7 +115,7 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                 material_index=named("vertex_mesh"),
                 colors=_colors(buffers, key, "colors"), count=np.int32(n),
                 stride=np.int32(2 if both else 1), offset=np.int32(side - 1 if both else 0),
-                sign=f32(sign), orient=np.int32(0), out=out, **common), options, (n,)))
+                normal_sign=f32(sign), orient=np.int32(0), out=out, **common), options, (n,)))
     return out
 
 
@@ -162,13 +162,12 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
     lights = ctx.upload(vertex.lights)
     lit = _light_records(ctx, buffers, key, vertex, lights, clock)
     smooth = key.shading != "flat"
-    vector = "x4" if key.vector_width > 1 else ""  # its kernel reads float4 vertices
     n_pixels = frags.height * frags.width
     out = out if out is not None else ctx.buffer(16 * n_pixels)
     args = dict(
         tri_id=frags.tri_id, bary=frags.bary, faces=named("faces"),
-        positions=named(f"positions_f32{vector}") if smooth else None,
-        normals=named(f"normals_f32{vector}") if smooth else None,
+        positions=named("positions_f32x4") if smooth else None,
+        normals=named("normals_f32x4") if smooth else None,
         lit=lit, face_material=named("face_mesh"),
         colors=_colors(buffers, key, "colors") if key.shading == "phong" else None,
         materials=named("materials"), lights=lights,

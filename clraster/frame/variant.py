@@ -102,7 +102,7 @@ class VariantKey:
         "color" nothing is lit or shaded; each other channel is written only if asked.
     vector_width: pixels one shading work-item shades at once, in vectors of that width
         (the device's preferred float width on CPUs); 1 shades one pixel per work-item
-        (GPUs, the ubershader, per-pixel mappings, several filters).
+        (GPUs, the ubershader, interpolation over polygons; vector_shading).
     stamp_lanes: the raster kernel's form (RasterKey.stamp_lanes).
     filter_override: render's `filter` (then every textured material uses it), or None.
     """
@@ -262,17 +262,16 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
         filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.in_kernel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
-        vector_width=policy.vector_width if vector_shading(ubershader, filters, pixel_maps)
-        and interpolation not in POLYGON_INTERPOLATIONS else 1,
+        vector_width=policy.vector_width if vector_shading(ubershader, interpolation) else 1,
         vertex_colors=any(m.data.colors is not None for m in scene.meshes),
         cutouts=any(m.alpha_mode == "mask" for m in textured),
         face_cull=any(m.cull != "none" for m in scene.meshes), outputs=options.outputs,
         stamp_lanes=policy.stamp_lanes, filter_override=options.filter)
 
 
-def vector_shading(ubershader: bool, filters: tuple[str, ...],
-                   pixel_mappings: list[tuple[str, str]]) -> bool:
-    """Whether the vector shading kernel covers a variant: not the ubershader, and
-    textures only with per-vertex coordinates and one filter (aniso's probe count
-    varies per pixel: lanes that need fewer are masked)."""
-    return not ubershader and not pixel_mappings and len(filters) <= 1
+def vector_shading(ubershader: bool, interpolation: str) -> bool:
+    """Whether the vector shading kernel shades a variant: every one but the ubershader
+    (the benchmark's one-pixel baseline) and interpolation over polygons (variable
+    corner counts, a pixel at a time). Its lanes texture per-pixel mappings and
+    several materials pixel by pixel, with the one-pixel kernel's functions."""
+    return not ubershader and interpolation not in POLYGON_INTERPOLATIONS

@@ -16,8 +16,11 @@
 
 /* Products and sums rounded one by one, the same in every kernel and lane width. */
 #pragma OPENCL FP_CONTRACT OFF
-#ifdef CUTOUTS
+#ifdef CUTOUTS  /* the alpha test: one pixel's texture lookup */
+#define LW 1
+#include "lane_ops.h"
 #include "texture.h"
+#undef LW
 #endif
 
 #ifndef UBERSHADER
@@ -98,7 +101,9 @@ INLINE bool opaque_at(__global const RasterTri *r, __global const float *clip_we
     const int3 f = vload3(r->orig_id, faces);
     const float2 st = (1.0f - b.x - b.y) * uvs[f.x] + b.x * uvs[f.y] + b.y * uvs[f.z];
     const int4 tex = textures[mt.x];
-    return sample_bilinear(texels, tex_levels[tex.x], tex, st).w >= materials[mat].MAT_ALPHA_CUTOFF;
+    const float alpha = level_lookup_1(texels, tex_levels, tex.x, tex, reduce_coord_1(st.x, tex.z),
+                                       reduce_coord_1(st.y, tex.w), true).w;
+    return alpha >= materials[mat].MAT_ALPHA_CUTOFF;
 }
 #define SEEN(r, px, py) opaque_at(r, clip_weights, px, py, features, MASK_VALUES)
 #else
@@ -189,7 +194,8 @@ void raster_tiles(__global const int *tiles,
 }
 
 #ifdef VW
-#include "vector.h"
+#define LW VW
+#include "lane_ops.h"
 /* A stamp: VW pixels of a tile tested at once, STAMP_W x STAMP_H (lane l at column
  * l % STAMP_W, row l / STAMP_W); the tile's depth and winner arrays hold stamp after
  * stamp, so each stamp is one vector load and store. */
@@ -219,7 +225,7 @@ void raster_tiles(__global const int *tiles,
  * lane: a lane adds a i + b j with i, j <= 3 and |a|, |b| < 2^26 (the guard band,
  * frame/clip.py), at most 6 * 2^26 < 2^29, so the sum fits an int. */
 #define EDGE_LIMIT (1L << 30)
-#define EDGE_AT_STAMP(k) ((intV)((int)CLAMP_TO((k), -EDGE_LIMIT, EDGE_LIMIT)))
+#define EDGE_AT_STAMP(k) ((intL)((int)CLAMP_TO((k), -EDGE_LIMIT, EDGE_LIMIT)))
 
 #define ORIG_LANE(k) tris[MAX_OF(best.s##k, 0)].orig_id
 #ifdef CUTOUTS
@@ -248,15 +254,15 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
     const int tile = tiles[get_global_id(0)];
     const int x0 = (tile % tiles_x) * TILE_SIZE, y0 = (tile / tiles_x) * TILE_SIZE;
     /* Vector arrays: each stamp aligned to its vector (a split one costs twice). */
-    floatV depth_v[TILE_SIZE * TILE_SIZE / VW];
-    intV winner_v[TILE_SIZE * TILE_SIZE / VW];
+    floatL depth_v[TILE_SIZE * TILE_SIZE / VW];
+    intL winner_v[TILE_SIZE * TILE_SIZE / VW];
     for (int s = 0; s < TILE_SIZE * TILE_SIZE / VW; ++s) {
-        depth_v[s] = (floatV)(INFINITY);
-        winner_v[s] = (intV)(-1);
+        depth_v[s] = (floatL)(INFINITY);
+        winner_v[s] = (intL)(-1);
     }
     float *depth = (float *)depth_v;
     int *winner = (int *)winner_v;
-    const intV lane_x = LANE_IDS % STAMP_W, lane_y = LANE_IDS / STAMP_W;
+    const intL lane_x = LANE_IDSL % STAMP_W, lane_y = LANE_IDSL / STAMP_W;
     const int end = tile_offsets[tile + 1];
     for (int k = tile_offsets[tile]; k < end; ++k) {
         const int t = tile_tris[k];
@@ -291,49 +297,49 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
         long row0 = a0 * first_x + b0 * first_y + r->k[0];
         long row1 = a1 * first_x + b1 * first_y + r->k[1];
         long row2 = a2 * first_x + b2 * first_y + r->k[2];
-        const intV lane0 = r->a[0] * lane_x + r->b[0] * lane_y;
-        const intV lane1 = r->a[1] * lane_x + r->b[1] * lane_y;
-        const intV lane2 = r->a[2] * lane_x + r->b[2] * lane_y;
+        const intL lane0 = r->a[0] * lane_x + r->b[0] * lane_y;
+        const intL lane1 = r->a[1] * lane_x + r->b[1] * lane_y;
+        const intL lane2 = r->a[2] * lane_x + r->b[2] * lane_y;
         /* Each stamp's depth offsets from its 4x4 block's first pixel (pixel_depth):
          * one vector for each place a stamp takes in a block. */
-        floatV depth_offset[BLOCK_STAMPS];
+        floatL depth_offset[BLOCK_STAMPS];
         for (int q = 0; q < BLOCK_STAMPS; ++q) {
-            const intV i = lane_x + (q % (4 / STAMP_W)) * STAMP_W;
-            const intV j = lane_y + (q / (4 / STAMP_W)) * STAMP_H;
-            depth_offset[q] = OFFSET_DEPTH(r, convert_floatV(EDGE_STEP(r, 0, i, j)),
-                                           convert_floatV(EDGE_STEP(r, 1, i, j)),
-                                           convert_floatV(EDGE_STEP(r, 2, i, j)));
+            const intL i = lane_x + (q % (4 / STAMP_W)) * STAMP_W;
+            const intL j = lane_y + (q / (4 / STAMP_W)) * STAMP_H;
+            depth_offset[q] = OFFSET_DEPTH(r, convert_floatL(EDGE_STEP(r, 0, i, j)),
+                                           convert_floatL(EDGE_STEP(r, 1, i, j)),
+                                           convert_floatL(EDGE_STEP(r, 2, i, j)));
         }
         for (int sy = sy0; sy <= sy1; ++sy) {
             long e0 = row0, e1 = row1, e2 = row2;
             for (int sx = sx0; sx <= sx1;
                  ++sx, e0 += a0 * STAMP_W, e1 += a1 * STAMP_W, e2 += a2 * STAMP_W) {
-                const intV inside = ((EDGE_AT_STAMP(e0) + lane0) | (EDGE_AT_STAMP(e1) + lane1)
+                const intL inside = ((EDGE_AT_STAMP(e0) + lane0) | (EDGE_AT_STAMP(e1) + lane1)
                                      | (EDGE_AT_STAMP(e2) + lane2)) >= 0;
-                if (!any_lane(inside))
+                if (!FN(any_lane)(inside))
                     continue;
                 const int px = x0 + sx * STAMP_W, py = y0 + sy * STAMP_H;
                 /* the stamp's place in its 4x4 block, and the edges at the block's first
                  * pixel (block_depth's values, from the stepped ones) */
                 const int bi = px & 3, bj = py & 3;
                 const int q = (bi / STAMP_W) + (bj / STAMP_H) * (4 / STAMP_W);
-                const floatV z = depth_at_edges(r, e0 - a0 * bi - b0 * bj, e1 - a1 * bi - b1 * bj,
+                const floatL z = depth_at_edges(r, e0 - a0 * bi - b0 * bj, e1 - a1 * bi - b1 * bj,
                                                 e2 - a2 * bi - b2 * bj) + depth_offset[q];
                 const int s = sy * STAMPS_X + sx;
-                const floatV best_z = depth_v[s];
-                const intV best = winner_v[s];
-                const intV candidate = inside & (z <= 1.0f);
-                intV nearer = candidate & (z < best_z);
-                const intV tie = candidate & (z == best_z);
-                if (any_lane(tie))  /* NEARER: of equal depths the earlier input face */
-                    nearer |= tie & ((intV)(r->orig_id) < (intV)(LANES(ORIG_LANE)));
+                const floatL best_z = depth_v[s];
+                const intL best = winner_v[s];
+                const intL candidate = inside & (z <= 1.0f);
+                intL nearer = candidate & (z < best_z);
+                const intL tie = candidate & (z == best_z);
+                if (FN(any_lane)(tie))  /* NEARER: of equal depths the earlier input face */
+                    nearer |= tie & ((intL)(r->orig_id) < (intL)(LANESL(ORIG_LANE)));
 #ifdef CUTOUTS
-                if (any_lane(nearer))
-                    nearer &= (intV)(LANES(SEEN_LANE));
+                if (FN(any_lane)(nearer))
+                    nearer &= (intL)(LANESL(SEEN_LANE));
 #endif
-                if (any_lane(nearer)) {
+                if (FN(any_lane)(nearer)) {
                     depth_v[s] = SELECT(best_z, z, nearer);
-                    winner_v[s] = SELECT(best, (intV)(t), nearer);
+                    winner_v[s] = SELECT(best, (intL)(t), nearer);
                 }
             }
             row0 += b0 * STAMP_H;

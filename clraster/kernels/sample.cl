@@ -1,4 +1,7 @@
-/* clraster.sample(): the kernels' own sampler on K points. */
+/* clraster.sample(): the kernels' own sampler (the shading kernels' one-pixel width)
+ * on K points. */
+#define LW 1
+#include "lane_ops.h"
 #include "texture.h"
 
 __kernel void sample_points(__global const float4 *texels, __global const int4 *levels,
@@ -10,8 +13,10 @@ __kernel void sample_points(__global const float4 *texels, __global const int4 *
     const int i = get_global_id(0);
     if (i >= count)
         return;
-    out[i] = sample_texture(texels, levels, tex, st[i], dst_dx[i], dst_dy[i], TEX_FILTER,
-                            max_aniso, lod_bias);
+    const float2 s = st[i], dx = dst_dx[i], dy = dst_dy[i];
+    const vec4_1 c = sample_texture_1(texels, levels, tex, s.x, s.y, dx.x, dx.y, dy.x, dy.y,
+                                      TEX_FILTER, max_aniso, lod_bias);
+    out[i] = (float4)(c.x, c.y, c.z, c.w);
 }
 
 #include "mapping.h"

@@ -154,7 +154,7 @@ class Mapping:
         """Whether the shading kernel maps per pixel: `per_pixel`, unless the mapping is
         affine in object space (a planar projection along its own normal), whose
         per-vertex coordinates interpolated perspective-correctly are exact: those take
-        the per-vertex path (and the vector kernel)."""
+        the per-vertex path (textured in vectors, not pixel by pixel)."""
         return self.per_pixel and not (self.surface == "plane" and self.ray == "surface_normal")
 
     @property

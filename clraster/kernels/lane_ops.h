@@ -1,0 +1,207 @@
+/* Lane primitives at width LW (lanes.h): a template, included once per width with LW
+ * defined, its names suffixed by the width (FN). Records are structures of lanes
+ * (x, y, z of every lane apart): PoCL runs one work-item's vector code on SIMD lanes
+ * but does not vectorize across work-items, so the CPU kernels take VW pixels per
+ * work-item in these. */
+#include "lanes.h"
+#include "inline_ops.h"
+
+typedef struct { floatL x, y; } vec2L;
+typedef struct { floatL x, y, z; } vec3L;
+typedef struct { floatL x, y, z, w; } vec4L;
+
+/* Whether some or every lane of a mask is set, with operators only. */
+INLINE bool FN(any_lane)(const intL m)
+{
+#if LW == 1
+    return m != 0;
+#else
+#if LW == 16
+    const int8 a = m.lo | m.hi;
+    const int4 b = a.lo | a.hi;
+#elif LW == 8
+    const int4 b = m.lo | m.hi;
+#else
+    const int4 b = m;
+#endif
+    const int2 c = b.lo | b.hi;
+    return (c.x | c.y) < 0;
+#endif
+}
+
+INLINE bool FN(all_lanes)(const intL m)
+{
+#if LW == 1
+    return m != 0;
+#else
+#if LW == 16
+    const int8 a = m.lo & m.hi;
+    const int4 b = a.lo & a.hi;
+#elif LW == 8
+    const int4 b = m.lo & m.hi;
+#else
+    const int4 b = m;
+#endif
+    const int2 c = b.lo & b.hi;
+    return (c.x & c.y) < 0;
+#endif
+}
+
+/* The largest lane. */
+INLINE int FN(hmax)(const intL v)
+{
+#if LW == 1
+    return v;
+#else
+#if LW == 16
+    const int8 a = MAX_OF(v.lo, v.hi);
+    const int4 b = MAX_OF(a.lo, a.hi);
+#elif LW == 8
+    const int4 b = MAX_OF(v.lo, v.hi);
+#else
+    const int4 b = v;
+#endif
+    const int2 c = MAX_OF(b.lo, b.hi);
+    return MAX_OF(c.x, c.y);
+#endif
+}
+
+/* floor without a library call: the truncation, less one where it rounded up; values
+ * of magnitude 2^23 and above are whole already. */
+INLINE floatL FN(floor)(const floatL x)
+{
+    const floatL t = convert_floatL(convert_intL(x));
+    const floatL f = SELECT(t, t - 1.0f, t > x);
+    return SELECT(f, x, x >= 8388608.0f || x <= -8388608.0f);
+}
+
+/* Per-lane loads: lane k reads base[index of lane k]. */
+#define GATHER_LANE(k) base[LANEL(index, k)]
+INLINE floatL FN(gather)(__global const float *base, const intL index)
+{
+    return (floatL)(LANESL(GATHER_LANE));
+}
+INLINE intL FN(gather_int)(__global const int *base, const intL index)
+{
+    return (intL)(LANESL(GATHER_LANE));
+}
+#undef GATHER_LANE
+
+/* Records per lane split into their components: one vector load a lane, a third or
+ * half of the loads of gathering each component (the textured spot's shade stage at
+ * 1920x1080: 12.7 -> 11.8 ms, the grazing plane's 84 -> 66 ms, for the texels alone). */
+#define RECORD_LANE(k) const t_record r##k = base[LANEL(index, k)];
+#define RECORD_X(k) r##k.x
+#define RECORD_Y(k) r##k.y
+#define RECORD_Z(k) r##k.z
+#define RECORD_W(k) r##k.w
+INLINE vec4L FN(gather4)(__global const float4 *base, const intL index)
+{
+    typedef float4 t_record;
+    EACH_LANEL(RECORD_LANE)
+    vec4L v = {(floatL)(LANESL(RECORD_X)), (floatL)(LANESL(RECORD_Y)),
+               (floatL)(LANESL(RECORD_Z)), (floatL)(LANESL(RECORD_W))};
+    return v;
+}
+INLINE vec2L FN(gather2)(__global const float2 *base, const intL index)
+{
+    typedef float2 t_record;
+    EACH_LANEL(RECORD_LANE)
+    vec2L v = {(floatL)(LANESL(RECORD_X)), (floatL)(LANESL(RECORD_Y))};
+    return v;
+}
+#undef RECORD_LANE
+#undef RECORD_X
+#undef RECORD_Y
+#undef RECORD_Z
+#undef RECORD_W
+
+/* Three components of a vertex array (x, y, z at 3 i + 0, 1, 2) for every lane. */
+INLINE vec3L FN(gather3)(__global const float *a, const intL i)
+{
+    vec3L v = {FN(gather)(a, 3 * i), FN(gather)(a, 3 * i + 1), FN(gather)(a, 3 * i + 2)};
+    return v;
+}
+
+INLINE vec3L FN(xyz)(const vec4L v)
+{
+    vec3L r = {v.x, v.y, v.z};
+    return r;
+}
+
+INLINE vec3L FN(splat3)(const float3 v)
+{
+    vec3L r = {(floatL)(v.x), (floatL)(v.y), (floatL)(v.z)};
+    return r;
+}
+
+#if LW == 1
+INLINE float3 float3_of(const vec3_1 v) { return (float3)(v.x, v.y, v.z); }
+#endif
+
+INLINE vec3L FN(add3)(const vec3L a, const vec3L b)
+{
+    vec3L r = {a.x + b.x, a.y + b.y, a.z + b.z};
+    return r;
+}
+
+INLINE vec3L FN(sub3)(const vec3L a, const vec3L b)
+{
+    vec3L r = {a.x - b.x, a.y - b.y, a.z - b.z};
+    return r;
+}
+
+INLINE vec3L FN(scale3)(const floatL s, const vec3L a)
+{
+    vec3L r = {s * a.x, s * a.y, s * a.z};
+    return r;
+}
+
+INLINE floatL FN(dot3)(const vec3L a, const vec3L b)
+{
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+
+INLINE vec3L FN(cross3)(const vec3L a, const vec3L b)
+{
+    vec3L r = {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+    return r;
+}
+
+/* a where the mask is clear, b where it is set. */
+INLINE vec3L FN(select3)(const vec3L a, const vec3L b, const intL mask)
+{
+    vec3L r = {SELECT(a.x, b.x, mask), SELECT(a.y, b.y, mask), SELECT(a.z, b.z, mask)};
+    return r;
+}
+
+/* The unit vector along v, 0 for 0. Lengths whose squares leave float32's normal
+ * range (about 1e-19 to 1e19) are first scaled by their largest component, as
+ * OpenCL's normalize does, so far lights and tiny faces still give unit vectors. */
+INLINE vec3L FN(normalize3)(vec3L v)
+{
+    floatL d = FN(dot3)(v, v);
+    const intL scale = !(d > 1e-36f && d < 1e36f);
+    if (FN(any_lane)(scale)) {
+        const floatL m = MAX_OF(MAX_OF(fabs(v.x), fabs(v.y)), fabs(v.z));
+        const floatL k = SELECT((floatL)(1.0f), 1.0f / m, scale && m > 0.0f && m < INFINITY);
+        v = FN(scale3)(k, v);
+        d = FN(dot3)(v, v);
+    }
+    return FN(scale3)(SELECT((floatL)(0.0f), rsqrt(d), d > 0.0f), v);
+}
+
+/* w0 a + w1 b + w2 c: an attribute at barycentric weights. */
+INLINE vec3L FN(interp3)(const vec3L a, const vec3L b, const vec3L c, const floatL w0,
+                         const floatL w1, const floatL w2)
+{
+    vec3L v = {w0 * a.x + w1 * b.x + w2 * c.x, w0 * a.y + w1 * b.y + w2 * c.y,
+               w0 * a.z + w1 * b.z + w2 * c.z};
+    return v;
+}
+
+INLINE vec4L FN(mix4)(const vec4L a, const vec4L b, const floatL t)
+{
+    vec4L v = {MIX(a.x, b.x, t), MIX(a.y, b.y, t), MIX(a.z, b.z, t), MIX(a.w, b.w, t)};
+    return v;
+}

@@ -1,0 +1,361 @@
+/* The shading body over lanes of width LW (a template, shade.cl includes it once per
+ * width after lane_ops.h, lighting.h and texture.h): kernel SHADE_KERNEL shades LW
+ * consecutive pixels of the visibility buffer per work-item. Each lane gathers its own
+ * triangle's vertices (lanes may lie on different triangles and materials); empty
+ * lanes are masked and take the background. Interpolation over polygons and the
+ * per-pixel mappings run a pixel at a time (the width-1 functions): a vector whose
+ * lanes need them, or lie on several materials, textures lane by lane. */
+
+/* A lighting record's colour on every lane: with a texture albedo * diffuse +
+ * specular, else the stored colour. */
+INLINE vec3L FN(lit_record)(__global const float *lit, const intL i, const vec3L albedo)
+{
+#ifdef TEXTURED
+    const vec3L d = FN(gather3)(lit, 2 * i), s = FN(gather3)(lit, 2 * i + 1);
+    vec3L c = {albedo.x * d.x + s.x, albedo.y * d.y + s.y, albedo.z * d.z + s.z};
+    return c;
+#else
+    return FN(gather3)(lit, i);
+#endif
+}
+
+/* The NDC point of each lane's pixel centre (LW consecutive pixels from p0). */
+INLINE vec2L FN(pixel_ndc)(const int p0, const int width, const float2 ndc_per_pixel)
+{
+    intL col = p0 % width + LANE_IDSL, row = (intL)(p0 / width);
+    while (FN(any_lane)(col >= width)) {
+        const intL wrap = col >= width;
+        col = SELECT(col, col - width, wrap);
+        row = SELECT(row, row + 1, wrap);
+    }
+    vec2L ndc = {(convert_floatL(col) + 0.5f) * ndc_per_pixel.x - 1.0f,
+                 1.0f + (convert_floatL(row) + 0.5f) * ndc_per_pixel.y};
+    return ndc;
+}
+
+#ifdef TEXTURED
+/* Screen-space derivatives of the weights (w0, w1, w2) the visibility buffer holds,
+ * for triangles with clip-space vertices a, b, c at NDC point ndc: d/dx into *ddx,
+ * d/dy into *ddy. Perspective-correct weights are 2D-homogeneous (the rows r_i of
+ * adj(V) give b_i ~ r_i . (x, y, 1)), valid for vertices behind the eye too;
+ * screen-space weights (`screen`) are affine, constant over a triangle, where every
+ * vertex lies in front of the eye and the triangle has area on screen. */
+INLINE void FN(weight_derivatives)(const vec4L a, const vec4L b, const vec4L c,
+                                   const vec2L ndc, const float2 ndc_per_pixel,
+                                   const floatL w0, const floatL w1, const floatL w2,
+                                   const bool screen, vec3L *ddx, vec3L *ddy)
+{
+    /* rows of adj(V): r0 = v1 x v2, r1 = v2 x v0, r2 = v0 x v1 over (x, y, w) */
+    const floatL r0x = b.y * c.w - b.w * c.y, r0y = b.w * c.x - b.x * c.w,
+                 r0z = b.x * c.y - b.y * c.x;
+    const floatL r1x = c.y * a.w - c.w * a.y, r1y = c.w * a.x - c.x * a.w,
+                 r1z = c.x * a.y - c.y * a.x;
+    const floatL r2x = a.y * b.w - a.w * b.y, r2y = a.w * b.x - a.x * b.w,
+                 r2z = a.x * b.y - a.y * b.x;
+    const floatL sum = (r0x * ndc.x + r0y * ndc.y + r0z) + (r1x * ndc.x + r1y * ndc.y + r1z)
+                     + (r2x * ndc.x + r2y * ndc.y + r2z);
+    const floatL inv = SELECT((floatL)(0.0f), 1.0f / sum, sum != 0.0f);
+    const floatL sx = r0x + r1x + r2x, sy = r0y + r1y + r2y;
+    const floatL kx = inv * ndc_per_pixel.x, ky = inv * ndc_per_pixel.y;
+    vec3L dx = {(r0x - w0 * sx) * kx, (r1x - w1 * sx) * kx, (r2x - w2 * sx) * kx};
+    vec3L dy = {(r0y - w0 * sy) * ky, (r1y - w1 * sy) * ky, (r2y - w2 * sy) * ky};
+    if (screen) {
+        const floatL px0 = a.x / a.w, py0 = a.y / a.w;
+        const floatL e1x = b.x / b.w - px0, e1y = b.y / b.w - py0;
+        const floatL e2x = c.x / c.w - px0, e2y = c.y / c.w - py0;
+        const floatL det = e1x * e2y - e1y * e2x;
+        const intL affine = (a.w > 0.0f) & (b.w > 0.0f) & (c.w > 0.0f) & (det != 0.0f);
+        /* (b1, b2) = [e1 e2]^-1 (p - p0) */
+        const floatL qx = ndc_per_pixel.x / det, qy = ndc_per_pixel.y / det;
+        const floatL b1x = e2y * qx, b2x = -e1y * qx, b1y = -e2x * qy, b2y = e1x * qy;
+        const vec3L sdx = {-(b1x + b2x), b1x, b2x}, sdy = {-(b1y + b2y), b1y, b2y};
+        dx = FN(select3)(dx, sdx, affine);
+        dy = FN(select3)(dy, sdy, affine);
+    }
+    *ddx = dx;
+    *ddy = dy;
+}
+
+/* The texture factor of lanes on one textured material with per-vertex coordinates:
+ * coordinates and their derivatives interpolated, then the material's filter. */
+INLINE vec3L FN(vertex_uv_texture)(__global const float4 *texels,
+                                   __global const int4 *tex_levels, const int4 tex,
+                                   const int filter, const float4 sampling,
+                                   __global const float2 *uvs, const intL f0, const intL f1,
+                                   const intL f2, const floatL w0, const floatL w1,
+                                   const floatL w2, const vec3L dw_dx, const vec3L dw_dy)
+{
+    const vec2L t0 = FN(gather2)(uvs, f0), t1 = FN(gather2)(uvs, f1), t2 = FN(gather2)(uvs, f2);
+    const vec4L c = FN(sample_texture)(
+        texels, tex_levels, tex, w0 * t0.x + w1 * t1.x + w2 * t2.x,
+        w0 * t0.y + w1 * t1.y + w2 * t2.y,
+        dw_dx.x * t0.x + dw_dx.y * t1.x + dw_dx.z * t2.x,
+        dw_dx.x * t0.y + dw_dx.y * t1.y + dw_dx.z * t2.y,
+        dw_dy.x * t0.x + dw_dy.y * t1.x + dw_dy.z * t2.x,
+        dw_dy.x * t0.y + dw_dy.y * t1.y + dw_dy.z * t2.y, filter, sampling.x, sampling.y);
+    return FN(xyz)(c);
+}
+
+#ifndef TEXTURE_FILTER_OF
+/* The filter of a material's texture row: the build's one filter where it has one. */
+#ifdef TEX_FILTER
+#define TEXTURE_FILTER_OF(mt) TEX_FILTER
+#else
+#define TEXTURE_FILTER_OF(mt) ((mt).y)
+#endif
+#endif
+
+#if LW == 1
+/* The texture factor of pixel p on triangle t of material mat (1 where the material
+ * has no texture): coordinates interpolated or mapped per pixel, their derivatives
+ * from the weights', a filtered lookup. */
+INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const int width,
+                               const float2 ndc_per_pixel, __global const int *faces,
+                               __global const float2 *bary, __global const float4 *texels,
+                               __global const int4 *tex_levels,
+                               __global const int4 *textures, __global const int4 *mat_texture,
+                               __global const float4 *mat_sampling,
+                               __global const float2 *uvs, __global const float *obj_positions,
+                               __global const float *obj_normals, __global const float4 *clip,
+                               __global const float4 *mappings,
+                               __global const int4 *mapping_kinds, const bool screen)
+{
+    const int4 mt = mat_texture[mat];
+    if (mt.x < 0)
+        return splat3_1((float3)(1.0f));
+    const int3 f = vload3(t, faces);
+    const float2 b12 = bary[p];
+    const float3 w = (float3)(1.0f - b12.x - b12.y, b12.x, b12.y);
+    vec3_1 dw_dx, dw_dy;
+    weight_derivatives_1(gather4_1(clip, f.x), gather4_1(clip, f.y), gather4_1(clip, f.z),
+                         pixel_ndc_1(p, width, ndc_per_pixel), ndc_per_pixel, w.x, w.y, w.z,
+                         screen, &dw_dx, &dw_dy);
+    const int4 tex = textures[mt.x];
+    const float4 ms = mat_sampling[mat];
+#ifdef PIXEL_MAPPING
+    if (mt.z >= 0) {
+        const float3 wx = (float3)(dw_dx.x, dw_dx.y, dw_dx.z);
+        const float3 wy = (float3)(dw_dy.x, dw_dy.y, dw_dy.z);
+        dvec3 pos, nrm;
+        pos.v = interp3(obj_positions, f, w);
+        pos.dx = interp3(obj_positions, f, wx);
+        pos.dy = interp3(obj_positions, f, wy);
+        nrm.v = interp3(obj_normals, f, w);
+        nrm.dx = interp3(obj_normals, f, wx);
+        nrm.dy = interp3(obj_normals, f, wy);
+        float2 dst_dx, dst_dy;
+        const float2 st = map_pixel(mappings + MAPPING_ROWS * mt.z, mapping_kinds[mt.z].xy,
+                                    pos, dv_normalize(nrm), &dst_dx, &dst_dy);
+        return xyz_1(sample_texture_1(texels, tex_levels, tex, st.x, st.y, dst_dx.x,
+                                      dst_dx.y, dst_dy.x, dst_dy.y, TEXTURE_FILTER_OF(mt),
+                                      ms.x, ms.y));
+    }
+#endif
+#ifdef VERTEX_UV
+    return vertex_uv_texture_1(texels, tex_levels, tex, TEXTURE_FILTER_OF(mt), ms, uvs, f.x,
+                               f.y, f.z, w.x, w.y, w.z, dw_dx, dw_dy);
+#else
+    return splat3_1((float3)(1.0f));
+#endif
+}
+#endif
+#endif
+
+#if LW == 1 && defined(POLYGON_WEIGHTS)
+/* The corners (vertices) of the polygon triangle t belongs to and their weights at
+ * pixel p; its own three with weights w where a corner lies behind the eye. */
+INLINE int polygon_corners_at(const int p, const int t, const int3 f, const float3 w,
+                              const int width, const float2 ndc_per_pixel,
+                              __global const int *face_polygon,
+                              __global const int *polygon_offsets,
+                              __global const int *polygon_corners,
+                              __global const float4 *clip, int *vertex, float *weight)
+{
+    const int poly = face_polygon[t];
+    const int first = polygon_offsets[poly];
+    const int n = min(polygon_offsets[poly + 1] - first, MAX_POLYGON_CORNERS);
+    float2 screen[MAX_POLYGON_CORNERS];
+    bool ok = true;
+    for (int k = 0; k < n; ++k) {
+        vertex[k] = polygon_corners[first + k];
+        const float4 c = clip[vertex[k]];
+        ok = ok && c.w > 0.0f;
+        /* pixel units (x right, y down): distances the same along both axes */
+        screen[k] = (float2)((c.x / c.w + 1.0f) / ndc_per_pixel.x,
+                             (c.y / c.w - 1.0f) / ndc_per_pixel.y);
+    }
+    if (!ok) {
+        vertex[0] = f.x; vertex[1] = f.y; vertex[2] = f.z;
+        weight[0] = w.x; weight[1] = w.y; weight[2] = w.z;
+        return 3;
+    }
+    const float2 q = (float2)((float)(p % width) + 0.5f, (float)(p / width) + 0.5f);
+#if POLYGON_WEIGHTS == POLY_SCANLINE
+    scanline_weights(screen, n, q, weight);
+#else
+    mean_value_weights(screen, n, q, weight);
+#endif
+    return n;
+}
+
+/* Sum over the polygon's corners of weight times a float4 vertex array's xyz. */
+INLINE vec3_1 corner_sum4(__global const float4 *a, const int n, const int *vertex,
+                          const float *weight)
+{
+    float3 s = (float3)(0.0f);
+    for (int k = 0; k < n; ++k)
+        s += weight[k] * a[vertex[k]].xyz;
+    return splat3_1(s);
+}
+#endif
+
+#define STORE_LANE(k) if (p0 + 0x##k < n_pixels) \
+    out[p0 + 0x##k] = LANEL(covered, k) ? (float4)(LANEL(c.x, k), LANEL(c.y, k), \
+                                                   LANEL(c.z, k), 1.0f) : background;
+
+__kernel void SHADE_KERNEL(SHADE_PARAMS)
+{
+    const int p0 = get_global_id(0) * LW;
+    if (p0 >= n_pixels)
+        return;
+    const intL pix = p0 + LANE_IDSL;
+    const intL inside = pix < n_pixels;
+    const intL safe_pix = MIN_OF(pix, n_pixels - 1);
+    const intL t_raw = p0 + LW <= n_pixels
+        ? LOADL(0, tri_id + p0) : SELECT((intL)(-1), FN(gather_int)(tri_id, safe_pix), inside);
+    const intL covered = t_raw >= 0;
+    const floatL zero = (floatL)(0.0f), one = (floatL)(1.0f);
+    vec3L c = {zero, zero, zero};
+    if (FN(any_lane)(covered)) {
+        /* Empty lanes take a covered lane's triangle (then are masked): every lane reads
+         * valid data, and a one-material vector stays one material. */
+        const intL t = SELECT((intL)(FN(hmax)(t_raw)), t_raw, covered);
+        const intL mat = FN(gather_int)(face_material, t);
+        const bool same_material = FN(all_lanes)(mat == LANEL(mat, 0));
+        __global const float *bary_f = (__global const float *)bary;
+        const floatL w1 = FN(gather)(bary_f, 2 * safe_pix), w2 = FN(gather)(bary_f, 2 * safe_pix + 1);
+        const floatL w0 = 1.0f - w1 - w2;
+        const intL f0 = FN(gather_int)(faces, 3 * t), f1 = FN(gather_int)(faces, 3 * t + 1),
+                   f2 = FN(gather_int)(faces, 3 * t + 2);
+        vec3L albedo = {one, one, one};
+#ifdef TEXTURED
+        const int4 mt = mat_texture[LANEL(mat, 0)];
+        if (same_material && mt.x >= 0 && mt.z < 0) {
+#ifdef VERTEX_UV
+            vec3L dw_dx, dw_dy;
+            FN(weight_derivatives)(FN(gather4)(clip, f0), FN(gather4)(clip, f1),
+                                   FN(gather4)(clip, f2),
+                                   FN(pixel_ndc)(p0, width, ndc_per_pixel), ndc_per_pixel,
+                                   w0, w1, w2, SCREEN_NOW, &dw_dx, &dw_dy);
+            albedo = FN(vertex_uv_texture)(texels, tex_levels, textures[mt.x],
+                                           TEXTURE_FILTER_OF(mt), mat_sampling[LANEL(mat, 0)],
+                                           uvs, f0, f1, f2, w0, w1, w2, dw_dx, dw_dy);
+#endif
+        } else if (!same_material || mt.x >= 0) {
+            /* mapped per pixel, or lanes on several materials: pixel by pixel */
+            float ar[LW], ag[LW], ab[LW];
+            int ts[LW];
+            STOREL(t, 0, ts);
+            for (int k = 0; k < LW; ++k) {
+                const int q = MIN_OF(p0 + k, n_pixels - 1);
+                const vec3_1 a = texture_at_pixel(
+                    q, ts[k], face_material[ts[k]], width, ndc_per_pixel, faces, bary, texels,
+                    tex_levels, textures, mat_texture, mat_sampling, uvs, obj_positions,
+                    obj_normals, clip, mappings, mapping_kinds, SCREEN_NOW);
+                ar[k] = a.x;
+                ag[k] = a.y;
+                ab[k] = a.z;
+            }
+            albedo.x = LOADL(0, ar);
+            albedo.y = LOADL(0, ag);
+            albedo.z = LOADL(0, ab);
+        }
+#endif
+#if HAS_SHADING(SHADE_FLAT)
+        if (SHADING_NOW == SHADE_FLAT)
+            c = FN(lit_record)(lit, t, albedo);
+#endif
+#if HAS_SHADING(SHADE_GOURAUD) || HAS_SHADING(SHADE_PHONG)
+        if (SHADING_NOW != SHADE_FLAT) {
+            const vec3L q0 = FN(xyz)(FN(gather4)(positions, f0)),
+                        q1 = FN(xyz)(FN(gather4)(positions, f1)),
+                        q2 = FN(xyz)(FN(gather4)(positions, f2));
+            const vec3L pos = FN(interp3)(q0, q1, q2, w0, w1, w2);
+            /* the geometric normal: the back-facing test and the fallback normal */
+            const vec3L g = FN(cross3)(FN(sub3)(q1, q0), FN(sub3)(q2, q0));
+            intL back = (intL)(LIT_SIDES_NOW == 2 ? -1 : 0);
+#if HAS_SIDES(3)
+            if (LIT_SIDES_NOW == 3)
+                back = FN(dot3)(g, FN(sub3)(FN(splat3)(eye.xyz), pos)) < 0.0f;
+#endif
+#if LW == 1 && defined(POLYGON_WEIGHTS)
+            int corner_v[MAX_POLYGON_CORNERS];
+            float corner_w[MAX_POLYGON_CORNERS];
+            const int n_corners = polygon_corners_at(
+                p0, t, (int3)(f0, f1, f2), (float3)(w0, w1, w2), width, ndc_per_pixel,
+                face_polygon, polygon_offsets, polygon_corners, clip, corner_v, corner_w);
+#endif
+#if HAS_SHADING(SHADE_GOURAUD)
+            if (SHADING_NOW == SHADE_GOURAUD) {
+                /* records: per vertex the front one, then (both sides lit) the back one */
+                const intL side = LIT_SIDES_NOW == 3 ? SELECT((intL)(0), (intL)(1), back)
+                                                     : (intL)(0);
+#if LW == 1 && defined(POLYGON_WEIGHTS)
+                float3 sum = (float3)(0.0f);
+                for (int k = 0; k < n_corners; ++k)
+                    sum += corner_w[k] * float3_of(
+                        lit_record_1(lit, SIDES_STORED * corner_v[k] + side, albedo));
+                c = splat3_1(sum);
+#else
+                c = FN(interp3)(FN(lit_record)(lit, SIDES_STORED * f0 + side, albedo),
+                                FN(lit_record)(lit, SIDES_STORED * f1 + side, albedo),
+                                FN(lit_record)(lit, SIDES_STORED * f2 + side, albedo),
+                                w0, w1, w2);
+#endif
+            }
+#endif
+#if HAS_SHADING(SHADE_PHONG)
+            if (SHADING_NOW == SHADE_PHONG) {
+                /* interpolate the normal, light the pixel */
+#if LW == 1 && defined(POLYGON_WEIGHTS)
+                vec3L n = corner_sum4(normals, n_corners, corner_v, corner_w);
+                const vec3L at = corner_sum4(positions, n_corners, corner_v, corner_w);
+#else
+                vec3L n = FN(interp3)(FN(xyz)(FN(gather4)(normals, f0)),
+                                      FN(xyz)(FN(gather4)(normals, f1)),
+                                      FN(xyz)(FN(gather4)(normals, f2)), w0, w1, w2);
+                const vec3L at = pos;
+#endif
+                const floatL len = sqrt(FN(dot3)(n, n));
+                /* Opposite vertex normals can cancel; the face normal is the fallback. */
+                const vec3L unit = {n.x / len, n.y / len, n.z / len};
+                n = FN(select3)(unit, FN(normalize3)(g), !(len > 1e-12f));
+                n = FN(select3)(n, FN(scale3)(-1.0f, n), back);
+                const FN(Material) m = FN(load_material)(materials, mat, same_material);
+                const FN(Lit) l = FN(light)(at, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW,
+                                            SPECULAR_NOW);
+#ifdef VERTEX_COLORS
+#if LW == 1 && defined(POLYGON_WEIGHTS)
+                float3 vc = (float3)(0.0f);
+                for (int k = 0; k < n_corners; ++k)
+                    vc += corner_w[k] * load3(colors, corner_v[k]);
+                const vec3L vcl = splat3_1(vc);
+#else
+                const vec3L vcl = FN(interp3)(FN(gather3)(colors, f0), FN(gather3)(colors, f1),
+                                              FN(gather3)(colors, f2), w0, w1, w2);
+#endif
+                albedo.x *= vcl.x;
+                albedo.y *= vcl.y;
+                albedo.z *= vcl.z;
+#endif
+                c.x = albedo.x * m.base.x * l.diffuse.x + l.specular.x;
+                c.y = albedo.y * m.base.y * l.diffuse.y + l.specular.y;
+                c.z = albedo.z * m.base.z * l.diffuse.z + l.specular.z;
+            }
+#endif
+        }
+#endif
+    }
+    EACH_LANEL(STORE_LANE)
+}
+#undef STORE_LANE
