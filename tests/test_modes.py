@@ -8,6 +8,7 @@ import re
 
 import numpy as np
 import pyopencl as cl
+import pytest
 
 import clraster  # noqa: F401  (imports every stage, so every argument record is registered)
 from clraster import modes
@@ -67,30 +68,41 @@ def test_raster_tri_layout_matches_device(ctx):
 EVERY_KERNEL = ["-DVW=4", "-DTILE_SIZE=16", "-DTEX_FILTER=0", "-cl-kernel-arg-info"]
 
 
-def _kernels(ctx, path) -> dict[str, list[str]]:
-    """Each kernel of a file and its parameters' names, as the device compiled them (the
-    shading kernels' list is one macro both forms expand)."""
-    program = cl.Program(ctx.cl_context, path.read_text()).build(
-        options=["-I", str(KERNEL_DIR), *EVERY_KERNEL])
-    return {k.function_name: [k.get_arg_info(i, cl.kernel_arg_info.NAME)
+@pytest.fixture(scope="module")
+def compiled_kernels() -> dict[str, dict[str, list[str]]]:
+    """Each kernel of each file and its parameters' names, as PoCL compiles them (the
+    shading kernels' list is one macro both forms expand). PoCL caches source builds
+    itself, so pyopencl builds from source and keeps the names; a binary from
+    pyopencl's cache (other drivers) may not carry them. The names are the source's,
+    the same on every device."""
+    device = next(d for p in cl.get_platforms() if "Portable" in p.name
+                  for d in p.get_devices())
+    context = cl.Context([device])
+    kernels = {}
+    for path in KERNEL_DIR.glob("*.cl"):
+        program = cl.Program(context, path.read_text()).build(
+            options=["-I", str(KERNEL_DIR), *EVERY_KERNEL])
+        kernels[path.name] = {
+            k.function_name: [k.get_arg_info(i, cl.kernel_arg_info.NAME)
                               for i in range(k.num_args)] for k in program.all_kernels()}
+    return kernels
 
 
-def test_every_argument_record_follows_its_kernel(ctx):
+def test_every_argument_record_follows_its_kernel(compiled_kernels):
     """Each record's fields are its kernel's parameters, by name and in order, so a
     kernel's arguments change in one place: its record."""
     assert len(KERNEL_RECORDS) >= 8
-    compiled = {path.name: _kernels(ctx, path) for path in KERNEL_DIR.glob("*.cl")}
     for record in KERNEL_RECORDS:
         fields = [f.name for f in dataclasses.fields(record)]
-        assert fields == compiled[record.kernel_file][record.kernel_name], record.__name__
+        assert fields == compiled_kernels[record.kernel_file][record.kernel_name], \
+            record.__name__
 
 
-def test_every_launched_kernel_has_a_record(ctx):
+def test_every_launched_kernel_has_a_record(compiled_kernels):
     records = {(r.kernel_file, r.kernel_name) for r in KERNEL_RECORDS}
-    for path in KERNEL_DIR.glob("*.cl"):
-        for name in _kernels(ctx, path):
-            assert (path.name, name) in records, f"{path.name}: {name} has no argument record"
+    for file, kernels in compiled_kernels.items():
+        for name in kernels:
+            assert (file, name) in records, f"{file}: {name} has no argument record"
 
 
 def test_lit_sides_cover_every_cull_mode():
