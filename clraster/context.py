@@ -264,8 +264,10 @@ class Context:
         return kernel
 
     def launch(self, args: KernelArgs, options: tuple[str, ...], global_size: tuple[int, ...],
-               local_size: tuple[int, ...] | None = None) -> cl.Event:
-        """Enqueue the kernel of `args` (built with `options`) over `global_size`."""
+               local_size: tuple[int, ...] | None = None,
+               global_offset: tuple[int, ...] | None = None) -> cl.Event:
+        """Enqueue the kernel of `args` (built with `options`) over `global_size`, its
+        ids starting at `global_offset` (None: 0)."""
         key = (args.kernel_file, options, args.kernel_name)
         kernel = self.kernel(*key)
         values = [self.placeholder if v is None else v for v in args.values()]
@@ -275,7 +277,8 @@ class Context:
             # launches 0.3-0.5 ms), typed about 1.
             kernel.set_scalar_arg_dtypes([_scalar_dtype(v) for v in values])
             self._typed_kernels.add(key)
-        return kernel(self.queue, global_size, local_size, *values)
+        return kernel(self.queue, global_size, local_size, *values,
+                      global_offset=global_offset)
 
     @property
     def placeholder(self) -> cl.Buffer:

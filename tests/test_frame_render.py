@@ -118,6 +118,36 @@ def test_empty_scene_renders_background(ctx):
     assert (frame.tri_id == -1).all() and np.isinf(frame.depth).all()
 
 
+@pytest.mark.parametrize(("tile_size", "spp", "shading"), [
+    (16, 1, "phong"), (4, 1, "gouraud"), (8, 4, "flat"), (32, 1, "phong")])
+def test_a_band_of_the_frame(ctx, scalar_ctx, tile_size, spp, shading):
+    """A small object in a middle band of rows: the visibility buffer is cleared, the
+    raster visits the tiles with triangles and the shading only the rows they span;
+    every pixel outside is the background exactly, inside the oracle's colour, with
+    both shading forms."""
+    sphere = sphere_scene()
+    small = sphere.meshes[0].data
+    small = dataclasses.replace(small, vertices=0.4 * small.vertices)
+    mesh = dataclasses.replace(sphere.meshes[0], data=small)
+    scene = dataclasses.replace(sphere, meshes=(mesh,), background=(0.1, 0.2, 0.3, 1.0))
+    res = (61, 83)  # not a multiple of a tile or a vector
+    ref = reference.render(scene, resolution=res, shading=shading, spp=spp)
+    rows = np.flatnonzero((ref.tri_id >= 0).any(axis=1))
+    assert 5 < rows[0] and rows[-1] < res[0] - 6  # empty rows above and below
+    for context in (ctx, scalar_ctx):
+        got = cr.render(context, scene, resolution=res, shading=shading, spp=spp,
+                        tile_size=tile_size)
+        empty = (got.tri_id < 0) & (ref.tri_id < 0)
+        assert np.array_equal(got.tri_id < 0, ref.tri_id < 0) or spp > 1
+        if spp == 1:
+            assert (got.color[empty] == np.float32([0.1, 0.2, 0.3, 1.0])).all()
+            assert np.isinf(got.depth[empty]).all()
+        ok = same_triangle(got, ref)
+        assert ok.sum() > 100
+        # float32 against float64 shading of the same point: as the test above
+        assert np.abs(got.color - ref.color)[ok].max() < 5e-3
+
+
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"shading": "toon"}, "shading: 'toon' is not one of"),
     ({"interpolation": "linear"}, "interpolation"),

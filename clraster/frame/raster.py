@@ -43,13 +43,16 @@ class Fragments:
 
 @dataclass(frozen=True)
 class DeviceFragments:
-    """The visibility buffer left on the device for the shade stage (same layout)."""
+    """The visibility buffer left on the device for the shade stage (same layout);
+    `rows`: the rows [first, end) the tiles with triangles span (outside them every
+    pixel is empty)."""
 
     height: int
     width: int
     tri_id: cl.Buffer
     bary: cl.Buffer
     depth: cl.Buffer
+    rows: tuple[int, int]
 
     def read(self, ctx: Context) -> Fragments:
         h, w = self.height, self.width
@@ -63,7 +66,7 @@ class DeviceFragments:
 class _RasterArgs(KernelArgs):
     """Both raster kernels take the same arguments."""
 
-    tiles: cl.Buffer           # work-item tiles (serial: all of them; else the non-empty)
+    tiles: cl.Buffer           # the non-empty tiles (TileBins.nonempty)
     tile_offsets: cl.Buffer    # TileBins.offsets
     tile_tris: cl.Buffer       # TileBins.tri_index
     tris: cl.Buffer            # RasterTri from setup
@@ -136,16 +139,16 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
     out_id, out_depth = ctx.buffer(4 * n_pixels), ctx.buffer(4 * n_pixels)
     out_bary = ctx.buffer(8 * n_pixels)
     serial_tiles = key.stamps
-    if not serial_tiles or not bins.nonempty.size:  # the serial kernel writes every pixel
-        cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
-        cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
-        cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
+    # The frame is cleared by the driver's fill (PoCL: 32 MB in 2.4 ms at 1920x1080,
+    # where the stamp kernel writing every tile's empty pixels took 8-11 ms), and the
+    # kernels visit only the tiles that some triangle reaches.
+    cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
+    cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
+    cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
     if bins.nonempty.size:
-        n_tiles = bins.tiles_x * bins.tiles_y
         record = StampRasterArgs if serial_tiles else PixelRasterArgs
         args = record(
-            tiles=ctx.upload(np.arange(n_tiles, dtype=np.int32) if serial_tiles
-                             else bins.nonempty),
+            tiles=ctx.upload(bins.nonempty),
             tile_offsets=ctx.upload(bins.offsets),
             tile_tris=ctx.upload(bins.tri_index) if isinstance(bins.tri_index, np.ndarray)
             else bins.tri_index,
@@ -154,15 +157,20 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             features=features if features is not None else np.zeros(8, np.int32),
             out_id=out_id, out_depth=out_depth, out_bary=out_bary, **(cutout or {}))
         if serial_tiles:
-            event = ctx.launch(args, key.build_options(), (n_tiles,), (1,))
+            event = ctx.launch(args, key.build_options(), (bins.nonempty.size,), (1,))
         else:
             group = min(key.tile_size, 16)
             per_tile = (key.tile_size // group) ** 2
             event = ctx.launch(args, key.build_options(),
                                (group * per_tile * bins.nonempty.size, group), (group, group))
         clock.kernel("raster", event)
+    rows = (0, 0)
+    if bins.nonempty.size:
+        tile_rows = bins.nonempty // bins.tiles_x
+        rows = (int(tile_rows[0]) * key.tile_size,
+                min(height, (int(tile_rows[-1]) + 1) * key.tile_size))
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
-                           depth=out_depth)
+                           depth=out_depth, rows=rows)
 
 
 def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, height: int,

@@ -53,7 +53,7 @@ class ShadePixelsArgs(KernelArgs):
     eye: np.ndarray
     background: np.ndarray
     width: np.int32
-    n_pixels: np.int32
+    n_pixels: np.int32         # pixels below this index are shaded (the span's end)
     # texturing; None (the placeholder) without a texture
     texels: cl.Buffer | None = None
     tex_levels: cl.Buffer | None = None
@@ -159,11 +159,22 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
     buffer (float4 per sample), its kernels still running (their times charged to
     "shade" on `clock`)."""
     named, f32 = buffers.named, np.float32
+    n_pixels = frags.height * frags.width
+    out = out if out is not None else ctx.buffer(16 * n_pixels)
+    # Only the rows that tiles with triangles span are shaded (from a multiple of the
+    # vector width); the rest is the background, filled.
+    step = key.vector_width
+    start = frags.rows[0] * frags.width // step * step
+    end = frags.rows[1] * frags.width
+    background = np.array(scene_background, f32)
+    for first, last in ((0, start), (max(start, end), n_pixels)):
+        if last > first:
+            cl.enqueue_fill_buffer(ctx.queue, out, background, 16 * first, 16 * (last - first))
+    if end <= start:
+        return out
     lights = ctx.upload(vertex.lights)
     lit = _light_records(ctx, buffers, key, vertex, lights, clock)
     smooth = key.shading != "flat"
-    n_pixels = frags.height * frags.width
-    out = out if out is not None else ctx.buffer(16 * n_pixels)
     args = dict(
         tri_id=frags.tri_id, bary=frags.bary, faces=named("faces"),
         positions=named("positions_f32x4") if smooth else None,
@@ -171,8 +182,8 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         lit=lit, face_material=named("face_mesh"),
         colors=_colors(buffers, key, "colors") if key.shading == "phong" else None,
         materials=named("materials"), lights=lights,
-        eye=vertex.eye, background=np.array(scene_background, f32),
-        width=np.int32(frags.width), n_pixels=np.int32(n_pixels),
+        eye=vertex.eye, background=background,
+        width=np.int32(frags.width), n_pixels=np.int32(end),
         ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], f32),
         features=key.runtime_features(), out=out)
     args.update(_texturing(ctx, buffers, key, vertex))
@@ -187,14 +198,15 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         # (textured spot at 480x270: 3.3 -> 1.8 ms; at 1920x1080: 23 -> 19 ms).
         local = max(1, min(SHADE_GROUP_PIXELS // key.vector_width,
                            ctx.device.max_work_group_size))
-        items = -(-n_pixels // key.vector_width)
+        items = -(-(end - start) // key.vector_width)
         event = ctx.launch(ShadePixelsVecArgs(**args), key.shade_options(),
-                           (-(-items // local) * local,), (local,))
+                           (-(-items // local) * local,), (local,), (start // step,))
     elif ctx.device.type & cl.device_type.CPU:  # the same for the scalar kernel: 5-15 %
         local = min(SCALAR_SHADE_GROUP, ctx.device.max_work_group_size)
         event = ctx.launch(ShadePixelsArgs(**args), key.shade_options(),
-                           (-(-n_pixels // local) * local,), (local,))
+                           (-(-(end - start) // local) * local,), (local,), (start,))
     else:  # a GPU driver sizes its own groups
-        event = ctx.launch(ShadePixelsArgs(**args), key.shade_options(), (n_pixels,))
+        event = ctx.launch(ShadePixelsArgs(**args), key.shade_options(), (end - start,),
+                           None, (start,))
     clock.kernel("shade", event)
     return out

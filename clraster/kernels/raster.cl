@@ -233,8 +233,8 @@ void raster_tiles(__global const int *tiles,
     py + lane_y.s##k, features, MASK_VALUES) ? -1 : 0)
 #endif
 
-/* One work-item per tile (every tile: it writes every pixel, empty ones too, so the
- * frame needs no clearing), walking each triangle's stamps inside the tile (its
+/* One work-item per non-empty tile (the frame is cleared before the launch), walking
+ * each triangle's stamps inside the tile (its
  * bounding box clipped to the tile). Every pixel sees the same triangles in the same
  * order with the same arithmetic as raster_tiles, so the results are identical. */
 __kernel void raster_tiles_stamps(__global const int *tiles,
@@ -353,15 +353,9 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
             const int px = x0 + i;
             const int at = STAMP_AT(i, j);
             const int best = winner[at];
-            if (best >= 0) {
+            if (best >= 0)  /* the frame was cleared before the launch */
                 write_fragment(tris, clip_weights, best, depth[at], px, py, width, features,
                                out_id, out_depth, out_bary);
-            } else {
-                const int p = py * width + px;
-                out_id[p] = -1;
-                out_depth[p] = INFINITY;
-                out_bary[p] = (float2)(0.0f);
-            }
         }
     }
 }
