@@ -67,9 +67,13 @@ class SetupTriangles:
 
     def bbox(self, ctx: Context) -> np.ndarray:
         """(T, 4) int32 inclusive pixel bounds x0, y0, x1, y1 (x0 > x1 where setup
-        dropped the face), read back for the numpy reference binning."""
+        dropped the face: its tile span is empty, its RasterTri unwritten), read back
+        for the numpy reference binning."""
         tris = ctx.read(self.tris, (self.count,), RASTER_TRI_DTYPE)
-        return np.ascontiguousarray(tris["bbox"])
+        span = ctx.read(self.tile_span, (self.count, 4), np.int16)
+        bbox = np.array(tris["bbox"])
+        bbox[span[:, 0] > span[:, 2]] = (1, 0, 0, 0)
+        return bbox
 
 
 def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, height: int,

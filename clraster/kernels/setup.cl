@@ -10,8 +10,10 @@
  * pieces, piece k of input face piece_orig[k]. */
 #include "raster_common.h"
 
-/* Face i's RasterTri (written to out[i]) and its tile range (EMPTY_SPAN when it is
- * dropped); *tri gets the RasterTri for the tile tests. */
+/* Face i's RasterTri (written to out[i]) and its tile range; *tri gets the RasterTri
+ * for the tile tests. A dropped face returns EMPTY_SPAN and leaves out[i] unwritten:
+ * nothing reads it, and a partial write of its 112 bytes cost a cache line's read and
+ * write per face (most of a dense mesh's faces at a low resolution). */
 INLINE short4 setup_face(const int i, __global const int *faces, __global const int *vx,
                          __global const int *vy, __global const float *depth_hi,
                          __global const float *depth_lo, __global const float *inv_w,
@@ -21,11 +23,8 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
                          const int has_face_cull, const int tile_shift,
                          __global RasterTri *out, RasterTri *tri)
 {
-    if (has_skip && i < n_input && skip[i]) {
-        out[i].bbox[0] = 1;
-        out[i].bbox[2] = 0;
+    if (has_skip && i < n_input && skip[i])
         return EMPTY_SPAN;
-    }
     const int f0 = faces[3 * i], f1 = faces[3 * i + 1], f2 = faces[3 * i + 2];
     const long x[3] = {vx[f0], vx[f1], vx[f2]};
     const long y[3] = {vy[f0], vy[f1], vy[f2]};
@@ -44,11 +43,8 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
     const int px1 = (int)MIN_OF((hi_x - HALF_PIXEL) >> 8, (long)(width - 1));
     const int py1 = (int)MIN_OF((hi_y - HALF_PIXEL) >> 8, (long)(height - 1));
     keep = keep && px0 <= px1 && py0 <= py1;
-    if (!keep) {
-        out[i].bbox[0] = 1;
-        out[i].bbox[2] = 0;
+    if (!keep)
         return EMPTY_SPAN;
-    }
     const long sign = area2 < 0 ? -1 : 1;
     RasterTri r;
     int frac = 0;
