@@ -88,6 +88,11 @@ def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
     spot = saved["scenes"][0]
     assert saved["conformance"]["cases"] == 12 and saved["conformance"]["failures"] == []
     assert "## Stability: every path against the float64 oracle" in (out / "report.md").read_text()
+    # every run names the ISA and the kernels' widths (the machine may change daily)
+    machine = saved["machine"]
+    assert machine["isa"] in {"AVX-512", "AVX2", "AVX", "SSE2", "unknown"}
+    assert machine["vector_width"] in {1, 4, 8, 16} and machine["stamp_lanes"] in {0, 4, 8, 16}
+    assert f"{machine['vector_width']} pixels per work-item" in (out / "report.md").read_text()
     names = [r["variant"] for r in spot["rows"]]
     assert names == ["default", "flat", "aniso-4", "lanczos", "tile-8"]
     for r in spot["rows"]:

@@ -20,10 +20,13 @@ def _md_header(report: dict) -> list[str]:
         "# clraster benchmark report", "",
         f"Command: `{report['command']}`" + (" (quick: a smoke test, not for judging)"
                                             if report["quick"] else ""), "",
-        f"Machine: {m['processor']} ({m['machine']}, {m['cpu_count']} cores), {m['system']}; "
+        f"Machine: {m['processor']} ({m['machine']}, {m['cpu_count']} cores, "
+        f"{m.get('isa', 'ISA not recorded')}), {m['system']}; "
         f"Python {m['python']}, pyopencl {m['pyopencl']}.", "",
-        f"OpenCL device: {m['device']} ({m['compute_units']} compute units). Threads given to "
-        f"PoCL and llvmpipe: {s['threads']}.", "",
+        f"OpenCL device: {m['device']} ({m['compute_units']} compute units); kernels "
+        f"shading {m.get('vector_width', '?')} pixels per work-item and rasterizing stamps "
+        f"of {m.get('stamp_lanes', '?')} lanes. Threads given to PoCL and llvmpipe: "
+        f"{s['threads']}.", "",
         f"Variants at {w}x{h}; frame times are medians of {s['runs']} end-to-end frames "
         "(host stages, uploads, kernels, read-back) after a warm-up, runs of all variants "
         "interleaved; build time is the first frame's kernel builds, apart. Errors are "

@@ -43,13 +43,30 @@ def _cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+def _vector_isa() -> str:
+    """The widest x86 vector instruction set the CPU reports (the machine may be an
+    AVX2 or an AVX-512 one from one day to the next), or "unknown"."""
+    try:
+        flags = next((line.split(":", 1)[1].split() for line in
+                      Path("/proc/cpuinfo").read_text().splitlines()
+                      if line.startswith("flags")), [])
+    except OSError:
+        return "unknown"
+    for flag, name in (("avx512f", "AVX-512"), ("avx2", "AVX2"), ("avx", "AVX"),
+                       ("sse2", "SSE2")):
+        if flag in flags:
+            return name
+    return "unknown"
+
+
 def _machine(ctx) -> dict:
     import pyopencl as cl
 
-    return {"machine": platform.machine(), "processor": _cpu_model(),
+    return {"machine": platform.machine(), "processor": _cpu_model(), "isa": _vector_isa(),
             "cpu_count": os.cpu_count(), "system": platform.platform(),
             "python": platform.python_version(), "pyopencl": cl.VERSION_TEXT,
-            "device": ctx.name, "compute_units": ctx.device.max_compute_units}
+            "device": ctx.name, "compute_units": ctx.device.max_compute_units,
+            "vector_width": ctx.policy.vector_width, "stamp_lanes": ctx.policy.stamp_lanes}
 
 
 def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
