@@ -128,9 +128,11 @@ class DeviceProjection:
 
 
 # Below this many vertices the host's stages are quicker than the kernel and its
-# wait (at 480x270: a 3k-vertex mesh 0.26 ms on the host against 0.38 on the device,
-# the 35k-vertex bunny 1.1 against 0.7-1.0).
-DEVICE_PROJECTION_MIN_VERTICES = 16384
+# wait. Whole frames at 480x270, trees alternating five times: the 3,225-vertex
+# textured spot 3.43-5.15 ms (median 3.75) with the host's vertex and clip stages,
+# 3.30-3.59 (3.46) with the kernel's; the stages alone had favoured the host (0.26
+# against 0.38 ms) before the kernel also snapped the vertices.
+DEVICE_PROJECTION_MIN_VERTICES = 2048
 
 
 def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray,
