@@ -121,7 +121,7 @@ def _parser() -> argparse.ArgumentParser:
     where.add_argument("--workers", type=int, default=None, metavar="N",
                        help="worker processes of a local cluster (None: cores / threads)")
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="a running dask scheduler, e.g. tcp://host:8786")
+                       help="a running dask scheduler, e.g. tls://head:8786 (see cluster security)")
     j.add_argument("--threads-per-worker", type=int, default=1, metavar="T",
                    help="PoCL threads in each local worker")
     j.add_argument("--views-per-task", type=int, default=1, metavar="K",
@@ -133,6 +133,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="send scene files and the files they name to the workers (no "
                         "shared file system needed)")
     j.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _cluster_security_flags(j)
 
     b = sub.add_parser("bench", help="the benchmark report: error against time, llvmpipe, "
                                      "scaling", formatter_class=defaults)
@@ -150,7 +151,46 @@ def _parser() -> argparse.ArgumentParser:
                            "workers (timings stay local)")
     refs.add_argument("--scheduler", default=None, metavar="ADDRESS",
                       help="render the references on the dask cluster at ADDRESS")
+    _cluster_security_flags(b)
     return parser
+
+
+def _cluster_security_flags(parser: argparse.ArgumentParser) -> None:
+    """How a command that uses dask reaches its cluster (clraster/batch/security.py)."""
+    group = parser.add_argument_group(
+        "cluster security", "a dask scheduler runs the code its clients send: tls:// "
+        "schedulers need the cluster's CA and a certificate it signed; plain tcp:// only "
+        "to loopback, unless --insecure")
+    group.add_argument("--tls-ca-file", default=None, metavar="PEM",
+                       help="the cluster's certificate authority (default: dask's "
+                            "distributed.comm.tls.ca-file)")
+    group.add_argument("--tls-cert", default=None, metavar="PEM",
+                       help="this client's certificate, signed by that CA (default: "
+                            "distributed.comm.tls.client.cert)")
+    group.add_argument("--tls-key", default=None, metavar="PEM",
+                       help="its private key (default: distributed.comm.tls.client.key)")
+    group.add_argument("--tls", action="store_true",
+                       help="the local cluster over TLS with temporary credentials")
+    group.add_argument("--insecure", action="store_true",
+                       help="allow a plain tcp:// scheduler on another machine (a trusted "
+                            "network only; warned on every run)")
+
+
+def _cluster_client(args: argparse.Namespace):
+    """The client to args.scheduler (None without one), by the security flags."""
+    from .batch.security import ClusterCredentials, connect
+
+    if args.tls and args.scheduler:
+        raise ValueError("--tls: makes temporary credentials for the local cluster; a "
+                         "scheduler's are given with --tls-ca-file, --tls-cert, --tls-key")
+    if not args.scheduler:
+        if args.insecure or args.tls_ca_file or args.tls_cert or args.tls_key:
+            raise ValueError("--insecure, --tls-ca-file, --tls-cert and --tls-key apply "
+                             "to --scheduler (the local cluster listens on loopback; "
+                             "--tls secures it)")
+        return None
+    return connect(args.scheduler, ClusterCredentials(args.tls_ca_file, args.tls_cert,
+                                                      args.tls_key), args.insecure)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -202,17 +242,17 @@ def _bench(args: argparse.Namespace) -> int:
         except ImportError:
             raise RuntimeError(f"bench needs {module}: pip install \"clraster[bench]\"") from None
     command = "clraster " + " ".join(sys.argv[1:]) if sys.argv[1:] else "clraster bench"
-    client, cluster = None, None
-    if args.workers is not None or args.scheduler:
+    client, cluster = _cluster_client(args), None
+    if args.workers is not None:
         from distributed import Client
 
         from .batch.engine import local_cluster
 
-        if args.scheduler:
-            client = Client(args.scheduler, timeout="10s")
-        else:
-            cluster = local_cluster(validate.positive_int("--workers", args.workers), 1)
-            client = Client(cluster)
+        cluster = local_cluster(validate.positive_int("--workers", args.workers), 1,
+                                tls=args.tls)
+        client = Client(cluster)
+    elif args.tls and client is None:
+        raise ValueError("--tls: secures the local cluster of --workers N")
     try:
         report = bench.run(args.config, quick=args.quick, out=args.out, command=command,
                            progress_bars=not args.no_progress, client=client)
@@ -263,14 +303,7 @@ def _batch(args: argparse.Namespace) -> int:
     threads = validate.positive_int("--threads-per-worker", args.threads_per_worker)
     workers = None if args.workers is None else validate.positive_int("--workers",
                                                                        args.workers)
-    client = None
-    if args.scheduler:
-        from distributed import Client
-
-        try:
-            client = Client(args.scheduler, timeout="10s")
-        except OSError as exc:
-            raise ValueError(f"--scheduler: cannot reach {args.scheduler} ({exc})") from None
+    client = _cluster_client(args)
 
     def announce(cluster_client) -> None:
         if engine.dashboard_available() and not args.no_progress:
@@ -278,7 +311,7 @@ def _batch(args: argparse.Namespace) -> int:
 
     summary = engine.run(jobs, args.out, client, force=args.force, ship_scenes=args.ship_scenes,
                          progress=not args.no_progress, workers=workers,
-                         threads_per_worker=threads, on_start=announce,
+                         threads_per_worker=threads, tls=args.tls, on_start=announce,
                          views_per_task=validate.positive_int("--views-per-task",
                                                               args.views_per_task))
     total = summary.rendered + summary.skipped + len(summary.failed)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
+from distributed import Client, LocalCluster, Security, WorkerPlugin, as_completed, get_worker
 from tqdm import tqdm
 
 from ..frame.render import render_batch
@@ -195,15 +195,19 @@ def read_manifest(path: Path) -> dict[tuple[str, int], dict]:
     return done
 
 
-def local_cluster(workers: int | None, threads_per_worker: int):
+def local_cluster(workers: int | None, threads_per_worker: int, tls: bool = False):
     """A LocalCluster of worker processes, workers x threads = the cores, each worker's
-    PoCL given its threads."""
+    PoCL given its threads. It listens on loopback only (the scheduler, the workers and
+    the dashboard): a dask scheduler runs whatever code its clients send. With `tls`
+    every connection is TLS with temporary credentials made for this cluster."""
     cores = os.cpu_count() or 1
     workers = workers or max(1, cores // threads_per_worker)
     threads = str(threads_per_worker)
+    tls_options = {"protocol": "tls://", "security": Security.temporary()} if tls else {}
     # Any free port: the scheduler's HTTP server runs even without the dashboard.
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                        dashboard_address=":0", silence_logs=logging.ERROR,
+                        host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                        silence_logs=logging.ERROR, **tls_options,
                         env={"POCL_MAX_PTHREAD_COUNT": threads, "POCL_CPU_MAX_CU_COUNT": threads,
                              "LP_NUM_THREADS": threads, "OMP_NUM_THREADS": "1"})
 
@@ -217,10 +221,11 @@ def dashboard_available() -> bool:
 
 def run(jobs: tuple[Job, ...], out: str | Path, client=None, *, force: bool = False,
         ship_scenes: bool = False, progress: bool = True, workers: int | None = None,
-        threads_per_worker: int = 1, views_per_task: int = 1,
+        threads_per_worker: int = 1, views_per_task: int = 1, tls: bool = False,
         on_start: Callable[[Any], None] | None = None) -> Summary:
     """Render every frame of `jobs` into `out` on a dask cluster (`client`; None: a
-    LocalCluster of `workers` processes with `threads_per_worker` PoCL threads each).
+    LocalCluster of `workers` processes with `threads_per_worker` PoCL threads each,
+    on loopback, over TLS with temporary credentials where `tls`).
     Frames already in the manifest with the same input hash and an output file are
     skipped unless `force`. Each task renders up to `views_per_task` views of one job
     (one render_batch call: fewer tasks for the scheduler when frames are small).
@@ -238,7 +243,7 @@ def run(jobs: tuple[Job, ...], out: str | Path, client=None, *, force: bool = Fa
         and done[(t.job, t.view)].get("status") == "ok" and Path(t.path).is_file())]
     if not todo:
         return Summary(rendered=0, skipped=len(tasks), failed=(), seconds=0.0)
-    own_cluster = local_cluster(workers, threads_per_worker) if client is None else None
+    own_cluster = local_cluster(workers, threads_per_worker, tls) if client is None else None
     client = client or Client(own_cluster)
     try:
         client.register_plugin(ClrasterPlugin(), name=PLUGIN)
