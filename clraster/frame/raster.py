@@ -43,9 +43,9 @@ class Fragments:
 
 @dataclass(frozen=True)
 class DeviceFragments:
-    """The visibility buffer left on the device for the shade stage (same layout);
-    `rows`: the rows [first, end) the tiles with triangles span (outside them every
-    pixel is empty)."""
+    """The visibility buffer left on the device for the shade stage (Fragments'
+    layout, but `bary` undefined where tri_id is -1: read() zeroes it); `rows`: the rows
+    [first, end) the tiles with triangles span (outside them every pixel is empty)."""
 
     height: int
     width: int
@@ -59,6 +59,7 @@ class DeviceFragments:
         tri_id, bary, depth = ctx.read_all([(self.tri_id, (h, w), np.int32),
                                             (self.bary, (h, w, 2), np.float32),
                                             (self.depth, (h, w), np.float32)])
+        bary[tri_id < 0] = 0.0  # undefined on the device (not cleared)
         return Fragments(tri_id=tri_id, bary=bary, depth=depth)
 
 
@@ -139,12 +140,12 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
     out_id, out_depth = ctx.buffer(4 * n_pixels), ctx.buffer(4 * n_pixels)
     out_bary = ctx.buffer(8 * n_pixels)
     serial_tiles = key.stamps
-    # The frame is cleared by the driver's fill (PoCL: 32 MB in 2.4 ms at 1920x1080,
+    # The frame is cleared by the driver's fill (PoCL: 16 MB in about 1.2 ms at 1920x1080,
     # where the stamp kernel writing every tile's empty pixels took 8-11 ms), and the
-    # kernels visit only the tiles that some triangle reaches.
+    # kernels visit only the tiles that some triangle reaches. The weights of empty
+    # pixels are left undefined: every kernel reads them only where tri_id >= 0.
     cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
     cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
-    cl.enqueue_fill_buffer(q, out_bary, np.float32(0), 0, 8 * n_pixels)
     if bins.nonempty.size:
         record = StampRasterArgs if serial_tiles else PixelRasterArgs
         args = record(

@@ -232,8 +232,11 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         const intL t = SELECT((intL)(FN(hmax)(t_raw)), t_raw, covered);
         const intL mat = FN(gather_int)(face_material, t);
         const bool same_material = FN(all_lanes)(mat == LANEL(mat, 0));
+        /* An empty pixel's weights are undefined (the frame does not clear them): its
+         * lane takes vertex 0's, so it still reads valid data. */
         __global const float *bary_f = (__global const float *)bary;
-        const floatL w1 = FN(gather)(bary_f, 2 * safe_pix), w2 = FN(gather)(bary_f, 2 * safe_pix + 1);
+        const floatL w1 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix), covered);
+        const floatL w2 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix + 1), covered);
         const floatL w0 = 1.0f - w1 - w2;
         const intL f0 = FN(gather_int)(faces, 3 * t), f1 = FN(gather_int)(faces, 3 * t + 1),
                    f2 = FN(gather_int)(faces, 3 * t + 2);
@@ -254,11 +257,13 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         } else if (!same_material || mt.x >= 0) {
             /* mapped per pixel, or lanes on several materials: pixel by pixel */
             float ar[LW], ag[LW], ab[LW];
-            int ts[LW];
+            int ts[LW], raw[LW];
             STOREL(t, 0, ts);
+            STOREL(t_raw, 0, raw);
             for (int k = 0; k < LW; ++k) {
                 const int q = MIN_OF(p0 + k, n_pixels - 1);
-                const vec3_1 a = texture_at_pixel(
+                /* an empty lane's weights are undefined (not cleared): not read */
+                const vec3_1 a = raw[k] < 0 ? splat3_1((float3)(1.0f)) : texture_at_pixel(
                     q, ts[k], face_material[ts[k]], width, ndc_per_pixel, faces, bary, texels,
                     tex_levels, textures, mat_texture, mat_sampling, uvs, obj_positions,
                     obj_normals, clip, mappings, mapping_kinds, SCREEN_NOW);
