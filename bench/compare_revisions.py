@@ -126,6 +126,11 @@ def main() -> None:
                 print(f"{len(a.files)} arrays compared, {len(differ)} not bit-identical")
                 for k in differ[:20]:
                     print(f"   {k}: largest difference {np.abs(a[k] - b[k]).max():.3g}")
+                colours = [k for k in differ if "-color" in k]
+                if colours:
+                    print(f"colour arrays differing: {len(colours)}, largest difference "
+                          f"{max(np.abs(a[k] - b[k]).max() for k in colours):.3g}")
+                print(f"depth and id arrays differing: {len(differ) - len(colours)}")
                 for name, arrays in (("before", a), ("now", b)):
                     _print_form_agreement(name, arrays)
         finally:

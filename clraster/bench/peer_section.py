@@ -192,12 +192,13 @@ def md_kernel_forms(report: dict) -> list[str]:
     lines = ["## Vector and scalar kernels", "",
              f"Each peer scene at {w}x{h} with the CPU's kernels (the stamp raster, shading "
              f"{rows[0]['vector_width']} pixels a work-item) against the scalar forms kept "
-             "for GPUs: shading one pixel a work-item (`Context.vector_width = 1`), and the "
-             "raster's one work-item a pixel (`Context.stamp_raster = False`); frames "
-             "interleaved, medians; whether the triangle ids equal the default's and the "
-             "largest colour difference from it (the raster forms must agree exactly; the "
-             "shading forms round differently, by about 1e-5, more where a pixel's level "
-             "of detail sits on a mip level's boundary).", "",
+             "for GPUs: shading one pixel a work-item (`DevicePolicy.vector_width = 1`), "
+             "and the raster's one work-item a pixel (`DevicePolicy.stamp_lanes = 0`); "
+             "frames interleaved, medians; whether the triangle ids equal the default's and "
+             "the largest colour difference from it (the raster forms must agree exactly; "
+             "the shading forms are one source at two widths, kernels/shade_lanes.h, and "
+             "differ only where the compiler fuses a multiply-add in one width and not the "
+             "other: a last float32 bit).", "",
              "| scene | kernels | frame ms | raster ms | shade ms | same ids | "
              "colour difference |",
              "|---|---|---:|---:|---:|---|---:|"]
