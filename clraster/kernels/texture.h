@@ -48,9 +48,20 @@ INLINE vec4L FN(level_lookup)(__global const float4 *texels, __global const int4
                               const intL row, const int4 tex, const floatL fs,
                               const floatL ft, const bool bilinear)
 {
-    __global const int *levels = (__global const int *)levels4;
-    const intL first = FN(gather_int)(levels, 4 * row), w = FN(gather_int)(levels, 4 * row + 1),
-               h = FN(gather_int)(levels, 4 * row + 2);
+    /* the level of each lane: one load where every lane reads the same (neighbouring
+     * pixels mostly do) */
+    intL first, w, h;
+    if (FN(all_lanes)(row == LANEL(row, 0))) {
+        const int4 level = levels4[LANEL(row, 0)];
+        first = (intL)(level.x);
+        w = (intL)(level.y);
+        h = (intL)(level.z);
+    } else {
+        __global const int *levels = (__global const int *)levels4;
+        first = FN(gather_int)(levels, 4 * row);
+        w = FN(gather_int)(levels, 4 * row + 1);
+        h = FN(gather_int)(levels, 4 * row + 2);
+    }
     if (!bilinear) {
         const intL x = convert_intL(FN(floor)(fs * convert_floatL(w)));
         const intL y = convert_intL(FN(floor)(ft * convert_floatL(h)));
