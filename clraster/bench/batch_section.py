@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import random
 import statistics
 import time
 from pathlib import Path
@@ -55,10 +56,15 @@ def batch_section(ctx, gl, settings: Settings) -> dict:
     times: dict[str, list[float]] = {name: [] for name in renderers}
     for draw in renderers.values():
         draw()  # warm-up: builds, uploads, shader compilation
+    # A shuffled order each round, as the other sections: in a fixed order the first
+    # renderer always ran right after llvmpipe (render_batch: 52 frames/s there, 60 in
+    # shuffled rounds, 78-81 timed alone in a process).
+    order, rng = list(renderers), random.Random(0)
     for _ in range(int(b.get("runs", 3))):
-        for name, draw in renderers.items():
+        rng.shuffle(order)
+        for name in order:
             start = time.perf_counter()
-            draw()
+            renderers[name]()
             times[name].append(time.perf_counter() - start)
     if peer is not None:
         peer.release()
@@ -79,11 +85,12 @@ def md_batch(report: dict) -> list[str]:
              f"{b['views']} views of {b['scene']} ({b['triangles']} triangles) orbiting its "
              f"target, {b['resolution'][0]}x{b['resolution'][1]}, outputs "
              f"{', '.join(b['outputs'])}, Phong shading; each renderer times the whole "
-             "batch, the renderers alternating, medians (min-max) of the runs. The loop "
-             "keeps each frame's arrays as render() returns them (mapped device buffers); "
-             "render_batch copies each view into stacked (N, H, W, ...) arrays, as the "
-             "loop followed by np.stack does. llvmpipe draws the same views with the "
-             "program of the peer section (normals from a second colour target) and "
+             "batch, the renderers in a shuffled order each round, medians (min-max) of "
+             "the runs. The loop keeps each frame's arrays as render() returns them "
+             "(mapped device buffers); render_batch copies each view into stacked "
+             "(N, H, W, ...) arrays, as the loop followed by np.stack does. llvmpipe "
+             "draws the same views with the program of the peer section (normals from a "
+             "second colour target) and "
              "reads every target back.", "",
              "| renderer | batch s | min-max s | frames/s |", "|---|---:|---:|---:|"]
     for r in b["rows"]:
