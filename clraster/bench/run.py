@@ -32,26 +32,26 @@ from .scenes import scene_section
 from .timing import set_threads
 
 
-def _cpu_model() -> str:
-    """The CPU's model name (from /proc/cpuinfo where there is one)."""
+def _cpuinfo(field: str) -> str | None:
+    """The first value of `field` in /proc/cpuinfo (None where there is none)."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
+            if line.startswith(field):
                 return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return platform.processor() or "unknown"
+    return None
+
+
+def _cpu_model() -> str:
+    """The CPU's model name."""
+    return _cpuinfo("model name") or platform.processor() or "unknown"
 
 
 def _vector_isa() -> str:
     """The widest x86 vector instruction set the CPU reports (the machine may be an
     AVX2 or an AVX-512 one from one day to the next), or "unknown"."""
-    try:
-        flags = next((line.split(":", 1)[1].split() for line in
-                      Path("/proc/cpuinfo").read_text().splitlines()
-                      if line.startswith("flags")), [])
-    except OSError:
-        return "unknown"
+    flags = (_cpuinfo("flags") or "").split()
     for flag, name in (("avx512f", "AVX-512"), ("avx2", "AVX2"), ("avx", "AVX"),
                        ("sse2", "SSE2")):
         if flag in flags:

@@ -146,7 +146,11 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
     # pixels are left undefined: every kernel reads them only where tri_id >= 0.
     cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
     cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
+    rows = (0, 0)
     if bins.nonempty.size:
+        # the rows from the first non-empty tile's to the last's (nonempty is sorted)
+        first, last = bins.nonempty[[0, -1]] // bins.tiles_x
+        rows = (int(first) * key.tile_size, min(height, (int(last) + 1) * key.tile_size))
         record = StampRasterArgs if serial_tiles else PixelRasterArgs
         args = record(
             tiles=ctx.upload(bins.nonempty),
@@ -165,11 +169,6 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             event = ctx.launch(args, key.build_options(),
                                (group * per_tile * bins.nonempty.size, group), (group, group))
         clock.kernel("raster", event)
-    rows = (0, 0)
-    if bins.nonempty.size:
-        tile_rows = bins.nonempty // bins.tiles_x
-        rows = (int(tile_rows[0]) * key.tile_size,
-                min(height, (int(tile_rows[-1]) + 1) * key.tile_size))
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
                            depth=out_depth, rows=rows)
 

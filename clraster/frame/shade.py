@@ -196,9 +196,8 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         # Work-groups of SHADE_GROUP_PIXELS pixels: left to itself PoCL makes groups so
         # small that their scheduling costs as much as the shading of a small frame
         # (textured spot at 480x270: 3.3 -> 1.8 ms; at 1920x1080: 23 -> 19 ms).
-        local = max(1, min(SHADE_GROUP_PIXELS // key.vector_width,
-                           ctx.device.max_work_group_size))
-        items = -(-(end - start) // key.vector_width)
+        local = max(1, min(SHADE_GROUP_PIXELS // step, ctx.device.max_work_group_size))
+        items = -(-(end - start) // step)
         event = ctx.launch(ShadePixelsVecArgs(**args), key.shade_options(),
                            (-(-items // local) * local,), (local,), (start // step,))
     elif ctx.device.type & cl.device_type.CPU:  # the same for the scalar kernel: 5-15 %
