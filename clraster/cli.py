@@ -195,10 +195,11 @@ def _cluster_client(args: argparse.Namespace):
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    started = time.time()
     try:
         return _run(args)
     except KeyboardInterrupt:
-        print("clraster: interrupted; nothing was written", file=sys.stderr)
+        print(f"clraster: interrupted; {_left_behind(args, started)}", file=sys.stderr)
         if any(t.name == RENDER_THREAD and t.is_alive() for t in threading.enumerate()):
             # A kernel is still running and cannot be stopped; leaving through the
             # interpreter's shutdown would wait for it (seconds on a large frame).
@@ -206,6 +207,26 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout.flush()
             os._exit(130)
         return 130
+
+
+def _left_behind(args: argparse.Namespace, started: float) -> str:
+    """What an interrupted command leaves: the files it wrote (bench and batch write
+    theirs as they go), or that nothing was written."""
+    target = getattr(args, "out", None) or getattr(args, "output", None)
+    if target is None or not Path(target).exists():
+        return "nothing was written"
+    target = Path(target)
+    files = [p for p in target.rglob("*") if p.is_file()] if target.is_dir() else [target]
+    made = [p for p in files if p.stat().st_mtime >= started - 1]
+    if not made:
+        return "nothing was written"
+    if args.command == "bench":
+        return (f"{len(made)} files written to {target} before it stopped (images of the "
+                "variants done; the report was not written)")
+    if args.command == "batch":
+        return (f"{len(made)} files written to {target} before it stopped (the same "
+                "command resumes: finished frames are skipped)")
+    return f"{target} was being written and may be incomplete"
 
 
 def _run(args: argparse.Namespace) -> int:

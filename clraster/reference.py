@@ -302,8 +302,10 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
     cull, specular_model = options.cull, options.specular_model
     height, width = resolution
     factor = math.isqrt(spp)
-    textured = any(m.material.texture is not None for m in scene.meshes)
-    flat = flatten(scene, normals=shading != "flat", uv=textured, object_space=textured)
+    textured = any(m.material.textured for m in scene.meshes)
+    flat = flatten(scene, normals=shading != "flat", uv=textured, object_space=textured,
+                   tangents=shading == "phong" and any(
+                       m.material.normal_texture is not None for m in scene.meshes))
     view_proj = scene.camera.view_proj((height, width))
     clip = np.column_stack([flat.positions, np.ones(len(flat.positions))]) @ view_proj.T
     band = max(1, band_samples // (width * factor * factor))  # output rows per band
@@ -362,14 +364,19 @@ def bilinear(texture: Texture, st: np.ndarray) -> np.ndarray:
     return as_rgba((1 - fy) * top + fy * bottom)
 
 
-def _albedo(scene: Scene, flat: FlatScene, t: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """The texture factor of each covered sample (K, 3); 1 where untextured."""
-    out = np.ones((len(t), 3))
+def _texture_at(scene: Scene, flat: FlatScene, t: np.ndarray, weights: np.ndarray,
+                which: str) -> tuple[np.ndarray, np.ndarray]:
+    """A material texture (`which`: "texture", "normal_texture" or "emissive_texture")
+    at each covered sample: (K, 4) texels (1 where the material has none) and (K,)
+    where it has one."""
+    out = np.ones((len(t), 4))
+    has = np.zeros(len(t), bool)
     mesh_of = flat.face_mesh[t]
     for i, mesh in enumerate(scene.meshes):
         material = mesh.material
+        texture = getattr(material, which)
         here = mesh_of == i
-        if material.texture is None or not here.any():
+        if texture is None or not here.any():
             continue
         face = flat.faces[t[here]]
         w = weights[here][..., None]
@@ -381,8 +388,39 @@ def _albedo(scene: Scene, flat: FlatScene, t: np.ndarray, weights: np.ndarray) -
                 mapping, p, n, eye=mesh.to_object(scene.camera.eye), centroid=flat.centroids[i]))
         else:
             st = (w * flat.uv[face]).sum(axis=1)
-        out[here] = bilinear(material.texture, st)[:, :3]
-    return out
+        out[here] = bilinear(texture, st)
+        has[here] = True
+    return out, has
+
+
+def _bent_normals(scene: Scene, flat: FlatScene, t: np.ndarray, weights: np.ndarray,
+                  n: np.ndarray) -> np.ndarray:
+    """Unit normals n bent by the normal maps: the map's 2 c - 1 (x, y times
+    normal_scale) in the frame of the interpolated tangent made orthogonal to n and the
+    bitangent w n x t."""
+    texel, has = _texture_at(scene, flat, t, weights, "normal_texture")
+    if not has.any():
+        return n
+    scale = np.array([m.material.normal_scale for m in scene.meshes])[flat.face_mesh[t]]
+    local = 2 * texel[:, :3] - 1
+    local[:, :2] *= scale[:, None]
+    frames = (weights[..., None] * flat.tangents[flat.faces[t]]).sum(axis=1)
+    tangent, ok = unit_vectors(frames[:, :3] - n * (frames[:, :3] * n).sum(axis=1,
+                                                                          keepdims=True))
+    bitangent = np.where(frames[:, 3:] < 0, -1.0, 1.0) * np.cross(n, tangent)
+    bent, _ = unit_vectors(local[:, :1] * tangent + local[:, 1:2] * bitangent
+                           + local[:, 2:] * n)
+    return np.where((has & ok)[:, None], bent, n)
+
+
+def _emission(scene: Scene, flat: FlatScene, t: np.ndarray, weights: np.ndarray
+              ) -> np.ndarray | float:
+    """(K, 3) the light each sample gives off (emissive times its texture), or 0."""
+    if not any(m.material.emits for m in scene.meshes):
+        return 0.0
+    factor = np.array([m.material.emissive for m in scene.meshes])[flat.face_mesh[t]]
+    texel, _ = _texture_at(scene, flat, t, weights, "emissive_texture")
+    return factor * texel[:, :3]
 
 
 def _shade(scene: Scene, flat: FlatScene, clip: np.ndarray, frags: ReferenceFragments,
@@ -409,7 +447,8 @@ def _shade(scene: Scene, flat: FlatScene, clip: np.ndarray, frags: ReferenceFrag
     def lit(points, normals, mats):
         return light(points, normals, eye, mats, scene.lights, specular_model)
 
-    albedo = _albedo(scene, flat, t, weights) if flat.uv is not None else 1.0
+    albedo = _texture_at(scene, flat, t, weights, "texture")[0][:, :3] \
+        if flat.uv is not None else 1.0
     if shading == "flat":
         centroid, n = flat.face_centroids[t], flat.face_normals[t]
         n = np.where(((eye - centroid) * n).sum(axis=1, keepdims=True) >= 0, n, -n)
@@ -430,9 +469,11 @@ def _shade(scene: Scene, flat: FlatScene, clip: np.ndarray, frags: ReferenceFrag
         n, ok = unit_vectors(n)
         fallback, _ = unit_vectors(geo_n)
         n = np.where(ok[:, None], n, fallback)
+        if flat.tangents is not None:
+            n = _bent_normals(scene, flat, t, weights, n)
         n = np.where(back[:, None], -n, n)
         diffuse, spec = lit(point, n, materials)
         if flat.colors is not None:
             diffuse = diffuse * (weights[..., None] * flat.colors[face]).sum(axis=1)
-    rgb[covered] = albedo * diffuse + spec
+    rgb[covered] = albedo * diffuse + spec + _emission(scene, flat, t, weights)
     return rgb

@@ -114,6 +114,16 @@ def textured_scenes(ctx: cr.Context) -> None:
                                                  "a cut-out fence (alpha mask)"]])
 
 
+def normal_mapped(ctx: cr.Context) -> None:
+    scene = cr.load_scene("configs/scenes/normal_mapped.toml")
+    flat = dataclasses.replace(scene, meshes=tuple(dataclasses.replace(
+        m, material=dataclasses.replace(m.material, normal_texture=None))
+        for m in scene.meshes))
+    panels = [cr.render(ctx, s, resolution=(270, 480), spp=16).color for s in (flat, scene)]
+    save_grid("normal_mapped.png", [panels], [""], [["without the normal maps",
+                                                      "with them (both: the emissive checker)"]])
+
+
 def main() -> None:
     OUT.mkdir(exist_ok=True)
     ctx = cr.Context()
@@ -121,6 +131,7 @@ def main() -> None:
     mapping_grid(ctx)
     filter_strip(ctx)
     textured_scenes(ctx)
+    normal_mapped(ctx)
 
 
 if __name__ == "__main__":

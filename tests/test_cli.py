@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -166,6 +167,29 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.strip() == "clraster: interrupted; nothing was written"
     assert not (tmp_path / "x.png").exists()
+
+
+def test_ctrl_c_in_bench_says_what_it_left(tmp_path, capsys, monkeypatch):
+    """bench writes each variant's images as it goes: interrupted, it says so (and
+    where), not that nothing was written."""
+    import clraster.bench.run as bench_run
+
+    def part_way(config, *, out, **kwargs):
+        (Path(out) / "spot_textured").mkdir(parents=True)
+        (Path(out) / "spot_textured" / "default.png").write_bytes(b"made")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench_run, "run", part_way)
+    out = tmp_path / "bench-out"
+    assert main(["bench", "--quick", "--out", str(out), "--no-progress"]) == 130
+    err = capsys.readouterr().err.strip()
+    assert err == (f"clraster: interrupted; 1 files written to {out} before it stopped "
+                   "(images of the variants done; the report was not written)")
+    # an interrupted bench that had written nothing says that
+    monkeypatch.setattr(bench_run, "run", lambda *a, **k: (_ for _ in ()).throw(
+        KeyboardInterrupt))
+    assert main(["bench", "--quick", "--out", str(tmp_path / "empty"), "--no-progress"]) == 130
+    assert capsys.readouterr().err.strip() == "clraster: interrupted; nothing was written"
 
 
 def test_ctrl_c_while_frames_render_exits_130_with_one_line(tmp_path):

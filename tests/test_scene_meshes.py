@@ -170,9 +170,10 @@ def test_gltf_materials_are_honoured_and_the_rest_reported(tmp_path):
         doc["extensionsUsed"] = ["KHR_texture_transform"]
     patched_glb(path, add_sampler_and_transform)
 
-    with pytest.warns(UserWarning, match=r"ignored .*emissive \(fence\).*metallic-roughness"):
+    with pytest.warns(UserWarning, match=r"ignored .*metallic-roughness \(fence\)"):
         (mesh,) = cr.load_gltf(path)
     m = mesh.material
+    assert np.allclose(m.emissive, [0.2, 0.0, 0.0])  # honoured now (issue 24)
     assert np.allclose(m.base_color, [1.0, 128 / 255, 64 / 255])
     assert m.texture.wrap == ("clamp", "mirror") and m.filter == "bilinear_mip"
     assert m.uv_offset == (0.5, 0.25) and m.uv_scale == (2.0, 3.0)

@@ -135,6 +135,50 @@ def test_t_junctions_are_found_and_split():
     assert np.isclose(area, 2.0)
 
 
+def strip_mesh(n: int) -> tuple[np.ndarray, np.ndarray, list[list[int]]]:
+    """A strip of n quads under a strip of 2n: the upper strip's own vertices along the
+    shared line (not welded to the lower's), every other one a T-junction on an edge of
+    the lower strip. Also the expected rows (vertex, edge start, edge end)."""
+    lower = [[(x / n, y * 0.5, 0.0) for x in range(n + 1)] for y in range(2)]
+    upper = [[(x / (2 * n), 0.5 + y * 0.5, 0.0) for x in range(2 * n + 1)] for y in range(2)]
+    v = np.array([p for row in lower + upper for p in row])
+    low = lambda x, y: y * (n + 1) + x  # noqa: E731
+    up = lambda x, y: 2 * (n + 1) + y * (2 * n + 1) + x  # noqa: E731
+    f = [[low(x, 0), low(x + 1, 0), low(x + 1, 1)] for x in range(n)] + \
+        [[low(x, 0), low(x + 1, 1), low(x, 1)] for x in range(n)] + \
+        [[up(x, 0), up(x + 1, 0), up(x + 1, 1)] for x in range(2 * n)] + \
+        [[up(x, 0), up(x + 1, 1), up(x, 1)] for x in range(2 * n)]
+    expected = [[up(2 * x + 1, 0), low(x, 1), low(x + 1, 1)] for x in range(n)]
+    return v, np.array(f), expected
+
+
+def test_t_junctions_are_found_through_seams_soups_and_any_placement():
+    v, f, expected = strip_mesh(7)
+    assert find_t_junctions(v, f).tolist() == sorted(expected)
+    # placed anywhere, at any scale: the grid follows the mesh
+    rotation = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))[0]
+    moved = (v * 1e4) @ rotation.T + [1e6, -3e5, 42.0]
+    assert find_t_junctions(moved, f).tolist() == sorted(expected)
+    # a triangle soup (every face its own vertices) of the same: the same positions
+    # found, as every vertex there, on the soup's own edges
+    soup_v, soup_f = v[f].reshape(-1, 3), np.arange(3 * len(f)).reshape(-1, 3)
+    found = find_t_junctions(soup_v, soup_f)
+    assert {tuple(soup_v[r[0]]) for r in found} == {tuple(v[e[0]]) for e in expected}
+    for vertex, a, b in found:
+        assert np.allclose(soup_v[vertex], (soup_v[a] + soup_v[b]) / 2)
+    # a closed surface, also as a soup, has none: copies at a position are one point
+    sphere = cr.meshes.uv_sphere(1.0, 24, 12)
+    assert len(find_t_junctions(sphere.vertices, sphere.faces)) == 0
+    ball_v = sphere.vertices[sphere.faces].reshape(-1, 3)
+    assert len(find_t_junctions(ball_v, np.arange(len(ball_v)).reshape(-1, 3))) == 0
+    # the tolerance is relative to the edge: a vertex 1e-6 of it off the edge counts
+    # only past that tolerance
+    off = v.copy()
+    off[expected[0][0], 1] += 1e-6 / 7
+    assert len(find_t_junctions(off, f)) == len(expected) - 1
+    assert len(find_t_junctions(off, f, tolerance=1e-5)) == len(expected)
+
+
 def test_t_junction_cracks_show_and_the_split_closes_them(ctx):
     """The T vertex drifted off the long edge (as float noise in a file can make it):
     the two sides no longer share an edge, pixel counting shows the crack between them,

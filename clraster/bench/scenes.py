@@ -68,7 +68,12 @@ def scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: P
         "max_color_difference": float(np.abs(uber["frame"].color
                                              - timed["default"]["frame"].color).max())}
     entry = {"scene": sc["name"], "file": sc["file"], "rows": rows}
-    if gl is not None:
+    peer_lacks = [what for what, present in (
+        ("normal maps", any(m.material.normal_texture is not None for m in base.meshes)),
+        ("emission", any(m.material.emits for m in base.meshes))) if present]
+    if peer_lacks:  # a peer drawing less than the scene measures nothing
+        entry["llvmpipe_skipped"] = f"the peer's program has no {' or '.join(peer_lacks)}"
+    elif gl is not None:
         entry["llvmpipe"] = _scene_llvmpipe(gl, base, settings, sc, refs[json.dumps(
             BASELINE.content())], rows[0]["median_ms"], out, progress_bars)
     entry["chart"] = error_chart(out, sc["name"], rows, entry.get("llvmpipe"))
@@ -151,6 +156,8 @@ def md_scenes(report: dict) -> list[str]:
                 f"{fmt(r['min_ms'])}-{fmt(r['max_ms'])} | {fmt(r['build_ms'], 0)} | "
                 f"{fmt(r.get('rmse'), 5)} | {fmt(r.get('psnr'), 1)} | "
                 f"{fmt(r.get('flip'), 4)} | {stages} | {links} |")
+        if "llvmpipe_skipped" in entry:
+            lines += ["", f"llvmpipe: not compared on this scene ({entry['llvmpipe_skipped']})."]
         if "llvmpipe" in entry:
             p = entry["llvmpipe"]
             lines += ["", f"llvmpipe (Phong, the scene's own texture filter, per-vertex "

@@ -112,6 +112,9 @@ class FrameArrays:
         (K, 4) float32 rows (max_aniso, lod_bias, 0, 0).
     mappings: (K * MAPPING_ROWS, 4) float32 and mapping_kinds (K, 4) int32
         (mapping_rows), with the eye row of the camera they were assembled for.
+    material_maps: (K, 4) int32 rows (normal map's texture index or -1, emissive
+        texture's or -1, 0, 0), or None without a texture.
+    material_emission: (K, 4) float32 rows (emissive rgb, normal_scale).
     """
 
     flat: FlatScene
@@ -125,12 +128,20 @@ class FrameArrays:
     material_sampling: np.ndarray | None = None
     mappings: np.ndarray | None = None
     mapping_kinds: np.ndarray | None = None
+    material_maps: np.ndarray | None = None
+    material_emission: np.ndarray | None = None
+
+
+def emission_rows(scene: Scene) -> np.ndarray:
+    """(K, 4) float32 per mesh: its material's emissive rgb and normal_scale."""
+    return np.array([[*m.material.emissive, m.material.normal_scale] for m in scene.meshes]
+                    or [[0.0] * 4], np.float32)
 
 
 def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
     flat = flatten(scene, normals=key.needs_normals, uv=key.needs_uv,
                    object_space=key.textured and bool(key.pixel_mappings),
-                   polygons=key.polygon_weights)
+                   polygons=key.polygon_weights, tangents=key.normal_maps)
     materials = np.array([material_row(m.material) for m in scene.meshes] or [[0.0] * 8],
                          np.float32)
     face_cull = None
@@ -139,17 +150,27 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
         face_cull = own[flat.face_mesh]
     if not key.textured:  # the "uv" output alone needs the interpolated coordinates
         return FrameArrays(flat=flat, materials=materials, face_cull=face_cull,
-                           uv=None if flat.uv is None else flat.uv.astype(np.float32))
+                           uv=None if flat.uv is None else flat.uv.astype(np.float32),
+                           material_emission=emission_rows(scene))
     textures: list[Texture] = []
-    mat_tex, mat_samp, map_rows, map_kinds = [], [], [], []
+
+    def index_of(texture: Texture | None) -> int:
+        """The texture's row in the atlas (each texture packed once), -1 for None."""
+        if texture is None:
+            return -1
+        for k, known in enumerate(textures):
+            if known is texture:
+                return k
+        textures.append(texture)
+        return len(textures) - 1
+
+    mat_tex, mat_samp, map_rows, map_kinds, mat_maps = [], [], [], [], []
     for i, mesh in enumerate(scene.meshes):
         material, mapping = mesh.material, mesh.material.mapping
-        tex_index = map_index = -1
-        if material.texture is not None:
-            textures.append(material.texture)
-            tex_index = len(textures) - 1
-            if mapping is not None and mapping.in_kernel:
-                map_index = i
+        tex_index = index_of(material.sampled_texture)
+        map_index = i if tex_index >= 0 and mapping is not None and mapping.in_kernel else -1
+        mat_maps.append([index_of(material.normal_texture) if key.normal_maps else -1,
+                         index_of(material.emissive_texture) if material.emits else -1, 0, 0])
         rows, kind = mapping_rows(mapping, centroid=flat.centroids[i],
                                   eye=mesh.to_object(scene.camera.eye),
                                   uv_matrix=material.uv_matrix()) \
@@ -171,13 +192,14 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
         atlas=pack(textures), material_texture=np.array(mat_tex, np.int32),
         material_sampling=np.array(mat_samp, np.float32),
         mappings=np.concatenate(map_rows).astype(np.float32),
-        mapping_kinds=np.array(map_kinds, np.int32))
+        mapping_kinds=np.array(map_kinds, np.int32),
+        material_maps=np.array(mat_maps, np.int32), material_emission=emission_rows(scene))
 
 
 def _static_key(scene: Scene, key: VariantKey) -> tuple:
     """What assemble()'s result depends on besides the meshes themselves."""
     return (key.needs_normals, key.needs_uv, key.textured, bool(key.pixel_mappings),
-            key.filters, key.face_cull, key.polygon_weights,
+            key.filters, key.face_cull, key.polygon_weights, key.normal_maps,
             tuple(mapping_needs_normals(m) for m in scene.meshes))
 
 
@@ -202,6 +224,7 @@ DEVICE_ARRAYS: dict[str, Callable[[FrameArrays], np.ndarray]] = {
     # The vector shading kernel loads each lane's vertex as one float4.
     "positions_f32x4": lambda a: _f32x4(a.flat.positions),
     "normals_f32x4": lambda a: _f32x4(a.flat.normals),
+    "tangents_f32x4": lambda a: _f32(a.flat.tangents),
     "positions_f64": lambda a: a.flat.positions.astype(np.float64, copy=False),
     "normals_f32": lambda a: _f32(a.flat.normals),
     "face_centroids": lambda a: _f32(a.flat.face_centroids),
@@ -216,6 +239,8 @@ DEVICE_ARRAYS: dict[str, Callable[[FrameArrays], np.ndarray]] = {
     "obj_normals": lambda a: a.obj_normals,
     "material_texture": lambda a: a.material_texture,
     "material_sampling": lambda a: a.material_sampling,
+    "material_maps": lambda a: a.material_maps,
+    "material_emission": lambda a: a.material_emission,
     "mapping_kinds": lambda a: a.mapping_kinds,
     "texels": lambda a: a.atlas.texels,
     "levels": lambda a: a.atlas.levels,

@@ -68,6 +68,10 @@ class ShadePixelsArgs(KernelArgs):
     mapping_kinds: cl.Buffer | None = None
     ndc_per_pixel: np.ndarray
     features: np.ndarray
+    # normal maps and emission (None: the placeholder)
+    tangents: cl.Buffer | None = None      # (N, 4) float32 tangent xyz, handedness w
+    mat_maps: cl.Buffer | None = None      # (K, 4) int32 normal map, emissive texture (-1)
+    mat_emission: cl.Buffer | None = None  # (K, 4) float32 emissive rgb, normal_scale
     # interpolation over whole polygons (the scalar kernel; None otherwise)
     face_polygon: cl.Buffer | None = None
     polygon_offsets: cl.Buffer | None = None
@@ -136,14 +140,21 @@ def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                vertex: VertexOutput) -> dict[str, cl.Buffer | None]:
     """The texturing arguments of shade_pixels (empty: all placeholders)."""
     arrays, named = buffers.arrays, buffers.named
+    # emissive rgb, and the normal maps' scale in w
+    emission = {"mat_emission": named("material_emission")} \
+        if key.emission or key.normal_maps or key.ubershader else {}
     if not key.textured:
         if not key.ubershader:
-            return {}
-        # An ubershader's texture code runs only for materials this table marks.
+            return emission
+        # An ubershader's texture code runs only for materials these tables mark.
         return {"mat_texture": buffers.device("no_texture", lambda: np.tile(
-            np.array([-1, 0, -1, 0], np.int32), (len(arrays.materials), 1)))}
+            np.array([-1, 0, -1, 0], np.int32), (len(arrays.materials), 1))),
+                "mat_maps": buffers.device("no_maps", lambda: np.full(
+                    (len(arrays.materials), 4), -1, np.int32)), **emission}
     pixel_mapped = arrays.obj_positions is not None
     return dict(
+        mat_maps=named("material_maps"),
+        tangents=named("tangents_f32x4") if key.normal_maps else None, **emission,
         texels=named("texels"), tex_levels=named("levels"), textures=named("textures"),
         mat_texture=named("material_texture"), mat_sampling=named("material_sampling"),
         uvs=named("uv"), obj_positions=named("obj_positions") if pixel_mapped else None,

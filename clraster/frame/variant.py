@@ -9,6 +9,7 @@ carrier of the render options the stages need (tile size, filters, cull mode ...
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,6 +106,10 @@ class VariantKey:
         (GPUs, the ubershader, interpolation over polygons; vector_shading).
     stamp_lanes: the raster kernel's form (RasterKey.stamp_lanes).
     filter_override: render's `filter` (then every textured material uses it), or None.
+    normal_maps: some material has a normal map and the shading is Phong (the only
+        mode that lights per pixel).
+    emission: some material gives off light (Material.emissive); emissive_maps: some
+        emitting material has an emissive texture.
     """
 
     shading: str
@@ -126,6 +131,9 @@ class VariantKey:
     outputs: tuple[str, ...] = DEFAULT_OUTPUTS
     stamp_lanes: int = 0
     filter_override: str | None = None
+    normal_maps: bool = False
+    emission: bool = False
+    emissive_maps: bool = False
 
     @property
     def shaded(self) -> bool:
@@ -214,6 +222,10 @@ class VariantKey:
             options.append("-DVERTEX_UV")
         if self.pixel_mappings:
             options.append("-DPIXEL_MAPPING")
+        if self.normal_maps:
+            options.append("-DNORMAL_MAP")
+        if self.emissive_maps:
+            options.append("-DEMISSIVE_MAP")
         return tuple(options)
 
     def shade_options(self) -> tuple[str, ...]:
@@ -226,6 +238,7 @@ class VariantKey:
                 f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options()) + (
                     (f"-DVW={self.vector_width}",) if self.vector_width > 1 else ()) + (
                     ("-DVERTEX_COLORS",) if self.vertex_colors else ()) + (
+                    ("-DEMISSION",) if self.emission else ()) + (
                     ("-DSCREEN_WEIGHTS",) if self.screen_weights else ()) + (
                     (f"-DPOLYGON_WEIGHTS="
                      f"{POLYGON_INTERPOLATIONS.index(self.interpolation) + 1}",)
@@ -249,7 +262,14 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
     lights = scene.lights
     specular_used = any(m.material.specular > 0 for m in scene.meshes) and any(
         light.intensity > 0 for light in lights)
-    textured = [m.material for m in scene.meshes if m.material.texture is not None]
+    textured = [m.material for m in scene.meshes if m.material.textured]
+    normal_mapped = [m.name or f"#{i}" for i, m in enumerate(scene.meshes)
+                     if m.material.normal_texture is not None]
+    if normal_mapped and shading != "phong" and "color" in options.outputs:
+        warnings.warn(f"shading {shading!r} lights per {'face' if shading == 'flat' else 'vertex'}"
+                      f": the normal maps of {', '.join(normal_mapped)} need per-pixel "
+                      "lighting (shading 'phong') and are not shown", stacklevel=3)
+    emitting = [m for m in scene.meshes if m.material.emits]
     pixel_maps = sorted({(m.mapping.surface, m.mapping.ray) for m in textured
                          if m.mapping is not None and m.mapping.in_kernel})
     filters = tuple(sorted({options.filter or m.filter for m in textured}, key=FILTERS.index))
@@ -266,7 +286,9 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
         vertex_colors=any(m.data.colors is not None for m in scene.meshes),
         cutouts=any(m.alpha_mode == "mask" for m in textured),
         face_cull=any(m.cull != "none" for m in scene.meshes), outputs=options.outputs,
-        stamp_lanes=policy.stamp_lanes, filter_override=options.filter)
+        stamp_lanes=policy.stamp_lanes, filter_override=options.filter,
+        normal_maps=bool(normal_mapped) and shading == "phong", emission=bool(emitting),
+        emissive_maps=any(m.material.emissive_texture is not None for m in emitting))
 
 
 def vector_shading(ubershader: bool, interpolation: str) -> bool:

@@ -42,6 +42,15 @@
 #ifndef VERTEX_COLORS
 #define VERTEX_COLORS
 #endif
+#ifndef NORMAL_MAP
+#define NORMAL_MAP
+#endif
+#ifndef EMISSION
+#define EMISSION
+#endif
+#ifndef EMISSIVE_MAP
+#define EMISSIVE_MAP
+#endif
 #else
 #define HAS_SHADING(k) (SHADING == (k))
 #define HAS_SIDES(k) (LIT_SIDES == (k))
@@ -56,6 +65,11 @@
 #else
 #define SCREEN_NOW 0
 #endif
+#endif
+
+/* Some texture besides the base colour's is read (a normal map, an emissive one). */
+#if defined(NORMAL_MAP) || defined(EMISSIVE_MAP)
+#define SURFACE_MAPS
 #endif
 
 #ifndef SHADING

@@ -11,6 +11,9 @@
  * material interpolates per-vertex coordinates, PIXEL_MAPPING when some material
  * maps per pixel); VERTEX_COLORS when some mesh has vertex colours (they scale the
  * base colour: per lit point in flat and Gouraud shading, per pixel in Phong);
+ * NORMAL_MAP (with TEXTURED, Phong only) when some material bends its normals by a
+ * tangent-space normal map; EMISSION when some material gives off light, EMISSIVE_MAP
+ * (with TEXTURED) when an emitting material has an emissive texture;
  * POLYGON_WEIGHTS (POLY_SCANLINE or POLY_MEAN_VALUE) to interpolate over the whole
  * polygon a triangle came from (polygon.h; the one-pixel kernel only); VW for the
  * vector kernel. */
@@ -48,6 +51,9 @@
     __global const float *obj_positions, __global const float *obj_normals, \
     __global const float4 *clip, __global const float4 *mappings, \
     __global const int4 *mapping_kinds, const float2 ndc_per_pixel, const int8 features, \
+    /* normal maps and emission; placeholders when unused */ \
+    __global const float4 *tangents, __global const int4 *mat_maps, \
+    __global const float4 *mat_emission, \
     /* polygon interpolation; placeholders when unused */ \
     __global const int *face_polygon, __global const int *polygon_offsets, \
     __global const int *polygon_corners, __global float4 *out

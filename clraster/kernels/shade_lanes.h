@@ -105,10 +105,21 @@ INLINE vec3L FN(vertex_uv_texture)(__global const float4 *texels,
 #endif
 #endif
 
+/* A tangent-space normal from a normal map's texel: 2 c - 1, x and y times `scale`
+ * (glTF's normalTexture.scale); the frame normalizes it. */
+INLINE vec3L FN(map_normal)(const vec3L texel, const floatL scale)
+{
+    vec3L n = {(2.0f * texel.x - 1.0f) * scale, (2.0f * texel.y - 1.0f) * scale,
+               2.0f * texel.z - 1.0f};
+    return n;
+}
+
 #if LW == 1
-/* The texture factor of pixel p on triangle t of material mat (1 where the material
- * has no texture): coordinates interpolated or mapped per pixel, their derivatives
- * from the weights', a filtered lookup. */
+/* What the textures give pixel p on triangle t of material mat: the return value is the
+ * albedo factor (1 where the material has no base texture), coordinates interpolated or
+ * mapped per pixel, their derivatives from the weights', a filtered lookup. With
+ * SURFACE_MAPS also the tangent-space normal of a normal map (*normal_mapped set where
+ * there is one) and the emissive texture's factor (left as they are where none). */
 INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const int width,
                                const float2 ndc_per_pixel, __global const int *faces,
                                __global const float2 *bary, __global const float4 *texels,
@@ -118,11 +129,20 @@ INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const in
                                __global const float2 *uvs, __global const float *obj_positions,
                                __global const float *obj_normals, __global const float4 *clip,
                                __global const float4 *mappings,
-                               __global const int4 *mapping_kinds, const bool screen)
+                               __global const int4 *mapping_kinds, const bool screen,
+                               __global const int4 *mat_maps,
+                               __global const float4 *mat_emission, vec3_1 *tangent_normal,
+                               vec3_1 *emitted, int *normal_mapped)
 {
     const int4 mt = mat_texture[mat];
+#ifdef SURFACE_MAPS
+    const int4 mm = mat_maps[mat];
+    if (mt.x < 0 && mm.x < 0 && mm.y < 0)
+        return splat3_1((float3)(1.0f));
+#else
     if (mt.x < 0)
         return splat3_1((float3)(1.0f));
+#endif
     const int3 f = vload3(t, faces);
     const float2 b12 = bary[p];
     const float3 w = (float3)(1.0f - b12.x - b12.y, b12.x, b12.y);
@@ -130,10 +150,9 @@ INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const in
     weight_derivatives_1(gather4_1(clip, f.x), gather4_1(clip, f.y), gather4_1(clip, f.z),
                          pixel_ndc_1(p, width, ndc_per_pixel), ndc_per_pixel, w.x, w.y, w.z,
                          screen, &dw_dx, &dw_dy);
-    const int4 tex = textures[mt.x];
     const float4 ms = mat_sampling[mat];
 #ifdef PIXEL_MAPPING
-    if (mt.z >= 0) {
+    if (mt.z >= 0) {  /* a mapped material has no other maps (Material checks) */
         const float3 wx = (float3)(dw_dx.x, dw_dx.y, dw_dx.z);
         const float3 wy = (float3)(dw_dy.x, dw_dy.y, dw_dy.z);
         dvec3 pos, nrm;
@@ -146,17 +165,30 @@ INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const in
         float2 dst_dx, dst_dy;
         const float2 st = map_pixel(mappings + MAPPING_ROWS * mt.z, mapping_kinds[mt.z].xy,
                                     pos, dv_normalize(nrm), &dst_dx, &dst_dy);
-        return xyz_1(sample_texture_1(texels, tex_levels, tex, st.x, st.y, dst_dx.x,
-                                      dst_dx.y, dst_dy.x, dst_dy.y, TEXTURE_FILTER_OF(mt),
-                                      ms.x, ms.y));
+        return xyz_1(sample_texture_1(texels, tex_levels, textures[mt.x], st.x, st.y,
+                                      dst_dx.x, dst_dx.y, dst_dy.x, dst_dy.y,
+                                      TEXTURE_FILTER_OF(mt), ms.x, ms.y));
     }
 #endif
 #ifdef VERTEX_UV
-    return vertex_uv_texture_1(texels, tex_levels, tex, TEXTURE_FILTER_OF(mt), ms, uvs, f.x,
-                               f.y, f.z, w.x, w.y, w.z, dw_dx, dw_dy);
-#else
-    return splat3_1((float3)(1.0f));
+#ifdef NORMAL_MAP
+    if (mm.x >= 0) {
+        *tangent_normal = map_normal_1(vertex_uv_texture_1(
+            texels, tex_levels, textures[mm.x], TEXTURE_FILTER_OF(mt), ms, uvs, f.x, f.y, f.z,
+            w.x, w.y, w.z, dw_dx, dw_dy), mat_emission[mat].w);
+        *normal_mapped = -1;
+    }
 #endif
+#ifdef EMISSIVE_MAP
+    if (mm.y >= 0)
+        *emitted = vertex_uv_texture_1(texels, tex_levels, textures[mm.y], TEXTURE_FILTER_OF(mt),
+                                       ms, uvs, f.x, f.y, f.z, w.x, w.y, w.z, dw_dx, dw_dy);
+#endif
+    if (mt.x >= 0)
+        return vertex_uv_texture_1(texels, tex_levels, textures[mt.x], TEXTURE_FILTER_OF(mt),
+                                   ms, uvs, f.x, f.y, f.z, w.x, w.y, w.z, dw_dx, dw_dy);
+#endif
+    return splat3_1((float3)(1.0f));
 }
 #endif
 #endif
@@ -241,39 +273,90 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         const intL f0 = FN(gather_int)(faces, 3 * t), f1 = FN(gather_int)(faces, 3 * t + 1),
                    f2 = FN(gather_int)(faces, 3 * t + 2);
         vec3L albedo = {one, one, one};
+#ifdef SURFACE_MAPS
+        vec3L tangent_normal = {zero, zero, one}, emitted = {one, one, one};
+        intL normal_mapped = (intL)(0);
+#endif
 #ifdef TEXTURED
         const int4 mt = mat_texture[LANEL(mat, 0)];
-        if (same_material && mt.x >= 0 && mt.z < 0) {
+#ifdef SURFACE_MAPS
+        const int4 mm = mat_maps[LANEL(mat, 0)];
+        const bool maps = mt.x >= 0 || mm.x >= 0 || mm.y >= 0;
+#else
+        const bool maps = mt.x >= 0;
+#endif
+        if (same_material && maps && mt.z < 0) {
 #ifdef VERTEX_UV
             vec3L dw_dx, dw_dy;
             FN(weight_derivatives)(FN(gather4)(clip, f0), FN(gather4)(clip, f1),
                                    FN(gather4)(clip, f2),
                                    FN(pixel_ndc)(p0, width, ndc_per_pixel), ndc_per_pixel,
                                    w0, w1, w2, SCREEN_NOW, &dw_dx, &dw_dy);
-            albedo = FN(vertex_uv_texture)(texels, tex_levels, textures[mt.x],
-                                           TEXTURE_FILTER_OF(mt), mat_sampling[LANEL(mat, 0)],
-                                           uvs, f0, f1, f2, w0, w1, w2, dw_dx, dw_dy);
+            const float4 ms = mat_sampling[LANEL(mat, 0)];
+            if (mt.x >= 0)
+                albedo = FN(vertex_uv_texture)(texels, tex_levels, textures[mt.x],
+                                               TEXTURE_FILTER_OF(mt), ms, uvs, f0, f1, f2, w0,
+                                               w1, w2, dw_dx, dw_dy);
+#ifdef NORMAL_MAP
+            if (mm.x >= 0) {
+                tangent_normal = FN(map_normal)(FN(vertex_uv_texture)(
+                    texels, tex_levels, textures[mm.x], TEXTURE_FILTER_OF(mt), ms, uvs, f0, f1,
+                    f2, w0, w1, w2, dw_dx, dw_dy), (floatL)(mat_emission[LANEL(mat, 0)].w));
+                normal_mapped = (intL)(-1);
+            }
 #endif
-        } else if (!same_material || mt.x >= 0) {
+#ifdef EMISSIVE_MAP
+            if (mm.y >= 0)
+                emitted = FN(vertex_uv_texture)(texels, tex_levels, textures[mm.y],
+                                                TEXTURE_FILTER_OF(mt), ms, uvs, f0, f1, f2, w0,
+                                                w1, w2, dw_dx, dw_dy);
+#endif
+#endif
+        } else if (!same_material || maps) {
             /* mapped per pixel, or lanes on several materials: pixel by pixel */
             float ar[LW], ag[LW], ab[LW];
             int ts[LW], raw[LW];
+#ifdef SURFACE_MAPS
+            float nx[LW], ny[LW], nz[LW], ex[LW], ey[LW], ez[LW];
+            int nm[LW];
+#endif
             STOREL(t, 0, ts);
             STOREL(t_raw, 0, raw);
             for (int k = 0; k < LW; ++k) {
                 const int q = MIN_OF(p0 + k, n_pixels - 1);
+                vec3_1 tn = splat3_1((float3)(0.0f, 0.0f, 1.0f)), em = splat3_1((float3)(1.0f));
+                int bent = 0;
                 /* an empty lane's weights are undefined (not cleared): not read */
                 const vec3_1 a = raw[k] < 0 ? splat3_1((float3)(1.0f)) : texture_at_pixel(
                     q, ts[k], face_material[ts[k]], width, ndc_per_pixel, faces, bary, texels,
                     tex_levels, textures, mat_texture, mat_sampling, uvs, obj_positions,
-                    obj_normals, clip, mappings, mapping_kinds, SCREEN_NOW);
+                    obj_normals, clip, mappings, mapping_kinds, SCREEN_NOW, mat_maps,
+                    mat_emission, &tn, &em, &bent);
                 ar[k] = a.x;
                 ag[k] = a.y;
                 ab[k] = a.z;
+#ifdef SURFACE_MAPS
+                nx[k] = tn.x;
+                ny[k] = tn.y;
+                nz[k] = tn.z;
+                ex[k] = em.x;
+                ey[k] = em.y;
+                ez[k] = em.z;
+                nm[k] = bent;
+#endif
             }
             albedo.x = LOADL(0, ar);
             albedo.y = LOADL(0, ag);
             albedo.z = LOADL(0, ab);
+#ifdef SURFACE_MAPS
+            tangent_normal.x = LOADL(0, nx);
+            tangent_normal.y = LOADL(0, ny);
+            tangent_normal.z = LOADL(0, nz);
+            emitted.x = LOADL(0, ex);
+            emitted.y = LOADL(0, ey);
+            emitted.z = LOADL(0, ez);
+            normal_mapped = LOADL(0, nm);
+#endif
         }
 #endif
 #if HAS_SHADING(SHADE_FLAT)
@@ -335,6 +418,27 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
                 /* Opposite vertex normals can cancel; the face normal is the fallback. */
                 const vec3L unit = {n.x / len, n.y / len, n.z / len};
                 n = FN(select3)(unit, FN(normalize3)(g), !(len > 1e-12f));
+#ifdef NORMAL_MAP
+                if (FN(any_lane)(normal_mapped)) {
+                    /* the tangent frame: the interpolated tangent made orthogonal to n,
+                     * the bitangent w n x t; the map's normal in it. Before the turn to
+                     * the back side, which turns the whole bent normal. */
+                    const vec4L a0 = FN(gather4)(tangents, f0), a1 = FN(gather4)(tangents, f1),
+                                a2 = FN(gather4)(tangents, f2);
+                    vec3L tg = FN(interp3)(FN(xyz)(a0), FN(xyz)(a1), FN(xyz)(a2), w0, w1, w2);
+                    tg = FN(sub3)(tg, FN(scale3)(FN(dot3)(n, tg), n));
+                    const intL framed = normal_mapped & (FN(dot3)(tg, tg) > 1e-20f);
+                    tg = FN(normalize3)(tg);
+                    const floatL hand = SELECT((floatL)(1.0f), (floatL)(-1.0f),
+                                               w0 * a0.w + w1 * a1.w + w2 * a2.w < 0.0f);
+                    const vec3L bt = FN(scale3)(hand, FN(cross3)(n, tg));
+                    const vec3L bent = FN(normalize3)(FN(add3)(
+                        FN(add3)(FN(scale3)(tangent_normal.x, tg),
+                                 FN(scale3)(tangent_normal.y, bt)),
+                        FN(scale3)(tangent_normal.z, n)));
+                    n = FN(select3)(n, bent, framed);
+                }
+#endif
                 n = FN(select3)(n, FN(scale3)(-1.0f, n), back);
                 const FN(Material) m = FN(load_material)(materials, mat, same_material);
                 const FN(Lit) l = FN(light)(at, n, eye.xyz, m, lights, N_POINT_NOW, N_DIR_NOW,
@@ -359,6 +463,17 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
             }
 #endif
         }
+#endif
+#ifdef EMISSION
+        /* light given off, in every shading mode: the factor, times its texture */
+        vec3L e = same_material ? FN(splat3)(mat_emission[LANEL(mat, 0)].xyz)
+                                : FN(xyz)(FN(gather4)(mat_emission, mat));
+#ifdef EMISSIVE_MAP
+        e.x *= emitted.x;
+        e.y *= emitted.y;
+        e.z *= emitted.z;
+#endif
+        c = FN(add3)(c, e);
 #endif
     }
     EACH_LANEL(STORE_LANE)

@@ -15,9 +15,9 @@ from functools import cached_property
 import numpy as np
 
 from .mapping import apply_st, vertex_uv
-from .meshes import place
+from .meshes import moved_tangents, place
 from .model import Mesh, Scene
-from .normals import face_normals, unit_vectors
+from .normals import face_normals, unit_vectors, vertex_tangents
 from .polygons import Polygons, mirror_order, mirrored
 
 
@@ -33,7 +33,7 @@ def surface_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def mapping_needs_normals(mesh: Mesh) -> bool:
     """Whether the mesh's texture mapping casts rays along its normals."""
     mapping = mesh.material.mapping
-    return (mapping is not None and mesh.material.texture is not None
+    return (mapping is not None and mesh.material.textured
             and mapping.ray in ("normal", "reflected"))
 
 
@@ -56,6 +56,8 @@ class FlatScene:
     centroids: (meshes, 3) each mesh's area-weighted centroid in object space (the
         start of its "centroid" mapping rays), or None when uv is.
     view_dependent: the arrays depend on the camera (a per-vertex reflected mapping).
+    tangents: (N, 4) world-space tangent frames of normal-mapped meshes (the file's, or
+        made from the UVs; 0 on the other meshes), or None when not asked for.
     """
 
     positions: np.ndarray
@@ -72,6 +74,7 @@ class FlatScene:
     polygon_offsets: np.ndarray | None = None
     polygon_corners: np.ndarray | None = None
     face_polygon: np.ndarray | None = None
+    tangents: np.ndarray | None = None
 
     @cached_property
     def face_centroids(self) -> np.ndarray:
@@ -90,7 +93,7 @@ class FlatScene:
 
 
 def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False,
-            polygons: bool = False) -> FlatScene:
+            polygons: bool = False, tangents: bool = False) -> FlatScene:
     """The scene's meshes as one FlatScene.
 
     normals: make vertex normals (also made where a mapping casts rays along them).
@@ -99,11 +102,12 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
     object_space: keep object-space positions and normals (per-pixel mappings).
     polygons: keep the polygons (the polygon interpolation modes; with per-vertex
         texture coordinates they are not kept: those split vertices per face).
+    tangents: make the tangent frames of normal-mapped meshes (with normals and uv).
     """
     with_normals = normals or any(mapping_needs_normals(m) for m in scene.meshes)
     parts: dict[str, list[np.ndarray]] = {k: [] for k in (
         "positions", "normals", "faces", "face_mesh", "vertex_mesh", "uv", "obj_p", "obj_n",
-        "colors", "poly_sizes", "poly_corners", "face_polygon")}
+        "colors", "poly_sizes", "poly_corners", "face_polygon", "tangents")}
     n_polygons = 0
     colored = any(m.data.colors is not None for m in scene.meshes)
     centroids = []
@@ -113,7 +117,7 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
         mesh_uv = None
         material = mesh.material
         mapping = material.mapping
-        if uv and material.texture is not None:
+        if uv and material.textured:
             if mapping is None:
                 mesh_uv = mesh.data.uv[source]
             elif not mapping.in_kernel:
@@ -128,6 +132,12 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
                 mesh_uv = apply_st(material.uv_matrix(), mesh_uv)
         elif uv and mesh.data.uv is not None:  # untextured: the mesh's own, for outputs
             mesh_uv = mesh.data.uv[source]
+        if tangents:
+            frames = np.zeros((len(obj_p), 4))
+            if material.normal_texture is not None:
+                frames = mesh.data.tangents[source] if mesh.data.tangents is not None \
+                    else vertex_tangents(obj_p, faces, obj_n, mesh_uv)
+            parts["tangents"].append(moved_tangents(mesh.transform, frames))
         if uv:  # only mappings start rays there (a large mesh's centroid costs)
             centroids.append(surface_centroid(obj_p, faces))
         if polygons:
@@ -176,8 +186,9 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
                                        ).astype(np.int32) if polygons else None,
         polygon_corners=join("poly_corners", 0, np.int32) if polygons else None,
         face_polygon=join("face_polygon", 0, np.int32) if polygons else None,
+        tangents=join("tangents", 4, np.float64) if tangents else None,
         view_dependent=uv and any(
-            m.material.texture is not None and m.material.mapping is not None
+            m.material.textured and m.material.mapping is not None
             and not m.material.mapping.per_pixel and m.material.mapping.ray == "reflected"
             for m in scene.meshes))
 

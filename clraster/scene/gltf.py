@@ -1,20 +1,31 @@
 """glTF / GLB files with their materials, as Meshes (one per primitive).
 
-trimesh reads the geometry, the texture coordinates, the vertex colours and the PBR
-material of each primitive; what trimesh does not keep (the texture's sampler,
-KHR_texture_transform) is read from the file's JSON. What the Phong model honours:
-baseColorFactor and baseColorTexture (sRGB) with its sampler's wrap and filters and
-KHR_texture_transform, alphaMode MASK with alphaCutoff, doubleSided (single-sided
-materials cull their back faces), vertex colours. What it cannot show (metallic-
-roughness, emissive, normal and occlusion maps, BLEND transparency, other
-extensions) is reported once per file, as a warning naming the materials.
+trimesh reads the geometry (accessors, the node graph, texture coordinates, vertex
+colours); the rest is read from the file's JSON here: each primitive's material, its
+textures (decoded by OpenImageIO through Texture.from_file / from_bytes, the one image
+path of every loader, so palette, grey, grey + alpha, 16-bit and CMYK images arrive as
+their colours), samplers, KHR_texture_transform and TANGENT.
+
+What the Phong model honours: baseColorFactor and baseColorTexture (sRGB) with its
+sampler's wrap and filters; alphaMode OPAQUE (alpha ignored) and MASK with alphaCutoff;
+normalTexture with its scale (tangent space, the file's TANGENT or tangents made from
+the UVs); emissiveFactor, emissiveTexture and KHR_materials_emissive_strength;
+doubleSided (single-sided materials cull their back faces); vertex colours;
+KHR_texture_transform. What it cannot show (metallic-roughness, occlusion maps, BLEND
+transparency, other extensions, texture coordinate sets other than the first) is
+reported once per file, as a warning naming the materials. A buffer or image the file
+names that is missing or unreadable is an error naming it.
 """
 
 from __future__ import annotations
 
+import base64
 import json
+import mimetypes
 import struct
+import urllib.parse
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,18 +41,123 @@ WRAPS = {10497: "repeat", 33071: "clamp", 33648: "mirror"}
 # no-mip cases).
 MIN_FILTERS = {9728: "nearest", 9729: "bilinear", 9984: "nearest_mip", 9985: "bilinear_mip",
                9986: "trilinear", 9987: "trilinear"}
-HONOURED_EXTENSIONS = {"KHR_texture_transform"}
+HONOURED_EXTENSIONS = {"KHR_texture_transform", "KHR_materials_emissive_strength"}
+IMAGE_SUFFIXES = {"image/png": ".png", "image/jpeg": ".jpg", "image/webp": ".webp",
+                  "image/ktx2": ".ktx2"}
 
 
-def gltf_json(path: Path) -> dict[str, Any]:
-    """The JSON document of a .gltf or .glb file."""
-    data = path.read_bytes()
-    if data[:4] == b"glTF":  # GLB: a 12-byte header, then chunks; the first is the JSON
-        length, kind = struct.unpack_from("<I4s", data, 12)
-        if kind != b"JSON":
-            raise ValueError(f"{path}: a GLB whose first chunk is not JSON")
-        return json.loads(data[20:20 + length])
-    return json.loads(data)
+@dataclass
+class GltfFile:
+    """A glTF file's JSON and its binary data, read on demand: buffers (the GLB's own
+    chunk, data: URIs or files beside it) and the textures its materials name."""
+
+    path: Path
+    doc: dict[str, Any]
+    binary: bytes | None = None
+    _buffers: dict[int, bytes] = field(default_factory=dict)
+    _textures: dict[tuple, Texture] = field(default_factory=dict)
+
+    @classmethod
+    def read(cls, path: Path) -> GltfFile:
+        data = path.read_bytes()
+        if data[:4] != b"glTF":
+            return cls(path, json.loads(data))
+        # GLB: a 12-byte header, then chunks (length, type, data); JSON first, BIN next
+        chunks, at = {}, 12
+        while at + 8 <= len(data):
+            length, kind = struct.unpack_from("<I4s", data, at)
+            chunks.setdefault(kind, data[at + 8:at + 8 + length])
+            at += 8 + length
+        if b"JSON" not in chunks:
+            raise ValueError(f"{path}: a GLB without a JSON chunk")
+        return cls(path, json.loads(chunks[b"JSON"]), chunks.get(b"BIN\x00"))
+
+    def _file(self, uri: str) -> Path:
+        return self.path.parent / urllib.parse.unquote(uri)
+
+    def check_files(self) -> None:
+        """Every buffer and image file the document names exists (trimesh would read
+        a missing image as no texture, and a missing buffer as a parse error)."""
+        for kind in ("buffers", "images"):
+            for i, item in enumerate(self.doc.get(kind, [])):
+                uri = item.get("uri")
+                if uri and not uri.startswith("data:") and not self._file(uri).is_file():
+                    raise FileNotFoundError(f"{self.path}: {kind}[{i}] names "
+                                            f"{self._file(uri)}, which is missing")
+
+    def buffer(self, index: int) -> bytes:
+        if index not in self._buffers:
+            uri = self.doc["buffers"][index].get("uri")
+            if uri is None:
+                if self.binary is None:
+                    raise ValueError(f"{self.path}: buffers[{index}] has no uri and the "
+                                     "file no binary chunk")
+                self._buffers[index] = self.binary
+            else:
+                self._buffers[index] = _uri_bytes(uri) if uri.startswith("data:") \
+                    else self._file(uri).read_bytes()
+        return self._buffers[index]
+
+    def view(self, index: int) -> tuple[bytes, int, int | None]:
+        """A bufferView's buffer, its byte offset and its stride (None: packed)."""
+        view = self.doc["bufferViews"][index]
+        return self.buffer(view["buffer"]), view.get("byteOffset", 0), view.get("byteStride")
+
+    def float_accessor(self, index: int, width: int) -> np.ndarray | None:
+        """A float32 accessor of `width` components as (count, width) float64; None
+        for the forms this does not read (sparse, or another component type)."""
+        acc = self.doc["accessors"][index]
+        types = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
+        if (acc.get("componentType") != 5126 or types.get(acc.get("type")) != width
+                or "sparse" in acc or "bufferView" not in acc):
+            return None
+        data, offset, stride = self.view(acc["bufferView"])
+        count = acc["count"]
+        stride = stride or 4 * width
+        start = offset + acc.get("byteOffset", 0)
+        if count and start + stride * (count - 1) + 4 * width > len(data):
+            raise ValueError(f"{self.path}: accessors[{index}] runs past its buffer")
+        array = np.ndarray((count, width), np.dtype("<f4"), data, start, (stride, 4))
+        return array.astype(np.float64)
+
+    def texture(self, info: dict[str, Any], colorspace: str) -> Texture:
+        """The Texture a textureInfo names (its image decoded once per sampler and
+        colour space), with its sampler's wrap modes."""
+        texture = self.doc.get("textures", [])[info["index"]]
+        sampler = self.doc.get("samplers", [])[texture["sampler"]] if "sampler" in texture \
+            else {}
+        wrap = (WRAPS.get(sampler.get("wrapS", 10497), "repeat"),
+                WRAPS.get(sampler.get("wrapT", 10497), "repeat"))
+        source = texture.get("source")
+        if source is None:
+            raise ValueError(f"{self.path}: textures[{info['index']}] has no image source "
+                             f"(extensions: {sorted(texture.get('extensions', {}))})")
+        key = (source, wrap, colorspace)
+        if key not in self._textures:
+            image = self.doc["images"][source]
+            uri = image.get("uri")
+            name = f"{self.path} images[{source}]"
+            if uri and not uri.startswith("data:"):
+                made = Texture.from_file(self._file(uri), wrap=wrap, colorspace=colorspace)
+            else:
+                if uri:
+                    data, mime = _uri_bytes(uri), uri[5:].split(";")[0].split(",")[0]
+                else:
+                    buffer, offset, _ = self.view(image["bufferView"])
+                    length = self.doc["bufferViews"][image["bufferView"]]["byteLength"]
+                    data, mime = buffer[offset:offset + length], image.get("mimeType", "")
+                suffix = IMAGE_SUFFIXES.get(mime) or mimetypes.guess_extension(mime) or ".png"
+                made = Texture.from_bytes(data, suffix, name=name, wrap=wrap,
+                                          colorspace=colorspace)
+            self._textures[key] = made
+        return self._textures[key]
+
+
+def _uri_bytes(uri: str) -> bytes:
+    """The bytes of a data: URI (base64, as glTF writes them)."""
+    header, _, payload = uri.partition(",")
+    return base64.b64decode(payload) if header.endswith(";base64") else \
+        urllib.parse.unquote_to_bytes(payload)
 
 
 def load_gltf(path: str | Path) -> tuple[Mesh, ...]:
@@ -51,24 +167,41 @@ def load_gltf(path: str | Path) -> tuple[Mesh, ...]:
     if not path.is_file():
         raise FileNotFoundError(f"mesh file not found: {path}")
     try:
-        loaded = trimesh.load(path, process=False, force="scene")
-        doc = gltf_json(path)
-    except Exception as exc:  # trimesh and json raise many kinds
+        gltf = GltfFile.read(path)
+    except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: cannot be read as glTF ({exc})") from exc
-    materials = doc.get("materials", [])
-    by_name = {m.get("name"): m for m in materials if m.get("name")}
+    gltf.check_files()
+    try:
+        loaded = trimesh.load(path, process=False, force="scene")
+    except Exception as exc:  # trimesh raises many kinds
+        raise ValueError(f"{path}: cannot be read as glTF ({exc})") from exc
+    primitives = _primitives(gltf, loaded)
     ignored: dict[str, set[str]] = {}
+    materials: dict[int | None, tuple[Material, str]] = {}
     meshes = []
     for node in loaded.graph.nodes_geometry:
         matrix, name = loaded.graph[node]
         geometry = loaded.geometry[name]
         if not isinstance(geometry, trimesh.Trimesh):
             continue
+        primitive = primitives[name]
         data = from_trimesh(geometry, path)
-        pbr = getattr(geometry.visual, "material", None)
-        spec = by_name.get(getattr(pbr, "name", None)) or (
-            materials[0] if len(materials) == 1 else {})
-        material, cull = _material(pbr, spec, doc, data, path, ignored)
+        index = primitive.get("material")
+        spec = gltf.doc["materials"][index] if index is not None else {}
+        if data.uv is not None and "TANGENT" in primitive.get("attributes", {}) \
+                and "normalTexture" in spec:
+            tangents = gltf.float_accessor(primitive["attributes"]["TANGENT"], 4)
+            if tangents is not None and len(tangents) == len(data.vertices):
+                # glTF's TANGENT is along +u; u is clraster's s, so it stands as it is
+                data = MeshData(data.vertices, data.faces, data.normals, data.uv,
+                                data.colors, data.polygons, tangents)
+        if index not in materials:
+            materials[index] = _material(spec, gltf, index, ignored)
+        material, cull = materials[index]
+        if material.textured and data.uv is None:
+            ignored.setdefault("textures on primitives without TEXCOORD_0", set()).add(
+                spec.get("name") or f"materials[{index}]")
+            material = Material(base_color=material.base_color, emissive=material.emissive)
         meshes.append(Mesh(data, material, name=f"{path.stem}/{node}", transform=matrix,
                            cull=cull))
     if not meshes:
@@ -81,29 +214,69 @@ def load_gltf(path: str | Path) -> tuple[Mesh, ...]:
     return tuple(meshes)
 
 
-def _material(pbr: object, spec: dict[str, Any], doc: dict[str, Any], data: MeshData,
-              path: Path, ignored: dict[str, set[str]]) -> tuple[Material, str]:
-    """A primitive's Material and its own cull mode."""
-    name = spec.get("name") or getattr(pbr, "name", None) or "unnamed"
+def _primitives(gltf: GltfFile, loaded: trimesh.Scene) -> dict[str, dict[str, Any]]:
+    """The glTF primitive each of trimesh's geometries came from: trimesh makes one
+    geometry per primitive, meshes and primitives in the file's order (checked here
+    by their vertex counts)."""
+    flat = [p for mesh in gltf.doc.get("meshes", []) for p in mesh.get("primitives", [])]
+    names = list(loaded.geometry)
+    counts_match = len(names) == len(flat) and all(
+        not isinstance(loaded.geometry[n], trimesh.Trimesh)
+        or len(loaded.geometry[n].vertices) == gltf.doc["accessors"][
+            p["attributes"]["POSITION"]]["count"]
+        for n, p in zip(names, flat))
+    if not counts_match:
+        raise ValueError(f"{gltf.path}: trimesh's {len(names)} geometries do not match the "
+                         f"file's {len(flat)} primitives (a form of glTF this loader does "
+                         "not follow)")
+    return dict(zip(names, flat))
+
+
+def _material(spec: dict[str, Any], gltf: GltfFile, index: int | None,
+              ignored: dict[str, set[str]]) -> tuple[Material, str]:
+    """A glTF material as a Material and its own cull mode."""
+    name = spec.get("name") or ("default" if index is None else f"materials[{index}]")
     metal = spec.get("pbrMetallicRoughness", {})
     factor = np.asarray(metal.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), np.float64)
     options: dict[str, Any] = {"base_color": tuple(factor[:3])}
-    info = metal.get("baseColorTexture")
-    image = getattr(pbr, "baseColorTexture", None)
-    if info is not None and image is not None and data.uv is not None:
-        options.update(_texture(np.asarray(image), info, doc))
+    try:
+        info = metal.get("baseColorTexture")
+        if info is not None:
+            options.update(texture=gltf.texture(info, "srgb"),
+                           filter=_filter(gltf, info), **_transform(info))
+        normal = spec.get("normalTexture")
+        if normal is not None:
+            options.update(normal_texture=gltf.texture(normal, "linear"),
+                           normal_scale=float(normal.get("scale", 1.0)))
+        strength = spec.get("extensions", {}).get("KHR_materials_emissive_strength", {})
+        emissive = np.asarray(spec.get("emissiveFactor", [0.0, 0.0, 0.0]), np.float64) * \
+            float(strength.get("emissiveStrength", 1.0))
+        options["emissive"] = tuple(emissive)
+        emissive_info = spec.get("emissiveTexture")
+        if emissive_info is not None and emissive.any():
+            options["emissive_texture"] = gltf.texture(emissive_info, "srgb")
+    except (FileNotFoundError, ValueError) as exc:
+        message = str(exc)
+        raise type(exc)(message if str(gltf.path) in message
+                        else f"{gltf.path}: material '{name}': {message}") from None
+    if "filter" not in options and (normal is not None or "emissive_texture" in options):
+        options["filter"] = _filter(gltf, normal or emissive_info)
     mode = spec.get("alphaMode", "OPAQUE")
     if mode == "MASK" and "texture" in options:
         # alpha = texture alpha x factor alpha >= cutoff, as a cutoff on the texture's
         options.update(alpha_mode="mask", alpha_cutoff=min(
             float(spec.get("alphaCutoff", 0.5)) / max(factor[3], 1e-6), 1.0))
+    maps = [i for i in (info, normal, emissive_info) if i is not None]
     for feature, present in (
             ("metallic-roughness", any(k in metal for k in (
                 "metallicFactor", "roughnessFactor", "metallicRoughnessTexture"))),
-            ("emissive", "emissiveTexture" in spec or any(spec.get("emissiveFactor", [0]))),
-            ("normal maps", "normalTexture" in spec),
             ("occlusion maps", "occlusionTexture" in spec),
             ("BLEND transparency", mode == "BLEND"),
+            ("texture coordinate sets other than TEXCOORD_0",
+             any(i.get("texCoord", 0) != 0 for i in maps)),
+            ("normal and emissive maps' own KHR_texture_transform (read at the base "
+             "colour's coordinates)", any("KHR_texture_transform" in i.get("extensions", {})
+                                          for i in (normal, emissive_info) if i)),
             *((f"extension {e}", True) for e in spec.get("extensions", {})
               if e not in HONOURED_EXTENSIONS)):
         if present:
@@ -111,26 +284,24 @@ def _material(pbr: object, spec: dict[str, Any], doc: dict[str, Any], data: Mesh
     try:
         return Material(**options), "none" if spec.get("doubleSided", False) else "back"
     except ValueError as exc:
-        raise ValueError(f"{path}: material '{name}': {exc}") from exc
+        raise ValueError(f"{gltf.path}: material '{name}': {exc}") from exc
 
 
-def _texture(image: np.ndarray, info: dict[str, Any], doc: dict[str, Any]) -> dict[str, Any]:
-    """A baseColorTexture's Texture with its sampler, and its KHR_texture_transform."""
-    texture = doc.get("textures", [])[info["index"]] if "index" in info else {}
-    sampler = doc.get("samplers", [])[texture["sampler"]] if "sampler" in texture else {}
-    wrap = (WRAPS.get(sampler.get("wrapS", 10497), "repeat"),
-            WRAPS.get(sampler.get("wrapT", 10497), "repeat"))
+def _filter(gltf: GltfFile, info: dict[str, Any]) -> str:
+    """The clraster filter of a textureInfo's sampler."""
+    texture = gltf.doc.get("textures", [])[info["index"]]
+    sampler = gltf.doc.get("samplers", [])[texture["sampler"]] if "sampler" in texture else {}
     minify = MIN_FILTERS.get(sampler.get("minFilter"), "trilinear")
     if minify == "nearest" and sampler.get("magFilter") == 9729:
         minify = "bilinear"
-    if image.ndim == 3 and image.shape[2] > 4:
-        image = image[..., :4]
-    options: dict[str, Any] = {
-        "texture": Texture(image, wrap=wrap, colorspace="srgb" if image.dtype.kind in "ui"
-                           else "linear"), "filter": minify}
+    return minify
+
+
+def _transform(info: dict[str, Any]) -> dict[str, Any]:
+    """A textureInfo's KHR_texture_transform as Material's uv fields."""
     transform = info.get("extensions", {}).get("KHR_texture_transform")
-    if transform:
-        options.update(uv_offset=tuple(transform.get("offset", (0.0, 0.0))),
-                       uv_rotation=float(np.degrees(transform.get("rotation", 0.0))),
-                       uv_scale=tuple(transform.get("scale", (1.0, 1.0))))
-    return options
+    if not transform:
+        return {}
+    return {"uv_offset": tuple(transform.get("offset", (0.0, 0.0))),
+            "uv_rotation": float(np.degrees(transform.get("rotation", 0.0))),
+            "uv_scale": tuple(transform.get("scale", (1.0, 1.0)))}

@@ -15,7 +15,7 @@ import trimesh
 
 from .. import validate
 from .normals import unit_vectors
-from .polygons import Polygons, mirrored, triangulate
+from .polygons import Polygons, mirrored
 from .textures import srgb_to_linear
 
 
@@ -30,6 +30,9 @@ class MeshData:
         material's base colour in every shading mode.
     polygons: the polygons `faces` triangulate (a file's quads and larger faces), or
         None when the faces are the mesh's own triangles; normals average polygons.
+    tangents: (N, 4) float64 from the file (glTF's TANGENT): xyz along the texture's s,
+        w = +1 or -1 the handedness (bitangent = w * normal x tangent), or None (then a
+        normal map's are made from the UVs, scene/normals.py vertex_tangents).
     """
 
     vertices: np.ndarray
@@ -38,6 +41,7 @@ class MeshData:
     uv: np.ndarray | None = None
     colors: np.ndarray | None = None
     polygons: Polygons | None = None
+    tangents: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.vertices).shape[0] if np.ndim(self.vertices) == 2 else 0
@@ -45,7 +49,7 @@ class MeshData:
             "vertices", self.vertices, (None, 3), dtype=np.float64))
         object.__setattr__(self, "faces", validate.index_array(
             "faces", self.faces, (None, 3), n))
-        for name, width in (("normals", 3), ("uv", 2)):
+        for name, width in (("normals", 3), ("uv", 2), ("tangents", 4)):
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, validate.float_array(
@@ -70,7 +74,8 @@ class MeshData:
         polygons = self.polygons
         if polygons is not None and faces is not self.faces:  # a mirror flipped the winding
             polygons = mirrored(polygons)
-        return MeshData(vertices, faces, normals, self.uv, self.colors, polygons)
+        return MeshData(vertices, faces, normals, self.uv, self.colors, polygons,
+                        moved_tangents(np.asarray(matrix, dtype=np.float64), self.tangents))
 
 
 def place(matrix: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -86,23 +91,36 @@ def place(matrix: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
     return moved, faces, normals
 
 
+def moved_tangents(matrix: np.ndarray, tangents: np.ndarray | None) -> np.ndarray | None:
+    """(N, 4) tangents moved by a 4x4 affine matrix: directions on the surface move with
+    the matrix itself (normals by its inverse transpose), and a mirror flips the
+    handedness w, since the normal x tangent it multiplies turns the other way."""
+    if tangents is None:
+        return None
+    xyz, _ = unit_vectors(tangents[:, :3] @ matrix[:3, :3].T)
+    return np.column_stack([xyz, tangents[:, 3] * np.sign(np.linalg.det(matrix[:3, :3]))])
+
+
 def load_mesh(path: str | Path) -> MeshData:
     """A mesh file (OBJ, PLY, STL, glTF/GLB, ...) through trimesh, keeping UVs and normals.
 
-    A file holding several objects is flattened with each object's transform. An OBJ
-    file with faces of four or more vertices keeps them as polygons (read here, since
-    trimesh splits them into fans, which fills concave polygons wrong).
+    A file holding several objects is flattened with each object's transform. OBJ
+    files are read by scene/obj.py (in bulk: millions of vertices in seconds), faces of
+    four or more vertices kept as polygons (trimesh splits them into fans, which fills
+    concave polygons wrong).
     """
+    from .obj import read_obj  # obj.py makes MeshData: imported here, not at the top
+
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"mesh file not found: {path}")
-    if path.suffix.lower() == ".obj" and _has_polygons(path):
-        return read_obj_polygons(path)
     try:
-        loaded = trimesh.load(path, process=False)
-    except Exception as exc:
-        raise ValueError(f"{path}: cannot be read as a mesh ({exc})") from exc
-    try:
+        if path.suffix.lower() == ".obj":
+            return read_obj(path)
+        try:
+            loaded = trimesh.load(path, process=False)
+        except Exception as exc:
+            raise ValueError(f"{path}: cannot be read as a mesh ({exc})") from exc
         parts = _parts(loaded, path)
     except (ValueError, TypeError) as exc:  # the mesh's own checks: name the file
         message = str(exc)
@@ -157,73 +175,6 @@ def _vertex_colors(mesh: trimesh.Trimesh, path: Path) -> np.ndarray | None:
     return rgb if path.suffix.lower() in (".glb", ".gltf") else srgb_to_linear(rgb)
 
 
-def _has_polygons(path: Path) -> bool:
-    """Whether an OBJ file has a face of four or more vertices."""
-    try:
-        with path.open("rb") as f:
-            return any(line.startswith(b"f ") and len(line.split()) > 4 for line in f)
-    except OSError:
-        return False
-
-
-def read_obj_polygons(path: Path) -> MeshData:
-    """An OBJ file's geometry with its polygons: one vertex per distinct (position,
-    texture coordinate, normal) triple a face uses, as trimesh makes them."""
-    v, vt, vn, faces = [], [], [], []
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-        for number, line in enumerate(text.splitlines(), 1):
-            fields = line.split()
-            if not fields:
-                continue
-            if fields[0] == "v":
-                v.append([float(x) for x in fields[1:7]])
-            elif fields[0] == "vt":
-                vt.append([float(x) for x in fields[1:3]])
-            elif fields[0] == "vn":
-                vn.append([float(x) for x in fields[1:4]])
-            elif fields[0] == "f":
-                faces.append([_obj_ref(ref, (len(v), len(vt), len(vn)), number)
-                              for ref in fields[1:]])
-    except ValueError as exc:
-        raise ValueError(f"{path}: cannot be read as a mesh ({exc})") from exc
-    keys, inverse = np.unique(np.array([r for f in faces for r in f], np.int64).reshape(-1, 3),
-                              axis=0, return_inverse=True)
-    sizes = np.array([len(f) for f in faces])
-    starts = np.concatenate([[0], np.cumsum(sizes)])
-    polygons = [inverse[starts[i]:starts[i + 1]].tolist() for i in range(len(faces))]
-    positions = np.array([p[:3] for p in v], np.float64)[keys[:, 0]]
-    try:
-        triangles, record = triangulate(positions, polygons, f"{path}: faces")
-    except ValueError as exc:
-        raise ValueError(str(exc)) from None
-    has = (keys >= 0).all(axis=0)
-    uv = None
-    if has[1] and vt:
-        raw = np.array(vt, np.float64)[keys[:, 1]]
-        uv = np.column_stack([raw[:, 0], 1.0 - raw[:, 1]])  # OBJ's v points up
-    normals = np.array(vn, np.float64)[keys[:, 2]] if has[2] and vn else None
-    colors = None
-    if v and all(len(p) == 6 for p in v):  # "v x y z r g b": colours, 8-bit sRGB style
-        colors = srgb_to_linear(np.clip(np.array([p[3:] for p in v])[keys[:, 0]], 0, 1))
-    return MeshData(positions, triangles, normals, uv, colors, record)
-
-
-def _obj_ref(ref: str, counts: tuple[int, int, int], line: int) -> tuple[int, int, int]:
-    """An OBJ face reference v/vt/vn as 0-based indices (-1: absent)."""
-    out = []
-    for part, count in zip([*ref.split("/"), "", ""][:3], counts):
-        if not part:
-            out.append(-1)
-            continue
-        i = int(part)
-        i = i - 1 if i > 0 else count + i  # negative: relative to the end so far
-        if not 0 <= i < count:
-            raise ValueError(f"line {line}: face index {part} out of range")
-        out.append(i)
-    return tuple(out)  # type: ignore[return-value]
-
-
 def concatenate(parts: list[MeshData]) -> MeshData:
     """One mesh of several; normals and UVs are kept only if every part has them,
     vertex colours if any part has them (white on the others)."""
@@ -249,7 +200,7 @@ def concatenate(parts: list[MeshData]) -> MeshData:
             face_corners=np.concatenate([r.face_corners + c for r, c in
                                          zip(records, corner_offsets)]))
     return MeshData(np.concatenate([p.vertices for p in parts]), faces,
-                    joined("normals"), joined("uv"), colors, polygons)
+                    joined("normals"), joined("uv"), colors, polygons, joined("tangents"))
 
 
 # ---------------------------------------------------------------------------

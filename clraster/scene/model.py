@@ -33,6 +33,14 @@ class Material:
     the texture's alpha is below alpha_cutoff the surface is not there, and the pixel
     shows what lies behind; the coordinates must be per vertex, from the mesh or a
     per-vertex mapping).
+    normal_texture: a tangent-space normal map (linear RGB, n = 2 rgb - 1, +x along
+    the texture's s, +y towards its top row, glTF's convention), or None; it bends the
+    normal of per-pixel (Phong) lighting only. normal_scale scales its x and y (glTF's
+    normalTexture.scale).
+    emissive: light the surface gives off, linear RGB added to the lit colour in every
+    shading mode; emissive_texture (or None) multiplies it.
+    Both maps are read at the base texture's coordinates (the mesh's UVs or a
+    per-vertex mapping, after the texture transform) with the material's filter.
     """
 
     base_color: tuple[float, float, float] = (0.8, 0.8, 0.8)
@@ -50,6 +58,10 @@ class Material:
     uv_rotation: float = 0.0
     alpha_mode: str = "opaque"
     alpha_cutoff: float = 0.5
+    normal_texture: Texture | None = None
+    normal_scale: float = 1.0
+    emissive: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    emissive_texture: Texture | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "base_color",
@@ -57,9 +69,17 @@ class Material:
         for name in ("ambient", "diffuse", "specular", "shininess"):
             object.__setattr__(self, name,
                                validate.non_negative(f"material.{name}", getattr(self, name)))
-        if self.texture is not None and not isinstance(self.texture, Texture):
-            raise TypeError(f"material.texture: expected a clraster.Texture, "
-                            f"got {type(self.texture).__name__}")
+        for name in ("texture", "normal_texture", "emissive_texture"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, Texture):
+                raise TypeError(f"material.{name}: expected a clraster.Texture, "
+                                f"got {type(value).__name__}")
+        object.__setattr__(self, "normal_scale",
+                           validate.finite("material.normal_scale", self.normal_scale))
+        object.__setattr__(self, "emissive", validate.vector("material.emissive",
+                                                             self.emissive, 3))
+        if min(self.emissive) < 0:
+            raise ValueError(f"material.emissive: {self.emissive!r} must not be negative")
         if self.mapping is not None and not isinstance(self.mapping, Mapping):
             raise TypeError(f"material.mapping: expected a clraster.Mapping, "
                             f"got {type(self.mapping).__name__}")
@@ -82,9 +102,40 @@ class Material:
         if not 0 <= cutoff <= 1:
             raise ValueError(f"material.alpha_cutoff: {cutoff!r} must be from 0 to 1")
         object.__setattr__(self, "alpha_cutoff", cutoff)
-        if self.alpha_mode == "mask" and self.mapping is not None and self.mapping.in_kernel:
-            raise ValueError("material.alpha_mode: 'mask' needs per-vertex texture "
-                             "coordinates (the mesh's, or a mapping with per_pixel = false)")
+        if self.mapping is not None and self.mapping.in_kernel:
+            for what, present in (("material.alpha_mode: 'mask'", self.alpha_mode == "mask"),
+                                  ("material.normal_texture: a normal map",
+                                   self.normal_texture is not None),
+                                  ("material.emissive_texture: an emissive texture",
+                                   self.emissive_texture is not None)):
+                if present:
+                    raise ValueError(f"{what} needs per-vertex texture coordinates (the "
+                                     "mesh's, or a mapping with per_pixel = false)")
+
+    @property
+    def maps(self) -> tuple[Texture, ...]:
+        """The textures read at the material's texture coordinates."""
+        return tuple(t for t in (self.texture, self.normal_texture, self.emissive_texture)
+                     if t is not None)
+
+    @property
+    def textured(self) -> bool:
+        """Whether the material reads any texture (and so needs coordinates)."""
+        return bool(self.maps)
+
+    @property
+    def emits(self) -> bool:
+        """Whether the surface gives off light (an emissive texture alone does not:
+        it scales `emissive`, as glTF's emissiveFactor, 0 by default)."""
+        return any(self.emissive)
+
+    @property
+    def sampled_texture(self) -> Texture | None:
+        """The base texture as the material samples it: colour only where the alpha
+        is ignored (opaque), so that no level is darkened by transparent texels."""
+        if self.texture is None:
+            return None
+        return self.texture if self.alpha_mode == "mask" else self.texture.colour_only()
 
     def uv_matrix(self) -> np.ndarray:
         """(2, 3): the texture transform (KHR_texture_transform's translation x rotation
@@ -378,7 +429,7 @@ class Mesh:
                              f"(+-{validate.FLOAT32_MAX:.2g}), got {np.abs(matrix).max():.3g}")
         object.__setattr__(self, "transform", matrix)
         material = self.material
-        if material.texture is not None and material.mapping is None and self.data.uv is None:
+        if material.textured and material.mapping is None and self.data.uv is None:
             raise ValueError(f"mesh '{self.name}': its material has a texture but the mesh has "
                              "no texture coordinates; give the material a mapping")
 

@@ -75,11 +75,18 @@ def triangulate(vertices: np.ndarray, polygons: list[list[int]], where: str = "p
     polygons go through ear clipping in their best-fit plane. A polygon that cannot be
     triangulated (self-intersecting, or degenerate: no area) is an error naming it."""
     sizes = np.array([len(p) for p in polygons], np.int64)
+    corners = np.fromiter((v for p in polygons for v in p), np.int32, count=int(sizes.sum()))
+    return triangulate_corners(vertices, corners, sizes, where)
+
+
+def triangulate_corners(vertices: np.ndarray, corners: np.ndarray, sizes: np.ndarray,
+                        where: str = "polygons") -> tuple[np.ndarray, Polygons]:
+    """triangulate() of polygons given as their corners' vertices one after another
+    (`corners`, int32) and each polygon's corner count (`sizes`)."""
     if (sizes < 3).any():
         bad = int(np.argmax(sizes < 3))
         raise ValueError(f"{where}: polygon {bad} has {sizes[bad]} vertices; at least 3 needed")
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32)
-    corners = np.fromiter((v for p in polygons for v in p), np.int32, count=int(offsets[-1]))
     record = Polygons(corners, offsets, np.zeros((0, 3), np.int32))
     normals = newell_normals(vertices, record)
     length = np.linalg.norm(normals, axis=1)

@@ -184,6 +184,7 @@ class Texture:
         validate.choice("mip_filter", mip_filter, MIP_FILTERS)
         validate.choice("colorspace", colorspace, COLORSPACES)
         level0 = _as_linear_image(image, colorspace)
+        authored = levels is not None
         if levels is None:
             levels = build_pyramid(level0, wrap_pair, mip_filter)
         else:
@@ -197,6 +198,7 @@ class Texture:
         object.__setattr__(self, "wrap", wrap_pair)
         object.__setattr__(self, "mip_filter", mip_filter)
         object.__setattr__(self, "source", source)
+        object.__setattr__(self, "_authored", authored)
 
     def __repr__(self) -> str:
         return (f"Texture({self.width}x{self.height}x{self.channels}, {len(self.levels)} "
@@ -216,6 +218,29 @@ class Texture:
         return self.levels[0].shape[2]
 
     @property
+    def has_alpha(self) -> bool:
+        """Whether the last channel is alpha (grey + alpha, or RGBA)."""
+        return self.channels in (2, 4)
+
+    def colour_only(self) -> Texture:
+        """This texture without its alpha channel (itself if it has none), every level
+        averaged from the colour alone: what an opaque material samples. (The pyramid of
+        an image with alpha averages colour weighted by alpha, so a texel of alpha 0
+        gives nothing to the levels above it: right for a cut-out, black squares for a
+        material that ignores alpha.) Made once and kept."""
+        if not self.has_alpha:
+            return self
+        made = self.__dict__.get("_colour_only")
+        if made is None:
+            colour = self.channels - 1
+            made = Texture(self.levels[0][..., :colour], wrap=self.wrap,
+                           mip_filter=self.mip_filter,
+                           levels=tuple(lv[..., :colour] for lv in self.levels)
+                           if self._authored else None, source=self.source)
+            object.__setattr__(self, "_colour_only", made)
+        return made
+
+    @property
     def texel_count(self) -> int:
         return sum(lv.shape[0] * lv.shape[1] for lv in self.levels)
 
@@ -231,24 +256,49 @@ class Texture:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"texture file not found: {path}")
+        return cls._decoded(path, str(path), wrap, mip_filter, colorspace)
+
+    @classmethod
+    def from_bytes(cls, data: bytes, suffix: str, *, name: str, wrap: Wrap = "repeat",
+                   mip_filter: str = "box", colorspace: str | None = None) -> Texture:
+        """An encoded image held in memory (a glTF's embedded PNG or JPEG), decoded by
+        the same OpenImageIO path as `from_file`. `suffix` (".png", ".jpg") tells
+        OpenImageIO the format; `name` says where the bytes came from, in messages and
+        in `source`."""
+        with tempfile.TemporaryDirectory() as folder:
+            file = Path(folder) / f"image{suffix}"
+            file.write_bytes(data)
+            return cls._decoded(file, name, wrap, mip_filter, colorspace)
+
+    @classmethod
+    def _decoded(cls, path: Path, name: str, wrap: Wrap, mip_filter: str,
+                 colorspace: str | None) -> Texture:
+        """The one decoder of every loader: OpenImageIO's reading of `path` (palette,
+        grey, grey + alpha, 16-bit, CMYK JPEG all arrive as its RGB(A) or grey float
+        channels, colour not multiplied by alpha); `name` in messages."""
+        # Colour as the file stores it: OpenImageIO would multiply a PNG's colour by
+        # its alpha, making every texel of alpha 0 black (the levels are kept straight,
+        # build_pyramid averages them weighted by alpha itself).
+        config = oiio.ImageSpec()
+        config.attribute("oiio:UnassociatedAlpha", 1)
         with _library_output() as printed:
-            inp = oiio.ImageInput.open(str(path))
+            inp = oiio.ImageInput.open(str(path), config)
             if inp is None:
-                raise ValueError(f"{path}: cannot be read as an image "
+                raise ValueError(f"{name}: cannot be read as an image "
                                  f"({_one_line(oiio.geterror(), *printed())})")
             try:
-                levels, space = _read_levels(inp, path, colorspace, printed)
+                levels, space = _read_levels(inp, name, colorspace, printed)
             finally:
                 inp.close()
             warning = _one_line(*printed())
         if warning:  # the image was read: what libpng said is only a warning
-            warnings.warn(f"{path}: {warning}", stacklevel=2)
+            warnings.warn(f"{name}: {warning}", stacklevel=3)
         stored = tuple(levels) if len(levels) > 1 else None
         return cls(levels[0], wrap=wrap, mip_filter=mip_filter, colorspace=space,
-                   levels=stored, source=str(path))
+                   levels=stored, source=name)
 
 
-def _read_levels(inp: oiio.ImageInput, path: Path, colorspace: str | None,
+def _read_levels(inp: oiio.ImageInput, path: str, colorspace: str | None,
                  printed: Callable[[], list[str]]) -> tuple[list[np.ndarray], str]:
     """Every stored mip level of an open image, as float32, and its colour space."""
     spec = inp.spec()
@@ -361,7 +411,28 @@ def fence(size: int = 256, bars: int = 8, width: float = 0.4) -> np.ndarray:
     return image
 
 
-PATTERNS = {"checker": checkerboard, "zone_plate": zone_plate, "fence": fence}
+def bumps(size: int = 256, cells: int = 8, height: float = 0.5) -> np.ndarray:
+    """(size, size, 3) a tangent-space normal map (rgb = n / 2 + 0.5) of cells x cells
+    round domes, each `height` times its radius high (0: flat): x along the columns,
+    y towards the top row, as glTF's normal maps."""
+    size = validate.positive_int("size", size, maximum=16384)
+    cells = validate.positive_int("cells", cells, maximum=size)
+    lift = validate.non_negative("height", height)
+    c = ((np.arange(size) + 0.5) * cells / size) % 1.0 * 2 - 1  # -1..1 across a cell
+    x, up = c[None, :], -c[:, None]  # rows run down, the map's y up
+    r2 = np.minimum(x * x + up * up, 0.81)  # domes of radius 0.9, flat between them
+    inside = (x * x + up * up) < 0.81
+    # h = lift sqrt(0.81 - r^2): dh/dx = -lift x / sqrt(0.81 - r^2), bounded near the rim
+    root = np.sqrt(np.maximum(0.81 - r2, 0.05))
+    dx = np.where(inside, -lift * x / root, 0.0)
+    dy = np.where(inside, -lift * up / root, 0.0)
+    n = np.stack([-dx, -dy, np.ones_like(dx)], axis=-1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    return (n * 0.5 + 0.5).astype(np.float32)
+
+
+PATTERNS = {"checker": checkerboard, "zone_plate": zone_plate, "fence": fence,
+            "bumps": bumps}
 
 
 def as_rgba(values: np.ndarray) -> np.ndarray:

@@ -194,8 +194,11 @@ def _rotation(axis: np.ndarray, angle: float, where: str) -> np.ndarray:
     ])
 
 
-def _texture(table: dict[str, Any], where: str, base: Path) -> Texture:
-    """A texture table: a `file`, or a procedural `pattern` with its `params`."""
+def _texture(table: dict[str, Any], where: str, base: Path,
+             file_colorspace: str | None = None) -> Texture:
+    """A texture table: a `file`, or a procedural `pattern` with its `params`.
+    `file_colorspace`: a file's colour space unless the table names one (None: by its
+    type, Texture.from_file)."""
     check_table(table, TEXTURE_KEYS, where)
     if ("file" in table) == ("pattern" in table):
         raise ValueError(f"{where}: give exactly one of 'file' or 'pattern'")
@@ -208,8 +211,8 @@ def _texture(table: dict[str, Any], where: str, base: Path) -> Texture:
             raise FileNotFoundError(f"{where}.file: texture file not found: {path}")
         load = Texture.from_file
         source: object = path
-        if "colorspace" in table:
-            options["colorspace"] = table["colorspace"]
+        if "colorspace" in table or file_colorspace:
+            options["colorspace"] = table.get("colorspace", file_colorspace)
     else:
         kind = validate.choice(f"{where}.pattern", table["pattern"], PATTERNS)
         source = _call(PATTERNS[kind], table.get("params", {}), f"{where}.params")
@@ -223,10 +226,14 @@ def _texture(table: dict[str, Any], where: str, base: Path) -> Texture:
 
 def _material(table: dict[str, Any], where: str, base: Path) -> Material:
     """A material table; `texture` and `mapping` are sub-tables."""
-    hints = _hints(Material) | {"texture": dict, "mapping": dict}
+    hints = _hints(Material) | {"texture": dict, "mapping": dict, "normal_texture": dict,
+                                "emissive_texture": dict}
     table = dict(check_table(table, hints, where))
-    if "texture" in table:
-        table["texture"] = _texture(table["texture"], f"{where}.texture", base)
+    for name in ("texture", "normal_texture", "emissive_texture"):
+        if name in table:
+            # a normal map holds vectors, not colours: its file is linear unless told
+            table[name] = _texture(table[name], f"{where}.{name}", base,
+                                   "linear" if name == "normal_texture" else None)
     if "mapping" in table:
         table["mapping"] = _mapping(table["mapping"], f"{where}.mapping")
     return _call(Material, table, where, "material", hints=_hints(Material))
