@@ -101,6 +101,23 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--verbose", "-v", action="store_true",
                    help="print the kernel variant, builds and per-stage times")
 
+    v = sub.add_parser("view", help="a live viewer in the browser: orbit the scene, switch "
+                       "shading, filters and channels, compare two variants",
+                       formatter_class=defaults)
+    v.add_argument("scene", help="scene file (.toml); read again when it changes")
+    v.add_argument("--resolution", type=_resolution, default="960x540", metavar="WxH",
+                   help="frame size at rest (moving, half of each side)")
+    v.add_argument("--port", type=int, default=8765,
+                   help="port to listen on (0: any free one, printed)")
+    v.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on; another than this machine's loopback lets "
+                        "anyone who can reach it view the scene (warned)")
+    v.add_argument("--no-browser", action="store_true",
+                   help="do not open the page in the browser")
+    v.add_argument("--device", default=None,
+                   help="OpenCL device: index or name substring (None: CLRASTER_DEVICE, "
+                        "else the first)")
+
     sub.add_parser("info", help="list OpenCL devices, the one chosen, and how to check it")
 
     c = sub.add_parser("check", help="a conformance self-check of an OpenCL device: every "
@@ -241,6 +258,8 @@ def _run(args: argparse.Namespace) -> int:
             return _in_worker(lambda: selfcheck.main(args.device, args.quick))
         if args.command == "batch":
             return _batch(args)
+        if args.command == "view":
+            return _view(args)
         return _render(args)
     except (ValueError, TypeError, FileNotFoundError, MemoryError, PermissionError,
             IsADirectoryError) as exc:
@@ -252,6 +271,24 @@ def _run(args: argparse.Namespace) -> int:
     except RuntimeError as exc:  # no OpenCL platform, kernel build failures
         print(f"clraster: {exc}", file=sys.stderr)
         return 1
+
+
+def _view(args: argparse.Namespace) -> int:
+    try:
+        from .view.server import serve
+    except ImportError as exc:  # aiohttp is the [view] extra
+        raise RuntimeError(f"view needs {exc.name}: pip install \"clraster[view]\"") from None
+    scene = Path(args.scene)
+    if not scene.is_file():
+        raise FileNotFoundError(f"scene file not found: {scene}")
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port: {args.port} must be from 0 to 65535")
+    try:
+        return serve(scene, args.resolution, args.host, args.port, not args.no_browser,
+                     args.device)
+    except OSError as exc:  # the port is taken, the address is not this machine's
+        raise ValueError(f"--host/--port: cannot listen on {args.host}:{args.port} "
+                         f"({exc.strerror or exc})") from None
 
 
 def _bench(args: argparse.Namespace) -> int:

@@ -83,6 +83,13 @@ class Frame(_Channels):
         "normal" (a normal map: n / 2 + 0.5) or "uv" (u, v as red and green)."""
         write_frame(path, self.outputs, picture)
 
+    def _repr_png_(self) -> bytes:
+        """Jupyter shows a frame as its picture: colour, else the first channel that
+        has one (view/pictures.py)."""
+        from ..view import pictures
+
+        return pictures.encoded(pictures.picture(self.outputs, _shown(self.outputs)))
+
 
 def check_memory(ctx: Context, height: int, width: int, spp: int,
                  outputs: tuple[str, ...] = DEFAULT_OUTPUTS) -> None:
@@ -120,6 +127,25 @@ class Batch(_Channels):
 
     outputs: dict[str, np.ndarray]
     frames: tuple[Frame, ...]
+
+    def _repr_png_(self) -> bytes:
+        """Jupyter shows a batch as a grid of its views' pictures."""
+        from ..view import pictures
+
+        channel = _shown(self.outputs)
+        return pictures.encoded(pictures.grid([pictures.picture(f.outputs, channel)
+                                               for f in self.frames]))
+
+
+def _shown(outputs: dict[str, np.ndarray]) -> str:
+    """The channel a picture of these outputs shows: colour, else the first with one."""
+    from ..view.pictures import CHANNELS
+
+    shown = [c for c in CHANNELS if c in outputs]
+    if not shown:
+        raise ValueError(f"no channel of {', '.join(outputs)} has a picture (any of "
+                         f"{', '.join(CHANNELS)})")
+    return shown[0]
 
 
 def render_batch(ctx: Context, scene: Scene, cameras: object,
