@@ -79,10 +79,21 @@ def tiny_config(tmp_path):
     return path
 
 
-def test_tiny_bench_writes_the_whole_report(tiny_config, tmp_path, monkeypatch):
-    monkeypatch.setenv("CLRASTER_REFERENCE_CACHE", str(tmp_path / "refs"))
-    out = tmp_path / "out"
-    report = run.run(tiny_config, quick=False, out=out, command="test", progress_bars=False)
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory):
+    """The tiny config's whole report, made once for the tests that read it."""
+    folder = tmp_path_factory.mktemp("bench")
+    config = folder / "bench.toml"
+    config.write_text(TINY.format(root=ROOT))
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("CLRASTER_REFERENCE_CACHE", str(folder / "refs"))
+        report = run.run(config, quick=False, out=folder / "out", command="test",
+                         progress_bars=False)
+    return report, folder / "out"
+
+
+def test_tiny_bench_writes_the_whole_report(tiny_report):
+    report, out = tiny_report
     saved = json.loads((out / "report.json").read_text())
     assert saved["settings"]["runs"] == 2
     spot = saved["scenes"][0]
@@ -256,3 +267,51 @@ def test_frame_flops_counts_a_full_screen_quad():
                 + limits.FLOPS_PER_FRAGMENT * w * h
                 + (limits.FLOPS_PER_SHADED_PIXEL + limits.FLOPS_PER_LIGHT) * 100)
     assert limits.frame_flops(scene, (h, w), shaded_pixels=100) == pytest.approx(expected)
+
+
+def test_report_html_opens_from_disk_with_charts_sorting_and_sliders(tiny_report):
+    """report.html in a real browser (Debian's chromium; skipped without it): it asks
+    for nothing past its own folder, its charts name their variants, a table sorts, a
+    slider moves the edge between a variant and its reference."""
+    import shutil
+
+    sync_api = pytest.importorskip("playwright.sync_api")
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("the browser tests need Debian's chromium: apt-get install chromium")
+    _, out = tiny_report
+    page_file = out / "report.html"
+    assert page_file.is_file()
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        page = browser.new_page()
+        errors, requests = [], []
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("request", lambda r: requests.append(r.url))
+        page.goto(page_file.as_uri())
+        page.wait_for_load_state("load")
+        titles = page.eval_on_selector_all("svg.chart circle title",
+                                           "els => els.map(e => e.textContent)")
+        assert any(t.startswith("flat: ") for t in titles) and len(titles) >= 4
+        # a point links its variant's image
+        link = page.get_attribute("svg.chart a", "href")
+        assert (out / link).is_file()
+        # the first scene table sorted by its time column, both ways
+        table = page.locator("table").first
+        times = "els => els.map(r => r.children[2].textContent)"
+        table.locator("th").nth(2).click()
+        up = table.locator("tbody tr").evaluate_all(times)
+        table.locator("th").nth(2).click()
+        down = table.locator("tbody tr").evaluate_all(times)
+        assert [float(t) for t in up] == sorted(float(t) for t in up) and down == up[::-1]
+        # the slider moves the edge between a variant and its reference
+        over = page.locator(".comparer img.over").first
+        before = over.evaluate("e => getComputedStyle(e).clipPath")
+        page.locator(".comparer input[type=range]").first.fill("20")
+        assert over.evaluate("e => getComputedStyle(e).clipPath") != before
+        page.locator(".comparer select").first.select_option(label="flat")
+        assert over.get_attribute("src").endswith("flat.png")
+        browser.close()
+    assert errors == []
+    assert all(url.startswith(("file://", "data:")) for url in requests)

@@ -22,6 +22,7 @@ from typing import Any
 from . import conformance, metrics, stability
 from .batch_section import batch_section
 from .config import load_config
+from .html import write_html
 from .limits import copy_bandwidth, fixed_cost, peak_flops
 from .peer_section import kernel_forms_section, peer_section
 from .polygons import polygon_section
@@ -123,4 +124,5 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     report["programs_built"] = len({(b.kernel_file, b.options) for b in ctx.builds})
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
     (out / "report.md").write_text(markdown(report))
+    write_html(report, out)
     return report

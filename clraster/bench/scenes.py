@@ -105,6 +105,8 @@ def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
                    "builds": t["builds"],
                    "stages_ms": {k: 1e3 * x for k, x in t["stage_median_s"].items()},
                    "images": _save_images(out / sc["name"], v.name, color, refs[key])}
+            row["images"]["reference"] = \
+                f"{sc['name']}/reference-{list(refs).index(key) + 1}.png"
             if not v.speed_only:
                 row.update(rmse=metrics.rmse(color, refs[key]),
                            psnr=metrics.psnr(color, refs[key]),
