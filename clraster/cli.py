@@ -319,7 +319,7 @@ def _bench(args: argparse.Namespace) -> int:
             client.close()
         if cluster is not None:
             cluster.close()
-    print(f"wrote {Path(args.out) / 'report.md'} and report.json "
+    print(f"wrote {Path(args.out) / 'report.md'}, report.html and report.json "
           f"({len(report['scenes'])} scenes)")
     if "unavailable" in report["peer"]:
         print(f"llvmpipe not measured: {report['peer']['unavailable']}")
