@@ -56,8 +56,12 @@ def in_scratch(monkeypatch):
 def test_python_blocks_run_in_order(doc, in_scratch):
     """Each file's Python blocks, run one after another in one namespace, as a reader
     pastes them."""
+    import importlib.util
+
     namespace: dict = {}
     for block in _blocks(doc.read_text(), "python"):
+        if "clraster.torch" in block and importlib.util.find_spec("torch") is None:
+            continue  # the [torch] extra's example: run where PyTorch is (CI's torch step)
         exec(compile(block, str(doc), "exec"), namespace)
 
 
