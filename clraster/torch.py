@@ -6,6 +6,7 @@ changing its import and its context.
 - `interpolate(attr, rast, tri, rast_db=None, diff_attrs=None) -> (out, out_da)`
 - `texture(tex, uv, uv_da=None, mip=None, filter_mode="auto", boundary_mode="wrap",
   max_mip_level=None)`
+- `antialias(color, rast, pos, tri, topology_hash=None, pos_gradient_boost=1.0)`
 
 Which triangle covers each pixel centre is decided by clraster's exact rasterizer on
 the OpenCL device (not differentiable, as in nvdiffrast); everything that depends on
@@ -20,13 +21,16 @@ Conventions are nvdiffrast's: clip-space `pos` (B, V, 4) (instanced mode) or (V,
 vertices 0 and 1 (vertex 2's is 1 - u - v); image rows bottom-up (OpenGL's y up: row 0
 is NDC y = -1); `rast_db` (B, H, W, 4) = (du/dX, du/dY, dv/dX, dv/dY) per pixel;
 texture coordinates with (0, 0) at the first texel's corner. Where this differs from
-nvdiffrast: the antialias operation is not here yet; mip-mapped filters need texture
-sides that halve down to 1 (powers of two); boundary_mode "cube" is not supported;
-tensors live on the CPU (the OpenCL device holds only the rasterization).
+nvdiffrast: mip-mapped filters need texture sides that halve down to 1 (powers of
+two); boundary_mode "cube" is not supported; `topology_hash` is a `Topology` (made by
+`Topology(tri)`, not `antialias_construct_topology_hash`); tensors live on the CPU (the
+OpenCL device holds only the rasterization); the work is in PyTorch operations, not
+fused kernels, so large images cost more than on nvdiffrast's GPU.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -226,6 +230,108 @@ def texture(tex: torch.Tensor, uv: torch.Tensor, uv_da: torch.Tensor | None = No
         weight = torch.where(low == k, 1 - frac, torch.where(low == k - 1, frac, 0.0))
         if bool((weight != 0).any()):
             out = out + weight[..., None] * _sample(lv, uv, boundary_mode)
+    return out
+
+
+class Topology:
+    """The edge adjacency `antialias` needs (nvdiffrast's topology hash): for each
+    triangle's edge k (the one opposite its vertex k), the vertex across it in the one
+    other triangle sharing it, or -1 (a boundary, or an edge of more than two
+    triangles: always a silhouette candidate). Made once per `tri` and reusable."""
+
+    def __init__(self, tri: torch.Tensor) -> None:
+        faces = _triangles(tri).numpy()
+        # edge k of a face joins its vertices k+1 and k+2; the face's vertex k faces it
+        a = faces[:, [1, 2, 0]].reshape(-1)
+        b = faces[:, [2, 0, 1]].reshape(-1)
+        across = faces.reshape(-1)
+        key = np.minimum(a, b).astype(np.int64) * (faces.max(initial=0) + 1) + np.maximum(a, b)
+        order = np.argsort(key, kind="stable")
+        sorted_key = key[order]
+        first = np.searchsorted(sorted_key, sorted_key, "left")
+        count = np.searchsorted(sorted_key, sorted_key, "right") - first
+        opposite = np.full(len(key), -1, np.int64)
+        pair = count == 2
+        mate = np.where(order[first] == order, order[np.minimum(first + 1, len(order) - 1)],
+                        order[first])
+        opposite[order[pair]] = across[mate[pair]]
+        self.opposite = torch.from_numpy(opposite.reshape(-1, 3))
+
+
+def antialias(color: torch.Tensor, rast: torch.Tensor, pos: torch.Tensor,
+              tri: torch.Tensor, topology_hash: Topology | None = None,
+              pos_gradient_boost: float = 1.0) -> torch.Tensor:
+    """Analytic antialiasing of silhouette edges (Laine et al. 2020, section 4, as
+    nvdiffrast's antialias): wherever two neighbouring pixels (right, and the next row)
+    see different triangles, the front one's silhouette edge that crosses the segment
+    between their centres blends the two colours by how far from the midpoint it
+    crosses. The crossing depends on the vertex positions, so gradients reach `pos` (the
+    visibility gradients that let silhouettes move; times `pos_gradient_boost`) as well
+    as `color`. `topology_hash`: a Topology of `tri`, made here when None."""
+    if color.ndim != 4 or rast.shape[:3] != color.shape[:3]:
+        raise ValueError(f"color: expected (B, H, W, C) matching rast {tuple(rast.shape)}, "
+                         f"got {tuple(color.shape)}")
+    tri = _triangles(tri)
+    topology = topology_hash if topology_hash is not None else Topology(tri)
+    b_count, height, width, _ = color.shape
+    ids = rast[..., 3].detach().round().to(torch.int64) - 1
+    depth = rast[..., 2].detach()
+    out = color.clone()
+    for down in (0, 1):
+        a_ids = ids[:, :-1, :] if down else ids[:, :, :-1]
+        b_ids = ids[:, 1:, :] if down else ids[:, :, 1:]
+        bb, yy, xx = torch.nonzero(a_ids != b_ids, as_tuple=True)
+        if not bb.numel():
+            continue
+        y1, x1 = yy + down, xx + 1 - down
+        t0, t1 = ids[bb, yy, xx], ids[bb, y1, x1]
+        front = torch.where((t1 < 0) | ((t0 >= 0) & (depth[bb, yy, xx] < depth[bb, y1, x1])),
+                            t0, t1)
+        ds = torch.where(front == t0, 1.0, -1.0).to(color.dtype)
+        ox = torch.where(front == t0, xx, x1)  # the pixel the front triangle covers
+        oy = torch.where(front == t0, yy, y1)
+        clip = pos[bb] if pos.ndim == 3 else pos[None].expand(b_count, -1, -1)[bb]
+        corner = tri[front]                                      # (N, 3)
+        opposite = topology.opposite[front]
+        opposite = torch.where(opposite >= 0, opposite, corner)  # none: always a silhouette
+        rows = torch.arange(len(bb))[:, None]
+        v, o = clip[rows, corner], clip[rows, opposite]          # (N, 3, 4)
+        fx = (ox.to(color.dtype) + 0.5 - width / 2)[:, None]
+        fy = (oy.to(color.dtype) + 0.5 - height / 2)[:, None]
+        px, py = v[..., 0] / v[..., 3] * (width / 2) - fx, v[..., 1] / v[..., 3] * (height / 2) - fy
+        qx, qy = o[..., 0] / o[..., 3] * (width / 2) - fx, o[..., 1] / o[..., 3] * (height / 2) - fy
+        k1, k2 = [1, 2, 0], [2, 0, 1]
+        area = (px[:, 1] - px[:, 0]) * (py[:, 2] - py[:, 0]) - \
+            (px[:, 2] - px[:, 0]) * (py[:, 1] - py[:, 0])
+        # the wing of edge k: the triangle with its own vertex k swapped for the one
+        # across; the same winding as the triangle: the neighbour folds away, a silhouette
+        wing = (px[:, k1] - qx) * (py[:, k2] - qy) - (px[:, k2] - qx) * (py[:, k1] - qy)
+        silhouette = (wing > 0) == (area[:, None] > 0)
+        if down:  # the segment runs along y: swap the axes
+            px, py = py, px
+        ex, ey = px[:, k2] - px[:, k1], py[:, k2] - py[:, k1]
+        crosses = (py[:, k1] > 0) != (py[:, k2] > 0)
+        # where edge k meets the segment's line, along it (from the front pixel)
+        at = ds[:, None] * (px[:, k1] * ey - py[:, k1] * ex) / torch.where(crosses, ey, 1.0)
+        at = torch.where(crosses, at, torch.full_like(at, -math.inf))
+        k = torch.argmax(at.detach(), dim=1)
+        chosen = at[rows[:, 0], k]
+        steep = ey.abs()[rows[:, 0], k] >= ex.abs()[rows[:, 0], k]
+        eps = 1.0 / 16  # no more than 1/16 pixel of error expected
+        valid = silhouette[rows[:, 0], k] & steep & (chosen > -eps) & (chosen < 1 + eps)
+        if not valid.any():
+            continue
+        crossing = chosen[valid].clamp(0.0, 1.0)
+        if pos_gradient_boost != 1.0:  # the same value, its gradient scaled
+            crossing = crossing.detach() + (crossing - crossing.detach()) * pos_gradient_boost
+        alpha = ds[valid] * (0.5 - crossing)
+        b, ya, xa, yb, xb = bb[valid], yy[valid], xx[valid], y1[valid], x1[valid]
+        change = alpha[:, None] * (color[b, yb, xb] - color[b, ya, xa])
+        to_first = alpha > 0  # the pixel the edge leaves less of its own surface
+        out = out.index_put((b[to_first], ya[to_first], xa[to_first]), change[to_first],
+                            accumulate=True)
+        out = out.index_put((b[~to_first], yb[~to_first], xb[~to_first]), change[~to_first],
+                            accumulate=True)
     return out
 
 

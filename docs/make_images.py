@@ -124,6 +124,51 @@ def normal_mapped(ctx: cr.Context) -> None:
                                                       "with them (both: the emissive checker)"]])
 
 
+def fitted_cube() -> None:
+    """tests/test_torch.py's cube fit, drawn: the truth, the start, the fit, from a view
+    the fit never saw (needs the [torch] extra)."""
+    import torch
+
+    import clraster.torch as dr
+
+    torch.manual_seed(1)
+    glctx = dr.RasterizeCLContext()
+    truth = torch.tensor([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5)
+                          for z in (-0.5, 0.5)], dtype=torch.float32)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4),
+             (1, 5, 7, 3)]
+    tri = torch.tensor([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))],
+                       dtype=torch.int32)
+    true_col = torch.rand(8, 3)
+    topology = dr.Topology(tri)
+
+    def image(positions, colors, eye, size):
+        view_proj = torch.tensor(cr.Camera(eye=eye, fov_y=40).view_proj((size, size)),
+                                 dtype=torch.float32)
+        clip = torch.cat([positions, torch.ones(8, 1)], 1) @ view_proj.T
+        rast, _ = dr.rasterize(glctx, clip[None], tri, (size, size))
+        shaded, _ = dr.interpolate(colors[None], rast, tri)
+        return dr.antialias(shaded, rast, clip[None], tri, topology)[0]
+
+    pos = (truth + 0.15 * torch.randn(8, 3)).requires_grad_(True)
+    col = torch.rand(8, 3).requires_grad_(True)
+    start = image(pos.detach(), col.detach(), (1.8, 1.4, 2.0), 192)
+    optimizer = torch.optim.Adam([pos, col], lr=0.01)
+    for _ in range(600):
+        eye = torch.randn(3)
+        eye = tuple((3.0 * eye / eye.norm()).tolist())
+        loss = ((image(pos, col, eye, 64) - image(truth, true_col, eye, 64)) ** 2).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    panels = [image(truth, true_col, (1.8, 1.4, 2.0), 192), start,
+              image(pos.detach(), col.detach(), (1.8, 1.4, 2.0), 192)]
+    flipped = [np.concatenate([p.detach().numpy()[::-1], np.ones((192, 192, 1))], 2)
+               for p in panels]  # nvdiffrast's rows are bottom-up
+    save_grid("fitted_cube.png", [flipped], [""], [["truth", "start (0.15 off)",
+                                                     "fitted (600 steps)"]])
+
+
 def main() -> None:
     OUT.mkdir(exist_ok=True)
     ctx = cr.Context()
@@ -132,6 +177,7 @@ def main() -> None:
     filter_strip(ctx)
     textured_scenes(ctx)
     normal_mapped(ctx)
+    fitted_cube()
 
 
 if __name__ == "__main__":

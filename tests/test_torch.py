@@ -159,3 +159,86 @@ def test_a_texture_is_fitted_through_mip_mapped_lookups(glctx):
         value.backward()
         optimizer.step()
     assert loss().item() < first / 100, (first, loss().item())
+
+
+def test_antialias_gradients_and_blend(glctx):
+    pos = torch.tensor([[[-0.7, -0.6, 0.1, 1.0], [0.6, -0.7, 0.2, 1.1],
+                         [0.05, 0.75, -0.1, 0.95]]], dtype=torch.float64, requires_grad=True)
+    rast, _ = dr.rasterize(glctx, pos, TRI, (16, 16))
+    color = torch.rand(1, 16, 16, 3, dtype=torch.float64, requires_grad=True)
+    topology = dr.Topology(TRI)
+    out = dr.antialias(color, rast, pos, TRI, topology)
+    assert 10 < (out != color).any(-1).sum() < 60  # the silhouette's pixels only
+    assert torch.autograd.gradcheck(
+        lambda c, p: dr.antialias(c, rast.detach(), p, TRI, topology), (color, pos),
+        eps=1e-6, atol=1e-5)
+
+
+def test_antialias_blends_by_where_the_edge_crosses(glctx):
+    """A vertical edge at x = 4.3 pixels in an 8x4 image: the covered pixel 3 (centre
+    3.5) and the empty pixel 4 (4.5) see it cross 0.8 of the way from 3's centre: pixel 4
+    takes 0.3 of pixel 3's colour (0.8 - 0.5), pixel 3 stays."""
+    x = 4.3 / 4 - 1  # NDC of 4.3 pixels of 8
+    pos = torch.tensor([[[-1.0, -3.0, 0, 1], [x, -3.0, 0, 1], [x, 3.0, 0, 1],
+                         [-1.0, 3.0, 0, 1]]], dtype=torch.float64)
+    tri = torch.tensor([[0, 1, 2], [0, 2, 3]], dtype=torch.int32)
+    rast, _ = dr.rasterize(glctx, pos, tri, (4, 8))
+    color = (rast[..., 3:] > 0).to(torch.float64).expand(-1, -1, -1, 3).contiguous()
+    out = dr.antialias(color, rast, pos, tri)
+    f64 = torch.float64
+    assert torch.allclose(out[0, :, 3], torch.ones(4, 3, dtype=f64))
+    assert torch.allclose(out[0, :, 4], torch.full((4, 3), 0.3, dtype=f64), atol=1e-6)
+    assert torch.equal(out[0, :, 5:], torch.zeros(4, 3, 3, dtype=f64))
+    # an edge shared by two front-facing triangles is no silhouette: nothing blends
+    assert torch.equal(out[0, :, :3], color[0, :, :3])
+
+
+def test_a_cube_is_fitted_with_moving_silhouettes(glctx):
+    """nvdiffrast's cube sample at 64x64: vertex positions (perturbed) and colours
+    (random) fitted to images of the true cube from random views, through interpolate
+    and antialias: only the antialias gradients move the silhouettes."""
+    torch.manual_seed(1)
+    true_pos = torch.tensor([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5)
+                             for z in (-0.5, 0.5)], dtype=torch.float32)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4),
+             (1, 5, 7, 3)]
+    tri = torch.tensor([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))],
+                       dtype=torch.int32)
+    true_col = torch.rand(8, 3)
+    view_proj = torch.tensor(cr.Camera(eye=(0.0, 0.0, 3.0), fov_y=40).view_proj((64, 64)),
+                             dtype=torch.float32)
+    topology = dr.Topology(tri)
+
+    def rotation() -> torch.Tensor:
+        q = torch.randn(4)
+        a, b, c, d = q / q.norm()
+        return torch.stack([
+            torch.stack([a*a + b*b - c*c - d*d, 2*(b*c - a*d), 2*(b*d + a*c)]),
+            torch.stack([2*(b*c + a*d), a*a - b*b + c*c - d*d, 2*(c*d - a*b)]),
+            torch.stack([2*(b*d - a*c), 2*(c*d + a*b), a*a - b*b - c*c + d*d])])
+
+    def image(positions, colors, rot):
+        clip = torch.cat([positions @ rot.T, torch.ones(8, 1)], 1) @ view_proj.T
+        rast, _ = dr.rasterize(glctx, clip[None], tri, (64, 64))
+        shaded, _ = dr.interpolate(colors[None], rast, tri)
+        return dr.antialias(shaded, rast, clip[None], tri, topology)
+
+    held_out = [rotation() for _ in range(8)]
+
+    def loss_now(pos, col):
+        with torch.no_grad():
+            return sum(((image(pos, col, r) - image(true_pos, true_col, r)) ** 2).mean()
+                       for r in held_out).item() / len(held_out)
+    pos = (true_pos + 0.15 * torch.randn(8, 3)).requires_grad_(True)
+    col = torch.rand(8, 3).requires_grad_(True)
+    first = loss_now(pos, col)
+    optimizer = torch.optim.Adam([pos, col], lr=0.01)
+    for _ in range(400):
+        r = rotation()
+        loss = ((image(pos, col, r) - image(true_pos, true_col, r)) ** 2).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    assert loss_now(pos, col) < first / 100
+    # perturbed by 0.15 (a side is 1); fitted within 0.05 at every corner
+    assert (pos - true_pos).norm(dim=1).max() < 0.05
