@@ -12,17 +12,15 @@ import argparse
 import asyncio
 import json
 import statistics
-import sys
 import time
 from pathlib import Path
 
 from aiohttp import ClientSession, WSMsgType, web
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from clraster.cli import _resolution
+from clraster.view.server import Viewer, make_app
 
-from clraster.cli import _resolution  # noqa: E402
-from clraster.view.server import Viewer, make_app  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 async def rate(scene: Path, resolution: tuple[int, int], frames: int) -> dict[str, float]:

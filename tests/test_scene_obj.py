@@ -137,7 +137,7 @@ def _parsed(numbers: str) -> np.ndarray:
     starts, ends, lines = np.array([0]), np.flatnonzero(raw == 10), np.array([0])
     text, begin = obj._line_bytes(raw, np.ones(raw.size, bool), starts, ends, lines,
                                   np.zeros(1, np.int64), 1)
-    return obj._numbers(text, begin, float, None, starts, ends, lines, None, 1)[0]
+    return obj._numbers(text, begin, None, starts, ends, lines, None, 1)[0]
 
 
 def test_vertex_colors_and_unused_vertices(tmp_path):

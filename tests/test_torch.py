@@ -198,12 +198,9 @@ def test_a_cube_is_fitted_with_moving_silhouettes(glctx):
     (random) fitted to images of the true cube from random views, through interpolate
     and antialias: only the antialias gradients move the silhouettes."""
     torch.manual_seed(1)
-    true_pos = torch.tensor([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5)
-                             for z in (-0.5, 0.5)], dtype=torch.float32)
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4),
-             (1, 5, 7, 3)]
-    tri = torch.tensor([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))],
-                       dtype=torch.int32)
+    cube = cr.meshes.cube_corners()
+    true_pos = torch.tensor(cube.vertices, dtype=torch.float32)
+    tri = torch.tensor(cube.faces, dtype=torch.int32)
     true_col = torch.rand(8, 3)
     view_proj = torch.tensor(cr.Camera(eye=(0.0, 0.0, 3.0), fov_y=40).view_proj((64, 64)),
                              dtype=torch.float32)

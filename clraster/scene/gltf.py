@@ -120,12 +120,17 @@ class GltfFile:
         array = np.ndarray((count, width), np.dtype("<f4"), data, start, (stride, 4))
         return array.astype(np.float64)
 
+    def sampler(self, info: dict[str, Any]) -> dict[str, Any]:
+        """The sampler of the texture a textureInfo names ({} for glTF's defaults)."""
+        texture = self.doc.get("textures", [])[info["index"]]
+        return self.doc.get("samplers", [])[texture["sampler"]] if "sampler" in texture \
+            else {}
+
     def texture(self, info: dict[str, Any], colorspace: str) -> Texture:
         """The Texture a textureInfo names (its image decoded once per sampler and
         colour space), with its sampler's wrap modes."""
         texture = self.doc.get("textures", [])[info["index"]]
-        sampler = self.doc.get("samplers", [])[texture["sampler"]] if "sampler" in texture \
-            else {}
+        sampler = self.sampler(info)
         wrap = (WRAPS.get(sampler.get("wrapS", 10497), "repeat"),
                 WRAPS.get(sampler.get("wrapT", 10497), "repeat"))
         source = texture.get("source")
@@ -289,8 +294,7 @@ def _material(spec: dict[str, Any], gltf: GltfFile, index: int | None,
 
 def _filter(gltf: GltfFile, info: dict[str, Any]) -> str:
     """The clraster filter of a textureInfo's sampler."""
-    texture = gltf.doc.get("textures", [])[info["index"]]
-    sampler = gltf.doc.get("samplers", [])[texture["sampler"]] if "sampler" in texture else {}
+    sampler = gltf.sampler(info)
     minify = MIN_FILTERS.get(sampler.get("minFilter"), "trilinear")
     if minify == "nearest" and sampler.get("magFilter") == 9729:
         minify = "bilinear"

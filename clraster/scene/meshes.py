@@ -329,6 +329,17 @@ def torus(major_radius: float = 1.0, minor_radius: float = 0.3, segments: int = 
     return _grid(surface, segments, rings)
 
 
+def cube_corners(size: float = 1.0) -> MeshData:
+    """A cube of 8 shared corners and 12 triangles, counter-clockwise outside, without
+    texture coordinates: the mesh nvdiffrast's cube samples fit (`box` splits its
+    corners per face, for UVs and sharp normals)."""
+    half = _length("size", size) / 2
+    corners = [[x, y, z] for x in (-half, half) for y in (-half, half) for z in (-half, half)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    return MeshData(np.array(corners), [t for a, b, c, d in quads for t in ((a, b, c),
+                                                                           (a, c, d))])
+
+
 def box(size: tuple[float, float, float] = (2.0, 2.0, 2.0)) -> MeshData:
     """An axis-aligned box centred at the origin, four vertices per face (sharp edges)."""
     half = np.asarray(_sizes("size", size, 3)) / 2

@@ -99,8 +99,8 @@ def _parse_chunk(data: bytes, parsed: _Parsed, path: Path, first_line: int) -> i
     for k in (1, 2, 3):
         if line_of[k].size:
             text, begin = _line_bytes(raw, kind, starts, ends, line_of[k], lead, 1 + (k > 1))
-            values, widths = _numbers(text, begin, float, data, starts, ends, line_of[k],
-                                      path, first_line)
+            values, widths = _numbers(text, begin, data, starts, ends, line_of[k], path,
+                                      first_line)
             parsed.values[k].append(values)
             parsed.widths[k].append(widths)
     if line_of[4].size:
@@ -145,20 +145,19 @@ def _tokens(text: np.ndarray, begin: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return token_start, token_end, per_line
 
 
-def _numbers(text, begin, kind, data, starts, ends, lines, path, first_line
+def _numbers(text, begin, data, starts, ends, lines, path, first_line
              ) -> tuple[np.ndarray, np.ndarray]:
-    """Every number of the lines in `text` (float64 or int64), and how many each line
-    has; the other arguments name a bad line in the error."""
+    """Every number of the lines in `text` as float64, and how many each line has; the
+    other arguments name a bad line in the error."""
     token_start, token_end, per_line = _tokens(text, begin)
-    values = _decimals(text, token_start, token_end) if kind is float else None
+    values = _decimals(text, token_start, token_end)
     if values is None:
         try:
-            values = np.fromstring(text.tobytes(), dtype=np.float64 if kind is float
-                                   else np.int64, sep=" ")
+            values = np.fromstring(text.tobytes(), dtype=np.float64, sep=" ")
         except ValueError:
             values = None
     if values is None or values.size != token_start.size:
-        _raise_at_bad_line(data, starts, ends, lines, kind, path, first_line)
+        _raise_at_bad_line(data, starts, ends, lines, float, path, first_line)
     return values, per_line
 
 

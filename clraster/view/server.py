@@ -40,8 +40,7 @@ STATIC = Path(__file__).parent / "static"
 PREVIEW_SCALE = 0.5  # of each side, while the view moves
 # The options the page offers: the CLI's own (RenderOptions' fields with a flag).
 PAGE_OPTIONS = tuple(f for f in FIELDS if f.metadata["cli"] and f.name != "outputs")
-CHANNEL_OUTPUTS = {"color": "color", "depth": "depth", "normal": "normal", "uv": "uv",
-                   "mesh_id": "mesh_id", "tri_id": "tri_id"}
+
 
 
 class SceneError(ValueError):
@@ -102,14 +101,15 @@ class Viewer:
                 "scene": str(self.scene_path)}
 
     def frame(self, request: dict[str, Any], variant: dict[str, Any], size: tuple[int, int],
-              channel: str) -> Frame:
-        """One frame of a variant of the request, at `size` (H, W)."""
+              outputs: tuple[str, ...] | None = None) -> Frame:
+        """One frame of a variant of the request, at `size` (H, W), with `outputs`
+        (None: render's default channels)."""
         scene = self.scene()
         camera = _camera(request.get("camera"), scene.camera)
         scene = _variant_scene(dataclasses.replace(scene, camera=camera), variant)
         options = RenderOptions(**{k: v for k, v in variant.items()
                                    if k in RenderOptions.__dataclass_fields__},
-                                outputs=tuple({"color", CHANNEL_OUTPUTS[channel]}))
+                                **({"outputs": outputs} if outputs else {}))
         with self.render_lock, warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return render(self.ctx, scene, options, resolution=size)
@@ -129,7 +129,7 @@ class Viewer:
         shown, meta = [], []
         for variant in variants:
             start = time.perf_counter()
-            frame = self.frame(request, variant, size, channel)
+            frame = self.frame(request, variant, size, tuple({"color", channel}))
             seconds = time.perf_counter() - start
             shown.append(pictures.picture(frame.outputs, channel))
             meta.append({"ms": 1e3 * seconds,
@@ -149,15 +149,7 @@ class Viewer:
         render` writes it) or an EXR (every channel)."""
         if kind not in ("png", "exr"):
             raise ValueError(f"format: {kind!r} is not 'png' or 'exr'")
-        scene = self.scene()
-        camera = _camera(request.get("camera"), scene.camera)
-        scene = _variant_scene(dataclasses.replace(scene, camera=camera), request.get("a", {}))
-        variant = request.get("a", {})
-        options = RenderOptions(**{k: v for k, v in variant.items()
-                                   if k in RenderOptions.__dataclass_fields__})
-        with self.render_lock, warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            frame = render(self.ctx, scene, options, resolution=self.resolution)
+        frame = self.frame(request, request.get("a", {}), self.resolution)
         with tempfile.TemporaryDirectory() as folder:
             path = Path(folder) / f"view.{kind}"
             frame.write(path)
