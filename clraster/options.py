@@ -12,6 +12,7 @@ files require it; the CLI has its own default).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -96,13 +97,24 @@ class RenderOptions:
         if options is not None and not isinstance(options, RenderOptions):
             raise TypeError(f"{where}: options: expected a clraster.RenderOptions, got "
                             f"{type(options).__name__}")
-        return dataclasses.replace(options or cls(), **overrides)
+        try:  # the same options every frame of a loop: checked once (0.05 ms a frame)
+            # (types in the key: True == 1 hashes alike, yet only one is allowed)
+            return _options_of(options, tuple((name, type(value), value) for name, value
+                                              in sorted(overrides.items())))
+        except TypeError:  # an unhashable value (a list of outputs, say): checked anew
+            return dataclasses.replace(options or cls(), **overrides)
 
     def changed(self) -> dict[str, Any]:
         """The options that differ from the defaults, by name."""
         default = RenderOptions()
         return {name: getattr(self, name) for name in NAMES
                 if getattr(self, name) != getattr(default, name)}
+
+
+@functools.lru_cache(maxsize=256)
+def _options_of(options: RenderOptions | None, overrides: tuple) -> RenderOptions:
+    return dataclasses.replace(options or RenderOptions(),
+                               **{name: value for name, _, value in overrides})
 
 
 FIELDS = dataclasses.fields(RenderOptions)

@@ -25,7 +25,7 @@ from .clock import StageClock
 from .raster import RASTER_BYTES_PER_PIXEL, raster_surface, rasterize_to_device
 from .resolve import CHANNELS, channel_bytes, channel_shape, run_resolve
 from .shade import run_shade
-from .variant import VariantKey, variant_for
+from .variant import VariantKey, variant_for, warn_unshown_maps
 from .vertex import project_on_device, run_vertex
 
 # Device bytes per sample beyond the visibility buffer: the shaded colour.
@@ -116,6 +116,7 @@ def render(ctx: Context, scene: Scene, options: RenderOptions | None = None, *,
     of options.outputs are computed: without "color" nothing is lit or shaded.
     """
     job = _job(ctx, scene, resolution, RenderOptions.of(options, "render", **overrides))
+    warn_unshown_maps(scene, options=job.options)
     return _render_view(ctx, scene, job)
 
 
@@ -164,6 +165,7 @@ def render_batch(ctx: Context, scene: Scene, cameras: object,
     if not cameras or not all(isinstance(c, Camera) for c in cameras):
         raise TypeError("cameras: expected a non-empty sequence of clraster.Camera")
     job = _job(ctx, scene, resolution, RenderOptions.of(options, "render_batch", **overrides))
+    warn_unshown_maps(scene, options=job.options)
     # Each view is copied straight into its slice of the stacks, so its device buffers
     # are free (and reused, already faulted in) for the next view.
     stacks = {name: np.empty((len(cameras), *channel_shape(name, job.height, job.width)),
@@ -181,17 +183,34 @@ class _Job:
     height: int
     width: int
     key: VariantKey
+    options: RenderOptions
+
+
+# Jobs kept per context: the frames of an animation or a loop over cameras repeat one.
+_CACHE_JOBS = 64
 
 
 def _job(ctx: Context, scene: Scene, resolution: object, options: RenderOptions) -> _Job:
-    """The checks that need the scene and the device, and the kernel variant."""
+    """The checks that need the scene and the device, and the kernel variant; made once
+    for these meshes (by identity, as the scene cache takes them), lights, options and
+    size, since only the camera may change between frames (about 0.1 ms a frame)."""
     if not isinstance(scene, Scene):
         raise TypeError(f"scene: expected a clraster.Scene, got {type(scene).__name__}")
     height, width = validate.resolution(resolution)
+    cache = ctx.caches.setdefault("jobs", {})
+    ident = (tuple(id(m) for m in scene.meshes), scene.lights, options, height, width,
+             ctx.policy)
+    held = cache.get(ident)
+    if held is not None and all(a is b for a, b in zip(held[0], scene.meshes)):
+        return held[1]
     if options.interpolation in POLYGON_INTERPOLATIONS:
         _check_polygon_interpolation(scene, options.interpolation, options.ubershader)
     check_memory(ctx, height, width, options.spp, options.outputs)
-    return _Job(height, width, variant_for(scene, options, ctx.policy))
+    job = _Job(height, width, variant_for(scene, options, ctx.policy), options)
+    cache[ident] = (scene.meshes, job)  # the meshes held: their ids stay theirs
+    if len(cache) > _CACHE_JOBS:
+        cache.pop(next(iter(cache)))
+    return job
 
 
 def _check_polygon_interpolation(scene: Scene, interpolation: str, ubershader: bool) -> None:

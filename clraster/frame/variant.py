@@ -263,12 +263,7 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
     specular_used = any(m.material.specular > 0 for m in scene.meshes) and any(
         light.intensity > 0 for light in lights)
     textured = [m.material for m in scene.meshes if m.material.textured]
-    normal_mapped = [m.name or f"#{i}" for i, m in enumerate(scene.meshes)
-                     if m.material.normal_texture is not None]
-    if normal_mapped and shading != "phong" and "color" in options.outputs:
-        warnings.warn(f"shading {shading!r} lights per {'face' if shading == 'flat' else 'vertex'}"
-                      f": the normal maps of {', '.join(normal_mapped)} need per-pixel "
-                      "lighting (shading 'phong') and are not shown", stacklevel=3)
+    normal_mapped = any(m.material.normal_texture is not None for m in scene.meshes)
     emitting = [m for m in scene.meshes if m.material.emits]
     pixel_maps = sorted({(m.mapping.surface, m.mapping.ray) for m in textured
                          if m.mapping is not None and m.mapping.in_kernel})
@@ -287,8 +282,22 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
         cutouts=any(m.alpha_mode == "mask" for m in textured),
         face_cull=any(m.cull != "none" for m in scene.meshes), outputs=options.outputs,
         stamp_lanes=policy.stamp_lanes, filter_override=options.filter,
-        normal_maps=bool(normal_mapped) and shading == "phong", emission=bool(emitting),
+        normal_maps=normal_mapped and shading == "phong", emission=bool(emitting),
         emissive_maps=any(m.material.emissive_texture is not None for m in emitting))
+
+
+def warn_unshown_maps(scene: Scene, options: RenderOptions) -> None:
+    """Warn (at the caller's caller: render's user) where `options` light per face or
+    vertex a scene whose normal maps need per-pixel lighting."""
+    shading = options.shading
+    if shading == "phong" or "color" not in options.outputs:
+        return
+    normal_mapped = [m.name or f"#{i}" for i, m in enumerate(scene.meshes)
+                     if m.material.normal_texture is not None]
+    if normal_mapped:
+        warnings.warn(f"shading {shading!r} lights per {'face' if shading == 'flat' else 'vertex'}"
+                      f": the normal maps of {', '.join(normal_mapped)} need per-pixel "
+                      "lighting (shading 'phong') and are not shown", stacklevel=3)
 
 
 def vector_shading(ubershader: bool, interpolation: str) -> bool:

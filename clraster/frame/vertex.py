@@ -10,6 +10,7 @@ for the frames that need clipping and as the reference.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,10 +39,15 @@ def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
 
 def light_rows(scene: Scene) -> np.ndarray:
     """Two float4 per light, point lights first (kernels/lighting.h): (position or unit
-    vector towards the light, 0), (radiance rgb, 0)."""
+    vector towards the light, 0), (radiance rgb, 0). Read-only: made once per lights."""
+    return _light_rows(scene.lights)
+
+
+@functools.lru_cache(maxsize=64)
+def _light_rows(lights: tuple) -> np.ndarray:
     rows = []
     for kind in ("point", "directional"):
-        for light in scene.lights:
+        for light in lights:
             if light.kind != kind:
                 continue
             if kind == "point":
@@ -50,7 +56,9 @@ def light_rows(scene: Scene) -> np.ndarray:
                 vec = -np.asarray(light.direction) / np.linalg.norm(light.direction)
             rows.append([*vec, 0.0])
             rows.append([*(np.asarray(light.color) * light.intensity), 0.0])
-    return np.array(rows or [[0.0] * 4], np.float32)
+    table = np.array(rows or [[0.0] * 4], np.float32)
+    table.flags.writeable = False
+    return table
 
 
 @dataclass(frozen=True)

@@ -435,7 +435,9 @@ class Mesh:
 
     def to_object(self, point: tuple[float, float, float] | np.ndarray) -> np.ndarray:
         """A world-space point (the eye, say) in this mesh's object space."""
-        inv = np.linalg.inv(self.transform)
+        inv = self.__dict__.get("_inverse")
+        if inv is None:  # inverted once: every frame asks for the eye's place
+            inv = self.__dict__["_inverse"] = np.linalg.inv(self.transform)
         return inv[:3, :3] @ np.asarray(point, dtype=np.float64) + inv[:3, 3]
 
     def normals(self) -> VertexNormals:
