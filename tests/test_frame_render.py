@@ -236,3 +236,28 @@ def test_ubershader_draws_vertex_colors_as_the_specialized_kernels(ctx):
     special = cr.render(ctx, scene, resolution=(24, 32), shading="gouraud")
     uber = cr.render(ctx, scene, resolution=(24, 32), shading="gouraud", ubershader=True)
     assert np.abs(special.color - uber.color).max() < 1e-5
+
+
+def test_a_repeated_render_follows_what_changed(ctx):
+    """render keeps each job (checks, variant) for the same meshes, lights, options and
+    size: a frame with other lights, other meshes or another size must not reuse it."""
+    scene = sphere_scene()
+    first = cr.render(ctx, scene, resolution=(32, 48))
+    assert cr.render(ctx, scene, resolution=(32, 48)).variant == first.variant
+    lit = dataclasses.replace(scene, lights=(cr.Light("point", position=(0, 0, 4)),
+                                             cr.Light("point", position=(2, 0, 4))))
+    assert cr.render(ctx, lit, resolution=(32, 48)).variant.point_lights == 2
+    flat = dataclasses.replace(scene, meshes=tuple(
+        dataclasses.replace(m, material=dataclasses.replace(m.material, specular=0.0))
+        for m in scene.meshes))
+    assert cr.render(ctx, flat, resolution=(32, 48)).variant.specular_term == "none"
+    assert first.variant.specular_term != "none"
+    assert cr.render(ctx, scene, resolution=(16, 24)).color.shape == (16, 24, 4)
+
+
+def test_options_checked_once_still_refuse_what_they_refused():
+    """The options of a render are kept per distinct overrides; True and 1 hash alike,
+    but only True is an allowed ubershader."""
+    assert cr.RenderOptions.of(None, ubershader=True).ubershader is True
+    with pytest.raises(TypeError, match="ubershader"):
+        cr.RenderOptions.of(None, ubershader=1)
