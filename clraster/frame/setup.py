@@ -16,8 +16,13 @@ from .clip import ScreenGeometry
 from .variant import RasterKey
 
 # Faces per setup work-group: large, so each group's flush of its local tile counts
-# (one pass over the tile table) is shared by many faces.
+# (one pass over the tile table) is shared by many faces; but at least GROUPS_PER_UNIT
+# groups for each compute unit where the mesh is small, so none idles (the textured
+# spot's 5,856 faces in two groups of 4096 left one of two cores a third of the work:
+# its setup at 480x270, alternating, 0.41 -> 0.32 ms in groups of 512).
 SETUP_GROUP = 4096
+SETUP_GROUP_MIN = 256
+GROUPS_PER_UNIT = 4
 
 
 @kernel_args("setup.cl", "setup_triangles")
@@ -115,7 +120,9 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             n_tiles=np.int32(counts.size), use_local=np.int32(use_local), out=tris,
             tile_span=tile_span, tile_counts=tile_counts, single_counts=single_counts,
             tile_slot=tile_slot, local_counts=cl.LocalMemory(counts.nbytes if use_local else 4))
-        group = min(SETUP_GROUP, ctx.device.max_work_group_size)
+        balanced = n_faces // (GROUPS_PER_UNIT * ctx.device.max_compute_units)
+        group = min(SETUP_GROUP, max(SETUP_GROUP_MIN, 1 << max(balanced, 1).bit_length() - 1),
+                    ctx.device.max_work_group_size)
         ctx.launch(args, (), (-(-n_faces // group) * group,), (group,))
         cl.enqueue_copy(ctx.queue, singles, single_counts, is_blocking=False)
         cl.enqueue_copy(ctx.queue, counts, tile_counts)  # the in-order queue: both done

@@ -23,9 +23,8 @@ __kernel void bin_scatter(__global const RasterTri *tris, __global const short4 
         tile_tris[tile_offsets[t.y * tiles_x + t.x] + tile_slot[i]] = i;
         return;
     }
-    const RasterTri r = tris[i];
     for (int ty = t.y; ty <= t.w; ++ty)
         for (int tx = t.x; tx <= t.z; ++tx)
-            if (tile_may_hold(&r, tx, ty, tile_shift, width, height))
+            if (tile_may_hold(&tris[i], tx, ty, tile_shift, width, height))
                 tile_tris[atomic_inc(&tile_cursor[ty * tiles_x + tx])] = i;
 }

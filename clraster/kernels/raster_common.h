@@ -35,7 +35,7 @@ INLINE long edge_value(__global const RasterTri *r, const int e, const int px, c
  * covers: no edge rejects every pixel centre of the tile, each edge tested at the
  * tile's pixel centre where it is largest. frame/bin.py's numpy reference path makes
  * the same test, so both bin the same (triangle, tile) pairs. */
-INLINE bool tile_may_hold(const RasterTri *r, const int tx, const int ty, const int shift,
+INLINE bool tile_may_hold(__global const RasterTri *r, const int tx, const int ty, const int shift,
                           const int width, const int height)
 {
     const int x0 = tx << shift, y0 = ty << shift;

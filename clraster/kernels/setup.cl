@@ -10,10 +10,12 @@
  * pieces, piece k of input face piece_orig[k]. */
 #include "raster_common.h"
 
-/* Face i's RasterTri (written to out[i]) and its tile range; *tri gets the RasterTri
- * for the tile tests. A dropped face returns EMPTY_SPAN and leaves out[i] unwritten:
- * nothing reads it, and a partial write of its 112 bytes cost a cache line's read and
- * write per face (most of a dense mesh's faces at a low resolution). */
+/* Face i's RasterTri, written field by field into out[i] (built in private memory and
+ * copied, its 4-byte stores were read back by the copy's 32-byte loads, which the CPU
+ * cannot forward: the largest stall of the kernel), and its tile range. A dropped face
+ * returns EMPTY_SPAN and leaves out[i] unwritten: nothing reads it, and a partial write
+ * of its 112 bytes cost a cache line's read and write per face (most of a dense mesh's
+ * faces at a low resolution). */
 INLINE short4 setup_face(const int i, __global const int *faces, __global const int *vx,
                          __global const int *vy, __global const float *depth_hi,
                          __global const float *depth_lo, __global const float *inv_w,
@@ -21,7 +23,7 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
                          __global const int *piece_orig, const int n_input, const int width,
                          const int height, const int cull, __global const uchar *face_cull,
                          const int has_face_cull, const int tile_shift,
-                         __global RasterTri *out, RasterTri *tri)
+                         __global RasterTri *out)
 {
     if (has_skip && i < n_input && skip[i])
         return EMPTY_SPAN;
@@ -46,14 +48,14 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
     if (!keep)
         return EMPTY_SPAN;
     const long sign = area2 < 0 ? -1 : 1;
-    RasterTri r;
+    __global RasterTri *r = &out[i];
     int frac = 0;
     for (int e = 0; e < 3; ++e) {
         const int j = (e + 1) % 3, k = (e + 2) % 3;
         const long a = (y[j] - y[k]) * sign, b = (x[k] - x[j]) * sign;
         const long c = (x[j] * y[k] - x[k] * y[j]) * sign;
-        r.a[e] = (int)a;
-        r.b[e] = (int)b;
+        r->a[e] = (int)a;
+        r->b[e] = (int)b;
         /* At pixel centre (px, py) the edge is 256 (a px + b py) + d, that is
          * 256 (a px + b py + q) + rem with 0 <= rem < 256. Inside: the edge > 0, or == 0
          * on a top or left edge, which owns its pixels; so a px + b py + q - thr >= 0,
@@ -62,14 +64,15 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
         const long rem = d & (SUBPIXEL - 1);
         const int owns = a > 0 || (a == 0 && b > 0);
         const int thr = rem + owns > 0 ? 0 : 1;
-        r.k[e] = (d >> SUBPIXEL_BITS) - thr;
+        r->k[e] = (d >> SUBPIXEL_BITS) - thr;
         frac |= (int)(rem + (thr << SUBPIXEL_BITS)) << (9 * e);
     }
-    r.bbox[0] = px0;
-    r.bbox[1] = py0;
-    r.bbox[2] = px1;
-    r.bbox[3] = py1;
-    r.inv_area = 1.0f / (float)(area2 < 0 ? -area2 : area2);
+    r->bbox[0] = px0;
+    r->bbox[1] = py0;
+    r->bbox[2] = px1;
+    r->bbox[3] = py1;
+    const float inv_area = 1.0f / (float)(area2 < 0 ? -area2 : area2);
+    r->inv_area = inv_area;
     /* Depth as raster.cl evaluates it: from the vertex of least depth, each other
      * vertex's depth above it times its weight (edge value * inv_area). After
      * near-plane clipping every depth is >= 0, so inside the triangle each term is
@@ -83,20 +86,18 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
     const int least = z1 < z0 ? (z2 < z1 ? 2 : 1) : (z2 < z0 ? 2 : 0);
     const float hb = least == 0 ? h0 : least == 1 ? h1 : h2;
     const float lb = least == 0 ? l0 : least == 1 ? l1 : l2;
-    r.zb = least == 0 ? z0 : least == 1 ? z1 : z2;
-    r.dz[0] = least == 0 ? 0.0f : ((h0 - hb) + (l0 - lb)) * r.inv_area;
-    r.dz[1] = least == 1 ? 0.0f : ((h1 - hb) + (l1 - lb)) * r.inv_area;
-    r.dz[2] = least == 2 ? 0.0f : ((h2 - hb) + (l2 - lb)) * r.inv_area;
+    r->zb = least == 0 ? z0 : least == 1 ? z1 : z2;
+    r->dz[0] = least == 0 ? 0.0f : ((h0 - hb) + (l0 - lb)) * inv_area;
+    r->dz[1] = least == 1 ? 0.0f : ((h1 - hb) + (l1 - lb)) * inv_area;
+    r->dz[2] = least == 2 ? 0.0f : ((h2 - hb) + (l2 - lb)) * inv_area;
     const float w0 = inv_w[f0], w1 = inv_w[f1], w2 = inv_w[f2];
     const float scale = 1.0f / MAX_OF(MAX_OF(w0, w1), w2);
-    r.inv_w[0] = w0 * scale;
-    r.inv_w[1] = w1 * scale;
-    r.inv_w[2] = w2 * scale;
-    r.orig_id = i < n_input ? i : piece_orig[i - n_input];
-    r.clip_index = i < n_input ? -1 : i - n_input;
-    r.frac = frac;
-    out[i] = r;
-    *tri = r;
+    r->inv_w[0] = w0 * scale;
+    r->inv_w[1] = w1 * scale;
+    r->inv_w[2] = w2 * scale;
+    r->orig_id = i < n_input ? i : piece_orig[i - n_input];
+    r->clip_index = i < n_input ? -1 : i - n_input;
+    r->frac = frac;
     return (short4)(px0 >> tile_shift, py0 >> tile_shift, px1 >> tile_shift, py1 >> tile_shift);
 }
 
@@ -131,10 +132,9 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
     barrier(CLK_LOCAL_MEM_FENCE);
     int single_tile = -1, slot = 0;
     if (i < count) {
-        RasterTri r;
         const short4 t = setup_face(i, faces, vx, vy, depth_hi, depth_lo, inv_w, skip, has_skip,
                                     piece_orig, n_input, width, height, cull, face_cull,
-                                    has_face_cull, tile_shift, out, &r);
+                                    has_face_cull, tile_shift, out);
         tile_span[i] = t;
         if (t.x == t.z && t.y == t.w) {
             single_tile = t.y * tiles_x + t.x;
@@ -147,7 +147,7 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
         } else {
             for (int ty = t.y; ty <= t.w; ++ty)
                 for (int tx = t.x; tx <= t.z; ++tx)
-                    if (tile_may_hold(&r, tx, ty, tile_shift, width, height))
+                    if (tile_may_hold(&out[i], tx, ty, tile_shift, width, height))
                         atomic_inc(&tile_counts[ty * tiles_x + tx]);
         }
     }
