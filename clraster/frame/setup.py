@@ -49,8 +49,8 @@ class SetupArgs(KernelArgs):
     use_local: np.int32       # count per work-group in local_counts first
     out: cl.Buffer            # (T,) RasterTri
     tile_span: cl.Buffer      # (T,) short4 tile range (tx0, ty0, tx1, ty1), empty if dropped
-    tile_counts: cl.Buffer    # (tiles,) int32, zeroed: triangles per tile
-    single_counts: cl.Buffer  # (tiles,) int32, zeroed: the single-tile faces among them
+    counts: cl.Buffer         # (2, tiles) int32, zeroed: triangles per tile, then the
+                              # single-tile faces among them
     tile_slot: cl.Buffer      # (T,) int32 out: a single-tile face's slot among those
     local_counts: cl.LocalMemory  # (tiles,) int32 per work-group, or 4 bytes unused
 
@@ -91,16 +91,16 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     tiles_x, tiles_y = key.tiles(width, height)
     tris = ctx.scratch("setup.tris", RASTER_TRI_DTYPE.itemsize * n_faces)
     tile_span = ctx.scratch("setup.tile_span", 8 * n_faces)
-    counts = np.zeros(tiles_x * tiles_y, np.int32)
+    n_tiles = tiles_x * tiles_y
+    both = np.zeros((2, n_tiles), np.int32)  # tile counts, single-tile counts
     # Per-work-group counts in local memory where the tile table fits comfortably.
-    use_local = counts.nbytes <= ctx.device.local_mem_size // 2
-    singles = np.zeros_like(counts)
-    tile_counts = ctx.scratch("setup.tile_counts", counts.nbytes)
-    single_counts = ctx.scratch("setup.single_counts", counts.nbytes)
-    for buffer in (tile_counts, single_counts):
-        cl.enqueue_fill_buffer(ctx.queue, buffer, np.int32(0), 0, counts.nbytes)
+    use_local = 4 * n_tiles <= ctx.device.local_mem_size // 2
+    # Both tables in one buffer: each command costs PoCL about 0.1 ms of a frame's
+    # latency, and these are two fills and two reads fewer.
+    counts_buffer = ctx.scratch("setup.counts", both.nbytes)
     tile_slot = ctx.scratch("setup.tile_slot", 4 * n_faces)
     if n_faces:
+        cl.enqueue_fill_buffer(ctx.queue, counts_buffer, np.int32(0), 0, both.nbytes)
         faces = faces_buffer if faces_buffer is not None and not geo.piece_orig.size \
             else ctx.upload(geo.faces)
         # geo outlives the wait for the counts below: the device may read it in place
@@ -117,14 +117,13 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             cull=np.int32(CULL_MODES.index(key.cull)), face_cull=face_cull,
             has_face_cull=np.int32(face_cull is not None),
             tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
-            n_tiles=np.int32(counts.size), use_local=np.int32(use_local), out=tris,
-            tile_span=tile_span, tile_counts=tile_counts, single_counts=single_counts,
-            tile_slot=tile_slot, local_counts=cl.LocalMemory(counts.nbytes if use_local else 4))
+            n_tiles=np.int32(n_tiles), use_local=np.int32(use_local), out=tris,
+            tile_span=tile_span, counts=counts_buffer, tile_slot=tile_slot,
+            local_counts=cl.LocalMemory(4 * n_tiles if use_local else 4))
         balanced = n_faces // (GROUPS_PER_UNIT * ctx.device.max_compute_units)
         group = min(SETUP_GROUP, max(SETUP_GROUP_MIN, 1 << max(balanced, 1).bit_length() - 1),
                     ctx.device.max_work_group_size)
         ctx.launch(args, (), (-(-n_faces // group) * group,), (group,))
-        cl.enqueue_copy(ctx.queue, singles, single_counts, is_blocking=False)
-        cl.enqueue_copy(ctx.queue, counts, tile_counts)  # the in-order queue: both done
+        cl.enqueue_copy(ctx.queue, both, counts_buffer)
     return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span, tile_slot=tile_slot,
-                          tile_counts=counts, single_counts=singles)
+                          tile_counts=both[0], single_counts=both[1])

@@ -118,10 +118,11 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
                               const int has_face_cull, const int tile_shift, const int tiles_x,
                               const int n_tiles, const int use_local,
                               __global RasterTri *out, __global short4 *tile_span,
-                              volatile __global int *tile_counts,
-                              volatile __global int *single_counts, __global int *tile_slot,
+                              volatile __global int *counts, __global int *tile_slot,
                               volatile __local int *local_counts)
 {
+    /* one buffer, so the frame fills and reads both with one command each */
+    volatile __global int *tile_counts = counts, *single_counts = counts + n_tiles;
     const int i = get_global_id(0);
     const int lid = get_local_id(0), lsize = get_local_size(0);
     /* The barriers are unconditional: PoCL mishandles a work-item's values kept across
