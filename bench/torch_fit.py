@@ -1,18 +1,23 @@
 """Time per iteration of nvdiffrast's cube fit with clraster.torch, against the same fit
-with a pure-PyTorch rasterizer: `python bench/torch_fit.py [--size 256] [--steps 30]`.
+with the four operations written in plain PyTorch: `python bench/torch_fit.py [--size
+256] [--steps 30]`.
 
 PyTorch3D, the peer the issue names, is not installable here (its PyPI release is a
-source package that needs building against this torch); the peer is therefore the
-same four operations with the visibility decided in PyTorch too: every pixel centre
-against every triangle (perspective-correct edge weights, nearest depth wins), as a
-plain PyTorch renderer would do it. interpolate, antialias and the differentiable
-barycentrics are the same code in both, so the ratio is that of the rasterization.
-Both run with the same threads (torch.get_num_threads(), PoCL's).
+source package that needs building against this torch); the peer is therefore the same
+operations in PyTorch, with autograd's gradients, as a PyTorch user would write them
+without a rasterizer: the visibility by every pixel centre against every triangle
+(perspective-correct edge weights, nearest depth wins), the barycentrics and their
+screen derivatives from the clip positions, interpolation and the silhouette
+antialiasing (Laine et al. 2020) of clraster.torch's semantics, vectorized over the
+covered pixels and the pairs of neighbours (this is what clraster.torch itself did
+before its OpenCL kernels). Both run with the same threads (torch.get_num_threads(),
+PoCL's).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
@@ -51,13 +56,156 @@ def torch_rasterize(pos: torch.Tensor, tri: torch.Tensor, size: int) -> torch.Te
     rasts = []
     for clip in pos:
         ids = torch_visibility(clip, tri, size, size)
-        rast, _ = dr._barycentrics(clip, tri.to(torch.int64), ids, size, size)
+        rast, _ = _barycentrics(clip, tri.to(torch.int64), ids, size, size)
         rasts.append(torch.cat([rast, torch.where(ids >= 0, ids + 1, 0).to(rast.dtype)[..., None]],
                                -1))
     return torch.stack(rasts)
 
 
-def fit(rasterize, size: int, steps: int) -> float:
+def _barycentrics(clip: torch.Tensor, faces: torch.Tensor, ids: torch.Tensor,
+                  height: int, width: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(H, W, 3) (u, v, z/w) and (H, W, 4) their screen derivatives, at the pixel
+    centres of the covered pixels (rows bottom-up), from the clip positions: the
+    perspective-correct weights are 2D-homogeneous, b_i ~ r_i . (x, y, 1) with r_i the
+    rows of adj([v0 v1 v2]) over (x, y, w)."""
+    dtype = clip.dtype if clip.dtype.is_floating_point else torch.float32
+    covered = torch.nonzero(ids.reshape(-1) >= 0).reshape(-1)    # flat pixel indices
+    if not covered.numel():
+        return (torch.zeros((height, width, 3), dtype=dtype),
+                torch.zeros((height, width, 4), dtype=dtype))
+    rows, cols = covered // width, covered % width
+    corners = _rows(clip, faces.index_select(0, ids.reshape(-1)[covered]))  # (N, 3, 4)
+    v = corners[..., [0, 1, 3]]                                  # (x, y, w)
+    r = torch.stack([torch.linalg.cross(v[:, 1], v[:, 2], dim=-1),
+                     torch.linalg.cross(v[:, 2], v[:, 0], dim=-1),
+                     torch.linalg.cross(v[:, 0], v[:, 1], dim=-1)], dim=1)  # (N, 3, 3)
+    x = (cols.to(dtype) + 0.5) * (2.0 / width) - 1.0
+    y = (rows.to(dtype) + 0.5) * (2.0 / height) - 1.0          # bottom-up rows: y up
+    s = r[..., 0] * x[:, None] + r[..., 1] * y[:, None] + r[..., 2]   # (N, 3)
+    total = s.sum(dim=1, keepdim=True)
+    b = s / total
+    point = (b[..., None] * corners).sum(dim=1)                 # the clip-space point
+    zw = point[:, 2] / point[:, 3]
+    # d b_i / d x = (r_ix - b_i sum_j r_jx) / S; per pixel: times 2 / W (2 / H for y)
+    dbx = (r[..., 0] - b * r[..., 0].sum(dim=1, keepdim=True)) / total * (2.0 / width)
+    dby = (r[..., 1] - b * r[..., 1].sum(dim=1, keepdim=True)) / total * (2.0 / height)
+    rast = _scattered(torch.stack([b[:, 0], b[:, 1], zw], dim=1), covered, height * width)
+    db = _scattered(torch.stack([dbx[:, 0], dby[:, 0], dbx[:, 1], dby[:, 1]], dim=1), covered,
+                    height * width)
+    return rast.view(height, width, 3), db.view(height, width, 4)
+
+
+def _rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """table[index] for an integer index tensor of any shape, as one index_select: its
+    gradient is an index_add, where advanced indexing's was a sorted index_put (most of
+    a fitting step's time)."""
+    return table.index_select(0, index.reshape(-1)).view(*index.shape, *table.shape[1:])
+
+
+def _scattered(values: torch.Tensor, where: torch.Tensor, count: int) -> torch.Tensor:
+    """(count, ...) zeros with values at the rows `where` (distinct), differentiably."""
+    return values.new_zeros((count, *values.shape[1:])).index_copy(0, where, values)
+
+
+def torch_interpolate(attr: torch.Tensor, rast: torch.Tensor, tri: torch.Tensor) -> torch.Tensor:
+    """interpolate()'s image (B, H, W, A) of per-view attributes (B, V, A)."""
+    b_count, height, width = rast.shape[:3]
+    ids = rast[..., 3].detach().round().to(torch.int64).reshape(-1) - 1
+    covered = torch.nonzero(ids >= 0).reshape(-1)
+    corner = tri.to(torch.int64).index_select(0, ids[covered])
+    batch = covered // (height * width)
+    a = _rows(attr.reshape(-1, attr.shape[-1]), batch[:, None] * attr.shape[1] + corner)
+    at = _rows(rast.reshape(-1, 4), covered)
+    u, v = at[:, 0:1], at[:, 1:2]
+    values = u * a[:, 0] + v * a[:, 1] + (1 - u - v) * a[:, 2]
+    return _scattered(values, covered, len(ids)).view(b_count, height, width, -1)
+
+
+def torch_antialias(color: torch.Tensor, rast: torch.Tensor, pos: torch.Tensor,
+                    tri: torch.Tensor, topology: dr.Topology) -> torch.Tensor:
+    """antialias() in PyTorch ops: each pair of neighbours that see different
+    triangles, blended by where the front one's silhouette edge crosses between them."""
+    tri = tri.to(torch.int64)
+    height, width = color.shape[1:3]
+    ids = rast[..., 3].detach().round().to(torch.int64) - 1
+    depth = rast[..., 2].detach()
+    n_channels = color.shape[-1]
+    colors = color.reshape(-1, n_channels)                      # flat (b, y, x) rows
+    clips = pos.reshape(-1, 4)                                  # flat (b, vertex) rows
+    out = colors
+    for down in (0, 1):
+        a_ids = ids[:, :-1, :] if down else ids[:, :, :-1]
+        b_ids = ids[:, 1:, :] if down else ids[:, :, 1:]
+        bb, yy, xx = torch.nonzero(a_ids != b_ids, as_tuple=True)
+        if not bb.numel():
+            continue
+        y1, x1 = yy + down, xx + 1 - down
+        t0, t1 = ids[bb, yy, xx], ids[bb, y1, x1]
+        front = torch.where((t1 < 0) | ((t0 >= 0) & (depth[bb, yy, xx] < depth[bb, y1, x1])),
+                            t0, t1)
+        ds = torch.where(front == t0, 1.0, -1.0).to(color.dtype)
+        ox = torch.where(front == t0, xx, x1)  # the pixel the front triangle covers
+        oy = torch.where(front == t0, yy, y1)
+        corner = tri.index_select(0, front)                     # (N, 3)
+        opposite = topology.opposite.index_select(0, front)
+        opposite = torch.where(opposite >= 0, opposite, corner)  # none: always a silhouette
+        rows = torch.arange(len(bb))[:, None]
+        first_vertex = (bb * pos.shape[1])[:, None] if pos.ndim == 3 else 0
+        v = _rows(clips, first_vertex + corner)                  # (N, 3, 4)
+        o = _rows(clips, first_vertex + opposite)
+        fx = (ox.to(color.dtype) + 0.5 - width / 2)[:, None]
+        fy = (oy.to(color.dtype) + 0.5 - height / 2)[:, None]
+        px, py = v[..., 0] / v[..., 3] * (width / 2) - fx, v[..., 1] / v[..., 3] * (height / 2) - fy
+        qx, qy = o[..., 0] / o[..., 3] * (width / 2) - fx, o[..., 1] / o[..., 3] * (height / 2) - fy
+        k1, k2 = [1, 2, 0], [2, 0, 1]
+        area = (px[:, 1] - px[:, 0]) * (py[:, 2] - py[:, 0]) - \
+            (px[:, 2] - px[:, 0]) * (py[:, 1] - py[:, 0])
+        # the wing of edge k: the triangle with its own vertex k swapped for the one
+        # across; the same winding as the triangle: the neighbour folds away, a silhouette
+        wing = (px[:, k1] - qx) * (py[:, k2] - qy) - (px[:, k2] - qx) * (py[:, k1] - qy)
+        silhouette = (wing > 0) == (area[:, None] > 0)
+        if down:  # the segment runs along y: swap the axes
+            px, py = py, px
+        ex, ey = px[:, k2] - px[:, k1], py[:, k2] - py[:, k1]
+        crosses = (py[:, k1] > 0) != (py[:, k2] > 0)
+        # where edge k meets the segment's line, along it (from the front pixel)
+        at = ds[:, None] * (px[:, k1] * ey - py[:, k1] * ex) / torch.where(crosses, ey, 1.0)
+        at = torch.where(crosses, at, torch.full_like(at, -math.inf))
+        k = torch.argmax(at.detach(), dim=1)
+        chosen = at[rows[:, 0], k]
+        steep = ey.abs()[rows[:, 0], k] >= ex.abs()[rows[:, 0], k]
+        eps = 1.0 / 16  # no more than 1/16 pixel of error expected
+        valid = silhouette[rows[:, 0], k] & steep & (chosen > -eps) & (chosen < 1 + eps)
+        if not valid.any():
+            continue
+        crossing = chosen[valid].clamp(0.0, 1.0)
+        alpha = ds[valid] * (0.5 - crossing)
+        b, ya, xa, yb, xb = bb[valid], yy[valid], xx[valid], y1[valid], x1[valid]
+        pixel_a, pixel_b = (b * height + ya) * width + xa, (b * height + yb) * width + xb
+        change = alpha[:, None] * (_rows(colors, pixel_b) - _rows(colors, pixel_a))
+        # the pixel the edge leaves less of its own surface takes the change
+        out = out.index_add(0, torch.where(alpha > 0, pixel_a, pixel_b), change)
+    return out.view(color.shape)
+
+
+
+class Ops:
+    """The three operations a fit calls."""
+
+    def __init__(self, rasterize, interpolate, antialias) -> None:
+        self.rasterize, self.interpolate, self.antialias = rasterize, interpolate, antialias
+
+
+def clraster_ops() -> Ops:
+    glctx = dr.RasterizeCLContext()
+    return Ops(lambda pos, tri, size: dr.rasterize(glctx, pos, tri, (size, size))[0],
+               lambda attr, rast, tri: dr.interpolate(attr, rast, tri)[0], dr.antialias)
+
+
+PYTORCH_OPS = Ops(torch_rasterize, torch_interpolate, torch_antialias)
+
+
+def fit(ops: Ops, size: int, steps: int) -> float:
     """Median seconds per step of the cube fit (two renders a step: target, guess)."""
     torch.manual_seed(1)
     cube = cr.meshes.cube_corners()
@@ -70,9 +218,8 @@ def fit(rasterize, size: int, steps: int) -> float:
         view_proj = torch.tensor(cr.Camera(eye=eye, fov_y=40).view_proj((size, size)),
                                  dtype=torch.float32)
         clip = (torch.cat([positions, torch.ones(8, 1)], 1) @ view_proj.T)[None]
-        rast = rasterize(clip, tri, size)
-        shaded, _ = dr.interpolate(colors[None], rast, tri)
-        return dr.antialias(shaded, rast, clip, tri, topology)
+        rast = ops.rasterize(clip, tri, size)
+        return ops.antialias(ops.interpolate(colors[None], rast, tri), rast, clip, tri, topology)
 
     pos = (truth + 0.15 * torch.randn(8, 3)).requires_grad_(True)
     col = torch.rand(8, 3).requires_grad_(True)
@@ -95,12 +242,11 @@ def main() -> int:
     parser.add_argument("--size", type=int, default=256)
     parser.add_argument("--steps", type=int, default=30)
     args = parser.parse_args()
-    glctx = dr.RasterizeCLContext()
-    ours = lambda pos, tri, size: dr.rasterize(glctx, pos, tri, (size, size))[0]  # noqa: E731
+    ours = clraster_ops()
     rounds = {"clraster.torch": [], "pure PyTorch": []}
     for _ in range(3):  # the two alternating, medians of the rounds
         rounds["clraster.torch"].append(fit(ours, args.size, args.steps))
-        rounds["pure PyTorch"].append(fit(torch_rasterize, args.size, args.steps))
+        rounds["pure PyTorch"].append(fit(PYTORCH_OPS, args.size, args.steps))
     mine, peer = (statistics.median(rounds[k]) for k in rounds)
     print(f"cube fit at {args.size}x{args.size}, {torch.get_num_threads()} threads: "
           f"clraster.torch {1e3 * mine:.1f} ms a step, pure PyTorch {1e3 * peer:.1f} ms "

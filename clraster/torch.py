@@ -10,10 +10,13 @@ changing its import and its context.
 
 Which triangle covers each pixel centre is decided by clraster's exact rasterizer on
 the OpenCL device (not differentiable, as in nvdiffrast); everything that depends on
-the vertex positions continuously is then evaluated again in PyTorch from `pos`, so
-autograd carries gradients from the barycentrics, depth and their screen derivatives
-to `pos`, from interpolated attributes to `attr` and `rast`, and from texture lookups
-to `tex` (every mip level, through the pyramid), `uv` and `uv_da`.
+the vertex positions continuously is then evaluated from `pos` by kernels of their own,
+forward and backward (clraster.diff, autograd functions here), so gradients flow from
+the barycentrics, depth and their screen derivatives to `pos`, from interpolated
+attributes to `attr` and `rast`, and from the antialiased colours to `color` and `pos`.
+Texture lookups are PyTorch operations, with gradients to `tex` (every mip level,
+through the pyramid), `uv` and `uv_da`. interpolate and antialias take no context (as
+nvdiffrast's): they run on the device of the most recently made RasterizeCLContext.
 
 Conventions are nvdiffrast's: clip-space `pos` (B, V, 4) (instanced mode) or (V, 4) with
 `ranges` (B, 2) of (first triangle, count) (range mode); `rast` (B, H, W, 4) =
@@ -23,22 +26,22 @@ is NDC y = -1); `rast_db` (B, H, W, 4) = (du/dX, du/dY, dv/dX, dv/dY) per pixel;
 texture coordinates with (0, 0) at the first texel's corner. Where this differs from
 nvdiffrast: mip-mapped filters need texture sides that halve down to 1 (powers of
 two); boundary_mode "cube" is not supported; `topology_hash` is a `Topology` (made by
-`Topology(tri)`, not `antialias_construct_topology_hash`); tensors live on the CPU (the
-OpenCL device holds only the rasterization); the work is in PyTorch operations, not
-fused kernels, so large images cost more than on nvdiffrast's GPU.
+`Topology(tri)`, not `antialias_construct_topology_hash`); tensors live on the CPU and
+travel to the OpenCL device for each operation (none on a CPU device, which reads them
+in place); float64 tensors need a device with cl_khr_fp64.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
+from . import diff as cl_diff
 from .context import Context
-from .frame.raster import rasterize as cl_rasterize
+from .frame.raster import rasterize_ids
 
 FILTER_MODES = ("auto", "nearest", "linear", "linear-mipmap-nearest", "linear-mipmap-linear")
 BOUNDARY_MODES = ("wrap", "clamp", "zero")
@@ -49,7 +52,20 @@ class RasterizeCLContext:
     (`device`: an index, a name substring or None for CLRASTER_DEVICE / the first)."""
 
     def __init__(self, device: str | int | None = None) -> None:
-        self.cl = Context(device)
+        global _device_context
+        self.cl = _device_context = Context(device)
+
+
+# The device of interpolate and antialias, which take no context (as nvdiffrast's): the
+# most recently made RasterizeCLContext's, else the default device's.
+_device_context: Context | None = None
+
+
+def _device() -> Context:
+    global _device_context
+    if _device_context is None:
+        _device_context = Context()
+    return _device_context
 
 
 def rasterize(ctx: RasterizeCLContext, pos: torch.Tensor, tri: torch.Tensor,
@@ -64,16 +80,67 @@ def rasterize(ctx: RasterizeCLContext, pos: torch.Tensor, tri: torch.Tensor,
     views = _views(pos, tri, ranges)
     rasts, dbs = [], []
     for clip, faces, first in views:
-        frags = cl_rasterize(ctx.cl, clip.detach().to(torch.float32).numpy(),
-                             faces.numpy(), (height, width))
-        ids = torch.from_numpy(np.ascontiguousarray(frags.tri_id[::-1]).astype(np.int64))
-        rast, db = _barycentrics(clip, faces, ids, height, width)
-        rast = torch.cat([rast[..., :3], torch.where(ids >= 0, ids + 1 + first, 0)
-                          .to(rast.dtype)[..., None]], dim=-1)
+        if clip.dtype not in (torch.float32, torch.float64):
+            clip = clip.to(torch.float32)
+        visible = rasterize_ids(ctx.cl, clip.detach().to(torch.float32).numpy(),
+                                faces.numpy(), (height, width))
+        ids = np.ascontiguousarray(visible[::-1]).reshape(-1)          # rows bottom-up
+        covered = np.flatnonzero(ids >= 0).astype(np.int32)
+        rast, db = _Barycentrics.apply(clip, faces.to(torch.int32).contiguous().numpy(),
+                                       covered, ids[covered], height, width, first, ctx.cl)
         rasts.append(rast)
         dbs.append(db)
     rast, db = torch.stack(rasts), torch.stack(dbs)
     return rast, db if grad_db else torch.zeros_like(db)
+
+
+def _sum_to_rows(keys: np.ndarray, values: np.ndarray, corner_rows: np.ndarray,
+                 n_rows: int) -> np.ndarray:
+    """(n_rows, K): each pixel's values (N, 3, K) for its triangle's three corners summed
+    into the corners' rows; keys (N,) the pixels' triangles, corner_rows (M, 3) the
+    rows of each key's corners. Summed per key first, then per row, one column at a
+    time: bincounts over N and 3 M values, where one over an index of N 3 K took most
+    of a backward pass."""
+    n_keys, k_count = len(corner_rows), values.shape[2]
+    per_key = np.empty((n_keys, 3, k_count))
+    for k in range(3):
+        for c in range(k_count):
+            per_key[:, k, c] = np.bincount(keys, weights=values[:, k, c], minlength=n_keys)
+    rows = corner_rows.reshape(-1)
+    per_key = per_key.reshape(-1, k_count)
+    return np.stack([np.bincount(rows, weights=per_key[:, c], minlength=n_rows)
+                     for c in range(k_count)], axis=1)
+
+
+def _numpy(t: torch.Tensor) -> np.ndarray:
+    """A tensor's values as a contiguous numpy array (shared where it can be)."""
+    return t.detach().contiguous().numpy()
+
+
+class _Barycentrics(torch.autograd.Function):
+    """rast (H, W, 4) and db (H, W, 4) of one view at its covered pixels, on the OpenCL
+    device (clraster.diff); the gradient to the clip-space positions, summed from each
+    pixel's to its corners. The perspective-correct weights are 2D-homogeneous,
+    b_i ~ r_i . (x, y, 1) with r_i the rows of adj([v0 v1 v2]) over (x, y, w)."""
+
+    @staticmethod
+    def forward(fctx, clip, faces, covered, ids, height, width, id_offset, device):
+        rast, db = cl_diff.barycentrics(device, _numpy(clip), faces, covered, ids, height,
+                                        width, id_offset)
+        fctx.save_for_backward(clip)
+        fctx.pixels = (faces, covered, ids, height, width, device)
+        return torch.from_numpy(rast).view(height, width, 4), \
+            torch.from_numpy(db).view(height, width, 4)
+
+    @staticmethod
+    def backward(fctx, g_rast, g_db):
+        (clip,) = fctx.saved_tensors
+        faces, covered, ids, height, width, device = fctx.pixels
+        grad = cl_diff.barycentrics_backward(device, _numpy(clip), faces, covered, ids, height,
+                                             width, _numpy(g_rast), _numpy(g_db))
+        g_clip = _sum_to_rows(ids, grad, faces, clip.shape[0])
+        return (torch.from_numpy(g_clip).to(clip.dtype).view(clip.shape),
+                None, None, None, None, None, None, None)
 
 
 def _triangles(tri: torch.Tensor) -> torch.Tensor:
@@ -114,40 +181,6 @@ def _views(pos: torch.Tensor, tri: torch.Tensor, ranges: torch.Tensor | None
     return out
 
 
-def _barycentrics(clip: torch.Tensor, faces: torch.Tensor, ids: torch.Tensor,
-                  height: int, width: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """(H, W, 3) (u, v, z/w) and (H, W, 4) their screen derivatives, at the pixel
-    centres of the covered pixels (rows bottom-up), from the clip positions: the
-    perspective-correct weights are 2D-homogeneous, b_i ~ r_i . (x, y, 1) with r_i the
-    rows of adj([v0 v1 v2]) over (x, y, w)."""
-    dtype = clip.dtype if clip.dtype.is_floating_point else torch.float32
-    rast = torch.zeros((height, width, 3), dtype=dtype)
-    db = torch.zeros((height, width, 4), dtype=dtype)
-    covered = ids >= 0
-    if not covered.any():
-        return rast, db
-    rows, cols = torch.nonzero(covered, as_tuple=True)
-    corners = clip[faces[ids[rows, cols]]]                       # (N, 3, 4)
-    v = corners[..., [0, 1, 3]]                                  # (x, y, w)
-    r = torch.stack([torch.linalg.cross(v[:, 1], v[:, 2], dim=-1),
-                     torch.linalg.cross(v[:, 2], v[:, 0], dim=-1),
-                     torch.linalg.cross(v[:, 0], v[:, 1], dim=-1)], dim=1)  # (N, 3, 3)
-    x = (cols.to(dtype) + 0.5) * (2.0 / width) - 1.0
-    y = (rows.to(dtype) + 0.5) * (2.0 / height) - 1.0          # bottom-up rows: y up
-    s = r[..., 0] * x[:, None] + r[..., 1] * y[:, None] + r[..., 2]   # (N, 3)
-    total = s.sum(dim=1, keepdim=True)
-    b = s / total
-    point = (b[..., None] * corners).sum(dim=1)                 # the clip-space point
-    zw = point[:, 2] / point[:, 3]
-    # d b_i / d x = (r_ix - b_i sum_j r_jx) / S; per pixel: times 2 / W (2 / H for y)
-    dbx = (r[..., 0] - b * r[..., 0].sum(dim=1, keepdim=True)) / total * (2.0 / width)
-    dby = (r[..., 1] - b * r[..., 1].sum(dim=1, keepdim=True)) / total * (2.0 / height)
-    rast = rast.index_put((rows, cols), torch.stack([b[:, 0], b[:, 1], zw], dim=1))
-    db = db.index_put((rows, cols), torch.stack([dbx[:, 0], dby[:, 0], dbx[:, 1], dby[:, 1]],
-                                                dim=1))
-    return rast, db
-
-
 def interpolate(attr: torch.Tensor, rast: torch.Tensor, tri: torch.Tensor,
                 rast_db: torch.Tensor | None = None,
                 diff_attrs: str | Sequence[int] | None = None
@@ -162,26 +195,57 @@ def interpolate(attr: torch.Tensor, rast: torch.Tensor, tri: torch.Tensor,
     if attr.ndim != 3 or attr.shape[0] != rast.shape[0]:
         raise ValueError(f"attr: expected (B, V, A) with B = {rast.shape[0]} or (V, A), "
                          f"got {tuple(attr.shape)}")
-    ids = rast[..., 3].round().to(torch.int64) - 1               # (B, H, W)
-    covered = ids >= 0
-    safe = torch.where(covered, ids, 0)
-    corner = tri[safe]                                           # (B, H, W, 3)
-    batch = torch.arange(rast.shape[0])[:, None, None, None]
-    a = attr[batch, corner]                                      # (B, H, W, 3, A)
-    u, v = rast[..., 0:1], rast[..., 1:2]
-    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
-    mask = covered[..., None].to(attr.dtype)
-    out = (u * a0 + v * a1 + (1 - u - v) * a2) * mask
-    if diff_attrs is None:
-        return out, torch.zeros((*out.shape[:3], 0), dtype=out.dtype)
-    if rast_db is None:
+    if diff_attrs is not None and rast_db is None:
         raise ValueError("diff_attrs: the derivatives need rast_db")
-    chosen = list(range(attr.shape[-1])) if diff_attrs == "all" else list(diff_attrs)
-    d0, d1 = a0[..., chosen] - a2[..., chosen], a1[..., chosen] - a2[..., chosen]
-    ddx = d0 * rast_db[..., 0:1] + d1 * rast_db[..., 2:3]
-    ddy = d0 * rast_db[..., 1:2] + d1 * rast_db[..., 3:4]
-    out_da = torch.stack([ddx, ddy], dim=-1).flatten(-2) * mask
+    n_attr = attr.shape[-1]
+    chosen = [] if diff_attrs is None else (
+        list(range(n_attr)) if diff_attrs == "all" else [int(c) for c in diff_attrs])
+    if any(not 0 <= c < n_attr for c in chosen):
+        raise ValueError(f"diff_attrs: channels must lie in [0, {n_attr}), got {chosen}")
+    ids = (_numpy(rast[..., 3]).round().astype(np.int64) - 1).reshape(-1)
+    covered = np.flatnonzero(ids >= 0).astype(np.int32)
+    if covered.size and ids[covered].max() >= len(tri):
+        raise ValueError(f"rast: triangle ids up to {ids[covered].max() + 1} for the "
+                         f"{len(tri)} triangles of tri")
+    if attr.dtype != rast.dtype:
+        attr = attr.to(rast.dtype)
+    out, out_da = _Interpolate.apply(
+        attr, rast, rast_db if chosen else None, tri.to(torch.int32).contiguous().numpy(),
+        covered, ids[covered].astype(np.int32),
+        np.array(chosen, np.int32), _device())
     return out, out_da
+
+
+class _Interpolate(torch.autograd.Function):
+    """interpolate on the OpenCL device (clraster.diff); the gradient to the attributes
+    summed from each pixel's to its triangle's corners."""
+
+    @staticmethod
+    def forward(fctx, attr, rast, db, faces, covered, ids, diff, device):
+        b, h, w = rast.shape[:3]
+        out, out_da = cl_diff.interpolate(device, _numpy(attr), faces, covered, ids,
+                                          _numpy(rast), None if db is None else _numpy(db),
+                                          diff)
+        fctx.save_for_backward(attr, rast, db)
+        fctx.pixels = (faces, covered, ids, diff, device)
+        return torch.from_numpy(out).view(b, h, w, -1), \
+            torch.from_numpy(out_da).view(b, h, w, 2 * len(diff))
+
+    @staticmethod
+    def backward(fctx, g_out, g_da):
+        attr, rast, db = fctx.saved_tensors
+        faces, covered, ids, diff, device = fctx.pixels
+        g_rast, g_db, g_attr = cl_diff.interpolate_backward(
+            device, _numpy(attr), faces, covered, ids, _numpy(rast),
+            None if db is None else _numpy(db), diff, _numpy(g_out), _numpy(g_da))
+        n_views, n_vertices = attr.shape[:2]
+        view = covered // (rast.shape[1] * rast.shape[2])
+        corner_rows = (np.arange(n_views)[:, None, None] * n_vertices + faces).reshape(-1, 3)
+        g_attr = _sum_to_rows(view * len(faces) + ids, g_attr, corner_rows, n_views * n_vertices)
+        return (torch.from_numpy(g_attr).to(attr.dtype).view(attr.shape),
+                torch.from_numpy(g_rast).view(rast.shape),
+                None if db is None else torch.from_numpy(g_db).view(db.shape),
+                None, None, None, None, None)
 
 
 def texture(tex: torch.Tensor, uv: torch.Tensor, uv_da: torch.Tensor | None = None,
@@ -273,66 +337,48 @@ def antialias(color: torch.Tensor, rast: torch.Tensor, pos: torch.Tensor,
                          f"got {tuple(color.shape)}")
     tri = _triangles(tri)
     topology = topology_hash if topology_hash is not None else Topology(tri)
-    b_count, height, width, _ = color.shape
-    ids = rast[..., 3].detach().round().to(torch.int64) - 1
-    depth = rast[..., 2].detach()
-    out = color.clone()
-    for down in (0, 1):
-        a_ids = ids[:, :-1, :] if down else ids[:, :, :-1]
-        b_ids = ids[:, 1:, :] if down else ids[:, :, 1:]
-        bb, yy, xx = torch.nonzero(a_ids != b_ids, as_tuple=True)
-        if not bb.numel():
-            continue
-        y1, x1 = yy + down, xx + 1 - down
-        t0, t1 = ids[bb, yy, xx], ids[bb, y1, x1]
-        front = torch.where((t1 < 0) | ((t0 >= 0) & (depth[bb, yy, xx] < depth[bb, y1, x1])),
-                            t0, t1)
-        ds = torch.where(front == t0, 1.0, -1.0).to(color.dtype)
-        ox = torch.where(front == t0, xx, x1)  # the pixel the front triangle covers
-        oy = torch.where(front == t0, yy, y1)
-        clip = pos[bb] if pos.ndim == 3 else pos[None].expand(b_count, -1, -1)[bb]
-        corner = tri[front]                                      # (N, 3)
-        opposite = topology.opposite[front]
-        opposite = torch.where(opposite >= 0, opposite, corner)  # none: always a silhouette
-        rows = torch.arange(len(bb))[:, None]
-        v, o = clip[rows, corner], clip[rows, opposite]          # (N, 3, 4)
-        fx = (ox.to(color.dtype) + 0.5 - width / 2)[:, None]
-        fy = (oy.to(color.dtype) + 0.5 - height / 2)[:, None]
-        px, py = v[..., 0] / v[..., 3] * (width / 2) - fx, v[..., 1] / v[..., 3] * (height / 2) - fy
-        qx, qy = o[..., 0] / o[..., 3] * (width / 2) - fx, o[..., 1] / o[..., 3] * (height / 2) - fy
-        k1, k2 = [1, 2, 0], [2, 0, 1]
-        area = (px[:, 1] - px[:, 0]) * (py[:, 2] - py[:, 0]) - \
-            (px[:, 2] - px[:, 0]) * (py[:, 1] - py[:, 0])
-        # the wing of edge k: the triangle with its own vertex k swapped for the one
-        # across; the same winding as the triangle: the neighbour folds away, a silhouette
-        wing = (px[:, k1] - qx) * (py[:, k2] - qy) - (px[:, k2] - qx) * (py[:, k1] - qy)
-        silhouette = (wing > 0) == (area[:, None] > 0)
-        if down:  # the segment runs along y: swap the axes
-            px, py = py, px
-        ex, ey = px[:, k2] - px[:, k1], py[:, k2] - py[:, k1]
-        crosses = (py[:, k1] > 0) != (py[:, k2] > 0)
-        # where edge k meets the segment's line, along it (from the front pixel)
-        at = ds[:, None] * (px[:, k1] * ey - py[:, k1] * ex) / torch.where(crosses, ey, 1.0)
-        at = torch.where(crosses, at, torch.full_like(at, -math.inf))
-        k = torch.argmax(at.detach(), dim=1)
-        chosen = at[rows[:, 0], k]
-        steep = ey.abs()[rows[:, 0], k] >= ex.abs()[rows[:, 0], k]
-        eps = 1.0 / 16  # no more than 1/16 pixel of error expected
-        valid = silhouette[rows[:, 0], k] & steep & (chosen > -eps) & (chosen < 1 + eps)
-        if not valid.any():
-            continue
-        crossing = chosen[valid].clamp(0.0, 1.0)
-        if pos_gradient_boost != 1.0:  # the same value, its gradient scaled
-            crossing = crossing.detach() + (crossing - crossing.detach()) * pos_gradient_boost
-        alpha = ds[valid] * (0.5 - crossing)
-        b, ya, xa, yb, xb = bb[valid], yy[valid], xx[valid], y1[valid], x1[valid]
-        change = alpha[:, None] * (color[b, yb, xb] - color[b, ya, xa])
-        to_first = alpha > 0  # the pixel the edge leaves less of its own surface
-        out = out.index_put((b[to_first], ya[to_first], xa[to_first]), change[to_first],
-                            accumulate=True)
-        out = out.index_put((b[~to_first], yb[~to_first], xb[~to_first]), change[~to_first],
-                            accumulate=True)
-    return out
+    if pos.ndim == 3 and pos.shape[0] != color.shape[0]:
+        raise ValueError(f"pos: {pos.shape[0]} views for the {color.shape[0]} of color")
+    ids = _numpy(rast[..., 3]).round().astype(np.int32).reshape(-1) - 1
+    if ids.max(initial=-1) >= len(tri):
+        raise ValueError(f"rast: triangle ids up to {ids.max() + 1} for the {len(tri)} "
+                         "triangles of tri")
+    if pos.dtype != color.dtype:
+        pos = pos.to(color.dtype)
+    return _Antialias.apply(color, pos, ids, _numpy(rast[..., 2]).reshape(-1),
+                            tri.to(torch.int32).contiguous().numpy(),
+                            topology.opposite.to(torch.int32).contiguous().numpy(),
+                            float(pos_gradient_boost), _device())
+
+
+class _Antialias(torch.autograd.Function):
+    """antialias on the OpenCL device (clraster.diff); each pixel gathers the blends of
+    the four pairs it belongs to, and the pos gradient is summed from each pair's."""
+
+    @staticmethod
+    def forward(fctx, color, pos, ids, depth, faces, opposite, boost, device):
+        per_view = pos.shape[1] if pos.ndim == 3 else 0
+        out = cl_diff.antialias(device, _numpy(color), ids, depth, _numpy(pos).reshape(-1, 4),
+                                per_view, faces, opposite)
+        fctx.save_for_backward(color, pos)
+        fctx.pixels = (ids, depth, faces, opposite, boost, device)
+        return torch.from_numpy(out).view(color.shape)
+
+    @staticmethod
+    def backward(fctx, g_out):
+        color, pos = fctx.saved_tensors
+        ids, depth, faces, opposite, boost, device = fctx.pixels
+        per_view = pos.shape[1] if pos.ndim == 3 else 0
+        g_color, rows, grad = cl_diff.antialias_backward(
+            device, _numpy(color), ids, depth, _numpy(pos).reshape(-1, 4), per_view, faces,
+            opposite, _numpy(g_out), boost)
+        blends = rows.reshape(-1) >= 0
+        index = (rows.reshape(-1)[blends, None].astype(np.int64) * 4 + np.arange(4)).reshape(-1)
+        g_pos = np.bincount(index, weights=grad.reshape(-1, 4)[blends].reshape(-1),
+                            minlength=pos.numel())
+        return (torch.from_numpy(g_color).view(color.shape),
+                torch.from_numpy(g_pos).to(pos.dtype).view(pos.shape),
+                None, None, None, None, None, None)
 
 
 def _pyramid(tex: torch.Tensor) -> list[torch.Tensor]:

@@ -10,7 +10,9 @@ import numpy as np
 import pyopencl as cl
 import pytest
 
-import clraster  # noqa: F401  (imports every stage, so every argument record is registered)
+# every stage, so every argument record is registered, and clraster.torch's kernels
+# (clraster.diff, which needs no torch)
+import clraster.diff  # noqa: F401
 from clraster import modes
 from clraster.context import KERNEL_DIR, KERNEL_RECORDS
 from clraster.kernels.generate import HEADER_PATH

@@ -239,3 +239,41 @@ def test_a_cube_is_fitted_with_moving_silhouettes(glctx):
     assert loss_now(pos, col) < first / 100
     # perturbed by 0.15 (a side is 1); fitted within 0.05 at every corner
     assert (pos - true_pos).norm(dim=1).max() < 0.05
+
+
+def test_the_kernels_agree_in_float32_and_float64(glctx):
+    """clraster.diff's kernels are one source for both precisions (REAL): the float32
+    results within float32 rounding of the float64 ones."""
+    pos = triangle().detach()
+    results = []
+    for dtype in (torch.float32, torch.float64):
+        rast, db = dr.rasterize(glctx, pos.to(dtype), TRI, (16, 16))
+        attr = torch.tensor([[[0.0, 1.0], [1.0, 0.5], [0.25, 2.0]]], dtype=dtype)
+        out, out_da = dr.interpolate(attr, rast, TRI, db, diff_attrs="all")
+        color = torch.linspace(0, 1, 16 * 16 * 3, dtype=dtype).reshape(1, 16, 16, 3)
+        results.append([rast, db, out, out_da, dr.antialias(color, rast, pos.to(dtype), TRI)])
+    for single, double in zip(*results):
+        # values of order 1 (db: a few per pixel), each through a few dozen float32 ops
+        assert torch.allclose(single.to(torch.float64), double, atol=1e-5, rtol=1e-5)
+
+
+def test_antialias_boost_scales_only_the_position_gradient(glctx):
+    pos = triangle()
+    rast, _ = dr.rasterize(glctx, pos, TRI, (16, 16))
+    color = torch.rand(1, 16, 16, 3, dtype=torch.float64, requires_grad=True)
+    grads = []
+    for boost in (1.0, 2.5):
+        out = dr.antialias(color, rast.detach(), pos, TRI, pos_gradient_boost=boost)
+        grads.append(torch.autograd.grad(out.sum(), (color, pos)))
+    assert torch.equal(grads[0][0], grads[1][0])
+    assert grads[0][1].abs().sum() > 0
+    assert torch.allclose(grads[1][1], 2.5 * grads[0][1])
+
+
+def test_ids_beyond_tri_are_refused(glctx):
+    rast, _ = dr.rasterize(glctx, triangle(), TRI, (8, 8))
+    none = torch.zeros((0, 3), dtype=torch.int32)
+    with pytest.raises(ValueError, match="rast: triangle ids up to 1 for the 0 triangles"):
+        dr.interpolate(torch.zeros(3, 1, dtype=torch.float64), rast, none)
+    with pytest.raises(ValueError, match="rast: triangle ids up to 1 for the 0 triangles"):
+        dr.antialias(torch.zeros(1, 8, 8, 3, dtype=torch.float64), rast, triangle(), none)

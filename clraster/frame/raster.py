@@ -217,9 +217,22 @@ def rasterize(ctx: Context, clip: object, faces: object, resolution: tuple[int, 
     resolution: (H, W); image row 0 is the top, pixel centres at (x + 0.5, y + 0.5).
     cull: "none", "back" or "front".
     """
+    return _rasterized(ctx, clip, faces, resolution, tile_size, cull).read(ctx)
+
+
+def rasterize_ids(ctx: Context, clip: object, faces: object, resolution: tuple[int, int], *,
+                  tile_size: int = 16, cull: str = "none") -> np.ndarray:
+    """rasterize()'s tri_id alone (H, W) int32, the only buffer read back (clraster.torch
+    makes the rest itself)."""
+    frags = _rasterized(ctx, clip, faces, resolution, tile_size, cull)
+    return ctx.read(frags.tri_id, (frags.height, frags.width), np.int32)
+
+
+def _rasterized(ctx: Context, clip: object, faces: object, resolution: tuple[int, int],
+                tile_size: int, cull: str) -> DeviceFragments:
     clip, faces = check_geometry(clip, faces)
     height, width = validate.resolution(resolution)
     key = RasterKey(tile_size=validate.tile_size(tile_size),
                     cull=validate.choice("cull", cull, CULL_MODES),
                     stamp_lanes=ctx.policy.stamp_lanes)
-    return rasterize_to_device(ctx, clip, faces, height, width, key, StageClock()).read(ctx)
+    return rasterize_to_device(ctx, clip, faces, height, width, key, StageClock())
