@@ -56,6 +56,11 @@ resolution = [32, 24]
 outputs = ["color", "depth", "normal"]
 runs = 1
 
+[torch]
+size = 24
+steps = 2
+rounds = 1
+
 [groups.g]
 variants = [
   {{ name = "flat", render = {{ shading = "flat" }} }},
@@ -155,6 +160,16 @@ def test_tiny_bench_writes_the_whole_report(tiny_report):
     assert spread["scanline"] > 5 * spread["mean_value"]  # the method's flaw, shown
     assert polygons["mach"]["gouraud"]["ratio"] > polygons["mach"]["phong"]["ratio"]
     assert "## Interpolation over polygons" in text
+    fit = saved["torch"]
+    assert "## Differentiable rendering: the cube fit" in text
+    try:
+        import torch  # noqa: F401
+    except ImportError:  # the section says why it did not run
+        assert "PyTorch is not installed" in fit["unavailable"] and "Not run" in text
+    else:
+        assert [r["implementation"] for r in fit["rows"]] == ["clraster.torch", "pure PyTorch"]
+        assert all(r["min_ms"] <= r["median_ms"] for r in fit["rows"])
+        assert "Pure PyTorch / clraster.torch" in text
     if "unavailable" not in saved["peer"]:
         assert peer_rows[0]["ratio"] > 0
         assert peer_rows[0]["llvmpipe_min_ms"] <= peer_rows[0]["llvmpipe_ms"]

@@ -126,6 +126,8 @@ class Settings:
     scaling: dict
     config_dir: Path
     batch: dict = field(default_factory=dict)
+    # the cube fit of clraster.torch against plain PyTorch ([torch]: size, steps, rounds)
+    torch: dict = field(default_factory=dict)
     # cases and seed of the harness run ([conformance]; 0 cases: the section is not run)
     conformance: dict = field(default_factory=dict)
 
@@ -169,8 +171,18 @@ def load_config(path: str | Path, quick: bool) -> Settings:
         peer_scenes=tuple(peer_scenes),
         peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
         scaling=scaling, config_dir=path.parent, batch=_batch_settings(doc, q),
+        torch=_torch_settings(doc, q),
         conformance={"cases": int(q.get("conformance_cases", doc.get("conformance", {}).get(
             "cases", 0))), "seed": int(doc.get("conformance", {}).get("seed", 21))})
+
+
+def _torch_settings(doc: dict, quick: dict) -> dict:
+    """[torch]: the cube fit (quick: torch_size, torch_steps, one round)."""
+    fit = dict(doc.get("torch", {}))
+    if fit and quick:
+        fit.update(size=quick.get("torch_size", 64), steps=quick.get("torch_steps", 4),
+                   rounds=1)
+    return fit
 
 
 def _batch_settings(doc: dict, quick: dict) -> dict:

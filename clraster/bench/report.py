@@ -9,6 +9,7 @@ from .peer_section import md_kernel_forms, md_peer
 from .polygons import md_polygons
 from .scaling import md_scaling
 from .scenes import md_scenes, md_ubershader
+from .torch_section import md_torch
 
 
 def _md_header(report: dict) -> list[str]:
@@ -81,7 +82,7 @@ def _md_conformance(report: dict) -> list[str]:
 def markdown(report: dict) -> str:
     lines = []
     for section in (_md_header, md_scenes, md_ubershader, md_peer, md_kernel_forms,
-                    md_fixed_cost,
-                     md_batch, md_polygons, _md_stability, _md_conformance, md_scaling):
+                    md_fixed_cost, md_batch, md_torch, md_polygons, _md_stability,
+                    _md_conformance, md_scaling):
         lines += section(report)
     return "\n".join(lines)

@@ -31,6 +31,7 @@ from .report import markdown
 from .scaling import scaling_section
 from .scenes import scene_section
 from .timing import set_threads
+from .torch_section import torch_section
 
 
 def _cpuinfo(field: str) -> str | None:
@@ -115,6 +116,7 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     report["kernel_forms"] = kernel_forms_section(ctx, settings, progress_bars)
     report["scaling"] = scaling_section(ctx, gl, settings, out, progress_bars)
     report["batch"] = batch_section(ctx, gl, settings) if settings.batch else {}
+    report["torch"] = torch_section(settings.torch) if settings.torch else {}
     report["polygons"] = polygon_section(ctx, out)
     report["stability"] = [dict(dataclasses.asdict(r), ok=r.ok) for r in stability.run_all(ctx)]
     if settings.conformance["cases"]:

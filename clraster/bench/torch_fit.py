@@ -1,6 +1,7 @@
 """Time per iteration of nvdiffrast's cube fit with clraster.torch, against the same fit
-with the four operations written in plain PyTorch: `python bench/torch_fit.py [--size
-256] [--steps 30]`.
+with the four operations written in plain PyTorch: the benchmark report's section, or
+alone `python -m clraster.bench.torch_fit [--size 256] [--steps 30]` (needs the [torch]
+extra).
 
 PyTorch3D, the peer the issue names, is not installable here (its PyPI release is a
 source package that needs building against this torch); the peer is therefore the same
@@ -237,19 +238,30 @@ def fit(ops: Ops, size: int, steps: int) -> float:
     return statistics.median(times[2:])
 
 
+def measure(settings: dict) -> dict:
+    """The cube fit with both, `rounds` times alternating: each round's median step."""
+    ours = clraster_ops()
+    size, steps = int(settings["size"]), int(settings["steps"])
+    rounds: dict[str, list[float]] = {"clraster.torch": [], "pure PyTorch": []}
+    for _ in range(int(settings["rounds"])):
+        rounds["clraster.torch"].append(fit(ours, size, steps))
+        rounds["pure PyTorch"].append(fit(PYTORCH_OPS, size, steps))
+    return {"size": size, "steps": steps, "threads": torch.get_num_threads(),
+            "torch": torch.__version__,
+            "rows": [{"implementation": name, "median_ms": 1e3 * statistics.median(t),
+                      "min_ms": 1e3 * min(t), "max_ms": 1e3 * max(t)}
+                     for name, t in rounds.items()]}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=256)
     parser.add_argument("--steps", type=int, default=30)
     args = parser.parse_args()
-    ours = clraster_ops()
-    rounds = {"clraster.torch": [], "pure PyTorch": []}
-    for _ in range(3):  # the two alternating, medians of the rounds
-        rounds["clraster.torch"].append(fit(ours, args.size, args.steps))
-        rounds["pure PyTorch"].append(fit(PYTORCH_OPS, args.size, args.steps))
-    mine, peer = (statistics.median(rounds[k]) for k in rounds)
-    print(f"cube fit at {args.size}x{args.size}, {torch.get_num_threads()} threads: "
-          f"clraster.torch {1e3 * mine:.1f} ms a step, pure PyTorch {1e3 * peer:.1f} ms "
+    section = measure({"size": args.size, "steps": args.steps, "rounds": 3})
+    mine, peer = (row["median_ms"] for row in section["rows"])
+    print(f"cube fit at {args.size}x{args.size}, {section['threads']} threads: "
+          f"clraster.torch {mine:.1f} ms a step, pure PyTorch {peer:.1f} ms "
           f"({peer / mine:.2f}x)")
     return 0
 
