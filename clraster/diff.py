@@ -200,6 +200,7 @@ class _AntialiasArgs(KernelArgs):
     width: np.int32
     height: np.int32
     pixels: np.int32
+    y_sign: np.generic        # 1: rows run up (nvdiffrast's), -1: down (clraster's frames)
 
 
 @kernel_args("diff.cl", "antialias_forward")
@@ -224,7 +225,7 @@ def _antialias_args(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: np.
             "depth": ctx.lend(depth), "pos": ctx.lend(pos),
             "vertices_per_view": np.int32(vertices_per_view), "faces": ctx.lend(faces),
             "opposite": ctx.lend(opposite), "width": np.int32(w), "height": np.int32(h),
-            "pixels": np.int32(b * h * w)}
+            "pixels": np.int32(b * h * w), "y_sign": color.dtype.type(1)}
 
 
 def antialias(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: np.ndarray,

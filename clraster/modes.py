@@ -23,6 +23,9 @@ SPECULAR_MODELS = ("phong", "blinn")
 # The specular term a kernel compiles: "none" when no material or light needs one.
 SPECULARS = ("none", *SPECULAR_MODELS)
 CULL_MODES = ("none", "back", "front")
+# Edge antialiasing after shading (render's `aa`): none, or analytic (Laine et al. 2020,
+# nvdiffrast's antialias: silhouette edges blended by their coverage of each pixel).
+AA_MODES = ("none", "analytic")
 # Which sides of a face are lit, as a bit set (1 front, 2 back), for each cull mode.
 LIT_SIDES = {"none": 3, "back": 1, "front": 2}
 # render(..., outputs=...): the channels a frame can carry, in their canonical order.

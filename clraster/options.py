@@ -19,6 +19,7 @@ from typing import Any
 
 from . import validate
 from .modes import (
+    AA_MODES,
     CULL_MODES,
     DEFAULT_OUTPUTS,
     FILTERS,
@@ -58,6 +59,10 @@ class RenderOptions:
                                  "triangle (scanline, mean_value: across a whole polygon)",
                                  INTERPOLATIONS)
     spp: int = _option(1, "samples per pixel, a square number (a regular grid)")
+    aa: str = _option("none", "edge antialiasing after shading: analytic blends each "
+                      "silhouette edge's two pixels by how much of each it covers (Laine "
+                      "et al. 2020, nvdiffrast's antialias); on the samples with spp",
+                      AA_MODES)
     tile_size: int = _option(16, "binning tile side in pixels", validate.TILE_SIZES)
     cull: str = _option("none", "faces not drawn", CULL_MODES)
     specular_model: str = _option("phong", "R.V (phong) or N.H (blinn)", SPECULAR_MODELS)
@@ -73,6 +78,7 @@ class RenderOptions:
         validate.choice("interpolation", self.interpolation, INTERPOLATIONS)
         validate.choice("cull", self.cull, CULL_MODES)
         validate.choice("specular_model", self.specular_model, SPECULAR_MODELS)
+        validate.choice("aa", self.aa, AA_MODES)
         if self.filter is not None:
             validate.choice("filter", self.filter, FILTERS)
         spp = validate.positive_int("spp", self.spp, maximum=256)

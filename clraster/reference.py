@@ -291,8 +291,9 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
            resolution: tuple[int, int], band_samples: int = 2_000_000,
            **overrides: Any) -> ReferenceFrame:
     """The same image as clraster.render, in float64, from options.spp (a square)
-    samples; options as render() takes them (the truth has no tile size or texture
-    filter: those, the ubershader and the outputs do not change it).
+    samples; options as render() takes them (the truth has no tile size, texture
+    filter or analytic edge blend, `aa`, an approximation of what its samples give:
+    those, the ubershader and the outputs do not change it).
 
     The frame is made in bands of rows holding at most about `band_samples` samples,
     which bounds the memory whatever the resolution and spp.

@@ -42,6 +42,7 @@ import torch.nn.functional as F
 from . import diff as cl_diff
 from .context import Context
 from .frame.raster import rasterize_ids
+from .scene.meshes import edge_opposites
 
 FILTER_MODES = ("auto", "nearest", "linear", "linear-mipmap-nearest", "linear-mipmap-linear")
 BOUNDARY_MODES = ("wrap", "clamp", "zero")
@@ -304,22 +305,7 @@ class Topology:
     triangles: always a silhouette candidate). Made once per `tri` and reusable."""
 
     def __init__(self, tri: torch.Tensor) -> None:
-        faces = _triangles(tri).numpy()
-        # edge k of a face joins its vertices k+1 and k+2; the face's vertex k faces it
-        a = faces[:, [1, 2, 0]].reshape(-1)
-        b = faces[:, [2, 0, 1]].reshape(-1)
-        across = faces.reshape(-1)
-        key = np.minimum(a, b).astype(np.int64) * (faces.max(initial=0) + 1) + np.maximum(a, b)
-        order = np.argsort(key, kind="stable")
-        sorted_key = key[order]
-        first = np.searchsorted(sorted_key, sorted_key, "left")
-        count = np.searchsorted(sorted_key, sorted_key, "right") - first
-        opposite = np.full(len(key), -1, np.int64)
-        pair = count == 2
-        mate = np.where(order[first] == order, order[np.minimum(first + 1, len(order) - 1)],
-                        order[first])
-        opposite[order[pair]] = across[mate[pair]]
-        self.opposite = torch.from_numpy(opposite.reshape(-1, 3))
+        self.opposite = torch.from_numpy(edge_opposites(_triangles(tri).numpy()))
 
 
 def antialias(color: torch.Tensor, rast: torch.Tensor, pos: torch.Tensor,

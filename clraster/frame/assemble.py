@@ -30,6 +30,7 @@ from ..modes import (
 )
 from ..scene.flatten import FlatScene, flatten, mapping_needs_normals
 from ..scene.mapping import Mapping, compose
+from ..scene.meshes import edge_opposites
 from ..scene.model import Material, Scene
 from ..scene.textures import Texture, as_rgba
 from .variant import VariantKey
@@ -218,6 +219,7 @@ def _f32(array: np.ndarray) -> np.ndarray:
 # place that says what a name holds (the stages ask by name; the copy is made once).
 DEVICE_ARRAYS: dict[str, Callable[[FrameArrays], np.ndarray]] = {
     "faces": lambda a: a.flat.faces,
+    "edge_opposites": lambda a: edge_opposites(a.flat.faces, a.flat.positions),
     "face_mesh": lambda a: a.flat.face_mesh,
     "vertex_mesh": lambda a: a.flat.vertex_mesh,
     "positions_f32": lambda a: _f32(a.flat.positions),

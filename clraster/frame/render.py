@@ -2,7 +2,7 @@
 
   assemble (scene -> FrameArrays, cached on the device)  ->  vertex (clip space, camera)
   ->  clip, setup, bin, raster (visibility buffer)  ->  shade (colour per sample)
-  ->  resolve (supersampling, read-back)  ->  Frame
+  ->  antialias (aa="analytic" only)  ->  resolve (supersampling, read-back)  ->  Frame
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from ..io import write_frame
 from ..modes import DEFAULT_OUTPUTS, MAX_POLYGON_CORNERS, OUTPUTS, POLYGON_INTERPOLATIONS
 from ..options import RenderOptions
 from ..scene.model import Camera, Scene
+from .antialias import run_antialias
 from .assemble import scene_buffers
 from .clock import StageClock
 from .raster import RASTER_BYTES_PER_PIXEL, raster_surface, rasterize_to_device
@@ -255,8 +256,13 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
         out = None
         if into is not None and factor == 1:  # shade straight into the batch's colour
             out, lent = ctx.lend_writable(into["color"]), ("color",)
-        color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock, out)
+        analytic = key.aa == "analytic"
+        color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock,
+                          None if analytic else out)
         clock.lap("shade")
+        if analytic:
+            color = run_antialias(ctx, color, frags, buffers, vertex, clock, out)
+            clock.lap("antialias")
     channels = run_resolve(ctx, color, frags, key, buffers, vertex, height, width, into,
                            lent)
     clock.lap("resolve+readback")

@@ -89,6 +89,7 @@ class VariantKey:
     cull: "none", "back" or "front" (which sides are lit follows from it).
     tile_size: binning tile side in pixels.
     spp: samples per pixel (a square number; a regular grid).
+    aa: edge antialiasing after shading, "none" or "analytic" (none without colour).
     filters: the texture filters the scene's textured materials use (empty: no
         texture code at all); one filter is compiled alone, and then every textured
         material uses it.
@@ -120,6 +121,7 @@ class VariantKey:
     cull: str
     tile_size: int
     spp: int
+    aa: str = "none"
     filters: tuple[str, ...] = ()
     vertex_uv: bool = False
     pixel_mappings: tuple[tuple[str, str], ...] = ()
@@ -274,6 +276,7 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
         point_lights=sum(light.kind == "point" for light in lights),
         directional_lights=sum(light.kind == "directional" for light in lights),
         cull=options.cull, tile_size=options.tile_size, spp=options.spp,
+        aa=options.aa if "color" in options.outputs else "none",
         filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.in_kernel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,

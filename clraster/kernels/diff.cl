@@ -208,7 +208,9 @@ __kernel void interpolate_backward(INTERPOLATE_PARAMS, __global const REAL *g_ou
 /* Analytic antialiasing (Laine et al. 2020, section 4; clraster/torch.py's antialias
  * documents the method): the pair of neighbouring pixels a, b (b right of a, or above
  * it in these bottom-up rows where `down`) that see different triangles, where the
- * front one's silhouette edge crosses the segment between their centres. */
+ * front one's silhouette edge crosses the segment between their centres. Pixel (x, y)
+ * of a view is flat index y W + x, its centre at NDC ((x + 0.5) 2 / W - 1, y_sign
+ * ((y + 0.5) 2 / H - 1)). */
 typedef struct {
     bool valid;
     int target;               /* the pixel that takes the change */
@@ -224,7 +226,7 @@ INLINE Pair pair_at(const int a, const int down, const int width, const int heig
              const int pixels_per_view, __global const int *ids,
              __global const REAL *depth, __global const REAL *pos,
              const int vertices_per_view, __global const int *faces,
-             __global const int *opposite)
+             __global const int *opposite, const REAL y_sign)
 {
     Pair pr;
     pr.valid = false;
@@ -246,10 +248,12 @@ INLINE Pair pair_at(const int a, const int down, const int width, const int heig
         const int across = opposite[3 * front + k];
         const REAL4 v = LOAD4(corner[k], pos);
         const REAL4 o = LOAD4(across >= 0 ? base + across : corner[k], pos);
+        if (!(v.w > 0) || !(o.w > 0))
+            return pr;  /* a corner behind the eye: no screen edge to blend by */
         px[k] = v.x / v.w * ((REAL)0.5 * width) - fx;
-        py[k] = v.y / v.w * ((REAL)0.5 * height) - fy;
+        py[k] = y_sign * v.y / v.w * ((REAL)0.5 * height) - fy;
         qx[k] = o.x / o.w * ((REAL)0.5 * width) - fx;
-        qy[k] = o.y / o.w * ((REAL)0.5 * height) - fy;
+        qy[k] = y_sign * o.y / o.w * ((REAL)0.5 * height) - fy;
     }
     const REAL area = (px[1] - px[0]) * (py[2] - py[0]) - (px[2] - px[0]) * (py[1] - py[0]);
     REAL best = -INFINITY;
@@ -305,13 +309,14 @@ INLINE Pair pair_at(const int a, const int down, const int width, const int heig
     if (y_ > 0 && ids[(p) - width] != t_) { const int a_ = (p) - width, down_ = 1; BODY } }
 
 #define PAIR_ARGS width, height, width * height, ids, depth, pos, vertices_per_view, faces, \
-    opposite
+    opposite, y_sign
 
-/* What both antialias passes take first. */
+/* What both antialias passes take first. y_sign: 1 where rows run up (NDC y up, as
+ * nvdiffrast's images), -1 where they run down (clraster's frames). */
 #define AA_PARAMS __global const REAL *color, const int channels, __global const int *ids, \
     __global const REAL *depth, __global const REAL *pos, const int vertices_per_view, \
     __global const int *faces, __global const int *opposite, const int width, \
-    const int height, const int pixels
+    const int height, const int pixels, const REAL y_sign
 
 __kernel void antialias_forward(AA_PARAMS, __global REAL *out)
 {
@@ -380,8 +385,8 @@ __kernel void antialias_backward(AA_PARAMS, __global const REAL *g_out, const RE
             const REAL gy = g_at * (down ? g[e][0] : g[e][1]);
             const REAL4 v = pr.end[e];
             rows[slot + e] = pr.vertex[e];
-            STORE4((REAL4)(gx * half_w / v.w, gy * half_h / v.w, 0,
-                            -(gx * v.x * half_w + gy * v.y * half_h) / (v.w * v.w)),
+            STORE4((REAL4)(gx * half_w / v.w, y_sign * gy * half_h / v.w, 0,
+                            -(gx * v.x * half_w + y_sign * gy * v.y * half_h) / (v.w * v.w)),
                     slot + e, grad);
         }
     }

@@ -381,3 +381,29 @@ PRIMITIVES: dict[str, Callable[..., MeshData]] = {
     "plane": plane, "box": box, "uv_sphere": uv_sphere, "icosphere": icosphere,
     "cylinder": cylinder, "torus": torus,
 }
+
+
+def edge_opposites(faces: np.ndarray, positions: np.ndarray | None = None) -> np.ndarray:
+    """(T, 3) int32: for each face's edge k (the one opposite its vertex k), the vertex
+    across it in the one other face that shares it, or -1 (a boundary, or an edge of
+    more than two faces). Edges are matched by vertex index, or, given `positions`, by
+    position (vertices split at a seam of normals or texture coordinates still join);
+    the analytic antialiasing's silhouette test reads it (nvdiffrast's topology)."""
+    faces = np.asarray(faces, np.int64)
+    ends = faces if positions is None else \
+        np.unique(np.asarray(positions), axis=0, return_inverse=True)[1].reshape(-1)[faces]
+    # edge k of a face joins its vertices k+1 and k+2; the face's vertex k faces it
+    a = ends[:, [1, 2, 0]].reshape(-1)
+    b = ends[:, [2, 0, 1]].reshape(-1)
+    across = faces.reshape(-1)
+    key = np.minimum(a, b) * (ends.max(initial=0) + 1) + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    first = np.searchsorted(sorted_key, sorted_key, "left")
+    count = np.searchsorted(sorted_key, sorted_key, "right") - first
+    opposite = np.full(len(key), -1, np.int64)
+    pair = count == 2
+    mate = np.where(order[first] == order, order[np.minimum(first + 1, len(order) - 1)],
+                    order[first])
+    opposite[order[pair]] = across[mate[pair]]
+    return opposite.reshape(-1, 3).astype(np.int32)

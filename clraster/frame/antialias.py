@@ -1,0 +1,46 @@
+"""Antialias stage (render's aa="analytic"): after shading, each silhouette edge's two
+pixels blended by how much of each the edge covers (Laine et al. 2020, "Modular
+Primitives for High-Performance Differentiable Rendering", section 4: nvdiffrast's
+antialias), on the samples before they are resolved.
+
+Wherever two neighbouring samples see different triangles (or a triangle and the
+background), the front triangle's edge that crosses the segment between their centres,
+if it is a silhouette (the face across it turns away, or there is none), moves colour
+from one to the other by how far from the midpoint it crosses. The kernel is
+clraster.torch's antialias (kernels/diff.cl, in float), reading the visibility buffer,
+the shaded colour and the clip-space positions; the edge adjacency is the scene's, by
+position (scene.meshes.edge_opposites), made once with its buffers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from ..context import Context
+from ..diff import AntialiasForwardArgs
+from .assemble import SceneBuffers
+from .clock import StageClock
+from .raster import DeviceFragments
+from .vertex import VertexOutput
+
+# Samples per work-group.
+AA_GROUP = 256
+
+
+def run_antialias(ctx: Context, color: cl.Buffer, frags: DeviceFragments,
+                  buffers: SceneBuffers, vertex: VertexOutput, clock: StageClock,
+                  out: cl.Buffer | None = None) -> cl.Buffer:
+    """`color` (float4 per sample) antialiased into `out` (None: a new buffer), its
+    kernel still running (charged to "antialias" on `clock`)."""
+    samples = frags.height * frags.width
+    out = out if out is not None else ctx.buffer(16 * samples)
+    group = min(AA_GROUP, ctx.device.max_work_group_size)
+    clock.kernel("antialias", ctx.launch(AntialiasForwardArgs(
+        color=color, channels=np.int32(4), ids=frags.tri_id, depth=frags.depth,
+        pos=vertex.clip_buffer(ctx), vertices_per_view=np.int32(0),
+        faces=buffers.named("faces"), opposite=buffers.named("edge_opposites"),
+        width=np.int32(frags.width), height=np.int32(frags.height),
+        pixels=np.int32(samples), y_sign=np.float32(-1), out=out),
+        (), (-(-samples // group) * group,), (group,)))
+    return out

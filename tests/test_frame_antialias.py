@@ -1,0 +1,98 @@
+"""render's analytic edge antialiasing (aa="analytic"): against the supersampled
+image at the silhouettes, untouched elsewhere, with supersampling and in batches."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from helpers import sphere_scene
+
+import clraster as cr
+from clraster.scene.meshes import edge_opposites
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+def _scenes():
+    return {"sphere": sphere_scene(subdivisions=3),
+            "spot": cr.load_scene(ROOT / "configs/scenes/spot_textured.toml")}
+
+
+def _next_to_another_id(ids: np.ndarray) -> np.ndarray:
+    """Pixels with a 4-neighbour of another id (or the background)."""
+    near = np.zeros(ids.shape, bool)
+    near[1:] |= ids[1:] != ids[:-1]
+    near[:-1] |= ids[:-1] != ids[1:]
+    near[:, 1:] |= ids[:, 1:] != ids[:, :-1]
+    near[:, :-1] |= ids[:, :-1] != ids[:, 1:]
+    return near
+
+
+@pytest.mark.parametrize("name", ["sphere", "spot"])
+def test_analytic_antialiasing_approaches_the_supersampled_edges(ctx, name):
+    scene, size = _scenes()[name], (90, 160)
+    plain = cr.render(ctx, scene, resolution=size)
+    smooth = cr.render(ctx, scene, resolution=size, aa="analytic")
+    truth = cr.render(ctx, scene, resolution=size, spp=64).color
+    changed = np.abs(smooth.color - plain.color).max(-1) > 0
+    # only pixels beside another triangle or the background change, and some do
+    assert changed.sum() > 20
+    assert not (changed & ~_next_to_another_id(plain.tri_id)).any()
+    # ... towards the 64-sample image: there, the error falls at least by half (on the
+    # sphere's silhouette 0.19 -> 0.05 RMS at this size)
+    error = {k: np.sqrt(((img.color[changed] - truth[changed]) ** 2).mean())
+             for k, img in (("plain", plain), ("smooth", smooth))}
+    assert error["smooth"] < 0.5 * error["plain"], error
+    # every other channel is the visibility's, unchanged
+    assert np.array_equal(smooth.tri_id, plain.tri_id)
+    assert np.array_equal(smooth.depth, plain.depth)
+    assert smooth.variant.aa == "analytic" and plain.variant.aa == "none"
+
+
+def test_coverage_becomes_fractional_alpha(ctx):
+    """The colour is premultiplied with alpha as coverage: at the silhouette against an
+    empty background, blended pixels take alpha strictly between 0 and 1."""
+    smooth = cr.render(ctx, sphere_scene(), resolution=(64, 64), aa="analytic").color
+    alpha = smooth[..., 3]
+    partial = (alpha > 0) & (alpha < 1)
+    assert partial.sum() > 10
+    assert not smooth[alpha == 0][:, :3].any()  # premultiplied: no colour without coverage
+
+
+def test_with_supersampling_and_in_batches(ctx):
+    scene = sphere_scene()
+    both = cr.render(ctx, scene, resolution=(48, 64), spp=4, aa="analytic")
+    four = cr.render(ctx, scene, resolution=(48, 64), spp=4)
+    assert both.color.shape == (48, 64, 4) and not np.array_equal(both.color, four.color)
+    cameras = [dataclasses.replace(scene.camera, eye=eye) for eye in
+               ((0.5, 1.0, 3.0), (-1.0, 0.5, 2.5))]
+    batch = cr.render_batch(ctx, scene, cameras, resolution=(48, 64), aa="analytic")
+    for camera, frame in zip(cameras, batch.frames):
+        alone = cr.render(ctx, dataclasses.replace(scene, camera=camera),
+                          resolution=(48, 64), aa="analytic")
+        assert np.array_equal(frame.color, alone.color)
+
+
+def test_only_a_frame_that_asks_builds_it(ctx):
+    scene = sphere_scene()
+    ctx_fresh = cr.Context(ctx.device)
+    frame = cr.render(ctx_fresh, scene, resolution=(16, 16))
+    assert all(b.kernel_file != "diff.cl" for b in frame.builds)
+    frame = cr.render(ctx_fresh, scene, resolution=(16, 16), aa="analytic")
+    assert [b.kernel_file for b in frame.builds] == ["diff.cl"]
+    with pytest.raises(ValueError, match=r"aa: 'msaa' is not one of .*analytic"):
+        cr.render(ctx, scene, resolution=(16, 16), aa="msaa")
+
+
+def test_edges_join_across_seams_by_position():
+    """Two triangles of a quad whose shared edge has split vertices (a seam of normals
+    or texture coordinates) still face each other across it, given the positions."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [1, 1, 0], [0, 0, 0]],
+                         float)
+    faces = np.array([[0, 1, 2], [3, 5, 4]])  # 4 and 5 repeat 2 and 0
+    assert (edge_opposites(faces) == -1).all()
+    joined = edge_opposites(faces, positions)
+    assert joined[0, 1] == 3 and joined[1, 0] == 1  # across the diagonal 0-2 / 5-4
+    assert (np.delete(joined.reshape(-1), [1, 3]) == -1).all()
