@@ -330,3 +330,23 @@ def test_report_html_opens_from_disk_with_charts_sorting_and_sliders(tiny_report
         browser.close()
     assert errors == []
     assert all(url.startswith(("file://", "data:")) for url in requests)
+
+
+def test_edge_mask_marks_the_silhouette_and_what_lies_within_its_radius():
+    from clraster.bench import metrics
+
+    ids = -np.ones((12, 12), int)
+    ids[4:8, 4:8] = 0
+    depth = np.where(ids >= 0, 0.5, np.inf)
+    mask = metrics.edge_mask(ids, depth, radius=2)
+    assert mask[3:9, 3:9].all()  # both sides of the rim
+    assert mask[1, 5] and not mask[0, 5] and not mask[11, 11]  # two pixels out, no wrap
+    # a depth step inside the coverage is an edge too; a smooth ramp is not
+    ids[:] = 0
+    ramp = np.tile(np.linspace(0.2, 0.21, 12), (12, 1))
+    assert not metrics.edge_mask(ids, ramp).any()
+    ramp[:, 6:] += 0.05
+    assert metrics.edge_mask(ids, ramp)[:, 4:8].all()
+    image, truth = np.zeros((12, 12, 4)), np.zeros((12, 12, 4))
+    image[0, 0, :3] = 1.0  # an error away from the edge counts only in the whole frame
+    assert metrics.rmse(image, truth, mask) == 0.0 < metrics.rmse(image, truth)

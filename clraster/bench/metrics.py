@@ -1,5 +1,6 @@
-"""Image error metrics for the benchmark: RMSE and PSNR in linear light, and FLIP
-(NVIDIA's perceptual difference) when the `flip-evaluator` package is installed."""
+"""Image error metrics for the benchmark: RMSE and PSNR in linear light (RMSE also at
+the silhouettes alone, where antialiasing shows), and FLIP (NVIDIA's perceptual
+difference) when the `flip-evaluator` package is installed."""
 
 from __future__ import annotations
 
@@ -11,10 +12,40 @@ def composite(color: np.ndarray) -> np.ndarray:
     return np.asarray(color, np.float64)[..., :3]
 
 
-def rmse(image: np.ndarray, reference: np.ndarray) -> float:
-    """Root mean square error over all pixels and the R, G, B channels, linear light."""
+def rmse(image: np.ndarray, reference: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """Root mean square error over all pixels (or those of `mask`, (H, W) bool) and the
+    R, G, B channels, linear light."""
     d = composite(image) - composite(reference)
-    return float(np.sqrt(np.mean(d * d)))
+    if mask is not None:
+        d = d[mask]
+    return float(np.sqrt(np.mean(d * d))) if d.size else 0.0
+
+
+# Depths (NDC, [0, 1]) this far apart on neighbouring pixels count as a discontinuity.
+DEPTH_JUMP = 2e-3
+
+
+def edge_mask(tri_id: np.ndarray, depth: np.ndarray, radius: int = 2) -> np.ndarray:
+    """(H, W) bool: the pixels within `radius` pixels (a square) of a depth
+    discontinuity, where neighbours differ in coverage or in depth by DEPTH_JUMP: where
+    antialiasing shows, the silhouettes."""
+    covered = tri_id >= 0
+    z = np.where(covered, depth, 0.0)
+    edge = np.zeros(covered.shape, bool)
+    for axis in (0, 1):
+        cut = (np.diff(covered, axis=axis) != 0) | (np.abs(np.diff(z, axis=axis)) > DEPTH_JUMP)
+        lo = [slice(None)] * 2
+        hi = [slice(None)] * 2
+        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+        edge[tuple(lo)] |= cut
+        edge[tuple(hi)] |= cut
+    h, w = edge.shape
+    padded = np.pad(edge, radius)
+    grown = np.zeros_like(edge)
+    for dy in range(2 * radius + 1):
+        for dx in range(2 * radius + 1):
+            grown |= padded[dy:dy + h, dx:dx + w]
+    return grown
 
 
 def psnr(image: np.ndarray, reference: np.ndarray, peak: float = 1.0) -> float:

@@ -89,6 +89,8 @@ def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
     h, w = settings.resolution
     rows = []
     refs: dict[str, np.ndarray] = {}
+    default = timed["default"]["frame"]
+    edges = metrics.edge_mask(default.tri_id, default.depth)
     with tqdm(total=len(variants), desc=f"{sc['name']}: errors", disable=not progress_bars,
               file=sys.stderr) as bar:
         for v in variants:
@@ -109,6 +111,7 @@ def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
                 f"{sc['name']}/reference-{list(refs).index(key) + 1}.png"
             if not v.speed_only:
                 row.update(rmse=metrics.rmse(color, refs[key]),
+                           edge_rmse=metrics.rmse(color, refs[key], edges),
                            psnr=metrics.psnr(color, refs[key]),
                            flip=metrics.flip(color, refs[key]))
             rows.append(row)
@@ -143,9 +146,9 @@ def md_scenes(report: dict) -> list[str]:
     lines: list[str] = []
     for entry in report["scenes"]:
         lines += [f"## {entry['scene']}", "", f"![error against time]({entry['chart']})", "",
-                  "| variant | group | median ms | min-max ms | build ms | RMSE | PSNR dB | FLIP "
-                  "| stages (ms) | images |",
-                  "|---|---|---:|---:|---:|---:|---:|---:|---|---|"]
+                  "| variant | group | median ms | min-max ms | build ms | RMSE | edge RMSE | "
+                  "PSNR dB | FLIP | stages (ms) | images |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|"]
         for r in entry["rows"]:
             stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
             img = r["images"]
@@ -156,7 +159,8 @@ def md_scenes(report: dict) -> list[str]:
             lines.append(
                 f"| {r['variant']}{mark}{also} | {r['group']} | {fmt(r['median_ms'])} | "
                 f"{fmt(r['min_ms'])}-{fmt(r['max_ms'])} | {fmt(r['build_ms'], 0)} | "
-                f"{fmt(r.get('rmse'), 5)} | {fmt(r.get('psnr'), 1)} | "
+                f"{fmt(r.get('rmse'), 5)} | {fmt(r.get('edge_rmse'), 5)} | "
+                f"{fmt(r.get('psnr'), 1)} | "
                 f"{fmt(r.get('flip'), 4)} | {stages} | {links} |")
         if "llvmpipe_skipped" in entry:
             lines += ["", f"llvmpipe: not compared on this scene ({entry['llvmpipe_skipped']})."]
