@@ -106,6 +106,21 @@ def _run(ctx: Context, args: KernelArgs, dtype: np.dtype, count: int,
     ctx.sync_lent([(buffer, array) for buffer, array in outputs if array.size])
 
 
+def pixel_range(ctx: Context, width: int, height: int, views: int = 1
+                ) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
+    """The antialias kernels' range, a work-item a pixel: (W, H, B), W rounded up to
+    whole work-groups of a row (fixed, as GROUP is), and the work-group."""
+    group = min(GROUP, ctx.device.max_work_group_size)
+    return (-(-width // group) * group, height, views), (group, 1, 1)
+
+
+def _run_pixels(ctx: Context, args: KernelArgs, dtype: np.dtype, shape: tuple[int, ...],
+                outputs: list[tuple[cl.Buffer, np.ndarray]]) -> None:
+    """Launch over every pixel of views (B, H, W, ...) and bring `outputs` home."""
+    ctx.launch(args, _options(ctx, dtype), *pixel_range(ctx, shape[2], shape[1], shape[0]))
+    ctx.sync_lent([(buffer, array) for buffer, array in outputs if array.size])
+
+
 def _written(ctx: Context, array: np.ndarray) -> tuple[cl.Buffer, np.ndarray]:
     return ctx.lend_writable(array), array
 
@@ -185,6 +200,23 @@ def interpolate_backward(ctx: Context, attr: np.ndarray, faces: np.ndarray,
     return g_rast, g_db, g_attr
 
 
+@kernel_args("diff.cl", "silhouette_edges")
+class SilhouetteArgs(KernelArgs):
+    pos: cl.Buffer            # (B V, 4) or (V, 4) clip-space positions
+    vertices_per_view: np.int32  # V, or 0 where every view shares pos
+    faces: cl.Buffer          # (T, 3) int32
+    opposite: cl.Buffer       # (T, 3) int32 the vertex across each edge, -1 none
+    n_faces: np.int32
+    silhouettes: cl.Buffer    # (B, T) uint8 out: bit k, edge k is a silhouette
+
+
+def silhouette_range(ctx: Context, n_faces: int, views: int = 1
+                     ) -> tuple[tuple[int, int], tuple[int, int]]:
+    """silhouette_edges' range, a work-item a (face, view), and its work-group."""
+    group = min(GROUP, ctx.device.max_work_group_size)
+    return (-(-max(n_faces, 1) // group) * group, views), (group, 1)
+
+
 @dataclass(frozen=True, kw_only=True)
 class _AntialiasArgs(KernelArgs):
     """What both antialias passes take first."""
@@ -196,10 +228,10 @@ class _AntialiasArgs(KernelArgs):
     pos: cl.Buffer            # (B V, 4) or (V, 4) clip-space positions
     vertices_per_view: np.int32  # V, or 0 where every view shares pos (range mode)
     faces: cl.Buffer          # (T, 3) int32
-    opposite: cl.Buffer       # (T, 3) int32 the vertex across each edge, -1 none
+    silhouettes: cl.Buffer    # (B, T) uint8 from SilhouetteArgs' kernel
+    n_faces: np.int32
     width: np.int32
     height: np.int32
-    pixels: np.int32
     y_sign: np.generic        # 1: rows run up (nvdiffrast's), -1: down (clraster's frames)
 
 
@@ -220,12 +252,19 @@ class AntialiasBackwardArgs(_AntialiasArgs):
 def _antialias_args(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: np.ndarray,
                     pos: np.ndarray, vertices_per_view: int, faces: np.ndarray,
                     opposite: np.ndarray) -> dict:
+    """The arguments both passes share, the faces' silhouette edges found first."""
     b, h, w, c = color.shape
+    positions, face_buffer = ctx.lend(pos), ctx.lend(faces)
+    silhouettes = ctx.buffer(max(b * len(faces), 1))
+    ctx.launch(SilhouetteArgs(pos=positions, vertices_per_view=np.int32(vertices_per_view),
+                              faces=face_buffer, opposite=ctx.lend(opposite),
+                              n_faces=np.int32(len(faces)), silhouettes=silhouettes),
+               _options(ctx, color.dtype), *silhouette_range(ctx, len(faces), b))
     return {"color": ctx.lend(color), "channels": np.int32(c), "ids": ctx.lend(ids),
-            "depth": ctx.lend(depth), "pos": ctx.lend(pos),
-            "vertices_per_view": np.int32(vertices_per_view), "faces": ctx.lend(faces),
-            "opposite": ctx.lend(opposite), "width": np.int32(w), "height": np.int32(h),
-            "pixels": np.int32(b * h * w), "y_sign": color.dtype.type(1)}
+            "depth": ctx.lend(depth), "pos": positions,
+            "vertices_per_view": np.int32(vertices_per_view), "faces": face_buffer,
+            "silhouettes": silhouettes, "n_faces": np.int32(len(faces)),
+            "width": np.int32(w), "height": np.int32(h), "y_sign": color.dtype.type(1)}
 
 
 def antialias(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: np.ndarray,
@@ -236,9 +275,9 @@ def antialias(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: np.ndarra
     V) or (V, 4) shared by every view (0)."""
     out = np.empty((ids.size, color.shape[-1]), color.dtype)
     outputs = [_written(ctx, out)]
-    _run(ctx, AntialiasForwardArgs(
+    _run_pixels(ctx, AntialiasForwardArgs(
         **_antialias_args(ctx, color, ids, depth, pos, vertices_per_view, faces, opposite),
-        out=outputs[0][0]), color.dtype, ids.size, outputs)
+        out=outputs[0][0]), color.dtype, color.shape, outputs)
     return out
 
 
@@ -253,8 +292,8 @@ def antialias_backward(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: 
     rows = np.empty((ids.size, 2, 2), np.int32)
     grad = np.empty((ids.size, 2, 2, 4), color.dtype)
     outputs = [_written(ctx, g_color), _written(ctx, rows), _written(ctx, grad)]
-    _run(ctx, AntialiasBackwardArgs(
+    _run_pixels(ctx, AntialiasBackwardArgs(
         **_antialias_args(ctx, color, ids, depth, pos, vertices_per_view, faces, opposite),
         g_out=ctx.lend(g_out), boost=color.dtype.type(boost), g_color=outputs[0][0],
-        rows=outputs[1][0], grad=outputs[2][0]), color.dtype, ids.size, outputs)
+        rows=outputs[1][0], grad=outputs[2][0]), color.dtype, color.shape, outputs)
     return g_color, rows, grad

@@ -211,6 +211,44 @@ __kernel void interpolate_backward(INTERPOLATE_PARAMS, __global const REAL *g_ou
  * front one's silhouette edge crosses the segment between their centres. Pixel (x, y)
  * of a view is flat index y W + x, its centre at NDC ((x + 0.5) 2 / W - 1, y_sign
  * ((y + 0.5) 2 / H - 1)). */
+/* Which edges of each face are silhouettes in its view: bit k for edge k (the one
+ * opposite vertex k) where the wing, the face with its vertex k swapped for the one
+ * across that edge (or none: a boundary), winds as the face does in the screen, so the
+ * neighbour folds away. 0 where a corner or a vertex across lies behind the eye. A
+ * work-item per (face, view). */
+__kernel void silhouette_edges(__global const REAL *pos, const int vertices_per_view,
+                               __global const int *faces, __global const int *opposite,
+                               const int n_faces, __global uchar *silhouettes)
+{
+    const int t = get_global_id(0), view = get_global_id(1);
+    if (t >= n_faces)
+        return;
+    const int base = view * vertices_per_view;
+    REAL px[3], py[3], qx[3], qy[3];
+    uchar edges = 0;
+    for (int k = 0; k < 3; ++k) {
+        const int corner = base + faces[3 * t + k], across = opposite[3 * t + k];
+        const REAL4 v = LOAD4(corner, pos);
+        const REAL4 o = LOAD4(across >= 0 ? base + across : corner, pos);
+        if (!(v.w > 0) || !(o.w > 0)) {
+            silhouettes[view * n_faces + t] = 0;
+            return;
+        }
+        px[k] = v.x / v.w;
+        py[k] = v.y / v.w;
+        qx[k] = o.x / o.w;
+        qy[k] = o.y / o.w;
+    }
+    const REAL area = (px[1] - px[0]) * (py[2] - py[0]) - (px[2] - px[0]) * (py[1] - py[0]);
+    for (int k = 0; k < 3; ++k) {
+        const int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
+        const REAL wing = (px[k1] - qx[k]) * (py[k2] - qy[k]) - (px[k2] - qx[k]) * (py[k1] - qy[k]);
+        if ((wing > 0) == (area > 0))
+            edges |= (uchar)(1 << k);
+    }
+    silhouettes[view * n_faces + t] = edges;
+}
+
 typedef struct {
     bool valid;
     int target;               /* the pixel that takes the change */
@@ -226,7 +264,7 @@ INLINE Pair pair_at(const int a, const int down, const int width, const int heig
              const int pixels_per_view, __global const int *ids,
              __global const REAL *depth, __global const REAL *pos,
              const int vertices_per_view, __global const int *faces,
-             __global const int *opposite, const REAL y_sign)
+             __global const uchar *silhouettes, const int n_faces, const REAL y_sign)
 {
     Pair pr;
     pr.valid = false;
@@ -236,26 +274,24 @@ INLINE Pair pair_at(const int a, const int down, const int width, const int heig
         return pr;
     const bool first = t1 < 0 || (t0 >= 0 && depth[a] < depth[b]);
     const int front = first ? t0 : t1, at_pixel = first ? a : b;
+    const int view = at_pixel / pixels_per_view;
+    /* most pairs are two faces of one surface: the front one has no silhouette edge */
+    const int edges = silhouettes[view * n_faces + front];
+    if (!edges)
+        return pr;
     pr.ds = first ? 1 : -1;
     const int in_view = at_pixel % pixels_per_view;
     const REAL fx = (REAL)(in_view % width) + (REAL)0.5 - (REAL)0.5 * width;
     const REAL fy = (REAL)(in_view / width) + (REAL)0.5 - (REAL)0.5 * height;
-    const int base = at_pixel / pixels_per_view * vertices_per_view;
-    REAL px[3], py[3], qx[3], qy[3];
+    const int base = view * vertices_per_view;
+    REAL px[3], py[3];
     int corner[3];
     for (int k = 0; k < 3; ++k) {
         corner[k] = base + faces[3 * front + k];
-        const int across = opposite[3 * front + k];
         const REAL4 v = LOAD4(corner[k], pos);
-        const REAL4 o = LOAD4(across >= 0 ? base + across : corner[k], pos);
-        if (!(v.w > 0) || !(o.w > 0))
-            return pr;  /* a corner behind the eye: no screen edge to blend by */
         px[k] = v.x / v.w * ((REAL)0.5 * width) - fx;
         py[k] = y_sign * v.y / v.w * ((REAL)0.5 * height) - fy;
-        qx[k] = o.x / o.w * ((REAL)0.5 * width) - fx;
-        qy[k] = y_sign * o.y / o.w * ((REAL)0.5 * height) - fy;
     }
-    const REAL area = (px[1] - px[0]) * (py[2] - py[0]) - (px[2] - px[0]) * (py[1] - py[0]);
     REAL best = -INFINITY;
     int kb = -1;
     for (int k = 0; k < 3; ++k) {
@@ -274,13 +310,10 @@ INLINE Pair pair_at(const int a, const int down, const int width, const int heig
     if (kb < 0)
         return pr;
     const int k1 = (kb + 1) % 3, k2 = (kb + 2) % 3;
-    /* the wing of edge kb: the triangle with its vertex kb swapped for the one across;
-     * the same winding as the triangle's: the neighbour folds away, a silhouette */
-    const REAL wing = (px[k1] - qx[kb]) * (py[k2] - qy[kb]) - (px[k2] - qx[kb]) * (py[k1] - qy[kb]);
     const REAL ex = down ? py[k2] - py[k1] : px[k2] - px[k1];
     const REAL ey = down ? px[k2] - px[k1] : py[k2] - py[k1];
     const REAL eps = (REAL)1.0 / 16;  /* no more than 1/16 pixel of error expected */
-    if ((wing > 0) != (area > 0) || ABS(ey) < ABS(ex) || !(best > -eps) || !(best < 1 + eps))
+    if (!((edges >> kb) & 1) || ABS(ey) < ABS(ex) || !(best > -eps) || !(best < 1 + eps))
         return pr;
     pr.valid = true;
     pr.inside = best >= 0 && best <= 1;
@@ -298,31 +331,46 @@ INLINE Pair pair_at(const int a, const int down, const int width, const int heig
 }
 
 /* The pairs a pixel belongs to that see two triangles (or one and the background): as
- * a, with its right and upper neighbours; as b, with its left and lower ones. (Tested
- * here, not in pair_at: most pairs see one triangle, and making their empty Pair took
- * most of the kernels' time.) */
+ * a, with its right and upper neighbours; as b, with its left and lower ones. Tested
+ * here, not in pair_at, and the four in a loop around one body: most pixels have no
+ * such pair, and four inlined copies of pair_at made each work-item's loop spill
+ * (the frame's pass had cost more than its shading). */
 #define EACH_PAIR_OF(p, BODY) { \
-    const int x_ = (p) % width, y_ = (p) / width % height, t_ = ids[p]; \
-    if (x_ + 1 < width && ids[(p) + 1] != t_) { const int a_ = (p), down_ = 0; BODY } \
-    if (y_ + 1 < height && ids[(p) + width] != t_) { const int a_ = (p), down_ = 1; BODY } \
-    if (x_ > 0 && ids[(p) - 1] != t_) { const int a_ = (p) - 1, down_ = 0; BODY } \
-    if (y_ > 0 && ids[(p) - width] != t_) { const int a_ = (p) - width, down_ = 1; BODY } }
+    const int t_ = ids[p]; \
+    const bool right_ = x + 1 < width && ids[(p) + 1] != t_; \
+    const bool up_ = y + 1 < height && ids[(p) + width] != t_; \
+    const bool left_ = x > 0 && ids[(p) - 1] != t_; \
+    const bool below_ = y > 0 && ids[(p) - width] != t_; \
+    if (right_ || up_ || left_ || below_) \
+        for (int n_ = 0; n_ < 4; ++n_) { \
+            if (!(n_ == 0 ? right_ : n_ == 1 ? up_ : n_ == 2 ? left_ : below_)) \
+                continue; \
+            const int down_ = n_ & 1; \
+            const int a_ = n_ < 2 ? (p) : down_ ? (p) - width : (p) - 1; \
+            BODY \
+        } }
 
 #define PAIR_ARGS width, height, width * height, ids, depth, pos, vertices_per_view, faces, \
-    opposite, y_sign
+    silhouettes, n_faces, y_sign
+
+/* A work-item per pixel (x, y) of view b, the range (W, H, B) (an integer division a
+ * pixel, to find x and y from a flat index, had cost more than the rest). */
+#define AA_PIXEL \
+    const int x = get_global_id(0), y = get_global_id(1); \
+    if (x >= width) \
+        return; \
+    const int p = ((int)get_global_id(2) * height + y) * width + x;
 
 /* What both antialias passes take first. y_sign: 1 where rows run up (NDC y up, as
  * nvdiffrast's images), -1 where they run down (clraster's frames). */
 #define AA_PARAMS __global const REAL *color, const int channels, __global const int *ids, \
     __global const REAL *depth, __global const REAL *pos, const int vertices_per_view, \
-    __global const int *faces, __global const int *opposite, const int width, \
-    const int height, const int pixels, const REAL y_sign
+    __global const int *faces, __global const uchar *silhouettes, const int n_faces, \
+    const int width, const int height, const REAL y_sign
 
 __kernel void antialias_forward(AA_PARAMS, __global REAL *out)
 {
-    const int p = get_global_id(0);
-    if (p >= pixels)
-        return;
+    AA_PIXEL
     for (int c = 0; c < channels; ++c)
         out[p * channels + c] = color[p * channels + c];
     EACH_PAIR_OF(p, {
@@ -344,9 +392,7 @@ __kernel void antialias_backward(AA_PARAMS, __global const REAL *g_out, const RE
                                  __global REAL *g_color, __global int *rows,
                                  __global REAL *grad)
 {
-    const int p = get_global_id(0);
-    if (p >= pixels)
-        return;
+    AA_PIXEL
     for (int c = 0; c < channels; ++c)
         g_color[p * channels + c] = g_out[p * channels + c];
     EACH_PAIR_OF(p, {
@@ -361,7 +407,7 @@ __kernel void antialias_backward(AA_PARAMS, __global const REAL *g_out, const RE
     for (int down = 0; down < 2; ++down) {
         const int slot = (2 * p + down) * 2;
         rows[slot] = rows[slot + 1] = -1;
-        if (down ? p / width % height + 1 >= height : p % width + 1 >= width)
+        if (down ? y + 1 >= height : x + 1 >= width)
             continue;
         if (ids[down ? p + width : p + 1] == ids[p])
             continue;
