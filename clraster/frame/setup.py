@@ -95,8 +95,8 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     both = np.zeros((2, n_tiles), np.int32)  # tile counts, single-tile counts
     # Per-work-group counts in local memory where the tile table fits comfortably.
     use_local = 4 * n_tiles <= ctx.device.local_mem_size // 2
-    # Both tables in one buffer: each command costs PoCL about 0.1 ms of a frame's
-    # latency, and these are two fills and two reads fewer.
+    # Both tables in one buffer, filled and read with one command each: two commands
+    # fewer in a frame whose commands PoCL runs one after another.
     counts_buffer = ctx.scratch("setup.counts", both.nbytes)
     tile_slot = ctx.scratch("setup.tile_slot", 4 * n_faces)
     if n_faces:
