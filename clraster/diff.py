@@ -95,22 +95,31 @@ def _options(ctx: Context, dtype: np.dtype) -> tuple[str, ...]:
     return ()
 
 
+def _home(ctx: Context, outputs: list[tuple[cl.Buffer, np.ndarray]]) -> None:
+    """The lent output arrays made current, once the kernels writing them are done."""
+    ctx.sync_lent([(buffer, array) for buffer, array in outputs if array.size])
+
+
+def _group(ctx: Context) -> int:
+    return min(GROUP, ctx.device.max_work_group_size)
+
+
 def _run(ctx: Context, args: KernelArgs, dtype: np.dtype, count: int,
          outputs: list[tuple[cl.Buffer, np.ndarray]]) -> None:
     """Launch over `count` covered pixels and bring `outputs` (lent buffers) home."""
     if count:
         # A fixed work-group size: left to choose, PoCL picks one from each new count
         # and compiles the kernel again for it (a fitting step took 0.4 s).
-        group = min(GROUP, ctx.device.max_work_group_size)
+        group = _group(ctx)
         ctx.launch(args, _options(ctx, dtype), (-(-count // group) * group,), (group,))
-    ctx.sync_lent([(buffer, array) for buffer, array in outputs if array.size])
+    _home(ctx, outputs)
 
 
 def pixel_range(ctx: Context, width: int, height: int, views: int = 1
                 ) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
     """The antialias kernels' range, a work-item a pixel: (W, H, B), W rounded up to
     whole work-groups of a row (fixed, as GROUP is), and the work-group."""
-    group = min(GROUP, ctx.device.max_work_group_size)
+    group = _group(ctx)
     return (-(-width // group) * group, height, views), (group, 1, 1)
 
 
@@ -118,7 +127,7 @@ def _run_pixels(ctx: Context, args: KernelArgs, dtype: np.dtype, shape: tuple[in
                 outputs: list[tuple[cl.Buffer, np.ndarray]]) -> None:
     """Launch over every pixel of views (B, H, W, ...) and bring `outputs` home."""
     ctx.launch(args, _options(ctx, dtype), *pixel_range(ctx, shape[2], shape[1], shape[0]))
-    ctx.sync_lent([(buffer, array) for buffer, array in outputs if array.size])
+    _home(ctx, outputs)
 
 
 def _written(ctx: Context, array: np.ndarray) -> tuple[cl.Buffer, np.ndarray]:
@@ -213,7 +222,7 @@ class SilhouetteArgs(KernelArgs):
 def silhouette_range(ctx: Context, n_faces: int, views: int = 1
                      ) -> tuple[tuple[int, int], tuple[int, int]]:
     """silhouette_edges' range, a work-item a (face, view), and its work-group."""
-    group = min(GROUP, ctx.device.max_work_group_size)
+    group = _group(ctx)
     return (-(-max(n_faces, 1) // group) * group, views), (group, 1)
 
 
@@ -249,41 +258,51 @@ class AntialiasBackwardArgs(_AntialiasArgs):
     grad: cl.Buffer           # (B H W, 2, 2, 4) out: ... and their gradients
 
 
+def silhouettes(ctx: Context, pos: np.ndarray, vertices_per_view: int, views: int,
+                faces: np.ndarray, opposite: np.ndarray) -> np.ndarray:
+    """(views, T) uint8: bit k where edge k of a face is a silhouette in that view. pos
+    the clip-space positions, (B V, 4) rows (vertices_per_view V) or (V, 4) shared by
+    every view (0); opposite scene.meshes.edge_opposites of the faces."""
+    edges = np.zeros((views, len(faces)), np.uint8)
+    outputs = [_written(ctx, edges)]
+    if faces.size:
+        ctx.launch(SilhouetteArgs(pos=ctx.lend(pos),
+                                  vertices_per_view=np.int32(vertices_per_view),
+                                  faces=ctx.lend(faces), opposite=ctx.lend(opposite),
+                                  n_faces=np.int32(len(faces)), silhouettes=outputs[0][0]),
+                   _options(ctx, pos.dtype), *silhouette_range(ctx, len(faces), views))
+    _home(ctx, outputs)
+    return edges
+
+
 def _antialias_args(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: np.ndarray,
                     pos: np.ndarray, vertices_per_view: int, faces: np.ndarray,
-                    opposite: np.ndarray) -> dict:
-    """The arguments both passes share, the faces' silhouette edges found first."""
-    b, h, w, c = color.shape
-    positions, face_buffer = ctx.lend(pos), ctx.lend(faces)
-    silhouettes = ctx.buffer(max(b * len(faces), 1))
-    ctx.launch(SilhouetteArgs(pos=positions, vertices_per_view=np.int32(vertices_per_view),
-                              faces=face_buffer, opposite=ctx.lend(opposite),
-                              n_faces=np.int32(len(faces)), silhouettes=silhouettes),
-               _options(ctx, color.dtype), *silhouette_range(ctx, len(faces), b))
+                    edges: np.ndarray) -> dict:
+    """The arguments both passes share."""
+    h, w, c = color.shape[1:]
     return {"color": ctx.lend(color), "channels": np.int32(c), "ids": ctx.lend(ids),
-            "depth": ctx.lend(depth), "pos": positions,
-            "vertices_per_view": np.int32(vertices_per_view), "faces": face_buffer,
-            "silhouettes": silhouettes, "n_faces": np.int32(len(faces)),
+            "depth": ctx.lend(depth), "pos": ctx.lend(pos),
+            "vertices_per_view": np.int32(vertices_per_view), "faces": ctx.lend(faces),
+            "silhouettes": ctx.lend(edges), "n_faces": np.int32(len(faces)),
             "width": np.int32(w), "height": np.int32(h), "y_sign": color.dtype.type(1)}
 
 
 def antialias(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: np.ndarray,
               pos: np.ndarray, vertices_per_view: int, faces: np.ndarray,
-              opposite: np.ndarray) -> np.ndarray:
+              edges: np.ndarray) -> np.ndarray:
     """color (B, H, W, C) with its silhouette edges blended: (B H W, C). ids and depth
-    (B H W,) from rast; pos the clip-space positions, (B V, 4) rows (vertices_per_view
-    V) or (V, 4) shared by every view (0)."""
+    (B H W,) from rast; pos as silhouettes() takes it, edges what it gave."""
     out = np.empty((ids.size, color.shape[-1]), color.dtype)
     outputs = [_written(ctx, out)]
     _run_pixels(ctx, AntialiasForwardArgs(
-        **_antialias_args(ctx, color, ids, depth, pos, vertices_per_view, faces, opposite),
+        **_antialias_args(ctx, color, ids, depth, pos, vertices_per_view, faces, edges),
         out=outputs[0][0]), color.dtype, color.shape, outputs)
     return out
 
 
 def antialias_backward(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: np.ndarray,
                        pos: np.ndarray, vertices_per_view: int, faces: np.ndarray,
-                       opposite: np.ndarray, g_out: np.ndarray, boost: float
+                       edges: np.ndarray, g_out: np.ndarray, boost: float
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The gradient to the colours (B H W, C), and per pixel and pair (right, up) the rows
     of pos at the two ends of the edge it blends by (B H W, 2, 2) with their gradients
@@ -293,7 +312,7 @@ def antialias_backward(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: 
     grad = np.empty((ids.size, 2, 2, 4), color.dtype)
     outputs = [_written(ctx, g_color), _written(ctx, rows), _written(ctx, grad)]
     _run_pixels(ctx, AntialiasBackwardArgs(
-        **_antialias_args(ctx, color, ids, depth, pos, vertices_per_view, faces, opposite),
+        **_antialias_args(ctx, color, ids, depth, pos, vertices_per_view, faces, edges),
         g_out=ctx.lend(g_out), boost=color.dtype.type(boost), g_color=outputs[0][0],
         rows=outputs[1][0], grad=outputs[2][0]), color.dtype, color.shape, outputs)
     return g_color, rows, grad

@@ -103,12 +103,14 @@ class RenderOptions:
         if options is not None and not isinstance(options, RenderOptions):
             raise TypeError(f"{where}: options: expected a clraster.RenderOptions, got "
                             f"{type(options).__name__}")
-        try:  # the same options every frame of a loop: checked once (0.05 ms a frame)
-            # (types in the key: True == 1 hashes alike, yet only one is allowed)
-            return _options_of(options, tuple((name, type(value), value) for name, value
-                                              in sorted(overrides.items())))
+        # The same options every frame of a loop: checked once (0.05 ms a frame); types
+        # in the key, since True == 1 hashes alike, yet only one is allowed.
+        key = tuple((name, type(value), value) for name, value in sorted(overrides.items()))
+        try:
+            hash(key)
         except TypeError:  # an unhashable value (a list of outputs, say): checked anew
             return dataclasses.replace(options or cls(), **overrides)
+        return _options_of(options, key)
 
     def changed(self) -> dict[str, Any]:
         """The options that differ from the defaults, by name."""

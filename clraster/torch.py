@@ -113,6 +113,16 @@ def _sum_to_rows(keys: np.ndarray, values: np.ndarray, corner_rows: np.ndarray,
                      for c in range(k_count)], axis=1)
 
 
+def _rast_ids(rast: torch.Tensor, tri: torch.Tensor) -> np.ndarray:
+    """(B H W,) int32 the triangle at each pixel of `rast`, -1 where empty; an error
+    where an id lies beyond `tri` (a rast of other triangles)."""
+    ids = _numpy(rast[..., 3]).round().astype(np.int32).reshape(-1) - 1
+    if ids.max(initial=-1) >= len(tri):
+        raise ValueError(f"rast: triangle ids up to {ids.max() + 1} for the {len(tri)} "
+                         "triangles of tri")
+    return ids
+
+
 def _numpy(t: torch.Tensor) -> np.ndarray:
     """A tensor's values as a contiguous numpy array (shared where it can be)."""
     return t.detach().contiguous().numpy()
@@ -203,17 +213,13 @@ def interpolate(attr: torch.Tensor, rast: torch.Tensor, tri: torch.Tensor,
         list(range(n_attr)) if diff_attrs == "all" else [int(c) for c in diff_attrs])
     if any(not 0 <= c < n_attr for c in chosen):
         raise ValueError(f"diff_attrs: channels must lie in [0, {n_attr}), got {chosen}")
-    ids = (_numpy(rast[..., 3]).round().astype(np.int64) - 1).reshape(-1)
+    ids = _rast_ids(rast, tri)
     covered = np.flatnonzero(ids >= 0).astype(np.int32)
-    if covered.size and ids[covered].max() >= len(tri):
-        raise ValueError(f"rast: triangle ids up to {ids[covered].max() + 1} for the "
-                         f"{len(tri)} triangles of tri")
     if attr.dtype != rast.dtype:
         attr = attr.to(rast.dtype)
     out, out_da = _Interpolate.apply(
         attr, rast, rast_db if chosen else None, tri.to(torch.int32).contiguous().numpy(),
-        covered, ids[covered].astype(np.int32),
-        np.array(chosen, np.int32), _device())
+        covered, ids[covered], np.array(chosen, np.int32), _device())
     return out, out_da
 
 
@@ -325,10 +331,7 @@ def antialias(color: torch.Tensor, rast: torch.Tensor, pos: torch.Tensor,
     topology = topology_hash if topology_hash is not None else Topology(tri)
     if pos.ndim == 3 and pos.shape[0] != color.shape[0]:
         raise ValueError(f"pos: {pos.shape[0]} views for the {color.shape[0]} of color")
-    ids = _numpy(rast[..., 3]).round().astype(np.int32).reshape(-1) - 1
-    if ids.max(initial=-1) >= len(tri):
-        raise ValueError(f"rast: triangle ids up to {ids.max() + 1} for the {len(tri)} "
-                         "triangles of tri")
+    ids = _rast_ids(rast, tri)
     if pos.dtype != color.dtype:
         pos = pos.to(color.dtype)
     return _Antialias.apply(color, pos, ids, _numpy(rast[..., 2]).reshape(-1),
@@ -344,20 +347,22 @@ class _Antialias(torch.autograd.Function):
     @staticmethod
     def forward(fctx, color, pos, ids, depth, faces, opposite, boost, device):
         per_view = pos.shape[1] if pos.ndim == 3 else 0
-        out = cl_diff.antialias(device, _numpy(color), ids, depth, _numpy(pos).reshape(-1, 4),
-                                per_view, faces, opposite)
+        rows = _numpy(pos).reshape(-1, 4)
+        edges = cl_diff.silhouettes(device, rows, per_view, color.shape[0], faces, opposite)
+        out = cl_diff.antialias(device, _numpy(color), ids, depth, rows, per_view, faces,
+                                edges)
         fctx.save_for_backward(color, pos)
-        fctx.pixels = (ids, depth, faces, opposite, boost, device)
+        fctx.pixels = (ids, depth, faces, edges, boost, device)
         return torch.from_numpy(out).view(color.shape)
 
     @staticmethod
     def backward(fctx, g_out):
         color, pos = fctx.saved_tensors
-        ids, depth, faces, opposite, boost, device = fctx.pixels
+        ids, depth, faces, edges, boost, device = fctx.pixels
         per_view = pos.shape[1] if pos.ndim == 3 else 0
         g_color, rows, grad = cl_diff.antialias_backward(
             device, _numpy(color), ids, depth, _numpy(pos).reshape(-1, 4), per_view, faces,
-            opposite, _numpy(g_out), boost)
+            edges, _numpy(g_out), boost)
         blends = rows.reshape(-1) >= 0
         index = (rows.reshape(-1)[blends, None].astype(np.int64) * 4 + np.arange(4)).reshape(-1)
         g_pos = np.bincount(index, weights=grad.reshape(-1, 4)[blends].reshape(-1),

@@ -80,10 +80,14 @@ class VertexOutput:
     device_clip: cl.Buffer | None = None
 
     def clip_buffer(self, ctx: Context) -> cl.Buffer:
-        """The clip-space positions as float4 on the device."""
+        """The clip-space positions as float4 on the device (uploaded once a frame,
+        however many stages read them)."""
         if self.device_clip is not None:
             return self.device_clip
-        return ctx.upload(self.clip.astype(np.float32))
+        uploaded = self.__dict__.get("_clip_buffer")
+        if uploaded is None:
+            uploaded = self.__dict__["_clip_buffer"] = ctx.upload(self.clip.astype(np.float32))
+        return uploaded
 
 
 def run_vertex(scene: Scene, arrays: FrameArrays, resolution: tuple[int, int], *,
