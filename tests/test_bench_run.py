@@ -60,6 +60,7 @@ runs = 1
 size = 24
 steps = 2
 rounds = 1
+pytorch3d_steps = 1
 
 [groups.g]
 variants = [
@@ -167,9 +168,14 @@ def test_tiny_bench_writes_the_whole_report(tiny_report):
     except ImportError:  # the section says why it did not run
         assert "PyTorch is not installed" in fit["unavailable"] and "Not run" in text
     else:
-        assert [r["implementation"] for r in fit["rows"]] == ["clraster.torch", "pure PyTorch"]
+        names = ["clraster.torch", "pure PyTorch"]
+        if fit["pytorch3d"] is not None:
+            names += ["PyTorch3D, hard silhouettes", "PyTorch3D, soft (its tutorials')"]
+        else:
+            assert "easypytorch3d" in text  # how to add the peer
+        assert [r["implementation"] for r in fit["rows"]] == names
         assert all(r["min_ms"] <= r["median_ms"] for r in fit["rows"])
-        assert "Pure PyTorch / clraster.torch" in text
+        assert "| / clraster.torch |" in text
     if "unavailable" not in saved["peer"]:
         assert peer_rows[0]["ratio"] > 0
         assert peer_rows[0]["llvmpipe_min_ms"] <= peer_rows[0]["llvmpipe_ms"]

@@ -126,7 +126,8 @@ class Settings:
     scaling: dict
     config_dir: Path
     batch: dict = field(default_factory=dict)
-    # the cube fit of clraster.torch against plain PyTorch ([torch]: size, steps, rounds)
+    # the cube fit of clraster.torch against PyTorch3D and plain PyTorch ([torch]: size,
+    # steps, rounds, pytorch3d_steps)
     torch: dict = field(default_factory=dict)
     # cases and seed of the harness run ([conformance]; 0 cases: the section is not run)
     conformance: dict = field(default_factory=dict)
@@ -177,11 +178,14 @@ def load_config(path: str | Path, quick: bool) -> Settings:
 
 
 def _torch_settings(doc: dict, quick: dict) -> dict:
-    """[torch]: the cube fit (quick: torch_size, torch_steps, one round)."""
+    """[torch]: the cube fit (quick: torch_size, torch_steps, one round, one PyTorch3D
+    step)."""
     fit = dict(doc.get("torch", {}))
+    if fit:
+        fit.setdefault("pytorch3d_steps", 3)
     if fit and quick:
         fit.update(size=quick.get("torch_size", 64), steps=quick.get("torch_steps", 4),
-                   rounds=1)
+                   rounds=1, pytorch3d_steps=1)
     return fit
 
 

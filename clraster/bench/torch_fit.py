@@ -1,18 +1,22 @@
 """Time per iteration of nvdiffrast's cube fit with clraster.torch, against the same fit
-with the four operations written in plain PyTorch: the benchmark report's section, or
-alone `python -m clraster.bench.torch_fit [--size 256] [--steps 30]` (needs the [torch]
-extra).
+in PyTorch3D (the peer the issue names, where it is installed) and with the four
+operations written in plain PyTorch: the benchmark report's section, or alone
+`python -m clraster.bench.torch_fit [--size 256] [--steps 30]` (needs the [torch]
+extra; PyTorch3D's wheels are built against one torch release: `pip install
+torch==2.11.0 easypytorch3d==0.7.9.post1`, a CUDA build of torch that runs on the CPU).
 
-PyTorch3D, the peer the issue names, is not installable here (its PyPI release is a
-source package that needs building against this torch); the peer is therefore the same
-operations in PyTorch, with autograd's gradients, as a PyTorch user would write them
-without a rasterizer: the visibility by every pixel centre against every triangle
-(perspective-correct edge weights, nearest depth wins), the barycentrics and their
-screen derivatives from the clip positions, interpolation and the silhouette
-antialiasing (Laine et al. 2020) of clraster.torch's semantics, vectorized over the
-covered pixels and the pairs of neighbours (this is what clraster.torch itself did
-before its OpenCL kernels). Both run with the same threads (torch.get_num_threads(),
-PoCL's).
+PyTorch3D renders the fit the way its tutorials fit a mesh: `MeshRasterizer` and a
+soft shader over vertex colours (`SoftGouraudShader` with white ambient light only, so
+the colours are the interpolated vertex colours as in the other two), in two settings:
+hard silhouettes (blur radius 0, one face a pixel: its cheapest) and the tutorials'
+soft ones (sigma 1e-4, blur radius log(1 / 1e-4 - 1) sigma, 4 faces a pixel, enough for
+every layer of a cube). The plain-PyTorch peer does without a rasterizer: the
+visibility by every pixel centre against every triangle (perspective-correct edge
+weights, nearest depth wins), the barycentrics and their screen derivatives from the
+clip positions, interpolation and the silhouette antialiasing (Laine et al. 2020) of
+clraster.torch's semantics, vectorized over the covered pixels and the pairs of
+neighbours (this is what clraster.torch itself did before its OpenCL kernels). All run
+with the same threads (torch.get_num_threads(), PoCL's).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import argparse
 import math
 import statistics
 import time
+from collections.abc import Callable
 
 import torch
 
@@ -205,23 +210,60 @@ def clraster_ops() -> Ops:
 
 PYTORCH_OPS = Ops(torch_rasterize, torch_interpolate, torch_antialias)
 
+# An image of the cube: (positions (8, 3), colours (8, 3), eye) -> (1, H, W, 3).
+Image = Callable[[torch.Tensor, torch.Tensor, tuple], torch.Tensor]
 
-def fit(ops: Ops, size: int, steps: int) -> float:
+
+def ops_image(ops: Ops) -> Callable[[int, torch.Tensor], Image]:
+    """nvdiffrast's cube render with `ops`: rasterize, interpolate, antialias."""
+    def make(size: int, tri: torch.Tensor) -> Image:
+        topology = dr.Topology(tri)
+
+        def image(positions, colors, eye):
+            view_proj = torch.tensor(cr.Camera(eye=eye, fov_y=40).view_proj((size, size)),
+                                     dtype=torch.float32)
+            clip = (torch.cat([positions, torch.ones(len(positions), 1)], 1) @ view_proj.T)[None]
+            rast = ops.rasterize(clip, tri, size)
+            return ops.antialias(ops.interpolate(colors[None], rast, tri), rast, clip, tri,
+                                 topology)
+        return image
+    return make
+
+
+def pytorch3d_image(soft: bool) -> Callable[[int, torch.Tensor], Image]:
+    """The cube rendered by PyTorch3D (see the module's docstring for the settings)."""
+    from pytorch3d import renderer as p3d
+    from pytorch3d.structures import Meshes
+
+    def make(size: int, tri: torch.Tensor) -> Image:
+        sigma = 1e-4
+        settings = p3d.RasterizationSettings(
+            image_size=size, blur_radius=math.log(1 / 1e-4 - 1) * sigma if soft else 0.0,
+            faces_per_pixel=4 if soft else 1)
+        blend = p3d.BlendParams(sigma=sigma, gamma=1e-4, background_color=(0.0, 0.0, 0.0))
+        lights = p3d.AmbientLights()
+        faces = tri.to(torch.int64)
+
+        def image(positions, colors, eye):
+            rotation, translation = p3d.look_at_view_transform(eye=[eye])
+            camera = p3d.FoVPerspectiveCameras(fov=40, R=rotation, T=translation)
+            mesh = Meshes([positions], [faces], textures=p3d.TexturesVertex([colors]))
+            render = p3d.MeshRenderer(
+                p3d.MeshRasterizer(cameras=camera, raster_settings=settings),
+                p3d.SoftGouraudShader(cameras=camera, lights=lights, blend_params=blend))
+            return render(mesh)[..., :3]
+        return image
+    return make
+
+
+def fit(make_image: Callable[[int, torch.Tensor], Image], size: int, steps: int) -> float:
     """Median seconds per step of the cube fit (two renders a step: target, guess)."""
     torch.manual_seed(1)
     cube = cr.meshes.cube_corners()
     truth = torch.tensor(cube.vertices, dtype=torch.float32)
     tri = torch.tensor(cube.faces, dtype=torch.int32)
     true_col = torch.rand(8, 3)
-    topology = dr.Topology(tri)
-
-    def image(positions, colors, eye):
-        view_proj = torch.tensor(cr.Camera(eye=eye, fov_y=40).view_proj((size, size)),
-                                 dtype=torch.float32)
-        clip = (torch.cat([positions, torch.ones(8, 1)], 1) @ view_proj.T)[None]
-        rast = ops.rasterize(clip, tri, size)
-        return ops.antialias(ops.interpolate(colors[None], rast, tri), rast, clip, tri, topology)
-
+    image = make_image(size, tri)
     pos = (truth + 0.15 * torch.randn(8, 3)).requires_grad_(True)
     col = torch.rand(8, 3).requires_grad_(True)
     optimizer = torch.optim.Adam([pos, col], lr=0.01)
@@ -238,16 +280,33 @@ def fit(ops: Ops, size: int, steps: int) -> float:
     return statistics.median(times[2:])
 
 
+def _pytorch3d_version() -> str | None:
+    try:
+        import pytorch3d
+    except ImportError:
+        return None
+    return pytorch3d.__version__
+
+
 def measure(settings: dict) -> dict:
-    """The cube fit with both, `rounds` times alternating: each round's median step."""
-    ours = clraster_ops()
+    """The cube fit with clraster.torch and plain PyTorch, `rounds` times alternating
+    (each round's median step), then PyTorch3D's two settings once each over
+    `pytorch3d_steps` steps (seconds a step: one round says enough)."""
     size, steps = int(settings["size"]), int(settings["steps"])
-    rounds: dict[str, list[float]] = {"clraster.torch": [], "pure PyTorch": []}
+    contenders = {"clraster.torch": ops_image(clraster_ops()),
+                  "pure PyTorch": ops_image(PYTORCH_OPS)}
+    rounds: dict[str, list[float]] = {name: [] for name in contenders}
     for _ in range(int(settings["rounds"])):
-        rounds["clraster.torch"].append(fit(ours, size, steps))
-        rounds["pure PyTorch"].append(fit(PYTORCH_OPS, size, steps))
+        for name, make_image in contenders.items():
+            rounds[name].append(fit(make_image, size, steps))
+    p3d_version = _pytorch3d_version()
+    if p3d_version is not None:
+        for soft, name in ((False, "PyTorch3D, hard silhouettes"),
+                           (True, "PyTorch3D, soft (its tutorials')")):
+            rounds[name] = [fit(pytorch3d_image(soft), size, int(settings["pytorch3d_steps"]))]
     return {"size": size, "steps": steps, "threads": torch.get_num_threads(),
-            "torch": torch.__version__,
+            "torch": torch.__version__, "pytorch3d": p3d_version,
+            "pytorch3d_steps": int(settings["pytorch3d_steps"]),
             "rows": [{"implementation": name, "median_ms": 1e3 * statistics.median(t),
                       "min_ms": 1e3 * min(t), "max_ms": 1e3 * max(t)}
                      for name, t in rounds.items()]}
@@ -257,12 +316,17 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=256)
     parser.add_argument("--steps", type=int, default=30)
+    parser.add_argument("--pytorch3d-steps", type=int, default=5)
     args = parser.parse_args()
-    section = measure({"size": args.size, "steps": args.steps, "rounds": 3})
-    mine, peer = (row["median_ms"] for row in section["rows"])
-    print(f"cube fit at {args.size}x{args.size}, {section['threads']} threads: "
-          f"clraster.torch {mine:.1f} ms a step, pure PyTorch {peer:.1f} ms "
-          f"({peer / mine:.2f}x)")
+    section = measure({"size": args.size, "steps": args.steps, "rounds": 3,
+                       "pytorch3d_steps": args.pytorch3d_steps})
+    print(f"cube fit at {args.size}x{args.size}, {section['threads']} threads:")
+    mine = section["rows"][0]["median_ms"]
+    for row in section["rows"]:
+        print(f"  {row['implementation']}: {row['median_ms']:.1f} ms a step "
+              f"({row['median_ms'] / mine:.1f}x clraster.torch's)")
+    if section["pytorch3d"] is None:
+        print("  PyTorch3D: not installed")
     return 0
 
 

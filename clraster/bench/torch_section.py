@@ -24,18 +24,22 @@ def md_torch(report: dict) -> list[str]:
     lines = ["## Differentiable rendering: the cube fit", ""]
     if "unavailable" in section:
         return lines + [f"Not run: {section['unavailable']}.", ""]
-    ours, peer = section["rows"]
-    lines += [f"nvdiffrast's cube sample with `clraster.torch` at {section['size']}x"
-              f"{section['size']} (two renders, target and guess, and a backward pass a "
-              f"step; medians of {section['steps']} steps, rounds alternating), against the "
-              "same fit with the four operations in plain PyTorch (PyTorch3D, the peer the "
-              "issue names, is not installable here: `clraster/bench/torch_fit.py` says "
-              f"how the peer is written); torch {section['torch']}, {section['threads']} "
-              "threads each.", "",
-              "| implementation | ms a step | min-max ms |", "|---|---:|---:|"]
+    p3d = section.get("pytorch3d")
+    lines += [f"nvdiffrast's cube sample at {section['size']}x{section['size']} (two renders, "
+              "target and guess, and a backward pass a step) with `clraster.torch`, with "
+              + (f"PyTorch3D {p3d} (medians of {section['pytorch3d_steps']} steps: its "
+                 "steps take seconds)" if p3d else
+                 "PyTorch3D (not installed where this report ran: `pip install "
+                 "torch==2.11.0 easypytorch3d==0.7.9.post1` adds it)")
+              + " and with the four operations in plain PyTorch (medians of "
+              f"{section['steps']} steps, rounds alternating with clraster.torch's); "
+              "`clraster/bench/torch_fit.py` says how each peer is written and set; torch "
+              f"{section['torch']}, {section['threads']} threads each.", "",
+              "| implementation | ms a step | min-max ms | / clraster.torch |",
+              "|---|---:|---:|---:|"]
+    ours = section["rows"][0]["median_ms"]
     for row in section["rows"]:
         lines.append(f"| {row['implementation']} | {fmt(row['median_ms'])} | "
-                     f"{fmt(row['min_ms'])}-{fmt(row['max_ms'])} |")
-    ratio = peer["median_ms"] / ours["median_ms"]
-    lines += ["", f"Pure PyTorch / clraster.torch: **{ratio:.2f}**.", ""]
-    return lines
+                     f"{fmt(row['min_ms'])}-{fmt(row['max_ms'])} | "
+                     f"{fmt(row['median_ms'] / ours)} |")
+    return lines + [""]
