@@ -421,7 +421,8 @@ def _render(args: argparse.Namespace) -> int:
     frame.write(args.output, args.output_png_of)
     h, w = args.resolution
     times = sorted(t for _, t in frames)
-    print(f"wrote {args.output} ({w}x{h}, {options.shading}, {options.spp} spp)")
+    msaa = f", msaa {options.msaa}" if options.msaa > 1 else ""
+    print(f"wrote {args.output} ({w}x{h}, {options.shading}, {options.spp} spp{msaa})")
     if repeat > 1:
         print(f"frame time over {repeat} frames after a warm-up: median "
               f"{statistics.median(times) * 1000:.1f} ms, min {times[0] * 1000:.1f} ms, "

@@ -26,6 +26,21 @@ CULL_MODES = ("none", "back", "front")
 # Edge antialiasing after shading (render's `aa`): none, or analytic (Laine et al. 2020,
 # nvdiffrast's antialias: silhouette edges blended by their coverage of each pixel).
 AA_MODES = ("none", "analytic")
+# Multisample antialiasing (render's `msaa`): samples per pixel, each tested for coverage
+# and depth, the colour shaded once per pixel for each triangle covering any of them.
+# Their positions are the standard ones of Direct3D 11 and Vulkan
+# (D3D11_STANDARD_MULTISAMPLE_PATTERN, VkPhysicalDeviceLimits::standardSampleLocations),
+# in 1/16 pixel from the pixel centre, y down; exact in the raster's fixed point.
+MSAA_COUNTS = (1, 2, 4, 8, 16)
+SAMPLE_POSITIONS = {
+    1: ((0, 0),),
+    2: ((4, 4), (-4, -4)),
+    4: ((-2, -6), (6, -2), (-6, 2), (2, 6)),
+    8: ((1, -3), (-1, 3), (5, 1), (-3, -5), (-5, 5), (-7, -1), (3, 7), (7, -7)),
+    16: ((1, 1), (-1, -3), (-3, 2), (4, -1), (-5, -2), (2, 5), (5, 3), (3, -5), (-2, 6),
+         (0, -7), (-4, -6), (-6, 4), (-8, 0), (7, -4), (6, 7), (-7, -8)),
+}
+SAMPLE_POSITION_UNIT = 16
 # Which sides of a face are lit, as a bit set (1 front, 2 back), for each cull mode.
 LIT_SIDES = {"none": 3, "back": 1, "front": 2}
 # render(..., outputs=...): the channels a frame can carry, in their canonical order.

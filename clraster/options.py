@@ -24,6 +24,7 @@ from .modes import (
     DEFAULT_OUTPUTS,
     FILTERS,
     INTERPOLATIONS,
+    MSAA_COUNTS,
     OUTPUTS,
     SHADINGS,
     SPECULAR_MODELS,
@@ -63,6 +64,10 @@ class RenderOptions:
                       "silhouette edge's two pixels by how much of each it covers (Laine "
                       "et al. 2020, nvdiffrast's antialias); on the samples with spp",
                       AA_MODES)
+    msaa: int = _option(1, "multisample antialiasing: samples per pixel at the standard "
+                        "positions (Direct3D's and Vulkan's), tested for coverage and depth, "
+                        "the colour shaded once per pixel for each triangle covering any; with "
+                        "spp, per supersample", MSAA_COUNTS)
     tile_size: int = _option(16, "binning tile side in pixels", validate.TILE_SIZES)
     cull: str = _option("none", "faces not drawn", CULL_MODES)
     specular_model: str = _option("phong", "R.V (phong) or N.H (blinn)", SPECULAR_MODELS)
@@ -85,6 +90,13 @@ class RenderOptions:
         if math.isqrt(spp) ** 2 != spp:
             raise ValueError(f"spp: {spp} is not a square number (allowed: 1, 4, 9, 16, "
                              "..., 256)")
+        if isinstance(self.msaa, bool) or self.msaa not in MSAA_COUNTS:
+            raise ValueError(f"msaa: {self.msaa!r} is not one of "
+                             f"{', '.join(map(str, MSAA_COUNTS))} (samples per pixel)")
+        object.__setattr__(self, "msaa", int(self.msaa))
+        if self.msaa > 1 and self.aa != "none":
+            raise ValueError(f"msaa: {self.msaa} with aa={self.aa!r}: both antialias the "
+                             "edges; choose one (msaa=1 or aa='none')")
         if not isinstance(self.ubershader, bool):
             raise TypeError(f"ubershader: expected True or False, got {self.ubershader!r}")
         object.__setattr__(self, "spp", spp)

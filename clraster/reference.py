@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .modes import SAMPLE_POSITION_UNIT, SAMPLE_POSITIONS
 from .options import RenderOptions
 from .scene.flatten import FlatScene, flatten
 from .scene.mapping import apply_st, map_points
@@ -58,19 +59,32 @@ DEPTH_FLOAT_ERROR = 4e-6
 WEIGHT_FLOAT_ERROR = 5e-5
 
 
-def sample_grid(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """NDC x and y (H, W) of the pixel centres; row 0 is the top."""
-    x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
-    y = 1.0 - (np.arange(height) + 0.5) / height * 2.0
+def sample_grid(height: int, width: int, offset: tuple[float, float] = (0.0, 0.0)
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """NDC x and y (H, W) of the pixel centres, or of the points `offset` (x, y down,
+    in pixels) from them; row 0 is the top."""
+    x = (np.arange(width) + 0.5 + offset[0]) / width * 2.0 - 1.0
+    y = 1.0 - (np.arange(height) + 0.5 + offset[1]) / height * 2.0
     return np.meshgrid(x, y)
+
+
+def sample_offsets(msaa: int) -> list[tuple[float, float]]:
+    """Multisampling's sample positions from the pixel centre, in pixels (x, y down):
+    modes.SAMPLE_POSITIONS."""
+    return [(dx / SAMPLE_POSITION_UNIT, dy / SAMPLE_POSITION_UNIT)
+            for dx, dy in SAMPLE_POSITIONS[msaa]]
 
 
 def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
               cull: str = "none", rows: tuple[int, int] | None = None, *,
               face_cull: list[str] | None = None,
               seen: Callable[[int, np.ndarray], np.ndarray] | None = None,
-              snap_px: float | None = None) -> ReferenceFragments:
+              snap_px: float | None = None,
+              sample_offset: tuple[float, float] = (0.0, 0.0)) -> ReferenceFragments:
     """Visibility at every pixel centre, nearest depth first, ties to the earlier triangle.
+
+    sample_offset: at the points that far from the pixel centres instead (x, y down, in
+    pixels, at most 1/2: multisampling's samples).
 
     rows: only image rows [first, last) (the result then has last - first rows).
     face_cull: each face's own cull mode, besides `cull`. seen(t, weights (3, K)):
@@ -92,7 +106,7 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
     first, last = rows if rows is not None else (0, full_height)
     height = last - first
     clip = np.asarray(clip, dtype=np.float64)
-    sx, sy = sample_grid(full_height, width)
+    sx, sy = sample_grid(full_height, width, sample_offset)
     sx, sy = sx[first:last], sy[first:last]
     tri_id = np.full((height, width), -1, np.int64)
     bary = np.zeros((height, width, 2))
@@ -105,7 +119,8 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, resolution: tuple[int, int],
         # d(NDC)/d(pixel) along x and y: gradients in pixels from gradients in NDC.
         per_px = np.array([2.0 / width, -2.0 / full_height])
     faces = np.asarray(faces)
-    for t in _reaching(clip, faces, (full_height, width), (first, last), snap_px or 0.0):
+    reach = (snap_px or 0.0) + max(abs(sample_offset[0]), abs(sample_offset[1]))
+    for t in _reaching(clip, faces, (full_height, width), (first, last), reach):
         v = clip[faces[t]]                   # (3, 4)
         m = v[:, [0, 1, 3]].T               # columns: vertices; rows: x, y, w
         det = np.linalg.det(m)
@@ -291,9 +306,12 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
            resolution: tuple[int, int], band_samples: int = 2_000_000,
            **overrides: Any) -> ReferenceFrame:
     """The same image as clraster.render, in float64, from options.spp (a square)
-    samples; options as render() takes them (the truth has no tile size, texture
-    filter or analytic edge blend, `aa`, an approximation of what its samples give:
-    those, the ubershader and the outputs do not change it).
+    samples, each of options.msaa samples (frame/msaa.py: a pixel's colour shaded once
+    for each triangle its samples see, at the first of them, weighted by their share);
+    options as render() takes them (the truth has no tile size, texture filter or
+    analytic edge blend, `aa`, an approximation of what its samples give: those, the
+    ubershader and the outputs do not change it). Depth and ids are those of the
+    first sample of the (super)sample nearest the pixel centre.
 
     The frame is made in bands of rows holding at most about `band_samples` samples,
     which bounds the memory whatever the resolution and spp.
@@ -309,7 +327,7 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
                        m.material.normal_texture is not None for m in scene.meshes))
     view_proj = scene.camera.view_proj((height, width))
     clip = np.column_stack([flat.positions, np.ones(len(flat.positions))]) @ view_proj.T
-    band = max(1, band_samples // (width * factor * factor))  # output rows per band
+    band = max(1, band_samples // (width * factor * factor * options.msaa))  # rows a band
     face_cull = [scene.meshes[i].cull for i in flat.face_mesh] \
         if any(m.cull != "none" for m in scene.meshes) else None
     seen = _cutouts(scene, flat)
@@ -317,18 +335,27 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
     depth = np.zeros((height, width))
     tri_id = np.zeros((height, width), np.int64)
     centre = factor // 2
+    offsets = sample_offsets(options.msaa)
     for y0 in range(0, height, band):
         y1 = min(y0 + band, height)
-        frags = rasterize(clip, flat.faces, (height * factor, width * factor), cull,
-                          rows=(y0 * factor, y1 * factor), face_cull=face_cull, seen=seen)
-        rgb = _shade(scene, flat, clip, frags, shading, interpolation, specular_model)
-        covered = frags.tri_id >= 0
-        samples = np.where(covered[..., None],
-                           np.concatenate([rgb, np.ones_like(rgb[..., :1])], 2),
-                           np.asarray(scene.background))
+        planes = [rasterize(clip, flat.faces, (height * factor, width * factor), cull,
+                            rows=(y0 * factor, y1 * factor), face_cull=face_cull, seen=seen,
+                            sample_offset=offset) for offset in offsets]
+        samples = 0.0
+        for s, frags in enumerate(planes):
+            rgb = _shade(scene, flat, clip, frags, shading, interpolation, specular_model)
+            covered = frags.tri_id >= 0
+            rgba = np.where(covered[..., None],
+                            np.concatenate([rgb, np.ones_like(rgb[..., :1])], 2),
+                            np.asarray(scene.background))
+            # shaded where no earlier sample sees the same triangle (or nothing), for
+            # the share of the samples that see it
+            first = np.all([p.tri_id != frags.tri_id for p in planes[:s]], axis=0)
+            share = np.sum([p.tri_id == frags.tri_id for p in planes], axis=0) / len(planes)
+            samples = samples + (first * share)[..., None] * rgba
         color[y0:y1] = samples.reshape(y1 - y0, factor, width, factor, 4).mean(axis=(1, 3))
-        depth[y0:y1] = frags.depth[centre::factor, centre::factor]
-        tri_id[y0:y1] = frags.tri_id[centre::factor, centre::factor]
+        depth[y0:y1] = planes[0].depth[centre::factor, centre::factor]
+        tri_id[y0:y1] = planes[0].tri_id[centre::factor, centre::factor]
     return ReferenceFrame(color=color, depth=depth, tri_id=tri_id)
 
 

@@ -8,6 +8,7 @@ DEVICE_PROJECTION_MIN_VERTICES vertices with float64, else numpy)."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -16,6 +17,7 @@ import numpy as np
 
 from ..frame.clip import GUARD_BAND_PX
 from ..frame.vertex import DEVICE_PROJECTION_MIN_VERTICES
+from ..modes import MSAA_COUNTS, SAMPLE_POSITION_UNIT, SAMPLE_POSITIONS
 from ..scene.meshes import MeshData, icosphere, uv_sphere
 from ..scene.model import Camera, Material, Mesh, Scene
 
@@ -24,7 +26,9 @@ from ..scene.model import Camera, Material, Mesh, Scene
 class RasterCase:
     """One case. path: the generator's name; seed: its seed. resolution (H, W).
     clip (N, 4) float32 and faces (M, 3) int32 for a triangle case; scene for a mesh
-    case (then clip and faces are None)."""
+    case (then clip and faces are None). msaa, sample: the case is rasterized at
+    sample `sample` of `msaa` (modes.SAMPLE_POSITIONS) instead of the pixel centre (a
+    mesh case, rendered with msaa, at its first)."""
 
     path: str
     seed: int
@@ -32,6 +36,14 @@ class RasterCase:
     clip: np.ndarray | None = None
     faces: np.ndarray | None = None
     scene: Scene | None = None
+    msaa: int = 1
+    sample: int = 0
+
+    @property
+    def sample_offset(self) -> tuple[float, float]:
+        """Where the samples lie, from each pixel centre (pixels, x right, y down)."""
+        dx, dy = SAMPLE_POSITIONS[self.msaa][self.sample]
+        return dx / SAMPLE_POSITION_UNIT, dy / SAMPLE_POSITION_UNIT
 
 
 def _resolution(rng: np.random.Generator) -> tuple[int, int]:
@@ -220,6 +232,20 @@ def _mesh_device(rng, seed):
 _near_one = partial(_behind_near, count=1, path="near-1")
 _near_two = partial(_behind_near, count=2, path="near-2")
 
+
+def _msaa_sample(rng, seed):
+    """A case of a triangle path at one sample of a multisampled frame."""
+    make = (_inside, _near_one, _sliver, _sub_pixel, _lattice)[int(rng.integers(5))]
+    msaa = int(rng.choice(MSAA_COUNTS[1:]))
+    return dataclasses.replace(make(rng, seed), path="msaa-sample", msaa=msaa,
+                               sample=int(rng.integers(msaa)))
+
+
+def _mesh_msaa(rng, seed):
+    """A mesh case rendered with multisampling: its first sample's plane."""
+    return dataclasses.replace(_mesh_outside(rng, seed), path="mesh-msaa",
+                               msaa=int(rng.choice(MSAA_COUNTS[1:])))
+
 # Each path's generator, and how often a run draws it (mesh cases cost more).
 GENERATORS: dict[str, tuple[Callable[[np.random.Generator, int], RasterCase], float]] = {
     "inside": (_inside, 1.0),
@@ -234,6 +260,8 @@ GENERATORS: dict[str, tuple[Callable[[np.random.Generator, int], RasterCase], fl
     "mesh-outside": (_mesh_outside, 0.15),
     "mesh-inside": (_mesh_inside, 0.15),
     "mesh-device": (_mesh_device, 0.01),
+    "msaa-sample": (_msaa_sample, 1.0),
+    "mesh-msaa": (_mesh_msaa, 0.1),
 }
 PATHS = tuple(GENERATORS)
 

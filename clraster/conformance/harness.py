@@ -100,7 +100,8 @@ class FormContexts:
 def oracle(case: RasterCase) -> reference.ReferenceFragments:
     """The float64 reference of a case, with its snapping margins."""
     clip, faces = case_geometry(case)
-    return reference.rasterize(clip, faces, case.resolution, snap_px=SNAP_MARGIN_PX)
+    return reference.rasterize(clip, faces, case.resolution, snap_px=SNAP_MARGIN_PX,
+                               sample_offset=case.sample_offset)
 
 
 def case_geometry(case: RasterCase) -> tuple[np.ndarray, np.ndarray]:
@@ -116,10 +117,11 @@ def raster_case(ctx: Context, case: RasterCase, tile_size: int
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(tri_id, bary, depth) of the case on ctx's raster kernel."""
     if case.scene is None:
-        f = rasterize(ctx, case.clip, case.faces, case.resolution, tile_size=tile_size)
+        f = rasterize(ctx, case.clip, case.faces, case.resolution, tile_size=tile_size,
+                      sample_offset=case.sample_offset)
         return f.tri_id, f.bary, f.depth
     frame = render(ctx, case.scene, resolution=case.resolution, tile_size=tile_size,
-                   outputs=("tri_id", "bary", "depth"))
+                   outputs=("tri_id", "bary", "depth"), msaa=case.msaa)
     return frame.tri_id, frame.bary, frame.depth
 
 

@@ -14,7 +14,7 @@ import pyopencl as cl
 
 from .. import validate
 from ..context import Context, KernelArgs, kernel_args
-from ..modes import CULL_MODES
+from ..modes import CULL_MODES, SUBPIXEL
 from .assemble import SceneBuffers
 from .bin import TileBins, bin_on_device, bin_triangles
 from .clip import ScreenGeometry, screen_geometry
@@ -61,6 +61,10 @@ class DeviceFragments:
                                             (self.depth, (h, w), np.float32)])
         bary[tri_id < 0] = 0.0  # undefined on the device (not cleared)
         return Fragments(tri_id=tri_id, bary=bary, depth=depth)
+
+
+# A visibility buffer's (tri_id, depth, bary) buffers.
+VisibilityPlane = tuple[cl.Buffer, cl.Buffer, cl.Buffer]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -129,16 +133,18 @@ class PixelRasterArgs(_RasterArgs):
 def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights: np.ndarray,
                key: RasterKey, height: int, width: int, clock: StageClock, *,
                features: np.ndarray | None = None,
-               cutout: dict[str, cl.Buffer] | None = None) -> DeviceFragments:
+               cutout: dict[str, cl.Buffer] | None = None,
+               planes: VisibilityPlane | None = None) -> DeviceFragments:
     """The visibility buffer of the binned triangles, by the kernel key.stamp_lanes
     names: one work-item per tile walking each triangle's own stamps (on CPU devices,
     where it visits far fewer pixels, a stamp's at once), or one work-item per pixel
-    (on GPUs). Both give identical results.
+    (on GPUs). Both give identical results. `planes`: the buffers to write (one sample's
+    of a multisampled frame), else new ones.
     """
     q = ctx.queue
     n_pixels = height * width
-    out_id, out_depth = ctx.buffer(4 * n_pixels), ctx.buffer(4 * n_pixels)
-    out_bary = ctx.buffer(8 * n_pixels)
+    out_id, out_depth, out_bary = planes if planes is not None else (
+        ctx.buffer(4 * n_pixels), ctx.buffer(4 * n_pixels), ctx.buffer(8 * n_pixels))
     serial_tiles = key.stamps
     # The frame is cleared by the driver's fill (PoCL: 16 MB in about 1.2 ms at 1920x1080,
     # where the stamp kernel writing every tile's empty pixels took 8-11 ms), and the
@@ -179,16 +185,21 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
                         faces_buffer: cl.Buffer | None = None,
                         host_binning: bool = False,
                         surface: RasterSurface | None = None,
-                        screen: ScreenGeometry | None = None) -> DeviceFragments:
+                        screen: ScreenGeometry | None = None,
+                        sample_offset: tuple[int, int] = (0, 0),
+                        planes: VisibilityPlane | None = None) -> DeviceFragments:
     """Clip, setup, bin and raster (arguments already checked), each timed on `clock`.
     `host_binning`: bin in numpy (bin.bin_triangles, the reference) instead of on the
     device; the visibility buffer is the same. `surface`: per-face culling and
     cut-outs (RasterSurface). `screen`: the clip stage's result already made on the
-    device (vertex.project_on_device; then `clip` is unused)."""
+    device (vertex.project_on_device; then `clip` is unused). `sample_offset`: the
+    sample of each pixel rasterized, in fixed point from its centre (run_setup), and
+    `planes` the buffers it goes to (frame/msaa.py)."""
     surface = surface or RasterSurface()
     geo = screen if screen is not None else screen_geometry(clip, faces, height, width)
     clock.lap("clip")
-    setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull)
+    setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull,
+                      sample_offset)
     clock.lap("setup")
     if host_binning:
         bins = bin_triangles(setup.bbox(ctx), geo, key, height, width)
@@ -196,7 +207,7 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
         bins = bin_on_device(ctx, setup, key, height, width, clock)
     clock.lap("bin")
     frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width, clock,
-                       features=features, cutout=surface.cutout)
+                       features=features, cutout=surface.cutout, planes=planes)
     clock.lap("raster")
     return frags
 
@@ -209,15 +220,37 @@ def check_geometry(clip: object, faces: object) -> tuple[np.ndarray, np.ndarray]
 
 
 def rasterize(ctx: Context, clip: object, faces: object, resolution: tuple[int, int], *,
-              tile_size: int = 16, cull: str = "none") -> Fragments:
+              tile_size: int = 16, cull: str = "none",
+              sample_offset: tuple[float, float] = (0.0, 0.0)) -> Fragments:
     """Rasterize clip-space triangles (OpenGL conventions) into a visibility buffer.
 
     clip: (N, 4) float32 clip-space positions, x, y, z in [-w, w] inside the view.
     faces: (M, 3) int32 vertex indices; counter-clockwise in NDC is front-facing.
     resolution: (H, W); image row 0 is the top, pixel centres at (x + 0.5, y + 0.5).
     cull: "none", "back" or "front".
+    sample_offset: (dx, dy) in pixels, x right and y down: test the points that far
+        from each pixel centre instead (multisampling's sample positions, jitter), each
+        a multiple of 1/256 pixel (the raster's fixed point: exact) within [-1/2, 1/2].
     """
-    return _rasterized(ctx, clip, faces, resolution, tile_size, cull).read(ctx)
+    return _rasterized(ctx, clip, faces, resolution, tile_size, cull,
+                       fixed_offset(sample_offset)).read(ctx)
+
+
+def fixed_offset(sample_offset: object) -> tuple[int, int]:
+    """A sample offset in pixels as fixed-point steps, checked."""
+    try:
+        dx, dy = (float(v) for v in sample_offset)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise TypeError(f"sample_offset: expected (dx, dy) in pixels, got "
+                        f"{sample_offset!r}") from None
+    steps = []
+    for v in (dx, dy):
+        step = v * SUBPIXEL
+        if not abs(v) <= 0.5 or step != round(step):
+            raise ValueError(f"sample_offset: {sample_offset!r}: each must be a multiple of "
+                             f"1/{SUBPIXEL} pixel within [-1/2, 1/2]")
+        steps.append(int(step))
+    return steps[0], steps[1]
 
 
 def rasterize_ids(ctx: Context, clip: object, faces: object, resolution: tuple[int, int], *,
@@ -229,10 +262,12 @@ def rasterize_ids(ctx: Context, clip: object, faces: object, resolution: tuple[i
 
 
 def _rasterized(ctx: Context, clip: object, faces: object, resolution: tuple[int, int],
-                tile_size: int, cull: str) -> DeviceFragments:
+                tile_size: int, cull: str, sample_offset: tuple[int, int] = (0, 0)
+                ) -> DeviceFragments:
     clip, faces = check_geometry(clip, faces)
     height, width = validate.resolution(resolution)
     key = RasterKey(tile_size=validate.tile_size(tile_size),
                     cull=validate.choice("cull", cull, CULL_MODES),
                     stamp_lanes=ctx.policy.stamp_lanes)
-    return rasterize_to_device(ctx, clip, faces, height, width, key, StageClock())
+    return rasterize_to_device(ctx, clip, faces, height, width, key, StageClock(),
+                               sample_offset=sample_offset)

@@ -1,7 +1,8 @@
 """render(): a Scene through every stage, in run order; this module only composes them.
 
   assemble (scene -> FrameArrays, cached on the device)  ->  vertex (clip space, camera)
-  ->  clip, setup, bin, raster (visibility buffer)  ->  shade (colour per sample)
+  ->  clip, setup, bin, raster (visibility buffer; a plane per sample with msaa)
+  ->  shade (colour per sample; msaa: once per pixel per triangle, then resolved)
   ->  antialias (aa="analytic" only)  ->  resolve (supersampling, read-back)  ->  Frame
 """
 
@@ -22,7 +23,9 @@ from ..options import RenderOptions
 from ..scene.model import Camera, Scene
 from .antialias import run_antialias
 from .assemble import scene_buffers
+from .clip import screen_geometry
 from .clock import StageClock
+from .msaa import rasterize_samples, run_msaa_shade
 from .raster import RASTER_BYTES_PER_PIXEL, raster_surface, rasterize_to_device
 from .resolve import CHANNELS, channel_bytes, channel_shape, run_resolve
 from .shade import run_shade
@@ -93,17 +96,19 @@ class Frame(_Channels):
 
 
 def check_memory(ctx: Context, height: int, width: int, spp: int,
-                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS) -> None:
+                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS, msaa: int = 1) -> None:
     """Refuse, with the estimate, a frame whose buffers the device cannot hold."""
-    samples = height * width * spp
-    need = samples * (RASTER_BYTES_PER_PIXEL + COLOR_BYTES_PER_PIXEL)
-    if spp > 1 or set(outputs) - set(DEFAULT_OUTPUTS):
-        need += height * width * channel_bytes(outputs)
+    samples = height * width * spp * msaa
+    # with msaa, the planes' shaded colours and which samples shade (4 bytes each)
+    need = samples * (RASTER_BYTES_PER_PIXEL + COLOR_BYTES_PER_PIXEL + 4 * (msaa > 1))
+    if spp > 1 or msaa > 1 or set(outputs) - set(DEFAULT_OUTPUTS):
+        need += height * width * (channel_bytes(outputs) + COLOR_BYTES_PER_PIXEL)
     largest = samples * COLOR_BYTES_PER_PIXEL
     limit = ctx.device.global_mem_size
     if need > 0.8 * limit or largest > ctx.device.max_mem_alloc_size:
         raise MemoryError(
-            f"resolution/spp: {height}x{width} at {spp} spp needs about {need / 2**30:.2f} GiB "
+            f"resolution/spp/msaa: {height}x{width} at {spp} spp and msaa {msaa} needs about "
+            f"{need / 2**30:.2f} GiB "
             f"of device memory (largest buffer {largest / 2**30:.2f} GiB); the device has "
             f"{limit / 2**30:.2f} GiB, at most {ctx.device.max_mem_alloc_size / 2**30:.2f} "
             f"GiB per buffer")
@@ -206,7 +211,7 @@ def _job(ctx: Context, scene: Scene, resolution: object, options: RenderOptions)
         return held[1]
     if options.interpolation in POLYGON_INTERPOLATIONS:
         _check_polygon_interpolation(scene, options.interpolation, options.ubershader)
-    check_memory(ctx, height, width, options.spp, options.outputs)
+    check_memory(ctx, height, width, options.spp, options.outputs, options.msaa)
     job = _Job(height, width, variant_for(scene, options, ctx.policy), options)
     cache[ident] = (scene.meshes, job)  # the meshes held: their ids stay theirs
     if len(cache) > _CACHE_JOBS:
@@ -245,11 +250,22 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
                         view_depth="view_depth" in key.outputs,
                         device_clip=projected.clip if projected else None)
     clock.lap("vertex")
-    frags = rasterize_to_device(
-        ctx, vertex.clip, buffers.arrays.flat.faces, height * factor, width * factor, key.raster,
-        clock, features=key.runtime_features(),
-        faces_buffer=buffers.named("faces"),
-        surface=raster_surface(buffers, key), screen=projected.screen if projected else None)
+    faces = buffers.arrays.flat.faces
+    samples_h, samples_w = height * factor, width * factor
+    screen = projected.screen if projected else None
+    if key.msaa > 1 and screen is None:  # one clip stage for every sample's raster
+        screen = screen_geometry(vertex.clip, faces, samples_h, samples_w)
+
+    def raster(sample_offset=(0, 0), planes=None):
+        return rasterize_to_device(
+            ctx, vertex.clip, faces, samples_h, samples_w, key.raster, clock,
+            features=key.runtime_features(), faces_buffer=buffers.named("faces"),
+            surface=raster_surface(buffers, key), screen=screen,
+            sample_offset=sample_offset, planes=planes)
+
+    samples = rasterize_samples(ctx, key.msaa, samples_h, samples_w, raster, key.shaded) \
+        if key.msaa > 1 else None
+    frags = samples.planes[0] if samples else raster()
     color = None
     lent: tuple[str, ...] = ()
     if key.shaded:
@@ -257,8 +273,14 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
         if into is not None and factor == 1:  # shade straight into the batch's colour
             out, lent = ctx.lend_writable(into["color"]), ("color",)
         analytic = key.aa == "analytic"
-        color = run_shade(ctx, scene.background, buffers, frags, key, vertex, clock,
-                          None if analytic else out)
+
+        def shade(plane, into_buffer):
+            return run_shade(ctx, scene.background, buffers, plane, key, vertex, clock,
+                             into_buffer)
+        if samples:
+            color = run_msaa_shade(ctx, samples, shade, clock, out)
+        else:
+            color = shade(frags, None if analytic else out)
         clock.lap("shade")
         if analytic:
             color = run_antialias(ctx, color, frags, buffers, vertex, clock, out)

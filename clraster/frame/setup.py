@@ -47,6 +47,8 @@ class SetupArgs(KernelArgs):
     tiles_x: np.int32
     n_tiles: np.int32
     use_local: np.int32       # count per work-group in local_counts first
+    sample_dx: np.int32       # the sample's offset from the pixel centre, fixed point
+    sample_dy: np.int32       # (multisampling; 0 at the centre)
     out: cl.Buffer            # (T,) RasterTri
     tile_span: cl.Buffer      # (T,) short4 tile range (tx0, ty0, tx1, ty1), empty if dropped
     counts: cl.Buffer         # (2, tiles) int32, zeroed: triangles per tile, then the
@@ -82,11 +84,13 @@ class SetupTriangles:
 
 
 def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, height: int,
-              faces_buffer: cl.Buffer | None = None, face_cull: cl.Buffer | None = None
-              ) -> SetupTriangles:
+              faces_buffer: cl.Buffer | None = None, face_cull: cl.Buffer | None = None,
+              sample_offset: tuple[int, int] = (0, 0)) -> SetupTriangles:
     """`faces_buffer`: geo.faces already on the device (a scene's cached buffer), used
     when nothing was clipped (the faces are then the input's own). `face_cull`: (M,)
-    uint8 cull mode of each input face, applied besides key.cull."""
+    uint8 cull mode of each input face, applied besides key.cull. `sample_offset`:
+    (dx, dy) in fixed point (1 / SUBPIXEL pixel), y down: the triangles as seen from the
+    sample that far from each pixel centre (exact: a move by whole fixed-point steps)."""
     n_faces = geo.faces.shape[0]
     tiles_x, tiles_y = key.tiles(width, height)
     tris = ctx.scratch("setup.tris", RASTER_TRI_DTYPE.itemsize * n_faces)
@@ -117,7 +121,8 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             cull=np.int32(CULL_MODES.index(key.cull)), face_cull=face_cull,
             has_face_cull=np.int32(face_cull is not None),
             tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
-            n_tiles=np.int32(n_tiles), use_local=np.int32(use_local), out=tris,
+            n_tiles=np.int32(n_tiles), use_local=np.int32(use_local),
+            sample_dx=np.int32(sample_offset[0]), sample_dy=np.int32(sample_offset[1]), out=tris,
             tile_span=tile_span, counts=counts_buffer, tile_slot=tile_slot,
             local_counts=cl.LocalMemory(4 * n_tiles if use_local else 4))
         balanced = n_faces // (GROUPS_PER_UNIT * ctx.device.max_compute_units)

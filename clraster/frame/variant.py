@@ -90,6 +90,9 @@ class VariantKey:
     tile_size: binning tile side in pixels.
     spp: samples per pixel (a square number; a regular grid).
     aa: edge antialiasing after shading, "none" or "analytic" (none without colour).
+    msaa: samples per pixel of multisampling (modes.SAMPLE_POSITIONS): a visibility
+        plane per sample; with colour, shaded once per pixel for each triangle covering
+        any of its samples (frame/msaa.py); 1: one sample at the pixel centre.
     filters: the texture filters the scene's textured materials use (empty: no
         texture code at all); one filter is compiled alone, and then every textured
         material uses it.
@@ -122,6 +125,7 @@ class VariantKey:
     tile_size: int
     spp: int
     aa: str = "none"
+    msaa: int = 1
     filters: tuple[str, ...] = ()
     vertex_uv: bool = False
     pixel_mappings: tuple[tuple[str, str], ...] = ()
@@ -276,7 +280,7 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
         point_lights=sum(light.kind == "point" for light in lights),
         directional_lights=sum(light.kind == "directional" for light in lights),
         cull=options.cull, tile_size=options.tile_size, spp=options.spp,
-        aa=options.aa if "color" in options.outputs else "none",
+        aa=options.aa if "color" in options.outputs else "none", msaa=options.msaa,
         filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.in_kernel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,

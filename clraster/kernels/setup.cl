@@ -23,13 +23,15 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
                          __global const int *piece_orig, const int n_input, const int width,
                          const int height, const int cull, __global const uchar *face_cull,
                          const int has_face_cull, const int tile_shift,
-                         __global RasterTri *out)
+                         const int sample_dx, const int sample_dy, __global RasterTri *out)
 {
     if (has_skip && i < n_input && skip[i])
         return EMPTY_SPAN;
     const int f0 = faces[3 * i], f1 = faces[3 * i + 1], f2 = faces[3 * i + 2];
-    const long x[3] = {vx[f0], vx[f1], vx[f2]};
-    const long y[3] = {vy[f0], vy[f1], vy[f2]};
+    /* moved by minus the sample's offset from the pixel centre: the pixel centres of
+     * the moved triangle are that sample's points of the frame (multisampling) */
+    const long x[3] = {vx[f0] - sample_dx, vx[f1] - sample_dx, vx[f2] - sample_dx};
+    const long y[3] = {vy[f0] - sample_dy, vy[f1] - sample_dy, vy[f2] - sample_dy};
     /* Screen y points down, so a counter-clockwise (front) triangle has area2 < 0. */
     const long area2 = (x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0]);
     bool keep = cull == CULL_BACK ? area2 < 0 : cull == CULL_FRONT ? area2 > 0 : area2 != 0;
@@ -117,6 +119,7 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
                               const int cull, __global const uchar *face_cull,
                               const int has_face_cull, const int tile_shift, const int tiles_x,
                               const int n_tiles, const int use_local,
+                              const int sample_dx, const int sample_dy,
                               __global RasterTri *out, __global short4 *tile_span,
                               volatile __global int *counts, __global int *tile_slot,
                               volatile __local int *local_counts)
@@ -135,7 +138,7 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
     if (i < count) {
         const short4 t = setup_face(i, faces, vx, vy, depth_hi, depth_lo, inv_w, skip, has_skip,
                                     piece_orig, n_input, width, height, cull, face_cull,
-                                    has_face_cull, tile_shift, out);
+                                    has_face_cull, tile_shift, sample_dx, sample_dy, out);
         tile_span[i] = t;
         if (t.x == t.z && t.y == t.w) {
             single_tile = t.y * tiles_x + t.x;

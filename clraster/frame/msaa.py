@@ -1,0 +1,129 @@
+"""Multisampling (render's `msaa`): coverage and depth per sample, colour shaded once
+per pixel for each triangle that covers any of its samples.
+
+Sample s of every pixel lies at its centre plus modes.SAMPLE_POSITIONS[msaa][s] (the
+standard positions of Direct3D 11 and Vulkan, in sixteenths of a pixel: whole steps
+of the raster's fixed point, so each sample is rasterized exactly, by the same setup,
+bin and raster kernels with the triangles moved by minus the offset). Each sample gets
+a visibility plane of its own; the planes share buffers, plane s at s * stride. Then:
+
+  msaa_shade_ids: per pixel, the samples that are the first to see their triangle
+  ->  shade: each plane shades only those (plane 0 every covered sample), at the
+      sample's own weights (never outside the triangle, as centroid sampling)
+  ->  msaa_resolve: the colour, each shaded sample's times its triangle's share of
+      the pixel's samples (the background's for the empty ones).
+
+Every channel but colour is the pixel's first sample's (plane 0). With spp > 1 the
+planes are those of the supersampled frame: spp x msaa samples a pixel, shaded up to
+spp times for each triangle, as GPUs combine the two.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl as cl
+
+from ..context import Context, KernelArgs, kernel_args
+from ..modes import SAMPLE_POSITION_UNIT, SAMPLE_POSITIONS, SUBPIXEL
+from .clock import StageClock
+from .raster import DeviceFragments, VisibilityPlane
+
+# Pixels per work-group of both kernels.
+MSAA_GROUP = 256
+
+
+@kernel_args("msaa.cl", "msaa_shade_ids")
+class ShadeIdsArgs(KernelArgs):
+    ids: cl.Buffer            # (samples, stride) int32 the planes' triangles
+    plane_stride: np.int32
+    n_pixels: np.int32
+    shade_ids: cl.Buffer      # (samples - 1, stride) int32 out: planes 1.. to shade
+
+
+@kernel_args("msaa.cl", "msaa_resolve")
+class ResolveArgs(KernelArgs):
+    ids: cl.Buffer
+    colors: cl.Buffer         # (samples, stride) float4 each plane's shaded colour
+    plane_stride: np.int32
+    n_pixels: np.int32
+    out: cl.Buffer            # (n_pixels,) float4 out
+
+
+def sample_offsets(msaa: int) -> list[tuple[int, int]]:
+    """Each sample's offset from the pixel centre in fixed point (x, y down)."""
+    step = SUBPIXEL // SAMPLE_POSITION_UNIT
+    return [(dx * step, dy * step) for dx, dy in SAMPLE_POSITIONS[msaa]]
+
+
+@dataclass(frozen=True)
+class SamplePlanes:
+    """The visibility planes of a multisampled frame: `planes[s]` sample s's, views
+    into shared buffers (`tri_id` holds every plane's ids, plane s at s * stride)."""
+
+    planes: tuple[DeviceFragments, ...]
+    tri_id: cl.Buffer
+    stride: int
+
+    @property
+    def samples(self) -> int:
+        return len(self.planes)
+
+
+def plane_stride(ctx: Context, n_pixels: int) -> int:
+    """Elements between planes: n_pixels rounded up so that every plane of 4-byte
+    elements starts where the device allows a sub-buffer to."""
+    align = max(ctx.device.mem_base_addr_align // 8 // 4, 1)
+    return -(-n_pixels // align) * align
+
+
+def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
+                      raster: Callable[[tuple[int, int], VisibilityPlane], DeviceFragments],
+                      every_sample: bool = True) -> SamplePlanes:
+    """The visibility planes of `msaa` samples a pixel; `raster(offset, planes)` is the
+    raster stages for one sample (raster.rasterize_to_device with its sample_offset
+    and planes). `every_sample` False: only the first (all a frame without colour
+    reads)."""
+    offsets = sample_offsets(msaa)[:msaa if every_sample else 1]
+    n_pixels = height * width
+    stride = plane_stride(ctx, n_pixels)
+    # Plane 0's ids and depth may be handed out as the frame's channels: new buffers,
+    # as a frame's raster writes; the rest lives within the frame: scratch, reused
+    # (fresh memory, faulted in each frame, had cost more than the shading).
+    ids, depth = (ctx.buffer(4 * stride * len(offsets)) for _ in range(2))
+    bary = ctx.scratch("msaa.bary", 8 * stride * len(offsets))
+    planes = tuple(
+        raster(offset, tuple(buffer.get_sub_region(size * stride * s, size * n_pixels)
+                             for buffer, size in ((ids, 4), (depth, 4), (bary, 8))))
+        for s, offset in enumerate(offsets))
+    return SamplePlanes(planes=planes, tri_id=ids, stride=stride)
+
+
+def run_msaa_shade(ctx: Context, samples: SamplePlanes,
+                   shade_plane: Callable[[DeviceFragments, cl.Buffer], object],
+                   clock: StageClock, out: cl.Buffer | None = None) -> cl.Buffer:
+    """The resolved colour (float4 per pixel) of the planes into `out` (None: a new
+    buffer), its kernels still running: `shade_plane(frags, out)` shades one plane's
+    visibility buffer (the shade stage)."""
+    first = samples.planes[0]
+    n_pixels, stride, count = first.height * first.width, samples.stride, samples.samples
+    shade_ids = ctx.scratch("msaa.shade_ids", 4 * stride * (count - 1))
+    colors = ctx.scratch("msaa.colors", 16 * stride * count)
+    group = min(MSAA_GROUP, ctx.device.max_work_group_size)
+    size = (-(-n_pixels // group) * group,)
+    common = dict(plane_stride=np.int32(stride), n_pixels=np.int32(n_pixels))
+    options = (f"-DSAMPLES={count}",)
+    clock.kernel("shade", ctx.launch(ShadeIdsArgs(ids=samples.tri_id, shade_ids=shade_ids,
+                                                  **common), options, size, (group,)))
+    for s, plane in enumerate(samples.planes):
+        frags = plane if s == 0 else DeviceFragments(
+            height=plane.height, width=plane.width,
+            tri_id=shade_ids.get_sub_region(4 * stride * (s - 1), 4 * n_pixels),
+            bary=plane.bary, depth=plane.depth, rows=plane.rows)
+        shade_plane(frags, colors.get_sub_region(16 * stride * s, 16 * n_pixels))
+    out = out if out is not None else ctx.buffer(16 * n_pixels)  # the frame's colour
+    clock.kernel("shade", ctx.launch(ResolveArgs(ids=samples.tri_id, colors=colors, out=out,
+                                                 **common), options, size, (group,)))
+    return out

@@ -1,0 +1,73 @@
+/* Multisampling (frame/msaa.py): a visibility plane per sample, plane s of every buffer
+ * at s * plane_stride; sample s of a pixel sits at its centre plus the s-th standard
+ * offset (modes.SAMPLE_POSITIONS). A pixel's colour is shaded once for each triangle
+ * covering any of its samples, at the first of them (in the standard order): never
+ * outside the triangle, as centroid sampling. */
+
+/* SAMPLES, the samples a pixel, is a build option: the loops over them unroll and a
+ * pixel's ids stay in registers (frame/msaa.py always sets it; the default lets the
+ * file build alone, as tests/test_modes.py builds every kernel file). */
+#ifndef SAMPLES
+#define SAMPLES 4
+#endif
+
+/* Which samples are shaded: shade_ids[(s - 1) stride + p] is plane s's triangle where
+ * no earlier sample of the pixel sees it, else -1 (not shaded; the shade stage writes
+ * the background there, which the resolve never reads). Plane 0 is always shaded
+ * where covered: its ids are the raster's own. Most pixels see one triangle in every
+ * sample: a first pass finds those. */
+__kernel void msaa_shade_ids(__global const int *ids, const int plane_stride,
+                             const int n_pixels, __global int *shade_ids)
+{
+    const int p = get_global_id(0);
+    if (p >= n_pixels)
+        return;
+    const int t0 = ids[p];
+    bool uniform = true;
+    for (int s = 1; s < SAMPLES; ++s)
+        uniform = uniform && ids[s * plane_stride + p] == t0;
+    if (uniform) {
+        for (int s = 1; s < SAMPLES; ++s)
+            shade_ids[(s - 1) * plane_stride + p] = -1;
+        return;
+    }
+    for (int s = 1; s < SAMPLES; ++s) {
+        const int t = ids[s * plane_stride + p];
+        bool first = t >= 0;
+        for (int r = 0; r < s; ++r)
+            first = first && ids[r * plane_stride + p] != t;
+        shade_ids[(s - 1) * plane_stride + p] = first ? t : -1;
+    }
+}
+
+/* The pixel's colour: each shaded sample's (and the first empty sample's background)
+ * times the share of the pixel's samples that see its triangle (or nothing). */
+__kernel void msaa_resolve(__global const int *ids, __global const float4 *colors,
+                           const int plane_stride, const int n_pixels, __global float4 *out)
+{
+    const int p = get_global_id(0);
+    if (p >= n_pixels)
+        return;
+    const int t0 = ids[p];
+    bool uniform = true;
+    for (int s = 1; s < SAMPLES; ++s)
+        uniform = uniform && ids[s * plane_stride + p] == t0;
+    if (uniform) {
+        out[p] = colors[p];
+        return;
+    }
+    float4 sum = (float4)(0.0f);
+    for (int s = 0; s < SAMPLES; ++s) {
+        const int t = ids[s * plane_stride + p];
+        bool first = true;
+        int count = 0;
+        for (int r = 0; r < SAMPLES; ++r) {
+            const int other = ids[r * plane_stride + p];
+            first = first && (r >= s || other != t);
+            count += other == t;
+        }
+        if (first)
+            sum += (float)count * colors[s * plane_stride + p];
+    }
+    out[p] = sum * (1.0f / (float)SAMPLES);
+}

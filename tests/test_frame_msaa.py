@@ -1,0 +1,166 @@
+"""Multisampling (render's msaa): coverage per sample at the standard positions, the
+colour shaded once per pixel for each triangle, against the float64 reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import sphere_scene
+
+import clraster as cr
+from clraster import reference
+from clraster.modes import SAMPLE_POSITION_UNIT, SAMPLE_POSITIONS
+
+
+def _flat_colour_scene(mesh: cr.MeshData, camera: cr.Camera) -> cr.Scene:
+    """Unlit: every covered sample is the base colour times the vertex colours."""
+    material = cr.Material(base_color=(1.0, 1.0, 1.0), ambient=1.0, diffuse=0.0, specular=0.0)
+    return cr.Scene((cr.Mesh(mesh, material),), camera=camera, lights=())
+
+
+@pytest.mark.parametrize("msaa", [2, 4, 8, 16])
+def test_msaa_matches_reference(ctx, scalar_ctx, msaa):
+    scene = sphere_scene()
+    res = (30, 40)
+    ref = reference.render(scene, resolution=res, msaa=msaa)
+    for context in (ctx, scalar_ctx):
+        got = cr.render(context, scene, resolution=res, msaa=msaa)
+        # At a silhouette or crease one of msaa samples may change owner under
+        # snapping (1/256 px): 1/msaa of a colour step of at most 1; elsewhere the
+        # 1-sample bound of test_frame_render (5e-3: snapping and float32 lighting).
+        err = np.abs(got.color - ref.color)
+        assert err.max() < 1 / msaa + 5e-3, err.max()
+        assert err.mean() < 2e-3
+        alpha = got.color[..., 3]
+        levels = np.unique(np.round(alpha * msaa))
+        assert len(levels) == msaa + 1  # every coverage count appears on the silhouette
+        assert np.allclose(alpha * msaa, np.round(alpha * msaa), atol=1e-5)
+
+
+@pytest.mark.parametrize("msaa", [2, 4, 8, 16])
+def test_coverage_of_an_edge_counts_the_standard_samples(ctx, msaa):
+    """A vertical and a horizontal edge at a known fraction of a pixel: each pixel's
+    alpha is the share of the standard sample positions on the covered side (a wrong
+    position, an ordered grid, or a lost sample would change the count)."""
+    res = (16, 16)
+    cut = 7 + 5 / 16  # the edges' pixel coordinate, in a column and a row of pixels
+    # a rectangle covering x < cut and y < cut (pixels, y down): NDC from pixels
+    x1, y1 = cut / 16 * 2 - 1, 1 - cut / 16 * 2
+    clip = np.array([[-2, 2, 0, 1], [-2, y1, 0, 1], [x1, y1, 0, 1], [x1, 2, 0, 1]], np.float32)
+    mesh = cr.MeshData(np.array(clip[:, :3], np.float64), np.array([[0, 1, 2], [0, 2, 3]]))
+    # an identity camera: clip = world for this frame (eye at +z looking down -z with
+    # no perspective would need a matrix; the frame instead rasterizes clip space)
+    frags = [cr.rasterize(ctx, clip, mesh.faces, res,
+                          sample_offset=(dx / SAMPLE_POSITION_UNIT, dy / SAMPLE_POSITION_UNIT))
+             for dx, dy in SAMPLE_POSITIONS[msaa]]
+    inside = np.mean([f.tri_id >= 0 for f in frags], axis=0)
+    offsets = np.array(SAMPLE_POSITIONS[msaa]) / SAMPLE_POSITION_UNIT
+    want_x = np.mean(7.5 + offsets[:, 0] < cut)   # the column of pixels the edge cuts
+    want_y = np.mean(7.5 + offsets[:, 1] < cut)
+    assert inside[3, 7] == want_x and inside[7, 3] == want_y
+    assert inside[7, 7] == np.mean((7.5 + offsets[:, 0] < cut) & (7.5 + offsets[:, 1] < cut))
+    assert (inside[:7, :7] == 1).all() and (inside[8:] == 0).all() and (inside[:, 8:] == 0).all()
+    assert 0 < want_x < 1 and 0 < want_y < 1
+
+
+def _zigzag_scene() -> cr.Scene:
+    """A strip facing the camera whose vertex colours alternate 0 and 1 every column of
+    vertices, about 2 pixels apart at 32 px wide: the colour changes by about half a
+    unit a pixel, so where in the pixel it is shaded shows."""
+    columns = 17
+    x = np.linspace(-1, 1, columns)
+    vertices = np.array([[xi, yi, 0.0] for xi in x for yi in (-0.5, 0.5)])
+    colors = np.array([[c, c, c] for c in (np.arange(columns) % 2) for _ in range(2)], float)
+    faces = [[2 * i, 2 * i + 2, 2 * i + 3] for i in range(columns - 1)] + \
+        [[2 * i, 2 * i + 3, 2 * i + 1] for i in range(columns - 1)]
+    mesh = cr.MeshData(vertices, np.array(faces), colors=colors)
+    return _flat_colour_scene(mesh, cr.Camera(eye=(0.0, 0.0, 2.5), fov_y=45))
+
+
+def test_colour_is_shaded_once_per_triangle_at_its_first_sample(ctx):
+    """Inside a triangle every sample sees the same triangle: the colour is shaded once,
+    at the pixel's first sample (as the reference), not at the centre nor averaged
+    over the samples (which, on a linear ramp, is the centre's value)."""
+    scene = _zigzag_scene()
+    res = (32, 32)
+    got = cr.render(ctx, scene, resolution=res, msaa=4, shading="phong")
+    ref = reference.render(scene, resolution=res, msaa=4, shading="phong")
+    centre = reference.render(scene, resolution=res, shading="phong")
+    # the pixels whose samples all see one triangle (where several do, a sample within
+    # snapping of an edge between them may be shaded by the other: another point)
+    mesh = scene.meshes[0].data
+    clip = np.column_stack([mesh.vertices, np.ones(len(mesh.vertices))]) \
+        @ scene.camera.view_proj(res).T
+    planes = [reference.rasterize(clip, mesh.faces, res, sample_offset=offset).tri_id
+              for offset in reference.sample_offsets(4)]
+    inner = np.all([p == planes[0] for p in planes], axis=0) & (planes[0] >= 0)
+    assert inner.sum() > 100
+    # interpolation of the colours: snapping (1/512 px) at a slope of ~0.5 a pixel,
+    # and float32: 3e-3
+    assert np.abs(got.color - ref.color)[inner].max() < 3e-3
+    # the first sample is (-2, -6)/16 px from the centre: about 0.06 of colour away
+    assert np.median(np.abs(ref.color - centre.color)[inner][:, 0]) > 0.03
+
+
+def test_msaa_with_supersampling_matches_reference(ctx):
+    scene = sphere_scene()
+    res = (16, 20)
+    got = cr.render(ctx, scene, resolution=res, msaa=4, spp=4)
+    ref = reference.render(scene, resolution=res, msaa=4, spp=4)
+    err = np.abs(got.color - ref.color)
+    assert err.max() < 1 / 16 + 5e-3  # one of 16 samples may change owner (as above)
+    assert err.mean() < 2e-3
+    assert len(np.unique(np.round(got.color[..., 3] * 16))) > 8
+
+
+def test_channels_are_the_first_samples(ctx):
+    """Depth, ids, normals...: those of the pixel's first sample, with colour or not."""
+    scene = sphere_scene()
+    res = (24, 32)
+    outputs = ("color", "depth", "tri_id", "normal")
+    with_colour = cr.render(ctx, scene, resolution=res, msaa=8, outputs=outputs)
+    without = cr.render(ctx, scene, resolution=res, msaa=8, outputs=outputs[1:])
+    for name in outputs[1:]:
+        assert np.array_equal(with_colour.outputs[name], without.outputs[name])
+    ref = reference.render(scene, resolution=res, msaa=8)
+    assert np.array_equal(without.tri_id >= 0, ref.tri_id >= 0)
+    plain = cr.render(ctx, scene, resolution=res, outputs=("tri_id",))
+    assert not np.array_equal(plain.tri_id, without.tri_id)  # not the pixel centre's
+
+
+def test_batch_equals_frames(ctx):
+    scene = sphere_scene()
+    cameras = [cr.Camera(eye=(0.5, 1.0, 3.0), fov_y=45), cr.Camera(eye=(2, 0.5, 2), fov_y=40)]
+    batch = cr.render_batch(ctx, scene, cameras, resolution=(20, 24), msaa=4)
+    for camera, frame in zip(cameras, batch.frames):
+        one = cr.render(ctx, cr.Scene(scene.meshes, camera=camera, lights=scene.lights),
+                        resolution=(20, 24), msaa=4)
+        assert np.array_equal(frame.color, one.color)
+        assert np.array_equal(frame.depth, one.depth)
+
+
+def test_a_frame_without_msaa_builds_none_of_it(ctx):
+    scene = sphere_scene(subdivisions=1)
+    fresh = cr.Context(ctx.device)
+    cr.render(fresh, scene, resolution=(8, 8))
+    assert not any(b.kernel_file == "msaa.cl" for b in fresh.builds)
+    frame = cr.render(fresh, scene, resolution=(8, 8), msaa=4)
+    assert frame.variant.msaa == 4
+    assert any(b.kernel_file == "msaa.cl" for b in fresh.builds)
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"msaa": 3}, "msaa: 3 is not one of 1, 2, 4, 8, 16"),
+    ({"msaa": True}, "msaa: True"),
+    ({"msaa": 4, "aa": "analytic"}, "both antialias the edges"),
+])
+def test_bad_msaa_is_refused(ctx, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        cr.render(ctx, sphere_scene(subdivisions=1), resolution=(8, 8), **kwargs)
+
+
+@pytest.mark.parametrize("offset", [(0.1, 0.0), (0.0, 0.75), ("a", 0), (0.5,)])
+def test_bad_sample_offsets_are_refused(ctx, offset):
+    with pytest.raises((ValueError, TypeError), match="sample_offset"):
+        cr.rasterize(ctx, np.zeros((3, 4), np.float32), [[0, 1, 2]], (4, 4),
+                     sample_offset=offset)
