@@ -8,10 +8,13 @@ bin and raster kernels with the triangles moved by minus the offset). Each sampl
 a visibility plane of its own; the planes share buffers, plane s at s * stride. Then:
 
   msaa_shade_ids: per pixel, the samples that are the first to see their triangle
-  ->  shade: each plane shades only those (plane 0 every covered sample), at the
-      sample's own weights (never outside the triangle, as centroid sampling)
-  ->  msaa_resolve: the colour, each shaded sample's times its triangle's share of
-      the pixel's samples (the background's for the empty ones).
+  ->  shade: plane 0 as a frame without multisampling, into the frame's colour;
+      planes 1.. only those samples, into scratch (nothing else of them is read);
+      each at the sample's own weights (never outside the triangle, as centroid
+      sampling)
+  ->  msaa_resolve: at the pixels whose samples see more than one triangle (plane 0
+      alone is the answer elsewhere), each shaded sample's colour times its
+      triangle's share of the pixel's samples (the background's for the empty ones).
 
 Every channel but colour is the pixel's first sample's (plane 0). With spp > 1 the
 planes are those of the supersampled frame: spp x msaa samples a pixel, shaded up to
@@ -41,15 +44,18 @@ class ShadeIdsArgs(KernelArgs):
     plane_stride: np.int32
     n_pixels: np.int32
     shade_ids: cl.Buffer      # (samples - 1, stride) int32 out: planes 1.. to shade
+    edge: cl.Buffer           # (n_pixels,) uint8 out: the samples see several
 
 
 @kernel_args("msaa.cl", "msaa_resolve")
 class ResolveArgs(KernelArgs):
     ids: cl.Buffer
-    colors: cl.Buffer         # (samples, stride) float4 each plane's shaded colour
+    edge: cl.Buffer
+    colors: cl.Buffer         # (samples - 1, stride) float4 planes 1..'s shaded colours
     plane_stride: np.int32
     n_pixels: np.int32
-    out: cl.Buffer            # (n_pixels,) float4 out
+    background: np.ndarray    # float4 the scene's, of the empty samples
+    color: cl.Buffer          # (n_pixels,) float4 plane 0's colour in, the pixels' out
 
 
 def sample_offsets(msaa: int) -> list[tuple[int, int]]:
@@ -101,29 +107,36 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
     return SamplePlanes(planes=planes, tri_id=ids, stride=stride)
 
 
-def run_msaa_shade(ctx: Context, samples: SamplePlanes,
-                   shade_plane: Callable[[DeviceFragments, cl.Buffer], object],
+def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float, ...],
+                   shade_plane: Callable[[DeviceFragments, cl.Buffer | None, bool], cl.Buffer],
                    clock: StageClock, out: cl.Buffer | None = None) -> cl.Buffer:
     """The resolved colour (float4 per pixel) of the planes into `out` (None: a new
-    buffer), its kernels still running: `shade_plane(frags, out)` shades one plane's
-    visibility buffer (the shade stage)."""
+    buffer), its kernels still running: `shade_plane(frags, out, shaded_only)` shades
+    one plane's visibility buffer into `out` (None: a new buffer) and returns it (the
+    shade stage's run_shade)."""
     first = samples.planes[0]
     n_pixels, stride, count = first.height * first.width, samples.stride, samples.samples
     shade_ids = ctx.scratch("msaa.shade_ids", 4 * stride * (count - 1))
-    colors = ctx.scratch("msaa.colors", 16 * stride * count)
+    colors = ctx.scratch("msaa.colors", 16 * stride * (count - 1))
+    edge = ctx.scratch("msaa.edge", n_pixels)
     group = min(MSAA_GROUP, ctx.device.max_work_group_size)
     size = (-(-n_pixels // group) * group,)
     common = dict(plane_stride=np.int32(stride), n_pixels=np.int32(n_pixels))
     options = (f"-DSAMPLES={count}",)
     clock.kernel("shade", ctx.launch(ShadeIdsArgs(ids=samples.tri_id, shade_ids=shade_ids,
-                                                  **common), options, size, (group,)))
-    for s, plane in enumerate(samples.planes):
-        frags = plane if s == 0 else DeviceFragments(
+                                                  edge=edge, **common), options, size,
+                                     (group,)))
+    # Plane 0 is shaded into the frame's colour, already each pixel's whose samples all
+    # see one triangle; the resolve then mends the edge pixels in place.
+    color = shade_plane(first, out, False)
+    for s, plane in enumerate(samples.planes[1:], 1):
+        shade_plane(DeviceFragments(
             height=plane.height, width=plane.width,
             tri_id=shade_ids.get_sub_region(4 * stride * (s - 1), 4 * n_pixels),
-            bary=plane.bary, depth=plane.depth, rows=plane.rows)
-        shade_plane(frags, colors.get_sub_region(16 * stride * s, 16 * n_pixels))
-    out = out if out is not None else ctx.buffer(16 * n_pixels)  # the frame's colour
-    clock.kernel("shade", ctx.launch(ResolveArgs(ids=samples.tri_id, colors=colors, out=out,
-                                                 **common), options, size, (group,)))
-    return out
+            bary=plane.bary, depth=plane.depth, rows=plane.rows),
+            colors.get_sub_region(16 * stride * (s - 1), 16 * n_pixels), True)
+    clock.kernel("shade", ctx.launch(ResolveArgs(ids=samples.tri_id, edge=edge, colors=colors,
+                                                 background=np.array(background, np.float32),
+                                                 color=color, **common), options, size,
+                                     (group,)))
+    return color

@@ -274,11 +274,11 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
             out, lent = ctx.lend_writable(into["color"]), ("color",)
         analytic = key.aa == "analytic"
 
-        def shade(plane, into_buffer):
+        def shade(plane, into_buffer, shaded_only=False):
             return run_shade(ctx, scene.background, buffers, plane, key, vertex, clock,
-                             into_buffer)
+                             into_buffer, shaded_only=shaded_only)
         if samples:
-            color = run_msaa_shade(ctx, samples, shade, clock, out)
+            color = run_msaa_shade(ctx, samples, scene.background, shade, clock, out)
         else:
             color = shade(frags, None if analytic else out)
         clock.lap("shade")

@@ -165,13 +165,16 @@ def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
 
 def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneBuffers,
               frags: DeviceFragments, key: VariantKey, vertex: VertexOutput,
-              clock: StageClock, out: cl.Buffer | None = None) -> cl.Buffer:
+              clock: StageClock, out: cl.Buffer | None = None, *,
+              shaded_only: bool = False) -> cl.Buffer:
     """Shade the visibility buffer into `out` (None: a new buffer); returns the colour
     buffer (float4 per sample), its kernels still running (their times charged to
-    "shade" on `clock`)."""
+    "shade" on `clock`). `shaded_only`: write the covered samples alone, the rest of
+    `out` left as it was (multisampling's later planes)."""
     named, f32 = buffers.named, np.float32
     n_pixels = frags.height * frags.width
     out = out if out is not None else ctx.buffer(16 * n_pixels)
+    options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ())
     # Only the rows that tiles with triangles span are shaded (from a multiple of the
     # vector width); the rest is the background, filled.
     step = key.vector_width
@@ -179,7 +182,7 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
     end = frags.rows[1] * frags.width
     background = np.array(scene_background, f32)
     for first, last in ((0, start), (max(start, end), n_pixels)):
-        if last > first:
+        if last > first and not shaded_only:
             cl.enqueue_fill_buffer(ctx.queue, out, background, 16 * first, 16 * (last - first))
     if end <= start:
         return out
@@ -209,14 +212,14 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         # (textured spot at 480x270: 3.3 -> 1.8 ms; at 1920x1080: 23 -> 19 ms).
         local = max(1, min(SHADE_GROUP_PIXELS // step, ctx.device.max_work_group_size))
         items = -(-(end - start) // step)
-        event = ctx.launch(ShadePixelsVecArgs(**args), key.shade_options(),
+        event = ctx.launch(ShadePixelsVecArgs(**args), options,
                            (-(-items // local) * local,), (local,), (start // step,))
     elif ctx.device.type & cl.device_type.CPU:  # the same for the scalar kernel: 5-15 %
         local = min(SCALAR_SHADE_GROUP, ctx.device.max_work_group_size)
-        event = ctx.launch(ShadePixelsArgs(**args), key.shade_options(),
+        event = ctx.launch(ShadePixelsArgs(**args), options,
                            (-(-(end - start) // local) * local,), (local,), (start,))
     else:  # a GPU driver sizes its own groups
-        event = ctx.launch(ShadePixelsArgs(**args), key.shade_options(), (end - start,),
+        event = ctx.launch(ShadePixelsArgs(**args), options, (end - start,),
                            None, (start,))
     clock.kernel("shade", event)
     return out

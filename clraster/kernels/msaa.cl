@@ -12,12 +12,12 @@
 #endif
 
 /* Which samples are shaded: shade_ids[(s - 1) stride + p] is plane s's triangle where
- * no earlier sample of the pixel sees it, else -1 (not shaded; the shade stage writes
- * the background there, which the resolve never reads). Plane 0 is always shaded
- * where covered: its ids are the raster's own. Most pixels see one triangle in every
- * sample: a first pass finds those. */
+ * no earlier sample of the pixel sees it, else -1 (not shaded). Plane 0 is always shaded
+ * where covered: its ids are the raster's own. edge[p]: whether the pixel's samples
+ * see more than one triangle (or one and nothing); most see one, in every sample. */
 __kernel void msaa_shade_ids(__global const int *ids, const int plane_stride,
-                             const int n_pixels, __global int *shade_ids)
+                             const int n_pixels, __global int *shade_ids,
+                             __global uchar *edge)
 {
     const int p = get_global_id(0);
     if (p >= n_pixels)
@@ -26,6 +26,7 @@ __kernel void msaa_shade_ids(__global const int *ids, const int plane_stride,
     bool uniform = true;
     for (int s = 1; s < SAMPLES; ++s)
         uniform = uniform && ids[s * plane_stride + p] == t0;
+    edge[p] = !uniform;
     if (uniform) {
         for (int s = 1; s < SAMPLES; ++s)
             shade_ids[(s - 1) * plane_stride + p] = -1;
@@ -40,22 +41,19 @@ __kernel void msaa_shade_ids(__global const int *ids, const int plane_stride,
     }
 }
 
-/* The pixel's colour: each shaded sample's (and the first empty sample's background)
- * times the share of the pixel's samples that see its triangle (or nothing). */
-__kernel void msaa_resolve(__global const int *ids, __global const float4 *colors,
-                           const int plane_stride, const int n_pixels, __global float4 *out)
+/* The colour of each edge pixel, in place in `color` (plane 0's shaded colour, which
+ * is already the answer where every sample sees one triangle): each shaded sample's
+ * colour (planes 1.. in `colors`, written at their shaded samples only) and the first
+ * empty sample's background, times the
+ * share of the pixel's samples that see that triangle (or nothing). */
+__kernel void msaa_resolve(__global const int *ids, __global const uchar *edge,
+                           __global const float4 *colors, const int plane_stride,
+                           const int n_pixels, const float4 background,
+                           __global float4 *color)
 {
     const int p = get_global_id(0);
-    if (p >= n_pixels)
+    if (p >= n_pixels || !edge[p])
         return;
-    const int t0 = ids[p];
-    bool uniform = true;
-    for (int s = 1; s < SAMPLES; ++s)
-        uniform = uniform && ids[s * plane_stride + p] == t0;
-    if (uniform) {
-        out[p] = colors[p];
-        return;
-    }
     float4 sum = (float4)(0.0f);
     for (int s = 0; s < SAMPLES; ++s) {
         const int t = ids[s * plane_stride + p];
@@ -67,7 +65,8 @@ __kernel void msaa_resolve(__global const int *ids, __global const float4 *color
             count += other == t;
         }
         if (first)
-            sum += (float)count * colors[s * plane_stride + p];
+            sum += (float)count * (s == 0 ? color[p] : t < 0 ? background
+                                   : colors[(s - 1) * plane_stride + p]);
     }
-    out[p] = sum * (1.0f / (float)SAMPLES);
+    color[p] = sum * (1.0f / (float)SAMPLES);
 }

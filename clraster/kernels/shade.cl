@@ -16,7 +16,7 @@
  * (with TEXTURED) when an emitting material has an emissive texture;
  * POLYGON_WEIGHTS (POLY_SCANLINE or POLY_MEAN_VALUE) to interpolate over the whole
  * polygon a triangle came from (polygon.h; the one-pixel kernel only); VW for the
- * vector kernel. */
+ * vector kernel; SHADED_ONLY to write the covered samples alone (multisampling). */
 #include "features.h"  /* first: an UBERSHADER build defines TEXTURED and the rest */
 #include "lanes.h"
 #include "interpolate.h"

@@ -241,9 +241,16 @@ INLINE vec3_1 corner_sum4(__global const float4 *a, const int n, const int *vert
 }
 #endif
 
+#ifdef SHADED_ONLY
+/* Multisampling's later planes: only their shaded samples are ever read (frame/msaa.py),
+ * so the others are left unwritten. */
+#define STORE_LANE(k) if (p0 + 0x##k < n_pixels && LANEL(covered, k)) \
+    out[p0 + 0x##k] = (float4)(LANEL(c.x, k), LANEL(c.y, k), LANEL(c.z, k), 1.0f);
+#else
 #define STORE_LANE(k) if (p0 + 0x##k < n_pixels) \
     out[p0 + 0x##k] = LANEL(covered, k) ? (float4)(LANEL(c.x, k), LANEL(c.y, k), \
                                                    LANEL(c.z, k), 1.0f) : background;
+#endif
 
 __kernel void SHADE_KERNEL(SHADE_PARAMS)
 {
