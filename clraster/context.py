@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -195,6 +196,76 @@ class DevicePolicy:
                    stamp_lanes=width if width in (4, 8, 16) else 4)
 
 
+def _host_block(buffer: cl.Buffer) -> np.ndarray | None:
+    """The host memory a buffer lives in on a CPU device (USE_HOST_PTR, or the part of
+    one a sub_buffer is), else None."""
+    host = getattr(buffer, "host_block", None)
+    if host is None:
+        host = buffer.hostbuf
+    return host if isinstance(host, np.ndarray) and host.flags.c_contiguous else None
+
+
+def _held_view(buffer: cl.Buffer, mapped: np.ndarray) -> np.ndarray:
+    """A mapped buffer's contents as an array that holds their memory: where the map
+    is the buffer's own host memory (a CPU device), a view of that memory, which keeps
+    a recycled block (HostBlocks) in use for as long as the array lives; else the map."""
+    host = _host_block(buffer)
+    if host is None or host.ctypes.data != mapped.ctypes.data or host.nbytes < mapped.nbytes:
+        return mapped
+    return host.view(np.uint8)[:mapped.nbytes].view(mapped.dtype).reshape(mapped.shape)
+
+
+class HostBlocks:
+    """Host memory for the buffers of a frame that a CPU device reads and writes in
+    place, recycled: a block is free again once nothing but this pool holds it (the
+    buffers over it, and the arrays a frame hands out, all refer to it).
+
+    A large allocation is a fresh mapping from the system every time, faulted in page
+    by page as the kernels first write it: at 1920x1080 that had cost a frame more
+    than its shading (a frame of spot with 4 spp: 234 ms, 97 ms with the memory
+    kept). Blocks are page-aligned, as a device may ask of host memory it uses."""
+
+    # Free blocks kept per size, and sizes kept (the latest taken): a loop's frames
+    # repeat their sizes; more would hold memory nothing uses (a resized viewer).
+    FREE_PER_SIZE = 4
+    SIZES_KEPT = 16
+    PAGE = 4096
+
+    def __init__(self) -> None:
+        self._blocks: dict[int, list[np.ndarray]] = {}
+        self.reused = 0  # blocks handed out again (tests, profiling)
+
+    def take(self, nbytes: int) -> np.ndarray:
+        """A uint8 block of `nbytes` (contents undefined)."""
+        nbytes = max(int(nbytes), 1)
+        owners = self._blocks.pop(nbytes, [])
+        self._blocks[nbytes] = owners  # the latest size last
+        for size in list(self._blocks)[:max(len(self._blocks) - self.SIZES_KEPT, 0)]:
+            kept = self._blocks[size]  # an old size: its free blocks go
+            for i in reversed(self._free(kept)):
+                del kept[i]
+            if not kept:
+                del self._blocks[size]
+        free = self._free(owners)
+        for i in reversed(free[self.FREE_PER_SIZE:]):
+            del owners[i]
+        if free:
+            self.reused += 1
+            raw = owners[free[0]]
+        else:
+            raw = np.empty(nbytes + self.PAGE, np.uint8)
+            owners.append(raw)
+        start = -raw.ctypes.data % self.PAGE
+        return raw[start:start + nbytes]
+
+    @staticmethod
+    def _free(owners: list[np.ndarray]) -> list[int]:
+        """The indices of the allocations nothing but the pool refers to: every view of a
+        block, however derived, refers to its allocation (numpy's base), so a free one
+        has two references, the list's and getrefcount's argument."""
+        return [i for i in range(len(owners)) if sys.getrefcount(owners[i]) == 2]
+
+
 class Context:
     """An OpenCL context and queue on one device, with memoized kernel programs.
 
@@ -217,6 +288,7 @@ class Context:
         self.builds: list[BuildRecord] = []
         self._placeholder: cl.Buffer | None = None
         self._scratch: dict[str, tuple[cl.Buffer, int]] = {}
+        self.host_blocks = HostBlocks()
         self.policy = DevicePolicy.for_device(self.device)
 
     @property
@@ -341,7 +413,7 @@ class Context:
                                         is_blocking=False)
                   for buffer, shape, dtype in reads]
         cl.wait_for_events([event for _, event in mapped])
-        return [array for array, _ in mapped]
+        return [_held_view(buffer, array) for (buffer, _, _), (array, _) in zip(reads, mapped)]
 
     def read_into(self, copies: list[tuple[cl.Buffer, np.ndarray]]) -> None:
         """Each buffer's contents copied into its (contiguous) array, waited for once."""
@@ -363,6 +435,24 @@ class Context:
     def buffer(self, nbytes: int) -> cl.Buffer:
         """An uninitialized read-write device buffer."""
         return cl.Buffer(self.cl_context, cl.mem_flags.READ_WRITE, max(int(nbytes), 1))
+
+    def sub_buffer(self, buffer: cl.Buffer, offset: int, nbytes: int) -> cl.Buffer:
+        """`nbytes` of `buffer` from `offset` (which the device must allow: its
+        mem_base_addr_align), as a buffer; over a frame_buffer's host block, its part."""
+        sub = buffer.get_sub_region(offset, nbytes)
+        host = _host_block(buffer)
+        if host is not None:
+            sub.host_block = host.view(np.uint8)[offset:offset + nbytes]
+        return sub
+
+    def frame_buffer(self, nbytes: int) -> cl.Buffer:
+        """An uninitialized read-write buffer for one frame's data that may be handed out
+        (read() maps it; the arrays keep it): on a CPU device over a recycled host block
+        (HostBlocks: no fresh memory to fault in each frame), else a device buffer."""
+        if not self.device.type & cl.device_type.CPU:
+            return self.buffer(nbytes)
+        return cl.Buffer(self.cl_context, cl.mem_flags.READ_WRITE | cl.mem_flags.USE_HOST_PTR,
+                         hostbuf=self.host_blocks.take(nbytes))
 
     def __repr__(self) -> str:
         return f"Context({self.name!r})"

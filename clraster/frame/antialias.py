@@ -31,7 +31,7 @@ def run_antialias(ctx: Context, color: cl.Buffer, frags: DeviceFragments,
                   out: cl.Buffer | None = None) -> cl.Buffer:
     """`color` (float4 per sample) antialiased into `out` (None: a new buffer), its
     kernel still running (charged to "antialias" on `clock`)."""
-    out = out if out is not None else ctx.buffer(16 * frags.height * frags.width)
+    out = out if out is not None else ctx.frame_buffer(16 * frags.height * frags.width)
     clip, faces = vertex.clip_buffer(ctx), buffers.named("faces")
     n_faces = len(buffers.arrays.flat.faces)
     silhouettes = ctx.scratch("antialias.silhouettes", n_faces)

@@ -95,13 +95,12 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
     offsets = sample_offsets(msaa)[:msaa if every_sample else 1]
     n_pixels = height * width
     stride = plane_stride(ctx, n_pixels)
-    # Plane 0's ids and depth may be handed out as the frame's channels: new buffers,
-    # as a frame's raster writes; the rest lives within the frame: scratch, reused
-    # (fresh memory, faulted in each frame, had cost more than the shading).
-    ids, depth = (ctx.buffer(4 * stride * len(offsets)) for _ in range(2))
+    # Plane 0's ids and depth may be handed out as the frame's channels: frame buffers,
+    # as a frame's raster writes; the weights live within the frame: scratch.
+    ids, depth = (ctx.frame_buffer(4 * stride * len(offsets)) for _ in range(2))
     bary = ctx.scratch("msaa.bary", 8 * stride * len(offsets))
     planes = tuple(
-        raster(offset, tuple(buffer.get_sub_region(size * stride * s, size * n_pixels)
+        raster(offset, tuple(ctx.sub_buffer(buffer, size * stride * s, size * n_pixels)
                              for buffer, size in ((ids, 4), (depth, 4), (bary, 8))))
         for s, offset in enumerate(offsets))
     return SamplePlanes(planes=planes, tri_id=ids, stride=stride)
@@ -132,9 +131,9 @@ def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float,
     for s, plane in enumerate(samples.planes[1:], 1):
         shade_plane(DeviceFragments(
             height=plane.height, width=plane.width,
-            tri_id=shade_ids.get_sub_region(4 * stride * (s - 1), 4 * n_pixels),
+            tri_id=ctx.sub_buffer(shade_ids, 4 * stride * (s - 1), 4 * n_pixels),
             bary=plane.bary, depth=plane.depth, rows=plane.rows),
-            colors.get_sub_region(16 * stride * (s - 1), 16 * n_pixels), True)
+            ctx.sub_buffer(colors, 16 * stride * (s - 1), 16 * n_pixels), True)
     clock.kernel("shade", ctx.launch(ResolveArgs(ids=samples.tri_id, edge=edge, colors=colors,
                                                  background=np.array(background, np.float32),
                                                  color=color, **common), options, size,

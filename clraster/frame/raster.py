@@ -144,7 +144,8 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
     q = ctx.queue
     n_pixels = height * width
     out_id, out_depth, out_bary = planes if planes is not None else (
-        ctx.buffer(4 * n_pixels), ctx.buffer(4 * n_pixels), ctx.buffer(8 * n_pixels))
+        ctx.frame_buffer(4 * n_pixels), ctx.frame_buffer(4 * n_pixels),
+        ctx.frame_buffer(8 * n_pixels))
     serial_tiles = key.stamps
     # The frame is cleared by the driver's fill (PoCL: 16 MB in about 1.2 ms at 1920x1080,
     # where the stamp kernel writing every tile's empty pixels took 8-11 ms), and the

@@ -77,7 +77,7 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
     named = buffers.named
     n = height * width
     out = {name: ctx.lend_writable(into[name]) if into is not None
-           else ctx.buffer(channel_bytes((name,)) * n) for name in key.written_outputs}
+           else ctx.frame_buffer(channel_bytes((name,)) * n) for name in key.written_outputs}
     uses = set(key.written_outputs)
     pixel_mapped = key.pixel_mapped_uv
     args = WriteOutputsArgs(
@@ -117,7 +117,7 @@ def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
                 color_in=color, factor=np.int32(factor), width=np.int32(width),
                 height=np.int32(height),
                 color_out=ctx.lend_writable(into["color"]) if into is not None
-                else ctx.buffer(16 * height * width))
+                else ctx.frame_buffer(16 * height * width))
             ctx.launch(args, (), (width, height))
             device["color"] = args.color_out
             made.add("color")

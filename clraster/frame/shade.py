@@ -173,7 +173,7 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
     `out` left as it was (multisampling's later planes)."""
     named, f32 = buffers.named, np.float32
     n_pixels = frags.height * frags.width
-    out = out if out is not None else ctx.buffer(16 * n_pixels)
+    out = out if out is not None else ctx.frame_buffer(16 * n_pixels)
     options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ())
     # Only the rows that tiles with triangles span are shaded (from a multiple of the
     # vector width); the rest is the background, filled.
