@@ -42,3 +42,27 @@ def test_llvmpipe_renders_the_same_scene(ctx, name, shading):
     # centre lies within rounding of an edge can differ.
     assert metrics.rmse(theirs, ours) < 1e-2
     assert np.median(np.abs(theirs - ours)) < 1e-5
+
+
+def test_llvmpipe_multisamples_as_clraster_does(ctx):
+    """GL's MSAA 4x on llvmpipe: edge pixels take fractions of the samples, as clraster's
+    msaa=4 does (the same standard positions: the same coverage, within rounding)."""
+    from clraster import load_scene, render
+
+    try:
+        gl = peer.open_llvmpipe()
+    except peer.PeerUnavailable as exc:
+        assert "apt-get install" in str(exc)
+        return
+    scene = load_scene(ROOT / "configs" / "scenes" / "spot.toml")
+    renderer = peer.LlvmpipeRenderer(gl, scene, resolution=(45, 80), shading="phong",
+                                     samples=4)
+    theirs = renderer.render()
+    ours = render(ctx, scene, resolution=(45, 80), msaa=4).color
+    levels = np.unique(np.round(theirs[..., 3] * 4))
+    assert list(levels) == [0, 1, 2, 3, 4]
+    # coverage: the share of pixels whose alpha differs (a sample within rounding of an
+    # edge) is small
+    assert np.mean(np.abs(theirs[..., 3] - ours[..., 3]) > 1e-3) < 0.02
+    with pytest.raises(ValueError, match="samples"):
+        peer.LlvmpipeRenderer(gl, scene, resolution=(8, 8), shading="phong", samples=64)

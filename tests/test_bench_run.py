@@ -38,6 +38,7 @@ groups = ["m"]
 
 [peer]
 resolutions = [[64, 36], [32, 18]]
+msaa = 4
 
 [[peer.scenes]]
 name = "spot"
@@ -68,6 +69,7 @@ variants = [
   {{ name = "aniso-4", render = {{ filter = "aniso" }}, material = {{ max_aniso = 4.0 }} }},
   {{ name = "lanczos", texture = {{ mip_filter = "lanczos" }} }},
   {{ name = "tile-8", render = {{ tile_size = 8 }}, speed_only = true }},
+  {{ name = "msaa-4", render = {{ msaa = 4 }} }},
 ]
 
 [groups.m]
@@ -111,7 +113,7 @@ def test_tiny_bench_writes_the_whole_report(tiny_report):
     assert machine["vector_width"] in {1, 4, 8, 16} and machine["stamp_lanes"] in {0, 4, 8, 16}
     assert f"{machine['vector_width']} pixels per work-item" in (out / "report.md").read_text()
     names = [r["variant"] for r in spot["rows"]]
-    assert names == ["default", "flat", "aniso-4", "lanczos", "tile-8"]
+    assert names == ["default", "flat", "aniso-4", "lanczos", "tile-8", "msaa-4"]
     for r in spot["rows"]:
         assert r["min_ms"] <= r["median_ms"] <= r["max_ms"]
         assert set(r["stages_ms"]) >= {"vertex", "clip", "bin", "raster", "shade"}
@@ -176,7 +178,12 @@ def test_tiny_bench_writes_the_whole_report(tiny_report):
         assert [r["implementation"] for r in fit["rows"]] == names
         assert all(r["min_ms"] <= r["median_ms"] for r in fit["rows"])
         assert "| / clraster.torch |" in text
+    assert all(r["msaa"]["samples"] == 4 and r["msaa"]["ours_ms"] > 0 for r in peer_rows)
     if "unavailable" not in saved["peer"]:
+        assert all(r["msaa"]["ratio"] > 0 for r in peer_rows)
+        assert "Both multisampled, 4 samples a pixel" in text
+        assert spot["llvmpipe_msaa"]["samples"] == 4 and spot["llvmpipe_msaa"]["edge_rmse"] > 0
+        assert "llvmpipe with GL's MSAA 4x" in text
         assert peer_rows[0]["ratio"] > 0
         assert peer_rows[0]["llvmpipe_min_ms"] <= peer_rows[0]["llvmpipe_ms"]
         assert "llvmpipe" in spot and spot["llvmpipe"]["rmse"] > 0

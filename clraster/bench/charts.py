@@ -8,7 +8,8 @@ from pathlib import Path
 from .timing import pareto_front
 
 
-def error_chart(out: Path, name: str, rows: list[dict], peer: dict | None) -> str:
+def error_chart(out: Path, name: str, rows: list[dict], peer: dict | None,
+                peer_msaa: dict | None = None) -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,6 +31,9 @@ def error_chart(out: Path, name: str, rows: list[dict], peer: dict | None) -> st
     if peer is not None:
         ax.scatter([peer["median_ms"]], [peer["rmse"]], marker="x", color="red", s=60,
                    label="llvmpipe (phong)")
+    if peer_msaa is not None:
+        ax.scatter([peer_msaa["median_ms"]], [peer_msaa["rmse"]], marker="+", color="red",
+                   s=80, label="llvmpipe MSAA 4x")
     ax.set_xlabel("median frame time (ms), log")
     ax.set_ylabel("RMSE against the reference (linear), log")
     ax.set_title(f"{name}: error against time")

@@ -123,6 +123,7 @@ class Settings:
     peer_resolutions: tuple[tuple[int, int], ...]
     peer_scenes: tuple[dict, ...]
     peer_runs: int
+    peer_msaa: int                       # also both with multisampling at this count (1: not)
     scaling: dict
     config_dir: Path
     batch: dict = field(default_factory=dict)
@@ -171,6 +172,7 @@ def load_config(path: str | Path, quick: bool) -> Settings:
             "peer_resolutions", peer.get("resolutions", [[1920, 1080], [480, 270]]))),
         peer_scenes=tuple(peer_scenes),
         peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
+        peer_msaa=int(peer.get("msaa", 1)),
         scaling=scaling, config_dir=path.parent, batch=_batch_settings(doc, q),
         torch=_torch_settings(doc, q),
         conformance={"cases": int(q.get("conformance_cases", doc.get("conformance", {}).get(

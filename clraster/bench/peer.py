@@ -215,13 +215,19 @@ def _vertex_data(flat: FlatScene, shading: str, textured: bool
 class LlvmpipeRenderer:
     """One scene on llvmpipe. Geometry, textures and shaders are uploaded once; each
     `render` sets the camera, draws, and reads colour and depth (and with `normals`,
-    Phong shading's normals from a second target) back into numpy."""
+    Phong shading's normals from a second target) back into numpy. `samples`: GL's
+    multisampling (llvmpipe has 4x), resolved before the read-back."""
 
     def __init__(self, gl, scene: Scene, *, resolution: tuple[int, int], shading: str,
                  spp: int = 1, cull: str = "none", specular_model: str = "phong",
                  filter: str = "trilinear", max_aniso: float = 16.0,
-                 normals: bool = False) -> None:
+                 normals: bool = False, samples: int = 1) -> None:
         import moderngl
+
+        if samples > 1 and (normals or spp > 1):
+            raise ValueError("samples: multisampling without normals or spp")
+        if samples > gl.max_samples:
+            raise ValueError(f"samples: {samples}, llvmpipe takes at most {gl.max_samples}")
 
         self.gl, self.scene = gl, scene
         self.height, self.width = resolution
@@ -264,6 +270,12 @@ class LlvmpipeRenderer:
         targets = [gl.renderbuffer((w, h), 4, dtype="f4") for _ in range(1 + normals)]
         self.fbo = gl.framebuffer(color_attachments=targets,
                                   depth_attachment=gl.depth_renderbuffer((w, h)))
+        # Multisampling (GL's own, at llvmpipe's sample positions): drawn into
+        # multisampled buffers, resolved into self.fbo by a blit before the read-back.
+        self.msaa_fbo = gl.framebuffer(
+            color_attachments=[gl.renderbuffer((w, h), 4, samples=samples, dtype="f4")],
+            depth_attachment=gl.depth_renderbuffer((w, h), samples=samples)) \
+            if samples > 1 else None
 
     def render(self, camera: Camera | None = None) -> np.ndarray:
         """One frame seen by `camera` (None: the scene's): (H, W, 4) float32 linear,
@@ -278,7 +290,7 @@ class LlvmpipeRenderer:
         self.program["view_proj"].write(vp.T.tobytes())  # GLSL matrices are column-major
         if "eye" in self.program:
             self.program["eye"].value = tuple(camera.eye)
-        self.fbo.use()
+        (self.msaa_fbo or self.fbo).use()
         gl.enable(moderngl.DEPTH_TEST)
         if self.cull == "none":
             gl.disable(moderngl.CULL_FACE)
@@ -297,6 +309,8 @@ class LlvmpipeRenderer:
             if texture is not None:
                 texture.use(0)
             self.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+        if self.msaa_fbo is not None:
+            gl.copy_framebuffer(self.fbo, self.msaa_fbo)  # the resolve (depth copied too)
         h, w = self.height * self.factor, self.width * self.factor
         color = np.frombuffer(self.fbo.read(components=4, dtype="f4"), np.float32)
         self.depth = np.frombuffer(self.fbo.read(attachment=-1, components=1, dtype="f4"),
@@ -317,6 +331,8 @@ class LlvmpipeRenderer:
         for buffer in self._buffers:
             buffer.release()
         self.fbo.release()
+        if self.msaa_fbo is not None:
+            self.msaa_fbo.release()
         self.program.release()
 
 

@@ -82,8 +82,48 @@ def peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: fl
                            llvmpipe_max_ms=1e3 * max(theirs),
                            ratio=statistics.median(theirs) / statistics.median(ours))
                 renderer.release()
+            if settings.peer_msaa > 1:
+                row["msaa"] = _peer_msaa(ctx, gl, settings, ps, scene, kwargs, progress_bars)
             rows.append(row)
     return rows
+
+
+def _peer_msaa(ctx, gl, settings: Settings, ps: dict, scene, kwargs: dict,
+               progress_bars: bool) -> dict:
+    """A peer scene with multisampling on both sides (clraster's msaa, GL's on
+    llvmpipe), frames alternating: medians, min and max, ratio."""
+    from tqdm import tqdm
+
+    from .peer import LlvmpipeRenderer
+
+    samples = settings.peer_msaa
+    h, w = kwargs["resolution"]
+    renderer = None
+    if gl is not None:
+        renderer = LlvmpipeRenderer(gl, scene, resolution=(h, w), shading=kwargs["shading"],
+                                    filter=ps.get("filter", "trilinear"), samples=samples)
+        renderer.render()
+    render(ctx, scene, msaa=samples, **kwargs)  # warm-up
+    ours, theirs = [], []
+    with tqdm(total=settings.peer_runs, desc=f"peer msaa-{samples}: {ps['name']} {w}x{h}",
+              disable=not progress_bars, file=sys.stderr) as bar:
+        for _ in range(settings.peer_runs):
+            start = time.perf_counter()
+            render(ctx, scene, msaa=samples, **kwargs)
+            ours.append(time.perf_counter() - start)
+            if renderer is not None:
+                start = time.perf_counter()
+                renderer.render()
+                theirs.append(time.perf_counter() - start)
+            bar.update(1)
+    row = {"samples": samples, "ours_ms": 1e3 * statistics.median(ours),
+           "ours_min_ms": 1e3 * min(ours), "ours_max_ms": 1e3 * max(ours)}
+    if theirs:
+        row.update(llvmpipe_ms=1e3 * statistics.median(theirs),
+                   llvmpipe_min_ms=1e3 * min(theirs), llvmpipe_max_ms=1e3 * max(theirs),
+                   ratio=statistics.median(theirs) / statistics.median(ours))
+        renderer.release()
+    return row
 
 
 # The kernel forms the "Vector and scalar kernels" section times: DevicePolicy fields
@@ -180,6 +220,24 @@ def md_peer(report: dict) -> list[str]:
                          f"{fmt(r['arithmetic_ms'])} | {fmt(r['of_limit'], 1)} | "
                          f"{top} ({share:.0%}) | {stages} |")
         lines.append("")
+        multisampled = [r for r in rows if "msaa" in r]
+        if multisampled:
+            n = multisampled[0]["msaa"]["samples"]
+            lines += [f"Both multisampled, {n} samples a pixel: clraster's `msaa={n}` "
+                      f"(coverage and depth per sample at the standard positions, shading "
+                      f"once per pixel and triangle) and GL's MSAA {n}x on llvmpipe "
+                      "(multisampled colour and depth buffers, resolved by a blit, then "
+                      "read back), frames alternating:", "",
+                      "| scene | resolution | clraster ms | llvmpipe ms | ratio |",
+                      "|---|---|---:|---:|---:|"]
+            for r in multisampled:
+                m = r["msaa"]
+                theirs = (f"{fmt(m['llvmpipe_ms'])} ({fmt(m['llvmpipe_min_ms'])}-"
+                          f"{fmt(m['llvmpipe_max_ms'])})" if "ratio" in m else "not measured")
+                lines.append(f"| {r['scene']} | {r['resolution'][0]}x{r['resolution'][1]} | "
+                             f"{fmt(m['ours_ms'])} ({fmt(m['ours_min_ms'])}-"
+                             f"{fmt(m['ours_max_ms'])}) | {theirs} | {fmt(m.get('ratio'))} |")
+            lines.append("")
     return lines
 
 

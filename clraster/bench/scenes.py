@@ -74,9 +74,19 @@ def scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: P
     if peer_lacks:  # a peer drawing less than the scene measures nothing
         entry["llvmpipe_skipped"] = f"the peer's program has no {' or '.join(peer_lacks)}"
     elif gl is not None:
-        entry["llvmpipe"] = _scene_llvmpipe(gl, base, settings, sc, refs[json.dumps(
-            BASELINE.content())], rows[0]["median_ms"], out, progress_bars)
-    entry["chart"] = error_chart(out, sc["name"], rows, entry.get("llvmpipe"))
+        ref = refs[json.dumps(BASELINE.content())]
+        default = timed["default"]["frame"]
+        edges = metrics.edge_mask(default.tri_id, default.depth)
+        entry["llvmpipe"] = _scene_llvmpipe(gl, base, settings, sc, ref, edges,
+                                            rows[0]["median_ms"], out, progress_bars)
+        # GL's own multisampling beside clraster's msaa-4 (the peer's 4x is its most)
+        ours = next((r for r in rows if r["variant"] == "msaa-4"), None)
+        if ours is not None:
+            entry["llvmpipe_msaa"] = _scene_llvmpipe(gl, base, settings, sc, ref, edges,
+                                                     ours["median_ms"], out, progress_bars,
+                                                     samples=4)
+    entry["chart"] = error_chart(out, sc["name"], rows, entry.get("llvmpipe"),
+                                 entry.get("llvmpipe_msaa"))
     return entry, uber_row
 
 
@@ -120,8 +130,10 @@ def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
 
 
 def _scene_llvmpipe(gl, base: Scene, settings: Settings, sc: dict, ref: np.ndarray,
-                    ours_ms: float, out: Path, progress_bars: bool) -> dict:
-    """llvmpipe on the scene's default: time, error, ratio to clraster's default."""
+                    edges: np.ndarray, ours_ms: float, out: Path, progress_bars: bool,
+                    samples: int = 1) -> dict:
+    """llvmpipe on the scene's default (with `samples`, GL's multisampling): time,
+    error (`edges`: the silhouette mask of the edge error) and the ratio to `ours_ms`."""
     from tqdm import tqdm
 
     from .peer import LlvmpipeRenderer
@@ -129,16 +141,19 @@ def _scene_llvmpipe(gl, base: Scene, settings: Settings, sc: dict, ref: np.ndarr
     textured = [m.material for m in base.meshes if m.material.texture is not None]
     renderer = LlvmpipeRenderer(gl, base, resolution=settings.resolution, shading="phong",
                                 filter=textured[0].filter if textured else "trilinear",
-                                max_aniso=textured[0].max_aniso if textured else 16)
-    with tqdm(total=settings.runs + 1, desc=f"{sc['name']}: llvmpipe",
+                                max_aniso=textured[0].max_aniso if textured else 16,
+                                samples=samples)
+    name = "llvmpipe" if samples == 1 else f"llvmpipe-msaa-{samples}"
+    with tqdm(total=settings.runs + 1, desc=f"{sc['name']}: {name}",
               disable=not progress_bars, file=sys.stderr) as bar:
         p = time_peer(renderer, settings.runs, bar)
     renderer.release()
-    return {"median_ms": 1e3 * p["median_s"], "min_ms": 1e3 * p["min_s"],
+    return {"samples": samples, "median_ms": 1e3 * p["median_s"], "min_ms": 1e3 * p["min_s"],
             "max_ms": 1e3 * p["max_s"], "rmse": metrics.rmse(p["image"], ref),
+            "edge_rmse": metrics.rmse(p["image"], ref, edges),
             "psnr": metrics.psnr(p["image"], ref), "flip": metrics.flip(p["image"], ref),
             "ratio": 1e3 * p["median_s"] / ours_ms,
-            "images": _save_images(out / sc["name"], "llvmpipe", p["image"], ref)}
+            "images": _save_images(out / sc["name"], name, p["image"], ref)}
 
 
 def md_scenes(report: dict) -> list[str]:
@@ -169,8 +184,17 @@ def md_scenes(report: dict) -> list[str]:
             lines += ["", f"llvmpipe (Phong, the scene's own texture filter, per-vertex "
                       f"coordinates for per-pixel mappings): {fmt(p['median_ms'])} ms "
                       f"({fmt(p['min_ms'])}-{fmt(p['max_ms'])}), RMSE {fmt(p['rmse'], 5)}, "
+                      f"edge RMSE {fmt(p.get('edge_rmse'), 5)}, "
                       f"PSNR {fmt(p['psnr'], 1)} dB; llvmpipe / clraster default frame time: "
                       f"**{fmt(p['ratio'])}** ([png]({p['images']['png']}))."]
+        if "llvmpipe_msaa" in entry:
+            p = entry["llvmpipe_msaa"]
+            lines += ["", f"llvmpipe with GL's MSAA 4x (multisampled buffers resolved by a "
+                      f"blit before the read-back): {fmt(p['median_ms'])} ms "
+                      f"({fmt(p['min_ms'])}-{fmt(p['max_ms'])}), RMSE {fmt(p['rmse'], 5)}, "
+                      f"edge RMSE {fmt(p['edge_rmse'], 5)}; llvmpipe MSAA 4x / clraster "
+                      f"msaa-4 frame time: **{fmt(p['ratio'])}** "
+                      f"([png]({p['images']['png']}))."]
         lines.append("")
     return lines
 
