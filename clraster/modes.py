@@ -51,8 +51,14 @@ FILTERS = ("nearest", "bilinear", "nearest_mip", "bilinear_mip", "trilinear", "a
 WRAP_MODES = ("repeat", "clamp", "mirror")
 SURFACES = ("plane", "box", "cylinder", "sphere")
 RAYS = ("reflected", "normal", "centroid", "surface_normal")
-# How a material's texture alpha is used (the fourth entry of its texture row).
-ALPHA_MODES = ("opaque", "mask")
+# How a material's alpha is used (the fourth entry of its texture row): ignored, a
+# cut-out, or blended over what lies behind (transparency, frame/blend.py).
+ALPHA_MODES = ("opaque", "mask", "blend")
+# A face's own cull mode that drops it from a raster pass (beside CULL_MODES' indices):
+# the opaque pass drops the blended faces, the transparent layers the others.
+FACE_DROPPED = len(CULL_MODES)
+# render's `layers`: transparent surfaces kept a pixel, nearest first.
+MAX_LAYERS = 32
 
 # (C prefix, names): each name becomes `#define PREFIX_NAME index` in modes.h.
 _NUMBERED = (
@@ -132,7 +138,7 @@ def header() -> str:
         out += [f"#define {prefix}_{n.upper()} {i}" for i, n in enumerate(names)]
         out.append("")
     out += [f"#define SUBPIXEL_BITS {SUBPIXEL_BITS}", f"#define SUBPIXEL {SUBPIXEL}",
-            f"#define HALF_PIXEL {HALF_PIXEL}",
+            f"#define HALF_PIXEL {HALF_PIXEL}", f"#define FACE_DROPPED {FACE_DROPPED}",
             f"#define DEPTH_CAP 0x1p{int(math.log2(DEPTH_CAP))}  /* double: vertex.cl */", ""]
     # Component selectors of a material's float8, e.g. m.MAT_AMBIENT.
     out += [f"#define MAT_{f.upper()} s{i}" for i, f in enumerate(MATERIAL_FIELDS[3:], 3)]

@@ -24,6 +24,7 @@ from .modes import (
     DEFAULT_OUTPUTS,
     FILTERS,
     INTERPOLATIONS,
+    MAX_LAYERS,
     MSAA_COUNTS,
     OUTPUTS,
     SHADINGS,
@@ -68,6 +69,9 @@ class RenderOptions:
                         "positions (Direct3D's and Vulkan's), tested for coverage and depth, "
                         "the colour shaded once per pixel for each triangle covering any; with "
                         "spp, per supersample", MSAA_COUNTS)
+    layers: int = _option(4, "transparent surfaces (alpha_mode blend) kept a pixel, nearest "
+                          "first, laid over the opaque ones in depth order; farther ones are "
+                          f"dropped and counted (Frame.dropped_layers); 1 to {MAX_LAYERS}")
     tile_size: int = _option(16, "binning tile side in pixels", validate.TILE_SIZES)
     cull: str = _option("none", "faces not drawn", CULL_MODES)
     specular_model: str = _option("phong", "R.V (phong) or N.H (blinn)", SPECULAR_MODELS)
@@ -94,6 +98,8 @@ class RenderOptions:
             raise ValueError(f"msaa: {self.msaa!r} is not one of "
                              f"{', '.join(map(str, MSAA_COUNTS))} (samples per pixel)")
         object.__setattr__(self, "msaa", int(self.msaa))
+        object.__setattr__(self, "layers", validate.positive_int("layers", self.layers,
+                                                                 maximum=MAX_LAYERS))
         if self.msaa > 1 and self.aa != "none":
             raise ValueError(f"msaa: {self.msaa} with aa={self.aa!r}: both antialias the "
                              "edges; choose one (msaa=1 or aa='none')")

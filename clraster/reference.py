@@ -331,6 +331,12 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
     face_cull = [scene.meshes[i].cull for i in flat.face_mesh] \
         if any(m.cull != "none" for m in scene.meshes) else None
     seen = _cutouts(scene, flat)
+    blended = np.array([m.material.alpha_mode == "blend" for m in scene.meshes])
+    transparent = blended[flat.face_mesh] if blended.any() else None
+    if transparent is not None:
+        if options.msaa > 1 or options.aa != "none":
+            raise ValueError("msaa/aa: transparency is not antialiased by msaa or aa yet")
+        seen = _without(seen, transparent)
     color = np.zeros((height, width, 4))
     depth = np.zeros((height, width))
     tri_id = np.zeros((height, width), np.int64)
@@ -353,10 +359,73 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
             first = np.all([p.tri_id != frags.tri_id for p in planes[:s]], axis=0)
             share = np.sum([p.tri_id == frags.tri_id for p in planes], axis=0) / len(planes)
             samples = samples + (first * share)[..., None] * rgba
+        if transparent is not None:
+            samples = _blend_layers(scene, flat, clip, transparent, planes[0].depth, samples,
+                                    (height * factor, width * factor),
+                                    (y0 * factor, y1 * factor), cull, face_cull, options)
         color[y0:y1] = samples.reshape(y1 - y0, factor, width, factor, 4).mean(axis=(1, 3))
         depth[y0:y1] = planes[0].depth[centre::factor, centre::factor]
         tri_id[y0:y1] = planes[0].tri_id[centre::factor, centre::factor]
     return ReferenceFrame(color=color, depth=depth, tri_id=tri_id)
+
+
+def _without(seen: Callable[[int, np.ndarray], np.ndarray] | None, dropped: np.ndarray
+             ) -> Callable[[int, np.ndarray], np.ndarray]:
+    """`seen` with the faces marked in `dropped` nowhere."""
+    def seen_here(t: int, weights: np.ndarray) -> np.ndarray:
+        if dropped[t]:
+            return np.zeros(weights.shape[1], bool)
+        return np.ones(weights.shape[1], bool) if seen is None else seen(t, weights)
+    return seen_here
+
+
+def _blend_layers(scene: Scene, flat: FlatScene, clip: np.ndarray, transparent: np.ndarray,
+                  opaque_depth: np.ndarray, rgba: np.ndarray, resolution: tuple[int, int],
+                  rows: tuple[int, int], cull: str, face_cull: list[str] | None,
+                  options: RenderOptions) -> np.ndarray:
+    """The transparent surfaces in front of the opaque ones laid over `rgba`, the
+    nearest options.layers of them in the visibility order (depth, then the earlier
+    face), from the farthest to the nearest, alpha = opacity times the texture's alpha
+    (bilinear, level 0), as frame/blend.py. Each blended face is rasterized alone:
+    memory grows with their number times the band's samples (an oracle's price)."""
+    faces = np.flatnonzero(transparent)
+    shape = opaque_depth.shape
+    depth = np.full((len(faces), *shape), np.inf)
+    bary = np.zeros((len(faces), *shape, 2))
+    for i, t in enumerate(faces):
+        frags = rasterize(clip, flat.faces[[t]], resolution, cull, rows=rows,
+                          face_cull=None if face_cull is None else [face_cull[t]])
+        here = (frags.tri_id >= 0) & (frags.depth < opaque_depth)
+        depth[i] = np.where(here, frags.depth, np.inf)
+        bary[i] = frags.bary
+    order = np.argsort(depth, axis=0, kind="stable")  # of equal depths, the earlier face
+    out = rgba
+    for k in reversed(range(min(options.layers, len(faces)))):
+        pick = order[k]
+        z = np.take_along_axis(depth, pick[None], 0)[0]
+        valid = np.isfinite(z)
+        layer = ReferenceFragments(
+            tri_id=np.where(valid, faces[pick], -1), depth=z,
+            bary=np.take_along_axis(bary, pick[None, ..., None], 0)[0])
+        rgb = _shade(scene, flat, clip, layer, options.shading, options.interpolation,
+                     options.specular_model)
+        t = layer.tri_id[valid]
+        mesh = flat.face_mesh[t]
+        a = np.array([m.material.opacity for m in scene.meshes])[mesh]
+        b = layer.bary[valid]
+        w = np.column_stack([1 - b.sum(axis=1), b])
+        for m in np.unique(mesh):
+            texture = scene.meshes[m].material.texture
+            if texture is not None:
+                sel = mesh == m
+                st = np.einsum("nk,nkc->nc", w[sel], flat.uv[flat.faces[t[sel]]])
+                a[sel] *= bilinear(texture, st)[:, 3]
+        alpha = np.zeros(shape)
+        alpha[valid] = a
+        shaded = np.concatenate([rgb, np.ones((*shape, 1))], axis=2)
+        out = np.where(valid[..., None], alpha[..., None] * shaded
+                       + (1 - alpha[..., None]) * out, out)
+    return out
 
 
 def _cutouts(scene: Scene, flat: FlatScene) -> Callable[[int, np.ndarray], np.ndarray] | None:

@@ -196,11 +196,11 @@ def test_gltf_materials_reported_and_untextured_primitives(tmp_path):
     with pytest.warns(UserWarning) as caught:
         (mesh,) = cr.load_gltf(gltf.write(tmp_path / "report.gltf"))
     message = str(caught[0].message)
-    for feature in ("BLEND transparency (painted)", "metallic-roughness (painted)",
-                    "occlusion maps (painted)",
+    for feature in ("metallic-roughness (painted)", "occlusion maps (painted)",
                     "textures on primitives without TEXCOORD_0 (painted)"):
         assert feature in message
-    assert mesh.material.texture is None
+    assert "BLEND" not in message  # blended, as transparency (tests/test_frame_blend.py)
+    assert mesh.material.texture is None and mesh.material.alpha_mode == "blend"
 
 
 def test_normal_mapped_gltf_renders_its_bumps(ctx, tmp_path):

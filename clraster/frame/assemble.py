@@ -20,6 +20,7 @@ from ..modes import (
     ALPHA_MODES,
     CULL_MODES,
     EYE_ROW,
+    FACE_DROPPED,
     FILTERS,
     MAPPING_ROWS,
     MATERIAL_FIELDS,
@@ -105,6 +106,8 @@ class FrameArrays:
     materials: (K, 8) float32 rows, one per mesh (material_row).
     face_cull: (M,) uint8 each face's own cull mode (modes.CULL_MODES), or None when
         no mesh culls its own faces.
+    face_blend: (M,) bool the faces of blended materials (alpha_mode "blend"), or None
+        without transparency; material_opacity (K,) float32 each mesh's opacity.
     Texturing (None without a texture):
     uv: (N, 2) float32 interpolated texture coordinates (mesh UVs or per-vertex mapping).
     obj_positions, obj_normals: (N, 3) float32 object space, for per-pixel mappings.
@@ -121,6 +124,8 @@ class FrameArrays:
     flat: FlatScene
     materials: np.ndarray
     face_cull: np.ndarray | None = None
+    face_blend: np.ndarray | None = None
+    material_opacity: np.ndarray | None = None
     uv: np.ndarray | None = None
     obj_positions: np.ndarray | None = None
     obj_normals: np.ndarray | None = None
@@ -149,8 +154,14 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
     if key.face_cull:
         own = np.array([CULL_MODES.index(m.cull) for m in scene.meshes], np.uint8)
         face_cull = own[flat.face_mesh]
+    blend = {}
+    if key.layers:
+        blend = dict(face_blend=np.array([m.material.alpha_mode == "blend"
+                                          for m in scene.meshes])[flat.face_mesh],
+                     material_opacity=np.array([m.material.opacity for m in scene.meshes],
+                                               np.float32))
     if not key.textured:  # the "uv" output alone needs the interpolated coordinates
-        return FrameArrays(flat=flat, materials=materials, face_cull=face_cull,
+        return FrameArrays(flat=flat, materials=materials, face_cull=face_cull, **blend,
                            uv=None if flat.uv is None else flat.uv.astype(np.float32),
                            material_emission=emission_rows(scene))
     textures: list[Texture] = []
@@ -188,7 +199,7 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
         return None if a is None else a.astype(np.float32)
 
     return FrameArrays(
-        flat=flat, materials=materials, face_cull=face_cull, uv=f32(flat.uv),
+        flat=flat, materials=materials, face_cull=face_cull, **blend, uv=f32(flat.uv),
         obj_positions=f32(flat.obj_positions), obj_normals=f32(flat.obj_normals),
         atlas=pack(textures), material_texture=np.array(mat_tex, np.int32),
         material_sampling=np.array(mat_samp, np.float32),
@@ -200,7 +211,7 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
 def _static_key(scene: Scene, key: VariantKey) -> tuple:
     """What assemble()'s result depends on besides the meshes themselves."""
     return (key.needs_normals, key.needs_uv, key.textured, bool(key.pixel_mappings),
-            key.filters, key.face_cull, key.polygon_weights, key.normal_maps,
+            key.filters, key.face_cull, bool(key.layers), key.polygon_weights, key.normal_maps,
             tuple(mapping_needs_normals(m) for m in scene.meshes))
 
 
@@ -236,6 +247,12 @@ DEVICE_ARRAYS: dict[str, Callable[[FrameArrays], np.ndarray]] = {
     "polygon_corners": lambda a: a.flat.polygon_corners,
     "materials": lambda a: a.materials,
     "face_cull": lambda a: a.face_cull,
+    # transparency's passes: the opaque one drops the blended faces, the layers the others
+    "face_cull_opaque": lambda a: np.where(a.face_blend, FACE_DROPPED, a.face_cull).astype(
+        np.uint8),
+    "face_cull_blend": lambda a: np.where(a.face_blend, a.face_cull, FACE_DROPPED).astype(
+        np.uint8),
+    "material_opacity": lambda a: a.material_opacity,
     "uv": lambda a: a.uv,
     "obj_positions": lambda a: a.obj_positions,
     "obj_normals": lambda a: a.obj_normals,

@@ -92,21 +92,31 @@ class _RasterArgs(KernelArgs):
     texels: cl.Buffer | None = None
     tex_levels: cl.Buffer | None = None
     textures: cl.Buffer | None = None
+    # a layer of transparency (RasterKey.peel; None otherwise): per pixel, the layer
+    # before's depth and input face, and the opaque surface's depth
+    floor_depth: cl.Buffer | None = None
+    floor_id: cl.Buffer | None = None
+    ceil_depth: cl.Buffer | None = None
 
 
 @dataclass(frozen=True)
 class RasterSurface:
     """What visibility needs from the scene beyond positions: each input face's own cull
-    mode (uint8, modes.CULL_MODES; None: only the key's) and, for cut-outs, the tables
-    the alpha test reads (`cutout`: the _RasterArgs fields faces ... textures)."""
+    mode (uint8, modes.CULL_MODES or FACE_DROPPED; None: only the key's), for cut-outs
+    the tables the alpha test reads (`cutout`: the _RasterArgs fields faces ...
+    textures), and for a layer of transparency its floor and ceiling (`peel`: the
+    fields floor_depth, floor_id, ceil_depth)."""
 
     face_cull: cl.Buffer | None = None
     cutout: dict[str, cl.Buffer] | None = None
+    peel: dict[str, cl.Buffer] | None = None
 
 
-def raster_surface(buffers: SceneBuffers, key: VariantKey) -> RasterSurface | None:
+def raster_surface(buffers: SceneBuffers, key: VariantKey, face_cull: str = "face_cull"
+                   ) -> RasterSurface | None:
     """Per-mesh culling and the cut-outs' tables of a scene's buffers for the raster
-    stage (None: neither)."""
+    stage (None: neither); `face_cull`: the faces' cull modes by name (transparency's
+    passes name their own)."""
     if not (key.face_cull or key.cutouts):
         return None
     named = buffers.named
@@ -116,7 +126,7 @@ def raster_surface(buffers: SceneBuffers, key: VariantKey) -> RasterSurface | No
                   "mat_texture": named("material_texture"), "materials": named("materials"),
                   "uvs": named("uv"), "texels": named("texels"), "tex_levels": named("levels"),
                   "textures": named("textures")}
-    return RasterSurface(face_cull=named("face_cull") if key.face_cull else None,
+    return RasterSurface(face_cull=named(face_cull) if key.face_cull else None,
                          cutout=cutout)
 
 
@@ -134,7 +144,8 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
                key: RasterKey, height: int, width: int, clock: StageClock, *,
                features: np.ndarray | None = None,
                cutout: dict[str, cl.Buffer] | None = None,
-               planes: VisibilityPlane | None = None) -> DeviceFragments:
+               planes: VisibilityPlane | None = None,
+               peel: dict[str, cl.Buffer] | None = None) -> DeviceFragments:
     """The visibility buffer of the binned triangles, by the kernel key.stamp_lanes
     names: one work-item per tile walking each triangle's own stamps (on CPU devices,
     where it visits far fewer pixels, a stamp's at once), or one work-item per pixel
@@ -167,7 +178,8 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             tris=setup.tris, clip_weights=ctx.upload(clip_weights.reshape(-1)),
             tiles_x=np.int32(bins.tiles_x), width=np.int32(width), height=np.int32(height),
             features=features if features is not None else np.zeros(8, np.int32),
-            out_id=out_id, out_depth=out_depth, out_bary=out_bary, **(cutout or {}))
+            out_id=out_id, out_depth=out_depth, out_bary=out_bary, **(cutout or {}),
+            **(peel or {}))
         if serial_tiles:
             event = ctx.launch(args, key.build_options(), (bins.nonempty.size,), (1,))
         else:
@@ -208,7 +220,8 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
         bins = bin_on_device(ctx, setup, key, height, width, clock)
     clock.lap("bin")
     frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width, clock,
-                       features=features, cutout=surface.cutout, planes=planes)
+                       features=features, cutout=surface.cutout, planes=planes,
+                       peel=surface.peel)
     clock.lap("raster")
     return frags
 

@@ -3,6 +3,7 @@
   assemble (scene -> FrameArrays, cached on the device)  ->  vertex (clip space, camera)
   ->  clip, setup, bin, raster (visibility buffer; a plane per sample with msaa)
   ->  shade (colour per sample; msaa: once per pixel per triangle, then resolved)
+  ->  transparency (materials of alpha_mode "blend": layers peeled, shaded, laid over)
   ->  antialias (aa="analytic" only)  ->  resolve (supersampling, read-back)  ->  Frame
 """
 
@@ -23,6 +24,7 @@ from ..options import RenderOptions
 from ..scene.model import Camera, Scene
 from .antialias import run_antialias
 from .assemble import scene_buffers
+from .blend import dropped_layers, run_transparency
 from .clip import screen_geometry
 from .clock import StageClock
 from .msaa import rasterize_samples, run_msaa_shade
@@ -73,6 +75,8 @@ class Frame(_Channels):
         them already); each says how long it took and where it came from.
     scene_cached: the scene's arrays and device buffers were reused from an earlier
         frame (only camera-dependent data travelled).
+    dropped_layers: the samples (pixels, without spp) with more transparent surfaces
+        than render's `layers`: their farthest ones were left out (frame/blend.py).
     """
 
     outputs: dict[str, np.ndarray]
@@ -80,6 +84,7 @@ class Frame(_Channels):
     timings: dict[str, float] = field(default_factory=dict)
     builds: tuple = ()
     scene_cached: bool = False
+    dropped_layers: int = 0
 
     def write(self, path: str | Path, picture: str = "color") -> None:
         """`.exr`: every channel, float (see io.write_frame for the channel names).
@@ -253,15 +258,23 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     faces = buffers.arrays.flat.faces
     samples_h, samples_w = height * factor, width * factor
     screen = projected.screen if projected else None
-    if key.msaa > 1 and screen is None:  # one clip stage for every sample's raster
+    if (key.msaa > 1 or key.layers) and screen is None:  # one clip stage for every pass
         screen = screen_geometry(vertex.clip, faces, samples_h, samples_w)
+    # with transparency, the opaque pass drops the blended faces (frame/blend.py)
+    opaque = raster_surface(buffers, key, "face_cull_opaque" if key.layers else "face_cull")
 
-    def raster(sample_offset=(0, 0), planes=None):
+    def raster(sample_offset=(0, 0), planes=None, surface=opaque, raster_key=key.raster):
         return rasterize_to_device(
-            ctx, vertex.clip, faces, samples_h, samples_w, key.raster, clock,
+            ctx, vertex.clip, faces, samples_h, samples_w, raster_key, clock,
             features=key.runtime_features(), faces_buffer=buffers.named("faces"),
-            surface=raster_surface(buffers, key), screen=screen,
-            sample_offset=sample_offset, planes=planes)
+            surface=surface, screen=screen, sample_offset=sample_offset, planes=planes)
+
+    def layer_raster(planes, floor, ceiling):
+        surface = dataclasses.replace(
+            raster_surface(buffers, key, "face_cull_blend"),
+            peel={"floor_depth": floor[0], "floor_id": floor[1], "ceil_depth": ceiling})
+        return raster(planes=planes, surface=surface,
+                      raster_key=dataclasses.replace(key.raster, peel=True))
 
     samples = rasterize_samples(ctx, key.msaa, samples_h, samples_w, raster, key.shaded) \
         if key.msaa > 1 else None
@@ -281,6 +294,9 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
             color = run_msaa_shade(ctx, samples, scene.background, shade, clock, out)
         else:
             color = shade(frags, None if analytic else out)
+        if key.layers:
+            beyond = run_transparency(ctx, buffers, key, frags, color, layer_raster,
+                                      lambda plane, buffer: shade(plane, buffer, True), clock)
         clock.lap("shade")
         if analytic:
             color = run_antialias(ctx, color, frags, buffers, vertex, clock, out)
@@ -288,5 +304,7 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     channels = run_resolve(ctx, color, frags, key, buffers, vertex, height, width, into,
                            lent)
     clock.lap("resolve+readback")
+    dropped = dropped_layers(ctx, beyond, samples_h * samples_w) if key.layers else 0
     return Frame(outputs=channels, variant=key, timings=clock.settle("resolve+readback"),
-                 builds=tuple(ctx.builds[builds_before:]), scene_cached=cached)
+                 builds=tuple(ctx.builds[builds_before:]), scene_cached=cached,
+                 dropped_layers=dropped)

@@ -40,6 +40,8 @@ class RasterKey:
     screen_weights: write screen-space instead of perspective-correct weights.
     ubershader: pick screen_weights at run time (the benchmark's baseline).
     cutouts: some material's texture alpha decides visibility (alpha_mode "mask").
+    peel: the pass finds the nearest surface behind a floor and in front of a ceiling
+        per pixel (transparency's layers, frame/blend.py).
     stamp_lanes: the raster kernel: one work-item per tile testing stamps of this many
         pixels (4, 8, 16: CPUs), or 0: one work-item per pixel (GPUs); both give
         identical results (context.DevicePolicy).
@@ -51,6 +53,7 @@ class RasterKey:
     ubershader: bool = False
     cutouts: bool = False
     stamp_lanes: int = 0
+    peel: bool = False
 
     @property
     def stamps(self) -> bool:
@@ -69,7 +72,8 @@ class RasterKey:
     def build_options(self) -> tuple[str, ...]:
         """Build options of kernels/raster.cl."""
         cutouts = ("-DCUTOUTS",) if self.cutouts else ()
-        stamps = (f"-DVW={self.stamp_lanes}",) if self.stamps else ()
+        stamps = (f"-DVW={self.stamp_lanes}",) + (("-DPEEL",) if self.peel else ()) \
+            if self.stamps else (("-DPEEL",) if self.peel else ())
         if self.ubershader:
             return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1", *cutouts, *stamps)
         return (f"-DTILE_SIZE={self.tile_size}",) + (
@@ -90,6 +94,8 @@ class VariantKey:
     tile_size: binning tile side in pixels.
     spp: samples per pixel (a square number; a regular grid).
     aa: edge antialiasing after shading, "none" or "analytic" (none without colour).
+    layers: transparent surfaces a pixel (render's `layers`) where some mesh blends
+        (alpha_mode "blend") and colour is made; 0 otherwise (no transparency code).
     msaa: samples per pixel of multisampling (modes.SAMPLE_POSITIONS): a visibility
         plane per sample; with colour, shaded once per pixel for each triangle covering
         any of its samples (frame/msaa.py); 1: one sample at the pixel centre.
@@ -102,7 +108,8 @@ class VariantKey:
         benchmark's baseline; the other fields then become run-time values).
     vertex_colors: some mesh has vertex colours (they scale its base colour).
     cutouts: some textured material has alpha_mode "mask" (an alpha test in the raster).
-    face_cull: some mesh culls faces of its own (Mesh.cull).
+    face_cull: some mesh culls faces of its own (Mesh.cull), or some blends (each of
+        transparency's passes drops faces through the faces' own cull modes).
     outputs: the channels the frame carries (modes.OUTPUTS, in that order): without
         "color" nothing is lit or shaded; each other channel is written only if asked.
     vector_width: pixels one shading work-item shades at once, in vectors of that width
@@ -126,6 +133,7 @@ class VariantKey:
     spp: int
     aa: str = "none"
     msaa: int = 1
+    layers: int = 0
     filters: tuple[str, ...] = ()
     vertex_uv: bool = False
     pixel_mappings: tuple[tuple[str, str], ...] = ()
@@ -274,6 +282,11 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
     pixel_maps = sorted({(m.mapping.surface, m.mapping.ray) for m in textured
                          if m.mapping is not None and m.mapping.in_kernel})
     filters = tuple(sorted({options.filter or m.filter for m in textured}, key=FILTERS.index))
+    blended = [m.name or f"#{i}" for i, m in enumerate(scene.meshes)
+               if m.material.alpha_mode == "blend"]
+    if blended and "color" in options.outputs and (options.msaa > 1 or options.aa != "none"):
+        raise ValueError(f"msaa/aa: transparency (the alpha_mode 'blend' of "
+                         f"{', '.join(blended)}) is not antialiased by msaa or aa yet; use spp")
     return VariantKey(
         shading=shading, interpolation=interpolation,
         specular_term=options.specular_model if specular_used else "none",
@@ -281,13 +294,16 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
         directional_lights=sum(light.kind == "directional" for light in lights),
         cull=options.cull, tile_size=options.tile_size, spp=options.spp,
         aa=options.aa if "color" in options.outputs else "none", msaa=options.msaa,
+        layers=options.layers if "color" in options.outputs and blended else 0,
         filters=filters,
         vertex_uv=any(m.mapping is None or not m.mapping.in_kernel for m in textured),
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
         vector_width=policy.vector_width if vector_shading(ubershader, interpolation) else 1,
         vertex_colors=any(m.data.colors is not None for m in scene.meshes),
-        cutouts=any(m.alpha_mode == "mask" for m in textured),
-        face_cull=any(m.cull != "none" for m in scene.meshes), outputs=options.outputs,
+        cutouts=any(m.alpha_mode == "mask" and m.texture is not None for m in textured),
+        # transparency's passes each drop some faces, through the faces' own cull modes
+        face_cull=any(m.cull != "none" for m in scene.meshes) or bool(
+            blended and "color" in options.outputs), outputs=options.outputs,
         stamp_lanes=policy.stamp_lanes, filter_override=options.filter,
         normal_maps=normal_mapped and shading == "phong", emission=bool(emitting),
         emissive_maps=any(m.material.emissive_texture is not None for m in emitting))

@@ -39,10 +39,12 @@
 
 #define ALPHA_OPAQUE 0
 #define ALPHA_MASK 1
+#define ALPHA_BLEND 2
 
 #define SUBPIXEL_BITS 8
 #define SUBPIXEL 256
 #define HALF_PIXEL 128
+#define FACE_DROPPED 3
 #define DEPTH_CAP 0x1p64  /* double: vertex.cl */
 
 #define MAT_AMBIENT s3

@@ -11,7 +11,10 @@
  * perspective-correct weights (docs/shading-methods.md, section 5); with UBERSHADER=1
  * the `features` argument's s5 chooses that at run time instead; CUTOUTS when some
  * material cuts its texture out (alpha_mode "mask"): a candidate of such a material
- * wins a pixel only where its texture's alpha reaches the cutoff. */
+ * wins a pixel only where its texture's alpha reaches the cutoff; PEEL for a layer of
+ * transparency (frame/blend.py): a candidate counts only behind the pixel's floor (the
+ * layer before: of equal depths, a later input face) and in front of its ceiling (the
+ * opaque surface), so each pass finds the next surface in the visibility order. */
 #include "raster_common.h"  /* and inline_ops.h */
 
 /* Products and sums rounded one by one, the same in every kernel and lane width. */
@@ -30,6 +33,13 @@
 #ifndef TILE_SIZE
 #error "TILE_SIZE must be defined"
 #endif
+
+/* Behind the floor (depth, input face) and in front of the ceiling: the visibility
+ * order's next surface after the floor's (PEEL), for one pixel's values. */
+#define BEYOND(z, orig, floor_z, floor_t, ceil_z) \
+    ((z) < (ceil_z) && ((z) > (floor_z) || ((z) == (floor_z) && (orig) > (floor_t))))
+#define PEEL_PARAMS __global const float *floor_depth, __global const int *floor_id, \
+    __global const float *ceil_depth
 
 /* What the alpha test reads (1-element placeholders without CUTOUTS). */
 #define MASK_PARAMS __global const int *faces, __global const int *face_material, \
@@ -159,7 +169,9 @@ void raster_tiles(__global const int *tiles,
                   __global const int *faces, __global const int *face_material,
                   __global const int4 *mat_texture, __global const float8 *materials,
                   __global const float2 *uvs, __global const float4 *texels,
-                  __global const int4 *tex_levels, __global const int4 *textures)
+                  __global const int4 *tex_levels, __global const int4 *textures,
+                  /* a layer of transparency (PEEL; placeholders otherwise) */
+                  PEEL_PARAMS)
 {
     const int group = get_group_id(0);
     const int tile = tiles[group / (GROUPS_PER_SIDE * GROUPS_PER_SIDE)];
@@ -170,6 +182,14 @@ void raster_tiles(__global const int *tiles,
                    + (int)get_local_id(1);
     if (px >= width || py >= height)
         return;
+#ifdef PEEL
+    const int here = py * width + px;
+    const float floor_z = floor_depth[here], ceil_z = ceil_depth[here];
+    const int floor_t = floor_id[here];
+#define PEELED(z, orig) BEYOND(z, orig, floor_z, floor_t, ceil_z)
+#else
+#define PEELED(z, orig) true
+#endif
     float best_z = INFINITY;
     int best = -1;
     const int end = tile_offsets[tile + 1];
@@ -181,11 +201,13 @@ void raster_tiles(__global const int *tiles,
         if (!INSIDE(r, px, py))
             continue;
         const float z = pixel_depth(r, px, py);
-        if (z <= 1.0f && NEARER(z, r->orig_id, best_z, best, tris) && SEEN(r, px, py)) {
+        if (z <= 1.0f && PEELED(z, r->orig_id) && NEARER(z, r->orig_id, best_z, best, tris)
+            && SEEN(r, px, py)) {
             best_z = z;
             best = t;
         }
     }
+#undef PEELED
     if (best < 0)
         return;  /* the frame was cleared before the launch */
 
@@ -249,7 +271,9 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                                   __global const int *faces, __global const int *face_material,
                                   __global const int4 *mat_texture, __global const float8 *materials,
                                   __global const float2 *uvs, __global const float4 *texels,
-                                  __global const int4 *tex_levels, __global const int4 *textures)
+                                  __global const int4 *tex_levels, __global const int4 *textures,
+                                  /* a layer of transparency (PEEL; placeholders otherwise) */
+                                  PEEL_PARAMS)
 {
     const int tile = tiles[get_global_id(0)];
     const int x0 = (tile % tiles_x) * TILE_SIZE, y0 = (tile / tiles_x) * TILE_SIZE;
@@ -262,6 +286,29 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
     }
     float *depth = (float *)depth_v;
     int *winner = (int *)winner_v;
+#ifdef PEEL
+    /* the tile's floors and ceilings, laid out as depth_v (a pixel past the frame's
+     * edge takes none: its ceiling is -inf) */
+    floatL floor_z_v[TILE_SIZE * TILE_SIZE / VW], ceil_v[TILE_SIZE * TILE_SIZE / VW];
+    intL floor_t_v[TILE_SIZE * TILE_SIZE / VW];
+    float *floor_z = (float *)floor_z_v, *ceil_z = (float *)ceil_v;
+    int *floor_t = (int *)floor_t_v;
+    for (int j = 0; j < TILE_SIZE; ++j)
+        for (int i = 0; i < TILE_SIZE; ++i) {
+            const int at = STAMP_AT(i, j), px = x0 + i, py = y0 + j;
+            const bool in_frame = px < width && py < height;
+            const int here = in_frame ? py * width + px : 0;
+            floor_z[at] = floor_depth[here];
+            floor_t[at] = floor_id[here];
+            ceil_z[at] = in_frame ? ceil_depth[here] : -INFINITY;
+        }
+#define PEELED_AT(at, z, orig) BEYOND(z, orig, floor_z[at], floor_t[at], ceil_z[at])
+#define PEELED_STAMP(s, z, orig) (((z) < ceil_v[s]) & (((z) > floor_z_v[s]) \
+    | (((z) == floor_z_v[s]) & ((intL)(orig) > floor_t_v[s]))))
+#else
+#define PEELED_AT(at, z, orig) true
+#define PEELED_STAMP(s, z, orig) ((intL)(-1))
+#endif
     const intL lane_x = LANE_IDSL % STAMP_W, lane_y = LANE_IDSL / STAMP_W;
     const int end = tile_offsets[tile + 1];
     /* The list's next triangle's bounds are loaded an iteration ahead: a dense mesh's
@@ -291,7 +338,8 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                         continue;
                     const int at = STAMP_AT(px - x0, py - y0);
                     const float z = pixel_depth(r, px, py);
-                    if (z <= 1.0f && NEARER(z, r->orig_id, depth[at], winner[at], tris)
+                    if (z <= 1.0f && PEELED_AT(at, z, r->orig_id)
+                        && NEARER(z, r->orig_id, depth[at], winner[at], tris)
                         && SEEN(r, px, py)) {
                         depth[at] = z;
                         winner[at] = t;
@@ -339,7 +387,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                 const int s = sy * STAMPS_X + sx;
                 const floatL best_z = depth_v[s];
                 const intL best = winner_v[s];
-                const intL candidate = inside & (z <= 1.0f);
+                const intL candidate = inside & (z <= 1.0f) & PEELED_STAMP(s, z, r->orig_id);
                 intL nearer = candidate & (z < best_z);
                 const intL tie = candidate & (z == best_z);
                 if (FN(any_lane)(tie))  /* NEARER: of equal depths the earlier input face */
@@ -369,5 +417,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                                out_id, out_depth, out_bary);
         }
     }
+#undef PEELED_AT
+#undef PEELED_STAMP
 }
 #endif

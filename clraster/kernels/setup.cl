@@ -37,7 +37,8 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
     bool keep = cull == CULL_BACK ? area2 < 0 : cull == CULL_FRONT ? area2 > 0 : area2 != 0;
     if (has_face_cull) {  /* a mesh's own cull mode (single-sided glTF materials) too */
         const int own = face_cull[i < n_input ? i : piece_orig[i - n_input]];
-        keep = keep && (own == CULL_BACK ? area2 < 0 : own == CULL_FRONT ? area2 > 0 : true);
+        keep = keep && own != FACE_DROPPED  /* not in this pass (transparency's layers) */
+               && (own == CULL_BACK ? area2 < 0 : own == CULL_FRONT ? area2 > 0 : true);
     }
     const long lo_x = MIN_OF(MIN_OF(x[0], x[1]), x[2]), hi_x = MAX_OF(MAX_OF(x[0], x[1]), x[2]);
     const long lo_y = MIN_OF(MIN_OF(y[0], y[1]), y[2]), hi_y = MAX_OF(MAX_OF(y[0], y[1]), y[2]);

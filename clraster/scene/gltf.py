@@ -7,12 +7,13 @@ path of every loader, so palette, grey, grey + alpha, 16-bit and CMYK images arr
 their colours), samplers, KHR_texture_transform and TANGENT.
 
 What the Phong model honours: baseColorFactor and baseColorTexture (sRGB) with its
-sampler's wrap and filters; alphaMode OPAQUE (alpha ignored) and MASK with alphaCutoff;
+sampler's wrap and filters; alphaMode OPAQUE (alpha ignored), MASK with alphaCutoff and
+BLEND (transparency: the factor's alpha times the texture's);
 normalTexture with its scale (tangent space, the file's TANGENT or tangents made from
 the UVs); emissiveFactor, emissiveTexture and KHR_materials_emissive_strength;
 doubleSided (single-sided materials cull their back faces); vertex colours;
-KHR_texture_transform. What it cannot show (metallic-roughness, occlusion maps, BLEND
-transparency, other extensions, texture coordinate sets other than the first) is
+KHR_texture_transform. What it cannot show (metallic-roughness, occlusion maps, other
+extensions, texture coordinate sets other than the first) is
 reported once per file, as a warning naming the materials. A buffer or image the file
 names that is missing or unreadable is an error naming it.
 """
@@ -206,7 +207,9 @@ def load_gltf(path: str | Path) -> tuple[Mesh, ...]:
         if material.textured and data.uv is None:
             ignored.setdefault("textures on primitives without TEXCOORD_0", set()).add(
                 spec.get("name") or f"materials[{index}]")
-            material = Material(base_color=material.base_color, emissive=material.emissive)
+            material = Material(base_color=material.base_color, emissive=material.emissive,
+                                alpha_mode="blend" if material.alpha_mode == "blend"
+                                else "opaque", opacity=material.opacity)
         meshes.append(Mesh(data, material, name=f"{path.stem}/{node}", transform=matrix,
                            cull=cull))
     if not meshes:
@@ -271,12 +274,13 @@ def _material(spec: dict[str, Any], gltf: GltfFile, index: int | None,
         # alpha = texture alpha x factor alpha >= cutoff, as a cutoff on the texture's
         options.update(alpha_mode="mask", alpha_cutoff=min(
             float(spec.get("alphaCutoff", 0.5)) / max(factor[3], 1e-6), 1.0))
+    if mode == "BLEND":  # alpha = the factor's alpha times the texture's
+        options.update(alpha_mode="blend", opacity=min(max(float(factor[3]), 0.0), 1.0))
     maps = [i for i in (info, normal, emissive_info) if i is not None]
     for feature, present in (
             ("metallic-roughness", any(k in metal for k in (
                 "metallicFactor", "roughnessFactor", "metallicRoughnessTexture"))),
             ("occlusion maps", "occlusionTexture" in spec),
-            ("BLEND transparency", mode == "BLEND"),
             ("texture coordinate sets other than TEXCOORD_0",
              any(i.get("texCoord", 0) != 0 for i in maps)),
             ("normal and emissive maps' own KHR_texture_transform (read at the base "

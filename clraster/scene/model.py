@@ -29,10 +29,13 @@ class Material:
     uv_scale, uv_offset, uv_rotation (degrees): the texture transform, as glTF's
     KHR_texture_transform: st' = offset + rotation(scale * st), applied to the mesh's
     coordinates or the mapping's (uv_scale (4, 1) repeats a texture 4 times around).
-    alpha_mode: "opaque" (the texture's alpha is ignored) or "mask" (a cut-out: where
+    alpha_mode: "opaque" (the texture's alpha is ignored), "mask" (a cut-out: where
     the texture's alpha is below alpha_cutoff the surface is not there, and the pixel
     shows what lies behind; the coordinates must be per vertex, from the mesh or a
-    per-vertex mapping).
+    per-vertex mapping) or "blend" (transparency: the surface is laid over what lies
+    behind it with alpha = opacity times the texture's alpha, in depth order per
+    pixel whatever the order of the faces; render's `layers` says how many).
+    opacity: the alpha of a blended surface (glTF's base colour factor alpha), 0 to 1.
     normal_texture: a tangent-space normal map (linear RGB, n = 2 rgb - 1, +x along
     the texture's s, +y towards its top row, glTF's convention), or None; it bends the
     normal of per-pixel (Phong) lighting only. normal_scale scales its x and y (glTF's
@@ -58,6 +61,7 @@ class Material:
     uv_rotation: float = 0.0
     alpha_mode: str = "opaque"
     alpha_cutoff: float = 0.5
+    opacity: float = 1.0
     normal_texture: Texture | None = None
     normal_scale: float = 1.0
     emissive: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -102,8 +106,16 @@ class Material:
         if not 0 <= cutoff <= 1:
             raise ValueError(f"material.alpha_cutoff: {cutoff!r} must be from 0 to 1")
         object.__setattr__(self, "alpha_cutoff", cutoff)
+        opacity = validate.finite("material.opacity", self.opacity)
+        if not 0 <= opacity <= 1:
+            raise ValueError(f"material.opacity: {opacity!r} must be from 0 to 1")
+        if opacity != 1 and self.alpha_mode != "blend":
+            raise ValueError(f"material.opacity: {opacity!r} needs alpha_mode 'blend' (a "
+                             f"surface of alpha_mode {self.alpha_mode!r} is opaque)")
+        object.__setattr__(self, "opacity", opacity)
         if self.mapping is not None and self.mapping.in_kernel:
-            for what, present in (("material.alpha_mode: 'mask'", self.alpha_mode == "mask"),
+            for what, present in ((f"material.alpha_mode: {self.alpha_mode!r}",
+                                   self.alpha_mode != "opaque" and self.texture is not None),
                                   ("material.normal_texture: a normal map",
                                    self.normal_texture is not None),
                                   ("material.emissive_texture: an emissive texture",
@@ -135,7 +147,7 @@ class Material:
         is ignored (opaque), so that no level is darkened by transparent texels."""
         if self.texture is None:
             return None
-        return self.texture if self.alpha_mode == "mask" else self.texture.colour_only()
+        return self.texture if self.alpha_mode != "opaque" else self.texture.colour_only()
 
     def uv_matrix(self) -> np.ndarray:
         """(2, 3): the texture transform (KHR_texture_transform's translation x rotation
