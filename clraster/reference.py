@@ -386,27 +386,40 @@ def _blend_layers(scene: Scene, flat: FlatScene, clip: np.ndarray, transparent: 
     """The transparent surfaces in front of the opaque ones laid over `rgba`, the
     nearest options.layers of them in the visibility order (depth, then the earlier
     face), from the farthest to the nearest, alpha = opacity times the texture's alpha
-    (bilinear, level 0), as frame/blend.py. Each blended face is rasterized alone:
-    memory grows with their number times the band's samples (an oracle's price)."""
-    faces = np.flatnonzero(transparent)
+    (bilinear, level 0), as frame/blend.py. Each blended face is rasterized alone over
+    the rows it may reach and inserted into the nearest `layers` kept so far."""
     shape = opaque_depth.shape
-    depth = np.full((len(faces), *shape), np.inf)
-    bary = np.zeros((len(faces), *shape, 2))
-    for i, t in enumerate(faces):
-        frags = rasterize(clip, flat.faces[[t]], resolution, cull, rows=rows,
+    count = options.layers
+    # the nearest `count` fragments so far, in order, each face inserted in turn (faces
+    # in ascending order: of equal depths the one already there stays first)
+    depth = np.full((count, *shape), np.inf)
+    tri = np.full((count, *shape), -1)
+    bary = np.zeros((count, *shape, 2))
+    first_row = rows[0]
+    for t in _reaching(clip, flat.faces, resolution, rows, 0.0):
+        if not transparent[t]:
+            continue
+        region, _ = _candidate_region(clip[flat.faces[t]], *resolution)
+        lo, hi = max(region.start, rows[0]), min(region.stop, rows[1])
+        if lo >= hi:
+            continue
+        frags = rasterize(clip, flat.faces[[t]], resolution, cull, rows=(lo, hi),
                           face_cull=None if face_cull is None else [face_cull[t]])
-        here = (frags.tri_id >= 0) & (frags.depth < opaque_depth)
-        depth[i] = np.where(here, frags.depth, np.inf)
-        bary[i] = frags.bary
-    order = np.argsort(depth, axis=0, kind="stable")  # of equal depths, the earlier face
+        band = slice(lo - first_row, hi - first_row)
+        z = np.where((frags.tri_id >= 0) & (frags.depth < opaque_depth[band]), frags.depth,
+                     np.inf)
+        at = (depth[:, band] <= z).sum(axis=0)  # its place among them
+        for k in reversed(range(count)):
+            for kept, new in ((depth, z), (tri, np.full(z.shape, t)), (bary, frags.bary)):
+                before = kept[k - 1, band] if k else new
+                shift = (at < k)[..., None] if kept is bary else at < k
+                put = (at == k)[..., None] if kept is bary else at == k
+                kept[k, band] = np.where(put, new, np.where(shift, before, kept[k, band]))
     out = rgba
-    for k in reversed(range(min(options.layers, len(faces)))):
-        pick = order[k]
-        z = np.take_along_axis(depth, pick[None], 0)[0]
-        valid = np.isfinite(z)
-        layer = ReferenceFragments(
-            tri_id=np.where(valid, faces[pick], -1), depth=z,
-            bary=np.take_along_axis(bary, pick[None, ..., None], 0)[0])
+    for k in reversed(range(count)):
+        valid = np.isfinite(depth[k])
+        layer = ReferenceFragments(tri_id=np.where(valid, tri[k], -1), depth=depth[k],
+                                   bary=bary[k])
         rgb = _shade(scene, flat, clip, layer, options.shading, options.interpolation,
                      options.specular_model)
         t = layer.tri_id[valid]

@@ -57,6 +57,13 @@ resolution = [32, 24]
 outputs = ["color", "depth", "normal"]
 runs = 1
 
+[transparency]
+scene = "{root}/configs/scenes/glass.toml"
+resolution = [40, 24]
+reference_spp = 1
+layers = [1, 4]
+runs = 1
+
 [torch]
 size = 24
 steps = 2
@@ -163,6 +170,16 @@ def test_tiny_bench_writes_the_whole_report(tiny_report):
     assert spread["scanline"] > 5 * spread["mean_value"]  # the method's flaw, shown
     assert polygons["mach"]["gouraud"]["ratio"] > polygons["mach"]["phong"]["ratio"]
     assert "## Interpolation over polygons" in text
+    glass = saved["transparency"]
+    assert [r["renderer"] for r in glass["rows"]][:2] == ["clraster, layers=1",
+                                                          "clraster, layers=4"]
+    assert glass["glass_pixels"] > 0 and "## Transparency" in text
+    four = glass["rows"][1]
+    assert four["rmse"] < glass["rows"][0]["rmse"]  # one layer drops the ball's far side
+    if "unavailable" not in saved["peer"]:
+        llvmpipe = glass["rows"][2]
+        assert llvmpipe["renderer"] == "llvmpipe, back to front per object"
+        assert llvmpipe["glass_rmse"] > four["glass_rmse"]
     fit = saved["torch"]
     assert "## Differentiable rendering: the cube fit" in text
     try:

@@ -130,6 +130,9 @@ class Settings:
     # the cube fit of clraster.torch against PyTorch3D and plain PyTorch ([torch]: size,
     # steps, rounds, pytorch3d_steps)
     torch: dict = field(default_factory=dict)
+    # the glass scene against llvmpipe's back-to-front ([transparency]: scene,
+    # resolution, reference_spp, layers, runs)
+    transparency: dict = field(default_factory=dict)
     # cases and seed of the harness run ([conformance]; 0 cases: the section is not run)
     conformance: dict = field(default_factory=dict)
 
@@ -174,7 +177,7 @@ def load_config(path: str | Path, quick: bool) -> Settings:
         peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
         peer_msaa=int(peer.get("msaa", 1)),
         scaling=scaling, config_dir=path.parent, batch=_batch_settings(doc, q),
-        torch=_torch_settings(doc, q),
+        torch=_torch_settings(doc, q), transparency=_transparency_settings(doc, q),
         conformance={"cases": int(q.get("conformance_cases", doc.get("conformance", {}).get(
             "cases", 0))), "seed": int(doc.get("conformance", {}).get("seed", 21))})
 
@@ -189,6 +192,15 @@ def _torch_settings(doc: dict, quick: dict) -> dict:
         fit.update(size=quick.get("torch_size", 64), steps=quick.get("torch_steps", 4),
                    rounds=1, pytorch3d_steps=1)
     return fit
+
+
+def _transparency_settings(doc: dict, quick: dict) -> dict:
+    """[transparency]: the glass scene (quick: transparency_resolution, 2 runs)."""
+    section = dict(doc.get("transparency", {}))
+    if section and quick:
+        section.update(resolution=quick.get("transparency_resolution", [160, 90]),
+                       reference_spp=quick.get("reference_spp", 4), runs=2)
+    return section
 
 
 def _batch_settings(doc: dict, quick: dict) -> dict:

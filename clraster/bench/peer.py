@@ -144,6 +144,9 @@ uniform sampler2D tex;
 in vec2 v_uv;
 #endif
 layout(location = 0) out vec4 color;
+#ifdef BLENDED
+uniform float opacity;
+#endif
 #ifdef NORMAL_OUT
 layout(location = 1) out vec4 normal_out;   // the shading normal, a second target
 #endif
@@ -168,15 +171,27 @@ void main() {
     normal_out = vec4(n, 0.0);
 #endif
 #endif
+#ifdef BLENDED
+    // transparency: premultiplied, blended ONE, ONE_MINUS_SRC_ALPHA (opacity 1: opaque)
+#ifdef TEXTURED
+    float a = opacity * texture(tex, v_uv).a;
+#else
+    float a = opacity;
+#endif
+    color = vec4(c * a, a);
+#else
     color = vec4(c, 1.0);
+#endif
 }
 """
 
 
 def program_source(*, shading: str, n_point: int, n_dir: int, specular: str,
-                   textured: bool, normals: bool = False) -> tuple[str, str]:
+                   textured: bool, normals: bool = False, blended: bool = False
+                   ) -> tuple[str, str]:
     """The vertex and fragment shaders of one scene variant (`normals`: Phong shading
-    also writes its normal to a second colour target)."""
+    also writes its normal to a second colour target; `blended`: an `opacity` uniform,
+    times the texture's alpha, makes premultiplied colour for blending)."""
     if normals and shading != "phong":
         raise ValueError("the peer writes normals in Phong shading only")
     defines = [f"#define SHADE_{name.upper()} {i}" for i, name in enumerate(SHADINGS)]
@@ -188,6 +203,8 @@ def program_source(*, shading: str, n_point: int, n_dir: int, specular: str,
         defines.append("#define TEXTURED")
     if normals:
         defines.append("#define NORMAL_OUT")
+    if blended:
+        defines.append("#define BLENDED")
     head = "#version 330\n" + "\n".join(defines) + "\n" + _LIGHTING
     return head + _VERTEX, head + _FRAGMENT
 
@@ -238,10 +255,13 @@ class LlvmpipeRenderer:
         specular_used = any(m.material.specular > 0 for m in scene.meshes) and any(
             light.intensity > 0 for light in scene.lights)
         n_point = sum(light.kind == "point" for light in scene.lights)
+        # transparency as a GL program draws it: the opaque meshes, then the blended
+        # ones sorted back to front by their centres, blended, not writing depth
+        self.blended = [m.material.alpha_mode == "blend" for m in scene.meshes]
         vertex, fragment = program_source(
             shading=shading, n_point=n_point, n_dir=len(scene.lights) - n_point,
             specular=specular_model if specular_used else "none", textured=textured,
-            normals=normals)
+            normals=normals, blended=any(self.blended))
         self.normals = normals
         self.program = gl.program(vertex_shader=vertex, fragment_shader=fragment)
         if "light_vec" in self.program:
@@ -260,6 +280,9 @@ class LlvmpipeRenderer:
                                    index_element_size=4)
         # Each mesh is a contiguous range of faces (flatten keeps meshes in order).
         first = np.searchsorted(flat.face_mesh, np.arange(len(scene.meshes) + 1))
+        self.centres = [flat.positions[flat.faces[first[i]:first[i + 1]].reshape(-1)].mean(
+            axis=0) if first[i + 1] > first[i] else np.zeros(3)
+            for i in range(len(scene.meshes))]
         # In a textured program an untextured mesh samples a white texel.
         white = _white(gl) if textured else None
         self.draws = [(mesh.material, 3 * int(first[i]), 3 * int(first[i + 1] - first[i]),
@@ -298,17 +321,30 @@ class LlvmpipeRenderer:
             gl.enable(moderngl.CULL_FACE)
             gl.cull_face = self.cull
         gl.clear(*scene.background, depth=1.0)
-        for material, first, count, texture in self.draws:
+        eye = np.asarray(camera.eye)
+        opaque = [i for i, b in enumerate(self.blended) if not b]
+        blended = sorted((i for i, b in enumerate(self.blended) if b),
+                         key=lambda i: -np.linalg.norm(self.centres[i] - eye))
+        for i in opaque + blended:
+            material, first, count, texture = self.draws[i]
             if count == 0:
                 continue
+            if i == (blended[0] if blended else None):
+                gl.enable(moderngl.BLEND)
+                gl.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+                gl.depth_mask = False
             for name, value in (("base", tuple(material.base_color)),
                                 ("coeffs", (material.ambient, material.diffuse,
-                                            material.specular, material.shininess))):
+                                            material.specular, material.shininess)),
+                                ("opacity", material.opacity if self.blended[i] else 1.0)):
                 if name in self.program:
                     self.program[name].value = value
             if texture is not None:
                 texture.use(0)
             self.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+        if blended:
+            gl.disable(moderngl.BLEND)
+            gl.depth_mask = True
         if self.msaa_fbo is not None:
             gl.copy_framebuffer(self.fbo, self.msaa_fbo)  # the resolve (depth copied too)
         h, w = self.height * self.factor, self.width * self.factor

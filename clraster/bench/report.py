@@ -10,6 +10,7 @@ from .polygons import md_polygons
 from .scaling import md_scaling
 from .scenes import md_scenes, md_ubershader
 from .torch_section import md_torch
+from .transparency_section import md_transparency
 
 
 def _md_header(report: dict) -> list[str]:
@@ -86,7 +87,8 @@ def _md_conformance(report: dict) -> list[str]:
 def markdown(report: dict) -> str:
     lines = []
     for section in (_md_header, md_scenes, md_ubershader, md_peer, md_kernel_forms,
-                    md_fixed_cost, md_batch, md_torch, md_polygons, _md_stability,
+                    md_fixed_cost, md_batch, md_transparency, md_torch, md_polygons,
+                    _md_stability,
                     _md_conformance, md_scaling):
         lines += section(report)
     return "\n".join(lines)

@@ -32,6 +32,7 @@ from .scaling import scaling_section
 from .scenes import scene_section
 from .timing import set_threads
 from .torch_section import torch_section
+from .transparency_section import transparency_section
 
 
 def _cpuinfo(field: str) -> str | None:
@@ -116,6 +117,8 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     report["kernel_forms"] = kernel_forms_section(ctx, settings, progress_bars)
     report["scaling"] = scaling_section(ctx, gl, settings, out, progress_bars)
     report["batch"] = batch_section(ctx, gl, settings) if settings.batch else {}
+    report["transparency"] = transparency_section(ctx, gl, settings, out) \
+        if settings.transparency else {}
     report["torch"] = torch_section(settings.torch) if settings.torch else {}
     report["polygons"] = polygon_section(ctx, out)
     report["stability"] = [dict(dataclasses.asdict(r), ok=r.ok) for r in stability.run_all(ctx)]
