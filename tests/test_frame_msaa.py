@@ -164,3 +164,40 @@ def test_bad_sample_offsets_are_refused(ctx, offset):
     with pytest.raises((ValueError, TypeError), match="sample_offset"):
         cr.rasterize(ctx, np.zeros((3, 4), np.float32), [[0, 1, 2]], (4, 4),
                      sample_offset=offset)
+
+
+@pytest.mark.parametrize("tile_size", [4, 16, 64])
+def test_one_setup_for_every_sample_is_a_pass_a_sample_bit_for_bit(ctx, tile_size):
+    """The frame's samples share one setup and one binning (setup grows the bounds and
+    tile tests; offset_tris moves each sample's edges): every plane equals the raster
+    of its sample alone, ids, weights and depth, on both raster kernels, with
+    triangles crossing the near plane (clipped pieces) among them."""
+    from clraster.frame.clock import StageClock
+    from clraster.frame.msaa import sample_offsets
+    from clraster.frame.raster import rasterize_samples_to_device, rasterize_to_device
+    from clraster.frame.variant import RasterKey
+
+    rng = np.random.default_rng(5)
+    n = 120
+    centre = rng.uniform(-1, 1, (n, 1, 2))
+    xy = centre + 0.3 * rng.normal(0, 1, (n, 3, 2))
+    w = rng.uniform(0.5, 3.0, (n, 3, 1))
+    z = rng.uniform(-1.2, 0.95, (n, 3, 1))  # some vertices before the near plane
+    pos = np.concatenate([xy * w, z * w, w], axis=2).reshape(-1, 4).astype(np.float32)
+    tris = np.arange(3 * n).reshape(n, 3)
+    h, wd = 37, 53
+    for lanes in (0, ctx.policy.stamp_lanes or 8):
+        key = RasterKey(tile_size=tile_size, stamp_lanes=lanes)
+        for msaa in (4, 16):
+            offsets = sample_offsets(msaa)
+            planes = [tuple(ctx.buffer(size * h * wd) for size in (4, 4, 8)) for _ in offsets]
+            shared = rasterize_samples_to_device(ctx, pos, tris, h, wd, key, StageClock(),
+                                                 offsets, planes)
+            for offset, frags in zip(offsets, shared):
+                alone = rasterize_to_device(ctx, pos, tris, h, wd, key, StageClock(),
+                                            sample_offset=offset).read(ctx)
+                got = frags.read(ctx)
+                assert (alone.tri_id >= 0).mean() > 0.2
+                assert np.array_equal(got.tri_id, alone.tri_id), (lanes, msaa, offset)
+                assert np.array_equal(got.bary, alone.bary)
+                assert np.array_equal(got.depth, alone.depth)

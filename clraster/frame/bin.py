@@ -39,6 +39,7 @@ class BinScatterArgs(KernelArgs):
     tiles_x: np.int32
     width: np.int32
     height: np.int32
+    sample_margin: np.int32   # setup's (tile tests grown for multisampling's samples)
     tile_cursor: cl.Buffer    # (tiles,) int32, starts at each list's offset
     tile_tris: cl.Buffer      # (pairs,) int32 out
 
@@ -103,7 +104,8 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
             tris=setup.tris, tile_span=setup.tile_span, tile_slot=setup.tile_slot,
             tile_offsets=ctx.upload(offsets[:-1]), count=np.int32(setup.count),
             tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
-            width=np.int32(width), height=np.int32(height), tile_cursor=cursor,
+            width=np.int32(width), height=np.int32(height),
+            sample_margin=np.int32(setup.sample_margin), tile_cursor=cursor,
             tile_tris=tile_tris), (), (-(-setup.count // group) * group,), (group,)))
     return TileBins(tile_size=key.tile_size, tiles_x=tiles_x, tiles_y=tiles_y,
                     offsets=offsets, tri_index=tile_tris,

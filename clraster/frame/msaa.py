@@ -86,12 +86,12 @@ def plane_stride(ctx: Context, n_pixels: int) -> int:
 
 
 def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
-                      raster: Callable[[tuple[int, int], VisibilityPlane], DeviceFragments],
+                      raster: Callable[[list[tuple[int, int]], list[VisibilityPlane]],
+                                       list[DeviceFragments]],
                       every_sample: bool = True) -> SamplePlanes:
-    """The visibility planes of `msaa` samples a pixel; `raster(offset, planes)` is the
-    raster stages for one sample (raster.rasterize_to_device with its sample_offset
-    and planes). `every_sample` False: only the first (all a frame without colour
-    reads)."""
+    """The visibility planes of `msaa` samples a pixel; `raster(offsets, planes)` is the
+    raster stages for those samples (raster.rasterize_samples_to_device: one setup for
+    all). `every_sample` False: only the first (all a frame without colour reads)."""
     offsets = sample_offsets(msaa)[:msaa if every_sample else 1]
     n_pixels = height * width
     stride = plane_stride(ctx, n_pixels)
@@ -99,11 +99,10 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
     # as a frame's raster writes; the weights live within the frame: scratch.
     ids, depth = (ctx.frame_buffer(4 * stride * len(offsets)) for _ in range(2))
     bary = ctx.scratch("msaa.bary", 8 * stride * len(offsets))
-    planes = tuple(
-        raster(offset, tuple(ctx.sub_buffer(buffer, size * stride * s, size * n_pixels)
-                             for buffer, size in ((ids, 4), (depth, 4), (bary, 8))))
-        for s, offset in enumerate(offsets))
-    return SamplePlanes(planes=planes, tri_id=ids, stride=stride)
+    planes = [tuple(ctx.sub_buffer(buffer, size * stride * s, size * n_pixels)
+                    for buffer, size in ((ids, 4), (depth, 4), (bary, 8)))
+              for s in range(len(offsets))]
+    return SamplePlanes(planes=tuple(raster(offsets, planes)), tri_id=ids, stride=stride)
 
 
 def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float, ...],

@@ -19,7 +19,7 @@ from .assemble import SceneBuffers
 from .bin import TileBins, bin_on_device, bin_triangles
 from .clip import ScreenGeometry, screen_geometry
 from .clock import StageClock
-from .setup import SetupTriangles, run_setup
+from .setup import SetupTriangles, offset_setup, run_setup
 from .variant import RasterKey, VariantKey
 
 # Every buffer the raster kernel writes, per pixel: id, depth, two weights.
@@ -222,6 +222,35 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
     frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width, clock,
                        features=features, cutout=surface.cutout, planes=planes,
                        peel=surface.peel)
+    clock.lap("raster")
+    return frags
+
+
+def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray,
+                                height: int, width: int, key: RasterKey, clock: StageClock,
+                                offsets: list[tuple[int, int]], planes: list[VisibilityPlane],
+                                *, features: np.ndarray | None = None,
+                                faces_buffer: cl.Buffer | None = None,
+                                surface: RasterSurface | None = None,
+                                screen: ScreenGeometry | None = None) -> list[DeviceFragments]:
+    """rasterize_to_device at each of `offsets` (fixed point, multisampling's samples)
+    into `planes`, with one clip, setup and bin for all: setup grows the bounds and tile
+    tests by the largest offset, and each sample's raster reads setup's triangles as
+    that sample sees them (setup.offset_setup). The same planes as a whole pass a
+    sample (tests/test_frame_msaa.py checks it bit for bit)."""
+    surface = surface or RasterSurface()
+    geo = screen if screen is not None else screen_geometry(clip, faces, height, width)
+    clock.lap("clip")
+    margin = max(max(abs(dx), abs(dy)) for dx, dy in offsets)
+    setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull,
+                      sample_margin=margin)
+    clock.lap("setup")
+    bins = bin_on_device(ctx, setup, key, height, width, clock)
+    clock.lap("bin")
+    frags = [run_raster(ctx, offset_setup(ctx, setup, offset), bins, geo.clip_weights, key,
+                        height, width, clock, features=features, cutout=surface.cutout,
+                        planes=plane, peel=surface.peel)
+             for offset, plane in zip(offsets, planes)]
     clock.lap("raster")
     return frags
 

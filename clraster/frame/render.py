@@ -28,7 +28,12 @@ from .blend import dropped_layers, run_transparency
 from .clip import screen_geometry
 from .clock import StageClock
 from .msaa import rasterize_samples, run_msaa_shade
-from .raster import RASTER_BYTES_PER_PIXEL, raster_surface, rasterize_to_device
+from .raster import (
+    RASTER_BYTES_PER_PIXEL,
+    raster_surface,
+    rasterize_samples_to_device,
+    rasterize_to_device,
+)
 from .resolve import CHANNELS, channel_bytes, channel_shape, run_resolve
 from .shade import run_shade
 from .variant import VariantKey, variant_for, warn_unshown_maps
@@ -263,11 +268,11 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     # with transparency, the opaque pass drops the blended faces (frame/blend.py)
     opaque = raster_surface(buffers, key, "face_cull_opaque" if key.layers else "face_cull")
 
-    def raster(sample_offset=(0, 0), planes=None, surface=opaque, raster_key=key.raster):
+    def raster(planes=None, surface=opaque, raster_key=key.raster):
         return rasterize_to_device(
             ctx, vertex.clip, faces, samples_h, samples_w, raster_key, clock,
             features=key.runtime_features(), faces_buffer=buffers.named("faces"),
-            surface=surface, screen=screen, sample_offset=sample_offset, planes=planes)
+            surface=surface, screen=screen, planes=planes)
 
     def layer_raster(planes, floor, ceiling):
         surface = dataclasses.replace(
@@ -276,8 +281,14 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
         return raster(planes=planes, surface=surface,
                       raster_key=dataclasses.replace(key.raster, peel=True))
 
-    samples = rasterize_samples(ctx, key.msaa, samples_h, samples_w, raster, key.shaded) \
-        if key.msaa > 1 else None
+    def raster_samples(offsets, planes):
+        return rasterize_samples_to_device(
+            ctx, vertex.clip, faces, samples_h, samples_w, key.raster, clock, offsets, planes,
+            features=key.runtime_features(), faces_buffer=buffers.named("faces"),
+            surface=opaque, screen=screen)
+
+    samples = rasterize_samples(ctx, key.msaa, samples_h, samples_w, raster_samples,
+                                key.shaded) if key.msaa > 1 else None
     frags = samples.planes[0] if samples else raster()
     color = None
     lent: tuple[str, ...] = ()

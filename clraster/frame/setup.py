@@ -5,6 +5,7 @@ triangles and the slots of the faces that lie in one tile."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,7 @@ class SetupArgs(KernelArgs):
     use_local: np.int32       # count per work-group in local_counts first
     sample_dx: np.int32       # the sample's offset from the pixel centre, fixed point
     sample_dy: np.int32       # (multisampling; 0 at the centre)
+    sample_margin: np.int32   # bounds and tile tests grown for samples this far (fixed point)
     out: cl.Buffer            # (T,) RasterTri
     tile_span: cl.Buffer      # (T,) short4 tile range (tx0, ty0, tx1, ty1), empty if dropped
     counts: cl.Buffer         # (2, tiles) int32, zeroed: triangles per tile, then the
@@ -71,6 +73,7 @@ class SetupTriangles:
     tile_slot: cl.Buffer
     tile_counts: np.ndarray
     single_counts: np.ndarray
+    sample_margin: int = 0    # run_setup's: the bin stage's tile test grows by as much
 
     def bbox(self, ctx: Context) -> np.ndarray:
         """(T, 4) int32 inclusive pixel bounds x0, y0, x1, y1 (x0 > x1 where setup
@@ -85,12 +88,16 @@ class SetupTriangles:
 
 def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, height: int,
               faces_buffer: cl.Buffer | None = None, face_cull: cl.Buffer | None = None,
-              sample_offset: tuple[int, int] = (0, 0)) -> SetupTriangles:
+              sample_offset: tuple[int, int] = (0, 0), sample_margin: int = 0
+              ) -> SetupTriangles:
     """`faces_buffer`: geo.faces already on the device (a scene's cached buffer), used
     when nothing was clipped (the faces are then the input's own). `face_cull`: (M,)
     uint8 cull mode of each input face, applied besides key.cull. `sample_offset`:
     (dx, dy) in fixed point (1 / SUBPIXEL pixel), y down: the triangles as seen from the
-    sample that far from each pixel centre (exact: a move by whole fixed-point steps)."""
+    sample that far from each pixel centre (exact: a move by whole fixed-point steps).
+    `sample_margin`: the bounds and tiles of every sample up to that far from the pixel
+    centres along each axis (fixed point), so that offset_tris can place each sample's
+    triangles in the same tile lists (multisampling)."""
     n_faces = geo.faces.shape[0]
     tiles_x, tiles_y = key.tiles(width, height)
     tris = ctx.scratch("setup.tris", RASTER_TRI_DTYPE.itemsize * n_faces)
@@ -122,7 +129,8 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             has_face_cull=np.int32(face_cull is not None),
             tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
             n_tiles=np.int32(n_tiles), use_local=np.int32(use_local),
-            sample_dx=np.int32(sample_offset[0]), sample_dy=np.int32(sample_offset[1]), out=tris,
+            sample_dx=np.int32(sample_offset[0]), sample_dy=np.int32(sample_offset[1]),
+            sample_margin=np.int32(sample_margin), out=tris,
             tile_span=tile_span, counts=counts_buffer, tile_slot=tile_slot,
             local_counts=cl.LocalMemory(4 * n_tiles if use_local else 4))
         balanced = n_faces // (GROUPS_PER_UNIT * ctx.device.max_compute_units)
@@ -131,4 +139,30 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
         ctx.launch(args, (), (-(-n_faces // group) * group,), (group,))
         cl.enqueue_copy(ctx.queue, both, counts_buffer)
     return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span, tile_slot=tile_slot,
-                          tile_counts=both[0], single_counts=both[1])
+                          tile_counts=both[0], single_counts=both[1],
+                          sample_margin=sample_margin)
+
+
+@kernel_args("setup.cl", "offset_tris")
+class OffsetTrisArgs(KernelArgs):
+    tris: cl.Buffer           # setup's RasterTri
+    tile_span: cl.Buffer      # setup's tile ranges (empty: dropped, left unwritten)
+    count: np.int32
+    sample_dx: np.int32       # the sample's offset from the pixel centre, fixed point
+    sample_dy: np.int32
+    out: cl.Buffer            # (T,) RasterTri as the sample sees them
+
+
+def offset_setup(ctx: Context, setup: SetupTriangles, sample_offset: tuple[int, int]
+                 ) -> SetupTriangles:
+    """`setup` (made with a sample_margin covering the offset) as seen from the sample
+    that far from each pixel centre: the same tile lists serve it."""
+    if sample_offset == (0, 0) or not setup.count:
+        return setup
+    tris = ctx.scratch("setup.offset_tris", RASTER_TRI_DTYPE.itemsize * setup.count)
+    group = min(SETUP_GROUP_MIN, ctx.device.max_work_group_size)
+    ctx.launch(OffsetTrisArgs(tris=setup.tris, tile_span=setup.tile_span,
+                              count=np.int32(setup.count), sample_dx=np.int32(sample_offset[0]),
+                              sample_dy=np.int32(sample_offset[1]), out=tris), (),
+               (-(-setup.count // group) * group,), (group,))
+    return dataclasses.replace(setup, tris=tris)

@@ -10,7 +10,7 @@
 __kernel void bin_scatter(__global const RasterTri *tris, __global const short4 *tile_span,
                           __global const int *tile_slot, __global const int *tile_offsets,
                           const int count, const int tile_shift, const int tiles_x,
-                          const int width, const int height,
+                          const int width, const int height, const int sample_margin,
                           volatile __global int *tile_cursor, __global int *tile_tris)
 {
     const int i = get_global_id(0);
@@ -25,6 +25,6 @@ __kernel void bin_scatter(__global const RasterTri *tris, __global const short4 
     }
     for (int ty = t.y; ty <= t.w; ++ty)
         for (int tx = t.x; tx <= t.z; ++tx)
-            if (tile_may_hold(&tris[i], tx, ty, tile_shift, width, height))
+            if (tile_may_hold(&tris[i], tx, ty, tile_shift, width, height, sample_margin))
                 tile_tris[atomic_inc(&tile_cursor[ty * tiles_x + tx])] = i;
 }

@@ -34,16 +34,24 @@ INLINE long edge_value(__global const RasterTri *r, const int e, const int px, c
 /* Whether the tile (tx, ty) of side 1 << shift may hold a pixel centre triangle r
  * covers: no edge rejects every pixel centre of the tile, each edge tested at the
  * tile's pixel centre where it is largest. frame/bin.py's numpy reference path makes
- * the same test, so both bin the same (triangle, tile) pairs. */
+ * the same test, so both bin the same (triangle, tile) pairs. `margin` (fixed point):
+ * or a point that far from a pixel centre along each axis (multisampling's samples,
+ * binned once for all): the edge is let off by what it can change over that far,
+ * (|a| + |b|) margin, in pixel steps rounded up, and two steps for the fraction a
+ * pixel step leaves (FIXED_EDGE's 9 bits). */
 INLINE bool tile_may_hold(__global const RasterTri *r, const int tx, const int ty, const int shift,
-                          const int width, const int height)
+                          const int width, const int height, const int margin)
 {
     const int x0 = tx << shift, y0 = ty << shift;
     const int x1 = MIN_OF(x0 + (1 << shift) - 1, width - 1);
     const int y1 = MIN_OF(y0 + (1 << shift) - 1, height - 1);
-    for (int e = 0; e < 3; ++e)
-        if (!INSIDE_EDGE(r, e, r->a[e] > 0 ? x1 : x0, r->b[e] > 0 ? y1 : y0))
+    for (int e = 0; e < 3; ++e) {
+        const long spread = (long)(r->a[e] < 0 ? -r->a[e] : r->a[e])
+                            + (r->b[e] < 0 ? -r->b[e] : r->b[e]);
+        const long slack = margin ? ((spread * margin + SUBPIXEL - 1) >> SUBPIXEL_BITS) + 2 : 0;
+        if (EDGE_STEPS(r, e, r->a[e] > 0 ? x1 : x0, r->b[e] > 0 ? y1 : y0) + slack < 0)
             return false;
+    }
     return true;
 }
 

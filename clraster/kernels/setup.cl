@@ -23,7 +23,8 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
                          __global const int *piece_orig, const int n_input, const int width,
                          const int height, const int cull, __global const uchar *face_cull,
                          const int has_face_cull, const int tile_shift,
-                         const int sample_dx, const int sample_dy, __global RasterTri *out)
+                         const int sample_dx, const int sample_dy, const int sample_margin,
+                         __global RasterTri *out)
 {
     if (has_skip && i < n_input && skip[i])
         return EMPTY_SPAN;
@@ -40,8 +41,12 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
         keep = keep && own != FACE_DROPPED  /* not in this pass (transparency's layers) */
                && (own == CULL_BACK ? area2 < 0 : own == CULL_FRONT ? area2 > 0 : true);
     }
-    const long lo_x = MIN_OF(MIN_OF(x[0], x[1]), x[2]), hi_x = MAX_OF(MAX_OF(x[0], x[1]), x[2]);
-    const long lo_y = MIN_OF(MIN_OF(y[0], y[1]), y[2]), hi_y = MAX_OF(MAX_OF(y[0], y[1]), y[2]);
+    /* the bounds grown by sample_margin: every sample that far from a pixel centre
+     * (multisampling, set up once for all samples; 0 otherwise) */
+    const long lo_x = MIN_OF(MIN_OF(x[0], x[1]), x[2]) - sample_margin;
+    const long hi_x = MAX_OF(MAX_OF(x[0], x[1]), x[2]) + sample_margin;
+    const long lo_y = MIN_OF(MIN_OF(y[0], y[1]), y[2]) - sample_margin;
+    const long hi_y = MAX_OF(MAX_OF(y[0], y[1]), y[2]) + sample_margin;
     /* Pixel centres p * 256 + 128 within [lo, hi]; >> is floor division here. */
     const int px0 = (int)MAX_OF(-((HALF_PIXEL - lo_x) >> 8), 0L);
     const int py0 = (int)MAX_OF(-((HALF_PIXEL - lo_y) >> 8), 0L);
@@ -121,7 +126,7 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
                               const int has_face_cull, const int tile_shift, const int tiles_x,
                               const int n_tiles, const int use_local,
                               const int sample_dx, const int sample_dy,
-                              __global RasterTri *out, __global short4 *tile_span,
+                              const int sample_margin, __global RasterTri *out, __global short4 *tile_span,
                               volatile __global int *counts, __global int *tile_slot,
                               volatile __local int *local_counts)
 {
@@ -139,7 +144,8 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
     if (i < count) {
         const short4 t = setup_face(i, faces, vx, vy, depth_hi, depth_lo, inv_w, skip, has_skip,
                                     piece_orig, n_input, width, height, cull, face_cull,
-                                    has_face_cull, tile_shift, sample_dx, sample_dy, out);
+                                    has_face_cull, tile_shift, sample_dx, sample_dy,
+                                    sample_margin, out);
         tile_span[i] = t;
         if (t.x == t.z && t.y == t.w) {
             single_tile = t.y * tiles_x + t.x;
@@ -152,7 +158,8 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
         } else {
             for (int ty = t.y; ty <= t.w; ++ty)
                 for (int tx = t.x; tx <= t.z; ++tx)
-                    if (tile_may_hold(&out[i], tx, ty, tile_shift, width, height))
+                    if (tile_may_hold(&out[i], tx, ty, tile_shift, width, height,
+                                      sample_margin))
                         atomic_inc(&tile_counts[ty * tiles_x + tx]);
         }
     }
@@ -170,4 +177,47 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
     barrier(CLK_LOCAL_MEM_FENCE);
     if (single_tile >= 0)
         tile_slot[i] = use_local ? slot + local_counts[single_tile] : slot;
+}
+
+/* Multisampling with one setup for every sample: RasterTri i as seen from the sample
+ * (dx, dy) from each pixel centre (fixed point): its edges' values there, exactly what
+ * setup_face makes of the triangle moved by (-dx, -dy) (each edge value gains a dx + b
+ * dy, then the fill rule is folded in again), the rest as it is (the bounds were
+ * grown by setup's sample_margin). A dropped face stays unwritten, as setup leaves it. */
+__kernel void offset_tris(__global const RasterTri *tris, __global const short4 *tile_span,
+                          const int count, const int sample_dx, const int sample_dy,
+                          __global RasterTri *out)
+{
+    const int i = get_global_id(0);
+    if (i >= count)
+        return;
+    const short4 t = tile_span[i];
+    if (t.x > t.z)
+        return;
+    __global const RasterTri *r = &tris[i];
+    __global RasterTri *o = &out[i];
+    int frac = 0;
+    for (int e = 0; e < 3; ++e) {
+        const long a = r->a[e], b = r->b[e];
+        const long d = r->k[e] * SUBPIXEL + ((r->frac >> (9 * e)) & 511)
+                       + a * sample_dx + b * sample_dy;
+        const long rem = d & (SUBPIXEL - 1);
+        const int owns = a > 0 || (a == 0 && b > 0);
+        const int thr = rem + owns > 0 ? 0 : 1;
+        o->k[e] = (d >> SUBPIXEL_BITS) - thr;
+        o->a[e] = (int)a;
+        o->b[e] = (int)b;
+        frac |= (int)(rem + (thr << SUBPIXEL_BITS)) << (9 * e);
+    }
+    for (int c = 0; c < 4; ++c)
+        o->bbox[c] = r->bbox[c];
+    o->zb = r->zb;
+    for (int e = 0; e < 3; ++e) {
+        o->dz[e] = r->dz[e];
+        o->inv_w[e] = r->inv_w[e];
+    }
+    o->inv_area = r->inv_area;
+    o->orig_id = r->orig_id;
+    o->clip_index = r->clip_index;
+    o->frac = frac;
 }
