@@ -9,7 +9,9 @@ a visibility plane of its own; the planes share buffers, plane s at s * stride. 
 
   msaa_shade_ids: per pixel, the samples that are the first to see their triangle
   ->  shade: plane 0 as a frame without multisampling, into the frame's colour;
-      planes 1.. only those samples, into scratch (nothing else of them is read);
+      planes 1.. only those samples, into scratch (nothing else of them is read), and
+      only the vectors of pixels that hold one (msaa_vector_lists: a later plane's
+      samples to shade lie along the edges, a few in a hundred);
       each at the sample's own weights (never outside the triangle, as centroid
       sampling)
   ->  msaa_resolve: at the pixels whose samples see more than one triangle (plane 0
@@ -43,8 +45,20 @@ class ShadeIdsArgs(KernelArgs):
     ids: cl.Buffer            # (samples, stride) int32 the planes' triangles
     plane_stride: np.int32
     n_pixels: np.int32
+    vector_width: np.int32    # pixels a shading work-item takes (VariantKey.vector_width)
+    n_vectors: np.int32       # vectors of them in a plane
     shade_ids: cl.Buffer      # (samples - 1, stride) int32 out: planes 1.. to shade
     edge: cl.Buffer           # (n_pixels,) uint8 out: the samples see several
+    vector_flags: cl.Buffer   # (samples - 1, n_vectors) uint8, zeroed: out, 1 to shade
+
+
+@kernel_args("msaa.cl", "msaa_vector_lists")
+class VectorListsArgs(KernelArgs):
+    vector_flags: cl.Buffer
+    n_vectors: np.int32
+    list_stride: np.int32     # elements between the planes' lists
+    counts: cl.Buffer         # (samples - 1,) int32, zeroed: out, each plane's
+    lists: cl.Buffer          # (samples - 1, list_stride) int32 out: the vectors to shade
 
 
 @kernel_args("msaa.cl", "msaa_resolve")
@@ -106,33 +120,49 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
 
 
 def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float, ...],
-                   shade_plane: Callable[[DeviceFragments, cl.Buffer | None, bool], cl.Buffer],
+                   shade_plane: Callable[..., cl.Buffer], vector_width: int,
                    clock: StageClock, out: cl.Buffer | None = None) -> cl.Buffer:
     """The resolved colour (float4 per pixel) of the planes into `out` (None: a new
-    buffer), its kernels still running: `shade_plane(frags, out, shaded_only)` shades
-    one plane's visibility buffer into `out` (None: a new buffer) and returns it (the
-    shade stage's run_shade)."""
+    buffer), its kernels still running: `shade_plane(frags, out, shaded_only, vectors)`
+    shades one plane's visibility buffer (the shade stage's run_shade) into `out`
+    (None: a new buffer), with `vectors` (list, count) only those vectors of
+    `vector_width` pixels, and returns it."""
     first = samples.planes[0]
     n_pixels, stride, count = first.height * first.width, samples.stride, samples.samples
+    n_vectors = -(-n_pixels // vector_width)
     shade_ids = ctx.scratch("msaa.shade_ids", 4 * stride * (count - 1))
     colors = ctx.scratch("msaa.colors", 16 * stride * (count - 1))
     edge = ctx.scratch("msaa.edge", n_pixels)
+    flags = ctx.scratch("msaa.vector_flags", n_vectors * (count - 1))
+    list_stride = plane_stride(ctx, n_vectors)  # each plane's list a sub-buffer
+    lists = ctx.scratch("msaa.vector_lists", 4 * list_stride * (count - 1))
+    listed = np.zeros(count - 1, np.int32)
+    counts = ctx.upload(listed, writable=True)
+    cl.enqueue_fill_buffer(ctx.queue, flags, np.uint8(0), 0, n_vectors * (count - 1))
     group = min(MSAA_GROUP, ctx.device.max_work_group_size)
     size = (-(-n_pixels // group) * group,)
     common = dict(plane_stride=np.int32(stride), n_pixels=np.int32(n_pixels))
     options = (f"-DSAMPLES={count}",)
-    clock.kernel("shade", ctx.launch(ShadeIdsArgs(ids=samples.tri_id, shade_ids=shade_ids,
-                                                  edge=edge, **common), options, size,
-                                     (group,)))
+    clock.kernel("shade", ctx.launch(ShadeIdsArgs(
+        ids=samples.tri_id, vector_width=np.int32(vector_width),
+        n_vectors=np.int32(n_vectors), shade_ids=shade_ids, edge=edge, vector_flags=flags,
+        **common), options, size, (group,)))
+    clock.kernel("shade", ctx.launch(VectorListsArgs(
+        vector_flags=flags, n_vectors=np.int32(n_vectors), list_stride=np.int32(list_stride),
+        counts=counts, lists=lists),
+        (), (-(-n_vectors // group) * group, count - 1), (group, 1)))
     # Plane 0 is shaded into the frame's colour, already each pixel's whose samples all
-    # see one triangle; the resolve then mends the edge pixels in place.
-    color = shade_plane(first, out, False)
+    # see one triangle, while the lists of the later planes' few vectors come home.
+    color = shade_plane(first, out, False, None)
+    cl.enqueue_copy(ctx.queue, listed, counts)
     for s, plane in enumerate(samples.planes[1:], 1):
         shade_plane(DeviceFragments(
             height=plane.height, width=plane.width,
             tri_id=ctx.sub_buffer(shade_ids, 4 * stride * (s - 1), 4 * n_pixels),
             bary=plane.bary, depth=plane.depth, rows=plane.rows),
-            ctx.sub_buffer(colors, 16 * stride * (s - 1), 16 * n_pixels), True)
+            ctx.sub_buffer(colors, 16 * stride * (s - 1), 16 * n_pixels), True,
+            (ctx.sub_buffer(lists, 4 * list_stride * (s - 1), 4 * n_vectors),
+             int(listed[s - 1])))
     clock.kernel("shade", ctx.launch(ResolveArgs(ids=samples.tri_id, edge=edge, colors=colors,
                                                  background=np.array(background, np.float32),
                                                  color=color, **common), options, size,

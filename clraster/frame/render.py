@@ -298,11 +298,12 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
             out, lent = ctx.lend_writable(into["color"]), ("color",)
         analytic = key.aa == "analytic"
 
-        def shade(plane, into_buffer, shaded_only=False):
+        def shade(plane, into_buffer, shaded_only=False, vectors=None):
             return run_shade(ctx, scene.background, buffers, plane, key, vertex, clock,
-                             into_buffer, shaded_only=shaded_only)
+                             into_buffer, shaded_only=shaded_only, vectors=vectors)
         if samples:
-            color = run_msaa_shade(ctx, samples, scene.background, shade, clock, out)
+            color = run_msaa_shade(ctx, samples, scene.background, shade, key.vector_width,
+                                   clock, out)
         else:
             color = shade(frags, None if analytic else out)
         if key.layers:

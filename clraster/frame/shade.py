@@ -76,6 +76,9 @@ class ShadePixelsArgs(KernelArgs):
     face_polygon: cl.Buffer | None = None
     polygon_offsets: cl.Buffer | None = None
     polygon_corners: cl.Buffer | None = None
+    # the vectors of pixels to shade (VECTOR_LIST; None: every one)
+    vector_list: cl.Buffer | None = None
+    n_listed: np.int32 = np.int32(0)
     out: cl.Buffer
 
 
@@ -166,15 +169,20 @@ def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
 def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneBuffers,
               frags: DeviceFragments, key: VariantKey, vertex: VertexOutput,
               clock: StageClock, out: cl.Buffer | None = None, *,
-              shaded_only: bool = False) -> cl.Buffer:
+              shaded_only: bool = False,
+              vectors: tuple[cl.Buffer, int] | None = None) -> cl.Buffer:
     """Shade the visibility buffer into `out` (None: a new buffer); returns the colour
     buffer (float4 per sample), its kernels still running (their times charged to
     "shade" on `clock`). `shaded_only`: write the covered samples alone, the rest of
-    `out` left as it was (multisampling's later planes)."""
+    `out` left as it was; `vectors`: (list, count) shade only those vectors of
+    key.vector_width pixels (both multisampling's later planes)."""
     named, f32 = buffers.named, np.float32
     n_pixels = frags.height * frags.width
     out = out if out is not None else ctx.frame_buffer(16 * n_pixels)
-    options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ())
+    options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ()) + (
+        ("-DVECTOR_LIST",) if vectors is not None else ())
+    if vectors is not None and not vectors[1]:
+        return out
     # Only the rows that tiles with triangles span are shaded (from a multiple of the
     # vector width); the rest is the background, filled.
     step = key.vector_width
@@ -201,6 +209,9 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
         ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], f32),
         features=key.runtime_features(), out=out)
     args.update(_texturing(ctx, buffers, key, vertex))
+    if vectors is not None:  # the listed vectors alone, from the first
+        args.update(vector_list=vectors[0], n_listed=np.int32(vectors[1]))
+        start, end = 0, vectors[1] * step
     if key.polygon_weights:
         args.update(face_polygon=named("face_polygon"),
                     polygon_offsets=named("polygon_offsets"),

@@ -16,8 +16,9 @@
  * where covered: its ids are the raster's own. edge[p]: whether the pixel's samples
  * see more than one triangle (or one and nothing); most see one, in every sample. */
 __kernel void msaa_shade_ids(__global const int *ids, const int plane_stride,
-                             const int n_pixels, __global int *shade_ids,
-                             __global uchar *edge)
+                             const int n_pixels, const int vector_width, const int n_vectors,
+                             __global int *shade_ids, __global uchar *edge,
+                             __global uchar *vector_flags)
 {
     const int p = get_global_id(0);
     if (p >= n_pixels)
@@ -38,7 +39,21 @@ __kernel void msaa_shade_ids(__global const int *ids, const int plane_stride,
         for (int r = 0; r < s; ++r)
             first = first && ids[r * plane_stride + p] != t;
         shade_ids[(s - 1) * plane_stride + p] = first ? t : -1;
+        if (first)  /* plane s shades the vector of pixels holding p (a benign race) */
+            vector_flags[(s - 1) * n_vectors + p / vector_width] = 1;
     }
+}
+
+/* Each later plane's list of the vectors of pixels it shades (in any order):
+ * lists[(s - 1) list_stride + k], counts[s - 1] of them. */
+__kernel void msaa_vector_lists(__global const uchar *vector_flags, const int n_vectors,
+                                const int list_stride, volatile __global int *counts,
+                                __global int *lists)
+{
+    const int v = get_global_id(0), s = get_global_id(1);
+    if (v >= n_vectors || !vector_flags[s * n_vectors + v])
+        return;
+    lists[s * list_stride + atomic_inc(&counts[s])] = v;
 }
 
 /* The colour of each edge pixel, in place in `color` (plane 0's shaded colour, which

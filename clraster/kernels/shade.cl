@@ -16,7 +16,8 @@
  * (with TEXTURED) when an emitting material has an emissive texture;
  * POLYGON_WEIGHTS (POLY_SCANLINE or POLY_MEAN_VALUE) to interpolate over the whole
  * polygon a triangle came from (polygon.h; the one-pixel kernel only); VW for the
- * vector kernel; SHADED_ONLY to write the covered samples alone (multisampling). */
+ * vector kernel; SHADED_ONLY to write the covered samples alone and VECTOR_LIST to
+ * shade only the listed vectors of pixels (both multisampling's later planes). */
 #include "features.h"  /* first: an UBERSHADER build defines TEXTURED and the rest */
 #include "lanes.h"
 #include "interpolate.h"
@@ -56,7 +57,9 @@
     __global const float4 *mat_emission, \
     /* polygon interpolation; placeholders when unused */ \
     __global const int *face_polygon, __global const int *polygon_offsets, \
-    __global const int *polygon_corners, __global float4 *out
+    __global const int *polygon_corners, \
+    /* VECTOR_LIST: the vectors (pixel / LW) to shade, and how many */ \
+    __global const int *vector_list, const int n_listed, __global float4 *out
 
 #define LW 1
 #include "lane_ops.h"

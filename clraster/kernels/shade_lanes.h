@@ -254,7 +254,15 @@ INLINE vec3_1 corner_sum4(__global const float4 *a, const int n, const int *vert
 
 __kernel void SHADE_KERNEL(SHADE_PARAMS)
 {
+#ifdef VECTOR_LIST
+    /* only the listed vectors of LW pixels (multisampling's later planes: the few that
+     * hold a sample to shade) */
+    if (get_global_id(0) >= n_listed)
+        return;
+    const int p0 = vector_list[get_global_id(0)] * LW;
+#else
     const int p0 = get_global_id(0) * LW;
+#endif
     if (p0 >= n_pixels)
         return;
     const intL pix = p0 + LANE_IDSL;
