@@ -180,23 +180,23 @@ def md_scenes(report: dict) -> list[str]:
         if "llvmpipe_skipped" in entry:
             lines += ["", f"llvmpipe: not compared on this scene ({entry['llvmpipe_skipped']})."]
         if "llvmpipe" in entry:
-            p = entry["llvmpipe"]
-            lines += ["", f"llvmpipe (Phong, the scene's own texture filter, per-vertex "
-                      f"coordinates for per-pixel mappings): {fmt(p['median_ms'])} ms "
-                      f"({fmt(p['min_ms'])}-{fmt(p['max_ms'])}), RMSE {fmt(p['rmse'], 5)}, "
-                      f"edge RMSE {fmt(p.get('edge_rmse'), 5)}, "
-                      f"PSNR {fmt(p['psnr'], 1)} dB; llvmpipe / clraster default frame time: "
-                      f"**{fmt(p['ratio'])}** ([png]({p['images']['png']}))."]
+            lines += _md_peer_line(entry["llvmpipe"], "llvmpipe (Phong, the scene's own "
+                                   "texture filter, per-vertex coordinates for per-pixel "
+                                   "mappings)", "llvmpipe / clraster default frame time")
         if "llvmpipe_msaa" in entry:
-            p = entry["llvmpipe_msaa"]
-            lines += ["", f"llvmpipe with GL's MSAA 4x (multisampled buffers resolved by a "
-                      f"blit before the read-back): {fmt(p['median_ms'])} ms "
-                      f"({fmt(p['min_ms'])}-{fmt(p['max_ms'])}), RMSE {fmt(p['rmse'], 5)}, "
-                      f"edge RMSE {fmt(p['edge_rmse'], 5)}; llvmpipe MSAA 4x / clraster "
-                      f"msaa-4 frame time: **{fmt(p['ratio'])}** "
-                      f"([png]({p['images']['png']}))."]
+            lines += _md_peer_line(entry["llvmpipe_msaa"], "llvmpipe with GL's MSAA 4x "
+                                   "(multisampled buffers resolved by a blit before the "
+                                   "read-back)", "llvmpipe MSAA 4x / clraster msaa-4 frame time")
         lines.append("")
     return lines
+
+
+def _md_peer_line(p: dict, how: str, versus: str) -> list[str]:
+    """A line on an llvmpipe render of a scene: its time, errors and ratio."""
+    return ["", f"{how}: {fmt(p['median_ms'])} ms ({fmt(p['min_ms'])}-{fmt(p['max_ms'])}), "
+            f"RMSE {fmt(p['rmse'], 5)}, edge RMSE {fmt(p.get('edge_rmse'), 5)}, PSNR "
+            f"{fmt(p['psnr'], 1)} dB; {versus}: **{fmt(p['ratio'])}** "
+            f"([png]({p['images']['png']}))."]
 
 
 def md_ubershader(report: dict) -> list[str]:

@@ -13,12 +13,7 @@ __kernel void bin_scatter(__global const RasterTri *tris, __global const short4 
                           const int width, const int height, const int sample_margin,
                           volatile __global int *tile_cursor, __global int *tile_tris)
 {
-    const int i = get_global_id(0);
-    if (i >= count)
-        return;
-    const short4 t = tile_span[i];
-    if (t.x > t.z)
-        return;
+    KEPT_FACE(i, t, count, tile_span)
     if (t.x == t.z && t.y == t.w) {
         tile_tris[tile_offsets[t.y * tiles_x + t.x] + tile_slot[i]] = i;
         return;

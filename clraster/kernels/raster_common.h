@@ -13,6 +13,16 @@
  * (tx0, ty0, tx1, ty1); EMPTY_SPAN where setup dropped the face. */
 #define EMPTY_SPAN ((short4)(1, 1, 0, 0))
 
+/* A kernel's work-item per face: its index i and tile span t, returning where the
+ * range runs past the faces or setup dropped the face (its RasterTri unwritten). */
+#define KEPT_FACE(i, t, count, tile_span) \
+    const int i = get_global_id(0); \
+    if (i >= (count)) \
+        return; \
+    const short4 t = (tile_span)[i]; \
+    if (t.x > t.z) \
+        return;
+
 /* Edge e of RasterTri r at pixel (px, py) in pixel steps (a px + b py + k); whether
  * the pixel is inside edge e (the fill rule included), and inside all three (macros:
  * r may point to any address space). */

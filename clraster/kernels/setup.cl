@@ -188,12 +188,7 @@ __kernel void offset_tris(__global const RasterTri *tris, __global const short4 
                           const int count, const int sample_dx, const int sample_dy,
                           __global RasterTri *out)
 {
-    const int i = get_global_id(0);
-    if (i >= count)
-        return;
-    const short4 t = tile_span[i];
-    if (t.x > t.z)
-        return;
+    KEPT_FACE(i, t, count, tile_span)
     __global const RasterTri *r = &tris[i];
     __global RasterTri *o = &out[i];
     int frac = 0;
