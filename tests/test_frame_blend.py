@@ -16,6 +16,7 @@ from PIL import Image
 import clraster as cr
 from clraster import reference
 from clraster.conformance.harness import SNAP_MARGIN_PX
+from clraster.frame.render import check_memory
 from clraster.scene.flatten import flatten
 
 
@@ -198,3 +199,13 @@ def test_a_scene_without_blending_builds_none_of_it(ctx):
     frame = cr.render(fresh, opaque, resolution=(8, 8))
     assert frame.variant.layers == 0
     assert not any(b.kernel_file == "blend.cl" or "-DPEEL" in b.options for b in fresh.builds)
+
+
+def test_layers_count_in_the_memory_a_frame_needs(ctx):
+    """Each layer holds a visibility and a colour plane: a frame the device holds
+    without transparency is refused, with the estimate, with 32 layers of it."""
+    limit = ctx.device.global_mem_size
+    side = int((0.8 * limit / 200) ** 0.5)  # the plain frame's 32 bytes a pixel fit
+    check_memory(ctx, side, side, 1)
+    with pytest.raises(MemoryError, match="32 transparent layers needs about"):
+        check_memory(ctx, side, side, 1, layers=32)

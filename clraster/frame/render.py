@@ -106,19 +106,24 @@ class Frame(_Channels):
 
 
 def check_memory(ctx: Context, height: int, width: int, spp: int,
-                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS, msaa: int = 1) -> None:
-    """Refuse, with the estimate, a frame whose buffers the device cannot hold."""
+                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS, msaa: int = 1,
+                 layers: int = 0) -> None:
+    """Refuse, with the estimate, a frame whose buffers the device cannot hold
+    (`layers`: transparency's, 0 without it)."""
     samples = height * width * spp * msaa
     # with msaa, the planes' shaded colours and which samples shade (4 bytes each)
     need = samples * (RASTER_BYTES_PER_PIXEL + COLOR_BYTES_PER_PIXEL + 4 * (msaa > 1))
     if spp > 1 or msaa > 1 or set(outputs) - set(DEFAULT_OUTPUTS):
         need += height * width * (channel_bytes(outputs) + COLOR_BYTES_PER_PIXEL)
-    largest = samples * COLOR_BYTES_PER_PIXEL
+    # transparency: a visibility plane a layer and one more, a colour plane a layer
+    need += height * width * spp * ((layers + 1) * RASTER_BYTES_PER_PIXEL
+                                    + layers * COLOR_BYTES_PER_PIXEL)
+    largest = samples * COLOR_BYTES_PER_PIXEL * max(1, layers)
     limit = ctx.device.global_mem_size
     if need > 0.8 * limit or largest > ctx.device.max_mem_alloc_size:
         raise MemoryError(
-            f"resolution/spp/msaa: {height}x{width} at {spp} spp and msaa {msaa} needs about "
-            f"{need / 2**30:.2f} GiB "
+            f"resolution/spp/msaa/layers: {height}x{width} at {spp} spp, msaa {msaa} and "
+            f"{layers} transparent layers needs about {need / 2**30:.2f} GiB "
             f"of device memory (largest buffer {largest / 2**30:.2f} GiB); the device has "
             f"{limit / 2**30:.2f} GiB, at most {ctx.device.max_mem_alloc_size / 2**30:.2f} "
             f"GiB per buffer")
@@ -221,7 +226,10 @@ def _job(ctx: Context, scene: Scene, resolution: object, options: RenderOptions)
         return held[1]
     if options.interpolation in POLYGON_INTERPOLATIONS:
         _check_polygon_interpolation(scene, options.interpolation, options.ubershader)
-    check_memory(ctx, height, width, options.spp, options.outputs, options.msaa)
+    blended = "color" in options.outputs and any(m.material.alpha_mode == "blend"
+                                                 for m in scene.meshes)
+    check_memory(ctx, height, width, options.spp, options.outputs, options.msaa,
+                 options.layers if blended else 0)
     job = _Job(height, width, variant_for(scene, options, ctx.policy), options)
     cache[ident] = (scene.meshes, job)  # the meshes held: their ids stay theirs
     if len(cache) > _CACHE_JOBS:
