@@ -408,13 +408,13 @@ def _blend_layers(scene: Scene, flat: FlatScene, clip: np.ndarray, transparent: 
         band = slice(lo - first_row, hi - first_row)
         z = np.where((frags.tri_id >= 0) & (frags.depth < opaque_depth[band]), frags.depth,
                      np.inf)
-        at = (depth[:, band] <= z).sum(axis=0)  # its place among them
-        for k in reversed(range(count)):
-            for kept, new in ((depth, z), (tri, np.full(z.shape, t)), (bary, frags.bary)):
-                before = kept[k - 1, band] if k else new
-                shift = (at < k)[..., None] if kept is bary else at < k
-                put = (at == k)[..., None] if kept is bary else at == k
-                kept[k, band] = np.where(put, new, np.where(shift, before, kept[k, band]))
+        # the face's fragment after those kept (a stable sort keeps them first on ties)
+        order = np.argsort(np.concatenate([depth[:, band], z[None]]), axis=0,
+                           kind="stable")[:count]
+        for kept, new, pick in ((depth, z, order), (tri, np.full(z.shape, t), order),
+                                (bary, frags.bary, order[..., None])):
+            kept[:, band] = np.take_along_axis(np.concatenate([kept[:, band], new[None]]),
+                                               pick, 0)
     out = rgba
     for k in reversed(range(count)):
         valid = np.isfinite(depth[k])

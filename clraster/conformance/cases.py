@@ -17,7 +17,8 @@ import numpy as np
 
 from ..frame.clip import GUARD_BAND_PX
 from ..frame.vertex import DEVICE_PROJECTION_MIN_VERTICES
-from ..modes import MSAA_COUNTS, SAMPLE_POSITION_UNIT, SAMPLE_POSITIONS
+from ..modes import MSAA_COUNTS
+from ..reference import sample_offsets
 from ..scene.meshes import MeshData, icosphere, uv_sphere
 from ..scene.model import Camera, Material, Mesh, Scene
 
@@ -42,8 +43,7 @@ class RasterCase:
     @property
     def sample_offset(self) -> tuple[float, float]:
         """Where the samples lie, from each pixel centre (pixels, x right, y down)."""
-        dx, dy = SAMPLE_POSITIONS[self.msaa][self.sample]
-        return dx / SAMPLE_POSITION_UNIT, dy / SAMPLE_POSITION_UNIT
+        return sample_offsets(self.msaa)[self.sample]
 
 
 def _resolution(rng: np.random.Generator) -> tuple[int, int]:

@@ -24,7 +24,7 @@ from ..context import Context, KernelArgs, kernel_args
 from .assemble import SceneBuffers
 from .clock import StageClock
 from .msaa import plane_stride
-from .raster import DeviceFragments, VisibilityPlane
+from .raster import DeviceFragments, VisibilityPlane, alpha_tables
 from .variant import VariantKey
 
 # Pixels per work-group of the compositing kernel.
@@ -83,18 +83,17 @@ def run_transparency(ctx: Context, buffers: SceneBuffers, key: VariantKey,
         layers.append(layer)
     for k, layer in enumerate(layers[:count]):
         shade_plane(layer, ctx.sub_buffer(colors, 16 * stride * k, 16 * n_pixels))
-    named = buffers.named
     texture = {}
-    if key.textured:
-        texture = dict(faces=named("faces"), mat_texture=named("material_texture"),
-                       uvs=named("uv"), texels=named("texels"), tex_levels=named("levels"),
-                       textures=named("textures"))
+    if key.textured:  # the tables a texture's alpha is read from, as the cut-outs'
+        tables = alpha_tables(buffers)
+        texture = {name: tables[name] for name in ("faces", "mat_texture", "uvs", "texels",
+                                                   "tex_levels", "textures")}
     group = min(BLEND_GROUP, ctx.device.max_work_group_size)
     clock.kernel("shade", ctx.launch(BlendArgs(
         ids=ids, bary=bary, colors=colors, plane_stride=np.int32(stride),
         n_pixels=np.int32(n_pixels), layers=np.int32(count),
-        face_material=named("face_mesh"), opacity=named("material_opacity"), **texture,
-        color=color), ("-DTEXTURED",) if key.textured else (),
+        face_material=buffers.named("face_mesh"), opacity=buffers.named("material_opacity"),
+        **texture, color=color), ("-DTEXTURED",) if key.textured else (),
         (-(-n_pixels // group) * group,), (group,)))
     return layers[count].tri_id
 

@@ -25,6 +25,7 @@ spp times for each triangle, as GPUs combine the two.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -156,10 +157,8 @@ def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float,
     color = shade_plane(first, out, False, None)
     cl.enqueue_copy(ctx.queue, listed, counts)
     for s, plane in enumerate(samples.planes[1:], 1):
-        shade_plane(DeviceFragments(
-            height=plane.height, width=plane.width,
-            tri_id=ctx.sub_buffer(shade_ids, 4 * stride * (s - 1), 4 * n_pixels),
-            bary=plane.bary, depth=plane.depth, rows=plane.rows),
+        shade_plane(dataclasses.replace(
+            plane, tri_id=ctx.sub_buffer(shade_ids, 4 * stride * (s - 1), 4 * n_pixels)),
             ctx.sub_buffer(colors, 16 * stride * (s - 1), 16 * n_pixels), True,
             (ctx.sub_buffer(lists, 4 * list_stride * (s - 1), 4 * n_vectors),
              int(listed[s - 1])))

@@ -119,15 +119,18 @@ def raster_surface(buffers: SceneBuffers, key: VariantKey, face_cull: str = "fac
     passes name their own)."""
     if not (key.face_cull or key.cutouts):
         return None
+    return RasterSurface(face_cull=buffers.named(face_cull) if key.face_cull else None,
+                         cutout=alpha_tables(buffers) if key.cutouts else None)
+
+
+def alpha_tables(buffers: SceneBuffers) -> dict[str, cl.Buffer]:
+    """The tables a face's texture alpha is read from at a fragment (the cut-outs' alpha
+    test here, transparency's alpha in frame/blend.py), by their kernel names."""
     named = buffers.named
-    cutout = None
-    if key.cutouts:
-        cutout = {"faces": named("faces"), "face_material": named("face_mesh"),
-                  "mat_texture": named("material_texture"), "materials": named("materials"),
-                  "uvs": named("uv"), "texels": named("texels"), "tex_levels": named("levels"),
-                  "textures": named("textures")}
-    return RasterSurface(face_cull=named(face_cull) if key.face_cull else None,
-                         cutout=cutout)
+    return {"faces": named("faces"), "face_material": named("face_mesh"),
+            "mat_texture": named("material_texture"), "materials": named("materials"),
+            "uvs": named("uv"), "texels": named("texels"), "tex_levels": named("levels"),
+            "textures": named("textures")}
 
 
 @kernel_args("raster.cl", "raster_tiles_stamps")
@@ -208,48 +211,45 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
     device (vertex.project_on_device; then `clip` is unused). `sample_offset`: the
     sample of each pixel rasterized, in fixed point from its centre (run_setup), and
     `planes` the buffers it goes to (frame/msaa.py)."""
+    return rasterize_samples_to_device(
+        ctx, clip, faces, height, width, key, clock, [sample_offset], [planes],
+        features=features, faces_buffer=faces_buffer, host_binning=host_binning,
+        surface=surface, screen=screen)[0]
+
+
+def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray,
+                                height: int, width: int, key: RasterKey, clock: StageClock,
+                                offsets: list[tuple[int, int]],
+                                planes: list[VisibilityPlane | None], *,
+                                features: np.ndarray | None = None,
+                                faces_buffer: cl.Buffer | None = None,
+                                host_binning: bool = False,
+                                surface: RasterSurface | None = None,
+                                screen: ScreenGeometry | None = None) -> list[DeviceFragments]:
+    """rasterize_to_device at each of `offsets` (fixed point, multisampling's samples)
+    into `planes`, with one clip, setup and bin for all. One offset: setup moves the
+    triangles itself. Several: setup grows the bounds and tile tests by the largest,
+    and each sample's raster reads setup's triangles as that sample sees them
+    (setup.offset_setup): the same planes as a whole pass a sample
+    (tests/test_frame_msaa.py checks it bit for bit); `host_binning` with one only."""
+    single = len(offsets) == 1
+    if host_binning and not single:
+        raise ValueError("host_binning: the numpy binning takes one sample a pass")
     surface = surface or RasterSurface()
     geo = screen if screen is not None else screen_geometry(clip, faces, height, width)
     clock.lap("clip")
     setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull,
-                      sample_offset)
+                      offsets[0] if single else (0, 0),
+                      0 if single else max(max(abs(dx), abs(dy)) for dx, dy in offsets))
     clock.lap("setup")
     if host_binning:
         bins = bin_triangles(setup.bbox(ctx), geo, key, height, width)
     else:
         bins = bin_on_device(ctx, setup, key, height, width, clock)
     clock.lap("bin")
-    frags = run_raster(ctx, setup, bins, geo.clip_weights, key, height, width, clock,
-                       features=features, cutout=surface.cutout, planes=planes,
-                       peel=surface.peel)
-    clock.lap("raster")
-    return frags
-
-
-def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray,
-                                height: int, width: int, key: RasterKey, clock: StageClock,
-                                offsets: list[tuple[int, int]], planes: list[VisibilityPlane],
-                                *, features: np.ndarray | None = None,
-                                faces_buffer: cl.Buffer | None = None,
-                                surface: RasterSurface | None = None,
-                                screen: ScreenGeometry | None = None) -> list[DeviceFragments]:
-    """rasterize_to_device at each of `offsets` (fixed point, multisampling's samples)
-    into `planes`, with one clip, setup and bin for all: setup grows the bounds and tile
-    tests by the largest offset, and each sample's raster reads setup's triangles as
-    that sample sees them (setup.offset_setup). The same planes as a whole pass a
-    sample (tests/test_frame_msaa.py checks it bit for bit)."""
-    surface = surface or RasterSurface()
-    geo = screen if screen is not None else screen_geometry(clip, faces, height, width)
-    clock.lap("clip")
-    margin = max(max(abs(dx), abs(dy)) for dx, dy in offsets)
-    setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull,
-                      sample_margin=margin)
-    clock.lap("setup")
-    bins = bin_on_device(ctx, setup, key, height, width, clock)
-    clock.lap("bin")
-    frags = [run_raster(ctx, offset_setup(ctx, setup, offset), bins, geo.clip_weights, key,
-                        height, width, clock, features=features, cutout=surface.cutout,
-                        planes=plane, peel=surface.peel)
+    frags = [run_raster(ctx, setup if single else offset_setup(ctx, setup, offset), bins,
+                        geo.clip_weights, key, height, width, clock, features=features,
+                        cutout=surface.cutout, planes=plane, peel=surface.peel)
              for offset, plane in zip(offsets, planes)]
     clock.lap("raster")
     return frags

@@ -35,7 +35,7 @@ from .raster import (
     rasterize_to_device,
 )
 from .resolve import CHANNELS, channel_bytes, channel_shape, run_resolve
-from .shade import run_shade
+from .shade import run_shade, shade_inputs
 from .variant import VariantKey, variant_for, warn_unshown_maps
 from .vertex import project_on_device, run_vertex
 
@@ -226,11 +226,9 @@ def _job(ctx: Context, scene: Scene, resolution: object, options: RenderOptions)
         return held[1]
     if options.interpolation in POLYGON_INTERPOLATIONS:
         _check_polygon_interpolation(scene, options.interpolation, options.ubershader)
-    blended = "color" in options.outputs and any(m.material.alpha_mode == "blend"
-                                                 for m in scene.meshes)
-    check_memory(ctx, height, width, options.spp, options.outputs, options.msaa,
-                 options.layers if blended else 0)
-    job = _Job(height, width, variant_for(scene, options, ctx.policy), options)
+    key = variant_for(scene, options, ctx.policy)
+    check_memory(ctx, height, width, options.spp, options.outputs, key.msaa, key.layers)
+    job = _Job(height, width, key, options)
     cache[ident] = (scene.meshes, job)  # the meshes held: their ids stay theirs
     if len(cache) > _CACHE_JOBS:
         cache.pop(next(iter(cache)))
@@ -306,9 +304,11 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
             out, lent = ctx.lend_writable(into["color"]), ("color",)
         analytic = key.aa == "analytic"
 
+        inputs = shade_inputs(ctx, scene.background, buffers, key, vertex, clock)
+
         def shade(plane, into_buffer, shaded_only=False, vectors=None):
-            return run_shade(ctx, scene.background, buffers, plane, key, vertex, clock,
-                             into_buffer, shaded_only=shaded_only, vectors=vectors)
+            return run_shade(ctx, inputs, plane, key, clock, into_buffer,
+                             shaded_only=shaded_only, vectors=vectors)
         if samples:
             color = run_msaa_shade(ctx, samples, scene.background, shade, key.vector_width,
                                    clock, out)

@@ -166,17 +166,44 @@ def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
         mapping_kinds=named("mapping_kinds"))
 
 
-def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneBuffers,
-              frags: DeviceFragments, key: VariantKey, vertex: VertexOutput,
+def shade_inputs(ctx: Context, scene_background: tuple[float, ...], buffers: SceneBuffers,
+                 key: VariantKey, vertex: VertexOutput, clock: StageClock) -> dict:
+    """What every shading launch of a frame reads besides its visibility buffer: the
+    scene's tables, the lights and their per-face or per-vertex records (kernels of
+    their own, charged to "shade"), the texturing tables; made once a frame, however
+    many planes (multisampling's samples, transparency's layers) it shades."""
+    named = buffers.named
+    lights = ctx.upload(vertex.lights)
+    smooth = key.shading != "flat"
+    inputs = dict(
+        faces=named("faces"),
+        positions=named("positions_f32x4") if smooth else None,
+        normals=named("normals_f32x4") if smooth else None,
+        lit=_light_records(ctx, buffers, key, vertex, lights, clock),
+        face_material=named("face_mesh"),
+        colors=_colors(buffers, key, "colors") if key.shading == "phong" else None,
+        materials=named("materials"), lights=lights, eye=vertex.eye,
+        background=np.array(scene_background, np.float32),
+        features=key.runtime_features())
+    inputs.update(_texturing(ctx, buffers, key, vertex))
+    if key.polygon_weights:
+        inputs.update(face_polygon=named("face_polygon"),
+                      polygon_offsets=named("polygon_offsets"),
+                      polygon_corners=named("polygon_corners"),
+                      clip=vertex.clip_buffer(ctx))
+    return inputs
+
+
+def run_shade(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKey,
               clock: StageClock, out: cl.Buffer | None = None, *,
               shaded_only: bool = False,
               vectors: tuple[cl.Buffer, int] | None = None) -> cl.Buffer:
-    """Shade the visibility buffer into `out` (None: a new buffer); returns the colour
-    buffer (float4 per sample), its kernels still running (their times charged to
-    "shade" on `clock`). `shaded_only`: write the covered samples alone, the rest of
-    `out` left as it was; `vectors`: (list, count) shade only those vectors of
-    key.vector_width pixels (both multisampling's later planes)."""
-    named, f32 = buffers.named, np.float32
+    """Shade the visibility buffer into `out` (None: a new buffer) with the frame's
+    `inputs` (shade_inputs); returns the colour buffer (float4 per sample), its kernels
+    still running (their times charged to "shade" on `clock`). `shaded_only`: write the
+    covered samples alone, the rest of `out` left as it was; `vectors`: (list, count)
+    shade only those vectors of key.vector_width pixels (both multisampling's later
+    planes)."""
     n_pixels = frags.height * frags.width
     out = out if out is not None else ctx.frame_buffer(16 * n_pixels)
     options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ()) + (
@@ -188,35 +215,19 @@ def run_shade(ctx: Context, scene_background: tuple[float, ...], buffers: SceneB
     step = key.vector_width
     start = frags.rows[0] * frags.width // step * step
     end = frags.rows[1] * frags.width
-    background = np.array(scene_background, f32)
     for first, last in ((0, start), (max(start, end), n_pixels)):
         if last > first and not shaded_only:
-            cl.enqueue_fill_buffer(ctx.queue, out, background, 16 * first, 16 * (last - first))
+            cl.enqueue_fill_buffer(ctx.queue, out, inputs["background"], 16 * first,
+                                   16 * (last - first))
     if end <= start:
         return out
-    lights = ctx.upload(vertex.lights)
-    lit = _light_records(ctx, buffers, key, vertex, lights, clock)
-    smooth = key.shading != "flat"
-    args = dict(
-        tri_id=frags.tri_id, bary=frags.bary, faces=named("faces"),
-        positions=named("positions_f32x4") if smooth else None,
-        normals=named("normals_f32x4") if smooth else None,
-        lit=lit, face_material=named("face_mesh"),
-        colors=_colors(buffers, key, "colors") if key.shading == "phong" else None,
-        materials=named("materials"), lights=lights,
-        eye=vertex.eye, background=background,
-        width=np.int32(frags.width), n_pixels=np.int32(end),
-        ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], f32),
-        features=key.runtime_features(), out=out)
-    args.update(_texturing(ctx, buffers, key, vertex))
+    args = dict(inputs, tri_id=frags.tri_id, bary=frags.bary, width=np.int32(frags.width),
+                n_pixels=np.int32(end),
+                ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], np.float32),
+                out=out)
     if vectors is not None:  # the listed vectors alone, from the first
         args.update(vector_list=vectors[0], n_listed=np.int32(vectors[1]))
         start, end = 0, vectors[1] * step
-    if key.polygon_weights:
-        args.update(face_polygon=named("face_polygon"),
-                    polygon_offsets=named("polygon_offsets"),
-                    polygon_corners=named("polygon_corners"),
-                    clip=vertex.clip_buffer(ctx))
     if key.vector_width > 1:
         # Work-groups of SHADE_GROUP_PIXELS pixels: left to itself PoCL makes groups so
         # small that their scheduling costs as much as the shading of a small frame
