@@ -416,11 +416,18 @@ def _render(args: argparse.Namespace) -> int:
         return frame, time.perf_counter() - start
 
     frame, first = _in_worker(one_frame)
-    frames = [_in_worker(one_frame) for _ in range(repeat)] if repeat > 1 else [(frame, first)]
-    frame = frames[-1][0]
+    # Only each frame's timings are kept, not the frame: a frame's arrays hold its
+    # buffers' host memory, and frames kept alive would make every later frame
+    # allocate (and page-fault) fresh memory instead of reusing it.
+    runs = []
+    for _ in range(repeat if repeat > 1 else 0):  # after the first, which builds kernels
+        del frame
+        frame, seconds = _in_worker(one_frame)
+        runs.append((frame.timings, seconds))
+    runs = runs or [(frame.timings, first)]
     frame.write(args.output, args.output_png_of)
     h, w = args.resolution
-    times = sorted(t for _, t in frames)
+    times = sorted(t for _, t in runs)
     msaa = f", msaa {options.msaa}" if options.msaa > 1 else ""
     print(f"wrote {args.output} ({w}x{h}, {options.shading}, {options.spp} spp{msaa})")
     if repeat > 1:
@@ -445,11 +452,10 @@ def _render(args: argparse.Namespace) -> int:
                 print(f"mesh '{mesh.name}': {len(junctions)} T-junctions (vertices inside "
                       "another face's edge: cracks; "
                       "clraster.scene.normals.split_t_junctions mends them)")
-        stages = frames[0][0].timings.keys()
         label = "median per stage" if repeat > 1 else "per stage"
         print(f"{label}:")
-        for stage in stages:
-            median = statistics.median(f.timings[stage] for f, _ in frames)
+        for stage in runs[0][0]:
+            median = statistics.median(timings[stage] for timings, _ in runs)
             print(f"  {stage:>18}: {median * 1000:8.2f} ms")
     return 0
 

@@ -248,3 +248,28 @@ def test_verbose_announces_the_t_junction_scan_of_a_large_mesh(tmp_path, capsys,
     assert main(["render", "configs/scenes/spot.toml", "-o", str(tmp_path / "x.png"),
                  "--resolution", "16x16", "-v"]) == 0
     assert "faces for T-junctions (--verbose only)" in capsys.readouterr().out
+
+
+def test_repeated_frames_do_not_hold_each_others_memory(tmp_path, capsys, monkeypatch):
+    """--repeat times frames as a loop of renders does: each frame is let go before
+    the next begins, so its recycled host memory (Context.frame_buffer) is reused
+    rather than every frame allocating and page-faulting fresh memory."""
+    import weakref
+
+    from clraster import cli
+
+    alive: list[weakref.ref] = []
+    held_at_start: list[int] = []
+
+    def counted_render(*args, **kwargs):
+        held_at_start.append(sum(ref() is not None for ref in alive))
+        frame = cr.render(*args, **kwargs)
+        alive.append(weakref.ref(frame))
+        return frame
+
+    monkeypatch.setattr(cli, "render", counted_render)
+    out = tmp_path / "x.png"
+    assert main(["render", "configs/scenes/spot.toml", "--resolution", "32x24",
+                 "--repeat", "4", "-o", str(out)]) == 0
+    assert held_at_start == [0] * 5  # the first frame, then the four timed
+    assert "frame time over 4 frames" in capsys.readouterr().out
