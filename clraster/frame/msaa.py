@@ -7,16 +7,19 @@ of the raster's fixed point, so each sample is rasterized exactly, by the same s
 bin and raster kernels with the triangles moved by minus the offset). Each sample gets
 a visibility plane of its own; the planes share buffers, plane s at s * stride. Then:
 
-  msaa_shade_ids: per pixel, the samples that are the first to see their triangle
+  msaa_classify: per run of MSAA_RUN pixels, the samples that are the first of their
+      pixel to see their triangle, listed per plane (pixel lists), and the runs that
+      hold an edge pixel (its samples see more than one triangle)
   ->  shade: plane 0 as a frame without multisampling, into the frame's colour;
-      planes 1.. only those samples, into scratch (nothing else of them is read), and
-      only the vectors of pixels that hold one (msaa_vector_lists: a later plane's
-      samples to shade lie along the edges, a few in a hundred);
-      each at the sample's own weights (never outside the triangle, as centroid
-      sampling)
-  ->  msaa_resolve: at the pixels whose samples see more than one triangle (plane 0
-      alone is the answer elsewhere), each shaded sample's colour times its
-      triangle's share of the pixel's samples (the background's for the empty ones).
+      planes 1.. only their listed pixels, packed vector_width a work-item whichever
+      pixels they are (a later plane's samples to shade lie along the edges, a tenth
+      to a third of a dense mesh's pixels), into scratch (nothing else of them is
+      read); each at the sample's own weights (never outside the triangle, as
+      centroid sampling)
+  ->  msaa_resolve: over the edge runs, at the pixels whose samples see more than one
+      triangle (plane 0 alone is the answer elsewhere), each shaded sample's colour
+      times its triangle's share of the pixel's samples (the background's for the
+      empty ones).
 
 Every channel but colour is the pixel's first sample's (plane 0). With spp > 1 the
 planes are those of the supersampled frame: spp x msaa samples a pixel, shaded up to
@@ -25,7 +28,6 @@ spp times for each triangle, as GPUs combine the two.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -37,35 +39,31 @@ from ..modes import SAMPLE_POSITION_UNIT, SAMPLE_POSITIONS, SUBPIXEL
 from .clock import StageClock
 from .raster import DeviceFragments, VisibilityPlane
 
-# Pixels per work-group of both kernels.
-MSAA_GROUP = 256
+# Pixels a work-item of both kernels takes (consecutive; msaa.cl's RUN): one atomic a
+# run reserves a plane's list slots, PoCL's cost per work-item is paid once for them,
+# and the common uniform run is tested in int16 vectors.
+MSAA_RUN = 16
+# Work-items per work-group of both kernels.
+MSAA_GROUP = 64
 
 
-@kernel_args("msaa.cl", "msaa_shade_ids")
-class ShadeIdsArgs(KernelArgs):
+@kernel_args("msaa.cl", "msaa_classify")
+class ClassifyArgs(KernelArgs):
     ids: cl.Buffer            # (samples, stride) int32 the planes' triangles
     plane_stride: np.int32
     n_pixels: np.int32
-    vector_width: np.int32    # pixels a shading work-item takes (VariantKey.vector_width)
-    n_vectors: np.int32       # vectors of them in a plane
-    shade_ids: cl.Buffer      # (samples - 1, stride) int32 out: planes 1.. to shade
-    edge: cl.Buffer           # (n_pixels,) uint8 out: the samples see several
-    vector_flags: cl.Buffer   # (samples - 1, n_vectors) uint8, zeroed: out, 1 to shade
-
-
-@kernel_args("msaa.cl", "msaa_vector_lists")
-class VectorListsArgs(KernelArgs):
-    vector_flags: cl.Buffer
-    n_vectors: np.int32
-    list_stride: np.int32     # elements between the planes' lists
-    counts: cl.Buffer         # (samples - 1,) int32, zeroed: out, each plane's
-    lists: cl.Buffer          # (samples - 1, list_stride) int32 out: the vectors to shade
+    list_stride: np.int32     # elements between the planes' pixel lists
+    counts: cl.Buffer         # (samples,) int32, zeroed: out, each later plane's list
+                              # length, then the edge runs'
+    pixel_lists: cl.Buffer    # (samples - 1, list_stride) int32 out: pixels to shade
+    edge_runs: cl.Buffer      # (runs,) int32 out: the runs holding an edge pixel
 
 
 @kernel_args("msaa.cl", "msaa_resolve")
 class ResolveArgs(KernelArgs):
     ids: cl.Buffer
-    edge: cl.Buffer
+    edge_runs: cl.Buffer
+    n_runs: np.int32
     colors: cl.Buffer         # (samples - 1, stride) float4 planes 1..'s shaded colours
     plane_stride: np.int32
     n_pixels: np.int32
@@ -95,8 +93,9 @@ class SamplePlanes:
 
 def plane_stride(ctx: Context, n_pixels: int) -> int:
     """Elements between planes: n_pixels rounded up so that every plane of 4-byte
-    elements starts where the device allows a sub-buffer to."""
-    align = max(ctx.device.mem_base_addr_align // 8 // 4, 1)
+    elements starts where the device allows a sub-buffer to, and to a whole number of
+    the kernels' runs (they read a run's ids as one vector; both are powers of two)."""
+    align = max(ctx.device.mem_base_addr_align // 8 // 4, MSAA_RUN)
     return -(-n_pixels // align) * align
 
 
@@ -121,49 +120,38 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
 
 
 def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float, ...],
-                   shade_plane: Callable[..., cl.Buffer], vector_width: int,
-                   clock: StageClock, out: cl.Buffer | None = None) -> cl.Buffer:
+                   shade_plane: Callable[..., cl.Buffer], clock: StageClock,
+                   out: cl.Buffer | None = None) -> cl.Buffer:
     """The resolved colour (float4 per pixel) of the planes into `out` (None: a new
-    buffer), its kernels still running: `shade_plane(frags, out, shaded_only, vectors)`
-    shades one plane's visibility buffer (the shade stage's run_shade) into `out`
-    (None: a new buffer), with `vectors` (list, count) only those vectors of
-    `vector_width` pixels, and returns it."""
+    buffer), its kernels still running: `shade_plane(frags, out, pixels)` shades one
+    plane's visibility buffer (the shade stage's run_shade) into `out` (None: a new
+    buffer), with `pixels` (list, count) only those pixels, and returns it."""
     first = samples.planes[0]
     n_pixels, stride, count = first.height * first.width, samples.stride, samples.samples
-    n_vectors = -(-n_pixels // vector_width)
-    shade_ids = ctx.scratch("msaa.shade_ids", 4 * stride * (count - 1))
+    n_runs = -(-n_pixels // MSAA_RUN)
     colors = ctx.scratch("msaa.colors", 16 * stride * (count - 1))
-    edge = ctx.scratch("msaa.edge", n_pixels)
-    flags = ctx.scratch("msaa.vector_flags", n_vectors * (count - 1))
-    list_stride = plane_stride(ctx, n_vectors)  # each plane's list a sub-buffer
-    lists = ctx.scratch("msaa.vector_lists", 4 * list_stride * (count - 1))
-    listed = np.zeros(count - 1, np.int32)
+    lists = ctx.scratch("msaa.pixel_lists", 4 * stride * (count - 1))
+    edge_runs = ctx.scratch("msaa.edge_runs", 4 * n_runs)
+    listed = np.zeros(count, np.int32)
     counts = ctx.upload(listed, writable=True)
-    cl.enqueue_fill_buffer(ctx.queue, flags, np.uint8(0), 0, n_vectors * (count - 1))
-    group = min(MSAA_GROUP, ctx.device.max_work_group_size)
-    size = (-(-n_pixels // group) * group,)
-    common = dict(plane_stride=np.int32(stride), n_pixels=np.int32(n_pixels))
     options = (f"-DSAMPLES={count}",)
-    clock.kernel("shade", ctx.launch(ShadeIdsArgs(
-        ids=samples.tri_id, vector_width=np.int32(vector_width),
-        n_vectors=np.int32(n_vectors), shade_ids=shade_ids, edge=edge, vector_flags=flags,
-        **common), options, size, (group,)))
-    clock.kernel("shade", ctx.launch(VectorListsArgs(
-        vector_flags=flags, n_vectors=np.int32(n_vectors), list_stride=np.int32(list_stride),
-        counts=counts, lists=lists),
-        (), (-(-n_vectors // group) * group, count - 1), (group, 1)))
+    group = min(MSAA_GROUP, ctx.device.max_work_group_size)
+    clock.kernel("shade", ctx.launch(ClassifyArgs(
+        ids=samples.tri_id, plane_stride=np.int32(stride), n_pixels=np.int32(n_pixels),
+        list_stride=np.int32(stride), counts=counts, pixel_lists=lists,
+        edge_runs=edge_runs), options, (-(-n_runs // group) * group,), (group,)))
     # Plane 0 is shaded into the frame's colour, already each pixel's whose samples all
-    # see one triangle, while the lists of the later planes' few vectors come home.
-    color = shade_plane(first, out, False, None)
+    # see one triangle, while the lists' lengths come home.
+    color = shade_plane(first, out, None)
     cl.enqueue_copy(ctx.queue, listed, counts)
     for s, plane in enumerate(samples.planes[1:], 1):
-        shade_plane(dataclasses.replace(
-            plane, tri_id=ctx.sub_buffer(shade_ids, 4 * stride * (s - 1), 4 * n_pixels)),
-            ctx.sub_buffer(colors, 16 * stride * (s - 1), 16 * n_pixels), True,
-            (ctx.sub_buffer(lists, 4 * list_stride * (s - 1), 4 * n_vectors),
-             int(listed[s - 1])))
-    clock.kernel("shade", ctx.launch(ResolveArgs(ids=samples.tri_id, edge=edge, colors=colors,
-                                                 background=np.array(background, np.float32),
-                                                 color=color, **common), options, size,
-                                     (group,)))
+        shade_plane(plane, ctx.sub_buffer(colors, 16 * stride * (s - 1), 16 * n_pixels),
+                    (ctx.sub_buffer(lists, 4 * stride * (s - 1), 4 * n_pixels),
+                     int(listed[s - 1])))
+    if listed[-1]:
+        clock.kernel("shade", ctx.launch(ResolveArgs(
+            ids=samples.tri_id, edge_runs=edge_runs, n_runs=np.int32(listed[-1]),
+            colors=colors, plane_stride=np.int32(stride), n_pixels=np.int32(n_pixels),
+            background=np.array(background, np.float32), color=color), options,
+            (-(-int(listed[-1]) // group) * group,), (group,)))
     return color

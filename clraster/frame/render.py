@@ -306,17 +306,17 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
 
         inputs = shade_inputs(ctx, scene.background, buffers, key, vertex, clock)
 
-        def shade(plane, into_buffer, shaded_only=False, vectors=None):
+        def shade(plane, into_buffer, pixels=None, shaded_only=False):
             return run_shade(ctx, inputs, plane, key, clock, into_buffer,
-                             shaded_only=shaded_only, vectors=vectors)
+                             shaded_only=shaded_only, pixels=pixels)
         if samples:
-            color = run_msaa_shade(ctx, samples, scene.background, shade, key.vector_width,
-                                   clock, out)
+            color = run_msaa_shade(ctx, samples, scene.background, shade, clock, out)
         else:
             color = shade(frags, None if analytic else out)
         if key.layers:
             beyond = run_transparency(ctx, buffers, key, frags, color, layer_raster,
-                                      lambda plane, buffer: shade(plane, buffer, True), clock)
+                                      lambda plane, buffer: shade(plane, buffer, shaded_only=True),
+                                      clock)
         clock.lap("shade")
         if analytic:
             color = run_antialias(ctx, color, frags, buffers, vertex, clock, out)

@@ -76,8 +76,8 @@ class ShadePixelsArgs(KernelArgs):
     face_polygon: cl.Buffer | None = None
     polygon_offsets: cl.Buffer | None = None
     polygon_corners: cl.Buffer | None = None
-    # the vectors of pixels to shade (VECTOR_LIST; None: every one)
-    vector_list: cl.Buffer | None = None
+    # the pixels to shade (PIXEL_LIST; None: every one)
+    pixel_list: cl.Buffer | None = None
     n_listed: np.int32 = np.int32(0)
     out: cl.Buffer
 
@@ -197,19 +197,18 @@ def shade_inputs(ctx: Context, scene_background: tuple[float, ...], buffers: Sce
 def run_shade(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKey,
               clock: StageClock, out: cl.Buffer | None = None, *,
               shaded_only: bool = False,
-              vectors: tuple[cl.Buffer, int] | None = None) -> cl.Buffer:
+              pixels: tuple[cl.Buffer, int] | None = None) -> cl.Buffer:
     """Shade the visibility buffer into `out` (None: a new buffer) with the frame's
     `inputs` (shade_inputs); returns the colour buffer (float4 per sample), its kernels
     still running (their times charged to "shade" on `clock`). `shaded_only`: write the
-    covered samples alone, the rest of `out` left as it was; `vectors`: (list, count)
-    shade only those vectors of key.vector_width pixels (both multisampling's later
-    planes)."""
+    covered samples alone, the rest of `out` left as it was (transparency's layers);
+    `pixels`: (list, count) shade only those pixels, all covered, and write them alone,
+    key.vector_width of them a work-item (multisampling's later planes)."""
     n_pixels = frags.height * frags.width
     out = out if out is not None else ctx.frame_buffer(16 * n_pixels)
-    options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ()) + (
-        ("-DVECTOR_LIST",) if vectors is not None else ())
-    if vectors is not None and not vectors[1]:
-        return out
+    if pixels is not None:
+        return _shade_listed(ctx, inputs, frags, key, clock, out, *pixels)
+    options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ())
     # Only the rows that tiles with triangles span are shaded (from a multiple of the
     # vector width); the rest is the background, filled.
     step = key.vector_width
@@ -221,13 +220,36 @@ def run_shade(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKe
                                    16 * (last - first))
     if end <= start:
         return out
-    args = dict(inputs, tri_id=frags.tri_id, bary=frags.bary, width=np.int32(frags.width),
-                n_pixels=np.int32(end),
+    _launch_shade(ctx, _shade_args(inputs, frags, end, out), key, options, start, end,
+                  clock)
+    return out
+
+
+def _shade_args(inputs: dict, frags: DeviceFragments, n_pixels: int, out: cl.Buffer
+                ) -> dict:
+    return dict(inputs, tri_id=frags.tri_id, bary=frags.bary, width=np.int32(frags.width),
+                n_pixels=np.int32(n_pixels),
                 ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], np.float32),
                 out=out)
-    if vectors is not None:  # the listed vectors alone, from the first
-        args.update(vector_list=vectors[0], n_listed=np.int32(vectors[1]))
-        start, end = 0, vectors[1] * step
+
+
+def _shade_listed(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKey,
+                  clock: StageClock, out: cl.Buffer, pixel_list: cl.Buffer, count: int
+                  ) -> cl.Buffer:
+    """run_shade of the `count` pixels of `pixel_list` alone."""
+    if count:
+        args = dict(_shade_args(inputs, frags, frags.height * frags.width, out),
+                    pixel_list=pixel_list, n_listed=np.int32(count))
+        _launch_shade(ctx, args, key, key.shade_options() + ("-DPIXEL_LIST",), 0,
+                      -(-count // key.vector_width) * key.vector_width, clock)
+    return out
+
+
+def _launch_shade(ctx: Context, args: dict, key: VariantKey, options: tuple[str, ...],
+                  start: int, end: int, clock: StageClock) -> None:
+    """The shading kernel over pixels [start, end) (start a multiple of the vector
+    width): vector_width pixels a work-item where it is above 1."""
+    step = key.vector_width
     if key.vector_width > 1:
         # Work-groups of SHADE_GROUP_PIXELS pixels: left to itself PoCL makes groups so
         # small that their scheduling costs as much as the shading of a small frame
@@ -244,4 +266,3 @@ def run_shade(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKe
         event = ctx.launch(ShadePixelsArgs(**args), options, (end - start,),
                            None, (start,))
     clock.kernel("shade", event)
-    return out

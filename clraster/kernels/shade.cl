@@ -16,8 +16,9 @@
  * (with TEXTURED) when an emitting material has an emissive texture;
  * POLYGON_WEIGHTS (POLY_SCANLINE or POLY_MEAN_VALUE) to interpolate over the whole
  * polygon a triangle came from (polygon.h; the one-pixel kernel only); VW for the
- * vector kernel; SHADED_ONLY to write the covered samples alone and VECTOR_LIST to
- * shade only the listed vectors of pixels (both multisampling's later planes). */
+ * vector kernel; SHADED_ONLY to write the covered samples alone (transparency's
+ * layers) and PIXEL_LIST to shade only the listed pixels, LW a work-item whichever
+ * they are (multisampling's later planes). */
 #include "features.h"  /* first: an UBERSHADER build defines TEXTURED and the rest */
 #include "lanes.h"
 #include "interpolate.h"
@@ -58,8 +59,8 @@
     /* polygon interpolation; placeholders when unused */ \
     __global const int *face_polygon, __global const int *polygon_offsets, \
     __global const int *polygon_corners, \
-    /* VECTOR_LIST: the vectors (pixel / LW) to shade, and how many */ \
-    __global const int *vector_list, const int n_listed, __global float4 *out
+    /* PIXEL_LIST: the pixels to shade, and how many */ \
+    __global const int *pixel_list, const int n_listed, __global float4 *out
 
 #define LW 1
 #include "lane_ops.h"

@@ -19,6 +19,16 @@ INLINE vec3L FN(lit_record)(__global const float *lit, const intL i, const vec3L
 #endif
 }
 
+#ifdef PIXEL_LIST
+/* The NDC point of each lane's pixel centre (the lanes' listed pixels pix). */
+INLINE vec2L FN(pixel_ndc)(const intL pix, const int width, const float2 ndc_per_pixel)
+{
+    const intL row = pix / width, col = pix - row * width;
+    vec2L ndc = {(convert_floatL(col) + 0.5f) * ndc_per_pixel.x - 1.0f,
+                 1.0f + (convert_floatL(row) + 0.5f) * ndc_per_pixel.y};
+    return ndc;
+}
+#else
 /* The NDC point of each lane's pixel centre (LW consecutive pixels from p0). */
 INLINE vec2L FN(pixel_ndc)(const int p0, const int width, const float2 ndc_per_pixel)
 {
@@ -32,6 +42,7 @@ INLINE vec2L FN(pixel_ndc)(const int p0, const int width, const float2 ndc_per_p
                  1.0f + (convert_floatL(row) + 0.5f) * ndc_per_pixel.y};
     return ndc;
 }
+#endif
 
 #ifdef TEXTURED
 /* Screen-space derivatives of the weights (w0, w1, w2) the visibility buffer holds,
@@ -241,9 +252,13 @@ INLINE vec3_1 corner_sum4(__global const float4 *a, const int n, const int *vert
 }
 #endif
 
-#ifdef SHADED_ONLY
-/* Multisampling's later planes: only their shaded samples are ever read (frame/msaa.py),
- * so the others are left unwritten. */
+#ifdef PIXEL_LIST
+/* Multisampling's later planes: the listed samples alone, each lane its own pixel. */
+#define STORE_LANE(k) if (LANEL(covered, k)) \
+    out[LANEL(pix, k)] = (float4)(LANEL(c.x, k), LANEL(c.y, k), LANEL(c.z, k), 1.0f);
+#elif defined(SHADED_ONLY)
+/* Only the covered samples are ever read (transparency's layers), so the others are
+ * left unwritten. */
 #define STORE_LANE(k) if (p0 + 0x##k < n_pixels && LANEL(covered, k)) \
     out[p0 + 0x##k] = (float4)(LANEL(c.x, k), LANEL(c.y, k), LANEL(c.z, k), 1.0f);
 #else
@@ -254,15 +269,20 @@ INLINE vec3_1 corner_sum4(__global const float4 *a, const int n, const int *vert
 
 __kernel void SHADE_KERNEL(SHADE_PARAMS)
 {
-#ifdef VECTOR_LIST
-    /* only the listed vectors of LW pixels (multisampling's later planes: the few that
-     * hold a sample to shade) */
-    if (get_global_id(0) >= n_listed)
+#ifdef PIXEL_LIST
+    /* only the listed pixels, LW a work-item (multisampling's later planes: the few
+     * samples that are the first of their pixel to see their triangle, all covered) */
+    const int first = get_global_id(0) * LW;
+    if (first >= n_listed)
         return;
-    const int p0 = vector_list[get_global_id(0)] * LW;
+    const intL entry = first + LANE_IDSL;
+    const intL inside = entry < n_listed;
+    const intL pix = FN(gather_int)(pixel_list, MIN_OF(entry, n_listed - 1));
+    const intL safe_pix = pix;
+    const intL t_raw = SELECT((intL)(-1), FN(gather_int)(tri_id, pix), inside);
+#define PIXEL_NDC FN(pixel_ndc)(pix, width, ndc_per_pixel)
 #else
     const int p0 = get_global_id(0) * LW;
-#endif
     if (p0 >= n_pixels)
         return;
     const intL pix = p0 + LANE_IDSL;
@@ -270,6 +290,8 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     const intL safe_pix = MIN_OF(pix, n_pixels - 1);
     const intL t_raw = p0 + LW <= n_pixels
         ? LOADL(0, tri_id + p0) : SELECT((intL)(-1), FN(gather_int)(tri_id, safe_pix), inside);
+#define PIXEL_NDC FN(pixel_ndc)(p0, width, ndc_per_pixel)
+#endif
     const intL covered = t_raw >= 0;
     const floatL zero = (floatL)(0.0f), one = (floatL)(1.0f);
     vec3L c = {zero, zero, zero};
@@ -305,7 +327,7 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
             vec3L dw_dx, dw_dy;
             FN(weight_derivatives)(FN(gather4)(clip, f0), FN(gather4)(clip, f1),
                                    FN(gather4)(clip, f2),
-                                   FN(pixel_ndc)(p0, width, ndc_per_pixel), ndc_per_pixel,
+                                   PIXEL_NDC, ndc_per_pixel,
                                    w0, w1, w2, SCREEN_NOW, &dw_dx, &dw_dy);
             const float4 ms = mat_sampling[LANEL(mat, 0)];
             if (mt.x >= 0)
@@ -337,8 +359,16 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
 #endif
             STOREL(t, 0, ts);
             STOREL(t_raw, 0, raw);
+#ifdef PIXEL_LIST
+            int pixels[LW];
+            STOREL(pix, 0, pixels);
+#endif
             for (int k = 0; k < LW; ++k) {
+#ifdef PIXEL_LIST
+                const int q = pixels[k];
+#else
                 const int q = MIN_OF(p0 + k, n_pixels - 1);
+#endif
                 vec3_1 tn = splat3_1((float3)(0.0f, 0.0f, 1.0f)), em = splat3_1((float3)(1.0f));
                 int bent = 0;
                 /* an empty lane's weights are undefined (not cleared): not read */
@@ -395,7 +425,7 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
             int corner_v[MAX_POLYGON_CORNERS];
             float corner_w[MAX_POLYGON_CORNERS];
             const int n_corners = polygon_corners_at(
-                p0, t, (int3)(f0, f1, f2), (float3)(w0, w1, w2), width, ndc_per_pixel,
+                pix, t, (int3)(f0, f1, f2), (float3)(w0, w1, w2), width, ndc_per_pixel,
                 face_polygon, polygon_offsets, polygon_corners, clip, corner_v, corner_w);
 #endif
 #if HAS_SHADING(SHADE_GOURAUD)
@@ -494,3 +524,4 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     EACH_LANEL(STORE_LANE)
 }
 #undef STORE_LANE
+#undef PIXEL_NDC
