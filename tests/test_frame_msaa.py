@@ -201,3 +201,27 @@ def test_one_setup_for_every_sample_is_a_pass_a_sample_bit_for_bit(ctx, tile_siz
                 assert np.array_equal(got.tri_id, alone.tri_id), (lanes, msaa, offset)
                 assert np.array_equal(got.bary, alone.bary)
                 assert np.array_equal(got.depth, alone.depth)
+
+
+@pytest.mark.parametrize("per_pixel", [False, True])
+def test_textured_msaa_matches_reference(ctx, scalar_ctx, per_pixel):
+    """The later planes' samples are shaded packed, each lane its own pixel: the
+    texture's coordinates (per vertex), or its per-pixel mapping (a lane at a time),
+    must be those of each lane's own pixel."""
+    tex = cr.Texture(cr.textures.checkerboard(128, 8))
+    mat = cr.Material(base_color=(1, 1, 1), texture=tex, filter="bilinear",
+                      mapping=cr.Mapping.projection("cylindrical", radius=1.0, height=2.0,
+                                                    per_pixel=per_pixel))
+    scene = cr.Scene((cr.Mesh(cr.meshes.cylinder(segments=24, caps=False), mat),),
+                     camera=cr.Camera(eye=(0.0, 0.5, 3.5)),
+                     lights=(cr.Light(direction=(0, 0, -1)),))
+    res = (48, 48)
+    ref = reference.render(scene, resolution=res, msaa=4)
+    for context in (ctx, scalar_ctx):
+        got = cr.render(context, scene, resolution=res, msaa=4)
+        err = np.abs(got.color - ref.color)
+        # as test_msaa_matches_reference: a sample may change owner under snapping
+        # (1/4 of a colour step of at most 1); elsewhere texturing's 1-sample bound
+        # (test_frame_shade_texturing: 2e-2 at checker edges, far less on average)
+        assert err.max() < 1 / 4 + 2e-2, err.max()
+        assert err.mean() < 3e-3, err.mean()
