@@ -386,8 +386,9 @@ def _blend_layers(scene: Scene, flat: FlatScene, clip: np.ndarray, transparent: 
     """The transparent surfaces in front of the opaque ones laid over `rgba`, the
     nearest options.layers of them in the visibility order (depth, then the earlier
     face), from the farthest to the nearest, alpha = opacity times the texture's alpha
-    (bilinear, level 0), as frame/blend.py. Each blended face is rasterized alone over
-    the rows it may reach and inserted into the nearest `layers` kept so far."""
+    (bilinear, level 0) times the interpolated vertex alpha, as frame/blend.py. Each
+    blended face is rasterized alone over the rows it may reach and inserted into the
+    nearest `layers` kept so far."""
     shape = opaque_depth.shape
     count = options.layers
     # the nearest `count` fragments so far, in order, each face inserted in turn (faces
@@ -433,6 +434,8 @@ def _blend_layers(scene: Scene, flat: FlatScene, clip: np.ndarray, transparent: 
                 sel = mesh == m
                 st = np.einsum("nk,nkc->nc", w[sel], flat.uv[flat.faces[t[sel]]])
                 a[sel] *= bilinear(texture, st)[:, 3]
+        if flat.alpha is not None:  # vertex alpha, interpolated as the colours are
+            a *= np.einsum("nk,nk->n", w, flat.alpha[flat.faces[t]])
         alpha = np.zeros(shape)
         alpha[valid] = a
         shaded = np.concatenate([rgb, np.ones((*shape, 1))], axis=2)

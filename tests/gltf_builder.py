@@ -65,12 +65,13 @@ class GltfBuilder:
 
     def primitive(self, vertices: np.ndarray, faces: np.ndarray, *,
                   uv: np.ndarray | None = None, normals: np.ndarray | None = None,
-                  tangents: np.ndarray | None = None, material: int | None = None
-                  ) -> dict[str, Any]:
+                  tangents: np.ndarray | None = None, colors: np.ndarray | None = None,
+                  material: int | None = None) -> dict[str, Any]:
         """A primitive for `mesh`; `uv` in glTF's own convention (v down from the
-        image's top row)."""
+        image's top row); `colors` COLOR_0 (float RGB or RGBA)."""
         attributes = {"POSITION": self.accessor(vertices)}
-        for key, value in (("TEXCOORD_0", uv), ("NORMAL", normals), ("TANGENT", tangents)):
+        for key, value in (("TEXCOORD_0", uv), ("NORMAL", normals), ("TANGENT", tangents),
+                           ("COLOR_0", colors)):
             if value is not None:
                 attributes[key] = self.accessor(value)
         primitive: dict[str, Any] = {"attributes": attributes,

@@ -209,3 +209,67 @@ def test_layers_count_in_the_memory_a_frame_needs(ctx):
     check_memory(ctx, side, side, 1)
     with pytest.raises(MemoryError, match="32 transparent layers needs about"):
         check_memory(ctx, side, side, 1, layers=32)
+
+
+def _with_vertex_alpha(scene: cr.Scene) -> cr.Scene:
+    """The glass scene's ball with alpha falling from 1 at its top to 0.1 at its bottom
+    (vertex alpha, as RGBA vertex colours give it)."""
+    *rest, ball = scene.meshes
+    y = ball.data.vertices[:, 1]
+    alpha = np.interp(y, [y.min(), y.max()], [0.1, 1.0])
+    rgba = np.column_stack([np.ones((len(y), 3)), alpha])
+    return dataclasses.replace(scene, meshes=(*rest, dataclasses.replace(
+        ball, data=dataclasses.replace(ball.data, colors=rgba))))
+
+
+def test_vertex_alpha_multiplies_the_opacity(ctx):
+    """A blended mesh's vertex alpha, interpolated with the shading's weights, times
+    its material's opacity: against the reference, on both raster forms."""
+    scene = _with_vertex_alpha(glass_scene())
+    assert scene.meshes[-1].data.alpha is not None
+    res = (40, 56)
+    ref = reference.render(scene, resolution=res)
+    plain = reference.render(glass_scene(), resolution=res)
+    sure = decided(scene, res)
+    # the alpha shows: the ball's lower half is far more transparent than without it
+    assert np.abs(ref.color - plain.color)[sure].max() > 0.1
+    for context in _contexts(ctx)[:2]:
+        got = cr.render(context, scene, resolution=res)
+        assert got.variant.vertex_alpha
+        # as test_layers_match_reference_on_every_raster_form_and_tile: float32 lighting
+        err = np.abs(got.color - ref.color).max(axis=-1)
+        assert err[sure].max() < 5e-3, context.policy
+
+
+def test_rgba_vertex_colours_give_alpha_from_the_files(tmp_path):
+    """MeshData takes RGBA colours (the alpha apart); glTF's COLOR_0 and PLY's alpha
+    channel are read; a file with opaque vertices has none."""
+    data = cr.MeshData(QUAD_VERTICES, QUAD_FACES,
+                       colors=np.column_stack([np.ones((4, 3)), [0.25, 0.5, 0.75, 1.0]]))
+    assert data.colors.shape == (4, 3) and np.allclose(data.alpha, [0.25, 0.5, 0.75, 1.0])
+    gltf = GltfBuilder()
+    rgba = np.array([[1, 0, 0, 0.2], [0, 1, 0, 0.4], [0, 0, 1, 0.6], [1, 1, 1, 1.0]],
+                    np.float32)
+    gltf.mesh(gltf.primitive(QUAD_VERTICES, QUAD_FACES, colors=rgba,
+                             material=gltf.material(alphaMode="BLEND")))
+    (mesh,) = cr.load_gltf(gltf.write(tmp_path / "rgba.glb"))
+    order = np.lexsort(mesh.data.vertices.T)  # the loader may reorder the vertices
+    expect = rgba[np.lexsort(QUAD_VERTICES.T)]
+    assert np.allclose(mesh.data.alpha[order], expect[:, 3], atol=1 / 255)
+    # COLOR_0 beside a material (trimesh keeps it apart from the material's visuals)
+    assert np.allclose(mesh.data.colors[order], expect[:, :3], atol=1 / 255)
+    import trimesh
+    ply = tmp_path / "rgba.ply"
+    colors = (rgba * 255).round().astype(np.uint8)
+    trimesh.Trimesh(QUAD_VERTICES, QUAD_FACES, vertex_colors=colors, process=False).export(ply)
+    assert np.allclose(cr.load_mesh(ply).alpha, colors[:, 3] / 255)
+    colors[:, 3] = 255
+    trimesh.Trimesh(QUAD_VERTICES, QUAD_FACES, vertex_colors=colors, process=False).export(ply)
+    assert cr.load_mesh(ply).alpha is None
+
+
+@pytest.mark.parametrize("alpha, message", [(np.full(4, 1.5), r"\[0, 1\]"),
+                                            (np.ones(3), "alpha")])
+def test_bad_vertex_alpha_is_refused(alpha, message):
+    with pytest.raises(ValueError, match=message):
+        cr.MeshData(QUAD_VERTICES, QUAD_FACES, alpha=alpha)

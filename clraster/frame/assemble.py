@@ -107,7 +107,9 @@ class FrameArrays:
     face_cull: (M,) uint8 each face's own cull mode (modes.CULL_MODES), or None when
         no mesh culls its own faces.
     face_blend: (M,) bool the faces of blended materials (alpha_mode "blend"), or None
-        without transparency; material_opacity (K,) float32 each mesh's opacity.
+        without transparency; material_opacity (K,) float32 each mesh's opacity;
+        vertex_alpha (N,) float32 each vertex's alpha (1 on meshes without), or None
+        where no blended mesh has any.
     Texturing (None without a texture):
     uv: (N, 2) float32 interpolated texture coordinates (mesh UVs or per-vertex mapping).
     obj_positions, obj_normals: (N, 3) float32 object space, for per-pixel mappings.
@@ -126,6 +128,7 @@ class FrameArrays:
     face_cull: np.ndarray | None = None
     face_blend: np.ndarray | None = None
     material_opacity: np.ndarray | None = None
+    vertex_alpha: np.ndarray | None = None
     uv: np.ndarray | None = None
     obj_positions: np.ndarray | None = None
     obj_normals: np.ndarray | None = None
@@ -159,7 +162,8 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
         blend = dict(face_blend=np.array([m.material.alpha_mode == "blend"
                                           for m in scene.meshes])[flat.face_mesh],
                      material_opacity=np.array([m.material.opacity for m in scene.meshes],
-                                               np.float32))
+                                               np.float32),
+                     vertex_alpha=flat.alpha.astype(np.float32) if key.vertex_alpha else None)
     if not key.textured:  # the "uv" output alone needs the interpolated coordinates
         return FrameArrays(flat=flat, materials=materials, face_cull=face_cull, **blend,
                            uv=None if flat.uv is None else flat.uv.astype(np.float32),
@@ -253,6 +257,7 @@ DEVICE_ARRAYS: dict[str, Callable[[FrameArrays], np.ndarray]] = {
     "face_cull_blend": lambda a: np.where(a.face_blend, a.face_cull, FACE_DROPPED).astype(
         np.uint8),
     "material_opacity": lambda a: a.material_opacity,
+    "vertex_alpha": lambda a: a.vertex_alpha,
     "uv": lambda a: a.uv,
     "obj_positions": lambda a: a.obj_positions,
     "obj_normals": lambda a: a.obj_normals,

@@ -47,6 +47,7 @@ class BlendArgs(KernelArgs):
     texels: cl.Buffer | None = None
     tex_levels: cl.Buffer | None = None
     textures: cl.Buffer | None = None
+    vertex_alpha: cl.Buffer | None = None  # (N,) float32 (None without VERTEX_ALPHA)
     color: cl.Buffer          # (n_pixels,) float4 the opaque colour in, laid over out
 
 
@@ -83,18 +84,22 @@ def run_transparency(ctx: Context, buffers: SceneBuffers, key: VariantKey,
         layers.append(layer)
     for k, layer in enumerate(layers[:count]):
         shade_plane(layer, ctx.sub_buffer(colors, 16 * stride * k, 16 * n_pixels))
-    texture = {}
+    alpha_from: dict[str, cl.Buffer] = {}
     if key.textured:  # the tables a texture's alpha is read from, as the cut-outs'
         tables = alpha_tables(buffers)
-        texture = {name: tables[name] for name in ("faces", "mat_texture", "uvs", "texels",
-                                                   "tex_levels", "textures")}
+        alpha_from = {name: tables[name] for name in ("faces", "mat_texture", "uvs", "texels",
+                                                      "tex_levels", "textures")}
+    if key.vertex_alpha:
+        alpha_from.update(faces=buffers.named("faces"),
+                          vertex_alpha=buffers.named("vertex_alpha"))
+    options = (("-DTEXTURED",) if key.textured else ()) + (
+        ("-DVERTEX_ALPHA",) if key.vertex_alpha else ())
     group = min(BLEND_GROUP, ctx.device.max_work_group_size)
     clock.kernel("shade", ctx.launch(BlendArgs(
         ids=ids, bary=bary, colors=colors, plane_stride=np.int32(stride),
         n_pixels=np.int32(n_pixels), layers=np.int32(count),
         face_material=buffers.named("face_mesh"), opacity=buffers.named("material_opacity"),
-        **texture, color=color), ("-DTEXTURED",) if key.textured else (),
-        (-(-n_pixels // group) * group,), (group,)))
+        **alpha_from, color=color), options, (-(-n_pixels // group) * group,), (group,)))
     return layers[count].tri_id
 
 

@@ -107,6 +107,8 @@ class VariantKey:
     ubershader: build one program with every feature and pick them at run time (the
         benchmark's baseline; the other fields then become run-time values).
     vertex_colors: some mesh has vertex colours (they scale its base colour).
+    vertex_alpha: with transparency, some blended mesh has vertex alpha (it scales
+        the opacity).
     cutouts: some textured material has alpha_mode "mask" (an alpha test in the raster).
     face_cull: some mesh culls faces of its own (Mesh.cull), or some blends (each of
         transparency's passes drops faces through the faces' own cull modes).
@@ -148,6 +150,7 @@ class VariantKey:
     normal_maps: bool = False
     emission: bool = False
     emissive_maps: bool = False
+    vertex_alpha: bool = False
 
     @property
     def shaded(self) -> bool:
@@ -306,7 +309,10 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
             blended and "color" in options.outputs), outputs=options.outputs,
         stamp_lanes=policy.stamp_lanes, filter_override=options.filter,
         normal_maps=normal_mapped and shading == "phong", emission=bool(emitting),
-        emissive_maps=any(m.material.emissive_texture is not None for m in emitting))
+        emissive_maps=any(m.material.emissive_texture is not None for m in emitting),
+        vertex_alpha="color" in options.outputs and any(
+            m.material.alpha_mode == "blend" and m.data.alpha is not None
+            for m in scene.meshes))
 
 
 def warn_unshown_maps(scene: Scene, options: RenderOptions) -> None:

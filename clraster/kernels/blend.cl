@@ -2,8 +2,10 @@
  * of `plane_stride` (layer k's triangle, weights and shaded colour at k * stride + p),
  * laid over its opaque colour from the farthest to the nearest: colour = alpha
  * shaded + (1 - alpha) colour, premultiplied, with alpha the material's opacity times
- * its texture's alpha there (level 0, bilinear, as the cut-outs' alpha test).
- * Build options: TEXTURED when some blended material has a texture. */
+ * its texture's alpha there (level 0, bilinear, as the cut-outs' alpha test) times
+ * the vertex alpha interpolated there (with the weights the shading used).
+ * Build options: TEXTURED when some blended material has a texture, VERTEX_ALPHA when
+ * some blended mesh has vertex alpha. */
 #include "modes.h"
 #include "inline_ops.h"
 #ifdef TEXTURED
@@ -21,7 +23,8 @@ __kernel void blend_layers(__global const int *ids, __global const float2 *bary,
                            __global const int *faces, __global const int4 *mat_texture,
                            __global const float2 *uvs, __global const float4 *texels,
                            __global const int4 *tex_levels, __global const int4 *textures,
-                           __global float4 *color)
+                           /* (N,) each vertex's alpha (a placeholder without VERTEX_ALPHA) */
+                           __global const float *vertex_alpha, __global float4 *color)
 {
     const int p = get_global_id(0);
     if (p >= n_pixels)
@@ -43,6 +46,13 @@ __kernel void blend_layers(__global const int *ids, __global const float2 *bary,
             const int4 tex = textures[mt.x];
             alpha *= level_lookup_1(texels, tex_levels, tex.x, tex, reduce_coord_1(st.x, tex.z),
                                     reduce_coord_1(st.y, tex.w), true).w;
+        }
+#endif
+#ifdef VERTEX_ALPHA
+        {
+            const float2 b = bary[at];
+            alpha *= (1.0f - b.x - b.y) * vertex_alpha[faces[3 * t]]
+                     + b.x * vertex_alpha[faces[3 * t + 1]] + b.y * vertex_alpha[faces[3 * t + 2]];
         }
 #endif
         const float4 shaded = colors[at];

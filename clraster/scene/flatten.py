@@ -48,6 +48,7 @@ class FlatScene:
     uv: (N, 2) texture coordinates (a textured mesh's from its UVs or a per-vertex
         mapping, an untextured one's own, else 0), or None when not asked for.
     colors: (N, 3) linear vertex colours (1 on meshes without), or None when no mesh
+        has any. alpha: (N,) vertex alpha (1 on meshes without), or None when no mesh
         has any.
     polygon_offsets (P + 1,), polygon_corners (K,) (vertices, in order around each
         polygon), face_polygon (M,): the polygons the faces triangulate (a triangle of
@@ -75,6 +76,7 @@ class FlatScene:
     polygon_corners: np.ndarray | None = None
     face_polygon: np.ndarray | None = None
     tangents: np.ndarray | None = None
+    alpha: np.ndarray | None = None
 
     @cached_property
     def face_centroids(self) -> np.ndarray:
@@ -107,9 +109,10 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
     with_normals = normals or any(mapping_needs_normals(m) for m in scene.meshes)
     parts: dict[str, list[np.ndarray]] = {k: [] for k in (
         "positions", "normals", "faces", "face_mesh", "vertex_mesh", "uv", "obj_p", "obj_n",
-        "colors", "poly_sizes", "poly_corners", "face_polygon", "tangents")}
+        "colors", "alpha", "poly_sizes", "poly_corners", "face_polygon", "tangents")}
     n_polygons = 0
     colored = any(m.data.colors is not None for m in scene.meshes)
+    alpha = any(m.data.alpha is not None for m in scene.meshes)
     centroids = []
     offset = 0
     for i, mesh in enumerate(scene.meshes):
@@ -162,6 +165,9 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
         if colored:
             parts["colors"].append(np.ones((len(obj_p), 3)) if mesh.data.colors is None
                                    else mesh.data.colors[source])
+        if alpha:
+            parts["alpha"].append(np.ones(len(obj_p)) if mesh.data.alpha is None
+                                  else mesh.data.alpha[source])
         if object_space:
             parts["obj_p"].append(obj_p)
             parts["obj_n"].append(obj_n if obj_n is not None else np.zeros_like(obj_p))
@@ -182,6 +188,7 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
         obj_normals=join("obj_n", 3, np.float64) if object_space else None,
         centroids=np.array(centroids).reshape(-1, 3) if uv else None,
         colors=join("colors", 3, np.float64) if colored else None,
+        alpha=join("alpha", 0, np.float64) if alpha else None,
         polygon_offsets=np.concatenate([[0], np.cumsum(join("poly_sizes", 0, np.int64))]
                                        ).astype(np.int32) if polygons else None,
         polygon_corners=join("poly_corners", 0, np.int32) if polygons else None,

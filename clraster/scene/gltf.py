@@ -21,6 +21,7 @@ names that is missing or unreadable is an error naming it.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import json
 import mimetypes
 import struct
@@ -33,7 +34,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from .meshes import MeshData, from_trimesh
+from .meshes import from_trimesh
 from .model import Material, Mesh
 from .textures import Texture
 
@@ -199,8 +200,7 @@ def load_gltf(path: str | Path) -> tuple[Mesh, ...]:
             tangents = gltf.float_accessor(primitive["attributes"]["TANGENT"], 4)
             if tangents is not None and len(tangents) == len(data.vertices):
                 # glTF's TANGENT is along +u; u is clraster's s, so it stands as it is
-                data = MeshData(data.vertices, data.faces, data.normals, data.uv,
-                                data.colors, data.polygons, tangents)
+                data = dataclasses.replace(data, tangents=tangents)
         if index not in materials:
             materials[index] = _material(spec, gltf, index, ignored)
         material, cull = materials[index]

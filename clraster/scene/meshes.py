@@ -27,12 +27,16 @@ class MeshData:
     normals: (N, 3) float64 from the file, or None (then they are computed).
     uv: (N, 2) float64 texture coordinates (s, t), or None.
     colors: (N, 3) float64 linear RGB vertex colours, >= 0, or None; they multiply the
-        material's base colour in every shading mode.
+        material's base colour in every shading mode. (N, 4) RGBA is taken too: its
+        fourth column becomes `alpha` (unless alpha is given as well).
     polygons: the polygons `faces` triangulate (a file's quads and larger faces), or
         None when the faces are the mesh's own triangles; normals average polygons.
     tangents: (N, 4) float64 from the file (glTF's TANGENT): xyz along the texture's s,
         w = +1 or -1 the handedness (bitangent = w * normal x tangent), or None (then a
         normal map's are made from the UVs, scene/normals.py vertex_tangents).
+    alpha: (N,) float64 vertex alpha in [0, 1] (the alpha of RGBA vertex colours), or
+        None; it multiplies the opacity of a transparent (alpha_mode "blend")
+        material, interpolated across each face as the colours are.
     """
 
     vertices: np.ndarray
@@ -42,6 +46,7 @@ class MeshData:
     colors: np.ndarray | None = None
     polygons: Polygons | None = None
     tangents: np.ndarray | None = None
+    alpha: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.vertices).shape[0] if np.ndim(self.vertices) == 2 else 0
@@ -62,10 +67,22 @@ class MeshData:
             raise ValueError("polygons: must be the Polygons the faces triangulate "
                              "(corners[face_corners] == faces)")
         if self.colors is not None:
-            colors = validate.float_array("colors", self.colors, (n, 3), dtype=np.float64)
+            rgba = np.ndim(self.colors) == 2 and np.shape(self.colors)[1] == 4
+            colors = validate.float_array("colors", self.colors, (n, 4 if rgba else 3),
+                                          dtype=np.float64)
+            if rgba:
+                colors, alpha = colors[:, :3], colors[:, 3]
+                if self.alpha is None:
+                    object.__setattr__(self, "alpha", alpha)
             if colors.size and colors.min() < 0:
                 raise ValueError(f"colors: vertex colours must be >= 0, found {colors.min()}")
             object.__setattr__(self, "colors", colors)
+        if self.alpha is not None:
+            alpha = validate.float_array("alpha", self.alpha, (n,), dtype=np.float64)
+            if alpha.size and not (alpha.min() >= 0 and alpha.max() <= 1):
+                raise ValueError(f"alpha: vertex alpha must lie in [0, 1], found "
+                                 f"{alpha.min()} to {alpha.max()}")
+            object.__setattr__(self, "alpha", alpha)
 
     def transformed(self, matrix: np.ndarray) -> MeshData:
         """This mesh moved by a 4x4 affine matrix (normals by its inverse transpose)."""
@@ -75,7 +92,8 @@ class MeshData:
         if polygons is not None and faces is not self.faces:  # a mirror flipped the winding
             polygons = mirrored(polygons)
         return MeshData(vertices, faces, normals, self.uv, self.colors, polygons,
-                        moved_tangents(np.asarray(matrix, dtype=np.float64), self.tangents))
+                        moved_tangents(np.asarray(matrix, dtype=np.float64), self.tangents),
+                        self.alpha)
 
 
 def place(matrix: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -163,21 +181,36 @@ def from_trimesh(mesh: trimesh.Trimesh, path: Path) -> MeshData:
         uv = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])  # OBJ/glTF-as-loaded v-up -> t-down
     else:
         uv = None
-    return MeshData(vertices, faces, normals, uv, _vertex_colors(mesh, path))
+    colors, alpha = _vertex_colors(mesh, path)
+    return MeshData(vertices, faces, normals, uv, colors, alpha=alpha)
 
 
-def _vertex_colors(mesh: trimesh.Trimesh, path: Path) -> np.ndarray | None:
-    """The file's vertex colours in linear light: glTF stores them linear, the other
-    formats (PLY, OBJ) as 8-bit sRGB; trimesh gives both as 8-bit."""
-    if getattr(mesh.visual, "kind", None) != "vertex":
-        return None
-    rgb = np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, :3] / 255.0
-    return rgb if path.suffix.lower() in (".glb", ".gltf") else srgb_to_linear(rgb)
+def _vertex_colors(mesh: trimesh.Trimesh, path: Path
+                   ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The file's vertex colours in linear light (glTF stores them linear, the other
+    formats, PLY and OBJ, as 8-bit sRGB), and their alpha (linear in every format)
+    where some vertex has one below 1, else None. trimesh gives a mesh's colours as
+    8-bit RGBA, and a glTF primitive's COLOR_0 beside a material as the accessor's
+    values (RGB or RGBA; floats, or normalized integers)."""
+    gltf = path.suffix.lower() in (".glb", ".gltf")
+    if getattr(mesh.visual, "kind", None) == "vertex":
+        rgba = np.asarray(mesh.visual.vertex_colors, dtype=np.float64) / 255.0
+    else:
+        attributes = getattr(mesh.visual, "vertex_attributes", None)
+        values = None if attributes is None or not gltf else attributes.get("color")
+        if values is None or len(values) != len(mesh.vertices):
+            return None, None
+        values = np.asarray(values)
+        rgba = values / np.iinfo(values.dtype).max if values.dtype.kind in "ui" \
+            else values.astype(np.float64)
+    rgb = rgba[:, :3] if gltf else srgb_to_linear(rgba[:, :3])
+    alpha = rgba[:, 3] if rgba.shape[1] == 4 and (rgba[:, 3] < 1).any() else None
+    return rgb, alpha
 
 
 def concatenate(parts: list[MeshData]) -> MeshData:
     """One mesh of several; normals and UVs are kept only if every part has them,
-    vertex colours if any part has them (white on the others)."""
+    vertex colours and alpha if any part has them (white, opaque on the others)."""
     offsets = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
     faces = np.concatenate([p.faces + o for p, o in zip(parts, offsets)])
 
@@ -185,10 +218,14 @@ def concatenate(parts: list[MeshData]) -> MeshData:
         values = [getattr(p, name) for p in parts]
         return None if any(v is None for v in values) else np.concatenate(values)
 
-    colors = None
-    if any(p.colors is not None for p in parts):
-        colors = np.concatenate([np.ones((len(p.vertices), 3)) if p.colors is None
-                                 else p.colors for p in parts])
+    def joined_or_ones(name, columns):  # kept if any part has it, 1 on the others
+        values = [getattr(p, name) for p in parts]
+        if all(v is None for v in values):
+            return None
+        return np.concatenate([np.ones((len(p.vertices), *columns)) if v is None else v
+                               for p, v in zip(parts, values)])
+
+    colors, alpha = joined_or_ones("colors", (3,)), joined_or_ones("alpha", ())
     polygons = None
     if any(p.polygons is not None for p in parts):  # triangles of the others as polygons
         records = [p.polygons or Polygons.of_triangles(p.faces) for p in parts]
@@ -200,7 +237,8 @@ def concatenate(parts: list[MeshData]) -> MeshData:
             face_corners=np.concatenate([r.face_corners + c for r, c in
                                          zip(records, corner_offsets)]))
     return MeshData(np.concatenate([p.vertices for p in parts]), faces,
-                    joined("normals"), joined("uv"), colors, polygons, joined("tangents"))
+                    joined("normals"), joined("uv"), colors, polygons, joined("tangents"),
+                    alpha)
 
 
 # ---------------------------------------------------------------------------
