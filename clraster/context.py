@@ -454,6 +454,15 @@ class Context:
         return cl.Buffer(self.cl_context, cl.mem_flags.READ_WRITE | cl.mem_flags.USE_HOST_PTR,
                          hostbuf=self.host_blocks.take(nbytes))
 
+    def host_array(self, shape: tuple[int, ...], dtype) -> np.ndarray:
+        """An uninitialized array for results handed out, in recycled host memory
+        (HostBlocks: reused once nothing holds it, so a loop that drops each result
+        does not fault in fresh memory for the next), page-aligned as a CPU device
+        may use it in place."""
+        dtype = np.dtype(dtype)
+        nbytes = int(np.prod(shape)) * dtype.itemsize
+        return self.host_blocks.take(nbytes).view(dtype).reshape(shape)
+
     def __repr__(self) -> str:
         return f"Context({self.name!r})"
 

@@ -57,3 +57,23 @@ def test_a_frames_arrays_survive_later_frames(ctx):
         gc.collect()
         cr.render(ctx, other, resolution=(40, 48), outputs=("color", "depth", "tri_id", "normal"))
         assert ctx.host_blocks.reused > before
+
+
+def test_a_batch_reuses_the_stacks_of_a_batch_let_go(ctx):
+    """render_batch's stacks come from the recycled host memory too: a held batch is
+    never written over; once let go, the next batch reuses its memory."""
+    scene = sphere_scene()
+    cameras = [cr.Camera(eye=(0.5, 1.0, 3.0), fov_y=45), cr.Camera(eye=(-2, 0.3, 2), fov_y=50)]
+    held = cr.render_batch(ctx, scene, cameras, resolution=(24, 32))
+    kept = held.color.copy()
+    other = cr.render_batch(ctx, scene, cameras[::-1], resolution=(24, 32))
+    assert np.array_equal(held.color, kept) and not np.array_equal(other.color, kept)
+    addresses = {held.color.ctypes.data, other.color.ctypes.data}
+    del held, other
+    gc.collect()
+    again = cr.render_batch(ctx, scene, cameras, resolution=(24, 32))
+    pool = [raw for owners in ctx.host_blocks._blocks.values() for raw in owners]
+    for stack in again.outputs.values():
+        assert any(np.shares_memory(stack, raw) for raw in pool)
+    assert again.color.ctypes.data in addresses  # one of the two let go
+    assert np.array_equal(again.color, kept)

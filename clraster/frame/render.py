@@ -188,9 +188,10 @@ def render_batch(ctx: Context, scene: Scene, cameras: object,
     job = _job(ctx, scene, resolution, RenderOptions.of(options, "render_batch", **overrides))
     warn_unshown_maps(scene, options=job.options)
     # Each view is copied straight into its slice of the stacks, so its device buffers
-    # are free (and reused, already faulted in) for the next view.
-    stacks = {name: np.empty((len(cameras), *channel_shape(name, job.height, job.width)),
-                             CHANNELS[name][1]) for name in job.key.outputs}
+    # are free (and reused, already faulted in) for the next view; the stacks are
+    # recycled memory too, reused by a later batch once this one is let go.
+    stacks = {name: ctx.host_array((len(cameras), *channel_shape(name, job.height, job.width)),
+                                   CHANNELS[name][1]) for name in job.key.outputs}
     frames = tuple(_render_view(ctx, dataclasses.replace(scene, camera=camera), job,
                                 into={name: stack[i] for name, stack in stacks.items()})
                    for i, camera in enumerate(cameras))
