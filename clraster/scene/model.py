@@ -33,8 +33,9 @@ class Material:
     the texture's alpha is below alpha_cutoff the surface is not there, and the pixel
     shows what lies behind; the coordinates must be per vertex, from the mesh or a
     per-vertex mapping) or "blend" (transparency: the surface is laid over what lies
-    behind it with alpha = opacity times the texture's alpha, in depth order per
-    pixel whatever the order of the faces; render's `layers` says how many).
+    behind it with alpha = opacity times the texture's alpha times the mesh's vertex
+    alpha, MeshData.alpha, in depth order per pixel whatever the order of the faces;
+    render's `layers` says how many).
     opacity: the alpha of a blended surface (glTF's base colour factor alpha), 0 to 1.
     normal_texture: a tangent-space normal map (linear RGB, n = 2 rgb - 1, +x along
     the texture's s, +y towards its top row, glTF's convention), or None; it bends the
