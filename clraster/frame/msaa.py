@@ -52,10 +52,9 @@ class ClassifyArgs(KernelArgs):
     ids: cl.Buffer            # (samples, stride) int32 the planes' triangles
     plane_stride: np.int32
     n_pixels: np.int32
-    list_stride: np.int32     # elements between the planes' pixel lists
     counts: cl.Buffer         # (samples,) int32, zeroed: out, each later plane's list
                               # length, then the edge runs'
-    pixel_lists: cl.Buffer    # (samples - 1, list_stride) int32 out: pixels to shade
+    pixel_lists: cl.Buffer    # (samples - 1, stride) int32 out: pixels to shade
     edge_runs: cl.Buffer      # (runs,) int32 out: the runs holding an edge pixel
 
 
@@ -138,7 +137,7 @@ def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float,
     group = min(MSAA_GROUP, ctx.device.max_work_group_size)
     clock.kernel("shade", ctx.launch(ClassifyArgs(
         ids=samples.tri_id, plane_stride=np.int32(stride), n_pixels=np.int32(n_pixels),
-        list_stride=np.int32(stride), counts=counts, pixel_lists=lists,
+        counts=counts, pixel_lists=lists,
         edge_runs=edge_runs), options, (-(-n_runs // group) * group,), (group,)))
     # Plane 0 is shaded into the frame's colour, already each pixel's whose samples all
     # see one triangle, while the lists' lengths come home.

@@ -50,7 +50,7 @@ INLINE uint edge_bits(__global const int *ids, const int plane_stride, const int
 
 /* Which samples are shaded, as lists: the pixels whose sample s (s >= 1) is the first
  * of the pixel's samples to see its triangle go into plane s's list,
- * pixel_lists[(s - 1) list_stride + k], counts[s - 1] of them; plane 0 is shaded
+ * pixel_lists[(s - 1) plane_stride + k], counts[s - 1] of them; plane 0 is shaded
  * everywhere, its ids are the raster's own. The runs of RUN pixels that hold a pixel
  * whose samples see more than one triangle (or one and nothing: an edge pixel) go into
  * edge_runs, counts[SAMPLES - 1] of them (most pixels see one triangle in every
@@ -59,8 +59,7 @@ INLINE uint edge_bits(__global const int *ids, const int plane_stride, const int
  * with one global atomic (one a run had cost a third of the kernel, the two cores
  * contending for the counters). Lists come out in pixel order within a run. */
 __kernel void msaa_classify(__global const int *ids, const int plane_stride,
-                            const int n_pixels, const int list_stride,
-                            volatile __global int *counts, __global int *pixel_lists,
+                            const int n_pixels, volatile __global int *counts, __global int *pixel_lists,
                             __global int *edge_runs)
 {
     /* [s - 1]: plane s's entries; [SAMPLES - 1]: the edge runs */
@@ -101,7 +100,7 @@ __kernel void msaa_classify(__global const int *ids, const int plane_stride,
     for (int s = 1; s < SAMPLES; ++s) {
         if (!shaded[s])
             continue;
-        __global int *list = pixel_lists + (s - 1) * list_stride + group_base[s - 1]
+        __global int *list = pixel_lists + (s - 1) * plane_stride + group_base[s - 1]
                              + slot[s];
         for (int k = 0; k < RUN; ++k)
             if (shaded[s] & (1u << k))

@@ -10,6 +10,24 @@
  * pieces, piece k of input face piece_orig[k]. */
 #include "raster_common.h"
 
+/* Edge e of r, a px + b py + d in fixed point at pixel centre (px, py) with d its
+ * value at pixel (0, 0): that is 256 (a px + b py + q) + rem with 0 <= rem < 256.
+ * Inside: the edge > 0, or == 0 on a top or left edge, which owns its pixels; so
+ * a px + b py + q - thr >= 0, an integer test in pixel steps, with thr = 1 exactly
+ * where rem + owns is 0. Stores a, b and k = q - thr; returns the 9 bits of r->frac
+ * for edge e (rem + 256 thr, what FIXED_EDGE adds back). */
+INLINE int store_edge(__global RasterTri *r, const int e, const long a, const long b,
+                      const long d)
+{
+    r->a[e] = (int)a;
+    r->b[e] = (int)b;
+    const long rem = d & (SUBPIXEL - 1);
+    const int owns = a > 0 || (a == 0 && b > 0);
+    const int thr = rem + owns > 0 ? 0 : 1;
+    r->k[e] = (d >> SUBPIXEL_BITS) - thr;
+    return (int)(rem + (thr << SUBPIXEL_BITS)) << (9 * e);
+}
+
 /* Face i's RasterTri, written field by field into out[i] (built in private memory and
  * copied, its 4-byte stores were read back by the copy's 32-byte loads, which the CPU
  * cannot forward: the largest stall of the kernel), and its tile range. A dropped face
@@ -62,18 +80,7 @@ INLINE short4 setup_face(const int i, __global const int *faces, __global const 
         const int j = (e + 1) % 3, k = (e + 2) % 3;
         const long a = (y[j] - y[k]) * sign, b = (x[k] - x[j]) * sign;
         const long c = (x[j] * y[k] - x[k] * y[j]) * sign;
-        r->a[e] = (int)a;
-        r->b[e] = (int)b;
-        /* At pixel centre (px, py) the edge is 256 (a px + b py) + d, that is
-         * 256 (a px + b py + q) + rem with 0 <= rem < 256. Inside: the edge > 0, or == 0
-         * on a top or left edge, which owns its pixels; so a px + b py + q - thr >= 0,
-         * an integer test in pixel steps, with thr = 1 exactly where rem + owns is 0. */
-        const long d = HALF_PIXEL * (a + b) + c;
-        const long rem = d & (SUBPIXEL - 1);
-        const int owns = a > 0 || (a == 0 && b > 0);
-        const int thr = rem + owns > 0 ? 0 : 1;
-        r->k[e] = (d >> SUBPIXEL_BITS) - thr;
-        frac |= (int)(rem + (thr << SUBPIXEL_BITS)) << (9 * e);
+        frac |= store_edge(r, e, a, b, HALF_PIXEL * (a + b) + c);
     }
     r->bbox[0] = px0;
     r->bbox[1] = py0;
@@ -194,15 +201,8 @@ __kernel void offset_tris(__global const RasterTri *tris, __global const short4 
     int frac = 0;
     for (int e = 0; e < 3; ++e) {
         const long a = r->a[e], b = r->b[e];
-        const long d = r->k[e] * SUBPIXEL + ((r->frac >> (9 * e)) & 511)
-                       + a * sample_dx + b * sample_dy;
-        const long rem = d & (SUBPIXEL - 1);
-        const int owns = a > 0 || (a == 0 && b > 0);
-        const int thr = rem + owns > 0 ? 0 : 1;
-        o->k[e] = (d >> SUBPIXEL_BITS) - thr;
-        o->a[e] = (int)a;
-        o->b[e] = (int)b;
-        frac |= (int)(rem + (thr << SUBPIXEL_BITS)) << (9 * e);
+        frac |= store_edge(o, e, a, b, FIXED_EDGE(r, e, (long)r->k[e]) + a * sample_dx
+                                       + b * sample_dy);
     }
     for (int c = 0; c < 4; ++c)
         o->bbox[c] = r->bbox[c];

@@ -352,23 +352,16 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         } else if (!same_material || maps) {
             /* mapped per pixel, or lanes on several materials: pixel by pixel */
             float ar[LW], ag[LW], ab[LW];
-            int ts[LW], raw[LW];
 #ifdef SURFACE_MAPS
             float nx[LW], ny[LW], nz[LW], ex[LW], ey[LW], ez[LW];
             int nm[LW];
 #endif
+            int ts[LW], raw[LW], pixels[LW];
             STOREL(t, 0, ts);
             STOREL(t_raw, 0, raw);
-#ifdef PIXEL_LIST
-            int pixels[LW];
-            STOREL(pix, 0, pixels);
-#endif
+            STOREL(safe_pix, 0, pixels);
             for (int k = 0; k < LW; ++k) {
-#ifdef PIXEL_LIST
                 const int q = pixels[k];
-#else
-                const int q = MIN_OF(p0 + k, n_pixels - 1);
-#endif
                 vec3_1 tn = splat3_1((float3)(0.0f, 0.0f, 1.0f)), em = splat3_1((float3)(1.0f));
                 int bent = 0;
                 /* an empty lane's weights are undefined (not cleared): not read */
