@@ -383,9 +383,14 @@ def _batch(args: argparse.Namespace) -> int:
 
 
 def _info() -> int:
+    """The devices, and the one chosen; 1 where none can build kernels."""
     for dev in list_devices():
         print(dev.describe())
-    print(f"chosen: {Context().name}")
+    try:
+        print(f"chosen: {Context().name}")
+    except RuntimeError as exc:
+        print(f"chosen: none: {exc}")
+        return 1
     print("check that a device renders correctly: clraster check [--device SEL] [--quick]")
     return 0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import sys
 import time
 from collections.abc import Callable
@@ -22,6 +23,15 @@ INSTALL_HINT = (
     "no OpenCL platform was found. Install one: `pip install \"pyopencl[pocl]\"` brings "
     "PoCL, a CPU OpenCL that needs nothing else; a GPU driver's OpenCL (an ICD) works too."
 )
+# The PoCL that pip brings (3.0, LLVM 14) cannot name CPUs newer than its LLVM (AMD's
+# Zen 4 and 5 among them) and then fails every build ("unknown target CPU 'generic'").
+COMPILER_HINT = (
+    "install an OpenCL whose compiler knows this CPU, such as your distribution's PoCL "
+    "(Debian, Ubuntu: `apt-get install pocl-opencl-icd`; clraster then picks it), or "
+    "choose another device with CLRASTER_DEVICE (`clraster info` lists them)"
+)
+# A kernel every OpenCL C compiler builds: whether a device's compiler works at all.
+_PROBE_SOURCE = "__kernel void probe(__global int *out) { out[0] = 1; }"
 
 
 @dataclass(frozen=True)
@@ -35,11 +45,13 @@ class DeviceInfo:
     compute_units: int
     global_mem_bytes: int
     max_alloc_bytes: int
+    problem: str | None = None  # why it cannot build kernels (compiler_problem)
 
     def describe(self) -> str:
         gib = self.global_mem_bytes / 2**30
-        return (f"[{self.index}] {self.platform} / {self.name} ({self.kind}, "
+        text = (f"[{self.index}] {self.platform} / {self.name} ({self.kind}, "
                 f"{self.compute_units} compute units, {gib:.1f} GiB)")
+        return text if self.problem is None else f"{text}: cannot build kernels: {self.problem}"
 
 
 def _all_devices() -> list[cl.Device]:
@@ -53,8 +65,42 @@ def _all_devices() -> list[cl.Device]:
     return devices
 
 
+# compiler_problem's answers, by device handle and source: one probe build a device a
+# process.
+_PROBLEMS: dict[tuple[int, str], str | None] = {}
+
+
+def compiler_problem(device: cl.Device, source: str = _PROBE_SOURCE) -> str | None:
+    """Why `device` cannot build OpenCL kernels (its compiler's first error on
+    `source`, by default a trivial kernel), or None where it builds it."""
+    key = (device.int_ptr, source)
+    if key not in _PROBLEMS:
+        try:
+            cl.Program(cl.Context([device]), source).build()
+            _PROBLEMS[key] = None
+        except cl.Error as exc:
+            lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+            errors = [line for line in lines if "error" in line.lower()
+                      and "build_program_failure" not in line.lower()]
+            first = (errors or lines or ["the build failed"])[0]
+            _PROBLEMS[key] = re.sub(r"\s*\d+ errors? generated\.?", "", first)
+    return _PROBLEMS[key]
+
+
+def usable_device(device: cl.Device) -> cl.Device:
+    """`device`, checked to build kernels (else a RuntimeError that says how to get one
+    that does)."""
+    problem = compiler_problem(device)
+    if problem is not None:
+        raise RuntimeError(f"the OpenCL device '{device.platform.name.strip()} / "
+                           f"{device.name.strip()}' cannot build kernels ({problem}); "
+                           f"{COMPILER_HINT}")
+    return device
+
+
 def list_devices() -> list[DeviceInfo]:
-    """Every OpenCL device of every platform, in the order `CLRASTER_DEVICE` indexes them."""
+    """Every OpenCL device of every platform, in the order `CLRASTER_DEVICE` indexes them,
+    each with the reason it cannot build kernels where it cannot (DeviceInfo.problem)."""
     return [
         DeviceInfo(
             index=i,
@@ -64,6 +110,7 @@ def list_devices() -> list[DeviceInfo]:
             compute_units=d.max_compute_units,
             global_mem_bytes=d.global_mem_size,
             max_alloc_bytes=d.max_mem_alloc_size,
+            problem=compiler_problem(d),
         )
         for i, d in enumerate(_all_devices())
     ]
@@ -75,8 +122,14 @@ def _pick_device(selector: str | int | None) -> cl.Device:
     if selector is None:
         selector = os.environ.get("CLRASTER_DEVICE") or None
         name = "CLRASTER_DEVICE (environment variable)"
-    if selector is None:
-        return devices[0]
+    if selector is None:  # the first that builds kernels
+        usable = next((d for d in devices if compiler_problem(d) is None), None)
+        if usable is not None:
+            return usable
+        said = "; ".join(f"'{d.platform.name.strip()} / {d.name.strip()}': "
+                         f"{compiler_problem(d)}" for d in devices)
+        raise RuntimeError(f"no OpenCL device here can build kernels ({said}); "
+                           f"{COMPILER_HINT}")
     if isinstance(selector, int) or (isinstance(selector, str) and selector.isdigit()):
         index = int(selector)
         if not 0 <= index < len(devices):
@@ -270,11 +323,13 @@ class Context:
     """An OpenCL context and queue on one device, with memoized kernel programs.
 
     `device` is None (the `CLRASTER_DEVICE` environment variable, else the first
-    device), an index into `list_devices()`, or a substring of "platform device".
+    device that builds kernels), an index into `list_devices()`, or a substring of
+    "platform device"; a device whose compiler fails is refused (compiler_problem).
     """
 
     def __init__(self, device: str | int | cl.Device | None = None) -> None:
-        self.device = device if isinstance(device, cl.Device) else _pick_device(device)
+        self.device = usable_device(device if isinstance(device, cl.Device)
+                                    else _pick_device(device))
         self.cl_context = cl.Context([self.device])
         # Profiling: the frame's stage times come from kernel events (frame/clock.py).
         self.queue = cl.CommandQueue(

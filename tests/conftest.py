@@ -5,10 +5,17 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+from helpers import usable_devices
 
 import clraster as cr
 
-_DEVICES = cr.list_devices()
+_DEVICES = usable_devices()
+
+
+def pytest_report_header() -> list[str]:
+    """The devices the tests run on, and those left out because they cannot build."""
+    return [f"clraster: {'runs on' if d.problem is None else 'leaves out'} {d.describe()}"
+            for d in cr.list_devices()]
 
 
 @pytest.fixture(scope="session", params=[d.index for d in _DEVICES],

@@ -7,6 +7,12 @@ import numpy as np
 import clraster as cr
 
 
+def usable_devices() -> list[cr.context.DeviceInfo]:
+    """The devices the tests run on: those that build kernels (a device whose compiler
+    fails, such as pip's PoCL 3.0 on a CPU its LLVM predates, is named in the header)."""
+    return [d for d in cr.list_devices() if d.problem is None]
+
+
 def clip_from_ndc(xy: np.ndarray, z: float | np.ndarray = 0.0, w: float = 1.0) -> np.ndarray:
     """Clip-space (N, 4) float32 points from NDC x, y (N, 2)."""
     xy = np.asarray(xy, dtype=np.float64)

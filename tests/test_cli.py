@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import usable_devices
 
 import clraster as cr
 from clraster import io
@@ -82,16 +83,57 @@ def test_no_opencl_platform_says_how_to_install_one(monkeypatch, capsys):
 def test_device_selection(monkeypatch):
     import clraster.context as context
 
-    first = context.list_devices()[0]
-    assert context.Context(0).name == f"{first.platform} / {first.name}"
+    first = usable_devices()[0]
+    assert context.Context(first.index).name == f"{first.platform} / {first.name}"
+    assert context.Context().name == f"{first.platform} / {first.name}"  # the first usable
     monkeypatch.setenv("CLRASTER_DEVICE", first.name[-6:].upper())  # any case, a substring
     assert first.name[-6:] in context.Context().name
-    monkeypatch.setenv("CLRASTER_DEVICE", "0")
+    monkeypatch.setenv("CLRASTER_DEVICE", str(first.index))
     assert context.Context().name == f"{first.platform} / {first.name}"
     with pytest.raises(ValueError, match="no OpenCL device matches 'nonexistent-gpu'"):
         context.Context("nonexistent-gpu")
     with pytest.raises(ValueError, match="index 99 is out of range"):
         context.Context(99)
+
+
+def test_a_device_that_cannot_build_is_passed_over_and_named(monkeypatch, capsys):
+    """pip's PoCL 3.0 on a CPU newer than its LLVM fails every build: the default choice
+    takes the next device; asked for by name, or the only one, it is refused with the
+    compiler's message and the way out."""
+    import types
+
+    import clraster.context as context
+
+    good = context._all_devices()[usable_devices()[0].index]
+    broken = types.SimpleNamespace(
+        name="pthread-newer-cpu", platform=types.SimpleNamespace(name="Old PoCL"),
+        type=good.type, max_compute_units=1, global_mem_size=1, max_mem_alloc_size=1)
+    said = "error: unknown target CPU 'generic'"
+    monkeypatch.setattr(context, "compiler_problem",
+                        lambda d, source=None: None if d is good else said)
+    monkeypatch.setattr(context, "_all_devices", lambda: [broken, good])
+    assert context.Context().device is good
+    assert [d.problem for d in context.list_devices()] == [said, None]
+    with pytest.raises(RuntimeError, match=r"'Old PoCL / pthread-newer-cpu' cannot build "
+                                           r"kernels \(error: unknown target CPU 'generic'\); "
+                                           r".*apt-get install pocl-opencl-icd"):
+        context.Context("newer-cpu")
+    monkeypatch.setattr(context, "_all_devices", lambda: [broken])
+    with pytest.raises(RuntimeError, match="no OpenCL device here can build kernels"):
+        context.Context()
+    assert main(["info"]) == 1
+    out = capsys.readouterr().out
+    assert ("Old PoCL / pthread-newer-cpu" in out
+            and "cannot build kernels: error: unknown target CPU 'generic'" in out)
+    assert "chosen: none" in out
+
+
+def test_compiler_problem_is_the_compilers_first_error(ctx):
+    from clraster.context import compiler_problem
+
+    assert compiler_problem(ctx.device) is None
+    problem = compiler_problem(ctx.device, "__kernel void f(__global int *a) { a[0] = nope; }")
+    assert "nope" in problem and "error" in problem.lower()
 
 
 def test_version(capsys):

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import usable_devices
 
 import clraster as cr
 from clraster import io
@@ -61,7 +62,7 @@ def test_every_device_draws_every_example_scene_alike(scene_name):
     in integers. With one device the image is checked to be finite and not empty."""
     scene = cr.load_scene(Path(__file__).parents[1] / "configs/scenes" / f"{scene_name}.toml")
     frames = [cr.render(cr.Context(d.index), scene, resolution=(36, 64))
-              for d in cr.list_devices()]
+              for d in usable_devices()]
     first = frames[0]
     assert np.isfinite(first.color).all() and (first.tri_id >= 0).any()
     for other in frames[1:]:
