@@ -140,6 +140,14 @@ def header() -> str:
     out += [f"#define SUBPIXEL_BITS {SUBPIXEL_BITS}", f"#define SUBPIXEL {SUBPIXEL}",
             f"#define HALF_PIXEL {HALF_PIXEL}", f"#define FACE_DROPPED {FACE_DROPPED}",
             f"#define DEPTH_CAP 0x1p{int(math.log2(DEPTH_CAP))}  /* double: vertex.cl */", ""]
+    # Each count's sample offsets in the raster's fixed point (x, then y), the
+    # initializers of raster.cl's tables for a pass over all samples.
+    step = SUBPIXEL // SAMPLE_POSITION_UNIT
+    for count, positions in SAMPLE_POSITIONS.items():
+        for axis, name in enumerate("XY"):
+            values = ", ".join(str(p[axis] * step) for p in positions)
+            out.append(f"#define SAMPLE_D{name}_{count} {values}")
+    out.append("")
     # Component selectors of a material's float8, e.g. m.MAT_AMBIENT.
     out += [f"#define MAT_{f.upper()} s{i}" for i, f in enumerate(MATERIAL_FIELDS[3:], 3)]
     out += ["#define MAT_BASE s012", ""]

@@ -445,10 +445,11 @@ def _blend_layers(scene: Scene, flat: FlatScene, clip: np.ndarray, transparent: 
 
 
 def _cutouts(scene: Scene, flat: FlatScene) -> Callable[[int, np.ndarray], np.ndarray] | None:
-    """The alpha test of masked materials: level 0, bilinear, at the per-vertex texture
-    coordinates interpolated (as kernels/raster.cl does); None without cut-outs."""
-    masked = [m.material.alpha_mode == "mask" and m.material.texture is not None
-              for m in scene.meshes]
+    """The alpha test of masked materials: opacity times the texture's alpha (level 0,
+    bilinear, at the per-vertex texture coordinates interpolated, as kernels/raster.cl
+    does) times the interpolated vertex alpha, against the cutoff; None without
+    masked materials."""
+    masked = [m.material.alpha_mode == "mask" for m in scene.meshes]
     if not any(masked):
         return None
 
@@ -457,8 +458,12 @@ def _cutouts(scene: Scene, flat: FlatScene) -> Callable[[int, np.ndarray], np.nd
         if not masked[mesh]:
             return np.ones(weights.shape[1], bool)
         material = scene.meshes[mesh].material
-        st = weights.T @ flat.uv[flat.faces[t]]
-        return bilinear(material.texture, st)[:, 3] >= material.alpha_cutoff
+        alpha = np.full(weights.shape[1], material.opacity)
+        if material.texture is not None:
+            alpha = alpha * bilinear(material.texture, weights.T @ flat.uv[flat.faces[t]])[:, 3]
+        if flat.alpha is not None:
+            alpha = alpha * (weights.T @ flat.alpha[flat.faces[t]])
+        return alpha >= material.alpha_cutoff
     return seen
 
 

@@ -182,8 +182,43 @@ def test_a_gltf_blend_material_blends_its_texture_alpha(ctx, tmp_path):
     assert opaque_side[0] > thin_side[0] and opaque_side[1] < thin_side[1]
 
 
+@pytest.mark.parametrize(("factor_alpha", "corner_alpha", "seen"), [
+    (0.3, None, False), (0.8, None, True), (0.8, (1.0, 0.4, 0.4, 1.0), "left")])
+def test_a_gltf_mask_multiplies_the_factor_and_color_0(ctx, tmp_path, factor_alpha,
+                                                       corner_alpha, seen):
+    """glTF's MASK without a texture: alpha = the factor's times COLOR_0's, against
+    alphaCutoff 0.5: a factor of 0.3 cuts the whole quad (it was drawn opaque), 0.8 keeps
+    it, and COLOR_0's alpha 1 on the left, 0.4 on the right keeps the part where 0.8
+    times it reaches 0.5 (the left 62.5% of the quad, which fills x 3 to 29 of the
+    frame: to x 19), as the reference does."""
+    gltf = GltfBuilder()
+    mat = gltf.material(alphaMode="MASK", alphaCutoff=0.5, doubleSided=True,
+                        pbrMetallicRoughness={"baseColorFactor": [1.0, 1.0, 1.0, factor_alpha]})
+    colors = None if corner_alpha is None else np.column_stack(
+        [np.ones((4, 3)), corner_alpha]).astype(np.float32)
+    gltf.mesh(gltf.primitive(QUAD_VERTICES, QUAD_FACES, colors=colors, material=mat))
+    (cut,) = cr.load_gltf(gltf.write(tmp_path / "cut.glb"))
+    assert cut.material.alpha_mode == "mask" and cut.material.opacity == pytest.approx(
+        factor_alpha)
+    wall = quad(-0.5, -0.5, (0.1, 0.9, 0.1), 1.0, x=(-3, 3), y=(-3, 3), mode="opaque")
+    scene = cr.Scene((cut, wall), camera=cr.Camera(eye=(0, 0, 3), fov_y=45), lights=())
+    res = (32, 32)
+    got = cr.render(ctx, scene, resolution=res, outputs=("mesh_id", "tri_id"))
+    ref = reference.render(scene, resolution=res)
+    shown = got.mesh_id == 0
+    sure = decided(scene, res)
+    assert np.array_equal(shown[sure], np.isin(ref.tri_id, [0, 1])[sure])
+    if seen is False:
+        assert not shown.any()
+    elif seen is True:
+        assert shown.sum() > 100
+    else:  # the left part only
+        cols = np.flatnonzero(shown.any(axis=0))
+        assert shown.sum() > 50 and 17 <= cols.max() <= 20 and cols.min() <= 4
+
+
 def test_bad_transparency_is_refused(ctx):
-    with pytest.raises(ValueError, match="opacity: 0.5 needs alpha_mode 'blend'"):
+    with pytest.raises(ValueError, match="opacity: 0.5 needs alpha_mode 'mask' or 'blend'"):
         cr.Material(opacity=0.5)
     with pytest.raises(ValueError, match="opacity"):
         cr.Material(alpha_mode="blend", opacity=1.5)

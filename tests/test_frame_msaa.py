@@ -169,12 +169,17 @@ def test_bad_sample_offsets_are_refused(ctx, offset):
 @pytest.mark.parametrize("tile_size", [4, 16, 64])
 def test_one_setup_for_every_sample_is_a_pass_a_sample_bit_for_bit(ctx, tile_size):
     """The frame's samples share one setup and one binning (setup grows the bounds and
-    tile tests; offset_tris moves each sample's edges): every plane equals the raster
-    of its sample alone, ids, weights and depth, on both raster kernels, with
+    tile tests; offset_tris moves each sample's edges, or the stamp kernel tests every
+    sample in one pass): every plane equals the raster of its sample alone, ids,
+    weights and depth, on both raster kernels and both multisampled forms, with
     triangles crossing the near plane (clipped pieces) among them."""
     from clraster.frame.clock import StageClock
-    from clraster.frame.msaa import sample_offsets
-    from clraster.frame.raster import rasterize_samples_to_device, rasterize_to_device
+    from clraster.frame.msaa import plane_stride, sample_offsets
+    from clraster.frame.raster import (
+        ONE_PASS_TILE_SAMPLES,
+        rasterize_samples_to_device,
+        rasterize_to_device,
+    )
     from clraster.frame.variant import RasterKey
 
     rng = np.random.default_rng(5)
@@ -188,11 +193,21 @@ def test_one_setup_for_every_sample_is_a_pass_a_sample_bit_for_bit(ctx, tile_siz
     h, wd = 37, 53
     for lanes in (0, ctx.policy.stamp_lanes or 8):
         key = RasterKey(tile_size=tile_size, stamp_lanes=lanes)
-        for msaa in (4, 16):
+        for msaa, one_pass in ((4, False), (4, True), (16, False), (16, True)):
             offsets = sample_offsets(msaa)
-            planes = [tuple(ctx.buffer(size * h * wd) for size in (4, 4, 8)) for _ in offsets]
-            shared = rasterize_samples_to_device(ctx, pos, tris, h, wd, key, StageClock(),
-                                                 offsets, planes)
+            stride = plane_stride(ctx, h * wd)
+            whole = tuple(ctx.buffer(size * stride * msaa) for size in (4, 4, 8))
+            planes = [tuple(ctx.sub_buffer(b, size * stride * s, size * h * wd)
+                            for b, size in zip(whole, (4, 4, 8))) for s in range(msaa)]
+            clock = StageClock()
+            shared = rasterize_samples_to_device(ctx, pos, tris, h, wd, key, clock,
+                                                 offsets, planes,
+                                                 shared=(whole, stride) if one_pass else None)
+            # the stamp kernel takes every sample in one launch where asked and the tile's
+            # samples fit its arrays; otherwise a launch a sample
+            rasters = sum(stage == "raster" for stage, _ in clock._kernels)
+            fits = tile_size ** 2 * msaa <= ONE_PASS_TILE_SAMPLES
+            assert rasters == (1 if one_pass and lanes and fits else msaa), (lanes, msaa)
             for offset, frags in zip(offsets, shared):
                 alone = rasterize_to_device(ctx, pos, tris, h, wd, key, StageClock(),
                                             sample_offset=offset).read(ctx)
@@ -225,3 +240,26 @@ def test_textured_msaa_matches_reference(ctx, scalar_ctx, per_pixel):
         # (test_frame_shade_texturing: 2e-2 at checker edges, far less on average)
         assert err.max() < 1 / 4 + 2e-2, err.max()
         assert err.mean() < 3e-3, err.mean()
+
+
+def test_cut_outs_multisample_alike_in_one_pass_and_in_a_pass_a_sample(ctx, monkeypatch):
+    """The alpha test at each sample's own weights: the stamp kernel's pass over every
+    sample gives the frame a pass a sample gives, bit for bit, and both the reference's
+    coverage of the fence's bands."""
+    from test_frame_shade_texturing import fence_scene
+
+    import clraster.frame.raster as raster_stage
+
+    scene, res = fence_scene(), (40, 56)
+    one_pass = cr.render(ctx, scene, resolution=res, msaa=4)
+    assert one_pass.variant.cutouts
+    monkeypatch.setattr(raster_stage, "ONE_PASS_TILE_SAMPLES", 0)
+    passes = cr.render(ctx, scene, resolution=res, msaa=4)
+    assert np.array_equal(one_pass.tri_id, passes.tri_id)
+    assert np.array_equal(one_pass.color, passes.color)
+    ref = reference.render(scene, resolution=res, msaa=4)
+    err = np.abs(one_pass.color - ref.color)
+    # as test_msaa_matches_reference: a sample may change owner under snapping, or its
+    # alpha test flip where a band's edge passes it (1/4 of a colour step of at most 1)
+    assert err.max() < 1 / 4 + 5e-3, err.max()
+    assert err.mean() < 3e-3, err.mean()

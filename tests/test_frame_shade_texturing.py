@@ -299,6 +299,82 @@ def test_cut_outs_in_both_raster_kernels_and_the_ubershader(ctx):
     assert np.array_equal(uber.tri_id, ids[0])
 
 
+def _alpha_ramp_scene(alpha: np.ndarray | None, opacity: float,
+                      texture: cr.Texture | None = None) -> cr.Scene:
+    """A masked quad (vertex alpha `alpha` per corner, or None) facing the camera over
+    a red wall; the quad spans x in [-1, 1], left corners first."""
+    quad = cr.MeshData(vertices=np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0.0]]),
+                       faces=np.array([[0, 1, 2], [0, 2, 3]]),
+                       uv=np.array([[0, 1], [1, 1], [1, 0], [0, 0.0]]),
+                       colors=None if alpha is None else np.column_stack(
+                           [np.ones((4, 3)), alpha]))
+    front = cr.Mesh(quad, cr.Material(base_color=(1, 1, 1), texture=texture,
+                                      filter="bilinear", alpha_mode="mask", alpha_cutoff=0.5,
+                                      opacity=opacity), name="quad")
+    wall = cr.Mesh(cr.meshes.plane((8.0, 8.0)), cr.Material(base_color=(0.9, 0.1, 0.1)),
+                   transform=np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, -1.0],
+                                       [0, 0, 0, 1]]), name="wall")
+    return cr.Scene((front, wall), camera=cr.Camera(eye=(0.0, 0.0, 2.5), fov_y=60),
+                    lights=(cr.Light(direction=(0, 0, -1)),))
+
+
+@pytest.mark.parametrize("opacity", [0.4, 0.6])
+def test_a_masked_material_without_a_texture_is_cut_by_its_opacity(ctx, opacity):
+    """opacity 0.4 < cutoff 0.5: the quad is not there (glTF's MASK with a factor alpha
+    below the cutoff); 0.6: it is, and no alpha test is compiled for it."""
+    scene = _alpha_ramp_scene(None, opacity)
+    got = cr.render(ctx, scene, resolution=(32, 32), outputs=("mesh_id",))
+    ref = reference.render(scene, resolution=(32, 32))
+    quad = np.isin(ref.tri_id, [0, 1])
+    if opacity < 0.5:
+        assert got.variant.cutouts and not (got.mesh_id == 0).any() and not quad.any()
+    else:
+        inner = away_from_edges(ref.tri_id)
+        assert not got.variant.cutouts and (got.mesh_id == 0).sum() > 200
+        assert np.array_equal((got.mesh_id == 0)[inner], quad[inner])
+
+
+@pytest.mark.parametrize("textured", [False, True])
+def test_vertex_alpha_cuts_a_masked_surface_as_the_reference_does(ctx, textured):
+    """alpha = opacity x texture alpha x vertex alpha: corner alphas 0 on the left, 1 on
+    the right at opacity 1 cut the quad's left half (the ramp crosses 0.5 half-way,
+    between pixel centres); a texture of alpha 0.8 moves the edge to alpha 0.625.
+    Both raster kernels agree with each other exactly and with the reference away from
+    the triangles' edges (where snapping may move a pixel centre across)."""
+    from clraster.frame.assemble import scene_buffers
+    from clraster.frame.clock import StageClock
+    from clraster.frame.raster import raster_surface, rasterize_to_device
+    from clraster.frame.variant import variant_for
+    from clraster.frame.vertex import run_vertex
+
+    texture = cr.Texture(np.full((4, 4, 4), 0.8, np.float32)) if textured else None
+    scene = _alpha_ramp_scene(np.array([0.0, 1.0, 1.0, 0.0]), 1.0, texture)
+    res = (40, 40)
+    ref = reference.render(scene, resolution=res)
+    ref_quad = np.isin(ref.tri_id, [0, 1])
+    inner = away_from_edges(ref.tri_id)
+    key = variant_for(scene, RenderOptions())
+    assert key.cutouts and key.cutout_vertex_alpha and key.cutout_textures == textured
+    buffers, _ = scene_buffers(ctx, scene, key)
+    vertex = run_vertex(scene, buffers.arrays, res)
+    ids = [rasterize_to_device(ctx, vertex.clip, buffers.arrays.flat.faces, *res,
+                               dataclasses.replace(key.raster, stamp_lanes=lanes), StageClock(),
+                               surface=raster_surface(buffers, key)).read(ctx).tri_id
+           for lanes in (ctx.policy.stamp_lanes or 4, 0)]
+    assert np.array_equal(ids[0], ids[1])
+    assert np.array_equal(np.isin(ids[0], [0, 1])[inner], ref_quad[inner])
+    # the quad fills columns of the frame; what is kept lies right of where alpha reaches
+    # the cutoff: half-way untextured, 0.625 of the way with the texture's 0.8
+    cols = np.flatnonzero(ref_quad.any(axis=0))
+    kept = np.flatnonzero(ref_quad[res[0] // 2])
+    full = cr.render(ctx, _alpha_ramp_scene(None, 1.0), resolution=res, outputs=("mesh_id",))
+    span = np.flatnonzero(full.mesh_id[res[0] // 2] == 0)
+    share = 0.625 if textured else 0.5
+    assert cols.size and abs(kept[0] - (span[0] + share * span.size)) <= 1.5
+    got = cr.render(ctx, scene, resolution=res, outputs=("tri_id",))
+    assert np.array_equal(got.tri_id, ids[0])
+
+
 def test_a_mesh_culls_its_own_back_faces(ctx):
     scene = fence_scene("opaque")
     seen_from_behind = dataclasses.replace(scene, camera=cr.Camera(eye=(0.0, 0.0, -3.0)))

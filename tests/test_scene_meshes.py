@@ -178,7 +178,9 @@ def test_gltf_materials_are_honoured_and_the_rest_reported(tmp_path):
     assert m.texture.wrap == ("clamp", "mirror") and m.filter == "bilinear_mip"
     assert m.uv_offset == (0.5, 0.25) and m.uv_scale == (2.0, 3.0)
     assert np.isclose(m.uv_rotation, 90.0)
-    assert m.alpha_mode == "mask" and np.isclose(m.alpha_cutoff, 0.4 / 0.8)
+    # MASK: alpha = the factor's (0.8) times the texture's, against the file's cutoff
+    assert m.alpha_mode == "mask" and np.isclose(m.alpha_cutoff, 0.4)
+    assert np.isclose(m.opacity, 204 / 255)
     assert mesh.cull == "back"
     assert m.texture.levels[0][0, 0, 3] == 1.0 and m.texture.levels[0][0, 1, 3] == 0.0
 
@@ -202,7 +204,7 @@ def test_gltf_materials_are_honoured_and_the_rest_reported(tmp_path):
         frame = cr.render(cr.Context(), view, resolution=(32, 32), outputs=("mesh_id",))
         return int((frame.mesh_id == 0).sum())
     fence = covered(untransformed)
-    whole = covered(dataclasses.replace(untransformed, alpha_mode="opaque"))
+    whole = covered(dataclasses.replace(untransformed, alpha_mode="opaque", opacity=1.0))
     assert whole > 100 and 0.3 < fence / whole < 0.7
 
 

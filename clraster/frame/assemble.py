@@ -92,9 +92,15 @@ def mapping_rows(mapping: Mapping, *, centroid: np.ndarray | None = None,
 
 
 def material_row(material: Material) -> list[float]:
-    """A material as the kernels' float8 (modes.MATERIAL_FIELDS)."""
+    """A material as the kernels' float8 (modes.MATERIAL_FIELDS). The alpha test's
+    cutoff is over the opacity (the texture's alpha times the vertex alpha is tested
+    against it; inf where the opacity is 0), and -1 (always seen) unless masked."""
+    cutoff = -1.0
+    if material.alpha_mode == "mask":
+        cutoff = 0.0 if material.alpha_cutoff == 0 else (
+            material.alpha_cutoff / material.opacity if material.opacity else np.inf)
     values = {"base_r": material.base_color[0], "base_g": material.base_color[1],
-              "base_b": material.base_color[2], "unused": 0.0}
+              "base_b": material.base_color[2], "alpha_cutoff": cutoff}
     return [values[f] if f in values else getattr(material, f) for f in MATERIAL_FIELDS]
 
 
@@ -107,9 +113,9 @@ class FrameArrays:
     face_cull: (M,) uint8 each face's own cull mode (modes.CULL_MODES), or None when
         no mesh culls its own faces.
     face_blend: (M,) bool the faces of blended materials (alpha_mode "blend"), or None
-        without transparency; material_opacity (K,) float32 each mesh's opacity;
-        vertex_alpha (N,) float32 each vertex's alpha (1 on meshes without), or None
-        where no blended mesh has any.
+        without transparency; material_opacity (K,) float32 each mesh's opacity.
+    vertex_alpha: (N,) float32 each vertex's alpha (1 on meshes without), or None where
+        no blended or cutting mesh has any (VariantKey.vertex_alpha, cutout_vertex_alpha).
     Texturing (None without a texture):
     uv: (N, 2) float32 interpolated texture coordinates (mesh UVs or per-vertex mapping).
     obj_positions, obj_normals: (N, 3) float32 object space, for per-pixel mappings.
@@ -162,8 +168,9 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
         blend = dict(face_blend=np.array([m.material.alpha_mode == "blend"
                                           for m in scene.meshes])[flat.face_mesh],
                      material_opacity=np.array([m.material.opacity for m in scene.meshes],
-                                               np.float32),
-                     vertex_alpha=flat.alpha.astype(np.float32) if key.vertex_alpha else None)
+                                               np.float32))
+    if key.vertex_alpha or key.cutout_vertex_alpha:
+        blend["vertex_alpha"] = flat.alpha.astype(np.float32)
     if not key.textured:  # the "uv" output alone needs the interpolated coordinates
         return FrameArrays(flat=flat, materials=materials, face_cull=face_cull, **blend,
                            uv=None if flat.uv is None else flat.uv.astype(np.float32),

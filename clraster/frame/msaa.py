@@ -3,9 +3,10 @@ per pixel for each triangle that covers any of its samples.
 
 Sample s of every pixel lies at its centre plus modes.SAMPLE_POSITIONS[msaa][s] (the
 standard positions of Direct3D 11 and Vulkan, in sixteenths of a pixel: whole steps
-of the raster's fixed point, so each sample is rasterized exactly, by the same setup,
-bin and raster kernels with the triangles moved by minus the offset). Each sample gets
-a visibility plane of its own; the planes share buffers, plane s at s * stride. Then:
+of the raster's fixed point, so each sample is rasterized exactly, as the same setup,
+bin and raster kernels do the triangles moved by minus the offset; on a CPU the stamp
+kernel tests every sample in one pass). Each sample gets a visibility plane of its
+own; the planes share buffers, plane s at s * stride. Then:
 
   msaa_classify: per run of MSAA_RUN pixels, the samples that are the first of their
       pixel to see their triangle, listed per plane (pixel lists), and the runs that
@@ -99,12 +100,15 @@ def plane_stride(ctx: Context, n_pixels: int) -> int:
 
 
 def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
-                      raster: Callable[[list[tuple[int, int]], list[VisibilityPlane]],
+                      raster: Callable[[list[tuple[int, int]], list[VisibilityPlane],
+                                        tuple[VisibilityPlane, int]],
                                        list[DeviceFragments]],
                       every_sample: bool = True) -> SamplePlanes:
-    """The visibility planes of `msaa` samples a pixel; `raster(offsets, planes)` is the
-    raster stages for those samples (raster.rasterize_samples_to_device: one setup for
-    all). `every_sample` False: only the first (all a frame without colour reads)."""
+    """The visibility planes of `msaa` samples a pixel; `raster(offsets, planes, shared)`
+    is the raster stages for those samples (raster.rasterize_samples_to_device: one
+    setup for all; `shared`: the planes' whole buffers and the elements between planes,
+    for the kernel that tests every sample in one pass). `every_sample` False: only the
+    first (all a frame without colour reads)."""
     offsets = sample_offsets(msaa)[:msaa if every_sample else 1]
     n_pixels = height * width
     stride = plane_stride(ctx, n_pixels)
@@ -115,7 +119,8 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
     planes = [tuple(ctx.sub_buffer(buffer, size * stride * s, size * n_pixels)
                     for buffer, size in ((ids, 4), (depth, 4), (bary, 8)))
               for s in range(len(offsets))]
-    return SamplePlanes(planes=tuple(raster(offsets, planes)), tri_id=ids, stride=stride)
+    return SamplePlanes(planes=tuple(raster(offsets, planes, ((ids, depth, bary), stride))),
+                        tri_id=ids, stride=stride)
 
 
 def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float, ...],

@@ -7,6 +7,7 @@ of clip-space triangles, read back as Fragments.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,10 @@ from .variant import RasterKey, VariantKey
 
 # Every buffer the raster kernel writes, per pixel: id, depth, two weights.
 RASTER_BYTES_PER_PIXEL = 4 + 4 + 8
+# The most pixel samples of a tile the stamp kernel keeps (its private depth and
+# winner arrays, 8 bytes each: 128 KB) when it tests every sample in one pass: any
+# count at tiles of 16 and 32, up to 4 samples at 64; past it a pass a sample.
+ONE_PASS_TILE_SAMPLES = 16384
 
 
 @dataclass(frozen=True)
@@ -83,6 +88,7 @@ class _RasterArgs(KernelArgs):
     out_id: cl.Buffer
     out_depth: cl.Buffer
     out_bary: cl.Buffer
+    plane_stride: np.int32     # elements between the output planes (RasterKey.samples)
     # the alpha test (RasterKey.cutouts; None otherwise): RasterSurface's buffers
     faces: cl.Buffer | None = None
     face_material: cl.Buffer | None = None
@@ -92,6 +98,7 @@ class _RasterArgs(KernelArgs):
     texels: cl.Buffer | None = None
     tex_levels: cl.Buffer | None = None
     textures: cl.Buffer | None = None
+    vertex_alpha: cl.Buffer | None = None
     # a layer of transparency (RasterKey.peel; None otherwise): per pixel, the layer
     # before's depth and input face, and the opaque surface's depth
     floor_depth: cl.Buffer | None = None
@@ -104,8 +111,8 @@ class RasterSurface:
     """What visibility needs from the scene beyond positions: each input face's own cull
     mode (uint8, modes.CULL_MODES or FACE_DROPPED; None: only the key's), for cut-outs
     the tables the alpha test reads (`cutout`: the _RasterArgs fields faces ...
-    textures), and for a layer of transparency its floor and ceiling (`peel`: the
-    fields floor_depth, floor_id, ceil_depth)."""
+    vertex_alpha, those the key's cut-outs read), and for a layer of transparency its
+    floor and ceiling (`peel`: the fields floor_depth, floor_id, ceil_depth)."""
 
     face_cull: cl.Buffer | None = None
     cutout: dict[str, cl.Buffer] | None = None
@@ -119,8 +126,17 @@ def raster_surface(buffers: SceneBuffers, key: VariantKey, face_cull: str = "fac
     passes name their own)."""
     if not (key.face_cull or key.cutouts):
         return None
+    cutout = None
+    if key.cutouts:  # the cutoffs, and what the alpha test multiplies
+        cutout = {"face_material": buffers.named("face_mesh"),
+                  "materials": buffers.named("materials")}
+        if key.cutout_textures:
+            cutout.update(alpha_tables(buffers))
+        if key.cutout_vertex_alpha:
+            cutout.update(faces=buffers.named("faces"),
+                          vertex_alpha=buffers.named("vertex_alpha"))
     return RasterSurface(face_cull=buffers.named(face_cull) if key.face_cull else None,
-                         cutout=alpha_tables(buffers) if key.cutouts else None)
+                         cutout=cutout)
 
 
 def alpha_tables(buffers: SceneBuffers) -> dict[str, cl.Buffer]:
@@ -148,25 +164,28 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
                features: np.ndarray | None = None,
                cutout: dict[str, cl.Buffer] | None = None,
                planes: VisibilityPlane | None = None,
-               peel: dict[str, cl.Buffer] | None = None) -> DeviceFragments:
+               peel: dict[str, cl.Buffer] | None = None,
+               plane_stride: int = 0) -> DeviceFragments:
     """The visibility buffer of the binned triangles, by the kernel key.stamp_lanes
     names: one work-item per tile walking each triangle's own stamps (on CPU devices,
     where it visits far fewer pixels, a stamp's at once), or one work-item per pixel
     (on GPUs). Both give identical results. `planes`: the buffers to write (one sample's
-    of a multisampled frame), else new ones.
+    of a multisampled frame; with key.samples > 1 every sample's, plane s at s *
+    plane_stride elements), else new ones. The result names the first plane.
     """
     q = ctx.queue
     n_pixels = height * width
     out_id, out_depth, out_bary = planes if planes is not None else (
         ctx.frame_buffer(4 * n_pixels), ctx.frame_buffer(4 * n_pixels),
         ctx.frame_buffer(8 * n_pixels))
+    cleared = plane_stride * (key.samples - 1) + n_pixels  # every plane, and between
     serial_tiles = key.stamps
     # The frame is cleared by the driver's fill (PoCL: 16 MB in about 1.2 ms at 1920x1080,
     # where the stamp kernel writing every tile's empty pixels took 8-11 ms), and the
     # kernels visit only the tiles that some triangle reaches. The weights of empty
     # pixels are left undefined: every kernel reads them only where tri_id >= 0.
-    cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * n_pixels)
-    cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * n_pixels)
+    cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * cleared)
+    cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * cleared)
     rows = (0, 0)
     if bins.nonempty.size:
         # the rows from the first non-empty tile's to the last's (nonempty is sorted)
@@ -181,7 +200,8 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             tris=setup.tris, clip_weights=ctx.upload(clip_weights.reshape(-1)),
             tiles_x=np.int32(bins.tiles_x), width=np.int32(width), height=np.int32(height),
             features=features if features is not None else np.zeros(8, np.int32),
-            out_id=out_id, out_depth=out_depth, out_bary=out_bary, **(cutout or {}),
+            out_id=out_id, out_depth=out_depth, out_bary=out_bary,
+            plane_stride=np.int32(plane_stride), **(cutout or {}),
             **(peel or {}))
         if serial_tiles:
             event = ctx.launch(args, key.build_options(), (bins.nonempty.size,), (1,))
@@ -225,12 +245,17 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                                 faces_buffer: cl.Buffer | None = None,
                                 host_binning: bool = False,
                                 surface: RasterSurface | None = None,
-                                screen: ScreenGeometry | None = None) -> list[DeviceFragments]:
+                                screen: ScreenGeometry | None = None,
+                                shared: tuple[VisibilityPlane, int] | None = None
+                                ) -> list[DeviceFragments]:
     """rasterize_to_device at each of `offsets` (fixed point, multisampling's samples)
     into `planes`, with one clip, setup and bin for all. One offset: setup moves the
-    triangles itself. Several: setup grows the bounds and tile tests by the largest,
-    and each sample's raster reads setup's triangles as that sample sees them
-    (setup.offset_setup): the same planes as a whole pass a sample
+    triangles itself. Several: setup grows the bounds and tile tests by the largest;
+    where `shared` gives the planes' whole buffers and the elements between planes
+    (`offsets` then the standard positions of their count) and the stamp kernel runs,
+    it tests every sample in one pass (RasterKey.samples, up to ONE_PASS_TILE_SAMPLES
+    a tile), else each sample's raster reads setup's triangles as that sample sees them
+    (setup.offset_setup). Either way the planes are those of a whole pass a sample
     (tests/test_frame_msaa.py checks it bit for bit); `host_binning` with one only."""
     single = len(offsets) == 1
     if host_binning and not single:
@@ -247,10 +272,21 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     else:
         bins = bin_on_device(ctx, setup, key, height, width, clock)
     clock.lap("bin")
-    frags = [run_raster(ctx, setup if single else offset_setup(ctx, setup, offset), bins,
-                        geo.clip_weights, key, height, width, clock, features=features,
-                        cutout=surface.cutout, planes=plane, peel=surface.peel)
-             for offset, plane in zip(offsets, planes)]
+    if (shared is not None and not single and key.stamps
+            and key.tile_size ** 2 * len(offsets) <= ONE_PASS_TILE_SAMPLES):
+        buffers, stride = shared
+        first = run_raster(ctx, setup, bins, geo.clip_weights,
+                           dataclasses.replace(key, samples=len(offsets)), height, width,
+                           clock, features=features, cutout=surface.cutout, planes=buffers,
+                           plane_stride=stride)
+        frags = [dataclasses.replace(first, tri_id=plane[0], depth=plane[1], bary=plane[2])
+                 for plane in planes]
+    else:
+        frags = [run_raster(ctx, setup if single else offset_setup(ctx, setup, offset),
+                            bins, geo.clip_weights, key, height, width, clock,
+                            features=features, cutout=surface.cutout, planes=plane,
+                            peel=surface.peel)
+                 for offset, plane in zip(offsets, planes)]
     clock.lap("raster")
     return frags
 

@@ -288,11 +288,11 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
         return raster(planes=planes, surface=surface,
                       raster_key=dataclasses.replace(key.raster, peel=True))
 
-    def raster_samples(offsets, planes):
+    def raster_samples(offsets, planes, shared):
         return rasterize_samples_to_device(
             ctx, vertex.clip, faces, samples_h, samples_w, key.raster, clock, offsets, planes,
             features=key.runtime_features(), faces_buffer=buffers.named("faces"),
-            surface=opaque, screen=screen)
+            surface=opaque, screen=screen, shared=shared)
 
     samples = rasterize_samples(ctx, key.msaa, samples_h, samples_w, raster_samples,
                                 key.shaded) if key.msaa > 1 else None

@@ -39,12 +39,16 @@ class RasterKey:
     tile_size: binning tile side in pixels. cull: "none", "back" or "front".
     screen_weights: write screen-space instead of perspective-correct weights.
     ubershader: pick screen_weights at run time (the benchmark's baseline).
-    cutouts: some material's texture alpha decides visibility (alpha_mode "mask").
+    cutouts: some material's alpha decides visibility (alpha_mode "mask": an alpha test
+        in the raster); cutout_textures: some such material has a texture (its alpha
+        is read); cutout_vertex_alpha: some such mesh has vertex alpha.
     peel: the pass finds the nearest surface behind a floor and in front of a ceiling
         per pixel (transparency's layers, frame/blend.py).
     stamp_lanes: the raster kernel: one work-item per tile testing stamps of this many
         pixels (4, 8, 16: CPUs), or 0: one work-item per pixel (GPUs); both give
         identical results (context.DevicePolicy).
+    samples: the stamp kernel's samples a pass: 1, or multisampling's count, every
+        sample of a pixel tested in one pass (frame/msaa.py; set by the raster stage).
     """
 
     tile_size: int = 16
@@ -52,8 +56,11 @@ class RasterKey:
     screen_weights: bool = False
     ubershader: bool = False
     cutouts: bool = False
+    cutout_textures: bool = False
+    cutout_vertex_alpha: bool = False
     stamp_lanes: int = 0
     peel: bool = False
+    samples: int = 1
 
     @property
     def stamps(self) -> bool:
@@ -71,9 +78,12 @@ class RasterKey:
 
     def build_options(self) -> tuple[str, ...]:
         """Build options of kernels/raster.cl."""
-        cutouts = ("-DCUTOUTS",) if self.cutouts else ()
-        stamps = (f"-DVW={self.stamp_lanes}",) + (("-DPEEL",) if self.peel else ()) \
-            if self.stamps else (("-DPEEL",) if self.peel else ())
+        cutouts = tuple(option for option, wanted in (
+            ("-DCUTOUTS", self.cutouts), ("-DCUTOUT_TEXTURES", self.cutout_textures),
+            ("-DCUTOUT_VERTEX_ALPHA", self.cutout_vertex_alpha)) if wanted)
+        peel = ("-DPEEL",) if self.peel else ()
+        samples = (f"-DSAMPLES={self.samples}",) if self.samples > 1 else ()
+        stamps = (f"-DVW={self.stamp_lanes}", *peel, *samples) if self.stamps else peel
         if self.ubershader:
             return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1", *cutouts, *stamps)
         return (f"-DTILE_SIZE={self.tile_size}",) + (
@@ -109,7 +119,9 @@ class VariantKey:
     vertex_colors: some mesh has vertex colours (they scale its base colour).
     vertex_alpha: with transparency, some blended mesh has vertex alpha (it scales
         the opacity).
-    cutouts: some textured material has alpha_mode "mask" (an alpha test in the raster).
+    cutouts, cutout_textures, cutout_vertex_alpha: some mesh of alpha_mode "mask" may
+        be cut (it has a texture, vertex alpha, or an opacity below its cutoff: an
+        alpha test in the raster), some such has a texture, some vertex alpha.
     face_cull: some mesh culls faces of its own (Mesh.cull), or some blends (each of
         transparency's passes drops faces through the faces' own cull modes).
     outputs: the channels the frame carries (modes.OUTPUTS, in that order): without
@@ -143,6 +155,8 @@ class VariantKey:
     vector_width: int = 1
     vertex_colors: bool = False
     cutouts: bool = False
+    cutout_textures: bool = False
+    cutout_vertex_alpha: bool = False
     face_cull: bool = False
     outputs: tuple[str, ...] = DEFAULT_OUTPUTS
     stamp_lanes: int = 0
@@ -227,7 +241,9 @@ class VariantKey:
     def raster(self) -> RasterKey:
         return RasterKey(tile_size=self.tile_size, cull=self.cull,
                          screen_weights=self.screen_weights, ubershader=self.ubershader,
-                         cutouts=self.cutouts, stamp_lanes=self.stamp_lanes)
+                         cutouts=self.cutouts, cutout_textures=self.cutout_textures,
+                         cutout_vertex_alpha=self.cutout_vertex_alpha,
+                         stamp_lanes=self.stamp_lanes)
 
     def texture_options(self) -> tuple[str, ...]:
         if not self.textured:
@@ -287,6 +303,10 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
     filters = tuple(sorted({options.filter or m.filter for m in textured}, key=FILTERS.index))
     blended = [m.name or f"#{i}" for i, m in enumerate(scene.meshes)
                if m.material.alpha_mode == "blend"]
+    # the masked meshes whose alpha can fall below their cutoff somewhere
+    cutting = [m for m in scene.meshes if m.material.alpha_mode == "mask" and (
+        m.material.texture is not None or m.data.alpha is not None
+        or m.material.opacity < m.material.alpha_cutoff)]
     if blended and "color" in options.outputs and (options.msaa > 1 or options.aa != "none"):
         raise ValueError(f"msaa/aa: transparency (the alpha_mode 'blend' of "
                          f"{', '.join(blended)}) is not antialiased by msaa or aa yet; use spp")
@@ -303,7 +323,9 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
         pixel_mappings=tuple(pixel_maps), ubershader=ubershader,
         vector_width=policy.vector_width if vector_shading(ubershader, interpolation) else 1,
         vertex_colors=any(m.data.colors is not None for m in scene.meshes),
-        cutouts=any(m.alpha_mode == "mask" and m.texture is not None for m in textured),
+        cutouts=bool(cutting), cutout_textures=any(m.material.texture is not None
+                                                   for m in cutting),
+        cutout_vertex_alpha=any(m.data.alpha is not None for m in cutting),
         # transparency's passes each drop some faces, through the faces' own cull modes
         face_cull=any(m.cull != "none" for m in scene.meshes) or bool(
             blended and "color" in options.outputs), outputs=options.outputs,

@@ -47,6 +47,17 @@
 #define FACE_DROPPED 3
 #define DEPTH_CAP 0x1p64  /* double: vertex.cl */
 
+#define SAMPLE_DX_1 0
+#define SAMPLE_DY_1 0
+#define SAMPLE_DX_2 64, -64
+#define SAMPLE_DY_2 64, -64
+#define SAMPLE_DX_4 -32, 96, -96, 32
+#define SAMPLE_DY_4 -96, -32, 32, 96
+#define SAMPLE_DX_8 16, -16, 80, -48, -80, -112, 48, 112
+#define SAMPLE_DY_8 -48, 48, 16, -80, 80, -16, 112, -112
+#define SAMPLE_DX_16 16, -16, -48, 64, -80, 32, 80, 48, -32, 0, -64, -96, -128, 112, 96, -112
+#define SAMPLE_DY_16 16, -48, 32, -16, -32, 80, 48, -80, 96, -112, -96, 64, 0, -64, 112, -128
+
 #define MAT_AMBIENT s3
 #define MAT_DIFFUSE s4
 #define MAT_SPECULAR s5

@@ -14,12 +14,13 @@
  * wins a pixel only where its texture's alpha reaches the cutoff; PEEL for a layer of
  * transparency (frame/blend.py): a candidate counts only behind the pixel's floor (the
  * layer before: of equal depths, a later input face) and in front of its ceiling (the
- * opaque surface), so each pass finds the next surface in the visibility order. */
+ * opaque surface), so each pass finds the next surface in the visibility order;
+ * SAMPLES (raster_tiles_stamps only) for multisampling's samples in one pass. */
 #include "raster_common.h"  /* and inline_ops.h */
 
 /* Products and sums rounded one by one, the same in every kernel and lane width. */
 #pragma OPENCL FP_CONTRACT OFF
-#ifdef CUTOUTS  /* the alpha test: one pixel's texture lookup */
+#ifdef CUTOUT_TEXTURES  /* the alpha test: one pixel's texture lookup */
 #define LW 1
 #include "lane_ops.h"
 #include "texture.h"
@@ -41,24 +42,33 @@
 #define PEEL_PARAMS __global const float *floor_depth, __global const int *floor_id, \
     __global const float *ceil_depth
 
-/* What the alpha test reads (1-element placeholders without CUTOUTS). */
+/* What the alpha test reads (1-element placeholders where unused: without CUTOUTS;
+ * the texture's tables without CUTOUT_TEXTURES, vertex_alpha without
+ * CUTOUT_VERTEX_ALPHA). */
 #define MASK_PARAMS __global const int *faces, __global const int *face_material, \
     __global const int4 *mat_texture, __global const float8 *materials, \
     __global const float2 *uvs, __global const float4 *texels, \
-    __global const int4 *tex_levels, __global const int4 *textures
+    __global const int4 *tex_levels, __global const int4 *textures, \
+    __global const float *vertex_alpha
 #define MASK_VALUES faces, face_material, mat_texture, materials, uvs, texels, tex_levels, \
-    textures
+    textures, vertex_alpha
 #define GROUP (TILE_SIZE < 16 ? TILE_SIZE : 16)
 #define GROUPS_PER_SIDE (TILE_SIZE / GROUP)
 
 /* The weights of the input triangle behind RasterTri r at pixel (px, py), as the
- * visibility buffer stores them (clipped pieces mapped back to their input face). */
+ * visibility buffer stores them (clipped pieces mapped back to their input face), at
+ * the point (dx, dy) from the pixel centre (fixed point: a sample of a pass over all of
+ * a pixel's samples; 0 otherwise): each edge value gains a dx + b dy, exactly. */
 INLINE float2 fragment_weights(__global const RasterTri *r, __global const float *clip_weights,
-                               const int px, const int py, const int8 features)
+                               const int px, const int py, const int dx, const int dy,
+                               const int8 features)
 {
-    float w0 = (float)edge_value(r, 0, px, py) * r->inv_area;
-    float w1 = (float)edge_value(r, 1, px, py) * r->inv_area;
-    float w2 = (float)edge_value(r, 2, px, py) * r->inv_area;
+    float w0 = (float)(edge_value(r, 0, px, py) + (long)r->a[0] * dx + (long)r->b[0] * dy)
+               * r->inv_area;
+    float w1 = (float)(edge_value(r, 1, px, py) + (long)r->a[1] * dx + (long)r->b[1] * dy)
+               * r->inv_area;
+    float w2 = (float)(edge_value(r, 2, px, py) + (long)r->a[2] * dx + (long)r->b[2] * dy)
+               * r->inv_area;
 #if UBERSHADER
     if (!features.s5) {
 #endif
@@ -83,41 +93,58 @@ INLINE float2 fragment_weights(__global const RasterTri *r, __global const float
     return bary;
 }
 
-/* The winning triangle's outputs at pixel (px, py). */
+/* The winning triangle's outputs at pixel (px, py) (at its point (dx, dy):
+ * fragment_weights). */
 INLINE void write_fragment(__global const RasterTri *tris, __global const float *clip_weights,
                            const int best, const float best_z, const int px, const int py,
-                           const int width, const int8 features, __global int *out_id,
-                           __global float *out_depth, __global float2 *out_bary)
+                           const int dx, const int dy, const int width, const int8 features,
+                           __global int *out_id, __global float *out_depth,
+                           __global float2 *out_bary)
 {
     __global const RasterTri *r = &tris[best];
     const int p = py * width + px;
     out_id[p] = r->orig_id;
     out_depth[p] = MAX_OF(best_z, 0.0f);
-    out_bary[p] = fragment_weights(r, clip_weights, px, py, features);
+    out_bary[p] = fragment_weights(r, clip_weights, px, py, dx, dy, features);
 }
 
 #ifdef CUTOUTS
-/* Whether RasterTri r is seen at pixel (px, py): not a cut-out there. A masked
- * material's texture alpha (level 0, bilinear, at the interpolated coordinates) must
- * reach its cutoff; every other material is opaque. */
+/* Whether RasterTri r is seen at pixel (px, py) (at its point (dx, dy):
+ * fragment_weights): not a cut-out there. A masked material's alpha, its texture's
+ * (level 0, bilinear, at the interpolated coordinates) times the interpolated vertex
+ * alpha, must reach its cutoff over its opacity (frame/assemble.py's material_row: -1
+ * for every other material, which is opaque). */
 INLINE bool opaque_at(__global const RasterTri *r, __global const float *clip_weights,
-                      const int px, const int py, const int8 features, MASK_PARAMS)
+                      const int px, const int py, const int dx, const int dy,
+                      const int8 features, MASK_PARAMS)
 {
     const int mat = face_material[r->orig_id];
-    const int4 mt = mat_texture[mat];
-    if (mt.x < 0 || mt.w != ALPHA_MASK)
+    const float cutoff = materials[mat].MAT_ALPHA_CUTOFF;
+    if (cutoff < 0.0f)
         return true;
-    const float2 b = fragment_weights(r, clip_weights, px, py, features);
+    float alpha = 1.0f;
+#if defined(CUTOUT_TEXTURES) || defined(CUTOUT_VERTEX_ALPHA)
+    const float2 b = fragment_weights(r, clip_weights, px, py, dx, dy, features);
     const int3 f = vload3(r->orig_id, faces);
-    const float2 st = (1.0f - b.x - b.y) * uvs[f.x] + b.x * uvs[f.y] + b.y * uvs[f.z];
-    const int4 tex = textures[mt.x];
-    const float alpha = level_lookup_1(texels, tex_levels, tex.x, tex, reduce_coord_1(st.x, tex.z),
-                                       reduce_coord_1(st.y, tex.w), true).w;
-    return alpha >= materials[mat].MAT_ALPHA_CUTOFF;
+#endif
+#ifdef CUTOUT_TEXTURES
+    const int4 mt = mat_texture[mat];
+    if (mt.x >= 0) {
+        const float2 st = (1.0f - b.x - b.y) * uvs[f.x] + b.x * uvs[f.y] + b.y * uvs[f.z];
+        const int4 tex = textures[mt.x];
+        alpha = level_lookup_1(texels, tex_levels, tex.x, tex, reduce_coord_1(st.x, tex.z),
+                               reduce_coord_1(st.y, tex.w), true).w;
+    }
+#endif
+#ifdef CUTOUT_VERTEX_ALPHA
+    alpha *= (1.0f - b.x - b.y) * vertex_alpha[f.x] + b.x * vertex_alpha[f.y]
+             + b.y * vertex_alpha[f.z];
+#endif
+    return alpha >= cutoff;
 }
-#define SEEN(r, px, py) opaque_at(r, clip_weights, px, py, features, MASK_VALUES)
+#define SEEN(r, px, py, dx, dy) opaque_at(r, clip_weights, px, py, dx, dy, features, MASK_VALUES)
 #else
-#define SEEN(r, px, py) true
+#define SEEN(r, px, py, dx, dy) true
 #endif
 
 
@@ -127,14 +154,19 @@ INLINE bool opaque_at(__global const RasterTri *r, __global const float *clip_we
  * from the exact edge values there (setup.cl: the least depth plus non-negative
  * terms, accurate however far the vertices lie), and the change from
  * there to pixel (i, j) of the block (0 <= i, j <= 3), OFFSET_DEPTH of exact edge steps.
- * depth_at_edges: the depth where the edges are e0, e1, e2 in pixel steps (at a
- * block's first pixel; the stamp kernel has them stepped already). */
+ * depth_at_fixed: the depth where the edges' exact values are f0, f1, f2 (fixed point);
+ * depth_at_edges: where they are e0, e1, e2 in pixel steps (at a block's first pixel;
+ * the stamp kernel has them stepped already). */
+INLINE float depth_at_fixed(__global const RasterTri *r, const long f0, const long f1,
+                            const long f2)
+{
+    return r->zb + (((float)f0 * r->dz[0] + (float)f1 * r->dz[1]) + (float)f2 * r->dz[2]);
+}
+
 INLINE float depth_at_edges(__global const RasterTri *r, const long e0, const long e1,
                             const long e2)
 {
-    return r->zb + (((float)FIXED_EDGE(r, 0, e0) * r->dz[0]
-                     + (float)FIXED_EDGE(r, 1, e1) * r->dz[1])
-                    + (float)FIXED_EDGE(r, 2, e2) * r->dz[2]);
+    return depth_at_fixed(r, FIXED_EDGE(r, 0, e0), FIXED_EDGE(r, 1, e1), FIXED_EDGE(r, 2, e2));
 }
 
 INLINE float block_depth(__global const RasterTri *r, const int bx, const int by)
@@ -165,11 +197,13 @@ void raster_tiles(__global const int *tiles,
                   __global const float *clip_weights,
                   const int tiles_x, const int width, const int height, const int8 features,
                   __global int *out_id, __global float *out_depth, __global float2 *out_bary,
+                  const int plane_stride,  /* the stamp kernel's (SAMPLES); unused here */
                   /* the alpha test (MASK_PARAMS) */
                   __global const int *faces, __global const int *face_material,
                   __global const int4 *mat_texture, __global const float8 *materials,
                   __global const float2 *uvs, __global const float4 *texels,
                   __global const int4 *tex_levels, __global const int4 *textures,
+                  __global const float *vertex_alpha,
                   /* a layer of transparency (PEEL; placeholders otherwise) */
                   PEEL_PARAMS)
 {
@@ -202,7 +236,7 @@ void raster_tiles(__global const int *tiles,
             continue;
         const float z = pixel_depth(r, px, py);
         if (z <= 1.0f && PEELED(z, r->orig_id) && NEARER(z, r->orig_id, best_z, best, tris)
-            && SEEN(r, px, py)) {
+            && SEEN(r, px, py, 0, 0)) {
             best_z = z;
             best = t;
         }
@@ -211,8 +245,8 @@ void raster_tiles(__global const int *tiles,
     if (best < 0)
         return;  /* the frame was cleared before the launch */
 
-    write_fragment(tris, clip_weights, best, best_z, px, py, width, features, out_id, out_depth,
-                   out_bary);
+    write_fragment(tris, clip_weights, best, best_z, px, py, 0, 0, width, features, out_id,
+                   out_depth, out_bary);
 }
 
 #ifdef VW
@@ -252,8 +286,24 @@ void raster_tiles(__global const int *tiles,
 #define ORIG_LANE(k) tris[MAX_OF(best.s##k, 0)].orig_id
 #ifdef CUTOUTS
 #define SEEN_LANE(k) (!nearer.s##k || opaque_at(r, clip_weights, px + lane_x.s##k, \
-    py + lane_y.s##k, features, MASK_VALUES) ? -1 : 0)
+    py + lane_y.s##k, sample_dx[s], sample_dy[s], features, MASK_VALUES) ? -1 : 0)
 #endif
+
+/* SAMPLES > 1: one pass over every sample of multisampling (frame/msaa.py), each at its
+ * offset from the pixel centre (modes.SAMPLE_POSITIONS, fixed point), into plane s of
+ * the outputs at s * plane_stride: the planes a pass a sample over the triangles moved
+ * by minus its offset (setup.cl's offset_tris) would make, bit for bit, for the list
+ * walk, the bounds and the depth offsets of a triangle paid once for all its samples.
+ * Setup grew the bounds and the tile tests by the largest offset. */
+#ifndef SAMPLES
+#define SAMPLES 1
+#endif
+#if SAMPLES > 1 && defined(PEEL)
+#error "a layer of transparency (PEEL) takes one sample a pass"
+#endif
+#define SAMPLE_TABLE_(axis, n) SAMPLE_##axis##_##n
+#define SAMPLE_TABLE(axis, n) SAMPLE_TABLE_(axis, n)
+#define TILE_STAMPS (TILE_SIZE * TILE_SIZE / VW)
 
 /* One work-item per non-empty tile (the frame is cleared before the launch), walking
  * each triangle's stamps inside the tile (its
@@ -267,20 +317,25 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                                   const int tiles_x, const int width, const int height,
                                   const int8 features, __global int *out_id,
                                   __global float *out_depth, __global float2 *out_bary,
+                                  const int plane_stride,
                                   /* the alpha test (MASK_PARAMS) */
                                   __global const int *faces, __global const int *face_material,
                                   __global const int4 *mat_texture, __global const float8 *materials,
                                   __global const float2 *uvs, __global const float4 *texels,
                                   __global const int4 *tex_levels, __global const int4 *textures,
+                                  __global const float *vertex_alpha,
                                   /* a layer of transparency (PEEL; placeholders otherwise) */
                                   PEEL_PARAMS)
 {
+    const int sample_dx[SAMPLES] = {SAMPLE_TABLE(DX, SAMPLES)};
+    const int sample_dy[SAMPLES] = {SAMPLE_TABLE(DY, SAMPLES)};
     const int tile = tiles[get_global_id(0)];
     const int x0 = (tile % tiles_x) * TILE_SIZE, y0 = (tile / tiles_x) * TILE_SIZE;
-    /* Vector arrays: each stamp aligned to its vector (a split one costs twice). */
-    floatL depth_v[TILE_SIZE * TILE_SIZE / VW];
-    intL winner_v[TILE_SIZE * TILE_SIZE / VW];
-    for (int s = 0; s < TILE_SIZE * TILE_SIZE / VW; ++s) {
+    /* Vector arrays, sample after sample: each stamp aligned to its vector (a split one
+     * costs twice). */
+    floatL depth_v[SAMPLES * TILE_STAMPS];
+    intL winner_v[SAMPLES * TILE_STAMPS];
+    for (int s = 0; s < SAMPLES * TILE_STAMPS; ++s) {
         depth_v[s] = (floatL)(INFINITY);
         winner_v[s] = (intL)(-1);
     }
@@ -289,8 +344,8 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
 #ifdef PEEL
     /* the tile's floors and ceilings, laid out as depth_v (a pixel past the frame's
      * edge takes none: its ceiling is -inf) */
-    floatL floor_z_v[TILE_SIZE * TILE_SIZE / VW], ceil_v[TILE_SIZE * TILE_SIZE / VW];
-    intL floor_t_v[TILE_SIZE * TILE_SIZE / VW];
+    floatL floor_z_v[TILE_STAMPS], ceil_v[TILE_STAMPS];
+    intL floor_t_v[TILE_STAMPS];
     float *floor_z = (float *)floor_z_v, *ceil_z = (float *)ceil_v;
     int *floor_t = (int *)floor_t_v;
     for (int j = 0; j < TILE_SIZE; ++j)
@@ -329,22 +384,44 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
         const int by0 = MAX_OF(bounds.y, y0), by1 = MIN_OF(bounds.w, y0 + TILE_SIZE - 1);
         if (bx0 > bx1 || by0 > by1)
             continue;
+        /* Each sample's edges: its exact offset a dx + b dy (fixed point), and its
+         * inside test's constant less the pixel centre's (pixel steps: the fill rule
+         * folded in again, as offset_tris does). */
+        long off[SAMPLES][3], dk[SAMPLES][3], dk_most[3] = {0, 0, 0};
+        for (int s = 0; s < SAMPLES; ++s)
+            for (int e = 0; e < 3; ++e) {
+                off[s][e] = (long)r->a[e] * sample_dx[s] + (long)r->b[e] * sample_dy[s];
+                dk[s][e] = SAMPLES == 1 ? 0 : fill_rule_steps(
+                    r->a[e], r->b[e], FIXED_EDGE(r, e, r->k[e]) + off[s][e]) - r->k[e];
+                dk_most[e] = s == 0 ? dk[s][e] : MAX_OF(dk_most[e], dk[s][e]);
+            }
         if ((bx1 - bx0 + 1) * (by1 - by0 + 1) <= SCALAR_PIXELS) {
             /* A few pixel centres in reach (most triangles of a dense mesh): cheaper one
              * by one than as stamps, with the same arithmetic. */
             for (int py = by0; py <= by1; ++py)
-                for (int px = bx0; px <= bx1; ++px) {
-                    if (!INSIDE(r, px, py))
-                        continue;
-                    const int at = STAMP_AT(px - x0, py - y0);
-                    const float z = pixel_depth(r, px, py);
-                    if (z <= 1.0f && PEELED_AT(at, z, r->orig_id)
-                        && NEARER(z, r->orig_id, depth[at], winner[at], tris)
-                        && SEEN(r, px, py)) {
-                        depth[at] = z;
-                        winner[at] = t;
+                for (int px = bx0; px <= bx1; ++px)
+                    for (int s = 0; s < SAMPLES; ++s) {
+                        const long e0 = EDGE_STEPS(r, 0, px, py) + dk[s][0];
+                        const long e1 = EDGE_STEPS(r, 1, px, py) + dk[s][1];
+                        const long e2 = EDGE_STEPS(r, 2, px, py) + dk[s][2];
+                        if (e0 < 0 || e1 < 0 || e2 < 0)
+                            continue;
+                        const int at = s * TILE_SIZE * TILE_SIZE + STAMP_AT(px - x0, py - y0);
+                        const int i = px & 3, j = py & 3;
+                        const float z = depth_at_fixed(
+                                r, edge_value(r, 0, px - i, py - j) + off[s][0],
+                                edge_value(r, 1, px - i, py - j) + off[s][1],
+                                edge_value(r, 2, px - i, py - j) + off[s][2])
+                            + OFFSET_DEPTH(r, (float)EDGE_STEP(r, 0, i, j),
+                                           (float)EDGE_STEP(r, 1, i, j),
+                                           (float)EDGE_STEP(r, 2, i, j));
+                        if (z <= 1.0f && PEELED_AT(at, z, r->orig_id)
+                            && NEARER(z, r->orig_id, depth[at], winner[at], tris)
+                            && SEEN(r, px, py, sample_dx[s], sample_dy[s])) {
+                            depth[at] = z;
+                            winner[at] = t;
+                        }
                     }
-                }
             continue;
         }
         const int sx0 = (bx0 - x0) / STAMP_W, sx1 = (bx1 - x0) / STAMP_W;
@@ -373,32 +450,45 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
             long e0 = row0, e1 = row1, e2 = row2;
             for (int sx = sx0; sx <= sx1;
                  ++sx, e0 += a0 * STAMP_W, e1 += a1 * STAMP_W, e2 += a2 * STAMP_W) {
-                const intL inside = ((EDGE_AT_STAMP(e0) + lane0) | (EDGE_AT_STAMP(e1) + lane1)
-                                     | (EDGE_AT_STAMP(e2) + lane2)) >= 0;
-                if (!FN(any_lane)(inside))
+                /* No lane inside every edge at the sample each edge favours most: no
+                 * sample of the stamp is inside (one test, as without samples). */
+                if (SAMPLES > 1
+                    && !FN(any_lane)(((EDGE_AT_STAMP(e0 + dk_most[0]) + lane0)
+                                      | (EDGE_AT_STAMP(e1 + dk_most[1]) + lane1)
+                                      | (EDGE_AT_STAMP(e2 + dk_most[2]) + lane2)) >= 0))
                     continue;
                 const int px = x0 + sx * STAMP_W, py = y0 + sy * STAMP_H;
-                /* the stamp's place in its 4x4 block, and the edges at the block's first
-                 * pixel (block_depth's values, from the stepped ones) */
+                /* the stamp's place in its 4x4 block, and the edges' exact values at the
+                 * block's first pixel (block_depth's, from the stepped ones) */
                 const int bi = px & 3, bj = py & 3;
                 const int q = (bi / STAMP_W) + (bj / STAMP_H) * (4 / STAMP_W);
-                const floatL z = depth_at_edges(r, e0 - a0 * bi - b0 * bj, e1 - a1 * bi - b1 * bj,
-                                                e2 - a2 * bi - b2 * bj) + depth_offset[q];
-                const int s = sy * STAMPS_X + sx;
-                const floatL best_z = depth_v[s];
-                const intL best = winner_v[s];
-                const intL candidate = inside & (z <= 1.0f) & PEELED_STAMP(s, z, r->orig_id);
-                intL nearer = candidate & (z < best_z);
-                const intL tie = candidate & (z == best_z);
-                if (FN(any_lane)(tie))  /* NEARER: of equal depths the earlier input face */
-                    nearer |= tie & ((intL)(r->orig_id) < (intL)(LANESL(ORIG_LANE)));
+                const long f0 = FIXED_EDGE(r, 0, e0 - a0 * bi - b0 * bj);
+                const long f1 = FIXED_EDGE(r, 1, e1 - a1 * bi - b1 * bj);
+                const long f2 = FIXED_EDGE(r, 2, e2 - a2 * bi - b2 * bj);
+                for (int s = 0; s < SAMPLES; ++s) {
+                    const intL inside = ((EDGE_AT_STAMP(e0 + dk[s][0]) + lane0)
+                                         | (EDGE_AT_STAMP(e1 + dk[s][1]) + lane1)
+                                         | (EDGE_AT_STAMP(e2 + dk[s][2]) + lane2)) >= 0;
+                    if (!FN(any_lane)(inside))
+                        continue;
+                    const floatL z = depth_at_fixed(r, f0 + off[s][0], f1 + off[s][1],
+                                                    f2 + off[s][2]) + depth_offset[q];
+                    const int at = s * TILE_STAMPS + sy * STAMPS_X + sx;
+                    const floatL best_z = depth_v[at];
+                    const intL best = winner_v[at];
+                    const intL candidate = inside & (z <= 1.0f) & PEELED_STAMP(at, z, r->orig_id);
+                    intL nearer = candidate & (z < best_z);
+                    const intL tie = candidate & (z == best_z);
+                    if (FN(any_lane)(tie))  /* NEARER: of equal depths the earlier input face */
+                        nearer |= tie & ((intL)(r->orig_id) < (intL)(LANESL(ORIG_LANE)));
 #ifdef CUTOUTS
-                if (FN(any_lane)(nearer))
-                    nearer &= (intL)(LANESL(SEEN_LANE));
+                    if (FN(any_lane)(nearer))
+                        nearer &= (intL)(LANESL(SEEN_LANE));
 #endif
-                if (FN(any_lane)(nearer)) {
-                    depth_v[s] = SELECT(best_z, z, nearer);
-                    winner_v[s] = SELECT(best, (intL)(t), nearer);
+                    if (FN(any_lane)(nearer)) {
+                        depth_v[at] = SELECT(best_z, z, nearer);
+                        winner_v[at] = SELECT(best, (intL)(t), nearer);
+                    }
                 }
             }
             row0 += b0 * STAMP_H;
@@ -406,17 +496,19 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
             row2 += b2 * STAMP_H;
         }
     }
-    for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j) {
-        const int py = y0 + j;
-        for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
-            const int px = x0 + i;
-            const int at = STAMP_AT(i, j);
-            const int best = winner[at];
-            if (best >= 0)  /* the frame was cleared before the launch */
-                write_fragment(tris, clip_weights, best, depth[at], px, py, width, features,
-                               out_id, out_depth, out_bary);
+    for (int s = 0; s < SAMPLES; ++s)
+        for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j) {
+            const int py = y0 + j;
+            for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
+                const int px = x0 + i;
+                const int at = s * TILE_SIZE * TILE_SIZE + STAMP_AT(i, j);
+                const int best = winner[at];
+                if (best >= 0)  /* the frame was cleared before the launch */
+                    write_fragment(tris, clip_weights, best, depth[at], px, py, sample_dx[s],
+                                   sample_dy[s], width, features, out_id + s * plane_stride,
+                                   out_depth + s * plane_stride, out_bary + s * plane_stride);
+            }
         }
-    }
 #undef PEELED_AT
 #undef PEELED_STAMP
 }

@@ -35,6 +35,18 @@
  * steps (a px + b py + k). */
 #define FIXED_EDGE(r, e, steps) ((steps) * SUBPIXEL + (((r)->frac >> (9 * (e))) & 511))
 
+/* The top-left fill rule folded into an edge a px + b py + d (fixed point, d its value
+ * at pixel (0, 0)): that is 256 (a px + b py + q) + rem with 0 <= rem < 256, and inside
+ * means > 0, or == 0 on a top or left edge (which owns its pixels); so a px + b py + q -
+ * thr >= 0, an integer test in pixel steps, with thr = 1 exactly where rem + owns is 0.
+ * Returns k = q - thr (RasterTri.k); d - 256 k is what FIXED_EDGE adds back. */
+INLINE long fill_rule_steps(const long a, const long b, const long d)
+{
+    const long rem = d & (SUBPIXEL - 1);
+    const int owns = a > 0 || (a == 0 && b > 0);
+    return (d >> SUBPIXEL_BITS) - (rem + owns > 0 ? 0 : 1);
+}
+
 /* Edge e's exact value at the centre of pixel (px, py), in fixed point. */
 INLINE long edge_value(__global const RasterTri *r, const int e, const int px, const int py)
 {

@@ -10,22 +10,17 @@
  * pieces, piece k of input face piece_orig[k]. */
 #include "raster_common.h"
 
-/* Edge e of r, a px + b py + d in fixed point at pixel centre (px, py) with d its
- * value at pixel (0, 0): that is 256 (a px + b py + q) + rem with 0 <= rem < 256.
- * Inside: the edge > 0, or == 0 on a top or left edge, which owns its pixels; so
- * a px + b py + q - thr >= 0, an integer test in pixel steps, with thr = 1 exactly
- * where rem + owns is 0. Stores a, b and k = q - thr; returns the 9 bits of r->frac
- * for edge e (rem + 256 thr, what FIXED_EDGE adds back). */
+/* Edge e of r, a px + b py + d in fixed point with d its value at pixel (0, 0): stores
+ * a, b and the fill rule's k (fill_rule_steps); returns the 9 bits of r->frac for edge
+ * e (d - 256 k, what FIXED_EDGE adds back). */
 INLINE int store_edge(__global RasterTri *r, const int e, const long a, const long b,
                       const long d)
 {
     r->a[e] = (int)a;
     r->b[e] = (int)b;
-    const long rem = d & (SUBPIXEL - 1);
-    const int owns = a > 0 || (a == 0 && b > 0);
-    const int thr = rem + owns > 0 ? 0 : 1;
-    r->k[e] = (d >> SUBPIXEL_BITS) - thr;
-    return (int)(rem + (thr << SUBPIXEL_BITS)) << (9 * e);
+    const long k = fill_rule_steps(a, b, d);
+    r->k[e] = k;
+    return (int)(d - (k << SUBPIXEL_BITS)) << (9 * e);
 }
 
 /* Face i's RasterTri, written field by field into out[i] (built in private memory and

@@ -8,7 +8,7 @@ their colours), samplers, KHR_texture_transform and TANGENT.
 
 What the Phong model honours: baseColorFactor and baseColorTexture (sRGB) with its
 sampler's wrap and filters; alphaMode OPAQUE (alpha ignored), MASK with alphaCutoff and
-BLEND (transparency: the factor's alpha times the texture's);
+BLEND (transparency), alpha the factor's times the texture's times COLOR_0's;
 normalTexture with its scale (tangent space, the file's TANGENT or tangents made from
 the UVs); emissiveFactor, emissiveTexture and KHR_materials_emissive_strength;
 doubleSided (single-sided materials cull their back faces); vertex colours;
@@ -270,12 +270,10 @@ def _material(spec: dict[str, Any], gltf: GltfFile, index: int | None,
     if "filter" not in options and (normal is not None or "emissive_texture" in options):
         options["filter"] = _filter(gltf, normal or emissive_info)
     mode = spec.get("alphaMode", "OPAQUE")
-    if mode == "MASK" and "texture" in options:
-        # alpha = texture alpha x factor alpha >= cutoff, as a cutoff on the texture's
-        options.update(alpha_mode="mask", alpha_cutoff=min(
-            float(spec.get("alphaCutoff", 0.5)) / max(factor[3], 1e-6), 1.0))
-    if mode == "BLEND":  # alpha = the factor's alpha times the texture's
-        options.update(alpha_mode="blend", opacity=min(max(float(factor[3]), 0.0), 1.0))
+    if mode in ("MASK", "BLEND"):  # alpha = the factor's times the texture's (and COLOR_0's)
+        options.update(alpha_mode=mode.lower(), opacity=min(max(float(factor[3]), 0.0), 1.0))
+    if mode == "MASK":
+        options["alpha_cutoff"] = min(max(float(spec.get("alphaCutoff", 0.5)), 0.0), 1.0)
     maps = [i for i in (info, normal, emissive_info) if i is not None]
     for feature, present in (
             ("metallic-roughness", any(k in metal for k in (

@@ -29,14 +29,15 @@ class Material:
     uv_scale, uv_offset, uv_rotation (degrees): the texture transform, as glTF's
     KHR_texture_transform: st' = offset + rotation(scale * st), applied to the mesh's
     coordinates or the mapping's (uv_scale (4, 1) repeats a texture 4 times around).
-    alpha_mode: "opaque" (the texture's alpha is ignored), "mask" (a cut-out: where
-    the texture's alpha is below alpha_cutoff the surface is not there, and the pixel
-    shows what lies behind; the coordinates must be per vertex, from the mesh or a
-    per-vertex mapping) or "blend" (transparency: the surface is laid over what lies
-    behind it with alpha = opacity times the texture's alpha times the mesh's vertex
-    alpha, MeshData.alpha, in depth order per pixel whatever the order of the faces;
-    render's `layers` says how many).
-    opacity: the alpha of a blended surface (glTF's base colour factor alpha), 0 to 1.
+    alpha_mode: "opaque" (alpha is ignored), "mask" (a cut-out: where the alpha, opacity
+    times the texture's alpha times the mesh's vertex alpha, MeshData.alpha, is below
+    alpha_cutoff the surface is not there, and the pixel shows what lies behind; a
+    texture's coordinates must be per vertex, from the mesh or a per-vertex mapping)
+    or "blend" (transparency: the surface is laid over what lies behind it with that
+    alpha, in depth order per pixel whatever the order of the faces; render's `layers`
+    says how many). glTF's MASK and BLEND multiply the same three.
+    opacity: the alpha of a masked or blended surface before its texture's and vertex
+    alpha (glTF's base colour factor alpha), 0 to 1.
     normal_texture: a tangent-space normal map (linear RGB, n = 2 rgb - 1, +x along
     the texture's s, +y towards its top row, glTF's convention), or None; it bends the
     normal of per-pixel (Phong) lighting only. normal_scale scales its x and y (glTF's
@@ -110,9 +111,9 @@ class Material:
         opacity = validate.finite("material.opacity", self.opacity)
         if not 0 <= opacity <= 1:
             raise ValueError(f"material.opacity: {opacity!r} must be from 0 to 1")
-        if opacity != 1 and self.alpha_mode != "blend":
-            raise ValueError(f"material.opacity: {opacity!r} needs alpha_mode 'blend' (a "
-                             f"surface of alpha_mode {self.alpha_mode!r} is opaque)")
+        if opacity != 1 and self.alpha_mode == "opaque":
+            raise ValueError(f"material.opacity: {opacity!r} needs alpha_mode 'mask' or "
+                             "'blend' (a surface of alpha_mode 'opaque' ignores alpha)")
         object.__setattr__(self, "opacity", opacity)
         if self.mapping is not None and self.mapping.in_kernel:
             for what, present in ((f"material.alpha_mode: {self.alpha_mode!r}",
