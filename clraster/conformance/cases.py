@@ -29,7 +29,8 @@ class RasterCase:
     clip (N, 4) float32 and faces (M, 3) int32 for a triangle case; scene for a mesh
     case (then clip and faces are None). msaa, sample: the case is rasterized at
     sample `sample` of `msaa` (modes.SAMPLE_POSITIONS) instead of the pixel centre (a
-    mesh case, rendered with msaa, at its first)."""
+    mesh case, rendered with msaa, at its first; an msaa-planes case at every sample
+    in one multisampled raster, each judged at its own)."""
 
     path: str
     seed: int
@@ -241,6 +242,15 @@ def _msaa_sample(rng, seed):
                                sample=int(rng.integers(msaa)))
 
 
+def _msaa_planes(rng, seed):
+    """A case of a triangle path at every sample of a multisampled frame at once (the
+    stamp kernel's pass over all samples, or a pass a sample past its tile limit and
+    on the per-pixel kernel)."""
+    make = (_inside, _near_one, _sliver, _sub_pixel, _lattice)[int(rng.integers(5))]
+    return dataclasses.replace(make(rng, seed), path="msaa-planes",
+                               msaa=int(rng.choice(MSAA_COUNTS[1:])))
+
+
 def _mesh_msaa(rng, seed):
     """A mesh case rendered with multisampling: its first sample's plane."""
     return dataclasses.replace(_mesh_outside(rng, seed), path="mesh-msaa",
@@ -262,6 +272,8 @@ GENERATORS: dict[str, tuple[Callable[[np.random.Generator, int], RasterCase], fl
     "mesh-device": (_mesh_device, 0.01),
     "msaa-sample": (_msaa_sample, 1.0),
     "mesh-msaa": (_mesh_msaa, 0.1),
+    # after the others, so that their cases of a seed stay what they were
+    "msaa-planes": (_msaa_planes, 0.3),
 }
 PATHS = tuple(GENERATORS)
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import reference
 from ..context import Context
+from ..frame.msaa import rasterize_at_samples
 from ..frame.raster import rasterize
 from ..frame.render import render
 from ..frame.vertex import to_clip
@@ -115,7 +116,13 @@ def case_geometry(case: RasterCase) -> tuple[np.ndarray, np.ndarray]:
 
 def raster_case(ctx: Context, case: RasterCase, tile_size: int
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(tri_id, bary, depth) of the case on ctx's raster kernel."""
+    """(tri_id, bary, depth) of the case on ctx's raster kernel (an msaa-planes case:
+    each (S, H, W ...), a plane a sample)."""
+    if case.path == "msaa-planes":
+        planes = rasterize_at_samples(ctx, case.clip, case.faces, case.resolution, case.msaa,
+                                      tile_size=tile_size)
+        return tuple(np.stack([getattr(p, name) for p in planes])
+                     for name in ("tri_id", "bary", "depth"))
     if case.scene is None:
         f = rasterize(ctx, case.clip, case.faces, case.resolution, tile_size=tile_size,
                       sample_offset=case.sample_offset)
@@ -155,7 +162,18 @@ def run_case(ctx: Context | FormContexts, case: RasterCase, form: RasterForm | s
     form = form_named(form) if isinstance(form, str) else form
     contexts = ctx if isinstance(ctx, FormContexts) else FormContexts(ctx)
     got = raster_case(contexts[form], case, form.tile_size)
-    return judge(case, form, got, ref if ref is not None else oracle(case))
+    if case.path != "msaa-planes":
+        return judge(case, form, got, ref if ref is not None else oracle(case))
+    # every sample's plane against the oracle at that sample, added up
+    verdicts = [judge(case, form, plane, oracle(dataclasses.replace(case, sample=s)))
+                for s, plane in enumerate(zip(*got))]
+    return dataclasses.replace(
+        verdicts[0], judged=sum(v.judged for v in verdicts),
+        covered=sum(v.covered for v in verdicts),
+        id_mismatches=sum(v.id_mismatches for v in verdicts),
+        weight_excess=max(v.weight_excess for v in verdicts),
+        depth_excess=max(v.depth_excess for v in verdicts),
+        finite=all(v.finite for v in verdicts))
 
 
 def run_cases(contexts: FormContexts, cases: Iterable[tuple[str, int]],

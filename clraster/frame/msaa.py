@@ -35,10 +35,18 @@ from dataclasses import dataclass
 import numpy as np
 import pyopencl as cl
 
+from .. import validate
 from ..context import Context, KernelArgs, kernel_args
-from ..modes import SAMPLE_POSITION_UNIT, SAMPLE_POSITIONS, SUBPIXEL
+from ..modes import MSAA_COUNTS, SAMPLE_POSITION_UNIT, SAMPLE_POSITIONS, SUBPIXEL
 from .clock import StageClock
-from .raster import DeviceFragments, VisibilityPlane
+from .raster import (
+    DeviceFragments,
+    Fragments,
+    VisibilityPlane,
+    check_geometry,
+    rasterize_samples_to_device,
+)
+from .variant import RasterKey
 
 # Pixels a work-item of both kernels takes (consecutive; msaa.cl's RUN): one atomic a
 # run reserves a plane's list slots, PoCL's cost per work-item is paid once for them,
@@ -121,6 +129,28 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
               for s in range(len(offsets))]
     return SamplePlanes(planes=tuple(raster(offsets, planes, ((ids, depth, bary), stride))),
                         tri_id=ids, stride=stride)
+
+
+def rasterize_at_samples(ctx: Context, clip: object, faces: object,
+                         resolution: tuple[int, int], msaa: int, *, tile_size: int = 16
+                         ) -> list[Fragments]:
+    """clraster.rasterize at every one of the `msaa` standard sample positions, as a
+    multisampled frame makes them (one setup and binning; on a CPU one raster pass for
+    all): Fragments per sample, in modes.SAMPLE_POSITIONS' order (the differential
+    harness judges each against the oracle)."""
+    clip, faces = check_geometry(clip, faces)
+    height, width = validate.resolution(resolution)
+    if isinstance(msaa, bool) or msaa not in MSAA_COUNTS[1:]:
+        raise ValueError(f"msaa: {msaa!r} is not one of "
+                         f"{', '.join(map(str, MSAA_COUNTS[1:]))}")
+    key = RasterKey(tile_size=validate.tile_size(tile_size),
+                    stamp_lanes=ctx.policy.stamp_lanes)
+
+    def raster(offsets, planes, shared):
+        return rasterize_samples_to_device(ctx, clip, faces, height, width, key,
+                                           StageClock(), offsets, planes, shared=shared)
+    return [plane.read(ctx) for plane in rasterize_samples(ctx, msaa, height, width,
+                                                           raster).planes]
 
 
 def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float, ...],
