@@ -128,10 +128,8 @@ def raster_surface(buffers: SceneBuffers, key: VariantKey, face_cull: str = "fac
         return None
     cutout = None
     if key.cutouts:  # the cutoffs, and what the alpha test multiplies
-        cutout = {"face_material": buffers.named("face_mesh"),
-                  "materials": buffers.named("materials")}
-        if key.cutout_textures:
-            cutout.update(alpha_tables(buffers))
+        cutout = alpha_tables(buffers) if key.cutout_textures else {
+            "face_material": buffers.named("face_mesh"), "materials": buffers.named("materials")}
         if key.cutout_vertex_alpha:
             cutout.update(faces=buffers.named("faces"),
                           vertex_alpha=buffers.named("vertex_alpha"))

@@ -10,8 +10,9 @@
  * raster_tiles_stamps); SCREEN_WEIGHTS to write screen-space instead of
  * perspective-correct weights (docs/shading-methods.md, section 5); with UBERSHADER=1
  * the `features` argument's s5 chooses that at run time instead; CUTOUTS when some
- * material cuts its texture out (alpha_mode "mask"): a candidate of such a material
- * wins a pixel only where its texture's alpha reaches the cutoff; PEEL for a layer of
+ * material may be cut out (alpha_mode "mask"): a candidate of such a material wins a
+ * pixel only where its alpha reaches the cutoff (opaque_at; CUTOUT_TEXTURES and
+ * CUTOUT_VERTEX_ALPHA for what that alpha multiplies); PEEL for a layer of
  * transparency (frame/blend.py): a candidate counts only behind the pixel's floor (the
  * layer before: of equal depths, a later input face) and in front of its ceiling (the
  * opaque surface), so each pass finds the next surface in the visibility order;
@@ -150,29 +151,15 @@ INLINE bool opaque_at(__global const RasterTri *r, __global const float *clip_we
 
 /* Depth of triangle r at a pixel centre, in the same arithmetic in every kernel and
  * lane width (nothing fused: FP_CONTRACT OFF above), so all forms agree bit for bit:
- * the frame is cut in 4x4 blocks; block_depth is the depth at a block's first pixel,
- * from the exact edge values there (setup.cl: the least depth plus non-negative
- * terms, accurate however far the vertices lie), and the change from
- * there to pixel (i, j) of the block (0 <= i, j <= 3), OFFSET_DEPTH of exact edge steps.
- * depth_at_fixed: the depth where the edges' exact values are f0, f1, f2 (fixed point);
- * depth_at_edges: where they are e0, e1, e2 in pixel steps (at a block's first pixel;
- * the stamp kernel has them stepped already). */
+ * the frame is cut in 4x4 blocks; the depth at a block's first pixel comes from the
+ * exact edge values there (depth_at_fixed, of values in fixed point; setup.cl: the
+ * least depth plus non-negative terms, accurate however far the vertices lie), and the
+ * change from there to pixel (i, j) of the block (0 <= i, j <= 3), OFFSET_DEPTH of
+ * exact edge steps. */
 INLINE float depth_at_fixed(__global const RasterTri *r, const long f0, const long f1,
                             const long f2)
 {
     return r->zb + (((float)f0 * r->dz[0] + (float)f1 * r->dz[1]) + (float)f2 * r->dz[2]);
-}
-
-INLINE float depth_at_edges(__global const RasterTri *r, const long e0, const long e1,
-                            const long e2)
-{
-    return depth_at_fixed(r, FIXED_EDGE(r, 0, e0), FIXED_EDGE(r, 1, e1), FIXED_EDGE(r, 2, e2));
-}
-
-INLINE float block_depth(__global const RasterTri *r, const int bx, const int by)
-{
-    return depth_at_edges(r, EDGE_STEPS(r, 0, bx, by), EDGE_STEPS(r, 1, bx, by),
-                          EDGE_STEPS(r, 2, bx, by));
 }
 
 /* Edge e's step from a block's first pixel to its pixel (i, j), in pixel units. */
@@ -181,10 +168,15 @@ INLINE float block_depth(__global const RasterTri *r, const int bx, const int by
     ((step0) * ((r)->dz[0] * SUBPIXEL) + (step1) * ((r)->dz[1] * SUBPIXEL) \
      + (step2) * ((r)->dz[2] * SUBPIXEL))
 
-INLINE float pixel_depth(__global const RasterTri *r, const int px, const int py)
+/* The depth at pixel (px, py), at the point where each edge's exact value is off0,
+ * off1, off2 more than at the centre (a sample's a dx + b dy; 0 at the centre). */
+INLINE float pixel_depth(__global const RasterTri *r, const int px, const int py,
+                         const long off0, const long off1, const long off2)
 {
     const int i = px & 3, j = py & 3;
-    return block_depth(r, px - i, py - j)
+    return depth_at_fixed(r, edge_value(r, 0, px - i, py - j) + off0,
+                          edge_value(r, 1, px - i, py - j) + off1,
+                          edge_value(r, 2, px - i, py - j) + off2)
            + OFFSET_DEPTH(r, (float)EDGE_STEP(r, 0, i, j), (float)EDGE_STEP(r, 1, i, j),
                           (float)EDGE_STEP(r, 2, i, j));
 }
@@ -234,7 +226,7 @@ void raster_tiles(__global const int *tiles,
             continue;
         if (!INSIDE(r, px, py))
             continue;
-        const float z = pixel_depth(r, px, py);
+        const float z = pixel_depth(r, px, py, 0, 0, 0);
         if (z <= 1.0f && PEELED(z, r->orig_id) && NEARER(z, r->orig_id, best_z, best, tris)
             && SEEN(r, px, py, 0, 0)) {
             best_z = z;
@@ -407,14 +399,8 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                         if (e0 < 0 || e1 < 0 || e2 < 0)
                             continue;
                         const int at = s * TILE_SIZE * TILE_SIZE + STAMP_AT(px - x0, py - y0);
-                        const int i = px & 3, j = py & 3;
-                        const float z = depth_at_fixed(
-                                r, edge_value(r, 0, px - i, py - j) + off[s][0],
-                                edge_value(r, 1, px - i, py - j) + off[s][1],
-                                edge_value(r, 2, px - i, py - j) + off[s][2])
-                            + OFFSET_DEPTH(r, (float)EDGE_STEP(r, 0, i, j),
-                                           (float)EDGE_STEP(r, 1, i, j),
-                                           (float)EDGE_STEP(r, 2, i, j));
+                        const float z = pixel_depth(r, px, py, off[s][0], off[s][1],
+                                                    off[s][2]);
                         if (z <= 1.0f && PEELED_AT(at, z, r->orig_id)
                             && NEARER(z, r->orig_id, depth[at], winner[at], tris)
                             && SEEN(r, px, py, sample_dx[s], sample_dy[s])) {
@@ -459,7 +445,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                     continue;
                 const int px = x0 + sx * STAMP_W, py = y0 + sy * STAMP_H;
                 /* the stamp's place in its 4x4 block, and the edges' exact values at the
-                 * block's first pixel (block_depth's, from the stepped ones) */
+                 * block's first pixel (pixel_depth's, from the stepped ones) */
                 const int bi = px & 3, bj = py & 3;
                 const int q = (bi / STAMP_W) + (bj / STAMP_H) * (4 / STAMP_W);
                 const long f0 = FIXED_EDGE(r, 0, e0 - a0 * bi - b0 * bj);
