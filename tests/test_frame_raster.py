@@ -380,6 +380,59 @@ def test_device_projection_leaves_clipping_to_the_host(ctx):
     assert (frame.tri_id != ref.tri_id).mean() < 0.002
 
 
+def test_a_box_inside_the_clip_planes_holds_only_points_inside():
+    """clip.box_inside, which lets the device projection go on without reading its
+    count: wherever it says a box is inside, every point of the box passes the
+    per-vertex test (clip._all_inside); and it says so for most boxes in view."""
+    from clraster.frame.clip import _all_inside, box_inside
+
+    rng = np.random.default_rng(11)
+    said_inside = 0
+    for _ in range(400):
+        lo = rng.normal(size=3) * rng.choice([0.1, 1.0, 10.0])
+        hi = lo + rng.random(3) * rng.choice([0.01, 1.0, 10.0])
+        cam = cr.Camera(eye=tuple(rng.normal(size=3) * 6), target=(0, 0, 0), near=0.1,
+                        far=50.0, fov_y=50.0)
+        view_proj = cam.view_proj((90, 130))
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])
+        points = np.vstack([corners, lo + rng.random((100, 3)) * (hi - lo)])
+        inside = box_inside(np.stack([lo, hi]), view_proj, 90, 130)
+        said_inside += inside
+        assert not inside or _all_inside(to_clip(points, view_proj), 90, 130)
+    assert 100 < said_inside < 400  # both answers were tried
+    # A box reaching behind the eye is never inside.
+    cam = cr.Camera(eye=(0, 0, 4), target=(0, 0, 0), near=0.1, far=50.0, fov_y=50.0)
+    assert not box_inside(np.array([[-1.0, -1, -1], [1, 1, 5]]), cam.view_proj((90, 130)),
+                          90, 130)
+
+
+def test_the_device_projection_waits_only_where_the_box_leaves_it_open(ctx, monkeypatch):
+    """Where the scene's box lies inside the clip planes the frame reads nothing back
+    after the projection kernel (no wait); where the box test fails (stubbed here) the
+    kernel's count is read, once, and decides."""
+    from clraster.frame import vertex as vertex_module
+    from clraster.frame.assemble import scene_buffers
+    from clraster.frame.variant import variant_for
+
+    if "cl_khr_fp64" not in ctx.device.extensions:
+        pytest.skip("the device projection needs float64")
+    scene = _projected_scene(0.5)
+    key = variant_for(scene, RenderOptions())
+    buffers, _ = scene_buffers(ctx, scene, key)
+    reads = []
+    real_read = ctx.read
+    monkeypatch.setattr(ctx, "read", lambda *a: reads.append(a) or real_read(*a))
+    view_proj = scene.camera.view_proj((60, 80))
+    assert vertex_module.project_on_device(ctx, buffers, view_proj, 60, 80,
+                                           min_vertices=0) is not None
+    assert not reads
+    monkeypatch.setattr(vertex_module, "box_inside", lambda *a: False)
+    assert vertex_module.project_on_device(ctx, buffers, view_proj, 60, 80,
+                                           min_vertices=0) is not None
+    assert len(reads) == 1
+
+
 def test_frames_are_equal_with_and_without_device_projection(ctx, monkeypatch):
     """The same bunny frame whether its vertices were projected on the device or by the
     numpy stages (the device path needs DEVICE_PROJECTION_MIN_VERTICES vertices)."""

@@ -9,6 +9,7 @@ with the kernels' tables: material rows, the texture atlas, mapping rows.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -145,6 +146,15 @@ class FrameArrays:
     mapping_kinds: np.ndarray | None = None
     material_maps: np.ndarray | None = None
     material_emission: np.ndarray | None = None
+
+    @functools.cached_property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) float64 the least and greatest world coordinates of the vertices (made
+        once: the arrays stay on the device between frames)."""
+        positions = self.flat.positions
+        if not len(positions):
+            return np.zeros((2, 3))
+        return np.stack([positions.min(axis=0), positions.max(axis=0)])
 
 
 def emission_rows(scene: Scene) -> np.ndarray:

@@ -266,6 +266,36 @@ def _all_inside(clip: np.ndarray, height: int, width: int) -> bool:
     return bool((np.abs(x) <= gx * w).all() and (np.abs(y) <= gy * w).all())
 
 
+# Slack a plane's least value over a box must have, relative to the sizes of the terms
+# summed, before every point in the box counts as inside: a vertex's computed clip
+# coordinates and tests err by a few units in the last place (about 1e-16 of those
+# sizes), so this margin cannot let a vertex the per-vertex test rejects through.
+BOX_INSIDE_MARGIN = 1e-9
+
+
+def box_inside(bounds: np.ndarray, view_proj: np.ndarray, height: int, width: int) -> bool:
+    """Whether every world point in the box `bounds` ((2, 3): least and greatest corner)
+    lies inside every clip plane (clip_planes), by a margin: then so does every vertex
+    in it, without looking at one. A plane's value is affine in the world point, so its
+    least over the box is at a corner, taken axis by axis (in Python floats: a dozen
+    numpy calls on arrays this small cost ten times as much)."""
+    gx, gy = guard_band(height, width)
+    x, y, z, w = view_proj.tolist()
+    forms = [[zi + wi for zi, wi in zip(z, w)], w,  # near (z >= -w), in front of the eye
+             *([g * wi - s * ci for wi, ci in zip(w, row)]  # the guard band's four sides
+               for g, row in ((gx, x), (gy, y)) for s in (1.0, -1.0))]
+    lo, hi = bounds.tolist()
+    for i, form in enumerate(forms):
+        least = form[3] - (MIN_W if i == 1 else 0.0)
+        size = abs(form[3])
+        for f, a, b in zip(form, lo, hi):
+            least += min(f * a, f * b)
+            size += abs(f) * max(abs(a), abs(b))
+        if not least > BOX_INSIDE_MARGIN * size:
+            return False
+    return True
+
+
 def _project_inside(clip: np.ndarray, height: int, width: int):
     """_project for points known to lie inside the clip planes (finite, w > 0, within
     the guard band), with the same arithmetic in place: no clamping is needed."""

@@ -20,7 +20,7 @@ from ..context import Context, KernelArgs, kernel_args
 from ..modes import EYE_ROW, MAPPING_ROWS, SUBPIXEL
 from ..scene.model import Scene, look_at
 from .assemble import FrameArrays, SceneBuffers
-from .clip import ScreenGeometry, guard_band
+from .clip import ScreenGeometry, box_inside, guard_band
 
 
 def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
@@ -155,7 +155,8 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
     the fixed-point screen of a height x width raster, on the device. None where some
     vertex lies outside (the host then clips: clip.screen_geometry), the device has
     no float64 (bit-identical results need it) or the scene has fewer than
-    `min_vertices` vertices."""
+    `min_vertices` vertices. Where the scene's bounding box lies inside the planes the
+    frame goes on without waiting for the kernel's count (nothing can be outside)."""
     faces = buffers.arrays.flat.faces
     n = len(buffers.arrays.flat.positions)
     if n < max(min_vertices, 1) or "cl_khr_fp64" not in ctx.device.extensions:
@@ -171,7 +172,9 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
         guard_x=np.float64(guard_x), guard_y=np.float64(guard_y),
         scale_x=np.float64(0.5 * width * SUBPIXEL), scale_y=np.float64(0.5 * height * SUBPIXEL),
         outside=outside, **out), (), (n,))
-    if ctx.read(outside, (1,), np.int32)[0]:
+    # The kernel's count is read, a wait for the device, only where the box leaves it open.
+    if not box_inside(buffers.arrays.bounds, view_proj, height, width) \
+            and ctx.read(outside, (1,), np.int32)[0]:
         return None
     return DeviceProjection(clip=out["clip"], screen=ScreenGeometry.unclipped(
         out["vx"], out["vy"], out["depth_hi"], out["depth_lo"], out["inv_w"], faces))
