@@ -327,6 +327,127 @@ def test_device_binning_makes_the_numpy_references_lists(ctx, tile_size):
         assert np.array_equal(a, b)
 
 
+@pytest.mark.parametrize("tile_size", [4, 16, 64])
+def test_lists_laid_out_on_the_device_are_the_hosts(ctx, tile_size, monkeypatch):
+    """bin.cl's bin_layout (the counts left on the device, no wait) gives the offsets,
+    non-empty tiles and lists the host's prefix sum gives, and its summary the pairs
+    and tiles; with room enough the visibility buffer is the same bit for bit."""
+    import pyopencl as cl
+
+    from clraster.frame.bin import bin_on_device
+    from clraster.frame.clip import screen_geometry
+    from clraster.frame.clock import StageClock
+    from clraster.frame.raster import check_geometry, rasterize_to_device
+    from clraster.frame.setup import run_setup
+    from clraster.frame.variant import RasterKey
+
+    monkeypatch.setitem(ctx.caches, "bin.capacity", 1 << 16)  # room for tiles of 4
+    rng = np.random.default_rng(7)
+    pos, tris = check_geometry(*random_scene_triangles(rng, 300))
+    key, (h, w) = RasterKey(tile_size=tile_size), (90, 130)
+    geo = screen_geometry(pos, tris, h, w)
+    host = bin_on_device(ctx, run_setup(ctx, geo, key, w, h), key, h, w, StageClock())
+    dev = bin_on_device(ctx, run_setup(ctx, geo, key, w, h, read_counts=False), key, h, w,
+                        StageClock())
+    offsets = np.empty(host.offsets.size, np.int32)
+    nonempty = np.empty(host.tiles_x * host.tiles_y, np.int32)
+    summary = np.empty(2, np.int32)
+    for array, buffer in ((offsets, dev.offsets), (nonempty, dev.nonempty),
+                          (summary, dev.summary)):
+        cl.enqueue_copy(ctx.queue, array, buffer)
+    assert np.array_equal(offsets, host.offsets)
+    assert np.array_equal(nonempty[:host.nonempty.size], host.nonempty)
+    assert summary.tolist() == [host.offsets[-1], host.nonempty.size]
+    assert dev.capacity >= summary[0] > 300
+    lists = [np.empty(int(host.offsets[-1]), np.int32) for _ in range(2)]
+    cl.enqueue_copy(ctx.queue, lists[0], host.tri_index)
+    cl.enqueue_copy(ctx.queue, lists[1], dev.tri_index)
+    for t in host.nonempty:
+        lo, hi = host.offsets[t], host.offsets[t + 1]
+        assert np.array_equal(np.sort(lists[0][lo:hi]), np.sort(lists[1][lo:hi]))
+    frames = [rasterize_to_device(ctx, pos, tris, h, w, key, StageClock(),
+                                  lists_on_device=on_device).read(ctx)
+              for on_device in (False, True)]
+    for a, b in zip(frames[0].__dict__.values(), frames[1].__dict__.values()):
+        assert np.array_equal(a, b)
+
+
+def test_lists_short_of_room_draw_nothing_and_the_frame_is_made_again(ctx, monkeypatch):
+    """Lists laid out on the device with less room than the pairs need: nothing is
+    written past it, the raster draws nothing, reading the fragments says so
+    (ListsTooShort) and grows the room; render() makes such a frame again and gives
+    the frame of host-laid lists, colour included."""
+    from clraster.frame import bin as bin_module
+    from clraster.frame.clock import StageClock
+    from clraster.frame.raster import check_geometry, rasterize_to_device
+    from clraster.frame.variant import RasterKey
+
+    rng = np.random.default_rng(8)
+    pos, tris = check_geometry(*random_scene_triangles(rng, 200))
+    monkeypatch.setattr(bin_module, "list_capacity", lambda ctx, faces, tiles: 10)
+    monkeypatch.setitem(ctx.caches, "bin.capacity", 0)  # nothing learned yet
+    frags = rasterize_to_device(ctx, pos, tris, 60, 80, RasterKey(tile_size=16),
+                                StageClock(), lists_on_device=True)
+    with pytest.raises(bin_module.ListsTooShort, match="room for 10"):
+        frags.read(ctx)
+    held = ctx.read(frags.tri_id, (60, 80), np.int32)
+    assert (held == -1).all()  # drew nothing: no partial lists
+    assert ctx.caches["bin.capacity"] > 200
+    scene = cr.load_scene(Path(__file__).resolve().parents[1] / "configs/scenes/spot.toml")
+    ctx.caches["bin.capacity"] = 0
+    short = cr.render(ctx, scene, resolution=(60, 80))
+    assert ctx.caches["bin.capacity"] > 1000  # the first try's lists were short
+    monkeypatch.setattr(bin_module, "list_capacity", lambda ctx, faces, tiles: 1 << 20)
+    roomy = cr.render(ctx, scene, resolution=(60, 80))
+    assert (roomy.tri_id >= 0).mean() > 0.05
+    for name in roomy.outputs:
+        assert np.array_equal(short.outputs[name], roomy.outputs[name]), name
+
+
+def test_frames_with_lists_laid_out_on_the_device_and_on_the_host_are_equal(ctx, monkeypatch):
+    """render()'s frames with the lists laid out on the device (the shade stage's rows
+    then bounded from the geometry: a clipped scene's snapped vertices, a projected
+    one's box) are those of host-laid lists, every channel, bit for bit."""
+    import clraster.frame.render as render_module
+
+    scenes = [_projected_scene(3.5), _projected_scene(0.5),  # clipped on the host; not
+              cr.load_scene(Path(__file__).resolve().parents[1] / "configs/scenes/bunny.toml")]
+    outputs = ("color", "depth", "tri_id", "normal")
+    device = [cr.render(ctx, scene, resolution=(90, 120), outputs=outputs) for scene in scenes]
+    real = render_module._draw_view
+    monkeypatch.setattr(render_module, "_draw_view",
+                        lambda *a, lists_on_device=False, **k: real(*a, **k))
+    host = [cr.render(ctx, scene, resolution=(90, 120), outputs=outputs) for scene in scenes]
+    for d, h in zip(device, host):
+        assert (h.tri_id >= 0).mean() > 0.05
+        for name in outputs:
+            assert np.array_equal(d.outputs[name], h.outputs[name]), name
+
+
+def test_the_rows_bounded_from_geometry_hold_every_covered_pixel(ctx):
+    """ScreenGeometry.pixel_rows (snapped vertices on the host) and clip.box_rows (a
+    projected box's corners) bound the rows of every pixel a triangle covers."""
+    from clraster.frame.clip import box_inside, box_rows, screen_geometry
+
+    boxed = 0
+    for offset in (0.5, 2.0, 3.5):
+        scene = _projected_scene(offset)
+        mesh = scene.meshes[0].data
+        view_proj = scene.camera.view_proj((90, 120))
+        clip = to_clip(mesh.vertices, view_proj)
+        ids = cr.rasterize(ctx, clip.astype(np.float32), mesh.faces, (90, 120)).tri_id
+        covered = np.flatnonzero((ids >= 0).any(axis=1))
+        assert covered.size
+        bounds = [screen_geometry(clip, mesh.faces.astype(np.int32), 90, 120).pixel_rows(90)]
+        box = np.stack([mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)])
+        if box_inside(box, view_proj, 90, 120):
+            bounds.append(box_rows(box, view_proj, 90))
+            boxed += 1
+        for first, end in bounds:
+            assert first <= covered[0] and covered[-1] < end
+    assert boxed and len(bounds) == 1  # the last scene reaches behind the eye
+
+
 def test_ties_keep_the_earlier_triangle_whatever_the_list_order(ctx):
     """Coplanar copies of one quad: every pixel shows the first copy, on the device's
     lists whose order varies from run to run."""

@@ -1,9 +1,12 @@
 """Bin stage: per-tile triangle lists (CSR).
 
-The setup kernel has counted each tile's triangles; the host turns the counts into
-list offsets (a prefix sum over tiles) and kernels/bin.cl scatters the triangle
-indices into the lists on the device: O(n), nothing read back but the counts. Lists
-are sized by counting first, so no triangle is ever dropped. A triangle that spans
+The setup kernel has counted each tile's triangles; a prefix sum over the tiles turns
+the counts into list offsets and kernels/bin.cl scatters the triangle indices into the
+lists on the device: O(n). The prefix sum runs on the host after reading the counts
+back (a wait), or on the device (bin_layout), where a frame goes on without waiting:
+then the lists get the room of earlier frames (`list_capacity`), and where that is too
+little the frame draws nothing and is made again, the room grown (ListsTooShort). Lists
+are always sized by counting, so no triangle is ever dropped. A triangle that spans
 several tiles is tested edge by edge against each tile.
 
 `bin_triangles` is the same binning in numpy from the pixel bounds, kept as the
@@ -28,6 +31,22 @@ from .variant import RasterKey
 # Faces per work-group of the scatter kernel.
 BIN_GROUP = 256
 
+# Work-items of the layout kernel's one work-group (each sums a run of tiles).
+LAYOUT_GROUP = 256
+
+
+@kernel_args("bin.cl", "bin_layout")
+class BinLayoutArgs(KernelArgs):
+    counts: cl.Buffer         # setup's (2, tiles) counts
+    n_tiles: np.int32
+    tile_offsets: cl.Buffer   # (tiles + 1,) int32 out
+    tile_cursor: cl.Buffer    # (tiles,) int32 out: the scatter's cursors
+    nonempty: cl.Buffer       # (tiles,) int32 out: the non-empty tiles, in order
+    summary: cl.Buffer        # (2,) int32 out: pairs listed, non-empty tiles
+    run_pairs: cl.LocalMemory
+    run_listed: cl.LocalMemory
+
+
 @kernel_args("bin.cl", "bin_scatter")
 class BinScatterArgs(KernelArgs):
     tris: cl.Buffer           # setup's RasterTri
@@ -40,6 +59,7 @@ class BinScatterArgs(KernelArgs):
     width: np.int32
     height: np.int32
     sample_margin: np.int32   # setup's (tile tests grown for multisampling's samples)
+    capacity: np.int32        # the pairs tile_tris has room for: none written past it
     tile_cursor: cl.Buffer    # (tiles,) int32, starts at each list's offset
     tile_tris: cl.Buffer      # (pairs,) int32 out
 
@@ -67,49 +87,101 @@ class TileBins:
         tri_index[offsets[t]:offsets[t + 1]], indices into the setup stage's RasterTri array.
     tri_index: (K,) int32, on the device (bin_on_device) or the host (bin_triangles).
     nonempty: (E,) int32 indices of the tiles with at least one triangle.
+    Where the device laid the lists out (bin_on_device of counts left there), offsets and
+    nonempty are device buffers and `summary` one more: (2,) int32 the pairs the counts
+    asked for and E; `capacity` is the pairs tri_index had room for (the lists are short,
+    and the raster draws nothing, where the first exceeds it: check_lists).
     """
 
     tile_size: int
     tiles_x: int
     tiles_y: int
-    offsets: np.ndarray
+    offsets: np.ndarray | cl.Buffer
     tri_index: cl.Buffer | np.ndarray
-    nonempty: np.ndarray
+    nonempty: np.ndarray | cl.Buffer
+    summary: cl.Buffer | None = None
+    capacity: int | None = None
+
+
+class ListsTooShort(Exception):
+    """A frame's tile lists, laid out on the device, had room for fewer pairs than its
+    triangles needed: the frame drew nothing and must be made again (the room is grown
+    for the next: list_capacity)."""
 
 
 def _offsets(counts: np.ndarray) -> np.ndarray:
     offsets = np.zeros(counts.size + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
-    if offsets[-1] >= 2**31:
-        raise MemoryError(f"binning: {offsets[-1]} triangle/tile pairs exceed the 2**31 "
-                          "that int32 lists address; use a larger tile_size")
+    _check_pairs(int(offsets[-1]))
     return offsets.astype(np.int32)
+
+
+def _check_pairs(pairs: int) -> None:
+    if pairs >= 2**31 - 1:
+        raise MemoryError(f"binning: {pairs} triangle/tile pairs exceed what int32 lists "
+                          "address; use a larger tile_size")
+
+
+def list_capacity(ctx: Context, faces: int, tiles: int) -> int:
+    """The pairs to give lists laid out on the device: the most an earlier frame of this
+    context needed, with a quarter more, or, before any, two a face and two a tile
+    (a dense mesh's faces mostly lie in one tile each)."""
+    return max(ctx.caches.get("bin.capacity", 0), 2 * faces + 2 * tiles)
+
+
+def check_lists(ctx: Context, summary: np.ndarray, capacity: int) -> None:
+    """After the frame's wait: raise ListsTooShort where the lists needed more room than
+    they had (`summary` read back from TileBins.summary), and grow the room of later
+    frames to fit them."""
+    pairs = int(summary[0])
+    if pairs > capacity:
+        _check_pairs(pairs)
+        ctx.caches["bin.capacity"] = max(ctx.caches.get("bin.capacity", 0), pairs + pairs // 4)
+        raise ListsTooShort(f"the tile lists needed {pairs} pairs, had room for {capacity}")
 
 
 def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: int,
                   width: int, clock: StageClock) -> TileBins:
     """The tile lists of setup's counts, filled on the device (the scatter kernel's
-    time charged to "bin" on `clock`)."""
+    time charged to "bin" on `clock`): laid out by the host where setup read the counts
+    back, else on the device (TileBins.summary; check_lists once the frame is done)."""
     tiles_x, tiles_y = key.tiles(width, height)
-    counts = setup.tile_counts
-    offsets = _offsets(counts)
-    # Faces spanning several tiles follow each tile's single-tile faces.
-    cursor = ctx.upload(offsets[:-1] + setup.single_counts, writable=True)
-    tile_tris = ctx.scratch("bin.tile_tris", 4 * max(int(offsets[-1]), 1))
-    if offsets[-1]:
+    n_tiles = tiles_x * tiles_y
+    if setup.tile_counts is not None:
+        counts = setup.tile_counts
+        offsets = _offsets(counts)
+        capacity = int(offsets[-1])
+        # Faces spanning several tiles follow each tile's single-tile faces.
+        cursor = ctx.upload(offsets[:-1] + setup.single_counts, writable=True)
+        offsets_buffer = ctx.upload(offsets[:-1])
+        layout = dict(offsets=offsets, nonempty=np.flatnonzero(counts).astype(np.int32))
+    else:
+        capacity = list_capacity(ctx, setup.count, n_tiles)
+        cursor = ctx.scratch("bin.cursor", 4 * n_tiles)
+        offsets_buffer = ctx.scratch("bin.offsets", 4 * (n_tiles + 1))
+        layout = dict(offsets=offsets_buffer, nonempty=ctx.scratch("bin.nonempty", 4 * n_tiles),
+                      summary=ctx.scratch("bin.summary", 8))
+        group = min(LAYOUT_GROUP, ctx.device.max_work_group_size)
+        ctx.launch(BinLayoutArgs(
+            counts=setup.counts, n_tiles=np.int32(n_tiles), tile_offsets=offsets_buffer,
+            tile_cursor=cursor, nonempty=layout["nonempty"], summary=layout["summary"],
+            run_pairs=cl.LocalMemory(8 * group), run_listed=cl.LocalMemory(4 * group)),
+            (), (group,), (group,))
+    tile_tris = ctx.scratch("bin.tile_tris", 4 * max(capacity, 1))
+    if capacity:
         # Groups of BIN_GROUP faces: PoCL's own are small enough for their scheduling to
         # show (the bunny's bin stage at 480x270: about 2.2 -> 1.3 ms).
         group = min(BIN_GROUP, ctx.device.max_work_group_size)
         clock.kernel("bin", ctx.launch(BinScatterArgs(
             tris=setup.tris, tile_span=setup.tile_span, tile_slot=setup.tile_slot,
-            tile_offsets=ctx.upload(offsets[:-1]), count=np.int32(setup.count),
+            tile_offsets=offsets_buffer, count=np.int32(setup.count),
             tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
             width=np.int32(width), height=np.int32(height),
-            sample_margin=np.int32(setup.sample_margin), tile_cursor=cursor,
-            tile_tris=tile_tris), (), (-(-setup.count // group) * group,), (group,)))
+            sample_margin=np.int32(setup.sample_margin), capacity=np.int32(capacity),
+            tile_cursor=cursor, tile_tris=tile_tris), (),
+            (-(-max(setup.count, 1) // group) * group,), (group,)))
     return TileBins(tile_size=key.tile_size, tiles_x=tiles_x, tiles_y=tiles_y,
-                    offsets=offsets, tri_index=tile_tris,
-                    nonempty=np.flatnonzero(counts).astype(np.int32))
+                    tri_index=tile_tris, capacity=capacity, **layout)
 
 
 def bin_triangles(bbox: np.ndarray, geometry: ScreenGeometry, key: RasterKey, height: int,

@@ -21,6 +21,7 @@ pixels), a x + b y + c stays below 2**53: int64 never overflows.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -218,17 +219,51 @@ class ScreenGeometry:
     skip: np.ndarray | None
     piece_orig: np.ndarray
     clip_weights: np.ndarray
+    # Pixel rows [first, end) holding every vertex, where the device holds them and the
+    # box they came from says (vertex.project_on_device); None: see pixel_rows.
+    rows: tuple[int, int] | None = None
 
     @classmethod
     def unclipped(cls, x, y, depth_hi, depth_lo, inv_w, faces: np.ndarray,
-                  skip: np.ndarray | None = None) -> ScreenGeometry:
+                  skip: np.ndarray | None = None, rows: tuple[int, int] | None = None
+                  ) -> ScreenGeometry:
         """The geometry of a frame with nothing cut into pieces."""
         return cls(x, y, depth_hi, depth_lo, inv_w, faces, skip, np.zeros(0, np.int32),
-                   np.zeros((0, 3, 3), np.float32))
+                   np.zeros((0, 3, 3), np.float32), rows)
 
     @property
     def n_input_faces(self) -> int:
         return self.faces.shape[0] - self.piece_orig.shape[0]
+
+    def pixel_rows(self, height: int) -> tuple[int, int]:
+        """Rows [first, end) of a `height`-row raster outside which no triangle covers a
+        pixel centre, known without the device: `rows`, else the snapped vertices' rows
+        where they are on the host, else every row."""
+        if self.rows is not None:
+            return self.rows
+        if not isinstance(self.y, np.ndarray):
+            return 0, height
+        if not self.y.size:
+            return 0, 0
+        return _row_span(float(self.y.min()) / SUBPIXEL, float(self.y.max()) / SUBPIXEL,
+                         height)
+
+
+def _row_span(top: float, bottom: float, height: int) -> tuple[int, int]:
+    """The rows [first, end) whose pixel centres may lie between `top` and `bottom`
+    (pixels, y down), a row more each way, within the raster."""
+    return max(0, math.floor(top) - 1), min(height, math.ceil(bottom) + 1)
+
+
+def box_rows(bounds: np.ndarray, view_proj: np.ndarray, height: int) -> tuple[int, int]:
+    """ScreenGeometry.rows for the vertices of a box that box_inside passed (in front of
+    the eye): a projection maps the box to the hull of its corners' images, so their
+    rows bound every vertex's."""
+    corners = np.array([[x, y, z, 1.0] for x in bounds[:, 0] for y in bounds[:, 1]
+                        for z in bounds[:, 2]])
+    clip = corners @ view_proj[[1, 3]].T
+    rows = (1.0 - clip[:, 0] / clip[:, 1]) * (0.5 * height)
+    return _row_span(float(rows.min()), float(rows.max()), height)
 
 
 def _project(pos: np.ndarray, height: int, width: int):

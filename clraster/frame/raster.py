@@ -17,7 +17,7 @@ from .. import validate
 from ..context import Context, KernelArgs, kernel_args
 from ..modes import CULL_MODES, SUBPIXEL
 from .assemble import SceneBuffers
-from .bin import TileBins, bin_on_device, bin_triangles
+from .bin import TileBins, bin_on_device, bin_triangles, check_lists
 from .clip import ScreenGeometry, screen_geometry
 from .clock import StageClock
 from .setup import SetupTriangles, offset_setup, run_setup
@@ -25,6 +25,9 @@ from .variant import RasterKey, VariantKey
 
 # Every buffer the raster kernel writes, per pixel: id, depth, two weights.
 RASTER_BYTES_PER_PIXEL = 4 + 4 + 8
+# Work-items of the stamp kernel a compute unit: each takes listed tiles one after
+# another until none is left, so a few each keep every unit busy to the end.
+STAMP_ITEMS_PER_UNIT = 4
 # The most pixel samples of a tile the stamp kernel keeps (its private depth and
 # winner arrays, 8 bytes each: 128 KB) when it tests every sample in one pass: any
 # count at tiles of 16 and 32, up to 4 samples at 64; past it a pass a sample.
@@ -49,8 +52,10 @@ class Fragments:
 @dataclass(frozen=True)
 class DeviceFragments:
     """The visibility buffer left on the device for the shade stage (Fragments'
-    layout, but `bary` undefined where tri_id is -1: read() zeroes it); `rows`: the rows
-    [first, end) the tiles with triangles span (outside them every pixel is empty)."""
+    layout, but `bary` undefined where tri_id is -1: read() zeroes it); `rows`: rows
+    [first, end) outside which every pixel is empty. `lists`: where the device laid the
+    tile lists out, their summary and capacity (TileBins), for bin.check_lists once the
+    frame has been waited for; None where they were sized on the host."""
 
     height: int
     width: int
@@ -58,12 +63,17 @@ class DeviceFragments:
     bary: cl.Buffer
     depth: cl.Buffer
     rows: tuple[int, int]
+    lists: tuple[cl.Buffer, int] | None = None
 
     def read(self, ctx: Context) -> Fragments:
         h, w = self.height, self.width
-        tri_id, bary, depth = ctx.read_all([(self.tri_id, (h, w), np.int32),
-                                            (self.bary, (h, w, 2), np.float32),
-                                            (self.depth, (h, w), np.float32)])
+        reads = [(self.tri_id, (h, w), np.int32), (self.bary, (h, w, 2), np.float32),
+                 (self.depth, (h, w), np.float32)]
+        if self.lists is not None:
+            reads.append((self.lists[0], (2,), np.int32))
+        tri_id, bary, depth, *summary = ctx.read_all(reads)
+        if summary:
+            check_lists(ctx, summary[0], self.lists[1])
         bary[tri_id < 0] = 0.0  # undefined on the device (not cleared)
         return Fragments(tri_id=tri_id, bary=bary, depth=depth)
 
@@ -79,6 +89,9 @@ class _RasterArgs(KernelArgs):
     tiles: cl.Buffer           # the non-empty tiles (TileBins.nonempty)
     tile_offsets: cl.Buffer    # TileBins.offsets
     tile_tris: cl.Buffer       # TileBins.tri_index
+    bin_summary: cl.Buffer     # (2,) int32 the pairs the lists need, the non-empty tiles
+    capacity: np.int32         # the pairs tile_tris holds: more needed, nothing is drawn
+    next_tile: cl.Buffer       # int32 0: the stamp kernel's count of tiles taken
     tris: cl.Buffer            # RasterTri from setup
     clip_weights: cl.Buffer    # (P, 3, 3) float32 weights of clipped pieces' vertices
     tiles_x: np.int32
@@ -163,13 +176,16 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
                cutout: dict[str, cl.Buffer] | None = None,
                planes: VisibilityPlane | None = None,
                peel: dict[str, cl.Buffer] | None = None,
-               plane_stride: int = 0) -> DeviceFragments:
+               plane_stride: int = 0, rows: tuple[int, int] | None = None
+               ) -> DeviceFragments:
     """The visibility buffer of the binned triangles, by the kernel key.stamp_lanes
     names: one work-item per tile walking each triangle's own stamps (on CPU devices,
     where it visits far fewer pixels, a stamp's at once), or one work-item per pixel
     (on GPUs). Both give identical results. `planes`: the buffers to write (one sample's
     of a multisampled frame; with key.samples > 1 every sample's, plane s at s *
-    plane_stride elements), else new ones. The result names the first plane.
+    plane_stride elements), else new ones. The result names the first plane. `rows`:
+    rows outside which no triangle covers a pixel (ScreenGeometry.pixel_rows), for lists
+    laid out on the device, whose non-empty tiles the host does not know.
     """
     q = ctx.queue
     n_pixels = height * width
@@ -184,17 +200,31 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
     # pixels are left undefined: every kernel reads them only where tri_id >= 0.
     cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * cleared)
     cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * cleared)
-    rows = (0, 0)
-    if bins.nonempty.size:
-        # the rows from the first non-empty tile's to the last's (nonempty is sorted)
-        first, last = bins.nonempty[[0, -1]] // bins.tiles_x
-        rows = (int(first) * key.tile_size, min(height, (int(last) + 1) * key.tile_size))
+    host_lists = isinstance(bins.nonempty, np.ndarray)
+    listed = bins.nonempty.size if host_lists else bins.tiles_x * bins.tiles_y
+    rows = rows or (0, height)
+    if host_lists:
+        rows = (0, 0)
+        if listed:  # the rows from the first non-empty tile's to the last's (sorted)
+            first, last = bins.nonempty[[0, -1]] // bins.tiles_x
+            rows = (int(first) * key.tile_size, min(height, (int(last) + 1) * key.tile_size))
+    if listed:
+        if host_lists:
+            pairs = int(bins.offsets[-1])
+            summary = ctx.upload(np.array([pairs, listed], np.int32))
+            capacity = pairs
+            lists = None
+        else:
+            summary, capacity = bins.summary, bins.capacity
+            lists = (summary, capacity)
         record = StampRasterArgs if serial_tiles else PixelRasterArgs
         args = record(
-            tiles=ctx.upload(bins.nonempty),
-            tile_offsets=ctx.upload(bins.offsets),
+            tiles=ctx.upload(bins.nonempty) if host_lists else bins.nonempty,
+            tile_offsets=ctx.upload(bins.offsets) if host_lists else bins.offsets,
             tile_tris=ctx.upload(bins.tri_index) if isinstance(bins.tri_index, np.ndarray)
             else bins.tri_index,
+            bin_summary=summary, capacity=np.int32(capacity),
+            next_tile=ctx.upload(np.zeros(1, np.int32), writable=True),
             tris=setup.tris, clip_weights=ctx.upload(clip_weights.reshape(-1)),
             tiles_x=np.int32(bins.tiles_x), width=np.int32(width), height=np.int32(height),
             features=features if features is not None else np.zeros(8, np.int32),
@@ -202,15 +232,18 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             plane_stride=np.int32(plane_stride), **(cutout or {}),
             **(peel or {}))
         if serial_tiles:
-            event = ctx.launch(args, key.build_options(), (bins.nonempty.size,), (1,))
+            items = min(listed, STAMP_ITEMS_PER_UNIT * ctx.device.max_compute_units)
+            event = ctx.launch(args, key.build_options(), (items,), (1,))
         else:
             group = min(key.tile_size, 16)
             per_tile = (key.tile_size // group) ** 2
             event = ctx.launch(args, key.build_options(),
-                               (group * per_tile * bins.nonempty.size, group), (group, group))
+                               (group * per_tile * listed, group), (group, group))
         clock.kernel("raster", event)
+    else:
+        lists = None
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
-                           depth=out_depth, rows=rows)
+                           depth=out_depth, rows=rows, lists=lists)
 
 
 def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, height: int,
@@ -221,18 +254,21 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
                         surface: RasterSurface | None = None,
                         screen: ScreenGeometry | None = None,
                         sample_offset: tuple[int, int] = (0, 0),
-                        planes: VisibilityPlane | None = None) -> DeviceFragments:
+                        planes: VisibilityPlane | None = None,
+                        lists_on_device: bool = False) -> DeviceFragments:
     """Clip, setup, bin and raster (arguments already checked), each timed on `clock`.
     `host_binning`: bin in numpy (bin.bin_triangles, the reference) instead of on the
     device; the visibility buffer is the same. `surface`: per-face culling and
     cut-outs (RasterSurface). `screen`: the clip stage's result already made on the
     device (vertex.project_on_device; then `clip` is unused). `sample_offset`: the
     sample of each pixel rasterized, in fixed point from its centre (run_setup), and
-    `planes` the buffers it goes to (frame/msaa.py)."""
+    `planes` the buffers it goes to (frame/msaa.py). `lists_on_device`: the tile lists
+    laid out on the device, with no wait for the host (bin_on_device): the caller then
+    owes bin.check_lists on the result's `lists` once it has waited for the frame."""
     return rasterize_samples_to_device(
         ctx, clip, faces, height, width, key, clock, [sample_offset], [planes],
         features=features, faces_buffer=faces_buffer, host_binning=host_binning,
-        surface=surface, screen=screen)[0]
+        surface=surface, screen=screen, lists_on_device=lists_on_device)[0]
 
 
 def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray,
@@ -244,7 +280,8 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                                 host_binning: bool = False,
                                 surface: RasterSurface | None = None,
                                 screen: ScreenGeometry | None = None,
-                                shared: tuple[VisibilityPlane, int] | None = None
+                                shared: tuple[VisibilityPlane, int] | None = None,
+                                lists_on_device: bool = False
                                 ) -> list[DeviceFragments]:
     """rasterize_to_device at each of `offsets` (fixed point, multisampling's samples)
     into `planes`, with one clip, setup and bin for all. One offset: setup moves the
@@ -254,16 +291,18 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     it tests every sample in one pass (RasterKey.samples, up to ONE_PASS_TILE_SAMPLES
     a tile), else each sample's raster reads setup's triangles as that sample sees them
     (setup.offset_setup). Either way the planes are those of a whole pass a sample
-    (tests/test_frame_msaa.py checks it bit for bit); `host_binning` with one only."""
+    (tests/test_frame_msaa.py checks it bit for bit); `host_binning` with one only, as
+    `lists_on_device` (rasterize_to_device)."""
     single = len(offsets) == 1
-    if host_binning and not single:
-        raise ValueError("host_binning: the numpy binning takes one sample a pass")
+    if (host_binning or lists_on_device) and not single:
+        raise ValueError("host_binning, lists_on_device: one sample a pass")
     surface = surface or RasterSurface()
     geo = screen if screen is not None else screen_geometry(clip, faces, height, width)
     clock.lap("clip")
     setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull,
                       offsets[0] if single else (0, 0),
-                      0 if single else max(max(abs(dx), abs(dy)) for dx, dy in offsets))
+                      0 if single else max(max(abs(dx), abs(dy)) for dx, dy in offsets),
+                      read_counts=not lists_on_device)
     clock.lap("setup")
     if host_binning:
         bins = bin_triangles(setup.bbox(ctx), geo, key, height, width)
@@ -283,7 +322,8 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
         frags = [run_raster(ctx, setup if single else offset_setup(ctx, setup, offset),
                             bins, geo.clip_weights, key, height, width, clock,
                             features=features, cutout=surface.cutout, planes=plane,
-                            peel=surface.peel)
+                            peel=surface.peel,
+                            rows=geo.pixel_rows(height) if lists_on_device else None)
                  for offset, plane in zip(offsets, planes)]
     clock.lap("raster")
     return frags

@@ -24,6 +24,7 @@ from ..options import RenderOptions
 from ..scene.model import Camera, Scene
 from .antialias import run_antialias
 from .assemble import scene_buffers
+from .bin import ListsTooShort
 from .blend import dropped_layers, run_transparency
 from .clip import screen_geometry
 from .clock import StageClock
@@ -254,10 +255,25 @@ def _check_polygon_interpolation(scene: Scene, interpolation: str, ubershader: b
 
 def _render_view(ctx: Context, scene: Scene, job: _Job,
                  into: dict[str, np.ndarray] | None = None) -> Frame:
-    """One frame of a checked job: the stages in run order (`into`: arrays to copy the
-    channels into, see run_resolve)."""
-    key, height, width = job.key, job.height, job.width
+    """One frame of a checked job (`into`: arrays to copy the channels into, see
+    run_resolve). A frame without multisampling or transparency (whose passes wait for
+    the device between them anyway) lays its tile lists out on the device and never
+    waits before its read-back; where the lists had too little room it drew nothing, and
+    is made again with the lists laid out on the host (bin.py)."""
     builds_before = len(ctx.builds)
+    if job.key.msaa == 1 and not job.key.layers:
+        try:
+            return _draw_view(ctx, scene, job, into, builds_before, lists_on_device=True)
+        except ListsTooShort:
+            pass
+    return _draw_view(ctx, scene, job, into, builds_before)
+
+
+def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray] | None,
+               builds_before: int, lists_on_device: bool = False) -> Frame:
+    """_render_view's frame: the stages in run order (`builds_before`: the context's
+    builds before the first try, so the frame names every program it made)."""
+    key, height, width = job.key, job.height, job.width
     clock = StageClock()
     buffers, cached = scene_buffers(ctx, scene, key)
     factor = key.spp_factor
@@ -275,11 +291,11 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
     # with transparency, the opaque pass drops the blended faces (frame/blend.py)
     opaque = raster_surface(buffers, key, "face_cull_opaque" if key.layers else "face_cull")
 
-    def raster(planes=None, surface=opaque, raster_key=key.raster):
+    def raster(planes=None, surface=opaque, raster_key=key.raster, on_device=False):
         return rasterize_to_device(
             ctx, vertex.clip, faces, samples_h, samples_w, raster_key, clock,
             features=key.runtime_features(), faces_buffer=buffers.named("faces"),
-            surface=surface, screen=screen, planes=planes)
+            surface=surface, screen=screen, planes=planes, lists_on_device=on_device)
 
     def layer_raster(planes, floor, ceiling):
         surface = dataclasses.replace(
@@ -296,7 +312,7 @@ def _render_view(ctx: Context, scene: Scene, job: _Job,
 
     samples = rasterize_samples(ctx, key.msaa, samples_h, samples_w, raster_samples,
                                 key.shaded) if key.msaa > 1 else None
-    frags = samples.planes[0] if samples else raster()
+    frags = samples.planes[0] if samples else raster(on_device=lists_on_device)
     color = None
     lent: tuple[str, ...] = ()
     if key.shaded:

@@ -13,6 +13,7 @@ import pyopencl as cl
 
 from ..context import Context, KernelArgs, kernel_args
 from .assemble import SceneBuffers
+from .bin import check_lists
 from .raster import DeviceFragments
 from .variant import VariantKey
 from .vertex import VertexOutput
@@ -127,14 +128,25 @@ def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
                                  into)
         device |= written
         made |= set(written)
+    # Tile lists laid out on the device: the pairs they needed, read with the channels
+    # (bin.check_lists: a frame whose lists were short drew nothing and is made again).
+    summary = np.zeros(2, np.int32) if frags.lists is not None else None
     if into is not None:
         ctx.sync_lent([(device[name], into[name]) for name in key.outputs if name in made])
         ctx.read_into([(device[name], into[name]) for name in key.outputs
-                       if name not in made])
+                       if name not in made]
+                      + ([(frags.lists[0], summary)] if summary is not None else []))
+        if summary is not None:
+            check_lists(ctx, summary, frags.lists[1])
         return into
     reads = [(device[name], channel_shape(name, height, width), CHANNELS[name][1])
              for name in key.outputs]
-    return dict(zip(key.outputs, ctx.read_all(reads)))
+    if summary is not None:
+        reads.append((frags.lists[0], (2,), np.int32))
+    channels = ctx.read_all(reads)
+    if summary is not None:
+        check_lists(ctx, channels.pop(), frags.lists[1])
+    return dict(zip(key.outputs, channels))
 
 
 def channel_shape(name: str, height: int, width: int) -> tuple[int, ...]:

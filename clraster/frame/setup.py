@@ -63,16 +63,19 @@ class SetupArgs(KernelArgs):
 class SetupTriangles:
     """On the device: tris (T,) RasterTri; tile_span (T,) short4 tile ranges; tile_slot
     (T,) int32, a face in a single tile its slot among that tile's single-tile faces
-    (which come first in its list). On the host (read back, the stage's one wait for
-    the device): tile_counts (tiles_x * tiles_y,) int32, how many triangles each tile's
-    list will hold; single_counts, how many of them lie in that tile alone."""
+    (which come first in its list); counts (2, tiles_x * tiles_y) int32, how many
+    triangles each tile's list will hold, then how many of them lie in that tile alone.
+    On the host where run_setup read them back (the stage's one wait for the device;
+    None otherwise): tile_counts and single_counts, the two rows of counts."""
 
     count: int
     tris: cl.Buffer
     tile_span: cl.Buffer
     tile_slot: cl.Buffer
-    tile_counts: np.ndarray
-    single_counts: np.ndarray
+    counts: cl.Buffer
+    n_tiles: int
+    tile_counts: np.ndarray | None
+    single_counts: np.ndarray | None
     sample_margin: int = 0    # run_setup's: the bin stage's tile test grows by as much
 
     def bbox(self, ctx: Context) -> np.ndarray:
@@ -88,8 +91,8 @@ class SetupTriangles:
 
 def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, height: int,
               faces_buffer: cl.Buffer | None = None, face_cull: cl.Buffer | None = None,
-              sample_offset: tuple[int, int] = (0, 0), sample_margin: int = 0
-              ) -> SetupTriangles:
+              sample_offset: tuple[int, int] = (0, 0), sample_margin: int = 0,
+              read_counts: bool = True) -> SetupTriangles:
     """`faces_buffer`: geo.faces already on the device (a scene's cached buffer), used
     when nothing was clipped (the faces are then the input's own). `face_cull`: (M,)
     uint8 cull mode of each input face, applied besides key.cull. `sample_offset`:
@@ -97,25 +100,30 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     sample that far from each pixel centre (exact: a move by whole fixed-point steps).
     `sample_margin`: the bounds and tiles of every sample up to that far from the pixel
     centres along each axis (fixed point), so that offset_tris can place each sample's
-    triangles in the same tile lists (multisampling)."""
+    triangles in the same tile lists (multisampling). `read_counts`: read the tile
+    counts back (a wait) for the host to lay the lists out; else they stay on the device
+    for bin.cl's bin_layout."""
     n_faces = geo.faces.shape[0]
     tiles_x, tiles_y = key.tiles(width, height)
     tris = ctx.scratch("setup.tris", RASTER_TRI_DTYPE.itemsize * n_faces)
     tile_span = ctx.scratch("setup.tile_span", 8 * n_faces)
     n_tiles = tiles_x * tiles_y
-    both = np.zeros((2, n_tiles), np.int32)  # tile counts, single-tile counts
+    both = np.zeros((2, n_tiles), np.int32) if read_counts else None  # read back here
+    counts_bytes = 8 * n_tiles  # tile counts, single-tile counts
     # Per-work-group counts in local memory where the tile table fits comfortably.
     use_local = 4 * n_tiles <= ctx.device.local_mem_size // 2
     # Both tables in one buffer, filled and read with one command each: two commands
     # fewer in a frame whose commands PoCL runs one after another.
-    counts_buffer = ctx.scratch("setup.counts", both.nbytes)
+    counts_buffer = ctx.scratch("setup.counts", counts_bytes)
     tile_slot = ctx.scratch("setup.tile_slot", 4 * n_faces)
     if n_faces:
-        cl.enqueue_fill_buffer(ctx.queue, counts_buffer, np.int32(0), 0, both.nbytes)
+        cl.enqueue_fill_buffer(ctx.queue, counts_buffer, np.int32(0), 0, counts_bytes)
         faces = faces_buffer if faces_buffer is not None and not geo.piece_orig.size \
             else ctx.upload(geo.faces)
-        # geo outlives the wait for the counts below: the device may read it in place
-        vertices = {name: array if isinstance(array, cl.Buffer) else ctx.lend(array)
+        # With the counts read below, geo outlives the wait for them and the device may
+        # read it in place; without, nothing here waits: it is copied.
+        share = ctx.lend if read_counts else ctx.upload
+        vertices = {name: array if isinstance(array, cl.Buffer) else share(array)
                     for name, array in (("vx", geo.x), ("vy", geo.y),
                                         ("depth_hi", geo.depth_hi),
                                         ("depth_lo", geo.depth_lo), ("inv_w", geo.inv_w))}
@@ -137,9 +145,14 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
         group = min(SETUP_GROUP, max(SETUP_GROUP_MIN, 1 << max(balanced, 1).bit_length() - 1),
                     ctx.device.max_work_group_size)
         ctx.launch(args, (), (-(-n_faces // group) * group,), (group,))
-        cl.enqueue_copy(ctx.queue, both, counts_buffer)
+        if read_counts:
+            cl.enqueue_copy(ctx.queue, both, counts_buffer)
+    elif not read_counts:  # no faces: nothing in any list
+        cl.enqueue_fill_buffer(ctx.queue, counts_buffer, np.int32(0), 0, counts_bytes)
     return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span, tile_slot=tile_slot,
-                          tile_counts=both[0], single_counts=both[1],
+                          counts=counts_buffer, n_tiles=n_tiles,
+                          tile_counts=None if both is None else both[0],
+                          single_counts=None if both is None else both[1],
                           sample_margin=sample_margin)
 
 

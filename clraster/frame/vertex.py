@@ -20,7 +20,7 @@ from ..context import Context, KernelArgs, kernel_args
 from ..modes import EYE_ROW, MAPPING_ROWS, SUBPIXEL
 from ..scene.model import Scene, look_at
 from .assemble import FrameArrays, SceneBuffers
-from .clip import ScreenGeometry, box_inside, guard_band
+from .clip import ScreenGeometry, box_inside, box_rows, guard_band
 
 
 def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
@@ -173,8 +173,10 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
         scale_x=np.float64(0.5 * width * SUBPIXEL), scale_y=np.float64(0.5 * height * SUBPIXEL),
         outside=outside, **out), (), (n,))
     # The kernel's count is read, a wait for the device, only where the box leaves it open.
-    if not box_inside(buffers.arrays.bounds, view_proj, height, width) \
-            and ctx.read(outside, (1,), np.int32)[0]:
+    inside = box_inside(buffers.arrays.bounds, view_proj, height, width)
+    if not inside and ctx.read(outside, (1,), np.int32)[0]:
         return None
+    rows = box_rows(buffers.arrays.bounds, view_proj, height) if inside else None
     return DeviceProjection(clip=out["clip"], screen=ScreenGeometry.unclipped(
-        out["vx"], out["vy"], out["depth_hi"], out["depth_lo"], out["inv_w"], faces))
+        out["vx"], out["vy"], out["depth_hi"], out["depth_lo"], out["inv_w"], faces,
+        rows=rows))

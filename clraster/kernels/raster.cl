@@ -53,6 +53,8 @@
     __global const float *vertex_alpha
 #define MASK_VALUES faces, face_material, mat_texture, materials, uvs, texels, tex_levels, \
     textures, vertex_alpha
+/* The tile lists hold fewer pairs than the counts asked for (bin.cl): draw nothing. */
+#define BINS_SHORT(summary, capacity) ((summary)[0] > (capacity))
 #define GROUP (TILE_SIZE < 16 ? TILE_SIZE : 16)
 #define GROUPS_PER_SIDE (TILE_SIZE / GROUP)
 
@@ -185,6 +187,8 @@ __kernel __attribute__((reqd_work_group_size(GROUP, GROUP, 1)))
 void raster_tiles(__global const int *tiles,
                   __global const int *tile_offsets,
                   __global const int *tile_tris,
+                  __global const int *bin_summary, const int capacity,
+                  volatile __global int *next_tile,  /* the stamp kernel's; unused here */
                   __global const RasterTri *tris,
                   __global const float *clip_weights,
                   const int tiles_x, const int width, const int height, const int8 features,
@@ -200,6 +204,11 @@ void raster_tiles(__global const int *tiles,
                   PEEL_PARAMS)
 {
     const int group = get_group_id(0);
+    /* Groups past the listed tiles (a launch sized before the count was known), and
+     * every group where the lists were given too little room, draw nothing. */
+    if (BINS_SHORT(bin_summary, capacity)
+        || group / (GROUPS_PER_SIDE * GROUPS_PER_SIDE) >= bin_summary[1])
+        return;
     const int tile = tiles[group / (GROUPS_PER_SIDE * GROUPS_PER_SIDE)];
     const int sub = group % (GROUPS_PER_SIDE * GROUPS_PER_SIDE);
     const int px = (tile % tiles_x) * TILE_SIZE + (sub % GROUPS_PER_SIDE) * GROUP
@@ -297,13 +306,15 @@ void raster_tiles(__global const int *tiles,
 #define SAMPLE_TABLE(axis, n) SAMPLE_TABLE_(axis, n)
 #define TILE_STAMPS (TILE_SIZE * TILE_SIZE / VW)
 
-/* One work-item per non-empty tile (the frame is cleared before the launch), walking
- * each triangle's stamps inside the tile (its
- * bounding box clipped to the tile). Every pixel sees the same triangles in the same
+/* A work-item a non-empty tile at a time (the frame is cleared before the launch),
+ * walking each triangle's stamps inside the tile (its bounding box clipped to the
+ * tile). Every pixel sees the same triangles in the same
  * order with the same arithmetic as raster_tiles, so the results are identical. */
 __kernel void raster_tiles_stamps(__global const int *tiles,
                                   __global const int *tile_offsets,
                                   __global const int *tile_tris,
+                                  __global const int *bin_summary, const int capacity,
+                                  volatile __global int *next_tile,
                                   __global const RasterTri *tris,
                                   __global const float *clip_weights,
                                   const int tiles_x, const int width, const int height,
@@ -321,180 +332,189 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
 {
     const int sample_dx[SAMPLES] = {SAMPLE_TABLE(DX, SAMPLES)};
     const int sample_dy[SAMPLES] = {SAMPLE_TABLE(DY, SAMPLES)};
-    const int tile = tiles[get_global_id(0)];
-    const int x0 = (tile % tiles_x) * TILE_SIZE, y0 = (tile / tiles_x) * TILE_SIZE;
-    /* Vector arrays, sample after sample: each stamp aligned to its vector (a split one
-     * costs twice). */
-    floatL depth_v[SAMPLES * TILE_STAMPS];
-    intL winner_v[SAMPLES * TILE_STAMPS];
-    for (int s = 0; s < SAMPLES * TILE_STAMPS; ++s) {
-        depth_v[s] = (floatL)(INFINITY);
-        winner_v[s] = (intL)(-1);
-    }
-    float *depth = (float *)depth_v;
-    int *winner = (int *)winner_v;
-#ifdef PEEL
-    /* the tile's floors and ceilings, laid out as depth_v (a pixel past the frame's
-     * edge takes none: its ceiling is -inf) */
-    floatL floor_z_v[TILE_STAMPS], ceil_v[TILE_STAMPS];
-    intL floor_t_v[TILE_STAMPS];
-    float *floor_z = (float *)floor_z_v, *ceil_z = (float *)ceil_v;
-    int *floor_t = (int *)floor_t_v;
-    for (int j = 0; j < TILE_SIZE; ++j)
-        for (int i = 0; i < TILE_SIZE; ++i) {
-            const int at = STAMP_AT(i, j), px = x0 + i, py = y0 + j;
-            const bool in_frame = px < width && py < height;
-            const int here = in_frame ? py * width + px : 0;
-            floor_z[at] = floor_depth[here];
-            floor_t[at] = floor_id[here];
-            ceil_z[at] = in_frame ? ceil_depth[here] : -INFINITY;
+    if (BINS_SHORT(bin_summary, capacity))
+        return;
+    /* Each work-item takes the next listed tile until none is left: the launch need not
+     * know how many there are (bin_layout counts them on the device), and a tile of
+     * many triangles holds up only the work-item that drew it. */
+    const int listed = bin_summary[1];
+    for (int next = atomic_inc(next_tile); next < listed; next = atomic_inc(next_tile)) {
+        const int tile = tiles[next];
+        const int x0 = (tile % tiles_x) * TILE_SIZE, y0 = (tile / tiles_x) * TILE_SIZE;
+        /* Vector arrays, sample after sample: each stamp aligned to its vector (a split one
+         * costs twice). */
+        floatL depth_v[SAMPLES * TILE_STAMPS];
+        intL winner_v[SAMPLES * TILE_STAMPS];
+        for (int s = 0; s < SAMPLES * TILE_STAMPS; ++s) {
+            depth_v[s] = (floatL)(INFINITY);
+            winner_v[s] = (intL)(-1);
         }
-#define PEELED_AT(at, z, orig) BEYOND(z, orig, floor_z[at], floor_t[at], ceil_z[at])
-#define PEELED_STAMP(s, z, orig) (((z) < ceil_v[s]) & (((z) > floor_z_v[s]) \
-    | (((z) == floor_z_v[s]) & ((intL)(orig) > floor_t_v[s]))))
-#else
-#define PEELED_AT(at, z, orig) true
-#define PEELED_STAMP(s, z, orig) ((intL)(-1))
-#endif
-    const intL lane_x = LANE_IDSL % STAMP_W, lane_y = LANE_IDSL / STAMP_W;
-    const int end = tile_offsets[tile + 1];
-    /* The list's next triangle's bounds are loaded an iteration ahead: a dense mesh's
-     * records are scattered over megabytes, and waiting for each one's first cache
-     * line was the largest stall (the bunny's raster at 480x270: 1.28 -> 1.08 ms). */
-    int k = tile_offsets[tile];
-    int t_next = k < end ? tile_tris[k] : 0;
-    int4 bounds_next = k < end ? vload4(0, tris[t_next].bbox) : (int4)(0);
-    for (; k < end; ++k) {
-        const int t = t_next;
-        const int4 bounds = bounds_next;
-        if (k + 1 < end) {
-            t_next = tile_tris[k + 1];
-            bounds_next = vload4(0, tris[t_next].bbox);
-        }
-        __global const RasterTri *r = &tris[t];
-        const int bx0 = MAX_OF(bounds.x, x0), bx1 = MIN_OF(bounds.z, x0 + TILE_SIZE - 1);
-        const int by0 = MAX_OF(bounds.y, y0), by1 = MIN_OF(bounds.w, y0 + TILE_SIZE - 1);
-        if (bx0 > bx1 || by0 > by1)
-            continue;
-        /* Each sample's edges: its exact offset a dx + b dy (fixed point), and its
-         * inside test's constant less the pixel centre's (pixel steps: the fill rule
-         * folded in again, as offset_tris does). */
-        long off[SAMPLES][3], dk[SAMPLES][3], dk_most[3] = {0, 0, 0};
-        for (int s = 0; s < SAMPLES; ++s)
-            for (int e = 0; e < 3; ++e) {
-                off[s][e] = (long)r->a[e] * sample_dx[s] + (long)r->b[e] * sample_dy[s];
-                dk[s][e] = SAMPLES == 1 ? 0 : fill_rule_steps(
-                    r->a[e], r->b[e], FIXED_EDGE(r, e, r->k[e]) + off[s][e]) - r->k[e];
-                dk_most[e] = s == 0 ? dk[s][e] : MAX_OF(dk_most[e], dk[s][e]);
+        float *depth = (float *)depth_v;
+        int *winner = (int *)winner_v;
+    #ifdef PEEL
+        /* the tile's floors and ceilings, laid out as depth_v (a pixel past the frame's
+         * edge takes none: its ceiling is -inf) */
+        floatL floor_z_v[TILE_STAMPS], ceil_v[TILE_STAMPS];
+        intL floor_t_v[TILE_STAMPS];
+        float *floor_z = (float *)floor_z_v, *ceil_z = (float *)ceil_v;
+        int *floor_t = (int *)floor_t_v;
+        for (int j = 0; j < TILE_SIZE; ++j)
+            for (int i = 0; i < TILE_SIZE; ++i) {
+                const int at = STAMP_AT(i, j), px = x0 + i, py = y0 + j;
+                const bool in_frame = px < width && py < height;
+                const int here = in_frame ? py * width + px : 0;
+                floor_z[at] = floor_depth[here];
+                floor_t[at] = floor_id[here];
+                ceil_z[at] = in_frame ? ceil_depth[here] : -INFINITY;
             }
-        if ((bx1 - bx0 + 1) * (by1 - by0 + 1) <= SCALAR_PIXELS) {
-            /* A few pixel centres in reach (most triangles of a dense mesh): cheaper one
-             * by one than as stamps, with the same arithmetic. */
-            for (int py = by0; py <= by1; ++py)
-                for (int px = bx0; px <= bx1; ++px)
+    #define PEELED_AT(at, z, orig) BEYOND(z, orig, floor_z[at], floor_t[at], ceil_z[at])
+    #define PEELED_STAMP(s, z, orig) (((z) < ceil_v[s]) & (((z) > floor_z_v[s]) \
+        | (((z) == floor_z_v[s]) & ((intL)(orig) > floor_t_v[s]))))
+    #else
+    #define PEELED_AT(at, z, orig) true
+    #define PEELED_STAMP(s, z, orig) ((intL)(-1))
+    #endif
+        const intL lane_x = LANE_IDSL % STAMP_W, lane_y = LANE_IDSL / STAMP_W;
+        const int end = tile_offsets[tile + 1];
+        /* The list's next triangle's bounds are loaded an iteration ahead: a dense mesh's
+         * records are scattered over megabytes, and waiting for each one's first cache
+         * line was the largest stall (the bunny's raster at 480x270: 1.28 -> 1.08 ms). */
+        int k = tile_offsets[tile];
+        int t_next = k < end ? tile_tris[k] : 0;
+        int4 bounds_next = k < end ? vload4(0, tris[t_next].bbox) : (int4)(0);
+        for (; k < end; ++k) {
+            const int t = t_next;
+            const int4 bounds = bounds_next;
+            if (k + 1 < end) {
+                t_next = tile_tris[k + 1];
+                bounds_next = vload4(0, tris[t_next].bbox);
+            }
+            __global const RasterTri *r = &tris[t];
+            const int bx0 = MAX_OF(bounds.x, x0), bx1 = MIN_OF(bounds.z, x0 + TILE_SIZE - 1);
+            const int by0 = MAX_OF(bounds.y, y0), by1 = MIN_OF(bounds.w, y0 + TILE_SIZE - 1);
+            if (bx0 > bx1 || by0 > by1)
+                continue;
+            /* Each sample's edges: its exact offset a dx + b dy (fixed point), and its
+             * inside test's constant less the pixel centre's (pixel steps: the fill rule
+             * folded in again, as offset_tris does). */
+            long off[SAMPLES][3], dk[SAMPLES][3], dk_most[3] = {0, 0, 0};
+            for (int s = 0; s < SAMPLES; ++s)
+                for (int e = 0; e < 3; ++e) {
+                    off[s][e] = (long)r->a[e] * sample_dx[s] + (long)r->b[e] * sample_dy[s];
+                    dk[s][e] = SAMPLES == 1 ? 0 : fill_rule_steps(
+                        r->a[e], r->b[e], FIXED_EDGE(r, e, r->k[e]) + off[s][e]) - r->k[e];
+                    dk_most[e] = s == 0 ? dk[s][e] : MAX_OF(dk_most[e], dk[s][e]);
+                }
+            if ((bx1 - bx0 + 1) * (by1 - by0 + 1) <= SCALAR_PIXELS) {
+                /* A few pixel centres in reach (most triangles of a dense mesh): cheaper one
+                 * by one than as stamps, with the same arithmetic. */
+                for (int py = by0; py <= by1; ++py)
+                    for (int px = bx0; px <= bx1; ++px)
+                        for (int s = 0; s < SAMPLES; ++s) {
+                            const long e0 = EDGE_STEPS(r, 0, px, py) + dk[s][0];
+                            const long e1 = EDGE_STEPS(r, 1, px, py) + dk[s][1];
+                            const long e2 = EDGE_STEPS(r, 2, px, py) + dk[s][2];
+                            if (e0 < 0 || e1 < 0 || e2 < 0)
+                                continue;
+                            const int at = s * TILE_SIZE * TILE_SIZE + STAMP_AT(px - x0, py - y0);
+                            const float z = pixel_depth(r, px, py, off[s][0], off[s][1],
+                                                        off[s][2]);
+                            if (z <= 1.0f && PEELED_AT(at, z, r->orig_id)
+                                && NEARER(z, r->orig_id, depth[at], winner[at], tris)
+                                && SEEN(r, px, py, sample_dx[s], sample_dy[s])) {
+                                depth[at] = z;
+                                winner[at] = t;
+                            }
+                        }
+                continue;
+            }
+            const int sx0 = (bx0 - x0) / STAMP_W, sx1 = (bx1 - x0) / STAMP_W;
+            const int sy0 = (by0 - y0) / STAMP_H, sy1 = (by1 - y0) / STAMP_H;
+            /* The edge tests at the first stamp's first pixel, stepped by a stamp. */
+            const int first_x = x0 + sx0 * STAMP_W, first_y = y0 + sy0 * STAMP_H;
+            const long a0 = r->a[0], a1 = r->a[1], a2 = r->a[2];
+            const long b0 = r->b[0], b1 = r->b[1], b2 = r->b[2];
+            long row0 = a0 * first_x + b0 * first_y + r->k[0];
+            long row1 = a1 * first_x + b1 * first_y + r->k[1];
+            long row2 = a2 * first_x + b2 * first_y + r->k[2];
+            const intL lane0 = r->a[0] * lane_x + r->b[0] * lane_y;
+            const intL lane1 = r->a[1] * lane_x + r->b[1] * lane_y;
+            const intL lane2 = r->a[2] * lane_x + r->b[2] * lane_y;
+            /* Each stamp's depth offsets from its 4x4 block's first pixel (pixel_depth):
+             * one vector for each place a stamp takes in a block. */
+            floatL depth_offset[BLOCK_STAMPS];
+            for (int q = 0; q < BLOCK_STAMPS; ++q) {
+                const intL i = lane_x + (q % (4 / STAMP_W)) * STAMP_W;
+                const intL j = lane_y + (q / (4 / STAMP_W)) * STAMP_H;
+                depth_offset[q] = OFFSET_DEPTH(r, convert_floatL(EDGE_STEP(r, 0, i, j)),
+                                               convert_floatL(EDGE_STEP(r, 1, i, j)),
+                                               convert_floatL(EDGE_STEP(r, 2, i, j)));
+            }
+            for (int sy = sy0; sy <= sy1; ++sy) {
+                long e0 = row0, e1 = row1, e2 = row2;
+                for (int sx = sx0; sx <= sx1;
+                     ++sx, e0 += a0 * STAMP_W, e1 += a1 * STAMP_W, e2 += a2 * STAMP_W) {
+                    /* No lane inside every edge at the sample each edge favours most: no
+                     * sample of the stamp is inside (one test, as without samples). */
+                    if (SAMPLES > 1
+                        && !FN(any_lane)(((EDGE_AT_STAMP(e0 + dk_most[0]) + lane0)
+                                          | (EDGE_AT_STAMP(e1 + dk_most[1]) + lane1)
+                                          | (EDGE_AT_STAMP(e2 + dk_most[2]) + lane2)) >= 0))
+                        continue;
+                    const int px = x0 + sx * STAMP_W, py = y0 + sy * STAMP_H;
+                    /* the stamp's place in its 4x4 block, and the edges' exact values at the
+                     * block's first pixel (pixel_depth's, from the stepped ones) */
+                    const int bi = px & 3, bj = py & 3;
+                    const int q = (bi / STAMP_W) + (bj / STAMP_H) * (4 / STAMP_W);
+                    const long f0 = FIXED_EDGE(r, 0, e0 - a0 * bi - b0 * bj);
+                    const long f1 = FIXED_EDGE(r, 1, e1 - a1 * bi - b1 * bj);
+                    const long f2 = FIXED_EDGE(r, 2, e2 - a2 * bi - b2 * bj);
                     for (int s = 0; s < SAMPLES; ++s) {
-                        const long e0 = EDGE_STEPS(r, 0, px, py) + dk[s][0];
-                        const long e1 = EDGE_STEPS(r, 1, px, py) + dk[s][1];
-                        const long e2 = EDGE_STEPS(r, 2, px, py) + dk[s][2];
-                        if (e0 < 0 || e1 < 0 || e2 < 0)
+                        const intL inside = ((EDGE_AT_STAMP(e0 + dk[s][0]) + lane0)
+                                             | (EDGE_AT_STAMP(e1 + dk[s][1]) + lane1)
+                                             | (EDGE_AT_STAMP(e2 + dk[s][2]) + lane2)) >= 0;
+                        if (!FN(any_lane)(inside))
                             continue;
-                        const int at = s * TILE_SIZE * TILE_SIZE + STAMP_AT(px - x0, py - y0);
-                        const float z = pixel_depth(r, px, py, off[s][0], off[s][1],
-                                                    off[s][2]);
-                        if (z <= 1.0f && PEELED_AT(at, z, r->orig_id)
-                            && NEARER(z, r->orig_id, depth[at], winner[at], tris)
-                            && SEEN(r, px, py, sample_dx[s], sample_dy[s])) {
-                            depth[at] = z;
-                            winner[at] = t;
+                        const floatL z = depth_at_fixed(r, f0 + off[s][0], f1 + off[s][1],
+                                                        f2 + off[s][2]) + depth_offset[q];
+                        const int at = s * TILE_STAMPS + sy * STAMPS_X + sx;
+                        const floatL best_z = depth_v[at];
+                        const intL best = winner_v[at];
+                        const intL candidate = inside & (z <= 1.0f)
+                                               & PEELED_STAMP(at, z, r->orig_id);
+                        intL nearer = candidate & (z < best_z);
+                        const intL tie = candidate & (z == best_z);
+                        if (FN(any_lane)(tie))  /* NEARER: of equal depths the earlier input face */
+                            nearer |= tie & ((intL)(r->orig_id) < (intL)(LANESL(ORIG_LANE)));
+    #ifdef CUTOUTS
+                        if (FN(any_lane)(nearer))
+                            nearer &= (intL)(LANESL(SEEN_LANE));
+    #endif
+                        if (FN(any_lane)(nearer)) {
+                            depth_v[at] = SELECT(best_z, z, nearer);
+                            winner_v[at] = SELECT(best, (intL)(t), nearer);
                         }
                     }
-            continue;
+                }
+                row0 += b0 * STAMP_H;
+                row1 += b1 * STAMP_H;
+                row2 += b2 * STAMP_H;
+            }
         }
-        const int sx0 = (bx0 - x0) / STAMP_W, sx1 = (bx1 - x0) / STAMP_W;
-        const int sy0 = (by0 - y0) / STAMP_H, sy1 = (by1 - y0) / STAMP_H;
-        /* The edge tests at the first stamp's first pixel, stepped by a stamp. */
-        const int first_x = x0 + sx0 * STAMP_W, first_y = y0 + sy0 * STAMP_H;
-        const long a0 = r->a[0], a1 = r->a[1], a2 = r->a[2];
-        const long b0 = r->b[0], b1 = r->b[1], b2 = r->b[2];
-        long row0 = a0 * first_x + b0 * first_y + r->k[0];
-        long row1 = a1 * first_x + b1 * first_y + r->k[1];
-        long row2 = a2 * first_x + b2 * first_y + r->k[2];
-        const intL lane0 = r->a[0] * lane_x + r->b[0] * lane_y;
-        const intL lane1 = r->a[1] * lane_x + r->b[1] * lane_y;
-        const intL lane2 = r->a[2] * lane_x + r->b[2] * lane_y;
-        /* Each stamp's depth offsets from its 4x4 block's first pixel (pixel_depth):
-         * one vector for each place a stamp takes in a block. */
-        floatL depth_offset[BLOCK_STAMPS];
-        for (int q = 0; q < BLOCK_STAMPS; ++q) {
-            const intL i = lane_x + (q % (4 / STAMP_W)) * STAMP_W;
-            const intL j = lane_y + (q / (4 / STAMP_W)) * STAMP_H;
-            depth_offset[q] = OFFSET_DEPTH(r, convert_floatL(EDGE_STEP(r, 0, i, j)),
-                                           convert_floatL(EDGE_STEP(r, 1, i, j)),
-                                           convert_floatL(EDGE_STEP(r, 2, i, j)));
-        }
-        for (int sy = sy0; sy <= sy1; ++sy) {
-            long e0 = row0, e1 = row1, e2 = row2;
-            for (int sx = sx0; sx <= sx1;
-                 ++sx, e0 += a0 * STAMP_W, e1 += a1 * STAMP_W, e2 += a2 * STAMP_W) {
-                /* No lane inside every edge at the sample each edge favours most: no
-                 * sample of the stamp is inside (one test, as without samples). */
-                if (SAMPLES > 1
-                    && !FN(any_lane)(((EDGE_AT_STAMP(e0 + dk_most[0]) + lane0)
-                                      | (EDGE_AT_STAMP(e1 + dk_most[1]) + lane1)
-                                      | (EDGE_AT_STAMP(e2 + dk_most[2]) + lane2)) >= 0))
-                    continue;
-                const int px = x0 + sx * STAMP_W, py = y0 + sy * STAMP_H;
-                /* the stamp's place in its 4x4 block, and the edges' exact values at the
-                 * block's first pixel (pixel_depth's, from the stepped ones) */
-                const int bi = px & 3, bj = py & 3;
-                const int q = (bi / STAMP_W) + (bj / STAMP_H) * (4 / STAMP_W);
-                const long f0 = FIXED_EDGE(r, 0, e0 - a0 * bi - b0 * bj);
-                const long f1 = FIXED_EDGE(r, 1, e1 - a1 * bi - b1 * bj);
-                const long f2 = FIXED_EDGE(r, 2, e2 - a2 * bi - b2 * bj);
-                for (int s = 0; s < SAMPLES; ++s) {
-                    const intL inside = ((EDGE_AT_STAMP(e0 + dk[s][0]) + lane0)
-                                         | (EDGE_AT_STAMP(e1 + dk[s][1]) + lane1)
-                                         | (EDGE_AT_STAMP(e2 + dk[s][2]) + lane2)) >= 0;
-                    if (!FN(any_lane)(inside))
-                        continue;
-                    const floatL z = depth_at_fixed(r, f0 + off[s][0], f1 + off[s][1],
-                                                    f2 + off[s][2]) + depth_offset[q];
-                    const int at = s * TILE_STAMPS + sy * STAMPS_X + sx;
-                    const floatL best_z = depth_v[at];
-                    const intL best = winner_v[at];
-                    const intL candidate = inside & (z <= 1.0f) & PEELED_STAMP(at, z, r->orig_id);
-                    intL nearer = candidate & (z < best_z);
-                    const intL tie = candidate & (z == best_z);
-                    if (FN(any_lane)(tie))  /* NEARER: of equal depths the earlier input face */
-                        nearer |= tie & ((intL)(r->orig_id) < (intL)(LANESL(ORIG_LANE)));
-#ifdef CUTOUTS
-                    if (FN(any_lane)(nearer))
-                        nearer &= (intL)(LANESL(SEEN_LANE));
-#endif
-                    if (FN(any_lane)(nearer)) {
-                        depth_v[at] = SELECT(best_z, z, nearer);
-                        winner_v[at] = SELECT(best, (intL)(t), nearer);
-                    }
+        for (int s = 0; s < SAMPLES; ++s)
+            for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j) {
+                const int py = y0 + j;
+                for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
+                    const int px = x0 + i;
+                    const int at = s * TILE_SIZE * TILE_SIZE + STAMP_AT(i, j);
+                    const int best = winner[at];
+                    if (best >= 0)  /* the frame was cleared before the launch */
+                        write_fragment(tris, clip_weights, best, depth[at], px, py, sample_dx[s],
+                                       sample_dy[s], width, features, out_id + s * plane_stride,
+                                       out_depth + s * plane_stride, out_bary + s * plane_stride);
                 }
             }
-            row0 += b0 * STAMP_H;
-            row1 += b1 * STAMP_H;
-            row2 += b2 * STAMP_H;
-        }
-    }
-    for (int s = 0; s < SAMPLES; ++s)
-        for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j) {
-            const int py = y0 + j;
-            for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
-                const int px = x0 + i;
-                const int at = s * TILE_SIZE * TILE_SIZE + STAMP_AT(i, j);
-                const int best = winner[at];
-                if (best >= 0)  /* the frame was cleared before the launch */
-                    write_fragment(tris, clip_weights, best, depth[at], px, py, sample_dx[s],
-                                   sample_dy[s], width, features, out_id + s * plane_stride,
-                                   out_depth + s * plane_stride, out_bary + s * plane_stride);
-            }
-        }
+    }  /* the next tile */
 #undef PEELED_AT
 #undef PEELED_STAMP
 }
