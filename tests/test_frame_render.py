@@ -261,3 +261,17 @@ def test_options_checked_once_still_refuse_what_they_refused():
     assert cr.RenderOptions.of(None, ubershader=True).ubershader is True
     with pytest.raises(TypeError, match="ubershader"):
         cr.RenderOptions.of(None, ubershader=1)
+
+
+def test_each_kernel_is_charged_to_its_stage(ctx):
+    """A frame that waits only at its read-back still charges its kernels to their
+    stages (OpenCL profiling events), setup's to setup, not to the read-back's wait."""
+    from pathlib import Path
+
+    scene = cr.load_scene(Path(__file__).resolve().parents[1] / "configs/scenes/bunny.toml")
+    cr.render(ctx, scene, resolution=(270, 480))
+    t = cr.render(ctx, scene, resolution=(270, 480)).timings
+    assert {"vertex", "setup", "bin", "raster", "shade", "resolve+readback"} <= set(t)
+    # setup's kernel on 69k faces, against the host's few calls to launch it (which
+    # alone would be some hundredths of the raster kernel's time)
+    assert t["setup"] > 0.1 * t["raster"]

@@ -162,11 +162,11 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
         layout = dict(offsets=offsets_buffer, nonempty=ctx.scratch("bin.nonempty", 4 * n_tiles),
                       summary=ctx.scratch("bin.summary", 8))
         group = min(LAYOUT_GROUP, ctx.device.max_work_group_size)
-        ctx.launch(BinLayoutArgs(
+        clock.kernel("bin", ctx.launch(BinLayoutArgs(
             counts=setup.counts, n_tiles=np.int32(n_tiles), tile_offsets=offsets_buffer,
             tile_cursor=cursor, nonempty=layout["nonempty"], summary=layout["summary"],
             run_pairs=cl.LocalMemory(8 * group), run_listed=cl.LocalMemory(4 * group)),
-            (), (group,), (group,))
+            (), (group,), (group,)))
     tile_tris = ctx.scratch("bin.tile_tris", 4 * max(capacity, 1))
     if capacity:
         # Groups of BIN_GROUP faces: PoCL's own are small enough for their scheduling to

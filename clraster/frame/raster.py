@@ -302,7 +302,7 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull,
                       offsets[0] if single else (0, 0),
                       0 if single else max(max(abs(dx), abs(dy)) for dx, dy in offsets),
-                      read_counts=not lists_on_device)
+                      read_counts=not lists_on_device, clock=clock)
     clock.lap("setup")
     if host_binning:
         bins = bin_triangles(setup.bbox(ctx), geo, key, height, width)

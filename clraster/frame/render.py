@@ -278,7 +278,7 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
     buffers, cached = scene_buffers(ctx, scene, key)
     factor = key.spp_factor
     projected = project_on_device(ctx, buffers, scene.camera.view_proj((height, width)),
-                                  height * factor, width * factor)
+                                  height * factor, width * factor, clock=clock)
     vertex = run_vertex(scene, buffers.arrays, (height, width),
                         view_depth="view_depth" in key.outputs,
                         device_clip=projected.clip if projected else None)

@@ -14,6 +14,7 @@ import pyopencl as cl
 from ..context import Context, KernelArgs, kernel_args
 from ..modes import CULL_MODES, RASTER_TRI_DTYPE
 from .clip import ScreenGeometry
+from .clock import StageClock
 from .variant import RasterKey
 
 # Faces per setup work-group: large, so each group's flush of its local tile counts
@@ -92,7 +93,7 @@ class SetupTriangles:
 def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, height: int,
               faces_buffer: cl.Buffer | None = None, face_cull: cl.Buffer | None = None,
               sample_offset: tuple[int, int] = (0, 0), sample_margin: int = 0,
-              read_counts: bool = True) -> SetupTriangles:
+              read_counts: bool = True, clock: StageClock | None = None) -> SetupTriangles:
     """`faces_buffer`: geo.faces already on the device (a scene's cached buffer), used
     when nothing was clipped (the faces are then the input's own). `face_cull`: (M,)
     uint8 cull mode of each input face, applied besides key.cull. `sample_offset`:
@@ -102,7 +103,7 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     centres along each axis (fixed point), so that offset_tris can place each sample's
     triangles in the same tile lists (multisampling). `read_counts`: read the tile
     counts back (a wait) for the host to lay the lists out; else they stay on the device
-    for bin.cl's bin_layout."""
+    for bin.cl's bin_layout. `clock`: where the kernel's time is charged ("setup")."""
     n_faces = geo.faces.shape[0]
     tiles_x, tiles_y = key.tiles(width, height)
     tris = ctx.scratch("setup.tris", RASTER_TRI_DTYPE.itemsize * n_faces)
@@ -144,9 +145,11 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
         balanced = n_faces // (GROUPS_PER_UNIT * ctx.device.max_compute_units)
         group = min(SETUP_GROUP, max(SETUP_GROUP_MIN, 1 << max(balanced, 1).bit_length() - 1),
                     ctx.device.max_work_group_size)
-        ctx.launch(args, (), (-(-n_faces // group) * group,), (group,))
-        if read_counts:
+        event = ctx.launch(args, (), (-(-n_faces // group) * group,), (group,))
+        if read_counts:  # the stage's own time then includes the kernel's
             cl.enqueue_copy(ctx.queue, both, counts_buffer)
+        elif clock is not None:  # it runs while the frame waits at its read-back
+            clock.kernel("setup", event)
     elif not read_counts:  # no faces: nothing in any list
         cl.enqueue_fill_buffer(ctx.queue, counts_buffer, np.int32(0), 0, counts_bytes)
     return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span, tile_slot=tile_slot,

@@ -21,6 +21,7 @@ from ..modes import EYE_ROW, MAPPING_ROWS, SUBPIXEL
 from ..scene.model import Scene, look_at
 from .assemble import FrameArrays, SceneBuffers
 from .clip import ScreenGeometry, box_inside, box_rows, guard_band
+from .clock import StageClock
 
 
 def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
@@ -149,14 +150,15 @@ DEVICE_PROJECTION_MIN_VERTICES = 2048
 
 def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray,
                       height: int, width: int, *,
-                      min_vertices: int = DEVICE_PROJECTION_MIN_VERTICES
-                      ) -> DeviceProjection | None:
+                      min_vertices: int = DEVICE_PROJECTION_MIN_VERTICES,
+                      clock: StageClock | None = None) -> DeviceProjection | None:
     """The vertices to clip space and, when every one lies inside the clip planes, to
     the fixed-point screen of a height x width raster, on the device. None where some
     vertex lies outside (the host then clips: clip.screen_geometry), the device has
     no float64 (bit-identical results need it) or the scene has fewer than
     `min_vertices` vertices. Where the scene's bounding box lies inside the planes the
-    frame goes on without waiting for the kernel's count (nothing can be outside)."""
+    frame goes on without waiting for the kernel's count (nothing can be outside), and
+    the kernel's time is charged to "vertex" on `clock`."""
     faces = buffers.arrays.flat.faces
     n = len(buffers.arrays.flat.positions)
     if n < max(min_vertices, 1) or "cl_khr_fp64" not in ctx.device.extensions:
@@ -166,7 +168,7 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
     out = {name: ctx.scratch(f"vertex.{name}", nbytes * n) for name, nbytes in (
         ("clip", 16), ("vx", 4), ("vy", 4), ("depth_hi", 4), ("depth_lo", 4), ("inv_w", 4))}
     guard_x, guard_y = guard_band(height, width)
-    ctx.launch(ProjectArgs(
+    event = ctx.launch(ProjectArgs(
         positions=buffers.named("positions_f64"),
         m=np.ascontiguousarray(view_proj, np.float64).reshape(16), count=np.int32(n),
         guard_x=np.float64(guard_x), guard_y=np.float64(guard_y),
@@ -176,6 +178,8 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
     inside = box_inside(buffers.arrays.bounds, view_proj, height, width)
     if not inside and ctx.read(outside, (1,), np.int32)[0]:
         return None
+    if inside and clock is not None:  # it runs while the frame waits at its read-back
+        clock.kernel("vertex", event)
     rows = box_rows(buffers.arrays.bounds, view_proj, height) if inside else None
     return DeviceProjection(clip=out["clip"], screen=ScreenGeometry.unclipped(
         out["vx"], out["vy"], out["depth_hi"], out["depth_lo"], out["inv_w"], faces,
