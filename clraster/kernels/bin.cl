@@ -19,16 +19,18 @@ __kernel void bin_scatter(__global const RasterTri *tris, __global const short4 
 {
     KEPT_FACE(i, t, count, tile_span)
     if (t.x == t.z && t.y == t.w) {
-        const int slot = tile_offsets[t.y * tiles_x + t.x] + tile_slot[i];
-        if (slot < capacity)
+        /* unsigned: past 2^31 pairs the offsets wrap negative (bin_layout's summary then
+         * says the lists are short, and they are not drawn) */
+        const uint slot = tile_offsets[t.y * tiles_x + t.x] + tile_slot[i];
+        if (slot < (uint)capacity)
             tile_tris[slot] = i;
         return;
     }
     for (int ty = t.y; ty <= t.w; ++ty)
         for (int tx = t.x; tx <= t.z; ++tx)
             if (tile_may_hold(&tris[i], tx, ty, tile_shift, width, height, sample_margin)) {
-                const int slot = atomic_inc(&tile_cursor[ty * tiles_x + tx]);
-                if (slot < capacity)
+                const uint slot = atomic_inc(&tile_cursor[ty * tiles_x + tx]);
+                if (slot < (uint)capacity)
                     tile_tris[slot] = i;
             }
 }
