@@ -21,6 +21,7 @@ pixels), a x + b y + c stays below 2**53: int64 never overflows.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from fractions import Fraction
@@ -258,12 +259,14 @@ def _row_span(top: float, bottom: float, height: int) -> tuple[int, int]:
 def box_rows(bounds: np.ndarray, view_proj: np.ndarray, height: int) -> tuple[int, int]:
     """ScreenGeometry.rows for the vertices of a box that box_inside passed (in front of
     the eye): a projection maps the box to the hull of its corners' images, so their
-    rows bound every vertex's."""
-    corners = np.array([[x, y, z, 1.0] for x in bounds[:, 0] for y in bounds[:, 1]
-                        for z in bounds[:, 2]])
-    clip = corners @ view_proj[[1, 3]].T
-    rows = (1.0 - clip[:, 0] / clip[:, 1]) * (0.5 * height)
-    return _row_span(float(rows.min()), float(rows.max()), height)
+    rows bound every vertex's (Python floats, as box_inside: a frame's per-call cost)."""
+    y, w = view_proj[1].tolist(), view_proj[3].tolist()
+    rows = []
+    for corner in itertools.product(*bounds.T.tolist()):
+        cy = y[3] + sum(c * p for c, p in zip(y, corner))
+        cw = w[3] + sum(c * p for c, p in zip(w, corner))
+        rows.append((1.0 - cy / cw) * (0.5 * height))
+    return _row_span(min(rows), max(rows), height)
 
 
 def _project(pos: np.ndarray, height: int, width: int):

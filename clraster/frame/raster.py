@@ -201,29 +201,24 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
     cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * cleared)
     cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * cleared)
     host_lists = isinstance(bins.nonempty, np.ndarray)
-    listed = bins.nonempty.size if host_lists else bins.tiles_x * bins.tiles_y
-    rows = rows or (0, height)
     if host_lists:
-        rows = (0, 0)
+        listed, lists, rows = bins.nonempty.size, None, (0, 0)
         if listed:  # the rows from the first non-empty tile's to the last's (sorted)
             first, last = bins.nonempty[[0, -1]] // bins.tiles_x
             rows = (int(first) * key.tile_size, min(height, (int(last) + 1) * key.tile_size))
+    else:  # the kernels read how many tiles are listed; launched for them all
+        listed, lists, rows = bins.tiles_x * bins.tiles_y, (bins.summary, bins.capacity), \
+            rows or (0, height)
     if listed:
-        if host_lists:
-            pairs = int(bins.offsets[-1])
-            summary = ctx.upload(np.array([pairs, listed], np.int32))
-            capacity = pairs
-            lists = None
-        else:
-            summary, capacity = bins.summary, bins.capacity
-            lists = (summary, capacity)
+        pairs = int(bins.offsets[-1]) if host_lists else bins.capacity
         record = StampRasterArgs if serial_tiles else PixelRasterArgs
         args = record(
             tiles=ctx.upload(bins.nonempty) if host_lists else bins.nonempty,
             tile_offsets=ctx.upload(bins.offsets) if host_lists else bins.offsets,
             tile_tris=ctx.upload(bins.tri_index) if isinstance(bins.tri_index, np.ndarray)
             else bins.tri_index,
-            bin_summary=summary, capacity=np.int32(capacity),
+            bin_summary=ctx.upload(np.array([pairs, listed], np.int32)) if host_lists
+            else bins.summary, capacity=np.int32(pairs),
             next_tile=ctx.upload(np.zeros(1, np.int32), writable=True),
             tris=setup.tris, clip_weights=ctx.upload(clip_weights.reshape(-1)),
             tiles_x=np.int32(bins.tiles_x), width=np.int32(width), height=np.int32(height),
@@ -240,8 +235,6 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             event = ctx.launch(args, key.build_options(),
                                (group * per_tile * listed, group), (group, group))
         clock.kernel("raster", event)
-    else:
-        lists = None
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
                            depth=out_depth, rows=rows, lists=lists)
 

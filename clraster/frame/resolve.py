@@ -130,23 +130,22 @@ def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
         made |= set(written)
     # Tile lists laid out on the device: the pairs they needed, read with the channels
     # (bin.check_lists: a frame whose lists were short drew nothing and is made again).
-    summary = np.zeros(2, np.int32) if frags.lists is not None else None
+    lists, summary = frags.lists, np.zeros(2, np.int32)
     if into is not None:
         ctx.sync_lent([(device[name], into[name]) for name in key.outputs if name in made])
         ctx.read_into([(device[name], into[name]) for name in key.outputs
-                       if name not in made]
-                      + ([(frags.lists[0], summary)] if summary is not None else []))
-        if summary is not None:
-            check_lists(ctx, summary, frags.lists[1])
-        return into
-    reads = [(device[name], channel_shape(name, height, width), CHANNELS[name][1])
-             for name in key.outputs]
-    if summary is not None:
-        reads.append((frags.lists[0], (2,), np.int32))
-    channels = ctx.read_all(reads)
-    if summary is not None:
-        check_lists(ctx, channels.pop(), frags.lists[1])
-    return dict(zip(key.outputs, channels))
+                       if name not in made] + ([(lists[0], summary)] if lists else []))
+        channels = into
+    else:
+        reads = [(device[name], channel_shape(name, height, width), CHANNELS[name][1])
+                 for name in key.outputs] + ([(lists[0], (2,), np.int32)] if lists else [])
+        mapped = ctx.read_all(reads)
+        if lists:
+            summary = mapped.pop()
+        channels = dict(zip(key.outputs, mapped))
+    if lists:
+        check_lists(ctx, summary, lists[1])
+    return channels
 
 
 def channel_shape(name: str, height: int, width: int) -> tuple[int, ...]:

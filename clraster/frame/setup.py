@@ -74,7 +74,6 @@ class SetupTriangles:
     tile_span: cl.Buffer
     tile_slot: cl.Buffer
     counts: cl.Buffer
-    n_tiles: int
     tile_counts: np.ndarray | None
     single_counts: np.ndarray | None
     sample_margin: int = 0    # run_setup's: the bin stage's tile test grows by as much
@@ -153,7 +152,7 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
     elif not read_counts:  # no faces: nothing in any list
         cl.enqueue_fill_buffer(ctx.queue, counts_buffer, np.int32(0), 0, counts_bytes)
     return SetupTriangles(count=n_faces, tris=tris, tile_span=tile_span, tile_slot=tile_slot,
-                          counts=counts_buffer, n_tiles=n_tiles,
+                          counts=counts_buffer,
                           tile_counts=None if both is None else both[0],
                           single_counts=None if both is None else both[1],
                           sample_margin=sample_margin)
