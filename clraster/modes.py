@@ -141,13 +141,15 @@ def header() -> str:
             f"#define HALF_PIXEL {HALF_PIXEL}", f"#define FACE_DROPPED {FACE_DROPPED}",
             f"#define DEPTH_CAP 0x1p{int(math.log2(DEPTH_CAP))}  /* double: vertex.cl */", ""]
     # Each count's sample offsets in the raster's fixed point (x, then y), the
-    # initializers of raster.cl's tables for a pass over all samples.
+    # initializers of the tables of raster.cl's pass over all samples and of the shade
+    # stage's centroids: SAMPLE_TABLE(DX, 4) is the x offsets of msaa 4.
     step = SUBPIXEL // SAMPLE_POSITION_UNIT
     for count, positions in SAMPLE_POSITIONS.items():
         for axis, name in enumerate("XY"):
             values = ", ".join(str(p[axis] * step) for p in positions)
             out.append(f"#define SAMPLE_D{name}_{count} {values}")
-    out.append("")
+    out += ["#define SAMPLE_TABLE_(axis, n) SAMPLE_##axis##_##n",
+            "#define SAMPLE_TABLE(axis, n) SAMPLE_TABLE_(axis, n)", ""]
     # Component selectors of a material's float8, e.g. m.MAT_AMBIENT.
     out += [f"#define MAT_{f.upper()} s{i}" for i, f in enumerate(MATERIAL_FIELDS[3:], 3)]
     out += ["#define MAT_BASE s012", ""]

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -307,7 +307,8 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
            **overrides: Any) -> ReferenceFrame:
     """The same image as clraster.render, in float64, from options.spp (a square)
     samples, each of options.msaa samples (frame/msaa.py: a pixel's colour shaded once
-    for each triangle its samples see, at the first of them, weighted by their share);
+    for each triangle its samples see, at the centroid of those samples, the centre
+    where it covers them all, weighted by their share);
     options as render() takes them (the truth has no tile size, texture filter or
     analytic edge blend, `aa`, an approximation of what its samples give: those, the
     ubershader and the outputs do not change it). Depth and ids are those of the
@@ -349,6 +350,9 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
                             sample_offset=offset) for offset in offsets]
         samples = 0.0
         for s, frags in enumerate(planes):
+            if len(planes) > 1:
+                frags = _at_centroids(clip, flat.faces, planes, frags, offsets,
+                                      (height * factor, width * factor), y0 * factor)
             rgb = _shade(scene, flat, clip, frags, shading, interpolation, specular_model)
             covered = frags.tri_id >= 0
             rgba = np.where(covered[..., None],
@@ -367,6 +371,35 @@ def render(scene: Scene, options: RenderOptions | None = None, *,
         depth[y0:y1] = planes[0].depth[centre::factor, centre::factor]
         tri_id[y0:y1] = planes[0].tri_id[centre::factor, centre::factor]
     return ReferenceFrame(color=color, depth=depth, tri_id=tri_id)
+
+
+def _at_centroids(clip: np.ndarray, faces: np.ndarray, planes: list[ReferenceFragments],
+                  frags: ReferenceFragments, offsets: list[tuple[float, float]],
+                  resolution: tuple[int, int], first_row: int) -> ReferenceFragments:
+    """A multisampled plane's fragments with each covered pixel's weights moved to
+    where its triangle is shaded there: the pixel centre where every sample sees the
+    triangle, else the centroid of the samples that do (inside the triangle's convex
+    footprint, never extrapolated); the perspective-correct weights of the input face
+    at that point, solved as rasterize solves them."""
+    covered = frags.tri_id >= 0
+    if not covered.any():
+        return frags
+    sees = np.stack([p.tri_id == frags.tri_id for p in planes])      # (S, H, W)
+    dx, dy = (np.array([o[axis] for o in offsets])[:, None, None] for axis in (0, 1))
+    count = sees.sum(axis=0)
+    every = count == len(planes)
+    cx = np.where(every, 0.0, (sees * dx).sum(axis=0) / np.maximum(count, 1))
+    cy = np.where(every, 0.0, (sees * dy).sum(axis=0) / np.maximum(count, 1))
+    height, width = resolution
+    rows, cols = np.nonzero(covered)
+    point = np.stack([(cols + 0.5 + cx[covered]) / width * 2.0 - 1.0,
+                      1.0 - (rows + first_row + 0.5 + cy[covered]) / height * 2.0,
+                      np.ones(len(rows))], axis=1)
+    m = np.transpose(clip[faces[frags.tri_id[covered]]][:, :, [0, 1, 3]], (0, 2, 1))
+    beta = np.linalg.solve(m, point[..., None])[..., 0]
+    bary = frags.bary.copy()
+    bary[covered] = beta[:, 1:] / beta.sum(axis=1, keepdims=True)
+    return replace(frags, bary=bary)
 
 
 def _without(seen: Callable[[int, np.ndarray], np.ndarray] | None, dropped: np.ndarray

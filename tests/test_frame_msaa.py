@@ -77,29 +77,34 @@ def _zigzag_scene() -> cr.Scene:
     return _flat_colour_scene(mesh, cr.Camera(eye=(0.0, 0.0, 2.5), fov_y=45))
 
 
-def test_colour_is_shaded_once_per_triangle_at_its_first_sample(ctx):
-    """Inside a triangle every sample sees the same triangle: the colour is shaded once,
-    at the pixel's first sample (as the reference), not at the centre nor averaged
-    over the samples (which, on a linear ramp, is the centre's value)."""
+def test_colour_is_shaded_at_the_centre_inside_a_triangle_and_at_the_centroid_at_edges(ctx):
+    """Where every sample of a pixel sees one triangle the colour is shaded once, at the
+    pixel centre, as a frame without multisampling shades it (at the first sample,
+    (-2, -6)/16 px away, the ramp's colour moved by about 0.06: the whole image
+    shifted); where a triangle covers some of the samples, at their centroid, inside
+    it, as the reference does."""
     scene = _zigzag_scene()
     res = (32, 32)
     got = cr.render(ctx, scene, resolution=res, msaa=4, shading="phong")
     ref = reference.render(scene, resolution=res, msaa=4, shading="phong")
-    centre = reference.render(scene, resolution=res, shading="phong")
-    # the pixels whose samples all see one triangle (where several do, a sample within
-    # snapping of an edge between them may be shaded by the other: another point)
+    plain = cr.render(ctx, scene, resolution=res, shading="phong")
     mesh = scene.meshes[0].data
     clip = np.column_stack([mesh.vertices, np.ones(len(mesh.vertices))]) \
         @ scene.camera.view_proj(res).T
-    planes = [reference.rasterize(clip, mesh.faces, res, sample_offset=offset).tri_id
+    planes = [reference.rasterize(clip, mesh.faces, res, sample_offset=offset)
               for offset in reference.sample_offsets(4)]
-    inner = np.all([p == planes[0] for p in planes], axis=0) & (planes[0] >= 0)
-    assert inner.sum() > 100
+    ids = np.stack([p.tri_id for p in planes])
+    inner = np.all(ids == ids[0], axis=0) & (ids[0] >= 0)
+    edge = ~np.all(ids == ids[0], axis=0) & np.all(ids >= 0, axis=0)
+    assert inner.sum() > 100 and edge.sum() > 50
     # interpolation of the colours: snapping (1/512 px) at a slope of ~0.5 a pixel,
     # and float32: 3e-3
+    assert np.abs(got.color - plain.color)[inner].max() < 3e-3
     assert np.abs(got.color - ref.color)[inner].max() < 3e-3
-    # the first sample is (-2, -6)/16 px from the centre: about 0.06 of colour away
-    assert np.median(np.abs(ref.color - centre.color)[inner][:, 0]) > 0.03
+    # at the edges a sample within snapping of the edge between two triangles may
+    # change owner (a quarter of a colour step there; rare); otherwise the same 3e-3
+    edge_err = np.abs(got.color - ref.color)[edge][:, 0]
+    assert np.median(edge_err) < 3e-3 and edge_err.max() < 0.25 + 3e-3
 
 
 def test_msaa_with_supersampling_matches_reference(ctx):

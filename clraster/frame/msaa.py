@@ -15,8 +15,10 @@ own; the planes share buffers, plane s at s * stride. Then:
       planes 1.. only their listed pixels, packed vector_width a work-item whichever
       pixels they are (a later plane's samples to shade lie along the edges, a tenth
       to a third of a dense mesh's pixels), into scratch (nothing else of them is
-      read); each at the sample's own weights (never outside the triangle, as
-      centroid sampling)
+      read); each pixel at the centroid of the samples its triangle covers there,
+      the centre where it covers them all (shade.SamplePlaneIds: never outside the
+      triangle, and a pixel inside one shaded where a frame without multisampling
+      shades it)
   ->  msaa_resolve: over the edge runs, at the pixels whose samples see more than one
       triangle (plane 0 alone is the answer elsewhere), each shaded sample's colour
       times its triangle's share of the pixel's samples (the background's for the
@@ -46,6 +48,7 @@ from .raster import (
     check_geometry,
     rasterize_samples_to_device,
 )
+from .shade import SamplePlaneIds
 from .variant import RasterKey
 
 # Pixels a work-item of both kernels takes (consecutive; msaa.cl's RUN): one atomic a
@@ -157,9 +160,10 @@ def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float,
                    shade_plane: Callable[..., cl.Buffer], clock: StageClock,
                    out: cl.Buffer | None = None) -> cl.Buffer:
     """The resolved colour (float4 per pixel) of the planes into `out` (None: a new
-    buffer), its kernels still running: `shade_plane(frags, out, pixels)` shades one
-    plane's visibility buffer (the shade stage's run_shade) into `out` (None: a new
-    buffer), with `pixels` (list, count) only those pixels, and returns it."""
+    buffer), its kernels still running: `shade_plane(frags, out, pixels, centroid)`
+    shades one plane's visibility buffer (the shade stage's run_shade) into `out`
+    (None: a new buffer), with `pixels` (list, count) only those pixels, at the
+    centroids `centroid` gives, and returns it."""
     first = samples.planes[0]
     n_pixels, stride, count = first.height * first.width, samples.stride, samples.samples
     n_runs = -(-n_pixels // MSAA_RUN)
@@ -176,12 +180,12 @@ def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float,
         edge_runs=edge_runs), options, (-(-n_runs // group) * group,), (group,)))
     # Plane 0 is shaded into the frame's colour, already each pixel's whose samples all
     # see one triangle, while the lists' lengths come home.
-    color = shade_plane(first, out, None)
+    color = shade_plane(first, out, None, SamplePlaneIds(samples.tri_id, stride, count, 0))
     cl.enqueue_copy(ctx.queue, listed, counts)
     for s, plane in enumerate(samples.planes[1:], 1):
         shade_plane(plane, ctx.sub_buffer(colors, 16 * stride * (s - 1), 16 * n_pixels),
                     (ctx.sub_buffer(lists, 4 * stride * (s - 1), 4 * n_pixels),
-                     int(listed[s - 1])))
+                     int(listed[s - 1])), SamplePlaneIds(samples.tri_id, stride, count, s))
     if listed[-1]:
         clock.kernel("shade", ctx.launch(ResolveArgs(
             ids=samples.tri_id, edge_runs=edge_runs, n_runs=np.int32(listed[-1]),

@@ -323,9 +323,9 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
 
         inputs = shade_inputs(ctx, scene.background, buffers, key, vertex, clock)
 
-        def shade(plane, into_buffer, pixels=None, shaded_only=False):
+        def shade(plane, into_buffer, pixels=None, centroid=None, shaded_only=False):
             return run_shade(ctx, inputs, plane, key, clock, into_buffer,
-                             shaded_only=shaded_only, pixels=pixels)
+                             shaded_only=shaded_only, pixels=pixels, centroid=centroid)
         if samples:
             color = run_msaa_shade(ctx, samples, scene.background, shade, clock, out)
         else:

@@ -4,6 +4,8 @@ texture lookups, per-pixel lighting (Phong), into a float4 colour per sample."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pyopencl as cl
 
@@ -79,7 +81,31 @@ class ShadePixelsArgs(KernelArgs):
     # the pixels to shade (PIXEL_LIST; None: every one)
     pixel_list: cl.Buffer | None = None
     n_listed: np.int32 = np.int32(0)
+    # multisampling's planes, to shade at the centroid (CENTROID_OF; None otherwise)
+    plane_ids: cl.Buffer | None = None
+    plane_stride: np.int32 = np.int32(0)
+    plane_sample: np.int32 = np.int32(0)
     out: cl.Buffer
+
+
+@dataclass(frozen=True)
+class SamplePlaneIds:
+    """Multisampling's planes as the shading of one of them reads them: every plane's
+    triangle ids (plane s at s * stride), how many planes, and which is shaded. Its
+    pixels are shaded at the centroid of the samples their triangle covers (the centre
+    where it covers all), not at the plane's own sample."""
+
+    ids: cl.Buffer
+    stride: int
+    samples: int
+    sample: int
+
+    def args(self) -> dict:
+        return dict(plane_ids=self.ids, plane_stride=np.int32(self.stride),
+                    plane_sample=np.int32(self.sample))
+
+    def options(self) -> tuple[str, ...]:
+        return (f"-DCENTROID_OF={self.samples}",)
 
 
 @kernel_args("shade.cl", "shade_pixels_vec")
@@ -189,26 +215,33 @@ def shade_inputs(ctx: Context, scene_background: tuple[float, ...], buffers: Sce
     if key.polygon_weights:
         inputs.update(face_polygon=named("face_polygon"),
                       polygon_offsets=named("polygon_offsets"),
-                      polygon_corners=named("polygon_corners"),
-                      clip=vertex.clip_buffer(ctx))
+                      polygon_corners=named("polygon_corners"))
+    if key.polygon_weights or key.msaa > 1:  # SamplePlaneIds' moves need derivatives
+        inputs.update(clip=vertex.clip_buffer(ctx))
     return inputs
 
 
 def run_shade(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKey,
               clock: StageClock, out: cl.Buffer | None = None, *,
               shaded_only: bool = False,
-              pixels: tuple[cl.Buffer, int] | None = None) -> cl.Buffer:
+              pixels: tuple[cl.Buffer, int] | None = None,
+              centroid: SamplePlaneIds | None = None) -> cl.Buffer:
     """Shade the visibility buffer into `out` (None: a new buffer) with the frame's
     `inputs` (shade_inputs); returns the colour buffer (float4 per sample), its kernels
     still running (their times charged to "shade" on `clock`). `shaded_only`: write the
     covered samples alone, the rest of `out` left as it was (transparency's layers);
     `pixels`: (list, count) shade only those pixels, all covered, and write them alone,
-    key.vector_width of them a work-item (multisampling's later planes)."""
+    key.vector_width of them a work-item (multisampling's later planes); `centroid`:
+    the multisampled frame's planes, `frags` one of them, shaded at each pixel's
+    centroid of its triangle's samples."""
     n_pixels = frags.height * frags.width
     out = out if out is not None else ctx.frame_buffer(16 * n_pixels)
+    if centroid is not None:
+        inputs = dict(inputs, **centroid.args())
+    extra = centroid.options() if centroid is not None else ()
     if pixels is not None:
-        return _shade_listed(ctx, inputs, frags, key, clock, out, *pixels)
-    options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ())
+        return _shade_listed(ctx, inputs, frags, key, clock, out, *pixels, extra)
+    options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ()) + extra
     # Only the rows that tiles with triangles span are shaded (from a multiple of the
     # vector width); the rest is the background, filled.
     step = key.vector_width
@@ -234,13 +267,13 @@ def _shade_args(inputs: dict, frags: DeviceFragments, n_pixels: int, out: cl.Buf
 
 
 def _shade_listed(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKey,
-                  clock: StageClock, out: cl.Buffer, pixel_list: cl.Buffer, count: int
-                  ) -> cl.Buffer:
-    """run_shade of the `count` pixels of `pixel_list` alone."""
+                  clock: StageClock, out: cl.Buffer, pixel_list: cl.Buffer, count: int,
+                  extra: tuple[str, ...]) -> cl.Buffer:
+    """run_shade of the `count` pixels of `pixel_list` alone (`extra` build options)."""
     if count:
         args = dict(_shade_args(inputs, frags, frags.height * frags.width, out),
                     pixel_list=pixel_list, n_listed=np.int32(count))
-        _launch_shade(ctx, args, key, key.shade_options() + ("-DPIXEL_LIST",), 0,
+        _launch_shade(ctx, args, key, key.shade_options() + ("-DPIXEL_LIST",) + extra, 0,
                       -(-count // key.vector_width) * key.vector_width, clock)
     return out
 

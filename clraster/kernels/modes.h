@@ -57,6 +57,8 @@
 #define SAMPLE_DY_8 -48, 48, 16, -80, 80, -16, 112, -112
 #define SAMPLE_DX_16 16, -16, -48, 64, -80, 32, 80, 48, -32, 0, -64, -96, -128, 112, 96, -112
 #define SAMPLE_DY_16 16, -48, 32, -16, -32, 80, 48, -80, 96, -112, -96, 64, 0, -64, 112, -128
+#define SAMPLE_TABLE_(axis, n) SAMPLE_##axis##_##n
+#define SAMPLE_TABLE(axis, n) SAMPLE_TABLE_(axis, n)
 
 #define MAT_AMBIENT s3
 #define MAT_DIFFUSE s4

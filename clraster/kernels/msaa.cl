@@ -1,8 +1,8 @@
 /* Multisampling (frame/msaa.py): a visibility plane per sample, plane s of every buffer
  * at s * plane_stride; sample s of a pixel sits at its centre plus the s-th standard
  * offset (modes.SAMPLE_POSITIONS). A pixel's colour is shaded once for each triangle
- * covering any of its samples, at the first of them (in the standard order): never
- * outside the triangle, as centroid sampling. */
+ * covering any of its samples, by the plane of the first of them (in the standard
+ * order), at the centroid of them (shade_lanes.h's move_to_centroid). */
 
 /* SAMPLES, the samples a pixel, is a build option: the loops over them unroll and a
  * pixel's ids stay in registers (frame/msaa.py always sets it; the default lets the

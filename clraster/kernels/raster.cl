@@ -302,8 +302,6 @@ void raster_tiles(__global const int *tiles,
 #if SAMPLES > 1 && defined(PEEL)
 #error "a layer of transparency (PEEL) takes one sample a pass"
 #endif
-#define SAMPLE_TABLE_(axis, n) SAMPLE_##axis##_##n
-#define SAMPLE_TABLE(axis, n) SAMPLE_TABLE_(axis, n)
 #define TILE_STAMPS (TILE_SIZE * TILE_SIZE / VW)
 
 /* A work-item a non-empty tile at a time (the frame is cleared before the launch),

@@ -18,7 +18,8 @@
  * polygon a triangle came from (polygon.h; the one-pixel kernel only); VW for the
  * vector kernel; SHADED_ONLY to write the covered samples alone (transparency's
  * layers) and PIXEL_LIST to shade only the listed pixels, LW a work-item whichever
- * they are (multisampling's later planes). */
+ * they are (multisampling's later planes); CENTROID_OF (the sample count) to shade a
+ * multisampled plane at the centroid of the samples its triangle covers. */
 #include "features.h"  /* first: an UBERSHADER build defines TEXTURED and the rest */
 #include "lanes.h"
 #include "interpolate.h"
@@ -60,7 +61,11 @@
     __global const int *face_polygon, __global const int *polygon_offsets, \
     __global const int *polygon_corners, \
     /* PIXEL_LIST: the pixels to shade, and how many */ \
-    __global const int *pixel_list, const int n_listed, __global float4 *out
+    __global const int *pixel_list, const int n_listed, \
+    /* CENTROID_OF: multisampling's planes' ids, elements between planes, which plane \
+     * this is; placeholders otherwise */ \
+    __global const int *plane_ids, const int plane_stride, const int plane_sample, \
+    __global float4 *out
 
 #define LW 1
 #include "lane_ops.h"

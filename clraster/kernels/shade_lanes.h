@@ -44,7 +44,7 @@ INLINE vec2L FN(pixel_ndc)(const int p0, const int width, const float2 ndc_per_p
 }
 #endif
 
-#ifdef TEXTURED
+#if defined(TEXTURED) || defined(CENTROID_OF)
 /* Screen-space derivatives of the weights (w0, w1, w2) the visibility buffer holds,
  * for triangles with clip-space vertices a, b, c at NDC point ndc: d/dx into *ddx,
  * d/dy into *ddy. Perspective-correct weights are 2D-homogeneous (the rows r_i of
@@ -86,7 +86,50 @@ INLINE void FN(weight_derivatives)(const vec4L a, const vec4L b, const vec4L c,
     *ddx = dx;
     *ddy = dy;
 }
+#endif
 
+#ifdef CENTROID_OF
+/* Multisampling (frame/msaa.py): the weights (w1, w2) a plane stores at its own sample,
+ * moved to where its pixel is shaded for the lane's triangle t: the pixel's centre
+ * where all CENTROID_OF samples see t, else the centroid of those that do. Both lie
+ * inside t's footprint on screen (convex, clipped or not), so nothing is extrapolated
+ * past an edge as shading at the centre would be; and a pixel inside one triangle is
+ * shaded where a frame without multisampling shades it (at sample 0 instead, its
+ * whole image was shifted by that sample's offset, 0.4 pixel at msaa 4). The move
+ * follows the weights' derivatives: exact for screen-space weights, and for
+ * perspective-correct ones to second order in a move under a pixel. */
+INLINE void FN(move_to_centroid)(__global const int *plane_ids, const int plane_stride,
+                                 const int plane_sample, const intL pix, const intL t,
+                                 const vec4L a, const vec4L b, const vec4L c,
+                                 const vec2L ndc, const float2 ndc_per_pixel,
+                                 const bool screen, floatL *w1, floatL *w2)
+{
+    const int sample_dx[CENTROID_OF] = {SAMPLE_TABLE(DX, CENTROID_OF)};
+    const int sample_dy[CENTROID_OF] = {SAMPLE_TABLE(DY, CENTROID_OF)};
+    const floatL zero = (floatL)(0.0f);
+    floatL sum_x = zero, sum_y = zero, seen = zero;
+    for (int s = 0; s < CENTROID_OF; ++s) {
+        const intL sees = FN(gather_int)(plane_ids, s * plane_stride + pix) == t;
+        sum_x += SELECT(zero, (floatL)((float)sample_dx[s]), sees);
+        sum_y += SELECT(zero, (floatL)((float)sample_dy[s]), sees);
+        seen += SELECT(zero, (floatL)(1.0f), sees);
+    }
+    const intL every = seen == (float)CENTROID_OF;
+    const floatL inv_seen = 1.0f / MAX_OF(seen, (floatL)(1.0f));
+    /* from the plane's sample to the shading point, in pixels */
+    const floatL ox = (SELECT(sum_x * inv_seen, zero, every) - (float)sample_dx[plane_sample])
+                      * (1.0f / SUBPIXEL);
+    const floatL oy = (SELECT(sum_y * inv_seen, zero, every) - (float)sample_dy[plane_sample])
+                      * (1.0f / SUBPIXEL);
+    vec3L ddx, ddy;
+    FN(weight_derivatives)(a, b, c, ndc, ndc_per_pixel, 1.0f - *w1 - *w2, *w1, *w2, screen,
+                           &ddx, &ddy);
+    *w1 += ddx.y * ox + ddy.y * oy;
+    *w2 += ddx.z * ox + ddy.z * oy;
+}
+#endif
+
+#ifdef TEXTURED
 /* The texture factor of lanes on one textured material with per-vertex coordinates:
  * coordinates and their derivatives interpolated, then the material's filter. */
 INLINE vec3L FN(vertex_uv_texture)(__global const float4 *texels,
@@ -126,14 +169,15 @@ INLINE vec3L FN(map_normal)(const vec3L texel, const floatL scale)
 }
 
 #if LW == 1
-/* What the textures give pixel p on triangle t of material mat: the return value is the
+/* What the textures give pixel p on triangle t of material mat, at weights (b1, b2) of
+ * its vertices 1 and 2 (the lane's, as the vector's other terms use): the return value is the
  * albedo factor (1 where the material has no base texture), coordinates interpolated or
  * mapped per pixel, their derivatives from the weights', a filtered lookup. With
  * SURFACE_MAPS also the tangent-space normal of a normal map (*normal_mapped set where
  * there is one) and the emissive texture's factor (left as they are where none). */
 INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const int width,
                                const float2 ndc_per_pixel, __global const int *faces,
-                               __global const float2 *bary, __global const float4 *texels,
+                               const float b1, const float b2, __global const float4 *texels,
                                __global const int4 *tex_levels,
                                __global const int4 *textures, __global const int4 *mat_texture,
                                __global const float4 *mat_sampling,
@@ -155,8 +199,7 @@ INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const in
         return splat3_1((float3)(1.0f));
 #endif
     const int3 f = vload3(t, faces);
-    const float2 b12 = bary[p];
-    const float3 w = (float3)(1.0f - b12.x - b12.y, b12.x, b12.y);
+    const float3 w = (float3)(1.0f - b1 - b2, b1, b2);
     vec3_1 dw_dx, dw_dy;
     weight_derivatives_1(gather4_1(clip, f.x), gather4_1(clip, f.y), gather4_1(clip, f.z),
                          pixel_ndc_1(p, width, ndc_per_pixel), ndc_per_pixel, w.x, w.y, w.z,
@@ -304,11 +347,17 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         /* An empty pixel's weights are undefined (the frame does not clear them): its
          * lane takes vertex 0's, so it still reads valid data. */
         __global const float *bary_f = (__global const float *)bary;
-        const floatL w1 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix), covered);
-        const floatL w2 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix + 1), covered);
-        const floatL w0 = 1.0f - w1 - w2;
+        floatL w1 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix), covered);
+        floatL w2 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix + 1), covered);
         const intL f0 = FN(gather_int)(faces, 3 * t), f1 = FN(gather_int)(faces, 3 * t + 1),
                    f2 = FN(gather_int)(faces, 3 * t + 2);
+#ifdef CENTROID_OF
+        FN(move_to_centroid)(plane_ids, plane_stride, plane_sample, safe_pix, t,
+                             FN(gather4)(clip, f0), FN(gather4)(clip, f1),
+                             FN(gather4)(clip, f2), PIXEL_NDC, ndc_per_pixel, SCREEN_NOW,
+                             &w1, &w2);
+#endif
+        const floatL w0 = 1.0f - w1 - w2;
         vec3L albedo = {one, one, one};
 #ifdef SURFACE_MAPS
         vec3L tangent_normal = {zero, zero, one}, emitted = {one, one, one};
@@ -357,16 +406,20 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
             int nm[LW];
 #endif
             int ts[LW], raw[LW], pixels[LW];
+            float b1s[LW], b2s[LW];
             STOREL(t, 0, ts);
             STOREL(t_raw, 0, raw);
             STOREL(safe_pix, 0, pixels);
+            STOREL(w1, 0, b1s);
+            STOREL(w2, 0, b2s);
             for (int k = 0; k < LW; ++k) {
                 const int q = pixels[k];
                 vec3_1 tn = splat3_1((float3)(0.0f, 0.0f, 1.0f)), em = splat3_1((float3)(1.0f));
                 int bent = 0;
                 /* an empty lane's weights are undefined (not cleared): not read */
                 const vec3_1 a = raw[k] < 0 ? splat3_1((float3)(1.0f)) : texture_at_pixel(
-                    q, ts[k], face_material[ts[k]], width, ndc_per_pixel, faces, bary, texels,
+                    q, ts[k], face_material[ts[k]], width, ndc_per_pixel, faces, b1s[k], b2s[k],
+                    texels,
                     tex_levels, textures, mat_texture, mat_sampling, uvs, obj_positions,
                     obj_normals, clip, mappings, mapping_kinds, SCREEN_NOW, mat_maps,
                     mat_emission, &tn, &em, &bent);
