@@ -11,7 +11,7 @@ import pytest
 
 import clraster as cr
 from clraster import load_scene
-from clraster.bench import config, limits, peer, polygons, references, run, timing
+from clraster.bench import config, limits, peer, polygons, references, run, stability, timing
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -223,14 +223,25 @@ def test_references_are_cached_under_their_key(tiny_config, tmp_path):
     assert hit and np.allclose(first, second, atol=1e-6)
 
 
-def test_missing_peer_is_reported_not_hidden(tiny_config, tmp_path, monkeypatch):
+def test_missing_peer_is_reported_not_hidden(tmp_path, monkeypatch):
     def unavailable():
         raise peer.PeerUnavailable("moderngl is not installed; " + peer.INSTALL_HINT)
 
     monkeypatch.setattr(peer, "open_llvmpipe", unavailable)
     monkeypatch.setenv("CLRASTER_REFERENCE_CACHE", str(tmp_path / "refs"))
+    # the tiny config less what never meets the peer: the harness, a second scene and
+    # the stability cases (tests/test_bench_stability.py runs those)
+    monkeypatch.setattr(stability, "CASES", ())
+    text = TINY.format(root=ROOT)
+    for part in ("[conformance]\ncases = 12\nseed = 3\n",
+                 '[[scenes]]\nname = "teapot_two_part"\n'
+                 f'file = "{ROOT}/configs/scenes/teapot_two_part.toml"\ngroups = ["m"]\n'):
+        assert part in text
+        text = text.replace(part, "")
+    config_path = tmp_path / "bench.toml"
+    config_path.write_text(text)
     out = tmp_path / "out"
-    run.run(tiny_config, quick=False, out=out, command="test", progress_bars=False)
+    run.run(config_path, quick=False, out=out, command="test", progress_bars=False)
     text = (out / "report.md").read_text()
     assert "**llvmpipe: not measured**" in text and "apt-get install" in text
 
@@ -380,3 +391,21 @@ def test_edge_mask_marks_the_silhouette_and_what_lies_within_its_radius():
     image, truth = np.zeros((12, 12, 4)), np.zeros((12, 12, 4))
     image[0, 0, :3] = 1.0  # an error away from the edge counts only in the whole frame
     assert metrics.rmse(image, truth, mask) == 0.0 < metrics.rmse(image, truth)
+
+
+@pytest.mark.parametrize("quick", [False, True])
+def test_the_committed_config_loads_with_every_file_it_names(quick):
+    """configs/bench.toml as `clraster bench` (and --quick) reads it: every scene and
+    peer scene file there, quick's scenes among the full run's, and those load."""
+    settings = config.load_config(ROOT / "configs" / "bench.toml", quick=quick)
+    assert settings.scenes and settings.peer_scenes
+    named = [Path(settings.config_dir) / sc["file"]
+             for sc in (*settings.scenes, *settings.peer_scenes)]
+    for section in (settings.scaling, settings.batch, settings.transparency):
+        named.append(Path(settings.config_dir) / section["scene"])
+    missing = [str(p) for p in named if not p.is_file()]
+    assert not missing, missing
+    if quick:
+        assert [sc["name"] for sc in settings.scenes] == ["spot_textured", "grazing_plane"]
+        for sc in settings.scenes:
+            assert load_scene(Path(settings.config_dir) / sc["file"]).meshes

@@ -19,9 +19,10 @@ ISSUE_21_TRIANGLE = np.array([[2.833169, 1.93515, 2.7630553, -1.5435148],
                               [-1.0189475, -0.18114403, 1.1337404, 1.5736946],
                               [2.8995135, 1.9822989, 2.903492, 1.8923064]], np.float32)
 
-# Enough cases that every path meets every form (12 paths, 24 forms) several times;
-# about a minute on 2 cores.
-CI_CASES = 2400
+# Every form (24) meets 50 cases; every path is drawn at least once and by its weight
+# (seed 21: the mesh paths 10 to 14 times, mesh-device once, the others 31 to 129);
+# about 45 s on 2 cores. The benchmark's report runs 100,000.
+CI_CASES = 1200
 CI_SEED = 21
 
 

@@ -44,6 +44,8 @@ def run_section(cases: int, seed: int, workers: int = 1) -> dict:
     drawn = [(i, path, s) for i, (path, s) in enumerate(draw_cases(cases, seed))]
     chunks = [drawn[k:k + CHUNK] for k in range(0, len(drawn), CHUNK)]
     start = time.perf_counter()
+    # a pool's processes start and build their kernels anew: worth it past one chunk
+    workers = min(workers, len(chunks))
     if workers > 1:
         # spawned, not forked: a fork of a process whose OpenCL runtime has started
         # its threads can hang in the child (the benchmark's own Context is open)
