@@ -268,3 +268,32 @@ def test_cut_outs_multisample_alike_in_one_pass_and_in_a_pass_a_sample(ctx, monk
     # alpha test flip where a band's edge passes it (1/4 of a colour step of at most 1)
     assert err.max() < 1 / 4 + 5e-3, err.max()
     assert err.mean() < 3e-3, err.mean()
+
+
+def test_later_planes_shade_alike_from_solved_and_from_stored_weights(ctx, monkeypatch):
+    """The one-pass raster leaves the later planes' weights unwritten (their shading
+    solves them at the centroid); shading from weights the raster wrote, moved there
+    along their derivatives, gives the same colours but for the move's second order,
+    and the solved ones are the nearer to the reference's."""
+    import clraster.frame.render as render_stage
+
+    scene = sphere_scene()
+    res = (36, 48)
+    solved = cr.render(ctx, scene, resolution=res, msaa=4)
+    assert any("-DFIRST_PLANE_WEIGHTS" in b.options for b in ctx.builds)
+    assert any("-DCENTROID_SOLVED" in b.options for b in ctx.builds)
+    original = render_stage.rasterize_samples_to_device
+    monkeypatch.setattr(render_stage, "rasterize_samples_to_device",
+                        lambda *a, **k: original(*a, **dict(k, first_plane_weights=False)))
+    stored = cr.render(ctx, scene, resolution=res, msaa=4)
+    assert np.array_equal(solved.tri_id, stored.tri_id)
+    # the move's second order: 1.2e-3 of colour at most here, at the rim (measured)
+    differ = np.abs(solved.color - stored.color).max(axis=-1)
+    assert differ.max() < 3e-3
+    ref = reference.render(scene, resolution=res, msaa=4)
+    moved = differ > 1e-5
+    assert moved.sum() > 50  # the later planes' pixels: the edges
+
+    def error(frame):
+        return np.abs(frame.color - ref.color).max(axis=-1)[moved].mean()
+    assert error(solved) < error(stored)

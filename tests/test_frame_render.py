@@ -275,3 +275,35 @@ def test_each_kernel_is_charged_to_its_stage(ctx):
     # setup's kernel on 69k faces, against the host's few calls to launch it (which
     # alone would be some hundredths of the raster kernel's time)
     assert t["setup"] > 0.1 * t["raster"]
+
+
+def test_a_wait_before_the_read_back_is_no_stage_s_time(monkeypatch):
+    """Multisampling waits for its list lengths mid-frame, while kernels charged by
+    their events run: that wait is not charged to the stage lapped next (it had been,
+    the kernels then counted twice), and the read-back's wait loses only the kernel
+    time the earlier wait did not hold. A fake clock: no timing here."""
+    from types import SimpleNamespace
+
+    from clraster.frame import clock as clock_module
+
+    now = [0.0]
+    monkeypatch.setattr(clock_module.time, "perf_counter", lambda: now[0])
+
+    def kernel(ms):
+        return SimpleNamespace(profile=SimpleNamespace(start=0, end=int(ms * 1e6)))
+
+    clock = clock_module.StageClock(_start=0.0)  # its default took the real clock
+    now[0] += 0.002
+    clock.lap("raster")                      # 2 ms of host work
+    clock.kernel("raster", kernel(30))
+    with clock.waiting():
+        now[0] += 0.025                      # the device ran the raster meanwhile
+    now[0] += 0.001
+    clock.lap("shade")                       # 1 ms of host work
+    clock.kernel("shade", kernel(10))
+    now[0] += 0.016
+    clock.lap("resolve+readback")            # the last wait: 5 ms of raster, 10 of shade
+    t = clock.settle("resolve+readback")
+    assert t["raster"] == pytest.approx(0.032) and t["shade"] == pytest.approx(0.011)
+    assert t["resolve+readback"] == pytest.approx(0.001)
+    assert sum(t.values()) == pytest.approx(now[0])

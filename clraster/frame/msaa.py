@@ -181,7 +181,8 @@ def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float,
     # Plane 0 is shaded into the frame's colour, already each pixel's whose samples all
     # see one triangle, while the lists' lengths come home.
     color = shade_plane(first, out, None, SamplePlaneIds(samples.tri_id, stride, count, 0))
-    cl.enqueue_copy(ctx.queue, listed, counts)
+    with clock.waiting():  # the raster's, the classification's and plane 0's kernels
+        cl.enqueue_copy(ctx.queue, listed, counts)
     for s, plane in enumerate(samples.planes[1:], 1):
         shade_plane(plane, ctx.sub_buffer(colors, 16 * stride * (s - 1), 16 * n_pixels),
                     (ctx.sub_buffer(lists, 4 * stride * (s - 1), 4 * n_pixels),

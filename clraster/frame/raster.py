@@ -55,12 +55,14 @@ class DeviceFragments:
     layout, but `bary` undefined where tri_id is -1: read() zeroes it); `rows`: rows
     [first, end) outside which every pixel is empty. `lists`: where the device laid the
     tile lists out, their summary and capacity (TileBins), for bin.check_lists once the
-    frame has been waited for; None where they were sized on the host."""
+    frame has been waited for; None where they were sized on the host. `bary` None: a
+    multisampled frame's later plane whose weights the raster did not write
+    (rasterize_samples_to_device's first_plane_weights)."""
 
     height: int
     width: int
     tri_id: cl.Buffer
-    bary: cl.Buffer
+    bary: cl.Buffer | None
     depth: cl.Buffer
     rows: tuple[int, int]
     lists: tuple[cl.Buffer, int] | None = None
@@ -274,7 +276,8 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                                 surface: RasterSurface | None = None,
                                 screen: ScreenGeometry | None = None,
                                 shared: tuple[VisibilityPlane, int] | None = None,
-                                lists_on_device: bool = False
+                                lists_on_device: bool = False,
+                                first_plane_weights: bool = False
                                 ) -> list[DeviceFragments]:
     """rasterize_to_device at each of `offsets` (fixed point, multisampling's samples)
     into `planes`, with one clip, setup and bin for all. One offset: setup moves the
@@ -285,7 +288,9 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     a tile), else each sample's raster reads setup's triangles as that sample sees them
     (setup.offset_setup). Either way the planes are those of a whole pass a sample
     (tests/test_frame_msaa.py checks it bit for bit); `host_binning` with one only, as
-    `lists_on_device` (rasterize_to_device)."""
+    `lists_on_device` (rasterize_to_device). `first_plane_weights`: the one pass may
+    leave the later planes' weights unwritten (their DeviceFragments' bary None; a
+    multisampled frame's shading solves them where it needs them)."""
     single = len(offsets) == 1
     if (host_binning or lists_on_device) and not single:
         raise ValueError("host_binning, lists_on_device: one sample a pass")
@@ -306,9 +311,10 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
             and key.tile_size ** 2 * len(offsets) <= ONE_PASS_TILE_SAMPLES):
         buffers, stride = shared
         first = run_raster(ctx, setup, bins, geo.clip_weights,
-                           dataclasses.replace(key, samples=len(offsets)), height, width,
-                           clock, features=features, cutout=surface.cutout, planes=buffers,
-                           plane_stride=stride)
+                           dataclasses.replace(key, samples=len(offsets),
+                                               sample_weights=not first_plane_weights),
+                           height, width, clock, features=features, cutout=surface.cutout,
+                           planes=buffers, plane_stride=stride)
         frags = [dataclasses.replace(first, tri_id=plane[0], depth=plane[1], bary=plane[2])
                  for plane in planes]
     else:
@@ -319,6 +325,8 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                             rows=geo.pixel_rows(height) if lists_on_device else None)
                  for offset, plane in zip(offsets, planes)]
     clock.lap("raster")
+    if first_plane_weights:  # a pass a sample wrote them all: solved alike all the same
+        frags[1:] = [dataclasses.replace(f, bary=None) for f in frags[1:]]
     return frags
 
 

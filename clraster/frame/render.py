@@ -305,10 +305,13 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
                       raster_key=dataclasses.replace(key.raster, peel=True))
 
     def raster_samples(offsets, planes, shared):
+        # the later planes' weights are solved by the shading, where perspective-correct
+        # (screen-space ones of a clipped piece need the raster's mapping)
         return rasterize_samples_to_device(
             ctx, vertex.clip, faces, samples_h, samples_w, key.raster, clock, offsets, planes,
             features=key.runtime_features(), faces_buffer=buffers.named("faces"),
-            surface=opaque, screen=screen, shared=shared)
+            surface=opaque, screen=screen, shared=shared,
+            first_plane_weights=key.shaded and not (key.screen_weights or key.ubershader))
 
     samples = rasterize_samples(ctx, key.msaa, samples_h, samples_w, raster_samples,
                                 key.shaded) if key.msaa > 1 else None

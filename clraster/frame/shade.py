@@ -104,8 +104,11 @@ class SamplePlaneIds:
         return dict(plane_ids=self.ids, plane_stride=np.int32(self.stride),
                     plane_sample=np.int32(self.sample))
 
-    def options(self) -> tuple[str, ...]:
-        return (f"-DCENTROID_OF={self.samples}",)
+    def options(self, frags: DeviceFragments) -> tuple[str, ...]:
+        """The build options for shading plane `frags` (its weights solved where the
+        raster did not write them)."""
+        return (f"-DCENTROID_OF={self.samples}",) + (
+            ("-DCENTROID_SOLVED",) if frags.bary is None else ())
 
 
 @kernel_args("shade.cl", "shade_pixels_vec")
@@ -238,7 +241,7 @@ def run_shade(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKe
     out = out if out is not None else ctx.frame_buffer(16 * n_pixels)
     if centroid is not None:
         inputs = dict(inputs, **centroid.args())
-    extra = centroid.options() if centroid is not None else ()
+    extra = centroid.options(frags) if centroid is not None else ()
     if pixels is not None:
         return _shade_listed(ctx, inputs, frags, key, clock, out, *pixels, extra)
     options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ()) + extra

@@ -49,6 +49,8 @@ class RasterKey:
         identical results (context.DevicePolicy).
     samples: the stamp kernel's samples a pass: 1, or multisampling's count, every
         sample of a pixel tested in one pass (frame/msaa.py; set by the raster stage).
+    sample_weights: with samples > 1, every sample's weights written; False, the
+        first's alone (the shading of a multisampled frame solves the others').
     """
 
     tile_size: int = 16
@@ -61,6 +63,7 @@ class RasterKey:
     stamp_lanes: int = 0
     peel: bool = False
     samples: int = 1
+    sample_weights: bool = True
 
     @property
     def stamps(self) -> bool:
@@ -82,7 +85,9 @@ class RasterKey:
             ("-DCUTOUTS", self.cutouts), ("-DCUTOUT_TEXTURES", self.cutout_textures),
             ("-DCUTOUT_VERTEX_ALPHA", self.cutout_vertex_alpha)) if wanted)
         peel = ("-DPEEL",) if self.peel else ()
-        samples = (f"-DSAMPLES={self.samples}",) if self.samples > 1 else ()
+        samples = (f"-DSAMPLES={self.samples}",) + (
+            () if self.sample_weights else ("-DFIRST_PLANE_WEIGHTS",)) \
+            if self.samples > 1 else ()
         stamps = (f"-DVW={self.stamp_lanes}", *peel, *samples) if self.stamps else peel
         if self.ubershader:
             return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1", *cutouts, *stamps)

@@ -16,7 +16,9 @@
  * transparency (frame/blend.py): a candidate counts only behind the pixel's floor (the
  * layer before: of equal depths, a later input face) and in front of its ceiling (the
  * opaque surface), so each pass finds the next surface in the visibility order;
- * SAMPLES (raster_tiles_stamps only) for multisampling's samples in one pass. */
+ * SAMPLES (raster_tiles_stamps only) for multisampling's samples in one pass, with
+ * FIRST_PLANE_WEIGHTS only the first sample's weights written (the others' ids and
+ * depths: multisampling's shading solves their weights where it needs them). */
 #include "raster_common.h"  /* and inline_ops.h */
 
 /* Products and sums rounded one by one, the same in every kernel and lane width. */
@@ -506,10 +508,19 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                     const int px = x0 + i;
                     const int at = s * TILE_SIZE * TILE_SIZE + STAMP_AT(i, j);
                     const int best = winner[at];
-                    if (best >= 0)  /* the frame was cleared before the launch */
-                        write_fragment(tris, clip_weights, best, depth[at], px, py, sample_dx[s],
-                                       sample_dy[s], width, features, out_id + s * plane_stride,
-                                       out_depth + s * plane_stride, out_bary + s * plane_stride);
+                    if (best < 0)  /* the frame was cleared before the launch */
+                        continue;
+#ifdef FIRST_PLANE_WEIGHTS
+                    if (s > 0) {  /* the shade stage solves these weights itself */
+                        const int p = s * plane_stride + py * width + px;
+                        out_id[p] = tris[best].orig_id;
+                        out_depth[p] = MAX_OF(depth[at], 0.0f);
+                        continue;
+                    }
+#endif
+                    write_fragment(tris, clip_weights, best, depth[at], px, py, sample_dx[s],
+                                   sample_dy[s], width, features, out_id + s * plane_stride,
+                                   out_depth + s * plane_stride, out_bary + s * plane_stride);
                 }
             }
     }  /* the next tile */

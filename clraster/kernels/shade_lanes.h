@@ -89,20 +89,15 @@ INLINE void FN(weight_derivatives)(const vec4L a, const vec4L b, const vec4L c,
 #endif
 
 #ifdef CENTROID_OF
-/* Multisampling (frame/msaa.py): the weights (w1, w2) a plane stores at its own sample,
- * moved to where its pixel is shaded for the lane's triangle t: the pixel's centre
- * where all CENTROID_OF samples see t, else the centroid of those that do. Both lie
- * inside t's footprint on screen (convex, clipped or not), so nothing is extrapolated
- * past an edge as shading at the centre would be; and a pixel inside one triangle is
- * shaded where a frame without multisampling shades it (at sample 0 instead, its
- * whole image was shifted by that sample's offset, 0.4 pixel at msaa 4). The move
- * follows the weights' derivatives: exact for screen-space weights, and for
- * perspective-correct ones to second order in a move under a pixel. */
-INLINE void FN(move_to_centroid)(__global const int *plane_ids, const int plane_stride,
-                                 const int plane_sample, const intL pix, const intL t,
-                                 const vec4L a, const vec4L b, const vec4L c,
-                                 const vec2L ndc, const float2 ndc_per_pixel,
-                                 const bool screen, floatL *w1, floatL *w2)
+/* Multisampling (frame/msaa.py): where a plane's pixel is shaded for the lane's
+ * triangle t, from the pixel centre in pixels (x, y down): the centre where all
+ * CENTROID_OF samples see t, else the centroid of those that do. Both lie inside t's
+ * footprint on screen (convex, clipped or not), so nothing is extrapolated past an
+ * edge as shading at the centre would be; and a pixel inside one triangle is shaded
+ * where a frame without multisampling shades it (at the plane's own sample instead,
+ * the whole image moved by sample 0's offset, 0.4 pixel at msaa 4). */
+INLINE void FN(centroid_offset)(__global const int *plane_ids, const int plane_stride,
+                                const intL pix, const intL t, floatL *ox, floatL *oy)
 {
     const int sample_dx[CENTROID_OF] = {SAMPLE_TABLE(DX, CENTROID_OF)};
     const int sample_dy[CENTROID_OF] = {SAMPLE_TABLE(DY, CENTROID_OF)};
@@ -115,18 +110,59 @@ INLINE void FN(move_to_centroid)(__global const int *plane_ids, const int plane_
         seen += SELECT(zero, (floatL)(1.0f), sees);
     }
     const intL every = seen == (float)CENTROID_OF;
-    const floatL inv_seen = 1.0f / MAX_OF(seen, (floatL)(1.0f));
-    /* from the plane's sample to the shading point, in pixels */
-    const floatL ox = (SELECT(sum_x * inv_seen, zero, every) - (float)sample_dx[plane_sample])
-                      * (1.0f / SUBPIXEL);
-    const floatL oy = (SELECT(sum_y * inv_seen, zero, every) - (float)sample_dy[plane_sample])
-                      * (1.0f / SUBPIXEL);
+    const floatL scale = 1.0f / (SUBPIXEL * MAX_OF(seen, (floatL)(1.0f)));
+    *ox = SELECT(sum_x * scale, zero, every);
+    *oy = SELECT(sum_y * scale, zero, every);
+}
+
+#ifdef CENTROID_SOLVED
+/* The perspective-correct weights (w1, w2) of the lane's triangle (clip-space vertices
+ * a, b, c) at its centroid (centroid_offset) from the pixel centre at NDC point ndc:
+ * b_i ~ r_i . (x, y, 1) with the rows r_i of adj(V), as weight_derivatives (valid for
+ * vertices behind the eye too): for the planes whose weights the raster did not write
+ * (RasterKey.sample_weights). */
+INLINE void FN(solve_at_centroid)(__global const int *plane_ids, const int plane_stride,
+                                  const intL pix, const intL t, const vec4L a,
+                                  const vec4L b, const vec4L c, const vec2L ndc,
+                                  const float2 ndc_per_pixel, floatL *w1, floatL *w2)
+{
+    floatL ox, oy;
+    FN(centroid_offset)(plane_ids, plane_stride, pix, t, &ox, &oy);
+    const floatL x = ndc.x + ox * ndc_per_pixel.x, y = ndc.y + oy * ndc_per_pixel.y;
+    const floatL e0 = (b.y * c.w - b.w * c.y) * x + (b.w * c.x - b.x * c.w) * y
+                      + (b.x * c.y - b.y * c.x);
+    const floatL e1 = (c.y * a.w - c.w * a.y) * x + (c.w * a.x - c.x * a.w) * y
+                      + (c.x * a.y - c.y * a.x);
+    const floatL e2 = (a.y * b.w - a.w * b.y) * x + (a.w * b.x - a.x * b.w) * y
+                      + (a.x * b.y - a.y * b.x);
+    const floatL sum = e0 + e1 + e2;
+    const floatL inv = SELECT((floatL)(0.0f), 1.0f / sum, sum != 0.0f);
+    *w1 = e1 * inv;
+    *w2 = e2 * inv;
+}
+#else
+/* The weights (w1, w2) a plane stores at its own sample (plane_sample) moved to the
+ * lane's centroid (centroid_offset) along their derivatives: exact for screen-space
+ * weights, and for perspective-correct ones to second order in a move under a pixel. */
+INLINE void FN(move_to_centroid)(__global const int *plane_ids, const int plane_stride,
+                                 const int plane_sample, const intL pix, const intL t,
+                                 const vec4L a, const vec4L b, const vec4L c,
+                                 const vec2L ndc, const float2 ndc_per_pixel,
+                                 const bool screen, floatL *w1, floatL *w2)
+{
+    const int sample_dx[CENTROID_OF] = {SAMPLE_TABLE(DX, CENTROID_OF)};
+    const int sample_dy[CENTROID_OF] = {SAMPLE_TABLE(DY, CENTROID_OF)};
+    floatL ox, oy;
+    FN(centroid_offset)(plane_ids, plane_stride, pix, t, &ox, &oy);
+    ox -= (float)sample_dx[plane_sample] * (1.0f / SUBPIXEL);
+    oy -= (float)sample_dy[plane_sample] * (1.0f / SUBPIXEL);
     vec3L ddx, ddy;
     FN(weight_derivatives)(a, b, c, ndc, ndc_per_pixel, 1.0f - *w1 - *w2, *w1, *w2, screen,
                            &ddx, &ddy);
     *w1 += ddx.y * ox + ddy.y * oy;
     *w2 += ddx.z * ox + ddy.z * oy;
 }
+#endif
 #endif
 
 #ifdef TEXTURED
@@ -344,18 +380,27 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         const intL t = SELECT((intL)(FN(hmax)(t_raw)), t_raw, covered);
         const intL mat = FN(gather_int)(face_material, t);
         const bool same_material = FN(all_lanes)(mat == LANEL(mat, 0));
+        const intL f0 = FN(gather_int)(faces, 3 * t), f1 = FN(gather_int)(faces, 3 * t + 1),
+                   f2 = FN(gather_int)(faces, 3 * t + 2);
         /* An empty pixel's weights are undefined (the frame does not clear them): its
          * lane takes vertex 0's, so it still reads valid data. */
+#ifdef CENTROID_SOLVED
+        floatL w1, w2;
+        FN(solve_at_centroid)(plane_ids, plane_stride, safe_pix, t, FN(gather4)(clip, f0),
+                              FN(gather4)(clip, f1), FN(gather4)(clip, f2), PIXEL_NDC,
+                              ndc_per_pixel, &w1, &w2);
+        w1 = SELECT(zero, w1, covered);
+        w2 = SELECT(zero, w2, covered);
+#else
         __global const float *bary_f = (__global const float *)bary;
         floatL w1 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix), covered);
         floatL w2 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix + 1), covered);
-        const intL f0 = FN(gather_int)(faces, 3 * t), f1 = FN(gather_int)(faces, 3 * t + 1),
-                   f2 = FN(gather_int)(faces, 3 * t + 2);
 #ifdef CENTROID_OF
         FN(move_to_centroid)(plane_ids, plane_stride, plane_sample, safe_pix, t,
                              FN(gather4)(clip, f0), FN(gather4)(clip, f1),
                              FN(gather4)(clip, f2), PIXEL_NDC, ndc_per_pixel, SCREEN_NOW,
                              &w1, &w2);
+#endif
 #endif
         const floatL w0 = 1.0f - w1 - w2;
         vec3L albedo = {one, one, one};
