@@ -4,6 +4,7 @@ launches from named argument records."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import re
 import sys
@@ -32,6 +33,12 @@ COMPILER_HINT = (
 )
 # A kernel every OpenCL C compiler builds: whether a device's compiler works at all.
 _PROBE_SOURCE = "__kernel void probe(__global int *out) { out[0] = 1; }"
+
+# Work-groups of the kernels whose work has no shape of its own (a work-item a vertex,
+# a pixel): fixed, not left to the driver, which picks them from the problem's size,
+# and PoCL builds a kernel's work-group function once per group size (0.1-0.2 s each
+# on a CPU): every new frame size or mesh had built them again.
+FIXED_GROUP = {1: (64,), 2: (16, 4)}
 
 
 @dataclass(frozen=True)
@@ -391,10 +398,9 @@ class Context:
         return kernel
 
     def launch(self, args: KernelArgs, options: tuple[str, ...], global_size: tuple[int, ...],
-               local_size: tuple[int, ...] | None = None,
-               global_offset: tuple[int, ...] | None = None) -> cl.Event:
-        """Enqueue the kernel of `args` (built with `options`) over `global_size`, its
-        ids starting at `global_offset` (None: 0)."""
+               local_size: tuple[int, ...] | None = None) -> cl.Event:
+        """Enqueue the kernel of `args` (built with `options`) over `global_size` (no
+        global offset: PoCL builds a kernel again for launches with one)."""
         key = (args.kernel_file, options, args.kernel_name)
         kernel = self.kernel(*key)
         values = [self.placeholder if v is None else v for v in args.values()]
@@ -404,8 +410,16 @@ class Context:
             # launches 0.3-0.5 ms), typed about 1.
             kernel.set_scalar_arg_dtypes([_scalar_dtype(v) for v in values])
             self._typed_kernels.add(key)
-        return kernel(self.queue, global_size, local_size, *values,
-                      global_offset=global_offset)
+        return kernel(self.queue, global_size, local_size, *values)
+
+    def work_range(self, sizes: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(global, local) sizes for a kernel over `sizes` work-items (1 or 2
+        dimensions) that returns past its own bounds: FIXED_GROUP's work-groups (all of
+        one work-item where the device allows fewer), `sizes` rounded up to them."""
+        local = FIXED_GROUP[len(sizes)]
+        if math.prod(local) > self.device.max_work_group_size:
+            local = (1,) * len(sizes)
+        return tuple(-(-max(n, 1) // g) * g for n, g in zip(sizes, local)), local
 
     @property
     def placeholder(self) -> cl.Buffer:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pyopencl as cl
 import pytest
 from helpers import away_from_edges, sphere_scene
 
@@ -307,3 +308,32 @@ def test_a_wait_before_the_read_back_is_no_stage_s_time(monkeypatch):
     assert t["raster"] == pytest.approx(0.032) and t["shade"] == pytest.approx(0.011)
     assert t["resolve+readback"] == pytest.approx(0.001)
     assert sum(t.values()) == pytest.approx(now[0])
+
+
+def test_frame_sizes_and_meshes_launch_every_kernel_in_the_same_work_groups(ctx, monkeypatch):
+    """PoCL builds a kernel's work-group function once per group size (and again for a
+    global offset): every kernel of a frame is launched with a work-group of its own,
+    never left to the driver (which sizes it from the problem), and without offset, so
+    a new frame size or mesh builds nothing again (it had cost 0.15 s a new size)."""
+    from clraster.context import Context
+
+    launched: dict[str, set] = {}
+    original = Context.launch
+
+    def recording(self, args, options, global_size, local_size=None):
+        launched.setdefault(args.kernel_name, set()).add(local_size)
+        return original(self, args, options, global_size, local_size)
+
+    monkeypatch.setattr(Context, "launch", recording)
+    outputs = ("color", "depth", "tri_id", "normal", "uv", "position", "bary")
+    for subdivisions, res in ((1, (17, 23)), (2, (40, 61)), (3, (31, 47))):
+        scene = sphere_scene(subdivisions=subdivisions)
+        for shading in ("gouraud", "phong"):
+            cr.render(ctx, scene, resolution=res, shading=shading, outputs=outputs)
+        cr.render(ctx, scene, resolution=res, spp=4)
+    assert {"light_points", "write_outputs", "resolve_color", "setup_triangles"} <= set(launched)
+    if ctx.device.type & cl.device_type.CPU:
+        assert all(None not in sizes for sizes in launched.values()), launched
+    # setup's group follows its face count (its balance between compute units): the
+    # only kernel allowed more than one
+    assert {name for name, sizes in launched.items() if len(sizes) > 1} <= {"setup_triangles"}

@@ -45,5 +45,5 @@ def interpolate(ctx: Context, fragments: Fragments, attributes: object, faces: o
         bary=ctx.upload(np.ascontiguousarray(fragments.bary, np.float32)),
         faces=ctx.upload(faces), attributes=ctx.upload(values), channels=np.int32(channels),
         n_pixels=np.int32(h * w), out=ctx.frame_buffer(4 * h * w * channels))
-    ctx.launch(args, (), (h * w,))
+    ctx.launch(args, (), *ctx.work_range((h * w,)))
     return ctx.read(args.out, (h, w, channels), np.float32)

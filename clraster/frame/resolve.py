@@ -95,7 +95,7 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
         mapping_kinds=named("mapping_kinds") if pixel_mapped else None,
         vertex_view_depth=ctx.upload(vertex.view_depth) if "view_depth" in uses else None,
         **{f"{name}_out": buf for name, buf in out.items()})
-    ctx.launch(args, key.output_options(), (width, height))
+    ctx.launch(args, key.output_options(), *ctx.work_range((width, height)))
     return out
 
 
@@ -119,7 +119,7 @@ def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
                 height=np.int32(height),
                 color_out=ctx.lend_writable(into["color"]) if into is not None
                 else ctx.frame_buffer(16 * height * width))
-            ctx.launch(args, (), (width, height))
+            ctx.launch(args, (), *ctx.work_range((width, height)))
             device["color"] = args.color_out
             made.add("color")
     device |= {name: getattr(frags, name) for name in key.raster_outputs}

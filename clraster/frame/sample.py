@@ -80,7 +80,7 @@ def sample(ctx: Context, texture: Texture, st: object, dst_dx: object, dst_dy: o
         st=ctx.upload(st), dst_dx=ctx.upload(dst_dx), dst_dy=ctx.upload(dst_dy),
         count=np.int32(k), max_aniso=np.float32(max_aniso), lod_bias=np.float32(lod_bias),
         out=ctx.buffer(16 * k))
-    ctx.launch(args, (f"-DTEX_FILTER={FILTERS.index(filter)}",), (k,))
+    ctx.launch(args, (f"-DTEX_FILTER={FILTERS.index(filter)}",), *ctx.work_range((k,)))
     rgba = np.empty((k, 4), np.float32)
     cl.enqueue_copy(ctx.queue, rgba, args.out)
     return from_rgba(rgba, texture.channels)
@@ -109,7 +109,7 @@ def map_on_device(ctx: Context, mapping: Mapping, points: np.ndarray, normals: n
                          count=np.int32(k), st=ctx.buffer(8 * k), dst_dx=ctx.buffer(8 * k),
                          dst_dy=ctx.buffer(8 * k))
     if k:
-        ctx.launch(args, ("-DTEX_FILTER=0",), (k,))
+        ctx.launch(args, ("-DTEX_FILTER=0",), *ctx.work_range((k,)))
     results = [np.empty((k, 2), np.float32) for _ in range(3)]
     for host, dev in zip(results, (args.st, args.dst_dx, args.dst_dy)):
         cl.enqueue_copy(ctx.queue, host, dev)

@@ -56,6 +56,7 @@ class ShadePixelsArgs(KernelArgs):
     background: np.ndarray
     width: np.int32
     n_pixels: np.int32         # pixels below this index are shaded (the span's end)
+    first_pixel: np.int32 = np.int32(0)  # the span's start, a multiple of the vector width
     # texturing; None (the placeholder) without a texture
     texels: cl.Buffer | None = None
     tex_levels: cl.Buffer | None = None
@@ -136,7 +137,7 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                 material_index=named("face_mesh"),
                 colors=_colors(buffers, key, "face_colors"), count=np.int32(n),
                 stride=np.int32(1), offset=np.int32(0), normal_sign=f32(1.0), orient=np.int32(1),
-                out=out, **common), options, (n,)))
+                out=out, **common), options, *ctx.work_range((n,))))
         return out
     if key.shading != "gouraud":
         return None
@@ -151,7 +152,8 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                 material_index=named("vertex_mesh"),
                 colors=_colors(buffers, key, "colors"), count=np.int32(n),
                 stride=np.int32(2 if both else 1), offset=np.int32(side - 1 if both else 0),
-                normal_sign=f32(sign), orient=np.int32(0), out=out, **common), options, (n,)))
+                normal_sign=f32(sign), orient=np.int32(0), out=out, **common), options,
+                *ctx.work_range((n,))))
     return out
 
 
@@ -286,6 +288,7 @@ def _launch_shade(ctx: Context, args: dict, key: VariantKey, options: tuple[str,
     """The shading kernel over pixels [start, end) (start a multiple of the vector
     width): vector_width pixels a work-item where it is above 1."""
     step = key.vector_width
+    args = dict(args, first_pixel=np.int32(start))
     if key.vector_width > 1:
         # Work-groups of SHADE_GROUP_PIXELS pixels: left to itself PoCL makes groups so
         # small that their scheduling costs as much as the shading of a small frame
@@ -293,12 +296,11 @@ def _launch_shade(ctx: Context, args: dict, key: VariantKey, options: tuple[str,
         local = max(1, min(SHADE_GROUP_PIXELS // step, ctx.device.max_work_group_size))
         items = -(-(end - start) // step)
         event = ctx.launch(ShadePixelsVecArgs(**args), options,
-                           (-(-items // local) * local,), (local,), (start // step,))
+                           (-(-items // local) * local,), (local,))
     elif ctx.device.type & cl.device_type.CPU:  # the same for the scalar kernel: 5-15 %
         local = min(SCALAR_SHADE_GROUP, ctx.device.max_work_group_size)
         event = ctx.launch(ShadePixelsArgs(**args), options,
-                           (-(-(end - start) // local) * local,), (local,), (start,))
+                           (-(-(end - start) // local) * local,), (local,))
     else:  # a GPU driver sizes its own groups
-        event = ctx.launch(ShadePixelsArgs(**args), options, (end - start,),
-                           None, (start,))
+        event = ctx.launch(ShadePixelsArgs(**args), options, (end - start,))
     clock.kernel("shade", event)

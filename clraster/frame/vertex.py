@@ -173,7 +173,7 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
         m=np.ascontiguousarray(view_proj, np.float64).reshape(16), count=np.int32(n),
         guard_x=np.float64(guard_x), guard_y=np.float64(guard_y),
         scale_x=np.float64(0.5 * width * SUBPIXEL), scale_y=np.float64(0.5 * height * SUBPIXEL),
-        outside=outside, **out), (), (n,))
+        outside=outside, **out), (), *ctx.work_range((n,)))
     # The kernel's count is read, a wait for the device, only where the box leaves it open.
     inside = box_inside(buffers.arrays.bounds, view_proj, height, width)
     if not inside and ctx.read(outside, (1,), np.int32)[0]:

@@ -46,7 +46,7 @@
     __global const float *lit, __global const int *face_material, \
     __global const float *colors, __global const float8 *materials, \
     __global const float4 *lights, const float4 eye, const float4 background, \
-    const int width, const int n_pixels, \
+    const int width, const int n_pixels, const int first_pixel, \
     /* texturing; 1-element placeholders when unused */ \
     __global const float4 *texels, __global const int4 *tex_levels, \
     __global const int4 *textures, __global const int4 *mat_texture, \

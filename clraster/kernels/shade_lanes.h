@@ -361,7 +361,9 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     const intL t_raw = SELECT((intL)(-1), FN(gather_int)(tri_id, pix), inside);
 #define PIXEL_NDC FN(pixel_ndc)(pix, width, ndc_per_pixel)
 #else
-    const int p0 = get_global_id(0) * LW;
+    /* from first_pixel (a multiple of LW), not a global offset: PoCL builds a kernel
+     * again for launches with and without one */
+    const int p0 = first_pixel + get_global_id(0) * LW;
     if (p0 >= n_pixels)
         return;
     const intL pix = p0 + LANE_IDSL;
