@@ -393,19 +393,33 @@ def test_edge_mask_marks_the_silhouette_and_what_lies_within_its_radius():
     assert metrics.rmse(image, truth, mask) == 0.0 < metrics.rmse(image, truth)
 
 
-@pytest.mark.parametrize("quick", [False, True])
-def test_the_committed_config_loads_with_every_file_it_names(quick):
-    """configs/bench.toml as `clraster bench` (and --quick) reads it: every scene and
-    peer scene file there, quick's scenes among the full run's, and those load."""
-    settings = config.load_config(ROOT / "configs" / "bench.toml", quick=quick)
+@pytest.mark.parametrize("name, quick", [("bench.toml", False), ("bench.toml", True),
+                                         ("bench_antialiasing.toml", False)])
+def test_the_committed_config_loads_with_every_file_it_names(name, quick):
+    """configs/bench.toml as `clraster bench` (and --quick) reads it, and its
+    antialiasing subset: every scene and peer scene file there, quick's scenes among
+    the full run's, and those load."""
+    settings = config.load_config(ROOT / "configs" / name, quick=quick)
     assert settings.scenes and settings.peer_scenes
     named = [Path(settings.config_dir) / sc["file"]
              for sc in (*settings.scenes, *settings.peer_scenes)]
     for section in (settings.scaling, settings.batch, settings.transparency):
-        named.append(Path(settings.config_dir) / section["scene"])
+        if section:  # a subset may leave them out
+            named.append(Path(settings.config_dir) / section["scene"])
     missing = [str(p) for p in named if not p.is_file()]
     assert not missing, missing
     if quick:
         assert [sc["name"] for sc in settings.scenes] == ["spot_textured", "grazing_plane"]
         for sc in settings.scenes:
             assert load_scene(Path(settings.config_dir) / sc["file"]).meshes
+
+
+def test_the_antialiasing_subset_keeps_the_full_configs_group_and_settings():
+    full = config.load_config(ROOT / "configs" / "bench.toml", quick=False)
+    subset = config.load_config(ROOT / "configs" / "bench_antialiasing.toml", quick=False)
+    assert subset.groups == {"spp": full.groups["spp"]}
+    for name in ("resolution", "reference_spp", "runs", "threads", "peer_runs", "peer_msaa"):
+        assert getattr(subset, name) == getattr(full, name), name
+    assert set(subset.peer_resolutions) <= set(full.peer_resolutions)
+    full_peers = {sc["name"]: sc for sc in full.peer_scenes}
+    assert all(full_peers[sc["name"]] == sc for sc in subset.peer_scenes)
