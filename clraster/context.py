@@ -412,13 +412,16 @@ class Context:
             self._typed_kernels.add(key)
         return kernel(self.queue, global_size, local_size, *values)
 
-    def work_range(self, sizes: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[int, ...]]:
-        """(global, local) sizes for a kernel over `sizes` work-items (1 or 2
-        dimensions) that returns past its own bounds: FIXED_GROUP's work-groups (all of
-        one work-item where the device allows fewer), `sizes` rounded up to them."""
-        local = FIXED_GROUP[len(sizes)]
-        if math.prod(local) > self.device.max_work_group_size:
-            local = (1,) * len(sizes)
+    def work_range(self, sizes: tuple[int, ...], local: tuple[int, ...] | None = None
+                   ) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(global, local) sizes for a kernel over `sizes` work-items that returns past
+        its own bounds: work-groups of `local` (None: FIXED_GROUP's, for 1 or 2
+        dimensions), the first dimension narrowed where the device allows fewer, and
+        `sizes` rounded up to them."""
+        local = local or FIXED_GROUP[len(sizes)]
+        rest = math.prod(local[1:])
+        local = (max(1, min(local[0], self.device.max_work_group_size // rest)),
+                 *local[1:])
         return tuple(-(-max(n, 1) // g) * g for n, g in zip(sizes, local)), local
 
     @property

@@ -100,18 +100,13 @@ def _home(ctx: Context, outputs: list[tuple[cl.Buffer, np.ndarray]]) -> None:
     ctx.sync_lent([(buffer, array) for buffer, array in outputs if array.size])
 
 
-def _group(ctx: Context) -> int:
-    return min(GROUP, ctx.device.max_work_group_size)
-
-
 def _run(ctx: Context, args: KernelArgs, dtype: np.dtype, count: int,
          outputs: list[tuple[cl.Buffer, np.ndarray]]) -> None:
     """Launch over `count` covered pixels and bring `outputs` (lent buffers) home."""
     if count:
-        # A fixed work-group size: left to choose, PoCL picks one from each new count
-        # and compiles the kernel again for it (a fitting step took 0.4 s).
-        group = _group(ctx)
-        ctx.launch(args, _options(ctx, dtype), (-(-count // group) * group,), (group,))
+        # fixed work-groups (Context.work_range): a fitting step had taken 0.4 s
+        # compiling the kernel again for each new count
+        ctx.launch(args, _options(ctx, dtype), *ctx.work_range((count,), (GROUP,)))
     _home(ctx, outputs)
 
 
@@ -119,8 +114,7 @@ def pixel_range(ctx: Context, width: int, height: int, views: int = 1
                 ) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
     """The antialias kernels' range, a work-item a pixel: (W, H, B), W rounded up to
     whole work-groups of a row (fixed, as GROUP is), and the work-group."""
-    group = _group(ctx)
-    return (-(-width // group) * group, height, views), (group, 1, 1)
+    return ctx.work_range((width, height, views), (GROUP, 1, 1))
 
 
 def _run_pixels(ctx: Context, args: KernelArgs, dtype: np.dtype, shape: tuple[int, ...],
@@ -222,8 +216,7 @@ class SilhouetteArgs(KernelArgs):
 def silhouette_range(ctx: Context, n_faces: int, views: int = 1
                      ) -> tuple[tuple[int, int], tuple[int, int]]:
     """silhouette_edges' range, a work-item a (face, view), and its work-group."""
-    group = _group(ctx)
-    return (-(-max(n_faces, 1) // group) * group, views), (group, 1)
+    return ctx.work_range((n_faces, views), (GROUP, 1))
 
 
 @dataclass(frozen=True, kw_only=True)

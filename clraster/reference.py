@@ -391,9 +391,10 @@ def _at_centroids(clip: np.ndarray, faces: np.ndarray, planes: list[ReferenceFra
     cx = np.where(every, 0.0, (sees * dx).sum(axis=0) / np.maximum(count, 1))
     cy = np.where(every, 0.0, (sees * dy).sum(axis=0) / np.maximum(count, 1))
     height, width = resolution
+    sx, sy = sample_grid(height, width)
     rows, cols = np.nonzero(covered)
-    point = np.stack([(cols + 0.5 + cx[covered]) / width * 2.0 - 1.0,
-                      1.0 - (rows + first_row + 0.5 + cy[covered]) / height * 2.0,
+    point = np.stack([sx[rows + first_row, cols] + cx[covered] * (2.0 / width),
+                      sy[rows + first_row, cols] - cy[covered] * (2.0 / height),
                       np.ones(len(rows))], axis=1)
     m = np.transpose(clip[faces[frags.tri_id[covered]]][:, :, [0, 1, 3]], (0, 2, 1))
     beta = np.linalg.solve(m, point[..., None])[..., 0]
