@@ -89,6 +89,21 @@ class SetupTriangles:
         return bbox
 
 
+def setup_lanes(ctx: Context) -> int:
+    """The faces a setup work-item takes at once, one a lane: as many as a vector holds
+    int64 lanes (the edge constants' width), half the shading's float width (AVX2: 4,
+    AVX-512: 8); 1 on GPUs and where that is under 4. Wider, the int64 vectors span
+    several registers (and PoCL warns of the calling convention at every build)."""
+    lanes = ctx.policy.vector_width // 2
+    return lanes if lanes >= 4 else 1
+
+
+def setup_options(ctx: Context) -> tuple[str, ...]:
+    """setup.cl's build options (its lanes)."""
+    lanes = setup_lanes(ctx)
+    return (f"-DVW={lanes}",) if lanes > 1 else ()
+
+
 def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, height: int,
               faces_buffer: cl.Buffer | None = None, face_cull: cl.Buffer | None = None,
               sample_offset: tuple[int, int] = (0, 0), sample_margin: int = 0,
@@ -141,10 +156,12 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             sample_margin=np.int32(sample_margin), out=tris,
             tile_span=tile_span, counts=counts_buffer, tile_slot=tile_slot,
             local_counts=cl.LocalMemory(4 * n_tiles if use_local else 4))
+        lanes = setup_lanes(ctx)
         balanced = n_faces // (GROUPS_PER_UNIT * ctx.device.max_compute_units)
         group = min(SETUP_GROUP, max(SETUP_GROUP_MIN, 1 << max(balanced, 1).bit_length() - 1),
-                    ctx.device.max_work_group_size)
-        event = ctx.launch(args, (), (-(-n_faces // group) * group,), (group,))
+                    ctx.device.max_work_group_size * lanes)  # faces a work-group
+        event = ctx.launch(args, setup_options(ctx), (-(-n_faces // group) * group // lanes,),
+                           (group // lanes,))
         if read_counts:  # the stage's own time then includes the kernel's
             cl.enqueue_copy(ctx.queue, both, counts_buffer)
         elif clock is not None:  # it runs while the frame waits at its read-back
@@ -178,6 +195,6 @@ def offset_setup(ctx: Context, setup: SetupTriangles, sample_offset: tuple[int, 
     group = min(SETUP_GROUP_MIN, ctx.device.max_work_group_size)
     ctx.launch(OffsetTrisArgs(tris=setup.tris, tile_span=setup.tile_span,
                               count=np.int32(setup.count), sample_dx=np.int32(sample_offset[0]),
-                              sample_dy=np.int32(sample_offset[1]), out=tris), (),
+                              sample_dy=np.int32(sample_offset[1]), out=tris), setup_options(ctx),
                (-(-setup.count // group) * group,), (group,))
     return dataclasses.replace(setup, tris=tris)

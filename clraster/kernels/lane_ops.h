@@ -86,6 +86,12 @@ INLINE intL FN(gather_int)(__global const int *base, const intL index)
     return (intL)(LANESL(GATHER_LANE));
 }
 #undef GATHER_LANE
+#define GATHER_LANE_INT(k) (int)base[LANEL(index, k)]
+INLINE intL FN(gather_uchar)(__global const uchar *base, const intL index)
+{
+    return (intL)(LANESL(GATHER_LANE_INT));
+}
+#undef GATHER_LANE_INT
 
 /* Records per lane split into their components: one vector load a lane, a third or
  * half of the loads of gathering each component (the textured spot's shade stage at

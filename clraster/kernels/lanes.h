@@ -19,6 +19,10 @@
 #define INT_4 int4
 #define INT_8 int8
 #define INT_16 int16
+#define LONG_1 long
+#define LONG_4 long4
+#define LONG_8 long8
+#define LONG_16 long16
 #define CONVERT_FLOAT_1 convert_float
 #define CONVERT_FLOAT_4 convert_float4
 #define CONVERT_FLOAT_8 convert_float8
@@ -27,6 +31,10 @@
 #define CONVERT_INT_4 convert_int4
 #define CONVERT_INT_8 convert_int8
 #define CONVERT_INT_16 convert_int16
+#define CONVERT_LONG_1 convert_long
+#define CONVERT_LONG_4 convert_long4
+#define CONVERT_LONG_8 convert_long8
+#define CONVERT_LONG_16 convert_long16
 
 /* W consecutive values at p + i W (vloadW; one value at width 1) and their store. */
 #define LOAD_1(i, p) ((p)[i])
@@ -64,8 +72,10 @@
  * around each inclusion of a lane template; these expand where they are used). */
 #define floatL CAT(FLOAT_, LW)
 #define intL CAT(INT_, LW)
+#define longL CAT(LONG_, LW)
 #define convert_floatL CAT(CONVERT_FLOAT_, LW)
 #define convert_intL CAT(CONVERT_INT_, LW)
+#define convert_longL CAT(CONVERT_LONG_, LW)
 #define LOADL CAT(LOAD_, LW)
 #define STOREL CAT(STORE_, LW)
 #define LANEL(v, k) CAT(LANE_, LW)(v, k)

@@ -9,6 +9,11 @@
  * plane, or replaced by its clipped pieces); faces [n_input, count) are clipped
  * pieces, piece k of input face piece_orig[k]. */
 #include "raster_common.h"
+#ifndef VW
+#define VW 1  /* faces a work-item sets up: the device's vector width (frame/setup.py) */
+#endif
+#define LW VW
+#include "lane_ops.h"
 
 /* Edge e of r, a px + b py + d in fixed point with d its value at pixel (0, 0): stores
  * a, b and the fill rule's k (fill_rule_steps); returns the 9 bits of r->frac for edge
@@ -23,92 +28,129 @@ INLINE int store_edge(__global RasterTri *r, const int e, const long a, const lo
     return (int)(d - (k << SUBPIXEL_BITS)) << (9 * e);
 }
 
-/* Face i's RasterTri, written field by field into out[i] (built in private memory and
- * copied, its 4-byte stores were read back by the copy's 32-byte loads, which the CPU
- * cannot forward: the largest stall of the kernel), and its tile range. A dropped face
- * returns EMPTY_SPAN and leaves out[i] unwritten: nothing reads it, and a partial write
- * of its 112 bytes cost a cache line's read and write per face (most of a dense mesh's
- * faces at a low resolution). */
-INLINE short4 setup_face(const int i, __global const int *faces, __global const int *vx,
-                         __global const int *vy, __global const float *depth_hi,
-                         __global const float *depth_lo, __global const float *inv_w,
-                         __global const uchar *skip, const int has_skip,
-                         __global const int *piece_orig, const int n_input, const int width,
-                         const int height, const int cull, __global const uchar *face_cull,
-                         const int has_face_cull, const int tile_shift,
-                         const int sample_dx, const int sample_dy, const int sample_margin,
-                         __global RasterTri *out)
+/* Faces i0 to i0 + LW - 1 (those below count), one a lane (LW = VW faces a work-item on
+ * CPUs, whose OpenCL does not vectorize across work-items: the scalar form had spent
+ * some 600 cycles a face; 1 on GPUs, the same source): each kept face's RasterTri
+ * written field by field into out[i] (built in private memory and copied, its 4-byte
+ * stores were read back by the copy's 32-byte loads, which the CPU cannot forward),
+ * and every face's tile range into tile_span[i]. A dropped face gets EMPTY_SPAN and
+ * leaves out[i] unwritten: nothing reads it, and a partial write of its 112 bytes cost
+ * a cache line's read and write per face (most of a dense mesh's faces at a low
+ * resolution). The arithmetic runs on the lanes; the loads gather per lane, and the
+ * stores go lane by lane. */
+INLINE void setup_faces(const int i0, const int count, __global const int *faces,
+                        __global const int *vx, __global const int *vy,
+                        __global const float *depth_hi, __global const float *depth_lo,
+                        __global const float *inv_w, __global const uchar *skip,
+                        const int has_skip, __global const int *piece_orig, const int n_input,
+                        const int width, const int height, const int cull,
+                        __global const uchar *face_cull, const int has_face_cull,
+                        const int tile_shift, const int sample_dx, const int sample_dy,
+                        const int sample_margin, __global RasterTri *out,
+                        __global short4 *tile_span)
 {
-    if (has_skip && i < n_input && skip[i])
-        return EMPTY_SPAN;
-    const int f0 = faces[3 * i], f1 = faces[3 * i + 1], f2 = faces[3 * i + 2];
+    const intL face = i0 + LANE_IDSL;
+    const intL in_range = face < count;
+    const intL at = MIN_OF(face, (intL)(count - 1));  /* lanes past the end load face count-1 */
+    const intL piece = MAX_OF(at - n_input, (intL)0);
+    /* the input face of each lane (a clipped piece names its source) */
+    const intL orig = SELECT(at, FN(gather_int)(piece_orig, piece), at >= n_input);
+    const intL f0 = FN(gather_int)(faces, 3 * at), f1 = FN(gather_int)(faces, 3 * at + 1),
+               f2 = FN(gather_int)(faces, 3 * at + 2);
     /* moved by minus the sample's offset from the pixel centre: the pixel centres of
      * the moved triangle are that sample's points of the frame (multisampling) */
-    const long x[3] = {vx[f0] - sample_dx, vx[f1] - sample_dx, vx[f2] - sample_dx};
-    const long y[3] = {vy[f0] - sample_dy, vy[f1] - sample_dy, vy[f2] - sample_dy};
+    const longL x0 = convert_longL(FN(gather_int)(vx, f0) - sample_dx),
+                x1 = convert_longL(FN(gather_int)(vx, f1) - sample_dx),
+                x2 = convert_longL(FN(gather_int)(vx, f2) - sample_dx);
+    const longL y0 = convert_longL(FN(gather_int)(vy, f0) - sample_dy),
+                y1 = convert_longL(FN(gather_int)(vy, f1) - sample_dy),
+                y2 = convert_longL(FN(gather_int)(vy, f2) - sample_dy);
     /* Screen y points down, so a counter-clockwise (front) triangle has area2 < 0. */
-    const long area2 = (x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0]);
-    bool keep = cull == CULL_BACK ? area2 < 0 : cull == CULL_FRONT ? area2 > 0 : area2 != 0;
+    const longL area2 = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
+    const intL back = convert_intL(area2 < 0), front = convert_intL(area2 > 0);
+    intL keep = in_range & (cull == CULL_BACK ? back : cull == CULL_FRONT ? front
+                            : back | front);
+    if (has_skip)  /* wholly outside a plane, or replaced by its clipped pieces */
+        keep &= !(FN(gather_uchar)(skip, MAX_OF(MIN_OF(at, (intL)(n_input - 1)), (intL)0))
+                  != 0 & at < n_input);
     if (has_face_cull) {  /* a mesh's own cull mode (single-sided glTF materials) too */
-        const int own = face_cull[i < n_input ? i : piece_orig[i - n_input]];
-        keep = keep && own != FACE_DROPPED  /* not in this pass (transparency's layers) */
-               && (own == CULL_BACK ? area2 < 0 : own == CULL_FRONT ? area2 > 0 : true);
+        const intL own = FN(gather_uchar)(face_cull, orig);
+        keep &= own != FACE_DROPPED  /* not in this pass (transparency's layers) */
+                & SELECT(SELECT((intL)(-1), front, own == CULL_FRONT), back,
+                         own == CULL_BACK) != 0;
     }
     /* the bounds grown by sample_margin: every sample that far from a pixel centre
-     * (multisampling, set up once for all samples; 0 otherwise) */
-    const long lo_x = MIN_OF(MIN_OF(x[0], x[1]), x[2]) - sample_margin;
-    const long hi_x = MAX_OF(MAX_OF(x[0], x[1]), x[2]) + sample_margin;
-    const long lo_y = MIN_OF(MIN_OF(y[0], y[1]), y[2]) - sample_margin;
-    const long hi_y = MAX_OF(MAX_OF(y[0], y[1]), y[2]) + sample_margin;
-    /* Pixel centres p * 256 + 128 within [lo, hi]; >> is floor division here. */
-    const int px0 = (int)MAX_OF(-((HALF_PIXEL - lo_x) >> 8), 0L);
-    const int py0 = (int)MAX_OF(-((HALF_PIXEL - lo_y) >> 8), 0L);
-    const int px1 = (int)MIN_OF((hi_x - HALF_PIXEL) >> 8, (long)(width - 1));
-    const int py1 = (int)MIN_OF((hi_y - HALF_PIXEL) >> 8, (long)(height - 1));
-    keep = keep && px0 <= px1 && py0 <= py1;
-    if (!keep)
-        return EMPTY_SPAN;
-    const long sign = area2 < 0 ? -1 : 1;
-    __global RasterTri *r = &out[i];
-    int frac = 0;
-    for (int e = 0; e < 3; ++e) {
-        const int j = (e + 1) % 3, k = (e + 2) % 3;
-        const long a = (y[j] - y[k]) * sign, b = (x[k] - x[j]) * sign;
-        const long c = (x[j] * y[k] - x[k] * y[j]) * sign;
-        frac |= store_edge(r, e, a, b, HALF_PIXEL * (a + b) + c);
-    }
-    r->bbox[0] = px0;
-    r->bbox[1] = py0;
-    r->bbox[2] = px1;
-    r->bbox[3] = py1;
-    const float inv_area = 1.0f / (float)(area2 < 0 ? -area2 : area2);
-    r->inv_area = inv_area;
+     * (multisampling, set up once for all samples; 0 otherwise); pixel centres
+     * p * 256 + 128 within [lo, hi], >> being floor division here */
+    const longL lo_x = MIN_OF(MIN_OF(x0, x1), x2) - sample_margin;
+    const longL hi_x = MAX_OF(MAX_OF(x0, x1), x2) + sample_margin;
+    const longL lo_y = MIN_OF(MIN_OF(y0, y1), y2) - sample_margin;
+    const longL hi_y = MAX_OF(MAX_OF(y0, y1), y2) + sample_margin;
+    const intL px0 = MAX_OF(convert_intL(-((HALF_PIXEL - lo_x) >> 8)), (intL)0);
+    const intL py0 = MAX_OF(convert_intL(-((HALF_PIXEL - lo_y) >> 8)), (intL)0);
+    const intL px1 = convert_intL(MIN_OF((hi_x - HALF_PIXEL) >> 8, (longL)(width - 1)));
+    const intL py1 = convert_intL(MIN_OF((hi_y - HALF_PIXEL) >> 8, (longL)(height - 1)));
+    keep &= px0 <= px1 & py0 <= py1;
+    /* The edges, counter-clockwise whatever the winding: edge e opposite vertex e. */
+    const longL flip = SELECT((longL)1, (longL)(-1), convert_longL(back));  /* area2 < 0 */
+    const longL a0 = (y1 - y2) * flip, b0 = (x2 - x1) * flip, c0 = (x1 * y2 - x2 * y1) * flip;
+    const longL a1 = (y2 - y0) * flip, b1 = (x0 - x2) * flip, c1 = (x2 * y0 - x0 * y2) * flip;
+    const longL a2 = (y0 - y1) * flip, b2 = (x1 - x0) * flip, c2 = (x0 * y1 - x1 * y0) * flip;
+    const longL d0 = HALF_PIXEL * (a0 + b0) + c0, d1 = HALF_PIXEL * (a1 + b1) + c1,
+                d2 = HALF_PIXEL * (a2 + b2) + c2;
+    const floatL inv_area = 1.0f / convert_floatL(area2 < 0 ? -area2 : area2);
     /* Depth as raster.cl evaluates it: from the vertex of least depth, each other
      * vertex's depth above it times its weight (edge value * inv_area). After
      * near-plane clipping every depth is >= 0, so inside the triangle each term is
      * >= 0 and nothing cancels, however far off-screen a vertex lies (a plane through
      * one vertex lost all accuracy there: issue 21's triangle). Vertex depths are at
-     * most DEPTH_CAP (the clip stage), so no term overflows. Straight-line code: a
-     * private array indexed by the least vertex would live in memory. */
-    const float h0 = depth_hi[f0], h1 = depth_hi[f1], h2 = depth_hi[f2];
-    const float l0 = depth_lo[f0], l1 = depth_lo[f1], l2 = depth_lo[f2];
-    const float z0 = h0 + l0, z1 = h1 + l1, z2 = h2 + l2;
-    const int least = z1 < z0 ? (z2 < z1 ? 2 : 1) : (z2 < z0 ? 2 : 0);
-    const float hb = least == 0 ? h0 : least == 1 ? h1 : h2;
-    const float lb = least == 0 ? l0 : least == 1 ? l1 : l2;
-    r->zb = least == 0 ? z0 : least == 1 ? z1 : z2;
-    r->dz[0] = least == 0 ? 0.0f : ((h0 - hb) + (l0 - lb)) * inv_area;
-    r->dz[1] = least == 1 ? 0.0f : ((h1 - hb) + (l1 - lb)) * inv_area;
-    r->dz[2] = least == 2 ? 0.0f : ((h2 - hb) + (l2 - lb)) * inv_area;
-    const float w0 = inv_w[f0], w1 = inv_w[f1], w2 = inv_w[f2];
-    const float scale = 1.0f / MAX_OF(MAX_OF(w0, w1), w2);
-    r->inv_w[0] = w0 * scale;
-    r->inv_w[1] = w1 * scale;
-    r->inv_w[2] = w2 * scale;
-    r->orig_id = i < n_input ? i : piece_orig[i - n_input];
-    r->clip_index = i < n_input ? -1 : i - n_input;
-    r->frac = frac;
-    return (short4)(px0 >> tile_shift, py0 >> tile_shift, px1 >> tile_shift, py1 >> tile_shift);
+     * most DEPTH_CAP (the clip stage), so no term overflows. */
+    const floatL h0 = FN(gather)(depth_hi, f0), h1 = FN(gather)(depth_hi, f1),
+                 h2 = FN(gather)(depth_hi, f2);
+    const floatL l0 = FN(gather)(depth_lo, f0), l1 = FN(gather)(depth_lo, f1),
+                 l2 = FN(gather)(depth_lo, f2);
+    const floatL z0 = h0 + l0, z1 = h1 + l1, z2 = h2 + l2;
+    const intL least1 = (z1 < z0) & !(z2 < z1), least2 = z1 < z0 ? z2 < z1 : z2 < z0;
+    const intL least0 = !least1 & !least2;
+    const floatL hb = SELECT(SELECT(h0, h1, least1), h2, least2);
+    const floatL lb = SELECT(SELECT(l0, l1, least1), l2, least2);
+    const floatL zb = SELECT(SELECT(z0, z1, least1), z2, least2);
+    const floatL dz0 = SELECT(((h0 - hb) + (l0 - lb)) * inv_area, (floatL)0.0f, least0);
+    const floatL dz1 = SELECT(((h1 - hb) + (l1 - lb)) * inv_area, (floatL)0.0f, least1);
+    const floatL dz2 = SELECT(((h2 - hb) + (l2 - lb)) * inv_area, (floatL)0.0f, least2);
+    const floatL w0 = FN(gather)(inv_w, f0), w1 = FN(gather)(inv_w, f1),
+                 w2 = FN(gather)(inv_w, f2);
+    const floatL scale = 1.0f / MAX_OF(MAX_OF(w0, w1), w2);
+#define STORE_FACE(k) \
+    if (LANEL(in_range, k)) { \
+        const int i = i0 + 0x##k; \
+        if (!LANEL(keep, k)) { \
+            tile_span[i] = EMPTY_SPAN; \
+        } else { \
+            __global RasterTri *r = &out[i]; \
+            r->frac = store_edge(r, 0, LANEL(a0, k), LANEL(b0, k), LANEL(d0, k)) \
+                      | store_edge(r, 1, LANEL(a1, k), LANEL(b1, k), LANEL(d1, k)) \
+                      | store_edge(r, 2, LANEL(a2, k), LANEL(b2, k), LANEL(d2, k)); \
+            r->bbox[0] = LANEL(px0, k); \
+            r->bbox[1] = LANEL(py0, k); \
+            r->bbox[2] = LANEL(px1, k); \
+            r->bbox[3] = LANEL(py1, k); \
+            r->inv_area = LANEL(inv_area, k); \
+            r->zb = LANEL(zb, k); \
+            r->dz[0] = LANEL(dz0, k); \
+            r->dz[1] = LANEL(dz1, k); \
+            r->dz[2] = LANEL(dz2, k); \
+            r->inv_w[0] = LANEL(w0, k) * LANEL(scale, k); \
+            r->inv_w[1] = LANEL(w1, k) * LANEL(scale, k); \
+            r->inv_w[2] = LANEL(w2, k) * LANEL(scale, k); \
+            r->orig_id = LANEL(orig, k); \
+            r->clip_index = i < n_input ? -1 : i - n_input; \
+            tile_span[i] = (short4)(LANEL(px0, k) >> tile_shift, LANEL(py0, k) >> tile_shift, \
+                                    LANEL(px1, k) >> tile_shift, LANEL(py1, k) >> tile_shift); \
+        } \
+    }
+    EACH_LANEL(STORE_FACE)
+#undef STORE_FACE
 }
 
 /* Count each kept face in every tile it may touch (bin.cl then fills the lists), and
@@ -134,28 +176,29 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
 {
     /* one buffer, so the frame fills and reads both with one command each */
     volatile __global int *tile_counts = counts, *single_counts = counts + n_tiles;
-    const int i = get_global_id(0);
+    const int i0 = get_global_id(0) * LW, end = MIN_OF(i0 + LW, count);
     const int lid = get_local_id(0), lsize = get_local_size(0);
-    /* The barriers are unconditional: PoCL mishandles a work-item's values kept across
-     * a barrier inside a branch (the slots came out as garbage), uniform or not. */
+    /* The barriers are unconditional, and nothing private is kept across them (the
+     * faces' tile ranges and slots go through global memory): PoCL mishandles a
+     * work-item's values kept across a barrier inside a branch (the slots came out as
+     * garbage), uniform or not. */
     if (use_local)
         for (int b = lid; b < n_tiles; b += lsize)
             local_counts[b] = 0;
     barrier(CLK_LOCAL_MEM_FENCE);
-    int single_tile = -1, slot = 0;
-    if (i < count) {
-        const short4 t = setup_face(i, faces, vx, vy, depth_hi, depth_lo, inv_w, skip, has_skip,
-                                    piece_orig, n_input, width, height, cull, face_cull,
-                                    has_face_cull, tile_shift, sample_dx, sample_dy,
-                                    sample_margin, out);
-        tile_span[i] = t;
-        if (t.x == t.z && t.y == t.w) {
-            single_tile = t.y * tiles_x + t.x;
-            if (use_local) {
-                slot = atomic_inc(&local_counts[single_tile]);
+    if (i0 < count)
+        setup_faces(i0, count, faces, vx, vy, depth_hi, depth_lo, inv_w, skip, has_skip,
+                    piece_orig, n_input, width, height, cull, face_cull, has_face_cull,
+                    tile_shift, sample_dx, sample_dy, sample_margin, out, tile_span);
+    for (int i = i0; i < end; ++i) {
+        const short4 t = tile_span[i];
+        if (t.x == t.z && t.y == t.w) {  /* a single tile (never a dropped face's span) */
+            const int tile = t.y * tiles_x + t.x;
+            if (use_local) {  /* the slot among the group's, until its run is known */
+                tile_slot[i] = atomic_inc(&local_counts[tile]);
             } else {
-                slot = atomic_inc(&single_counts[single_tile]);
-                atomic_inc(&tile_counts[single_tile]);
+                tile_slot[i] = atomic_inc(&single_counts[tile]);
+                atomic_inc(&tile_counts[tile]);
             }
         } else {
             for (int ty = t.y; ty <= t.w; ++ty)
@@ -177,13 +220,17 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
             }
         }
     barrier(CLK_LOCAL_MEM_FENCE);
-    if (single_tile >= 0)
-        tile_slot[i] = use_local ? slot + local_counts[single_tile] : slot;
+    if (use_local)
+        for (int i = i0; i < end; ++i) {
+            const short4 t = tile_span[i];
+            if (t.x == t.z && t.y == t.w)
+                tile_slot[i] += local_counts[t.y * tiles_x + t.x];
+        }
 }
 
 /* Multisampling with one setup for every sample: RasterTri i as seen from the sample
  * (dx, dy) from each pixel centre (fixed point): its edges' values there, exactly what
- * setup_face makes of the triangle moved by (-dx, -dy) (each edge value gains a dx + b
+ * setup_faces makes of the triangle moved by (-dx, -dy) (each edge value gains a dx + b
  * dy, then the fill rule is folded in again), the rest as it is (the bounds were
  * grown by setup's sample_margin). A dropped face stays unwritten, as setup leaves it. */
 __kernel void offset_tris(__global const RasterTri *tris, __global const short4 *tile_span,
