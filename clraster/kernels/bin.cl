@@ -29,7 +29,7 @@ __kernel void bin_scatter(__global const RasterTri *tris, __global const short4 
     for (int ty = t.y; ty <= t.w; ++ty)
         for (int tx = t.x; tx <= t.z; ++tx)
             if (tile_may_hold(&tris[i], tx, ty, tile_shift, width, height, sample_margin)) {
-                const uint slot = atomic_inc(&tile_cursor[ty * tiles_x + tx]);
+                const uint slot = ATOMIC_INC(&tile_cursor[ty * tiles_x + tx]);
                 if (slot < (uint)capacity)
                     tile_tris[slot] = i;
             }

@@ -16,6 +16,16 @@
 #define SELECT(a, b, mask) ((mask) ? (b) : (a))
 /* mix as the OpenCL specification defines it. */
 #define MIX(a, b, t) ((a) + ((b) - (a)) * (t))
+/* OpenCL 1.2's atomic_add and atomic_inc (relaxed: atomic, in no order) as the
+ * compiler's own builtin where it is clang: PoCL calls its library's out of line on a
+ * CPU whose features differ from the library build's (Zen 1 against its Haswell
+ * build), the vector registers saved around each lock-prefixed add. */
+#ifdef __clang__
+#define ATOMIC_ADD(p, v) __atomic_fetch_add((p), (v), __ATOMIC_RELAXED)
+#else
+#define ATOMIC_ADD(p, v) atomic_add((p), (v))
+#endif
+#define ATOMIC_INC(p) ATOMIC_ADD(p, 1)
 /* isnan and isfinite as masks (-1 true in vector lanes). */
 #define IS_NAN(x) ((x) != (x))
 #define IS_FINITE(x) ((x) - (x) == 0.0f)

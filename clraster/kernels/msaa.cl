@@ -79,7 +79,7 @@ __kernel void msaa_classify(__global const int *ids, const int plane_stride,
     if (edge) {
         RUN_IDS(t, ids, plane_stride, p0)
         shaded[0] = 1;
-        slot[0] = atomic_inc(&group_count[SAMPLES - 1]);
+        slot[0] = ATOMIC_INC(&group_count[SAMPLES - 1]);
         const int16 edge_lane = ((int16)(edge) & LANE_BIT16) != 0;
         for (int s = 1; s < SAMPLES; ++s) {
             int16 first = edge_lane & (t[s] >= 0);
@@ -87,13 +87,13 @@ __kernel void msaa_classify(__global const int *ids, const int plane_stride,
                 first &= t[r] != t[s];
             shaded[s] = LANE_BITS(first);
             if (shaded[s])
-                slot[s] = atomic_add(&group_count[s - 1], (int)popcount(shaded[s]));
+                slot[s] = ATOMIC_ADD(&group_count[s - 1], (int)popcount(shaded[s]));
         }
     }
     barrier(CLK_LOCAL_MEM_FENCE);
     for (int b = lid; b < SAMPLES; b += lsize)
         if (group_count[b])
-            group_base[b] = atomic_add(&counts[b], group_count[b]);
+            group_base[b] = ATOMIC_ADD(&counts[b], group_count[b]);
     barrier(CLK_LOCAL_MEM_FENCE);
     if (shaded[0])
         edge_runs[group_base[SAMPLES - 1] + slot[0]] = run;

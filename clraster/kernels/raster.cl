@@ -338,7 +338,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
      * know how many there are (bin_layout counts them on the device), and a tile of
      * many triangles holds up only the work-item that drew it. */
     const int listed = bin_summary[1];
-    for (int next = atomic_inc(next_tile); next < listed; next = atomic_inc(next_tile)) {
+    for (int next = ATOMIC_INC(next_tile); next < listed; next = ATOMIC_INC(next_tile)) {
         const int tile = tiles[next];
         const int x0 = (tile % tiles_x) * TILE_SIZE, y0 = (tile / tiles_x) * TILE_SIZE;
         /* Vector arrays, sample after sample: each stamp aligned to its vector (a split one

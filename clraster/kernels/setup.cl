@@ -195,17 +195,17 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
         if (t.x == t.z && t.y == t.w) {  /* a single tile (never a dropped face's span) */
             const int tile = t.y * tiles_x + t.x;
             if (use_local) {  /* the slot among the group's, until its run is known */
-                tile_slot[i] = atomic_inc(&local_counts[tile]);
+                tile_slot[i] = ATOMIC_INC(&local_counts[tile]);
             } else {
-                tile_slot[i] = atomic_inc(&single_counts[tile]);
-                atomic_inc(&tile_counts[tile]);
+                tile_slot[i] = ATOMIC_INC(&single_counts[tile]);
+                ATOMIC_INC(&tile_counts[tile]);
             }
         } else {
             for (int ty = t.y; ty <= t.w; ++ty)
                 for (int tx = t.x; tx <= t.z; ++tx)
                     if (tile_may_hold(&out[i], tx, ty, tile_shift, width, height,
                                       sample_margin))
-                        atomic_inc(&tile_counts[ty * tiles_x + tx]);
+                        ATOMIC_INC(&tile_counts[ty * tiles_x + tx]);
         }
     }
     barrier(CLK_LOCAL_MEM_FENCE);
@@ -215,8 +215,8 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
         for (int b = lid; b < n_tiles; b += lsize) {
             const int c = local_counts[b];
             if (c) {
-                atomic_add(&tile_counts[b], c);
-                local_counts[b] = atomic_add(&single_counts[b], c);
+                ATOMIC_ADD(&tile_counts[b], c);
+                local_counts[b] = ATOMIC_ADD(&single_counts[b], c);
             }
         }
     barrier(CLK_LOCAL_MEM_FENCE);

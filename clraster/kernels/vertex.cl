@@ -43,7 +43,7 @@ __kernel void project_vertices(__global const double *positions, const double16 
     /* clip._all_inside, one vertex (false for NaN) */
     if (!(w >= MIN_W && z + w >= 0.0 && (x < 0.0 ? -x : x) <= guard_x * w
           && (y < 0.0 ? -y : y) <= guard_y * w)) {
-        atomic_inc(outside);
+        ATOMIC_INC(outside);
         return;
     }
     /* clip._project_inside */
