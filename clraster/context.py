@@ -266,11 +266,12 @@ def _host_block(buffer: cl.Buffer) -> np.ndarray | None:
 
 
 def _held_view(buffer: cl.Buffer, mapped: np.ndarray) -> np.ndarray:
-    """A mapped buffer's contents as an array that holds their memory: where the map
-    is the buffer's own host memory (a CPU device), a view of that memory, which keeps
-    a recycled block (HostBlocks) in use for as long as the array lives; else the map."""
+    """A mapped buffer's contents as an array that holds their memory: where the buffer
+    lives in host memory (USE_HOST_PTR: OpenCL maps such a buffer at that memory, the
+    map made it current), a view of that memory, which keeps a recycled block
+    (HostBlocks) in use for as long as the array lives; else the map."""
     host = _host_block(buffer)
-    if host is None or host.ctypes.data != mapped.ctypes.data or host.nbytes < mapped.nbytes:
+    if host is None or host.nbytes < mapped.nbytes:
         return mapped
     return host.view(np.uint8)[:mapped.nbytes].view(mapped.dtype).reshape(mapped.shape)
 
@@ -292,7 +293,9 @@ class HostBlocks:
     PAGE = 4096
 
     def __init__(self) -> None:
-        self._blocks: dict[int, list[np.ndarray]] = {}
+        # per size: (allocation, the offset of its page-aligned block), the offset kept
+        # as an address costs 5 us to ask numpy for
+        self._blocks: dict[int, list[tuple[np.ndarray, int]]] = {}
         self.reused = 0  # blocks handed out again (tests, profiling)
 
     def take(self, nbytes: int) -> np.ndarray:
@@ -311,19 +314,19 @@ class HostBlocks:
             del owners[i]
         if free:
             self.reused += 1
-            raw = owners[free[0]]
+            raw, start = owners[free[0]]
         else:
             raw = np.empty(nbytes + self.PAGE, np.uint8)
-            owners.append(raw)
-        start = -raw.ctypes.data % self.PAGE
+            start = -raw.ctypes.data % self.PAGE
+            owners.append((raw, start))
         return raw[start:start + nbytes]
 
     @staticmethod
-    def _free(owners: list[np.ndarray]) -> list[int]:
+    def _free(owners: list[tuple[np.ndarray, int]]) -> list[int]:
         """The indices of the allocations nothing but the pool refers to: every view of a
         block, however derived, refers to its allocation (numpy's base), so a free one
-        has two references, the list's and getrefcount's argument."""
-        return [i for i in range(len(owners)) if sys.getrefcount(owners[i]) == 2]
+        has two references, the pool's and getrefcount's argument."""
+        return [i for i in range(len(owners)) if sys.getrefcount(owners[i][0]) == 2]
 
 
 class Context:

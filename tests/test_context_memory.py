@@ -72,7 +72,7 @@ def test_a_batch_reuses_the_stacks_of_a_batch_let_go(ctx):
     del held, other
     gc.collect()
     again = cr.render_batch(ctx, scene, cameras, resolution=(24, 32))
-    pool = [raw for owners in ctx.host_blocks._blocks.values() for raw in owners]
+    pool = [raw for owners in ctx.host_blocks._blocks.values() for raw, _ in owners]
     for stack in again.outputs.values():
         assert any(np.shares_memory(stack, raw) for raw in pool)
     assert again.color.ctypes.data in addresses  # one of the two let go

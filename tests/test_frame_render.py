@@ -291,7 +291,8 @@ def test_a_wait_before_the_read_back_is_no_stage_s_time(monkeypatch):
     monkeypatch.setattr(clock_module.time, "perf_counter", lambda: now[0])
 
     def kernel(ms):
-        return SimpleNamespace(profile=SimpleNamespace(start=0, end=int(ms * 1e6)))
+        times = {clock_module.PROFILE_START: 0, clock_module.PROFILE_END: int(ms * 1e6)}
+        return SimpleNamespace(get_profiling_info=times.__getitem__)
 
     clock = clock_module.StageClock(_start=0.0)  # its default took the real clock
     now[0] += 0.002

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 import pyopencl as cl
 
+PROFILE_START, PROFILE_END = cl.profiling_info.START, cl.profiling_info.END
+
 
 @dataclass
 class StageClock:
@@ -54,7 +56,9 @@ class StageClock:
         stages' kernels but as many as the earlier waits held). Returns the seconds."""
         ran_during_wait = -self._waited
         for stage, event in self._kernels:
-            seconds = 1e-9 * (event.profile.end - event.profile.start)
+            # get_profiling_info: pyopencl's event.profile attributes cost 5 us each
+            seconds = 1e-9 * (event.get_profiling_info(PROFILE_END)
+                              - event.get_profiling_info(PROFILE_START))
             self.seconds[stage] = self.seconds.get(stage, 0.0) + seconds
             if stage != waited:
                 ran_during_wait += seconds
