@@ -26,6 +26,13 @@
 #define ATOMIC_ADD(p, v) atomic_add((p), (v))
 #endif
 #define ATOMIC_INC(p) ATOMIC_ADD(p, 1)
+/* A hint to bring the cache line at p in (clang's prefetch, which waits for nothing and
+ * cannot fault); nothing on other compilers. */
+#ifdef __clang__
+#define PREFETCH(p) __builtin_prefetch(p)
+#else
+#define PREFETCH(p) ((void)0)
+#endif
 /* isnan and isfinite as masks (-1 true in vector lanes). */
 #define IS_NAN(x) ((x) != (x))
 #define IS_FINITE(x) ((x) - (x) == 0.0f)
