@@ -1,6 +1,6 @@
-/* Triangle setup, one work-item per face: edge functions in exact integer
+/* Triangle setup, a face a lane (setup_faces below): edge functions in exact integer
  * arithmetic, the area sign decided after snapping (zero area: culled), culling,
- * the top-left fill rule folded into the edges' constants, depth and 1/w planes, the
+ * the top-left fill rule folded into the edges' constants, the depth terms and 1/w, the
  * pixel bounds, the count of triangles in each tile and the slots of single-tile
  * faces (bin.cl then lists them). frame/clip.py explains the fixed
  * point and why int64 never overflows.
