@@ -160,8 +160,8 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
         balanced = n_faces // (GROUPS_PER_UNIT * ctx.device.max_compute_units)
         group = min(SETUP_GROUP, max(SETUP_GROUP_MIN, 1 << max(balanced, 1).bit_length() - 1),
                     ctx.device.max_work_group_size * lanes)  # faces a work-group
-        event = ctx.launch(args, setup_options(ctx), (-(-n_faces // group) * group // lanes,),
-                           (group // lanes,))
+        event = ctx.launch(args, setup_options(ctx),
+                           *ctx.work_range((-(-n_faces // lanes),), (group // lanes,)))
         if read_counts:  # the stage's own time then includes the kernel's
             cl.enqueue_copy(ctx.queue, both, counts_buffer)
         elif clock is not None:  # it runs while the frame waits at its read-back
@@ -192,9 +192,8 @@ def offset_setup(ctx: Context, setup: SetupTriangles, sample_offset: tuple[int, 
     if sample_offset == (0, 0) or not setup.count:
         return setup
     tris = ctx.scratch("setup.offset_tris", RASTER_TRI_DTYPE.itemsize * setup.count)
-    group = min(SETUP_GROUP_MIN, ctx.device.max_work_group_size)
     ctx.launch(OffsetTrisArgs(tris=setup.tris, tile_span=setup.tile_span,
                               count=np.int32(setup.count), sample_dx=np.int32(sample_offset[0]),
                               sample_dy=np.int32(sample_offset[1]), out=tris), setup_options(ctx),
-               (-(-setup.count // group) * group,), (group,))
+               *ctx.work_range((setup.count,), (SETUP_GROUP_MIN,)))
     return dataclasses.replace(setup, tris=tris)

@@ -293,14 +293,11 @@ def _launch_shade(ctx: Context, args: dict, key: VariantKey, options: tuple[str,
         # Work-groups of SHADE_GROUP_PIXELS pixels: left to itself PoCL makes groups so
         # small that their scheduling costs as much as the shading of a small frame
         # (textured spot at 480x270: 3.3 -> 1.8 ms; at 1920x1080: 23 -> 19 ms).
-        local = max(1, min(SHADE_GROUP_PIXELS // step, ctx.device.max_work_group_size))
-        items = -(-(end - start) // step)
-        event = ctx.launch(ShadePixelsVecArgs(**args), options,
-                           (-(-items // local) * local,), (local,))
+        event = ctx.launch(ShadePixelsVecArgs(**args), options, *ctx.work_range(
+            (-(-(end - start) // step),), (SHADE_GROUP_PIXELS // step,)))
     elif ctx.device.type & cl.device_type.CPU:  # the same for the scalar kernel: 5-15 %
-        local = min(SCALAR_SHADE_GROUP, ctx.device.max_work_group_size)
         event = ctx.launch(ShadePixelsArgs(**args), options,
-                           (-(-(end - start) // local) * local,), (local,))
+                           *ctx.work_range((end - start,), (SCALAR_SHADE_GROUP,)))
     else:  # a GPU driver sizes its own groups
         event = ctx.launch(ShadePixelsArgs(**args), options, (end - start,))
     clock.kernel("shade", event)

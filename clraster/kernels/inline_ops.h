@@ -20,19 +20,16 @@
  * compiler's own builtin where it is clang: PoCL calls its library's out of line on a
  * CPU whose features differ from the library build's (Zen 1 against its Haswell
  * build), the vector registers saved around each lock-prefixed add. */
+/* PREFETCH(p): a hint to bring the cache line at p in (clang's prefetch, which waits
+ * for nothing and cannot fault); nothing on other compilers. */
 #ifdef __clang__
 #define ATOMIC_ADD(p, v) __atomic_fetch_add((p), (v), __ATOMIC_RELAXED)
-#else
-#define ATOMIC_ADD(p, v) atomic_add((p), (v))
-#endif
-#define ATOMIC_INC(p) ATOMIC_ADD(p, 1)
-/* A hint to bring the cache line at p in (clang's prefetch, which waits for nothing and
- * cannot fault); nothing on other compilers. */
-#ifdef __clang__
 #define PREFETCH(p) __builtin_prefetch(p)
 #else
+#define ATOMIC_ADD(p, v) atomic_add((p), (v))
 #define PREFETCH(p) ((void)0)
 #endif
+#define ATOMIC_INC(p) ATOMIC_ADD(p, 1)
 /* isnan and isfinite as masks (-1 true in vector lanes). */
 #define IS_NAN(x) ((x) != (x))
 #define IS_FINITE(x) ((x) - (x) == 0.0f)
