@@ -148,10 +148,11 @@ def test_a_frame_without_msaa_builds_none_of_it(ctx):
     scene = sphere_scene(subdivisions=1)
     fresh = cr.Context(ctx.device)
     cr.render(fresh, scene, resolution=(8, 8))
-    assert not any(b.kernel_file == "msaa.cl" for b in fresh.builds)
+    assert not any("CENTROID_OF" in " ".join(b.options) or "SAMPLES" in " ".join(b.options)
+                   for b in fresh.builds)
     frame = cr.render(fresh, scene, resolution=(8, 8), msaa=4)
     assert frame.variant.msaa == 4
-    assert any(b.kernel_file == "msaa.cl" for b in fresh.builds)
+    assert any("-DCENTROID_OF=4" in b.options for b in fresh.builds)
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [

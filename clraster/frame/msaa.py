@@ -8,21 +8,18 @@ bin and raster kernels do the triangles moved by minus the offset; on a CPU the 
 kernel tests every sample in one pass). Each sample gets a visibility plane of its
 own; the planes share buffers, plane s at s * stride. Then:
 
-  msaa_classify: per run of MSAA_RUN pixels, the samples that are the first of their
-      pixel to see their triangle, listed per plane (pixel lists), and the runs that
-      hold an edge pixel (its samples see more than one triangle)
-  ->  shade: plane 0 as a frame without multisampling, into the frame's colour;
-      planes 1.. only their listed pixels, packed vector_width a work-item whichever
-      pixels they are (a later plane's samples to shade lie along the edges, a tenth
-      to a third of a dense mesh's pixels), into scratch (nothing else of them is
-      read); each pixel at the centroid of the samples its triangle covers there,
-      the centre where it covers them all (shade.SamplePlaneIds: never outside the
-      triangle, and a pixel inside one shaded where a frame without multisampling
-      shades it)
-  ->  msaa_resolve: over the edge runs, at the pixels whose samples see more than one
-      triangle (plane 0 alone is the answer elsewhere), each shaded sample's colour
-      times its triangle's share of the pixel's samples (the background's for the
-      empty ones).
+  shade: plane 0 as a frame without multisampling, into the frame's colour, listing
+      the pixels whose sample s (s >= 1) is the first of the pixel's samples to see
+      its triangle in plane s's list; then planes 1.. only their listed pixels, packed
+      vector_width a work-item whichever pixels they are (a later plane's samples to
+      shade lie along the edges, a tenth to a third of a dense mesh's pixels); each
+      pixel at the centroid of the samples its triangle covers there, the centre where
+      it covers them all (shade.SamplePlaneIds: never outside the triangle, and a pixel
+      inside one shaded where a frame without multisampling shades it). The shading
+      resolves as it goes: each colour counts for its triangle's share of the pixel's
+      samples, plane 0 writing it with the background's share of the empty samples,
+      the later planes adding theirs (one after another on the queue); a pixel whose
+      samples all see one triangle is plane 0's colour as it was shaded.
 
 Every channel but colour is the pixel's first sample's (plane 0). With spp > 1 the
 planes are those of the supersampled frame: spp x msaa samples a pixel, shaded up to
@@ -38,7 +35,7 @@ import numpy as np
 import pyopencl as cl
 
 from .. import validate
-from ..context import Context, KernelArgs, kernel_args
+from ..context import Context
 from ..modes import MSAA_COUNTS, SAMPLE_POSITION_UNIT, SAMPLE_POSITIONS, SUBPIXEL
 from .clock import StageClock
 from .raster import (
@@ -50,36 +47,6 @@ from .raster import (
 )
 from .shade import SamplePlaneIds
 from .variant import RasterKey
-
-# Pixels a work-item of both kernels takes (consecutive; msaa.cl's RUN): one atomic a
-# run reserves a plane's list slots, PoCL's cost per work-item is paid once for them,
-# and the common uniform run is tested in int16 vectors.
-MSAA_RUN = 16
-# Work-items per work-group of both kernels.
-MSAA_GROUP = 64
-
-
-@kernel_args("msaa.cl", "msaa_classify")
-class ClassifyArgs(KernelArgs):
-    ids: cl.Buffer            # (samples, stride) int32 the planes' triangles
-    plane_stride: np.int32
-    n_pixels: np.int32
-    counts: cl.Buffer         # (samples,) int32, zeroed: out, each later plane's list
-                              # length, then the edge runs'
-    pixel_lists: cl.Buffer    # (samples - 1, stride) int32 out: pixels to shade
-    edge_runs: cl.Buffer      # (runs,) int32 out: the runs holding an edge pixel
-
-
-@kernel_args("msaa.cl", "msaa_resolve")
-class ResolveArgs(KernelArgs):
-    ids: cl.Buffer
-    edge_runs: cl.Buffer
-    n_runs: np.int32
-    colors: cl.Buffer         # (samples - 1, stride) float4 planes 1..'s shaded colours
-    plane_stride: np.int32
-    n_pixels: np.int32
-    background: np.ndarray    # float4 the scene's, of the empty samples
-    color: cl.Buffer          # (n_pixels,) float4 plane 0's colour in, the pixels' out
 
 
 def sample_offsets(msaa: int) -> list[tuple[int, int]]:
@@ -102,11 +69,16 @@ class SamplePlanes:
         return len(self.planes)
 
 
+# Elements a plane's start is a multiple of, past the device's own alignment: the
+# shading reads the ids of every plane at a vector's pixels as one load (any width).
+PLANE_ALIGN = 16
+
+
 def plane_stride(ctx: Context, n_pixels: int) -> int:
     """Elements between planes: n_pixels rounded up so that every plane of 4-byte
-    elements starts where the device allows a sub-buffer to, and to a whole number of
-    the kernels' runs (they read a run's ids as one vector; both are powers of two)."""
-    align = max(ctx.device.mem_base_addr_align // 8 // 4, MSAA_RUN)
+    elements starts where the device allows a sub-buffer to, and at a multiple of
+    PLANE_ALIGN (both powers of two)."""
+    align = max(ctx.device.mem_base_addr_align // 8 // 4, PLANE_ALIGN)
     return -(-n_pixels // align) * align
 
 
@@ -156,41 +128,27 @@ def rasterize_at_samples(ctx: Context, clip: object, faces: object,
                                                            raster).planes]
 
 
-def run_msaa_shade(ctx: Context, samples: SamplePlanes, background: tuple[float, ...],
-                   shade_plane: Callable[..., cl.Buffer], clock: StageClock,
-                   out: cl.Buffer | None = None) -> cl.Buffer:
+def run_msaa_shade(ctx: Context, samples: SamplePlanes, shade_plane: Callable[..., cl.Buffer],
+                   clock: StageClock, out: cl.Buffer | None = None) -> cl.Buffer:
     """The resolved colour (float4 per pixel) of the planes into `out` (None: a new
     buffer), its kernels still running: `shade_plane(frags, out, pixels, centroid)`
     shades one plane's visibility buffer (the shade stage's run_shade) into `out`
     (None: a new buffer), with `pixels` (list, count) only those pixels, at the
-    centroids `centroid` gives, and returns it."""
+    centroids `centroid` gives, weighted by their shares of the samples, and returns
+    it."""
     first = samples.planes[0]
     n_pixels, stride, count = first.height * first.width, samples.stride, samples.samples
-    n_runs = -(-n_pixels // MSAA_RUN)
-    colors = ctx.scratch("msaa.colors", 16 * stride * (count - 1))
     lists = ctx.scratch("msaa.pixel_lists", 4 * stride * (count - 1))
-    edge_runs = ctx.scratch("msaa.edge_runs", 4 * n_runs)
-    listed = np.zeros(count, np.int32)
+    listed = np.zeros(count - 1, np.int32)
     counts = ctx.upload(listed, writable=True)
-    options = (f"-DSAMPLES={count}",)
-    group = min(MSAA_GROUP, ctx.device.max_work_group_size)
-    clock.kernel("shade", ctx.launch(ClassifyArgs(
-        ids=samples.tri_id, plane_stride=np.int32(stride), n_pixels=np.int32(n_pixels),
-        counts=counts, pixel_lists=lists,
-        edge_runs=edge_runs), options, (-(-n_runs // group) * group,), (group,)))
     # Plane 0 is shaded into the frame's colour, already each pixel's whose samples all
-    # see one triangle, while the lists' lengths come home.
-    color = shade_plane(first, out, None, SamplePlaneIds(samples.tri_id, stride, count, 0))
-    with clock.waiting():  # the raster's, the classification's and plane 0's kernels
+    # see one triangle, and lists the later planes' pixels, whose counts then come home.
+    color = shade_plane(first, out, None, SamplePlaneIds(samples.tri_id, stride, count, 0,
+                                                         later=(lists, counts)))
+    with clock.waiting():  # the raster's and plane 0's kernels
         cl.enqueue_copy(ctx.queue, listed, counts)
     for s, plane in enumerate(samples.planes[1:], 1):
-        shade_plane(plane, ctx.sub_buffer(colors, 16 * stride * (s - 1), 16 * n_pixels),
-                    (ctx.sub_buffer(lists, 4 * stride * (s - 1), 4 * n_pixels),
-                     int(listed[s - 1])), SamplePlaneIds(samples.tri_id, stride, count, s))
-    if listed[-1]:
-        clock.kernel("shade", ctx.launch(ResolveArgs(
-            ids=samples.tri_id, edge_runs=edge_runs, n_runs=np.int32(listed[-1]),
-            colors=colors, plane_stride=np.int32(stride), n_pixels=np.int32(n_pixels),
-            background=np.array(background, np.float32), color=color), options,
-            (-(-int(listed[-1]) // group) * group,), (group,)))
+        shade_plane(plane, color, (ctx.sub_buffer(lists, 4 * stride * (s - 1), 4 * n_pixels),
+                                   int(listed[s - 1])),
+                    SamplePlaneIds(samples.tri_id, stride, count, s))
     return color

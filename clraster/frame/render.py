@@ -330,7 +330,7 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
             return run_shade(ctx, inputs, plane, key, clock, into_buffer,
                              shaded_only=shaded_only, pixels=pixels, centroid=centroid)
         if samples:
-            color = run_msaa_shade(ctx, samples, scene.background, shade, clock, out)
+            color = run_msaa_shade(ctx, samples, shade, clock, out)
         else:
             color = shade(frags, None if analytic else out)
         if key.layers:

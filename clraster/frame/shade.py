@@ -86,6 +86,8 @@ class ShadePixelsArgs(KernelArgs):
     plane_ids: cl.Buffer | None = None
     plane_stride: np.int32 = np.int32(0)
     plane_sample: np.int32 = np.int32(0)
+    later_lists: cl.Buffer | None = None   # (samples - 1, stride) int32 out (plane 0)
+    later_counts: cl.Buffer | None = None  # (samples - 1,) int32, zeroed: their lengths
     out: cl.Buffer
 
 
@@ -94,16 +96,21 @@ class SamplePlaneIds:
     """Multisampling's planes as the shading of one of them reads them: every plane's
     triangle ids (plane s at s * stride), how many planes, and which is shaded. Its
     pixels are shaded at the centroid of the samples their triangle covers (the centre
-    where it covers all), not at the plane's own sample."""
+    where it covers all), not at the plane's own sample, their colours weighted by
+    those samples' share of the pixel's. `later`: plane 0's, the buffers it lists the
+    later planes' pixels to shade in, and their lengths (zeroed), frame/msaa.py."""
 
     ids: cl.Buffer
     stride: int
     samples: int
     sample: int
+    later: tuple[cl.Buffer, cl.Buffer] | None = None
 
     def args(self) -> dict:
+        lists, counts = self.later or (None, None)
         return dict(plane_ids=self.ids, plane_stride=np.int32(self.stride),
-                    plane_sample=np.int32(self.sample))
+                    plane_sample=np.int32(self.sample), later_lists=lists,
+                    later_counts=counts)
 
     def options(self, frags: DeviceFragments) -> tuple[str, ...]:
         """The build options for shading plane `frags` (its weights solved where the

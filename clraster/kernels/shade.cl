@@ -19,7 +19,9 @@
  * vector kernel; SHADED_ONLY to write the covered samples alone (transparency's
  * layers) and PIXEL_LIST to shade only the listed pixels, LW a work-item whichever
  * they are (multisampling's later planes); CENTROID_OF (the sample count) to shade a
- * multisampled plane at the centroid of the samples its triangle covers. */
+ * multisampled plane at the centroid of the samples its triangle covers, weighted by
+ * their share of the pixel's samples (plane 0 also lists the later planes' pixels to
+ * shade). */
 #include "features.h"  /* first: an UBERSHADER build defines TEXTURED and the rest */
 #include "lanes.h"
 #include "interpolate.h"
@@ -63,8 +65,10 @@
     /* PIXEL_LIST: the pixels to shade, and how many */ \
     __global const int *pixel_list, const int n_listed, \
     /* CENTROID_OF: multisampling's planes' ids, elements between planes, which plane \
-     * this is; placeholders otherwise */ \
+     * this is, and (plane 0) the later planes' pixel lists and their lengths, out; \
+     * placeholders otherwise */ \
     __global const int *plane_ids, const int plane_stride, const int plane_sample, \
+    __global int *later_lists, volatile __global int *later_counts, \
     __global float4 *out
 
 #define LW 1

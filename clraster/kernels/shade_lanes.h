@@ -96,15 +96,14 @@ INLINE void FN(weight_derivatives)(const vec4L a, const vec4L b, const vec4L c,
  * edge as shading at the centre would be; and a pixel inside one triangle is shaded
  * where a frame without multisampling shades it (at the plane's own sample instead,
  * the whole image moved by sample 0's offset, 0.4 pixel at msaa 4). */
-INLINE void FN(centroid_offset)(__global const int *plane_ids, const int plane_stride,
-                                const intL pix, const intL t, floatL *ox, floatL *oy)
+INLINE void FN(centroid_offset)(const intL *sample_ids, const intL t, floatL *ox, floatL *oy)
 {
     const int sample_dx[CENTROID_OF] = {SAMPLE_TABLE(DX, CENTROID_OF)};
     const int sample_dy[CENTROID_OF] = {SAMPLE_TABLE(DY, CENTROID_OF)};
     const floatL zero = (floatL)(0.0f);
     floatL sum_x = zero, sum_y = zero, seen = zero;
     for (int s = 0; s < CENTROID_OF; ++s) {
-        const intL sees = FN(gather_int)(plane_ids, s * plane_stride + pix) == t;
+        const intL sees = sample_ids[s] == t;
         sum_x += SELECT(zero, (floatL)((float)sample_dx[s]), sees);
         sum_y += SELECT(zero, (floatL)((float)sample_dy[s]), sees);
         seen += SELECT(zero, (floatL)(1.0f), sees);
@@ -115,19 +114,33 @@ INLINE void FN(centroid_offset)(__global const int *plane_ids, const int plane_s
     *oy = SELECT(sum_y * scale, zero, every);
 }
 
+/* The share of each lane's pixel's samples that see t (in `seen`) and that see
+ * nothing (in `empty`): the weights the pixel's colour takes for t's and for the
+ * background (multisampling's resolve, done as the planes are shaded). */
+INLINE void FN(sample_shares)(const intL *sample_ids, const intL t, floatL *seen,
+                              floatL *empty)
+{
+    const floatL zero = (floatL)(0.0f), share = (floatL)(1.0f / CENTROID_OF);
+    *seen = zero;
+    *empty = zero;
+    for (int s = 0; s < CENTROID_OF; ++s) {
+        *seen += SELECT(zero, share, sample_ids[s] == t);
+        *empty += SELECT(zero, share, sample_ids[s] < 0);
+    }
+}
+
 #ifdef CENTROID_SOLVED
 /* The perspective-correct weights (w1, w2) of the lane's triangle (clip-space vertices
  * a, b, c) at its centroid (centroid_offset) from the pixel centre at NDC point ndc:
  * b_i ~ r_i . (x, y, 1) with the rows r_i of adj(V), as weight_derivatives (valid for
  * vertices behind the eye too): for the planes whose weights the raster did not write
  * (RasterKey.sample_weights). */
-INLINE void FN(solve_at_centroid)(__global const int *plane_ids, const int plane_stride,
-                                  const intL pix, const intL t, const vec4L a,
+INLINE void FN(solve_at_centroid)(const intL *sample_ids, const intL t, const vec4L a,
                                   const vec4L b, const vec4L c, const vec2L ndc,
                                   const float2 ndc_per_pixel, floatL *w1, floatL *w2)
 {
     floatL ox, oy;
-    FN(centroid_offset)(plane_ids, plane_stride, pix, t, &ox, &oy);
+    FN(centroid_offset)(sample_ids, t, &ox, &oy);
     const floatL x = ndc.x + ox * ndc_per_pixel.x, y = ndc.y + oy * ndc_per_pixel.y;
     const floatL e0 = (b.y * c.w - b.w * c.y) * x + (b.w * c.x - b.x * c.w) * y
                       + (b.x * c.y - b.y * c.x);
@@ -144,16 +157,15 @@ INLINE void FN(solve_at_centroid)(__global const int *plane_ids, const int plane
 /* The weights (w1, w2) a plane stores at its own sample (plane_sample) moved to the
  * lane's centroid (centroid_offset) along their derivatives: exact for screen-space
  * weights, and for perspective-correct ones to second order in a move under a pixel. */
-INLINE void FN(move_to_centroid)(__global const int *plane_ids, const int plane_stride,
-                                 const int plane_sample, const intL pix, const intL t,
-                                 const vec4L a, const vec4L b, const vec4L c,
+INLINE void FN(move_to_centroid)(const intL *sample_ids, const int plane_sample,
+                                 const intL t, const vec4L a, const vec4L b, const vec4L c,
                                  const vec2L ndc, const float2 ndc_per_pixel,
                                  const bool screen, floatL *w1, floatL *w2)
 {
     const int sample_dx[CENTROID_OF] = {SAMPLE_TABLE(DX, CENTROID_OF)};
     const int sample_dy[CENTROID_OF] = {SAMPLE_TABLE(DY, CENTROID_OF)};
     floatL ox, oy;
-    FN(centroid_offset)(plane_ids, plane_stride, pix, t, &ox, &oy);
+    FN(centroid_offset)(sample_ids, t, &ox, &oy);
     ox -= (float)sample_dx[plane_sample] * (1.0f / SUBPIXEL);
     oy -= (float)sample_dy[plane_sample] * (1.0f / SUBPIXEL);
     vec3L ddx, ddy;
@@ -331,19 +343,32 @@ INLINE vec3_1 corner_sum4(__global const float4 *a, const int n, const int *vert
 }
 #endif
 
+#ifdef CENTROID_OF
+/* Multisampling resolves as its planes are shaded (frame/msaa.py): a colour counts
+ * for the share of the pixel's samples its triangle covers (`share`), the background
+ * for the empty ones' (`empty_share`). Plane 0 writes every pixel, the later planes
+ * add their listed ones (the queue runs the planes one after another). */
+#define SHADED_LANE(k) ((float4)(LANEL(c.x, k), LANEL(c.y, k), LANEL(c.z, k), 1.0f) \
+                        * LANEL(share, k))
+#define EMPTY_LANE(k) (background * LANEL(empty_share, k))
+#else
+#define SHADED_LANE(k) ((float4)(LANEL(c.x, k), LANEL(c.y, k), LANEL(c.z, k), 1.0f))
+#define EMPTY_LANE(k) background
+#endif
 #ifdef PIXEL_LIST
 /* Multisampling's later planes: the listed samples alone, each lane its own pixel. */
-#define STORE_LANE(k) if (LANEL(covered, k)) \
-    out[LANEL(pix, k)] = (float4)(LANEL(c.x, k), LANEL(c.y, k), LANEL(c.z, k), 1.0f);
+#define STORE_LANE(k) if (LANEL(covered, k)) out[LANEL(pix, k)] += SHADED_LANE(k);
 #elif defined(SHADED_ONLY)
 /* Only the covered samples are ever read (transparency's layers), so the others are
  * left unwritten. */
 #define STORE_LANE(k) if (p0 + 0x##k < n_pixels && LANEL(covered, k)) \
-    out[p0 + 0x##k] = (float4)(LANEL(c.x, k), LANEL(c.y, k), LANEL(c.z, k), 1.0f);
+    out[p0 + 0x##k] = SHADED_LANE(k);
+#elif defined(CENTROID_OF)
+#define STORE_LANE(k) if (p0 + 0x##k < n_pixels) \
+    out[p0 + 0x##k] = LANEL(covered, k) ? SHADED_LANE(k) + EMPTY_LANE(k) : EMPTY_LANE(k);
 #else
 #define STORE_LANE(k) if (p0 + 0x##k < n_pixels) \
-    out[p0 + 0x##k] = LANEL(covered, k) ? (float4)(LANEL(c.x, k), LANEL(c.y, k), \
-                                                   LANEL(c.z, k), 1.0f) : background;
+    out[p0 + 0x##k] = LANEL(covered, k) ? SHADED_LANE(k) : EMPTY_LANE(k);
 #endif
 
 __kernel void SHADE_KERNEL(SHADE_PARAMS)
@@ -374,6 +399,51 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
 #define PIXEL_NDC FN(pixel_ndc)(p0, width, ndc_per_pixel)
 #endif
     const intL covered = t_raw >= 0;
+#ifdef CENTROID_OF
+    /* every plane's triangle at the lanes' pixels: a vector load each where they are
+     * consecutive (plane 0, the frame in order), else gathered */
+    intL sample_ids[CENTROID_OF];
+    for (int s = 0; s < CENTROID_OF; ++s) {
+#ifdef PIXEL_LIST
+        sample_ids[s] = FN(gather_int)(plane_ids, s * plane_stride + pix);
+#else
+        /* aligned (frame/msaa.py's plane_stride, p0 a multiple of LW): a plain load,
+         * where PoCL's vload is a call */
+        sample_ids[s] = p0 + LW <= n_pixels
+            ? *(__global const intL *)(plane_ids + s * plane_stride + p0)
+            : FN(gather_int)(plane_ids, s * plane_stride + safe_pix);
+#endif
+    }
+    /* most vectors' pixels see one triangle (or nothing) in every sample */
+    intL differ = (intL)(0);
+    for (int s = 1; s < CENTROID_OF; ++s)
+        differ |= sample_ids[s] != sample_ids[0];
+    const bool edge = FN(any_lane)(differ);
+    floatL share = (floatL)(1.0f), empty_share = SELECT((floatL)(1.0f), (floatL)(0.0f), covered);
+    if (edge)
+        FN(sample_shares)(sample_ids, t_raw, &share, &empty_share);
+#if !defined(PIXEL_LIST)
+    /* Plane 0 lists the later planes' pixels to shade: where sample s is the first of
+     * its pixel's samples to see its triangle (one atomic a vector and plane; the lists'
+     * order is free, as each plane adds to distinct pixels). */
+    for (int s = 1; s < CENTROID_OF && edge; ++s) {
+        intL first = inside & (sample_ids[s] >= 0);
+        for (int r = 0; r < s; ++r)
+            first &= sample_ids[r] != sample_ids[s];
+        if (!FN(any_lane)(first))
+            continue;
+        int n = 0;
+#define COUNT_LANE(k) n += LANEL(first, k) != 0;
+        EACH_LANEL(COUNT_LANE)
+#undef COUNT_LANE
+        __global int *list = later_lists + (s - 1) * plane_stride
+                             + ATOMIC_ADD(&later_counts[s - 1], n);
+#define LIST_LANE(k) if (LANEL(first, k)) *list++ = p0 + 0x##k;
+        EACH_LANEL(LIST_LANE)
+#undef LIST_LANE
+    }
+#endif
+#endif
     const floatL zero = (floatL)(0.0f), one = (floatL)(1.0f);
     vec3L c = {zero, zero, zero};
     if (FN(any_lane)(covered)) {
@@ -388,7 +458,7 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
          * lane takes vertex 0's, so it still reads valid data. */
 #ifdef CENTROID_SOLVED
         floatL w1, w2;
-        FN(solve_at_centroid)(plane_ids, plane_stride, safe_pix, t, FN(gather4)(clip, f0),
+        FN(solve_at_centroid)(sample_ids, t, FN(gather4)(clip, f0),
                               FN(gather4)(clip, f1), FN(gather4)(clip, f2), PIXEL_NDC,
                               ndc_per_pixel, &w1, &w2);
         w1 = SELECT(zero, w1, covered);
@@ -398,7 +468,7 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         floatL w1 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix), covered);
         floatL w2 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix + 1), covered);
 #ifdef CENTROID_OF
-        FN(move_to_centroid)(plane_ids, plane_stride, plane_sample, safe_pix, t,
+        FN(move_to_centroid)(sample_ids, plane_sample, t,
                              FN(gather4)(clip, f0), FN(gather4)(clip, f1),
                              FN(gather4)(clip, f2), PIXEL_NDC, ndc_per_pixel, SCREEN_NOW,
                              &w1, &w2);
@@ -617,4 +687,6 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     EACH_LANEL(STORE_LANE)
 }
 #undef STORE_LANE
+#undef SHADED_LANE
+#undef EMPTY_LANE
 #undef PIXEL_NDC
