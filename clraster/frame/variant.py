@@ -8,6 +8,7 @@ carrier of the render options the stages need (tile size, filters, cull mode ...
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -80,19 +81,25 @@ class RasterKey:
         return -(-width // self.tile_size), -(-height // self.tile_size)
 
     def build_options(self) -> tuple[str, ...]:
-        """Build options of kernels/raster.cl."""
-        cutouts = tuple(option for option, wanted in (
-            ("-DCUTOUTS", self.cutouts), ("-DCUTOUT_TEXTURES", self.cutout_textures),
-            ("-DCUTOUT_VERTEX_ALPHA", self.cutout_vertex_alpha)) if wanted)
-        peel = ("-DPEEL",) if self.peel else ()
-        samples = (f"-DSAMPLES={self.samples}",) + (
-            () if self.sample_weights else ("-DFIRST_PLANE_WEIGHTS",)) \
-            if self.samples > 1 else ()
-        stamps = (f"-DVW={self.stamp_lanes}", *peel, *samples) if self.stamps else peel
-        if self.ubershader:
-            return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1", *cutouts, *stamps)
-        return (f"-DTILE_SIZE={self.tile_size}",) + (
-            ("-DSCREEN_WEIGHTS",) if self.screen_weights else ()) + cutouts + stamps
+        """Build options of kernels/raster.cl (made once per key: every launch asks)."""
+        return _raster_build_options(self)
+
+
+@functools.lru_cache(maxsize=256)
+def _raster_build_options(key: RasterKey) -> tuple[str, ...]:
+    """RasterKey.build_options, computed."""
+    cutouts = tuple(option for option, wanted in (
+        ("-DCUTOUTS", key.cutouts), ("-DCUTOUT_TEXTURES", key.cutout_textures),
+        ("-DCUTOUT_VERTEX_ALPHA", key.cutout_vertex_alpha)) if wanted)
+    peel = ("-DPEEL",) if key.peel else ()
+    samples = (f"-DSAMPLES={key.samples}",) + (
+        () if key.sample_weights else ("-DFIRST_PLANE_WEIGHTS",)) \
+        if key.samples > 1 else ()
+    stamps = (f"-DVW={key.stamp_lanes}", *peel, *samples) if key.stamps else peel
+    if key.ubershader:
+        return (f"-DTILE_SIZE={key.tile_size}", "-DUBERSHADER=1", *cutouts, *stamps)
+    return (f"-DTILE_SIZE={key.tile_size}",) + (
+        ("-DSCREEN_WEIGHTS",) if key.screen_weights else ()) + cutouts + stamps
 
 
 @dataclass(frozen=True)

@@ -28,13 +28,11 @@ def to_clip(vertices: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
     """World points (N, 3) to clip space (N, 4), float64, each row of `view_proj`
     summed left to right (as kernels/vertex.cl does, so both agree bit for bit)."""
     v = np.asarray(vertices, np.float64)
-    out = np.empty((len(v), 4))
-    for r, row in enumerate(view_proj):
-        column = v[:, 0] * row[0]
-        column += v[:, 1] * row[1]
-        column += v[:, 2] * row[2]
-        column += row[3]
-        out[:, r] = column
+    m = np.asarray(view_proj, np.float64)
+    out = v[:, 0:1] * m[:, 0]  # every row at once, each element in the kernel's order
+    out += v[:, 1:2] * m[:, 1]
+    out += v[:, 2:3] * m[:, 2]
+    out += m[:, 3]
     return out
 
 
