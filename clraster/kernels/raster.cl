@@ -422,12 +422,18 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                 /* A few pixel centres in reach (most triangles of a dense mesh): cheaper one
                  * by one than as stamps, with the same arithmetic. */
                 for (int py = by0; py <= by1; ++py)
-                    for (int px = bx0; px <= bx1; ++px)
+                    for (int px = bx0; px <= bx1; ++px) {
+                        const long s0 = EDGE_STEPS(r, 0, px, py), s1 = EDGE_STEPS(r, 1, px, py),
+                                   s2 = EDGE_STEPS(r, 2, px, py);
+                        /* No sample inside where none is at the one each edge favours
+                         * most (the bounds grew by the samples' reach); one branch on
+                         * the signs together, where three mispredicted apart. */
+                        if (SAMPLES > 1
+                            && ((s0 + dk_most[0]) | (s1 + dk_most[1]) | (s2 + dk_most[2])) < 0)
+                            continue;
                         for (int s = 0; s < SAMPLES; ++s) {
-                            const long e0 = EDGE_STEPS(r, 0, px, py) + dk[s][0];
-                            const long e1 = EDGE_STEPS(r, 1, px, py) + dk[s][1];
-                            const long e2 = EDGE_STEPS(r, 2, px, py) + dk[s][2];
-                            if (e0 < 0 || e1 < 0 || e2 < 0)
+                            const long e0 = s0 + dk[s][0], e1 = s1 + dk[s][1], e2 = s2 + dk[s][2];
+                            if ((e0 | e1 | e2) < 0)
                                 continue;
                             const int at = s * TILE_SIZE * TILE_SIZE + STAMP_AT(px - x0, py - y0);
                             const float z = pixel_depth(r, px, py, off[s][0], off[s][1],
@@ -439,6 +445,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                                 winner[at] = t;
                             }
                         }
+                    }
                 continue;
             }
             const int sx0 = (bx0 - x0) / STAMP_W, sx1 = (bx1 - x0) / STAMP_W;
