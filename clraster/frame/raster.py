@@ -55,15 +55,15 @@ class DeviceFragments:
     layout, but `bary` undefined where tri_id is -1: read() zeroes it); `rows`: rows
     [first, end) outside which every pixel is empty. `lists`: where the device laid the
     tile lists out, their summary and capacity (TileBins), for bin.check_lists once the
-    frame has been waited for; None where they were sized on the host. `bary` None: a
-    multisampled frame's later plane whose weights the raster did not write
-    (rasterize_samples_to_device's first_plane_weights)."""
+    frame has been waited for; None where they were sized on the host. `bary` and
+    `depth` None: a multisampled frame's later plane whose weights and depths the
+    raster did not write (rasterize_samples_to_device's first_plane_weights)."""
 
     height: int
     width: int
     tri_id: cl.Buffer
     bary: cl.Buffer | None
-    depth: cl.Buffer
+    depth: cl.Buffer | None
     rows: tuple[int, int]
     lists: tuple[cl.Buffer, int] | None = None
 
@@ -195,13 +195,15 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
         ctx.frame_buffer(4 * n_pixels), ctx.frame_buffer(4 * n_pixels),
         ctx.frame_buffer(8 * n_pixels))
     cleared = plane_stride * (key.samples - 1) + n_pixels  # every plane, and between
+    # the later planes' depths, where unwritten, are read by nothing either
+    depth_cleared = cleared if key.sample_weights else n_pixels
     serial_tiles = key.stamps
     # The frame is cleared by the driver's fill (PoCL: 16 MB in about 1.2 ms at 1920x1080,
     # where the stamp kernel writing every tile's empty pixels took 8-11 ms), and the
     # kernels visit only the tiles that some triangle reaches. The weights of empty
     # pixels are left undefined: every kernel reads them only where tri_id >= 0.
     cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * cleared)
-    cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * cleared)
+    cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * depth_cleared)
     host_lists = isinstance(bins.nonempty, np.ndarray)
     if host_lists:
         listed, lists, rows = bins.nonempty.size, None, (0, 0)
@@ -289,8 +291,9 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     (setup.offset_setup). Either way the planes are those of a whole pass a sample
     (tests/test_frame_msaa.py checks it bit for bit); `host_binning` with one only, as
     `lists_on_device` (rasterize_to_device). `first_plane_weights`: the one pass may
-    leave the later planes' weights unwritten (their DeviceFragments' bary None; a
-    multisampled frame's shading solves them where it needs them)."""
+    leave the later planes' weights and depths unwritten (their DeviceFragments' bary
+    and depth None; a multisampled frame's shading solves the weights where it needs
+    them and reads only their ids)."""
     single = len(offsets) == 1
     if (host_binning or lists_on_device) and not single:
         raise ValueError("host_binning, lists_on_device: one sample a pass")
@@ -325,8 +328,8 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                             rows=geo.pixel_rows(height) if lists_on_device else None)
                  for offset, plane in zip(offsets, planes)]
     clock.lap("raster")
-    if first_plane_weights:  # a pass a sample wrote them all: solved alike all the same
-        frags[1:] = [dataclasses.replace(f, bary=None) for f in frags[1:]]
+    if first_plane_weights:  # a pass a sample wrote them all: treated alike all the same
+        frags[1:] = [dataclasses.replace(f, bary=None, depth=None) for f in frags[1:]]
     return frags
 
 

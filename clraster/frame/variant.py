@@ -50,8 +50,9 @@ class RasterKey:
         identical results (context.DevicePolicy).
     samples: the stamp kernel's samples a pass: 1, or multisampling's count, every
         sample of a pixel tested in one pass (frame/msaa.py; set by the raster stage).
-    sample_weights: with samples > 1, every sample's weights written; False, the
-        first's alone (the shading of a multisampled frame solves the others').
+    sample_weights: with samples > 1, every sample's weights and depths written;
+        False, the first's alone, the others' ids only (the shading of a multisampled
+        frame solves their weights and reads no depth of theirs).
     """
 
     tile_size: int = 16

@@ -17,8 +17,9 @@
  * layer before: of equal depths, a later input face) and in front of its ceiling (the
  * opaque surface), so each pass finds the next surface in the visibility order;
  * SAMPLES (raster_tiles_stamps only) for multisampling's samples in one pass, with
- * FIRST_PLANE_WEIGHTS only the first sample's weights written (the others' ids and
- * depths: multisampling's shading solves their weights where it needs them). */
+ * FIRST_PLANE_WEIGHTS only the first sample's weights and depths written (the others'
+ * ids alone: multisampling's shading solves their weights where it needs them, and
+ * reads no depth of theirs). */
 #include "raster_common.h"  /* and inline_ops.h */
 
 /* Products and sums rounded one by one, the same in every kernel and lane width. */
@@ -532,9 +533,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                         continue;
 #ifdef FIRST_PLANE_WEIGHTS
                     if (s > 0) {  /* the shade stage solves these weights itself */
-                        const int p = s * plane_stride + py * width + px;
-                        out_id[p] = tris[best].orig_id;
-                        out_depth[p] = MAX_OF(depth[at], 0.0f);
+                        out_id[s * plane_stride + py * width + px] = tris[best].orig_id;
                         continue;
                     }
 #endif
