@@ -129,6 +129,32 @@ INLINE void FN(sample_shares)(const intL *sample_ids, const intL t, floatL *seen
     }
 }
 
+/* Plane 0 lists the later planes' pixels to shade, those of the lanes (pixels p0 +
+ * lane, `inside` the frame) whose sample s is the first of the pixel's samples to see
+ * its triangle, in plane s's list: one atomic a vector and plane (the lists' order is
+ * free, as each plane adds to distinct pixels). */
+INLINE void FN(list_later_pixels)(const intL *sample_ids, const intL inside, const int p0,
+                                  const int plane_stride, __global int *later_lists,
+                                  volatile __global int *later_counts)
+{
+    for (int s = 1; s < CENTROID_OF; ++s) {
+        intL first = inside & (sample_ids[s] >= 0);
+        for (int r = 0; r < s; ++r)
+            first &= sample_ids[r] != sample_ids[s];
+        if (!FN(any_lane)(first))
+            continue;
+        int n = 0;
+#define COUNT_LANE(k) n += LANEL(first, k) != 0;
+        EACH_LANEL(COUNT_LANE)
+#undef COUNT_LANE
+        __global int *list = later_lists + (s - 1) * plane_stride
+                             + ATOMIC_ADD(&later_counts[s - 1], n);
+#define LIST_LANE(k) if (LANEL(first, k)) *list++ = p0 + 0x##k;
+        EACH_LANEL(LIST_LANE)
+#undef LIST_LANE
+    }
+}
+
 #ifdef CENTROID_SOLVED
 /* The perspective-correct weights (w1, w2) of the lane's triangle (clip-space vertices
  * a, b, c) at its centroid (centroid_offset) from the pixel centre at NDC point ndc:
@@ -422,26 +448,10 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     floatL share = (floatL)(1.0f), empty_share = SELECT((floatL)(1.0f), (floatL)(0.0f), covered);
     if (edge)
         FN(sample_shares)(sample_ids, t_raw, &share, &empty_share);
-#if !defined(PIXEL_LIST)
-    /* Plane 0 lists the later planes' pixels to shade: where sample s is the first of
-     * its pixel's samples to see its triangle (one atomic a vector and plane; the lists'
-     * order is free, as each plane adds to distinct pixels). */
-    for (int s = 1; s < CENTROID_OF && edge; ++s) {
-        intL first = inside & (sample_ids[s] >= 0);
-        for (int r = 0; r < s; ++r)
-            first &= sample_ids[r] != sample_ids[s];
-        if (!FN(any_lane)(first))
-            continue;
-        int n = 0;
-#define COUNT_LANE(k) n += LANEL(first, k) != 0;
-        EACH_LANEL(COUNT_LANE)
-#undef COUNT_LANE
-        __global int *list = later_lists + (s - 1) * plane_stride
-                             + ATOMIC_ADD(&later_counts[s - 1], n);
-#define LIST_LANE(k) if (LANEL(first, k)) *list++ = p0 + 0x##k;
-        EACH_LANEL(LIST_LANE)
-#undef LIST_LANE
-    }
+#ifndef PIXEL_LIST
+    if (edge)
+        FN(list_later_pixels)(sample_ids, inside, p0, plane_stride, later_lists,
+                              later_counts);
 #endif
 #endif
     const floatL zero = (floatL)(0.0f), one = (floatL)(1.0f);
