@@ -158,8 +158,8 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
             local_counts=cl.LocalMemory(4 * n_tiles if use_local else 4))
         lanes = setup_lanes(ctx)
         balanced = n_faces // (GROUPS_PER_UNIT * ctx.device.max_compute_units)
-        group = min(SETUP_GROUP, max(SETUP_GROUP_MIN, 1 << max(balanced, 1).bit_length() - 1),
-                    ctx.device.max_work_group_size * lanes)  # faces a work-group
+        # faces a work-group (work_range narrows it to what the device allows)
+        group = min(SETUP_GROUP, max(SETUP_GROUP_MIN, 1 << max(balanced, 1).bit_length() - 1))
         event = ctx.launch(args, setup_options(ctx),
                            *ctx.work_range((-(-n_faces // lanes),), (group // lanes,)))
         if read_counts:  # the stage's own time then includes the kernel's
