@@ -19,6 +19,13 @@ ALL = ("color", "depth", "tri_id", "mesh_id", "normal", "position", "uv", "bary"
        "view_depth")
 
 
+@pytest.fixture(params=["vector", "one-pixel"])
+def form_ctx(request, ctx, scalar_ctx) -> cr.Context:
+    """Each test that takes it runs with both forms of the output kernel: VW pixels a
+    work-item (a CPU's) and one (a GPU's, or a CPU context without vectors)."""
+    return ctx if request.param == "vector" else scalar_ctx
+
+
 def sphere_scene(shading: str = "phong") -> cr.Scene:
     mesh = cr.Mesh(cr.meshes.icosphere(4), cr.Material(base_color=(0.7, 0.5, 0.3)))
     return cr.Scene((mesh,), camera=cr.Camera(eye=(0.4, 0.8, 3.5), fov_y=40))
@@ -30,10 +37,10 @@ def pixel_centres(resolution) -> np.ndarray:
     return np.stack([x, y], -1)
 
 
-def test_sphere_positions_lie_on_their_pixels_rays_and_normals_point_out(ctx):
+def test_sphere_positions_lie_on_their_pixels_rays_and_normals_point_out(form_ctx):
     resolution = (72, 96)
     scene = sphere_scene()
-    frame = cr.render(ctx, scene, resolution=resolution, outputs=ALL)
+    frame = cr.render(form_ctx, scene, resolution=resolution, outputs=ALL)
     hit = frame.tri_id >= 0
     assert hit.sum() > 1000 and (frame.mesh_id[hit] == 0).all()
     assert (frame.mesh_id[~hit] == -1).all() and (frame.normal[~hit] == 0).all()
@@ -60,9 +67,9 @@ def test_sphere_positions_lie_on_their_pixels_rays_and_normals_point_out(ctx):
     assert np.isinf(frame.view_depth[~hit]).all()
 
 
-def test_flat_shading_normals_are_face_normals_towards_the_camera(ctx):
+def test_flat_shading_normals_are_face_normals_towards_the_camera(form_ctx):
     scene = sphere_scene()
-    frame = cr.render(ctx, scene, resolution=(48, 64), shading="flat",
+    frame = cr.render(form_ctx, scene, resolution=(48, 64), shading="flat",
                       outputs=("tri_id", "normal"))
     hit = frame.tri_id >= 0
     v, f = scene.meshes[0].data.vertices, scene.meshes[0].data.faces
@@ -71,12 +78,12 @@ def test_flat_shading_normals_are_face_normals_towards_the_camera(ctx):
     assert np.allclose(frame.normal[hit], fn[frame.tri_id[hit]], atol=1e-5)
 
 
-def test_plane_depth_and_view_depth_in_closed_form(ctx):
+def test_plane_depth_and_view_depth_in_closed_form(form_ctx):
     # A plane facing the camera 4 units away: every covered pixel is 4 units deep.
     plane = cr.Mesh(cr.meshes.plane((4.0, 4.0)), transform=np.array(
         [[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]]))  # y-up to z-facing
     camera = cr.Camera(eye=(0, 0, 4), near=0.5, far=20)
-    frame = cr.render(ctx, cr.Scene((plane,), camera=camera), resolution=(40, 40),
+    frame = cr.render(form_ctx, cr.Scene((plane,), camera=camera), resolution=(40, 40),
                       outputs=("depth", "view_depth", "uv"))
     hit = np.isfinite(frame.view_depth)
     assert hit.sum() > 400
@@ -89,9 +96,9 @@ def test_plane_depth_and_view_depth_in_closed_form(ctx):
     assert s.min() >= 0 and s.max() <= 1 and np.ptp(s) > 0.5
 
 
-def test_uv_is_what_the_shader_used_after_a_per_pixel_mapping(ctx):
+def test_uv_is_what_the_shader_used_after_a_per_pixel_mapping(form_ctx):
     scene = cr.load_scene("configs/scenes/mapped_shapes.toml")
-    frame = cr.render(ctx, scene, resolution=(90, 160),
+    frame = cr.render(form_ctx, scene, resolution=(90, 160),
                       outputs=("tri_id", "mesh_id", "position", "normal", "uv"))
     checked = 0
     for i, mesh in enumerate(scene.meshes):
@@ -140,13 +147,13 @@ def test_only_what_is_asked_is_computed(ctx):
     assert set(full.outputs) == {"color", "depth", "tri_id"}
 
 
-def test_supersampled_channels_are_the_centre_samples(ctx):
+def test_supersampled_channels_are_the_centre_samples(form_ctx):
     """At 9 spp the centre sample sits on the pixel centre: the channels match a 1-spp
     frame's except where snapping at 3x resolution moves an edge across a centre."""
     mesh = cr.Mesh(cr.meshes.icosphere(1))  # faces of many pixels each
     scene = cr.Scene((mesh,), camera=sphere_scene().camera)
-    one = cr.render(ctx, scene, resolution=(30, 40), outputs=ALL)
-    nine = cr.render(ctx, scene, resolution=(30, 40), spp=9, outputs=ALL)
+    one = cr.render(form_ctx, scene, resolution=(30, 40), outputs=ALL)
+    nine = cr.render(form_ctx, scene, resolution=(30, 40), spp=9, outputs=ALL)
     inside = away_from_edges(one.tri_id)
     same = inside & (one.tri_id == nine.tri_id)
     assert same.sum() > 0.99 * inside.sum()
@@ -158,6 +165,25 @@ def test_supersampled_channels_are_the_centre_samples(ctx):
         # here that moves a surface point by 1.7e-4.
         assert np.allclose(a[finite], b[finite], atol=3e-4), name
     assert np.abs(nine.color - one.color).max() > 0  # colour is the 9-sample mean
+
+
+@pytest.mark.parametrize("spp", [1, 4])
+def test_both_forms_of_the_output_kernel_agree(ctx, scalar_ctx, spp):
+    """The vector form against the one-pixel form on every channel, at a size whose pixel
+    count is no multiple of any lane width (a last, partial vector) and with the centre
+    samples gathered (spp 4); empty pixels take the documented values in both."""
+    scene = cr.load_scene("configs/scenes/mapped_shapes.toml")  # per-pixel mappings too
+    a, b = (cr.render(c, scene, resolution=(37, 61), spp=spp, outputs=ALL)
+            for c in (ctx, scalar_ctx))
+    assert a.variant.vector_width == ctx.policy.vector_width and b.variant.vector_width == 1
+    hit = a.tri_id >= 0
+    assert hit.sum() > 500 and not hit.all()
+    for name in ALL[1:]:
+        # one body compiled at two widths: the same arithmetic, but the compiler may fuse
+        # a multiply-add in one and not the other (float32: a few units of 1e-7)
+        assert np.allclose(a.outputs[name], b.outputs[name], rtol=1e-5, atol=1e-5), name
+    assert (a.mesh_id[~hit] == -1).all() and (a.uv[~hit] == 0).all()
+    assert (a.bary[~hit] == 0).all() and np.isinf(a.view_depth[~hit]).all()
 
 
 @pytest.mark.parametrize(("outputs", "message"), [

@@ -332,7 +332,8 @@ def test_frame_sizes_and_meshes_launch_every_kernel_in_the_same_work_groups(ctx,
         for shading in ("gouraud", "phong"):
             cr.render(ctx, scene, resolution=res, shading=shading, outputs=outputs)
         cr.render(ctx, scene, resolution=res, spp=4)
-    assert {"light_points", "write_outputs", "resolve_color", "setup_triangles"} <= set(launched)
+    assert {"light_points", "resolve_color", "setup_triangles"} <= set(launched)
+    assert set(launched) & {"write_outputs", "write_outputs_vec"}
     if ctx.device.type & cl.device_type.CPU:
         assert all(None not in sizes for sizes in launched.values()), launched
     # setup's group follows its face count (its balance between compute units): the

@@ -144,7 +144,8 @@ def test_the_key_carries_the_raster_form_and_the_channels_each_stage_writes():
     key = variant_for(scene, options, DevicePolicy(vector_width=8, stamp_lanes=16))
     assert key.raster.stamps and "-DVW=16" in key.raster.build_options()
     assert key.raster_outputs == ("depth",) and key.written_outputs == ("normal",)
-    assert key.smooth_normals and key.output_options() == ("-DOUT_NORMAL", "-DSMOOTH_NORMALS")
+    assert key.smooth_normals and key.output_options() == ("-DOUT_NORMAL", "-DSMOOTH_NORMALS",
+                                                           "-DVW=8")
     pixels = variant_for(scene, RenderOptions(spp=4, outputs=options.outputs))
     assert not pixels.raster.stamps and not any("VW" in o for o in pixels.raster.build_options())
     assert pixels.spp_factor == 2 and pixels.raster_outputs == ()

@@ -45,13 +45,13 @@ class WriteOutputsArgs(KernelArgs):
     tri_id: cl.Buffer          # the visibility buffer (samples)
     bary: cl.Buffer
     depth: cl.Buffer
-    factor: np.int32
-    width: np.int32
-    height: np.int32
+    factor: np.int32           # samples per pixel side
+    width: np.int32            # output pixels
+    n_pixels: np.int32
     faces: cl.Buffer
     face_mesh: cl.Buffer
-    positions: cl.Buffer | None = None  # (N, 3) float32 world space (normal, position)
-    normals: cl.Buffer | None = None    # (N, 3) float32 (normal, smooth shading)
+    positions: cl.Buffer | None = None  # (N, 4) float32 world space (normal, position)
+    normals: cl.Buffer | None = None    # (N, 4) float32 (normal, smooth shading)
     eye: np.ndarray
     uvs: cl.Buffer | None = None        # (N, 2) float32 (uv)
     mat_texture: cl.Buffer | None = None  # the rest: per-pixel mappings (uv)
@@ -70,6 +70,17 @@ class WriteOutputsArgs(KernelArgs):
     view_depth_out: cl.Buffer | None = None
 
 
+@kernel_args("outputs.cl", "write_outputs_vec")
+class WriteOutputsVecArgs(WriteOutputsArgs):
+    """write_outputs' arguments, for its VW-pixels-per-work-item form."""
+
+
+# Pixels a work-group of the output kernels: a fixed size, as every kernel's (PoCL
+# builds a kernel again for each group size: a new frame size would rebuild); PoCL's
+# own choice measured the same as 256 to 4096 (the bunny at 512x512 with normals).
+OUTPUT_GROUP_PIXELS = 256
+
+
 def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
                    buffers: SceneBuffers, vertex: VertexOutput, factor: int, height: int,
                    width: int, into: dict[str, np.ndarray] | None) -> dict[str, cl.Buffer]:
@@ -81,12 +92,14 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
            else ctx.frame_buffer(channel_bytes((name,)) * n) for name in key.written_outputs}
     uses = set(key.written_outputs)
     pixel_mapped = key.pixel_mapped_uv
-    args = WriteOutputsArgs(
+    lanes = key.vector_width
+    record = WriteOutputsVecArgs if lanes > 1 else WriteOutputsArgs
+    args = record(
         tri_id=frags.tri_id, bary=frags.bary, depth=frags.depth, factor=np.int32(factor),
-        width=np.int32(width), height=np.int32(height), faces=named("faces"),
+        width=np.int32(width), n_pixels=np.int32(n), faces=named("faces"),
         face_mesh=named("face_mesh"),
-        positions=named("positions_f32") if uses & {"normal", "position"} else None,
-        normals=named("normals_f32") if key.smooth_normals else None,
+        positions=named("positions_f32x4") if uses & {"normal", "position"} else None,
+        normals=named("normals_f32x4") if key.smooth_normals else None,
         eye=vertex.eye, uvs=named("uv") if "uv" in uses else None,
         mat_texture=named("material_texture") if pixel_mapped else None,
         obj_positions=named("obj_positions") if pixel_mapped else None,
@@ -95,7 +108,8 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
         mapping_kinds=named("mapping_kinds") if pixel_mapped else None,
         vertex_view_depth=ctx.upload(vertex.view_depth) if "view_depth" in uses else None,
         **{f"{name}_out": buf for name, buf in out.items()})
-    ctx.launch(args, key.output_options(), *ctx.work_range((width, height)))
+    ctx.launch(args, key.output_options(),
+               *ctx.work_range((-(-n // lanes),), (OUTPUT_GROUP_PIXELS // lanes,)))
     return out
 
 

@@ -221,10 +221,11 @@ class VariantKey:
 
     def output_options(self) -> tuple[str, ...]:
         """Build options of kernels/outputs.cl's write_outputs (written_outputs,
-        smooth_normals, pixel_mapped_uv)."""
+        smooth_normals, pixel_mapped_uv; the vector form's width)."""
         return tuple(f"-DOUT_{o.upper()}" for o in self.written_outputs) + (
             ("-DSMOOTH_NORMALS",) if self.smooth_normals else ()) + (
-            ("-DPIXEL_MAPPING",) if self.pixel_mapped_uv else ())
+            ("-DPIXEL_MAPPING",) if self.pixel_mapped_uv else ()) + (
+            (f"-DVW={self.vector_width}",) if self.vector_width > 1 else ())
 
     @property
     def textured(self) -> bool:
