@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 import os
 import re
 import sys
@@ -179,9 +180,11 @@ class KernelArgs:
     kernel_file: ClassVar[str]
     kernel_name: ClassVar[str]
     field_names: ClassVar[tuple[str, ...]]  # in order, set once by kernel_args
+    # the fields' values in order, in one call (a frame reads some 130 of them)
+    _read_fields: ClassVar[Callable[[KernelArgs], tuple]]
 
-    def values(self) -> list:
-        return [getattr(self, name) for name in self.field_names]
+    def values(self) -> tuple:
+        return self._read_fields(self)
 
 
 # Every argument record class, for the test that checks them against the kernels.
@@ -195,6 +198,9 @@ def kernel_args(kernel_file: str, kernel_name: str) -> Callable[[type], type[Ker
         record = dataclass(frozen=True, kw_only=True)(cls)
         record.kernel_file, record.kernel_name = kernel_file, kernel_name
         record.field_names = tuple(f.name for f in dataclasses.fields(record))
+        if len(record.field_names) < 2:  # attrgetter of one name gives no tuple
+            raise TypeError(f"{cls.__name__}: a kernel record needs two fields or more")
+        record._read_fields = operator.attrgetter(*record.field_names)
         KERNEL_RECORDS.append(record)
         return record
     return register
@@ -303,12 +309,13 @@ class HostBlocks:
         nbytes = max(int(nbytes), 1)
         owners = self._blocks.pop(nbytes, [])
         self._blocks[nbytes] = owners  # the latest size last
-        for size in list(self._blocks)[:max(len(self._blocks) - self.SIZES_KEPT, 0)]:
-            kept = self._blocks[size]  # an old size: its free blocks go
-            for i in reversed(self._free(kept)):
-                del kept[i]
-            if not kept:
-                del self._blocks[size]
+        if len(self._blocks) > self.SIZES_KEPT:  # the oldest sizes' free blocks go
+            for size in list(self._blocks)[:len(self._blocks) - self.SIZES_KEPT]:
+                kept = self._blocks[size]
+                for i in reversed(self._free(kept)):
+                    del kept[i]
+                if not kept:
+                    del self._blocks[size]
         free = self._free(owners)
         for i in reversed(free[self.FREE_PER_SIZE:]):
             del owners[i]
@@ -406,7 +413,8 @@ class Context:
         global offset: PoCL builds a kernel again for launches with one)."""
         key = (args.kernel_file, options, args.kernel_name)
         kernel = self.kernel(*key)
-        values = [self.placeholder if v is None else v for v in args.values()]
+        unused = self.placeholder
+        values = [unused if v is None else v for v in args.values()]
         if key not in self._typed_kernels:
             # Declared scalar types let pyopencl pack each value directly: untyped, a
             # numpy scalar or vector argument cost about 14 us to set (a frame's

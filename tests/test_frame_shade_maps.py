@@ -131,13 +131,13 @@ def test_emission_adds_in_every_shading_mode(ctx, shading):
 
 def test_a_scene_without_maps_compiles_none_of_them(ctx, mapped_scene):
     plain = cr.render(ctx, cr.load_scene("configs/scenes/spot_textured.toml"),
-                      resolution=(8, 8)).variant.shade_options()
+                      resolution=(8, 8)).variant.shade_options
     assert not {"-DNORMAL_MAP", "-DEMISSION", "-DEMISSIVE_MAP"} & set(plain)
-    mapped = cr.render(ctx, mapped_scene, resolution=(8, 8)).variant.shade_options()
+    mapped = cr.render(ctx, mapped_scene, resolution=(8, 8)).variant.shade_options
     assert {"-DNORMAL_MAP", "-DEMISSION", "-DEMISSIVE_MAP"} <= set(mapped)
     with pytest.warns(UserWarning, match="need per-pixel lighting"):
         gouraud = cr.render(ctx, mapped_scene, resolution=(8, 8), shading="gouraud")
-    assert "-DNORMAL_MAP" not in gouraud.variant.shade_options()
+    assert "-DNORMAL_MAP" not in gouraud.variant.shade_options
 
 
 def test_maps_need_per_vertex_coordinates():

@@ -39,10 +39,10 @@ def test_mesh_uv_texture_matches_reference(ctx, spot_scene, shading):
 def test_texture_variant_only_with_a_texture(ctx, spot_scene):
     plain = cr.load_scene("configs/scenes/spot.toml")
     frame = cr.render(ctx, plain, resolution=(8, 8))
-    assert not any("TEX" in o for o in frame.variant.shade_options())
+    assert not any("TEX" in o for o in frame.variant.shade_options)
     textured = cr.render(ctx, spot_scene, resolution=(8, 8))
-    assert "-DTEXTURED" in textured.variant.shade_options()
-    assert "-DTEX_FILTER=4" in textured.variant.shade_options()  # trilinear alone
+    assert "-DTEXTURED" in textured.variant.shade_options
+    assert "-DTEX_FILTER=4" in textured.variant.shade_options  # trilinear alone
 
 
 def test_filter_errors_fall_on_the_grazing_plane(ctx):

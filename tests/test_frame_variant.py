@@ -29,7 +29,7 @@ def test_specialized_equals_ubershader(scalar_ctx, name, shading, interpolation,
     kwargs = dict(resolution=(36, 48), shading=shading, interpolation=interpolation, cull=cull)
     special = cr.render(ctx, scene, **kwargs)
     uber = cr.render(ctx, scene, ubershader=True, **kwargs)
-    assert uber.variant.shade_options() == ("-DUBERSHADER=1",)
+    assert uber.variant.shade_options == ("-DUBERSHADER=1",)
     assert np.array_equal(special.tri_id, uber.tri_id)
     # The same arithmetic; only where the compiler may contract a*b+c differently
     # can the last bit of float32 differ.
@@ -59,7 +59,7 @@ def test_vector_shading_matches_the_scalar_kernel(ctx, scalar_ctx, name, shading
 
 def test_texture_free_scene_builds_no_texture_code(ctx):
     frame = cr.render(ctx, cr.load_scene("configs/scenes/teapot.toml"), resolution=(8, 8))
-    options = frame.variant.shade_options()
+    options = frame.variant.shade_options
     assert not [o for o in options if "TEX" in o or "UV" in o or "MAPPING" in o]
     assert frame.variant.filters == () and not frame.variant.textured
 
@@ -68,13 +68,13 @@ def test_key_follows_the_scene(ctx):
     scene = sphere_scene()
     key = cr.render(ctx, scene, resolution=(8, 8), cull="back").variant
     assert (key.point_lights, key.directional_lights, key.lit_sides) == (1, 1, 1)
-    assert "-DSPECULAR=1" in key.shade_options()
+    assert "-DSPECULAR=1" in key.shade_options
     dull = dataclasses.replace(scene, meshes=tuple(dataclasses.replace(
         m, material=dataclasses.replace(m.material, specular=0.0)) for m in scene.meshes))
     key = cr.render(ctx, dull, resolution=(8, 8)).variant
-    assert key.specular_term == "none" and "-DSPECULAR=0" in key.shade_options()
+    assert key.specular_term == "none" and "-DSPECULAR=0" in key.shade_options
     flat = cr.render(ctx, scene, resolution=(8, 8), shading="flat", interpolation="screen")
-    assert "-DSCREEN_WEIGHTS" not in flat.variant.raster.build_options()  # no effect on flat
+    assert "-DSCREEN_WEIGHTS" not in flat.variant.raster.build_options  # no effect on flat
 
 
 def test_host_work_follows_the_key(ctx):
@@ -142,14 +142,14 @@ def test_the_key_carries_the_raster_form_and_the_channels_each_stage_writes():
     scene = cr.load_scene("configs/scenes/spot.toml")
     options = RenderOptions(outputs=("color", "depth", "normal"))
     key = variant_for(scene, options, DevicePolicy(vector_width=8, stamp_lanes=16))
-    assert key.raster.stamps and "-DVW=16" in key.raster.build_options()
+    assert key.raster.stamps and "-DVW=16" in key.raster.build_options
     assert key.raster_outputs == ("depth",) and key.written_outputs == ("normal",)
-    assert key.smooth_normals and key.output_options() == ("-DOUT_NORMAL", "-DSMOOTH_NORMALS",
+    assert key.smooth_normals and key.output_options == ("-DOUT_NORMAL", "-DSMOOTH_NORMALS",
                                                            "-DVW=8")
     pixels = variant_for(scene, RenderOptions(spp=4, outputs=options.outputs))
-    assert not pixels.raster.stamps and not any("VW" in o for o in pixels.raster.build_options())
+    assert not pixels.raster.stamps and not any("VW" in o for o in pixels.raster.build_options)
     assert pixels.spp_factor == 2 and pixels.raster_outputs == ()
     assert pixels.written_outputs == ("depth", "normal")
     flat = variant_for(scene, RenderOptions(shading="flat", outputs=("normal",)))
-    assert not flat.smooth_normals and flat.output_options() == ("-DOUT_NORMAL",)
+    assert not flat.smooth_normals and flat.output_options == ("-DOUT_NORMAL",)
     assert variant_for(scene, RenderOptions(filter="aniso")).filter_override == "aniso"

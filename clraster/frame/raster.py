@@ -232,11 +232,11 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             **(peel or {}))
         if serial_tiles:
             items = min(listed, STAMP_ITEMS_PER_UNIT * ctx.device.max_compute_units)
-            event = ctx.launch(args, key.build_options(), (items,), (1,))
+            event = ctx.launch(args, key.build_options, (items,), (1,))
         else:
             group = min(key.tile_size, 16)
             per_tile = (key.tile_size // group) ** 2
-            event = ctx.launch(args, key.build_options(),
+            event = ctx.launch(args, key.build_options,
                                (group * per_tile * listed, group), (group, group))
         clock.kernel("raster", event)
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,

@@ -294,7 +294,7 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
     def raster(planes=None, surface=opaque, raster_key=key.raster, on_device=False):
         return rasterize_to_device(
             ctx, vertex.clip, faces, samples_h, samples_w, raster_key, clock,
-            features=key.runtime_features(), faces_buffer=buffers.named("faces"),
+            features=key.runtime_features, faces_buffer=buffers.named("faces"),
             surface=surface, screen=screen, planes=planes, lists_on_device=on_device)
 
     def layer_raster(planes, floor, ceiling):
@@ -309,7 +309,7 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
         # (screen-space ones of a clipped piece need the raster's mapping)
         return rasterize_samples_to_device(
             ctx, vertex.clip, faces, samples_h, samples_w, key.raster, clock, offsets, planes,
-            features=key.runtime_features(), faces_buffer=buffers.named("faces"),
+            features=key.runtime_features, faces_buffer=buffers.named("faces"),
             surface=opaque, screen=screen, shared=shared,
             first_plane_weights=key.shaded and not (key.screen_weights or key.ubershader))
 

@@ -108,7 +108,7 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
         mapping_kinds=named("mapping_kinds") if pixel_mapped else None,
         vertex_view_depth=ctx.upload(vertex.view_depth) if "view_depth" in uses else None,
         **{f"{name}_out": buf for name, buf in out.items()})
-    ctx.launch(args, key.output_options(),
+    ctx.launch(args, key.output_options,
                *ctx.work_range((-(-n // lanes),), (OUTPUT_GROUP_PIXELS // lanes,)))
     return out
 

@@ -132,8 +132,8 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
     flat, named = buffers.arrays.flat, buffers.named
     f32 = np.float32
     common = dict(materials=named("materials"), lights=lights,
-                  eye=vertex.eye, features=key.runtime_features())
-    options = key.shade_options()
+                  eye=vertex.eye, features=key.runtime_features)
+    options = key.shade_options
     if key.shading == "flat":
         n = len(flat.faces)
         out = ctx.buffer(4 * key.lit_floats * n)
@@ -222,7 +222,7 @@ def shade_inputs(ctx: Context, scene_background: tuple[float, ...], buffers: Sce
         colors=_colors(buffers, key, "colors") if key.shading == "phong" else None,
         materials=named("materials"), lights=lights, eye=vertex.eye,
         background=np.array(scene_background, np.float32),
-        features=key.runtime_features())
+        features=key.runtime_features)
     inputs.update(_texturing(ctx, buffers, key, vertex))
     if key.polygon_weights:
         inputs.update(face_polygon=named("face_polygon"),
@@ -253,7 +253,7 @@ def run_shade(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKe
     extra = centroid.options(frags) if centroid is not None else ()
     if pixels is not None:
         return _shade_listed(ctx, inputs, frags, key, clock, out, *pixels, extra)
-    options = key.shade_options() + (("-DSHADED_ONLY",) if shaded_only else ()) + extra
+    options = key.shade_options + (("-DSHADED_ONLY",) if shaded_only else ()) + extra
     # Only the rows that tiles with triangles span are shaded (from a multiple of the
     # vector width); the rest is the background, filled.
     step = key.vector_width
@@ -285,7 +285,7 @@ def _shade_listed(ctx: Context, inputs: dict, frags: DeviceFragments, key: Varia
     if count:
         args = dict(_shade_args(inputs, frags, frags.height * frags.width, out),
                     pixel_list=pixel_list, n_listed=np.int32(count))
-        _launch_shade(ctx, args, key, key.shade_options() + ("-DPIXEL_LIST",) + extra, 0,
+        _launch_shade(ctx, args, key, key.shade_options + ("-DPIXEL_LIST",) + extra, 0,
                       -(-count // key.vector_width) * key.vector_width, clock)
     return out
 

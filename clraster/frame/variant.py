@@ -81,26 +81,21 @@ class RasterKey:
         """Tiles per row and per column of a width x height frame."""
         return -(-width // self.tile_size), -(-height // self.tile_size)
 
+    @functools.cached_property
     def build_options(self) -> tuple[str, ...]:
         """Build options of kernels/raster.cl (made once per key: every launch asks)."""
-        return _raster_build_options(self)
-
-
-@functools.lru_cache(maxsize=256)
-def _raster_build_options(key: RasterKey) -> tuple[str, ...]:
-    """RasterKey.build_options, computed."""
-    cutouts = tuple(option for option, wanted in (
-        ("-DCUTOUTS", key.cutouts), ("-DCUTOUT_TEXTURES", key.cutout_textures),
-        ("-DCUTOUT_VERTEX_ALPHA", key.cutout_vertex_alpha)) if wanted)
-    peel = ("-DPEEL",) if key.peel else ()
-    samples = (f"-DSAMPLES={key.samples}",) + (
-        () if key.sample_weights else ("-DFIRST_PLANE_WEIGHTS",)) \
-        if key.samples > 1 else ()
-    stamps = (f"-DVW={key.stamp_lanes}", *peel, *samples) if key.stamps else peel
-    if key.ubershader:
-        return (f"-DTILE_SIZE={key.tile_size}", "-DUBERSHADER=1", *cutouts, *stamps)
-    return (f"-DTILE_SIZE={key.tile_size}",) + (
-        ("-DSCREEN_WEIGHTS",) if key.screen_weights else ()) + cutouts + stamps
+        cutouts = tuple(option for option, wanted in (
+            ("-DCUTOUTS", self.cutouts), ("-DCUTOUT_TEXTURES", self.cutout_textures),
+            ("-DCUTOUT_VERTEX_ALPHA", self.cutout_vertex_alpha)) if wanted)
+        peel = ("-DPEEL",) if self.peel else ()
+        samples = (f"-DSAMPLES={self.samples}",) + (
+            () if self.sample_weights else ("-DFIRST_PLANE_WEIGHTS",)) \
+            if self.samples > 1 else ()
+        stamps = (f"-DVW={self.stamp_lanes}", *peel, *samples) if self.stamps else peel
+        if self.ubershader:
+            return (f"-DTILE_SIZE={self.tile_size}", "-DUBERSHADER=1", *cutouts, *stamps)
+        return (f"-DTILE_SIZE={self.tile_size}",) + (
+            ("-DSCREEN_WEIGHTS",) if self.screen_weights else ()) + cutouts + stamps
 
 
 @dataclass(frozen=True)
@@ -219,6 +214,7 @@ class VariantKey:
         """The uv channel evaluates per-pixel mappings."""
         return "uv" in self.written_outputs and bool(self.pixel_mappings)
 
+    @functools.cached_property
     def output_options(self) -> tuple[str, ...]:
         """Build options of kernels/outputs.cl's write_outputs (written_outputs,
         smooth_normals, pixel_mapped_uv; the vector form's width)."""
@@ -251,14 +247,17 @@ class VariantKey:
         """Interpolation over whole polygons (kernels/polygon.h) instead of triangles."""
         return self.interpolation in POLYGON_INTERPOLATIONS and self.shading != "flat"
 
-    @property
+    @functools.cached_property
     def raster(self) -> RasterKey:
+        """The raster stages' key (made once per key, as the build options below: a
+        frame asks at every launch)."""
         return RasterKey(tile_size=self.tile_size, cull=self.cull,
                          screen_weights=self.screen_weights, ubershader=self.ubershader,
                          cutouts=self.cutouts, cutout_textures=self.cutout_textures,
                          cutout_vertex_alpha=self.cutout_vertex_alpha,
                          stamp_lanes=self.stamp_lanes)
 
+    @functools.cached_property
     def texture_options(self) -> tuple[str, ...]:
         if not self.textured:
             return ()
@@ -275,6 +274,7 @@ class VariantKey:
             options.append("-DEMISSIVE_MAP")
         return tuple(options)
 
+    @functools.cached_property
     def shade_options(self) -> tuple[str, ...]:
         """Build options of kernels/shade.cl (features.h names them)."""
         if self.ubershader:
@@ -282,7 +282,7 @@ class VariantKey:
         return (f"-DSHADING={SHADINGS.index(self.shading)}", f"-DLIT_SIDES={self.lit_sides}",
                 f"-DSPECULAR={SPECULARS.index(self.specular_term)}",
                 f"-DN_POINT_LIGHTS={self.point_lights}",
-                f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options()) + (
+                f"-DN_DIR_LIGHTS={self.directional_lights}", *self.texture_options) + (
                     (f"-DVW={self.vector_width}",) if self.vector_width > 1 else ()) + (
                     ("-DVERTEX_COLORS",) if self.vertex_colors else ()) + (
                     ("-DEMISSION",) if self.emission else ()) + (
@@ -291,11 +291,15 @@ class VariantKey:
                      f"{POLYGON_INTERPOLATIONS.index(self.interpolation) + 1}",)
                     if self.polygon_weights else ())
 
+    @functools.cached_property
     def runtime_features(self) -> np.ndarray:
-        """The int8 `features` kernel argument: what an ubershader picks at run time."""
-        return np.array([SHADINGS.index(self.shading), self.lit_sides,
-                         SPECULARS.index(self.specular_term), self.point_lights,
-                         self.directional_lights, int(self.screen_weights), 0, 0], np.int32)
+        """The int8 `features` kernel argument: what an ubershader picks at run time
+        (read-only: every launch of the key's frames passes this one array)."""
+        features = np.array([SHADINGS.index(self.shading), self.lit_sides,
+                             SPECULARS.index(self.specular_term), self.point_lights,
+                             self.directional_lights, int(self.screen_weights), 0, 0], np.int32)
+        features.flags.writeable = False
+        return features
 
 
 def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | None = None

@@ -159,8 +159,8 @@ class Viewer:
 def variant_text(frame: Frame) -> str:
     """The variant key as the page shows it: its kernels' build options."""
     key = frame.variant
-    return (f"shade: {' '.join(key.shade_options())}; raster: "
-            f"{' '.join(key.raster.build_options())}")
+    return (f"shade: {' '.join(key.shade_options)}; raster: "
+            f"{' '.join(key.raster.build_options)}")
 
 
 def camera_toml(camera: Camera) -> str:
