@@ -66,6 +66,23 @@ INLINE int FN(hmax)(const intL v)
 #endif
 }
 
+/* The row and column of each lane's pixel `pix` (any pixels) in a frame `width` wide:
+ * the float quotient's truncation, within one row of the exact one (its relative error
+ * is under 2^-22) for frames of fewer than 4 million rows, corrected once each way:
+ * exact, without the division a lane that an integer vector's quotient is (x86 has
+ * none: the supersampled frame's output channels at 1920x1080 took 8 ms on them). */
+INLINE void FN(rows_cols_of)(const intL pix, const int width, intL *row, intL *col)
+{
+    intL r = convert_intL(convert_floatL(pix) * (1.0f / (float)width));
+    intL c = pix - r * width;
+    const intL under = c < 0;
+    r = SELECT(r, r - 1, under);
+    c = SELECT(c, c + width, under);
+    const intL over = c >= width;
+    *row = SELECT(r, r + 1, over);
+    *col = SELECT(c, c - width, over);
+}
+
 /* floor without a library call: the truncation, less one where it rounded up; values
  * of magnitude 2^23 and above are whole already. */
 INLINE floatL FN(floor)(const floatL x)

@@ -47,7 +47,8 @@ __kernel void OUTPUTS_KERNEL(OUTPUTS_PARAMS)
     const intL pix = MIN_OF(p0 + LANE_IDSL, n_pixels - 1);
     intL sample = pix;
     if (factor > 1) {  /* the centre sample of each pixel's factor x factor */
-        const intL row = pix / width, col = pix - row * width;
+        intL row, col;
+        FN(rows_cols_of)(pix, width, &row, &col);
         sample = (row * factor + factor / 2) * (width * factor) + col * factor + factor / 2;
     }
     const bool in_order = factor == 1 && whole;  /* the samples are the pixels, in order */

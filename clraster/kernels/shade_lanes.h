@@ -23,7 +23,8 @@ INLINE vec3L FN(lit_record)(__global const float *lit, const intL i, const vec3L
 /* The NDC point of each lane's pixel centre (the lanes' listed pixels pix). */
 INLINE vec2L FN(pixel_ndc)(const intL pix, const int width, const float2 ndc_per_pixel)
 {
-    const intL row = pix / width, col = pix - row * width;
+    intL row, col;
+    FN(rows_cols_of)(pix, width, &row, &col);
     vec2L ndc = {(convert_floatL(col) + 0.5f) * ndc_per_pixel.x - 1.0f,
                  1.0f + (convert_floatL(row) + 0.5f) * ndc_per_pixel.y};
     return ndc;
@@ -129,27 +130,61 @@ INLINE void FN(sample_shares)(const intL *sample_ids, const intL t, floatL *seen
     }
 }
 
-/* Plane 0 lists the later planes' pixels to shade, those of the lanes (pixels p0 +
- * lane, `inside` the frame) whose sample s is the first of the pixel's samples to see
- * its triangle, in plane s's list: one atomic a vector and plane (the lists' order is
- * free, as each plane adds to distinct pixels). */
-INLINE void FN(list_later_pixels)(const intL *sample_ids, const intL inside, const int p0,
-                                  const int plane_stride, __global int *later_lists,
-                                  volatile __global int *later_counts)
+/* Plane 0 lists the later planes' pixels to shade: those of the lanes (pixels p0 +
+ * lane, in the frame) whose sample s is the first of the pixel's samples to see its
+ * triangle, in plane s's list. Every work-item of the group calls it (it holds
+ * barriers), past the frame's end too. The group's work-items take their places in
+ * `group_count` (local atomics, uncontended), then one work-item takes the group's in
+ * the global lists: one contended atomic a group and plane instead of one a vector
+ * (the bunny's plane 0 at 1920x1080 with msaa 4: 10.1-10.9 -> 8.6-8.9 ms; the barriers
+ * cost the textured spot, whose vectors rarely list, 0.5 ms of 12.6). The lists'
+ * order is free: each plane adds to distinct pixels. */
+INLINE void FN(list_later_pixels)(__global const int *plane_ids, const int plane_stride,
+                                  const int p0, const int n_pixels,
+                                  __global int *later_lists, volatile __global int *later_counts,
+                                  volatile __local int *group_count, __local int *group_base)
 {
+    const intL pix = p0 + LANE_IDSL;
+    const intL inside = pix < n_pixels;
+    const intL safe_pix = MIN_OF(pix, n_pixels - 1);
+    intL ids[CENTROID_OF];
+    for (int s = 0; s < CENTROID_OF; ++s)  /* a load where the vector is whole (aligned) */
+        ids[s] = p0 + LW <= n_pixels ? *(__global const intL *)(plane_ids + s * plane_stride + p0)
+            : SELECT((intL)(-1), FN(gather_int)(plane_ids, s * plane_stride + safe_pix), inside);
+    if (get_local_id(0) == 0)
+        for (int s = 0; s < CENTROID_OF - 1; ++s)
+            group_count[s] = 0;
+    barrier(CLK_LOCAL_MEM_FENCE);
+    /* most vectors' pixels see one triangle (or nothing) in every sample: none listed */
+    intL differ = (intL)(0);
+    for (int s = 1; s < CENTROID_OF; ++s)
+        differ |= ids[s] != ids[0];
+    const bool edge = FN(any_lane)(differ);
+    intL first[CENTROID_OF - 1];
+    int place[CENTROID_OF - 1];
     for (int s = 1; s < CENTROID_OF; ++s) {
-        intL first = inside & (sample_ids[s] >= 0);
+        intL f = edge ? ids[s] >= 0 : (intL)(0);
         for (int r = 0; r < s; ++r)
-            first &= sample_ids[r] != sample_ids[s];
-        if (!FN(any_lane)(first))
-            continue;
+            f &= ids[r] != ids[s];
+        first[s - 1] = f;
         int n = 0;
-#define COUNT_LANE(k) n += LANEL(first, k) != 0;
+#define COUNT_LANE(k) n += LANEL(f, k) != 0;
         EACH_LANEL(COUNT_LANE)
 #undef COUNT_LANE
-        __global int *list = later_lists + (s - 1) * plane_stride
-                             + ATOMIC_ADD(&later_counts[s - 1], n);
-#define LIST_LANE(k) if (LANEL(first, k)) *list++ = p0 + 0x##k;
+        place[s - 1] = n ? ATOMIC_ADD(&group_count[s - 1], n) : 0;
+    }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    if (get_local_id(0) == 0)
+        for (int s = 0; s < CENTROID_OF - 1; ++s)
+            group_base[s] = group_count[s] ? ATOMIC_ADD(&later_counts[s], group_count[s]) : 0;
+    barrier(CLK_LOCAL_MEM_FENCE);
+    for (int s = 1; s < CENTROID_OF; ++s) {
+        const intL f = first[s - 1];
+        if (!FN(any_lane)(f))
+            continue;
+        __global int *list = later_lists + (s - 1) * plane_stride + group_base[s - 1]
+                             + place[s - 1];
+#define LIST_LANE(k) if (LANEL(f, k)) *list++ = p0 + 0x##k;
         EACH_LANEL(LIST_LANE)
 #undef LIST_LANE
     }
@@ -415,6 +450,11 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     /* from first_pixel (a multiple of LW), not a global offset: PoCL builds a kernel
      * again for launches with and without one */
     const int p0 = first_pixel + get_global_id(0) * LW;
+#ifdef CENTROID_OF
+    __local int group_count[CENTROID_OF - 1], group_base[CENTROID_OF - 1];
+    FN(list_later_pixels)(plane_ids, plane_stride, p0, n_pixels, later_lists, later_counts,
+                          group_count, group_base);
+#endif
     if (p0 >= n_pixels)
         return;
     const intL pix = p0 + LANE_IDSL;
@@ -448,11 +488,6 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     floatL share = (floatL)(1.0f), empty_share = SELECT((floatL)(1.0f), (floatL)(0.0f), covered);
     if (edge)
         FN(sample_shares)(sample_ids, t_raw, &share, &empty_share);
-#ifndef PIXEL_LIST
-    if (edge)
-        FN(list_later_pixels)(sample_ids, inside, p0, plane_stride, later_lists,
-                              later_counts);
-#endif
 #endif
     const floatL zero = (floatL)(0.0f), one = (floatL)(1.0f);
     vec3L c = {zero, zero, zero};
