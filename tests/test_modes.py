@@ -65,6 +65,14 @@ def test_raster_tri_layout_matches_device(ctx):
     assert out.tolist() == [dtype.itemsize] + [dtype.fields[n][1] for n in dtype.names]
 
 
+def test_raster_tri_bounds_are_aligned_for_vector_loads():
+    """raster.cl loads a record's bbox as one int4: it must lie at a multiple of 16
+    bytes in a record whose size is a multiple of 16 (so in every record of an array)."""
+    dtype = modes.RASTER_TRI_DTYPE
+    assert dtype.fields["bbox"][1] % 16 == 0
+    assert dtype.itemsize % 16 == 0
+
+
 # Options under which every kernel of every file is compiled (the stamp raster and the
 # vector shading kernel exist only with VW), with the parameters' names kept.
 EVERY_KERNEL = ["-DVW=4", "-DTILE_SIZE=16", "-DTEX_FILTER=0", "-cl-kernel-arg-info"]

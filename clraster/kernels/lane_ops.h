@@ -92,6 +92,109 @@ INLINE floatL FN(floor)(const floatL x)
     return SELECT(f, x, x >= 8388608.0f || x <= -8388608.0f);
 }
 
+/* Square roots and base-2 logarithms and powers without a library call. PoCL 3.0's
+ * library is built for another CPU than the one it compiles for, so LLVM inlines none
+ * of its functions: each sqrt, rsqrt, log2 and exp2 was a call with the live vector
+ * registers spilled around it, a sixth of the textured spot's shading (perf, its
+ * disassembly in PoCL's cache). A square root is the compiler's own lane by lane,
+ * which it makes one vector instruction; 1 / sqrt is within OpenCL's 2 ulp for rsqrt.
+ * On CPUs log2 and exp2 are polynomials (Cephes' logf and exp2f), within OpenCL's 3
+ * ulp for them over float32's normal range (2.1 and 0.9 measured,
+ * tests/test_kernel_math.py); elsewhere (GPUs, with instructions for them) the
+ * builtins. */
+#ifdef __clang__
+#define SQRT_LANE(k) __builtin_sqrtf(LANEL(x, k))
+INLINE floatL FN(sqrt_of)(const floatL x)
+{
+    return (floatL)(LANESL(SQRT_LANE));
+}
+#undef SQRT_LANE
+#else
+INLINE floatL FN(sqrt_of)(const floatL x)
+{
+    return sqrt(x);
+}
+#endif
+
+INLINE floatL FN(rsqrt_of)(const floatL x)
+{
+    return 1.0f / FN(sqrt_of)(x);
+}
+
+#if defined(__clang__) && (defined(__x86_64__) || defined(__aarch64__))
+/* log2 x for x > 0 (x = m 2^e, m in [sqrt 1/2, sqrt 2), log(m) = f - f^2 / 2 + f^3 P(f)
+ * with f = m - 1); -inf at 0, NaN below 0 and for NaN, inf at inf. A subnormal x reads
+ * as 2^-127 or so: the level of detail and the specular power clamp far above. */
+INLINE floatL FN(log2_of)(const floatL x)
+{
+    const intL bits = as_intL(x);
+    const intL big = (bits & 0x007fffff) > 0x3504f3;  /* m > sqrt 2 */
+    const floatL m = as_floatL((bits & 0x007fffff) | SELECT((intL)(0x3f800000), (intL)(0x3f000000),
+                                                           big));
+    const floatL e = convert_floatL(((bits >> 23) & 0xff) - SELECT((intL)(127), (intL)(126), big));
+    const floatL f = m - 1.0f, z = f * f;
+    floatL p = 7.0376836292e-2f * f - 1.1514610310e-1f;
+    p = p * f + 1.1676998740e-1f;
+    p = p * f - 1.2420140846e-1f;
+    p = p * f + 1.4249322787e-1f;
+    p = p * f - 1.6668057665e-1f;
+    p = p * f + 2.0000714765e-1f;
+    p = p * f - 2.4999993993e-1f;
+    p = p * f + 3.3333331174e-1f;
+    const floatL ln_m = f - 0.5f * z + p * f * z;
+    const floatL r = e + ln_m * 1.44269504088896341f;
+    return SELECT(SELECT(SELECT(r, (floatL)(INFINITY), x == INFINITY), (floatL)(-INFINITY),
+                         x == 0.0f), (floatL)(NAN), !(x >= 0.0f));
+}
+
+/* 2^x (x = n + f, n whole, |f| <= 1/2: 2^f a polynomial, times 2^n built as a float's
+ * exponent); 0 below -126.5 (no subnormals), inf from 127.5, NaN for NaN. */
+INLINE floatL FN(exp2_of)(const floatL x)
+{
+    const floatL c = CLAMP_TO(x, -127.0f, 128.0f);
+    const floatL n = FN(floor)(c + 0.5f), f = c - n;
+    floatL p = 1.535336188319500e-4f * f + 1.339887440266574e-3f;
+    p = p * f + 9.618437357674640e-3f;
+    p = p * f + 5.550332471162809e-2f;
+    p = p * f + 2.402264791363012e-1f;
+    p = p * f + 6.931472028550421e-1f;
+    p = p * f + 1.0f;
+    const intL k = convert_intL(n);
+    const floatL r = p * as_floatL((CLAMP_TO(k, -126, 127) + 127) << 23);
+    return SELECT(SELECT(SELECT(r, (floatL)(0.0f), k < -126), (floatL)(INFINITY), k > 127),
+                  x, IS_NAN(x));
+}
+#else
+INLINE floatL FN(log2_of)(const floatL x)
+{
+    return log2(x);
+}
+
+INLINE floatL FN(exp2_of)(const floatL x)
+{
+    return exp2(x);
+}
+#endif
+
+/* |x| as a bit operation (fabs is a library call on PoCL, as above). */
+INLINE floatL FN(abs_of)(const floatL x)
+{
+    return as_floatL(as_intL(x) & 0x7fffffff);
+}
+
+/* LW consecutive elements from p, which must lie at a multiple of LW elements from an
+ * aligned buffer's start (a frame's pixels from a vector's first, a plane's start):
+ * a plain vector load, where PoCL's vload is a call. */
+INLINE intL FN(load_int_aligned)(__global const int *p)
+{
+    return *(__global const intL *)p;
+}
+
+INLINE floatL FN(load_aligned)(__global const float *p)
+{
+    return *(__global const floatL *)p;
+}
+
 /* Per-lane loads: lane k reads base[index of lane k]. */
 #define GATHER_LANE(k) base[LANEL(index, k)]
 INLINE floatL FN(gather)(__global const float *base, const intL index)
@@ -206,12 +309,12 @@ INLINE vec3L FN(normalize3)(vec3L v)
     floatL d = FN(dot3)(v, v);
     const intL scale = !(d > 1e-36f && d < 1e36f);
     if (FN(any_lane)(scale)) {
-        const floatL m = MAX_OF(MAX_OF(fabs(v.x), fabs(v.y)), fabs(v.z));
+        const floatL m = MAX_OF(MAX_OF(FN(abs_of)(v.x), FN(abs_of)(v.y)), FN(abs_of)(v.z));
         const floatL k = SELECT((floatL)(1.0f), 1.0f / m, scale && m > 0.0f && m < INFINITY);
         v = FN(scale3)(k, v);
         d = FN(dot3)(v, v);
     }
-    return FN(scale3)(SELECT((floatL)(0.0f), rsqrt(d), d > 0.0f), v);
+    return FN(scale3)(SELECT((floatL)(0.0f), FN(rsqrt_of)(d), d > 0.0f), v);
 }
 
 /* w0 a + w1 b + w2 c: an attribute at barycentric weights. */

@@ -31,6 +31,14 @@
 #define CONVERT_INT_4 convert_int4
 #define CONVERT_INT_8 convert_int8
 #define CONVERT_INT_16 convert_int16
+#define AS_FLOAT_1 as_float
+#define AS_FLOAT_4 as_float4
+#define AS_FLOAT_8 as_float8
+#define AS_FLOAT_16 as_float16
+#define AS_INT_1 as_int
+#define AS_INT_4 as_int4
+#define AS_INT_8 as_int8
+#define AS_INT_16 as_int16
 #define CONVERT_LONG_1 convert_long
 #define CONVERT_LONG_4 convert_long4
 #define CONVERT_LONG_8 convert_long8
@@ -76,6 +84,8 @@
 #define convert_floatL CAT(CONVERT_FLOAT_, LW)
 #define convert_intL CAT(CONVERT_INT_, LW)
 #define convert_longL CAT(CONVERT_LONG_, LW)
+#define as_floatL CAT(AS_FLOAT_, LW)
+#define as_intL CAT(AS_INT_, LW)
 #define LOADL CAT(LOAD_, LW)
 #define STOREL CAT(STORE_, LW)
 #define LANEL(v, k) CAT(LANE_, LW)(v, k)

@@ -67,7 +67,7 @@ INLINE FN(Material) FN(load_material)(__global const float8 *materials, const in
  * on PoCL (whose pow handles every sign and special case). x ** 0 is 1. Since
  * ln x <= x - 1, x ** y <= exp(-y (1 - x)): past y (1 - x) > 17 the result is below
  * 5e-8, under a float32 step of any visible colour, and is returned as 0 without
- * the two transcendental calls where every lane is past it (most pixels, away from
+ * the logarithm and the power where every lane is past it (most pixels, away from
  * the highlight). */
 INLINE floatL FN(spec_pow)(const floatL x, const floatL y)
 {
@@ -76,7 +76,7 @@ INLINE floatL FN(spec_pow)(const floatL x, const floatL y)
     if (FN(all_lanes)(cut))
         return zero;
     const floatL at_zero = SELECT(zero, (floatL)(1.0f), y == 0.0f);
-    return SELECT(SELECT(at_zero, exp2(y * log2(x)), x > 0.0f), zero, cut);
+    return SELECT(SELECT(at_zero, FN(exp2_of)(y * FN(log2_of)(x)), x > 0.0f), zero, cut);
 }
 
 /* Light points p with unit normals n (already turned towards the side being lit),

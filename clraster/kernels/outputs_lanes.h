@@ -52,7 +52,7 @@ __kernel void OUTPUTS_KERNEL(OUTPUTS_PARAMS)
         sample = (row * factor + factor / 2) * (width * factor) + col * factor + factor / 2;
     }
     const bool in_order = factor == 1 && whole;  /* the samples are the pixels, in order */
-    const intL t_raw = in_order ? LOADL(0, tri_id + p0) : FN(gather_int)(tri_id, sample);
+    const intL t_raw = in_order ? FN(load_int_aligned)(tri_id + p0) : FN(gather_int)(tri_id, sample);
     const intL covered = t_raw >= 0;
     const floatL zero = (floatL)(0.0f);
     const vec2L zero2 = {zero, zero};
@@ -62,7 +62,7 @@ __kernel void OUTPUTS_KERNEL(OUTPUTS_PARAMS)
 #endif
 #ifdef OUT_DEPTH
     FN(store_float)(depth_out, p0, n_pixels,
-                    in_order ? LOADL(0, depth + p0) : FN(gather)(depth, sample));
+                    in_order ? FN(load_aligned)(depth + p0) : FN(gather)(depth, sample));
 #endif
     if (!FN(any_lane)(covered)) {  /* the background's values */
 #ifdef OUT_MESH_ID
@@ -114,7 +114,7 @@ __kernel void OUTPUTS_KERNEL(OUTPUTS_PARAMS)
 #ifdef SMOOTH_NORMALS
     vec3L n = FN(interp3)(FN(xyz)(FN(gather4)(normals, f0)), FN(xyz)(FN(gather4)(normals, f1)),
                           FN(xyz)(FN(gather4)(normals, f2)), w0, w1, w2);
-    const floatL len = sqrt(FN(dot3)(n, n));
+    const floatL len = FN(sqrt_of)(FN(dot3)(n, n));
     /* opposite vertex normals can cancel: the face normal then, as the shading does */
     const vec3L unit = {n.x / len, n.y / len, n.z / len};
     n = FN(select3)(unit, FN(normalize3)(g), !(len > 1e-12f));

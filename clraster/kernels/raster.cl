@@ -391,7 +391,10 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
          * the load ahead, 3.3 -> 1.5 ms with the prefetch in a slower phase). */
         int k = tile_offsets[tile];
         int t_next = k < end ? tile_tris[k] : 0;
-        int4 bounds_next = k < end ? vload4(0, tris[t_next].bbox) : (int4)(0);
+        /* the bounds lie at a multiple of 16 bytes in a record of a multiple of 16
+         * (modes.RASTER_TRI_DTYPE, tests/test_modes.py): a plain load, where PoCL's
+         * vload4 is a call */
+        int4 bounds_next = k < end ? *(__global const int4 *)tris[t_next].bbox : (int4)(0);
         for (int j = k + 1; j < MIN_OF(k + PREFETCH_AHEAD, end); ++j)
             PREFETCH_RECORD(tris + tile_tris[j]);
         for (; k < end; ++k) {
@@ -401,7 +404,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                 PREFETCH_RECORD(tris + tile_tris[k + PREFETCH_AHEAD]);
             if (k + 1 < end) {
                 t_next = tile_tris[k + 1];
-                bounds_next = vload4(0, tris[t_next].bbox);
+                bounds_next = *(__global const int4 *)tris[t_next].bbox;
             }
             __global const RasterTri *r = &tris[t];
             const int bx0 = MAX_OF(bounds.x, x0), bx1 = MIN_OF(bounds.z, x0 + TILE_SIZE - 1);

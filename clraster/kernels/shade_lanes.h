@@ -149,7 +149,7 @@ INLINE void FN(list_later_pixels)(__global const int *plane_ids, const int plane
     const intL safe_pix = MIN_OF(pix, n_pixels - 1);
     intL ids[CENTROID_OF];
     for (int s = 0; s < CENTROID_OF; ++s)  /* a load where the vector is whole (aligned) */
-        ids[s] = p0 + LW <= n_pixels ? *(__global const intL *)(plane_ids + s * plane_stride + p0)
+        ids[s] = p0 + LW <= n_pixels ? FN(load_int_aligned)(plane_ids + s * plane_stride + p0)
             : SELECT((intL)(-1), FN(gather_int)(plane_ids, s * plane_stride + safe_pix), inside);
     if (get_local_id(0) == 0)
         for (int s = 0; s < CENTROID_OF - 1; ++s)
@@ -461,7 +461,8 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     const intL inside = pix < n_pixels;
     const intL safe_pix = MIN_OF(pix, n_pixels - 1);
     const intL t_raw = p0 + LW <= n_pixels
-        ? LOADL(0, tri_id + p0) : SELECT((intL)(-1), FN(gather_int)(tri_id, safe_pix), inside);
+        ? FN(load_int_aligned)(tri_id + p0)
+        : SELECT((intL)(-1), FN(gather_int)(tri_id, safe_pix), inside);
 #define PIXEL_NDC FN(pixel_ndc)(p0, width, ndc_per_pixel)
 #endif
     const intL covered = t_raw >= 0;
@@ -473,10 +474,9 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
 #ifdef PIXEL_LIST
         sample_ids[s] = FN(gather_int)(plane_ids, s * plane_stride + pix);
 #else
-        /* aligned (frame/msaa.py's plane_stride, p0 a multiple of LW): a plain load,
-         * where PoCL's vload is a call */
+        /* aligned: frame/msaa.py's plane_stride, p0 a multiple of LW */
         sample_ids[s] = p0 + LW <= n_pixels
-            ? *(__global const intL *)(plane_ids + s * plane_stride + p0)
+            ? FN(load_int_aligned)(plane_ids + s * plane_stride + p0)
             : FN(gather_int)(plane_ids, s * plane_stride + safe_pix);
 #endif
     }
@@ -667,7 +667,7 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
                                       FN(xyz)(FN(gather4)(normals, f2)), w0, w1, w2);
                 const vec3L at = pos;
 #endif
-                const floatL len = sqrt(FN(dot3)(n, n));
+                const floatL len = FN(sqrt_of)(FN(dot3)(n, n));
                 /* Opposite vertex normals can cancel; the face normal is the fallback. */
                 const vec3L unit = {n.x / len, n.y / len, n.z / len};
                 n = FN(select3)(unit, FN(normalize3)(g), !(len > 1e-12f));

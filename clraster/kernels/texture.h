@@ -80,11 +80,11 @@ INLINE vec4L FN(level_lookup)(__global const float4 *texels, __global const int4
                     ay);
 }
 
-/* Level of detail in [0, n_levels - 1] from a footprint `rho` in level-0 texels.
+/* Level of detail in [0, n_levels - 1] from log2 of a footprint in level-0 texels.
  * Zero, huge and non-finite footprints give a defined level. */
-INLINE floatL FN(clamp_lod)(const floatL rho, const float bias, const int n_levels)
+INLINE floatL FN(clamp_lod)(const floatL log2_rho, const float bias, const int n_levels)
 {
-    const floatL lod = log2(rho) + bias;
+    const floatL lod = log2_rho + bias;
     return SELECT(CLAMP_TO(lod, 0.0f, (float)(n_levels - 1)), (floatL)((float)(n_levels - 1)),
                   IS_NAN(lod));
 }
@@ -145,9 +145,10 @@ INLINE vec4L FN(sample_texture)(__global const float4 *texels, __global const in
     const int4 base = levels[tex.x];
     const floatL ux = dsx * (float)base.y, vx = dtx * (float)base.z;
     const floatL uy = dsy * (float)base.y, vy = dty * (float)base.z;
-    const floatL len_x = sqrt(ux * ux + vx * vx), len_y = sqrt(uy * uy + vy * vy);
+    const floatL len2_x = ux * ux + vx * vx, len2_y = uy * uy + vy * vy;
 #if FILTER_USED(FILTER_ANISO)
     if (filter == FILTER_ANISO) {
+        const floatL len_x = FN(sqrt_of)(len2_x), len_y = FN(sqrt_of)(len2_y);
         /* Probes along the major axis of the footprint, each trilinear at the level
          * of the footprint's width across that axis (as EXT_texture_filter_anisotropic).
          * A non-finite footprint gets one probe at the coarsest level, no offsets. */
@@ -155,9 +156,10 @@ INLINE vec4L FN(sample_texture)(__global const float4 *texels, __global const in
         const intL finite = IS_FINITE(len_x) & IS_FINITE(len_y);
         const floatL ratio = SELECT((floatL)(max_aniso), major / minor, minor > 0.0f);
         const intL probes = SELECT((intL)(1),
-                                   convert_intL(CLAMP_TO(ceil(ratio), 1.0f, max_aniso)), finite);
-        const floatL lod = FN(clamp_lod)(
-            SELECT((floatL)(INFINITY), major / convert_floatL(probes), finite), lod_bias, tex.y);
+                                   convert_intL(CLAMP_TO(-FN(floor)(-ratio), 1.0f, max_aniso)),
+                                   finite);
+        const floatL lod = FN(clamp_lod)(FN(log2_of)(
+            SELECT((floatL)(INFINITY), major / convert_floatL(probes), finite)), lod_bias, tex.y);
         const intL along_x = len_x >= len_y;
         const floatL as = SELECT(SELECT(dsy, dsx, along_x), (floatL)(0.0f), !finite);
         const floatL at = SELECT(SELECT(dty, dtx, along_x), (floatL)(0.0f), !finite);
@@ -166,8 +168,9 @@ INLINE vec4L FN(sample_texture)(__global const float4 *texels, __global const in
 #endif
     /* The isotropic filters' footprint: the RMS of the two axes. It equals OpenGL's
      * max(len_x, len_y) on round footprints and blurs a stretched one sqrt(2) less,
-     * which measures closer to the pixel's true average (tests/test_frame_sample.py). */
-    const floatL lod = FN(clamp_lod)(sqrt(0.5f * (len_x * len_x + len_y * len_y)), lod_bias,
+     * which measures closer to the pixel's true average (tests/test_frame_sample.py).
+     * Its log2 is half its square's: no square root. */
+    const floatL lod = FN(clamp_lod)(0.5f * FN(log2_of)(0.5f * (len2_x + len2_y)), lod_bias,
                                      tex.y);
 #if FILTER_USED(FILTER_TRILINEAR)
     if (filter == FILTER_TRILINEAR)
