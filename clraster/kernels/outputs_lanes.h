@@ -31,8 +31,13 @@ INLINE void FN(store2)(__global float2 *out, const int p0, const int n, const ve
 
 INLINE void FN(store3)(__global float *out, const int p0, const int n, const vec3L v)
 {
-#define STORE_LANE(k) if (p0 + 0x##k < n) \
-    vstore3((float3)(LANEL(v.x, k), LANEL(v.y, k), LANEL(v.z, k)), p0 + 0x##k, out);
+/* three scalar stores: PoCL's vstore3 is a call */
+#define STORE_LANE(k) if (p0 + 0x##k < n) { \
+    __global float *at = out + 3 * (p0 + 0x##k); \
+    at[0] = LANEL(v.x, k); \
+    at[1] = LANEL(v.y, k); \
+    at[2] = LANEL(v.z, k); \
+}
     EACH_LANEL(STORE_LANE)
 #undef STORE_LANE
 }
