@@ -474,16 +474,28 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                                                convert_floatL(EDGE_STEP(r, 1, i, j)),
                                                convert_floatL(EDGE_STEP(r, 2, i, j)));
             }
+            /* A sample's edges at the stamp's lanes, in ints: the clamped values at the
+             * centres plus its steps dk, which keeps every sign (a sample lies within
+             * half a pixel, so |dk| <= (|a| + |b|) / 2 < 2^26, and with the lanes' steps
+             * under 1.5 * 2^28 the sum stays under 2^31 and cannot cross zero where the
+             * clamp cut 2^30): the clamp is paid once a stamp, not once a sample. */
+            int step_of[SAMPLES][3], step_most[3];
+            for (int e = 0; e < 3; ++e) {
+                step_most[e] = (int)dk_most[e];
+                for (int s = 0; s < SAMPLES; ++s)
+                    step_of[s][e] = (int)dk[s][e];
+            }
             for (int sy = sy0; sy <= sy1; ++sy) {
                 long e0 = row0, e1 = row1, e2 = row2;
                 for (int sx = sx0; sx <= sx1;
                      ++sx, e0 += a0 * STAMP_W, e1 += a1 * STAMP_W, e2 += a2 * STAMP_W) {
+                    const intL q0 = EDGE_AT_STAMP(e0) + lane0, q1 = EDGE_AT_STAMP(e1) + lane1,
+                               q2 = EDGE_AT_STAMP(e2) + lane2;
                     /* No lane inside every edge at the sample each edge favours most: no
                      * sample of the stamp is inside (one test, as without samples). */
                     if (SAMPLES > 1
-                        && !FN(any_lane)(((EDGE_AT_STAMP(e0 + dk_most[0]) + lane0)
-                                          | (EDGE_AT_STAMP(e1 + dk_most[1]) + lane1)
-                                          | (EDGE_AT_STAMP(e2 + dk_most[2]) + lane2)) >= 0))
+                        && !FN(any_lane)(((q0 + step_most[0]) | (q1 + step_most[1])
+                                          | (q2 + step_most[2])) >= 0))
                         continue;
                     const int px = x0 + sx * STAMP_W, py = y0 + sy * STAMP_H;
                     /* the stamp's place in its 4x4 block, and the edges' exact values at the
@@ -494,9 +506,12 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                     const long f1 = FIXED_EDGE(r, 1, e1 - a1 * bi - b1 * bj);
                     const long f2 = FIXED_EDGE(r, 2, e2 - a2 * bi - b2 * bj);
                     for (int s = 0; s < SAMPLES; ++s) {
-                        const intL inside = ((EDGE_AT_STAMP(e0 + dk[s][0]) + lane0)
-                                             | (EDGE_AT_STAMP(e1 + dk[s][1]) + lane1)
-                                             | (EDGE_AT_STAMP(e2 + dk[s][2]) + lane2)) >= 0;
+#if SAMPLES > 1
+                        const intL inside = ((q0 + step_of[s][0]) | (q1 + step_of[s][1])
+                                             | (q2 + step_of[s][2])) >= 0;
+#else
+                        const intL inside = (q0 | q1 | q2) >= 0;
+#endif
                         if (!FN(any_lane)(inside))
                             continue;
                         const floatL z = depth_at_fixed(r, f0 + off[s][0], f1 + off[s][1],
