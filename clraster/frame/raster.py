@@ -172,38 +172,47 @@ class PixelRasterArgs(_RasterArgs):
     pass
 
 
-def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights: np.ndarray,
-               key: RasterKey, height: int, width: int, clock: StageClock, *,
-               features: np.ndarray | None = None,
-               cutout: dict[str, cl.Buffer] | None = None,
-               planes: VisibilityPlane | None = None,
-               peel: dict[str, cl.Buffer] | None = None,
-               plane_stride: int = 0, rows: tuple[int, int] | None = None
-               ) -> DeviceFragments:
-    """The visibility buffer of the binned triangles, by the kernel key.stamp_lanes
-    names: one work-item per tile walking each triangle's own stamps (on CPU devices,
-    where it visits far fewer pixels, a stamp's at once), or one work-item per pixel
-    (on GPUs). Both give identical results. `planes`: the buffers to write (one sample's
-    of a multisampled frame; with key.samples > 1 every sample's, plane s at s *
-    plane_stride elements), else new ones. The result names the first plane. `rows`:
-    rows outside which no triangle covers a pixel (ScreenGeometry.pixel_rows), for lists
-    laid out on the device, whose non-empty tiles the host does not know.
-    """
-    q = ctx.queue
-    n_pixels = height * width
+def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
+                 planes: VisibilityPlane | None = None, plane_stride: int = 0
+                 ) -> VisibilityPlane:
+    """The buffers a raster pass writes (`planes`, else new frame buffers; with
+    key.samples > 1 every sample's, plane s at s * plane_stride elements), cleared: ids
+    -1 and depths +inf. The driver's fills do it (PoCL: 16 MB in about 1.2 ms at
+    1920x1080, where the stamp kernel writing every tile's empty pixels took 8-11 ms),
+    and the kernels visit only the tiles that some triangle reaches. The weights of
+    empty pixels are left undefined: every kernel reads them only where tri_id >= 0.
+    Enqueued before the frame's setup, the fills run while the host prepares it."""
     out_id, out_depth, out_bary = planes if planes is not None else (
         ctx.frame_buffer(4 * n_pixels), ctx.frame_buffer(4 * n_pixels),
         ctx.frame_buffer(8 * n_pixels))
     cleared = plane_stride * (key.samples - 1) + n_pixels  # every plane, and between
     # the later planes' depths, where unwritten, are read by nothing either
     depth_cleared = cleared if key.sample_weights else n_pixels
+    cl.enqueue_fill_buffer(ctx.queue, out_id, np.int32(-1), 0, 4 * cleared)
+    cl.enqueue_fill_buffer(ctx.queue, out_depth, np.float32(np.inf), 0, 4 * depth_cleared)
+    return out_id, out_depth, out_bary
+
+
+def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights: np.ndarray,
+               key: RasterKey, height: int, width: int, clock: StageClock,
+               planes: VisibilityPlane, *,
+               features: np.ndarray | None = None,
+               cutout: dict[str, cl.Buffer] | None = None,
+               peel: dict[str, cl.Buffer] | None = None,
+               plane_stride: int = 0, rows: tuple[int, int] | None = None
+               ) -> DeviceFragments:
+    """The visibility buffer of the binned triangles, by the kernel key.stamp_lanes
+    names: one work-item per tile walking each triangle's own stamps (on CPU devices,
+    where it visits far fewer pixels, a stamp's at once), or one work-item per pixel
+    (on GPUs). Both give identical results. `planes`: the buffers to write, cleared
+    (clear_planes; one sample's of a multisampled frame; with key.samples > 1 every
+    sample's, plane s at s * plane_stride elements). The result names the first plane.
+    `rows`:
+    rows outside which no triangle covers a pixel (ScreenGeometry.pixel_rows), for lists
+    laid out on the device, whose non-empty tiles the host does not know.
+    """
+    out_id, out_depth, out_bary = planes
     serial_tiles = key.stamps
-    # The frame is cleared by the driver's fill (PoCL: 16 MB in about 1.2 ms at 1920x1080,
-    # where the stamp kernel writing every tile's empty pixels took 8-11 ms), and the
-    # kernels visit only the tiles that some triangle reaches. The weights of empty
-    # pixels are left undefined: every kernel reads them only where tri_id >= 0.
-    cl.enqueue_fill_buffer(q, out_id, np.int32(-1), 0, 4 * cleared)
-    cl.enqueue_fill_buffer(q, out_depth, np.float32(np.inf), 0, 4 * depth_cleared)
     host_lists = isinstance(bins.nonempty, np.ndarray)
     if host_lists:
         listed, lists, rows = bins.nonempty.size, None, (0, 0)
@@ -298,6 +307,16 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     if (host_binning or lists_on_device) and not single:
         raise ValueError("host_binning, lists_on_device: one sample a pass")
     surface = surface or RasterSurface()
+    n_pixels = height * width
+    one_pass = (shared is not None and not single and key.stamps
+                and key.tile_size ** 2 * len(offsets) <= ONE_PASS_TILE_SAMPLES)
+    if one_pass:  # every sample in one pass over the planes' whole buffers
+        buffers, stride = shared
+        pass_key = dataclasses.replace(key, samples=len(offsets),
+                                       sample_weights=not first_plane_weights)
+        buffers = clear_planes(ctx, pass_key, n_pixels, buffers, stride)
+    else:
+        planes = [clear_planes(ctx, key, n_pixels, plane) for plane in planes]
     geo = screen if screen is not None else screen_geometry(clip, faces, height, width)
     clock.lap("clip")
     setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull,
@@ -310,21 +329,16 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     else:
         bins = bin_on_device(ctx, setup, key, height, width, clock)
     clock.lap("bin")
-    if (shared is not None and not single and key.stamps
-            and key.tile_size ** 2 * len(offsets) <= ONE_PASS_TILE_SAMPLES):
-        buffers, stride = shared
-        first = run_raster(ctx, setup, bins, geo.clip_weights,
-                           dataclasses.replace(key, samples=len(offsets),
-                                               sample_weights=not first_plane_weights),
-                           height, width, clock, features=features, cutout=surface.cutout,
-                           planes=buffers, plane_stride=stride)
+    if one_pass:
+        first = run_raster(ctx, setup, bins, geo.clip_weights, pass_key, height, width, clock,
+                           buffers, features=features, cutout=surface.cutout,
+                           plane_stride=stride)
         frags = [dataclasses.replace(first, tri_id=plane[0], depth=plane[1], bary=plane[2])
                  for plane in planes]
     else:
         frags = [run_raster(ctx, setup if single else offset_setup(ctx, setup, offset),
-                            bins, geo.clip_weights, key, height, width, clock,
-                            features=features, cutout=surface.cutout, planes=plane,
-                            peel=surface.peel,
+                            bins, geo.clip_weights, key, height, width, clock, plane,
+                            features=features, cutout=surface.cutout, peel=surface.peel,
                             rows=geo.pixel_rows(height) if lists_on_device else None)
                  for offset, plane in zip(offsets, planes)]
     clock.lap("raster")
