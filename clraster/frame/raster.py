@@ -172,24 +172,42 @@ class PixelRasterArgs(_RasterArgs):
     pass
 
 
+@kernel_args("raster.cl", "clear_planes")
+class ClearPlanesArgs(KernelArgs):
+    ids: cl.Buffer
+    depth: cl.Buffer
+    n_ids: np.int32    # elements set to -1
+    n_depth: np.int32  # elements set to +inf
+
+
+# Elements a work-item of clear_planes sets: a run of vector stores on CPUs (the stamp
+# kernel's devices), one on GPUs (kernels/raster.cl's CLEAR_CHUNK), in groups of
+# CLEAR_GROUP.
+CLEAR_CHUNK_STAMPS = 64
+CLEAR_GROUP = 64
+
+
 def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
                  planes: VisibilityPlane | None = None, plane_stride: int = 0
                  ) -> VisibilityPlane:
     """The buffers a raster pass writes (`planes`, else new frame buffers; with
     key.samples > 1 every sample's, plane s at s * plane_stride elements), cleared: ids
-    -1 and depths +inf. The driver's fills do it (PoCL: 16 MB in about 1.2 ms at
-    1920x1080, where the stamp kernel writing every tile's empty pixels took 8-11 ms),
-    and the kernels visit only the tiles that some triangle reaches. The weights of
-    empty pixels are left undefined: every kernel reads them only where tri_id >= 0.
-    Enqueued before the frame's setup, the fills run while the host prepares it."""
+    -1 and depths +inf, by raster.cl's clear_planes (on a CPU both threads, twice the
+    driver's fill), and the raster kernels visit only the tiles that some triangle
+    reaches (the stamp kernel writing every tile's empty pixels itself had taken 8-11 ms
+    at 1920x1080). The weights of empty pixels are left undefined: every kernel reads
+    them only where tri_id >= 0. Enqueued before the frame's setup, the clearing runs
+    while the host prepares it."""
     out_id, out_depth, out_bary = planes if planes is not None else (
         ctx.frame_buffer(4 * n_pixels), ctx.frame_buffer(4 * n_pixels),
         ctx.frame_buffer(8 * n_pixels))
     cleared = plane_stride * (key.samples - 1) + n_pixels  # every plane, and between
     # the later planes' depths, where unwritten, are read by nothing either
     depth_cleared = cleared if key.sample_weights else n_pixels
-    cl.enqueue_fill_buffer(ctx.queue, out_id, np.int32(-1), 0, 4 * cleared)
-    cl.enqueue_fill_buffer(ctx.queue, out_depth, np.float32(np.inf), 0, 4 * depth_cleared)
+    chunk = CLEAR_CHUNK_STAMPS if key.stamps else 1
+    ctx.launch(ClearPlanesArgs(ids=out_id, depth=out_depth, n_ids=np.int32(cleared),
+                               n_depth=np.int32(depth_cleared)), key.build_options,
+               *ctx.work_range((-(-cleared // chunk),), (CLEAR_GROUP,)))
     return out_id, out_depth, out_bary
 
 

@@ -186,6 +186,41 @@ INLINE float pixel_depth(__global const RasterTri *r, const int px, const int py
                           (float)EDGE_STEP(r, 2, i, j));
 }
 
+/* The buffers a raster pass writes, cleared before it (frame/raster.py clear_planes):
+ * ids -1 over n_ids elements, depths +inf over n_depth, CLEAR_CHUNK consecutive
+ * elements a work-item: on a CPU (VW) a run of 16-byte stores, both threads at once,
+ * where PoCL's fill runs on one (16 MB at 1920x1080: 1.05 -> 0.46 ms); elsewhere one
+ * element, neighbouring work-items writing neighbouring words. A chunk starts at a
+ * multiple of 64 elements from the buffer's start, which is 16-byte aligned. */
+#ifdef VW
+#define CLEAR_CHUNK 64
+#else
+#define CLEAR_CHUNK 1
+#endif
+__kernel void clear_planes(__global int *ids, __global float *depth, const int n_ids,
+                           const int n_depth)
+{
+    const int first = get_global_id(0) * CLEAR_CHUNK;
+#if CLEAR_CHUNK > 1
+    if (first + CLEAR_CHUNK <= n_ids) {
+        __global int4 *run = (__global int4 *)(ids + first);
+        for (int k = 0; k < CLEAR_CHUNK / 4; ++k)
+            run[k] = (int4)(-1);
+    } else
+#endif
+        for (int k = first; k < MIN_OF(first + CLEAR_CHUNK, n_ids); ++k)
+            ids[k] = -1;
+#if CLEAR_CHUNK > 1
+    if (first + CLEAR_CHUNK <= n_depth) {
+        __global float4 *run = (__global float4 *)(depth + first);
+        for (int k = 0; k < CLEAR_CHUNK / 4; ++k)
+            run[k] = (float4)(INFINITY);
+    } else
+#endif
+        for (int k = first; k < MIN_OF(first + CLEAR_CHUNK, n_depth); ++k)
+            depth[k] = INFINITY;
+}
+
 __kernel __attribute__((reqd_work_group_size(GROUP, GROUP, 1)))
 void raster_tiles(__global const int *tiles,
                   __global const int *tile_offsets,
