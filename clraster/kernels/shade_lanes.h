@@ -139,31 +139,19 @@ INLINE void FN(sample_shares)(const intL *sample_ids, const intL t, floatL *seen
  * (the bunny's plane 0 at 1920x1080 with msaa 4: 10.1-10.9 -> 8.6-8.9 ms; the barriers
  * cost the textured spot, whose vectors rarely list, 0.5 ms of 12.6). The lists'
  * order is free: each plane adds to distinct pixels. */
-INLINE void FN(list_later_pixels)(__global const int *plane_ids, const int plane_stride,
-                                  const int p0, const int n_pixels,
+INLINE void FN(list_later_pixels)(const intL *ids, const bool edge, const intL inside,
+                                  const int p0, const int plane_stride,
                                   __global int *later_lists, volatile __global int *later_counts,
                                   volatile __local int *group_count, __local int *group_base)
 {
-    const intL pix = p0 + LANE_IDSL;
-    const intL inside = pix < n_pixels;
-    const intL safe_pix = MIN_OF(pix, n_pixels - 1);
-    intL ids[CENTROID_OF];
-    for (int s = 0; s < CENTROID_OF; ++s)  /* a load where the vector is whole (aligned) */
-        ids[s] = p0 + LW <= n_pixels ? FN(load_int_aligned)(plane_ids + s * plane_stride + p0)
-            : SELECT((intL)(-1), FN(gather_int)(plane_ids, s * plane_stride + safe_pix), inside);
     if (get_local_id(0) == 0)
         for (int s = 0; s < CENTROID_OF - 1; ++s)
             group_count[s] = 0;
     barrier(CLK_LOCAL_MEM_FENCE);
-    /* most vectors' pixels see one triangle (or nothing) in every sample: none listed */
-    intL differ = (intL)(0);
-    for (int s = 1; s < CENTROID_OF; ++s)
-        differ |= ids[s] != ids[0];
-    const bool edge = FN(any_lane)(differ);
     intL first[CENTROID_OF - 1];
     int place[CENTROID_OF - 1];
     for (int s = 1; s < CENTROID_OF; ++s) {
-        intL f = edge ? ids[s] >= 0 : (intL)(0);
+        intL f = edge ? inside & (ids[s] >= 0) : (intL)(0);
         for (int r = 0; r < s; ++r)
             f &= ids[r] != ids[s];
         first[s - 1] = f;
@@ -450,13 +438,10 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     /* from first_pixel (a multiple of LW), not a global offset: PoCL builds a kernel
      * again for launches with and without one */
     const int p0 = first_pixel + get_global_id(0) * LW;
-#ifdef CENTROID_OF
-    __local int group_count[CENTROID_OF - 1], group_base[CENTROID_OF - 1];
-    FN(list_later_pixels)(plane_ids, plane_stride, p0, n_pixels, later_lists, later_counts,
-                          group_count, group_base);
-#endif
+#ifndef CENTROID_OF  /* else every work-item lists (barriers), past the frame's end too */
     if (p0 >= n_pixels)
         return;
+#endif
     const intL pix = p0 + LANE_IDSL;
     const intL inside = pix < n_pixels;
     const intL safe_pix = MIN_OF(pix, n_pixels - 1);
@@ -485,6 +470,13 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     for (int s = 1; s < CENTROID_OF; ++s)
         differ |= sample_ids[s] != sample_ids[0];
     const bool edge = FN(any_lane)(differ);
+#ifndef PIXEL_LIST
+    __local int group_count[CENTROID_OF - 1], group_base[CENTROID_OF - 1];
+    FN(list_later_pixels)(sample_ids, edge, inside, p0, plane_stride, later_lists,
+                          later_counts, group_count, group_base);
+    if (p0 >= n_pixels)
+        return;
+#endif
     floatL share = (floatL)(1.0f), empty_share = SELECT((floatL)(1.0f), (floatL)(0.0f), covered);
     if (edge)
         FN(sample_shares)(sample_ids, t_raw, &share, &empty_share);
