@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,36 @@ def test_random_overlapping_triangles_match_reference(ctx):
     assert mismatch.sum() <= 5
     ok = inner & ~mismatch & (ref.tri_id >= 0)
     assert np.abs(got.depth[ok] - ref.depth[ok]).max() < 1e-3
+
+
+def test_frames_cleared_by_the_kernel_are_those_cleared_by_the_fills(ctx, monkeypatch):
+    """Large frames are cleared by raster.cl's clear_planes, small ones by the driver's
+    fills: with either forced, the same fragments, and the empty pixels empty even where
+    the recycled memory held a full frame before (a size no multiple of the kernel's
+    runs, so their tails are cleared one by one)."""
+    from clraster.frame import raster as raster_stage
+
+    rng = np.random.default_rng(11)
+    pos, tris = random_scene_triangles(rng, 12)
+    full = np.array([[-1, -1, 0.5, 1], [3, -1, 0.5, 1], [-1, 3, 0.5, 1]], np.float32)
+    res = (61, 83)
+    ref = reference.rasterize(pos, tris, res)
+    # both raster forms: the stamp kernel's runs of vector stores, the per-pixel one's
+    for lanes in sorted({ctx.policy.stamp_lanes, 0}):
+        monkeypatch.setattr(ctx, "policy", dataclasses.replace(ctx.policy, stamp_lanes=lanes))
+        frames = {}
+        for name, limit in (("kernel", 0), ("fills", 1 << 40)):
+            monkeypatch.setattr(raster_stage, "CLEAR_BY_KERNEL_BYTES", limit)
+            for _ in range(3):  # the screen covered, its memory let go and taken again
+                assert (cr.rasterize(ctx, full, [[0, 1, 2]], res).tri_id == 0).all()
+                frames[name] = cr.rasterize(ctx, pos, tris, res)
+        kernel, fills = frames["kernel"], frames["fills"]
+        assert np.array_equal(kernel.tri_id, fills.tri_id)
+        assert np.array_equal(kernel.depth, fills.depth)
+        empty = kernel.tri_id < 0
+        assert 0 < empty.sum() < empty.size and np.isinf(kernel.depth[empty]).all()
+        inner = away_from_edges(ref.tri_id) & away_from_edges(kernel.tri_id)
+        assert ((kernel.tri_id < 0) == (ref.tri_id < 0))[inner].all()
 
 
 @pytest.mark.parametrize("tile_size", TILE_SIZES)

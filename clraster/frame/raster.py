@@ -185,6 +185,10 @@ class ClearPlanesArgs(KernelArgs):
 # CLEAR_GROUP.
 CLEAR_CHUNK_STAMPS = 64
 CLEAR_GROUP = 64
+# Below this many bytes to clear the driver's fills do it: the kernel's launch costs
+# the host about 10 us more than two fills' (an empty frame at 480x270: 0.64 against
+# 0.63 ms), and a small fill runs while the host prepares setup anyway (its 150-220 us).
+CLEAR_BY_KERNEL_BYTES = 4 << 20
 
 
 def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
@@ -193,8 +197,8 @@ def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
     """The buffers a raster pass writes (`planes`, else new frame buffers; with
     key.samples > 1 every sample's, plane s at s * plane_stride elements), cleared: ids
     -1 and depths +inf, by raster.cl's clear_planes (on a CPU both threads, twice the
-    driver's fill), and the raster kernels visit only the tiles that some triangle
-    reaches (the stamp kernel writing every tile's empty pixels itself had taken 8-11 ms
+    driver's fill) or, for small frames, the driver's fills; the raster kernels visit
+    only the tiles that some triangle reaches (the stamp kernel writing every tile's empty pixels itself had taken 8-11 ms
     at 1920x1080). The weights of empty pixels are left undefined: every kernel reads
     them only where tri_id >= 0. Enqueued before the frame's setup, the clearing runs
     while the host prepares it."""
@@ -204,10 +208,15 @@ def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
     cleared = plane_stride * (key.samples - 1) + n_pixels  # every plane, and between
     # the later planes' depths, where unwritten, are read by nothing either
     depth_cleared = cleared if key.sample_weights else n_pixels
-    chunk = CLEAR_CHUNK_STAMPS if key.stamps else 1
-    ctx.launch(ClearPlanesArgs(ids=out_id, depth=out_depth, n_ids=np.int32(cleared),
-                               n_depth=np.int32(depth_cleared)), key.build_options,
-               *ctx.work_range((-(-cleared // chunk),), (CLEAR_GROUP,)))
+    if 4 * (cleared + depth_cleared) < CLEAR_BY_KERNEL_BYTES:
+        cl.enqueue_fill_buffer(ctx.queue, out_id, np.int32(-1), 0, 4 * cleared)
+        cl.enqueue_fill_buffer(ctx.queue, out_depth, np.float32(np.inf), 0,
+                               4 * depth_cleared)
+    else:
+        chunk = CLEAR_CHUNK_STAMPS if key.stamps else 1
+        ctx.launch(ClearPlanesArgs(ids=out_id, depth=out_depth, n_ids=np.int32(cleared),
+                                   n_depth=np.int32(depth_cleared)), key.build_options,
+                   *ctx.work_range((-(-cleared // chunk),), (CLEAR_GROUP,)))
     return out_id, out_depth, out_bary
 
 
