@@ -199,9 +199,9 @@ def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
     -1 and depths +inf, by raster.cl's clear_planes (on a CPU both threads, twice the
     driver's fill) or, for small frames, the driver's fills; the raster kernels visit
     only the tiles that some triangle reaches (the stamp kernel writing every tile's
-    empty pixels itself had taken 8-11 ms at 1920x1080). The weights of empty pixels are left undefined: every kernel reads
-    them only where tri_id >= 0. Enqueued before the frame's setup, the clearing runs
-    while the host prepares it."""
+    empty pixels itself had taken 8-11 ms at 1920x1080). The weights of empty pixels
+    are left undefined: every kernel reads them only where tri_id >= 0. Enqueued before
+    the frame's setup, the clearing runs while the host prepares it."""
     out_id, out_depth, out_bary = planes if planes is not None else (
         ctx.frame_buffer(4 * n_pixels), ctx.frame_buffer(4 * n_pixels),
         ctx.frame_buffer(8 * n_pixels))
