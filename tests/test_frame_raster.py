@@ -585,6 +585,33 @@ def test_the_device_projection_waits_only_where_the_box_leaves_it_open(ctx, monk
     assert len(reads) == 1
 
 
+def test_small_scenes_go_to_the_device_only_where_their_box_is_inside(ctx, monkeypatch):
+    """Under DEVICE_PROJECTION_MIN_VERTICES vertices, a scene whose box lies inside the
+    clip planes is projected on the device (no wait), and one whose box does not is
+    left to the host without a launch (the kernel's count and its wait would cost more
+    than the host's stages)."""
+    from clraster.frame import vertex as vertex_module
+    from clraster.frame.assemble import scene_buffers
+    from clraster.frame.variant import variant_for
+
+    if "cl_khr_fp64" not in ctx.device.extensions:
+        pytest.skip("the device projection needs float64")
+    launches = []
+    real_launch = ctx.launch
+    monkeypatch.setattr(ctx, "launch", lambda *a: launches.append(a) or real_launch(*a))
+    cloud = np.random.default_rng(5).uniform(-0.5, 0.5, (60, 3))
+    mesh = cr.Mesh(cr.MeshData(cloud, np.arange(60).reshape(20, 3)))
+    assert len(cloud) < vertex_module.DEVICE_PROJECTION_MIN_VERTICES
+    for eye, projected in (((0, 0, 4), True), ((0, 0, 0.3), False)):  # in view; inside it
+        scene = cr.Scene((mesh,), camera=cr.Camera(eye=eye, target=(0, 0, -1), near=0.1))
+        buffers, _ = scene_buffers(ctx, scene, variant_for(scene, RenderOptions()))
+        launches.clear()
+        result = vertex_module.project_on_device(ctx, buffers,
+                                                 scene.camera.view_proj((60, 80)), 60, 80)
+        assert (result is not None) == projected
+        assert len(launches) == int(projected)
+
+
 def test_frames_are_equal_with_and_without_device_projection(ctx, monkeypatch):
     """The same bunny frame whether its vertices were projected on the device or by the
     numpy stages (the device path needs DEVICE_PROJECTION_MIN_VERTICES vertices)."""

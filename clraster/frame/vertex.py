@@ -139,10 +139,11 @@ class DeviceProjection:
 
 
 # Below this many vertices the host's stages are quicker than the kernel and its
-# wait. Whole frames at 480x270, trees alternating five times: the 3,225-vertex
-# textured spot 3.43-5.15 ms (median 3.75) with the host's vertex and clip stages,
-# 3.30-3.59 (3.46) with the kernel's; the stages alone had favoured the host (0.26
-# against 0.38 ms) before the kernel also snapped the vertices.
+# wait for the count of vertices outside, which a scene whose box is not wholly inside
+# the clip planes needs; a scene whose box is inside goes to the device whatever its
+# size (no wait: an icosphere at 480x270, frames in alternating processes, 12 vertices
+# 0.651 -> 0.640 ms, 162 0.706 -> 0.677, 642 0.790 -> 0.733; earlier, whole frames of
+# the 3,225-vertex textured spot 3.75 -> 3.46 ms).
 DEVICE_PROJECTION_MIN_VERTICES = 2048
 
 
@@ -154,12 +155,17 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
     the fixed-point screen of a height x width raster, on the device. None where some
     vertex lies outside (the host then clips: clip.screen_geometry), the device has
     no float64 (bit-identical results need it) or the scene has fewer than
-    `min_vertices` vertices. Where the scene's bounding box lies inside the planes the
-    frame goes on without waiting for the kernel's count (nothing can be outside), and
-    the kernel's time is charged to "vertex" on `clock`."""
+    `min_vertices` vertices and a bounding box not wholly inside the clip planes (the
+    host's test is then cheaper than the kernel's count and its wait). Where the
+    scene's bounding box lies inside the planes the frame goes on without waiting for
+    the kernel's count (nothing can be outside), and the kernel's time is charged to
+    "vertex" on `clock`."""
     faces = buffers.arrays.flat.faces
     n = len(buffers.arrays.flat.positions)
-    if n < max(min_vertices, 1) or "cl_khr_fp64" not in ctx.device.extensions:
+    if not n or "cl_khr_fp64" not in ctx.device.extensions:
+        return None
+    inside = box_inside(buffers.arrays.bounds, view_proj, height, width)
+    if not inside and n < min_vertices:
         return None
     outside = ctx.upload(np.zeros(1, np.int32), writable=True)
     # Read only within the frame (setup, shading): a Context's buffers, reused.
@@ -173,7 +179,6 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
         scale_x=np.float64(0.5 * width * SUBPIXEL), scale_y=np.float64(0.5 * height * SUBPIXEL),
         outside=outside, **out), (), *ctx.work_range((n,)))
     # The kernel's count is read, a wait for the device, only where the box leaves it open.
-    inside = box_inside(buffers.arrays.bounds, view_proj, height, width)
     if not inside and ctx.read(outside, (1,), np.int32)[0]:
         return None
     if inside and clock is not None:  # it runs while the frame waits at its read-back
