@@ -3,8 +3,9 @@ its (path, seed): `make_case("near-1", 1234)` is the same case on every machine.
 
 A triangle case is clip-space float32 positions and faces, rasterized by
 `clraster.rasterize`; a mesh case is a Scene, rendered by `clraster.render`, whose
-vertices reach clip space through the vertex stage (the device kernel from
-DEVICE_PROJECTION_MIN_VERTICES vertices with float64, else numpy)."""
+vertices reach clip space through the vertex stage (the device kernel with float64
+where the scene's box lies inside the clip planes, or from
+DEVICE_PROJECTION_MIN_VERTICES vertices; else numpy)."""
 
 from __future__ import annotations
 
