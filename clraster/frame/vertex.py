@@ -142,7 +142,7 @@ class DeviceProjection:
 # wait for the count of vertices outside, which a scene whose box is not wholly inside
 # the clip planes needs; a scene whose box is inside goes to the device whatever its
 # size (no wait: an icosphere at 480x270, frames in alternating processes, 12 vertices
-# 0.651 -> 0.640 ms, 162 0.706 -> 0.677, 642 0.790 -> 0.733; earlier, whole frames of
+# 0.651 -> 0.640 ms, 162 0.646 -> 0.621, 642 0.783 -> 0.729; earlier, whole frames of
 # the 3,225-vertex textured spot 3.75 -> 3.46 ms).
 DEVICE_PROJECTION_MIN_VERTICES = 2048
 
