@@ -10,6 +10,7 @@ import os
 import re
 import sys
 import time
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -170,16 +171,37 @@ def _scalar_dtype(value: object) -> np.dtype | None:
                     "scalar or a 1-D numpy array of a vector's size")
 
 
-@dataclass(frozen=True)
+# A record field's type when its value gives the kernel's: a vector passed by value
+# (its dtype and size name the OpenCL type), or np.generic, a scalar whose type the
+# build chooses (diff.cl's REAL).
+BY_VALUE = "by value"
+
+
+def _declared_dtype(annotation: object) -> np.dtype | str | None:
+    """What a record field's annotation says pyopencl packs it as: a numpy scalar
+    type's dtype (the caller may then give a plain int or float: np.int32(x) costs half
+    a microsecond, and a frame sets some 40), BY_VALUE for an array, None for the rest
+    (buffers, local memory, None for a placeholder)."""
+    if annotation is np.ndarray or annotation is np.generic:
+        return BY_VALUE
+    if isinstance(annotation, type) and issubclass(annotation, np.generic):
+        return np.dtype(annotation)
+    return None
+
+
+@dataclass
 class KernelArgs:
-    """Base of a kernel's argument record: a frozen dataclass whose fields are, in
-    order and by name, the kernel's parameters (a test checks both against the kernel
-    source). A buffer field left None is passed as the context's one-element
-    placeholder: an argument the variant does not use."""
+    """Base of a kernel's argument record: a dataclass whose fields are, in order and
+    by name, the kernel's parameters (a test checks both against the kernel source). A
+    buffer field left None is passed as the context's one-element placeholder: an
+    argument the variant does not use. Not frozen: a frozen record's fields cost a
+    fifth of a microsecond more each to make, and a frame makes some 130."""
 
     kernel_file: ClassVar[str]
     kernel_name: ClassVar[str]
     field_names: ClassVar[tuple[str, ...]]  # in order, set once by kernel_args
+    # per field, _declared_dtype of its annotation (set once by kernel_args)
+    field_dtypes: ClassVar[tuple[np.dtype | str | None, ...]]
     # the fields' values in order, in one call (a frame reads some 130 of them)
     _read_fields: ClassVar[Callable[[KernelArgs], tuple]]
 
@@ -192,12 +214,14 @@ KERNEL_RECORDS: list[type[KernelArgs]] = []
 
 
 def kernel_args(kernel_file: str, kernel_name: str) -> Callable[[type], type[KernelArgs]]:
-    """Class decorator: `cls` (a KernelArgs subclass) becomes the frozen argument
-    record of kernel `kernel_name` in kernels/<kernel_file>."""
+    """Class decorator: `cls` (a KernelArgs subclass) becomes the argument record of
+    kernel `kernel_name` in kernels/<kernel_file>."""
     def register(cls: type) -> type[KernelArgs]:
-        record = dataclass(frozen=True, kw_only=True)(cls)
+        record = dataclass(kw_only=True)(cls)
         record.kernel_file, record.kernel_name = kernel_file, kernel_name
         record.field_names = tuple(f.name for f in dataclasses.fields(record))
+        hints = typing.get_type_hints(record)
+        record.field_dtypes = tuple(_declared_dtype(hints[name]) for name in record.field_names)
         if len(record.field_names) < 2:  # attrgetter of one name gives no tuple
             raise TypeError(f"{cls.__name__}: a kernel record needs two fields or more")
         record._read_fields = operator.attrgetter(*record.field_names)
@@ -419,7 +443,8 @@ class Context:
             # Declared scalar types let pyopencl pack each value directly: untyped, a
             # numpy scalar or vector argument cost about 14 us to set (a frame's
             # launches 0.3-0.5 ms), typed about 1.
-            kernel.set_scalar_arg_dtypes([_scalar_dtype(v) for v in values])
+            kernel.set_scalar_arg_dtypes([_scalar_dtype(v) if dtype is BY_VALUE else dtype
+                                          for dtype, v in zip(args.field_dtypes, values)])
             self._typed_kernels.add(key)
         return kernel(self.queue, global_size, local_size, *values)
 

@@ -24,7 +24,7 @@ from .context import Context, KernelArgs, kernel_args
 GROUP = 256
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(kw_only=True)
 class _BaryArgs(KernelArgs):
     """What both barycentric passes take first."""
 
@@ -51,7 +51,7 @@ class BaryBackwardArgs(_BaryArgs):
     grad: cl.Buffer           # (N, 3, 4) out: per pixel, its corners' clip gradients
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(kw_only=True)
 class _InterpolateArgs(KernelArgs):
     """What both interpolate passes take first."""
 
@@ -219,7 +219,7 @@ def silhouette_range(ctx: Context, n_faces: int, views: int = 1
     return ctx.work_range((n_faces, views), (GROUP, 1))
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(kw_only=True)
 class _AntialiasArgs(KernelArgs):
     """What both antialias passes take first."""
 

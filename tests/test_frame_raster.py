@@ -456,9 +456,9 @@ def test_frames_with_lists_laid_out_on_the_device_and_on_the_host_are_equal(ctx,
 
 
 def test_the_rows_bounded_from_geometry_hold_every_covered_pixel(ctx):
-    """ScreenGeometry.pixel_rows (snapped vertices on the host) and clip.box_rows (a
+    """ScreenGeometry.pixel_rows (snapped vertices on the host) and clip.box_screen (a
     projected box's corners) bound the rows of every pixel a triangle covers."""
-    from clraster.frame.clip import box_inside, box_rows, screen_geometry
+    from clraster.frame.clip import box_corners, box_screen, screen_geometry
 
     boxed = 0
     for offset in (0.5, 2.0, 3.5):
@@ -471,8 +471,9 @@ def test_the_rows_bounded_from_geometry_hold_every_covered_pixel(ctx):
         assert covered.size
         bounds = [screen_geometry(clip, mesh.faces.astype(np.int32), 90, 120).pixel_rows(90)]
         box = np.stack([mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)])
-        if box_inside(box, view_proj, 90, 120):
-            bounds.append(box_rows(box, view_proj, 90))
+        rows = box_screen(box_corners(box), view_proj, 90, 120)
+        if rows is not None:
+            bounds.append(rows)
             boxed += 1
         for first, end in bounds:
             assert first <= covered[0] and covered[-1] < end
@@ -533,10 +534,10 @@ def test_device_projection_leaves_clipping_to_the_host(ctx):
 
 
 def test_a_box_inside_the_clip_planes_holds_only_points_inside():
-    """clip.box_inside, which lets the device projection go on without reading its
+    """clip.box_screen, which lets the device projection go on without reading its
     count: wherever it says a box is inside, every point of the box passes the
     per-vertex test (clip._all_inside); and it says so for most boxes in view."""
-    from clraster.frame.clip import _all_inside, box_inside
+    from clraster.frame.clip import _all_inside, box_corners, box_screen
 
     rng = np.random.default_rng(11)
     said_inside = 0
@@ -549,14 +550,14 @@ def test_a_box_inside_the_clip_planes_holds_only_points_inside():
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                             for z in (lo[2], hi[2])])
         points = np.vstack([corners, lo + rng.random((100, 3)) * (hi - lo)])
-        inside = box_inside(np.stack([lo, hi]), view_proj, 90, 130)
+        inside = box_screen(box_corners(np.stack([lo, hi])), view_proj, 90, 130) is not None
         said_inside += inside
         assert not inside or _all_inside(to_clip(points, view_proj), 90, 130)
     assert 100 < said_inside < 400  # both answers were tried
     # A box reaching behind the eye is never inside.
     cam = cr.Camera(eye=(0, 0, 4), target=(0, 0, 0), near=0.1, far=50.0, fov_y=50.0)
-    assert not box_inside(np.array([[-1.0, -1, -1], [1, 1, 5]]), cam.view_proj((90, 130)),
-                          90, 130)
+    assert box_screen(box_corners(np.array([[-1.0, -1, -1], [1, 1, 5]])),
+                      cam.view_proj((90, 130)), 90, 130) is None
 
 
 def test_the_device_projection_waits_only_where_the_box_leaves_it_open(ctx, monkeypatch):
@@ -579,7 +580,7 @@ def test_the_device_projection_waits_only_where_the_box_leaves_it_open(ctx, monk
     assert vertex_module.project_on_device(ctx, buffers, view_proj, 60, 80,
                                            min_vertices=0) is not None
     assert not reads
-    monkeypatch.setattr(vertex_module, "box_inside", lambda *a: False)
+    monkeypatch.setattr(vertex_module, "box_screen", lambda *a: None)
     assert vertex_module.project_on_device(ctx, buffers, view_proj, 60, 80,
                                            min_vertices=0) is not None
     assert len(reads) == 1

@@ -14,7 +14,7 @@ import pytest
 # (clraster.diff, which needs no torch)
 import clraster.diff  # noqa: F401
 from clraster import modes
-from clraster.context import KERNEL_DIR, KERNEL_RECORDS
+from clraster.context import BY_VALUE, KERNEL_DIR, KERNEL_RECORDS
 from clraster.kernels.generate import HEADER_PATH
 
 NUMBERED = {"SHADE": modes.SHADINGS, "SPEC": modes.SPECULARS, "CULL": modes.CULL_MODES,
@@ -75,7 +75,8 @@ def test_raster_tri_bounds_are_aligned_for_vector_loads():
 
 # Options under which every kernel of every file is compiled (the stamp raster and the
 # vector shading kernel exist only with VW), with the parameters' names kept.
-EVERY_KERNEL = ["-DVW=4", "-DTILE_SIZE=16", "-DTEX_FILTER=0", "-cl-kernel-arg-info"]
+EVERY_KERNEL = ["-DVW=4", "-DTILE_SIZE=16", "-DTEX_FILTER=0", "-DLAYOUT_GROUP=256",
+                "-cl-kernel-arg-info"]
 
 
 @pytest.fixture(scope="module")
@@ -93,9 +94,14 @@ def compiled_kernels() -> dict[str, dict[str, list[str]]]:
         program = cl.Program(context, path.read_text()).build(
             options=["-I", str(KERNEL_DIR), *EVERY_KERNEL])
         kernels[path.name] = {
-            k.function_name: [k.get_arg_info(i, cl.kernel_arg_info.NAME)
+            k.function_name: [(k.get_arg_info(i, cl.kernel_arg_info.NAME),
+                               k.get_arg_info(i, cl.kernel_arg_info.TYPE_NAME))
                               for i in range(k.num_args)] for k in program.all_kernels()}
     return kernels
+
+
+# The OpenCL scalar types a record's numpy annotations stand for (context._declared_dtype).
+CL_SCALARS = {"int": np.int32, "uint": np.uint32, "float": np.float32, "double": np.float64}
 
 
 def test_every_argument_record_follows_its_kernel(compiled_kernels):
@@ -104,8 +110,14 @@ def test_every_argument_record_follows_its_kernel(compiled_kernels):
     assert len(KERNEL_RECORDS) >= 8
     for record in KERNEL_RECORDS:
         fields = [f.name for f in dataclasses.fields(record)]
-        assert fields == compiled_kernels[record.kernel_file][record.kernel_name], \
-            record.__name__
+        params = compiled_kernels[record.kernel_file][record.kernel_name]
+        assert fields == [name for name, _ in params], record.__name__
+        # a scalar is packed as its annotation says, whatever the caller gives
+        for (name, type_name), dtype in zip(params, record.field_dtypes):
+            if dtype is not BY_VALUE:
+                expected = CL_SCALARS.get(type_name)
+                assert dtype == (None if expected is None else np.dtype(expected)), \
+                    f"{record.__name__}.{name}: {type_name}"
 
 
 def test_every_launched_kernel_has_a_record(compiled_kernels):

@@ -35,6 +35,7 @@ from ..scene.mapping import Mapping, compose
 from ..scene.meshes import edge_opposites
 from ..scene.model import Material, Scene
 from ..scene.textures import Texture, as_rgba
+from .clip import box_corners
 from .variant import VariantKey
 
 
@@ -148,13 +149,13 @@ class FrameArrays:
     material_emission: np.ndarray | None = None
 
     @functools.cached_property
-    def bounds(self) -> np.ndarray:
-        """(2, 3) float64 the least and greatest world coordinates of the vertices (made
-        once: the arrays stay on the device between frames)."""
+    def box_corners(self) -> np.ndarray:
+        """(8, 4) the corners of the vertices' bounding box in world space (clip.box_corners;
+        made once: the arrays stay on the device between frames)."""
         positions = self.flat.positions
         if not len(positions):
-            return np.zeros((2, 3))
-        return np.stack([positions.min(axis=0), positions.max(axis=0)])
+            return box_corners(np.zeros((2, 3)))
+        return box_corners(np.stack([positions.min(axis=0), positions.max(axis=0)]))
 
 
 def emission_rows(scene: Scene) -> np.ndarray:

@@ -31,8 +31,10 @@ from .variant import RasterKey
 # Faces per work-group of the scatter kernel.
 BIN_GROUP = 256
 
-# Work-items of the layout kernel's one work-group (each sums a run of tiles).
+# Work-items of the layout kernel's one work-group (each sums a run of tiles), at most.
 LAYOUT_GROUP = 256
+# bin.cl's build options, the same for both its kernels (one program)
+BIN_OPTIONS = (f"-DLAYOUT_GROUP={LAYOUT_GROUP}",)
 
 
 @kernel_args("bin.cl", "bin_layout")
@@ -43,8 +45,6 @@ class BinLayoutArgs(KernelArgs):
     tile_cursor: cl.Buffer    # (tiles,) int32 out: the scatter's cursors
     nonempty: cl.Buffer       # (tiles,) int32 out: the non-empty tiles, in order
     summary: cl.Buffer        # (2,) int32 out: pairs listed, non-empty tiles
-    run_pairs: cl.LocalMemory
-    run_listed: cl.LocalMemory
 
 
 @kernel_args("bin.cl", "bin_scatter")
@@ -163,10 +163,9 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
                       summary=ctx.scratch("bin.summary", 8))
         group = min(LAYOUT_GROUP, ctx.device.max_work_group_size)
         clock.kernel("bin", ctx.launch(BinLayoutArgs(
-            counts=setup.counts, n_tiles=np.int32(n_tiles), tile_offsets=offsets_buffer,
-            tile_cursor=cursor, nonempty=layout["nonempty"], summary=layout["summary"],
-            run_pairs=cl.LocalMemory(8 * group), run_listed=cl.LocalMemory(4 * group)),
-            (), (group,), (group,)))
+            counts=setup.counts, n_tiles=n_tiles, tile_offsets=offsets_buffer,
+            tile_cursor=cursor, nonempty=layout["nonempty"], summary=layout["summary"]),
+            BIN_OPTIONS, (group,), (group,)))
     tile_tris = ctx.scratch("bin.tile_tris", 4 * max(capacity, 1))
     if capacity:
         # Groups of BIN_GROUP faces: PoCL's own are small enough for their scheduling to
@@ -174,11 +173,11 @@ def bin_on_device(ctx: Context, setup: SetupTriangles, key: RasterKey, height: i
         group = min(BIN_GROUP, ctx.device.max_work_group_size)
         clock.kernel("bin", ctx.launch(BinScatterArgs(
             tris=setup.tris, tile_span=setup.tile_span, tile_slot=setup.tile_slot,
-            tile_offsets=offsets_buffer, count=np.int32(setup.count),
-            tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
-            width=np.int32(width), height=np.int32(height),
-            sample_margin=np.int32(setup.sample_margin), capacity=np.int32(capacity),
-            tile_cursor=cursor, tile_tris=tile_tris), (),
+            tile_offsets=offsets_buffer, count=setup.count,
+            tile_shift=key.tile_shift, tiles_x=tiles_x,
+            width=width, height=height,
+            sample_margin=setup.sample_margin, capacity=capacity,
+            tile_cursor=cursor, tile_tris=tile_tris), BIN_OPTIONS,
             (-(-max(setup.count, 1) // group) * group,), (group,)))
     return TileBins(tile_size=key.tile_size, tiles_x=tiles_x, tiles_y=tiles_y,
                     tri_index=tile_tris, capacity=capacity, **layout)

@@ -256,19 +256,6 @@ def _row_span(top: float, bottom: float, height: int) -> tuple[int, int]:
     return max(0, math.floor(top) - 1), min(height, math.ceil(bottom) + 1)
 
 
-def box_rows(bounds: np.ndarray, view_proj: np.ndarray, height: int) -> tuple[int, int]:
-    """ScreenGeometry.rows for the vertices of a box that box_inside passed (in front of
-    the eye): a projection maps the box to the hull of its corners' images, so their
-    rows bound every vertex's (Python floats, as box_inside: a frame's per-call cost)."""
-    y, w = view_proj[1].tolist(), view_proj[3].tolist()
-    rows = []
-    for corner in itertools.product(*bounds.T.tolist()):
-        cy = y[3] + sum(c * p for c, p in zip(y, corner))
-        cw = w[3] + sum(c * p for c, p in zip(w, corner))
-        rows.append((1.0 - cy / cw) * (0.5 * height))
-    return _row_span(min(rows), max(rows), height)
-
-
 def _project(pos: np.ndarray, height: int, width: int):
     """Clip-space points (..., 4) with w > 0 to fixed-point x, y (int32), depth split
     in two float32, and 1 / w (float32)."""
@@ -304,34 +291,45 @@ def _all_inside(clip: np.ndarray, height: int, width: int) -> bool:
     return bool((np.abs(x) <= gx * w).all() and (np.abs(y) <= gy * w).all())
 
 
-# Slack a plane's least value over a box must have, relative to the sizes of the terms
-# summed, before every point in the box counts as inside: a vertex's computed clip
+# Slack a plane's value at a box's corners must have, relative to the sizes of the
+# terms summed, before every point in the box counts as inside: a vertex's computed clip
 # coordinates and tests err by a few units in the last place (about 1e-16 of those
 # sizes), so this margin cannot let a vertex the per-vertex test rejects through.
 BOX_INSIDE_MARGIN = 1e-9
 
 
-def box_inside(bounds: np.ndarray, view_proj: np.ndarray, height: int, width: int) -> bool:
-    """Whether every world point in the box `bounds` ((2, 3): least and greatest corner)
-    lies inside every clip plane (clip_planes), by a margin: then so does every vertex
-    in it, without looking at one. A plane's value is affine in the world point, so its
-    least over the box is at a corner, taken axis by axis (in Python floats: a dozen
-    numpy calls on arrays this small cost ten times as much)."""
+def box_corners(bounds: np.ndarray) -> np.ndarray:
+    """The eight corners of the box `bounds` ((2, 3): least and greatest corner) as
+    homogeneous points (8, 4), w = 1."""
+    corners = np.ones((8, 4))
+    corners[:, :3] = [[bounds[i, axis] for axis, i in enumerate(pick)]
+                      for pick in itertools.product((0, 1), repeat=3)]
+    return corners
+
+
+def box_screen(corners: np.ndarray, view_proj: np.ndarray, height: int, width: int
+               ) -> tuple[int, int] | None:
+    """For a box given by its box_corners: None unless every world point in it lies
+    inside every clip plane (clip_planes), by a margin (then so does every vertex in it,
+    without looking at one); else the rows [first, end) of a `height`-row raster
+    outside which none of its points' pixels lie (ScreenGeometry.rows). A plane's value
+    is affine in the world point, so its least over the box is at a corner; a
+    projection maps the box to the hull of its corners' images, so their rows bound
+    every vertex's. One product, then Python floats over eight points: a frame pays this
+    (11 us; two passes over the box, per axis and then per corner, had cost 47)."""
     gx, gy = guard_band(height, width)
-    x, y, z, w = view_proj.tolist()
-    forms = [[zi + wi for zi, wi in zip(z, w)], w,  # near (z >= -w), in front of the eye
-             *([g * wi - s * ci for wi, ci in zip(w, row)]  # the guard band's four sides
-               for g, row in ((gx, x), (gy, y)) for s in (1.0, -1.0))]
-    lo, hi = bounds.tolist()
-    for i, form in enumerate(forms):
-        least = form[3] - (MIN_W if i == 1 else 0.0)
-        size = abs(form[3])
-        for f, a, b in zip(form, lo, hi):
-            least += min(f * a, f * b)
-            size += abs(f) * max(abs(a), abs(b))
-        if not least > BOX_INSIDE_MARGIN * size:
-            return False
-    return True
+    # Bounds every plane's sum of |coefficient x coordinate| (the homogeneous 1 counts
+    # in the corners' largest magnitude): the plane coefficients are 0, 1 or a guard band.
+    slack = BOX_INSIDE_MARGIN * max(1.0, gx, gy) * float(np.abs(corners).max()) \
+        * float(np.abs(view_proj).sum())
+    heights = []
+    for x, y, z, w in (corners @ view_proj.T).tolist():
+        if not (z + w > slack and w - MIN_W > slack and gx * w - abs(x) > slack
+                and gy * w - abs(y) > slack):
+            return None
+        heights.append(y / w)
+    half = 0.5 * height
+    return _row_span((1.0 - max(heights)) * half, (1.0 - min(heights)) * half, height)
 
 
 def _project_inside(clip: np.ndarray, height: int, width: int):

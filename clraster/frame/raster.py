@@ -84,7 +84,7 @@ class DeviceFragments:
 VisibilityPlane = tuple[cl.Buffer, cl.Buffer, cl.Buffer]
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(kw_only=True)
 class _RasterArgs(KernelArgs):
     """Both raster kernels take the same arguments."""
 
@@ -214,8 +214,8 @@ def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
                                4 * depth_cleared)
     else:
         chunk = CLEAR_CHUNK_STAMPS if key.stamps else 1
-        ctx.launch(ClearPlanesArgs(ids=out_id, depth=out_depth, n_ids=np.int32(cleared),
-                                   n_depth=np.int32(depth_cleared)), key.build_options,
+        ctx.launch(ClearPlanesArgs(ids=out_id, depth=out_depth, n_ids=cleared,
+                                   n_depth=depth_cleared), key.build_options,
                    *ctx.work_range((-(-cleared // chunk),), (CLEAR_GROUP,)))
     return out_id, out_depth, out_bary
 
@@ -258,13 +258,15 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             tile_tris=ctx.upload(bins.tri_index) if isinstance(bins.tri_index, np.ndarray)
             else bins.tri_index,
             bin_summary=ctx.upload(np.array([pairs, listed], np.int32)) if host_lists
-            else bins.summary, capacity=np.int32(pairs),
+            else bins.summary, capacity=pairs,
             next_tile=ctx.upload(np.zeros(1, np.int32), writable=True),
-            tris=setup.tris, clip_weights=ctx.upload(clip_weights.reshape(-1)),
-            tiles_x=np.int32(bins.tiles_x), width=np.int32(width), height=np.int32(height),
+            tris=setup.tris,
+            # read only for clipped pieces (none: the placeholder)
+            clip_weights=ctx.upload(clip_weights.reshape(-1)) if clip_weights.size else None,
+            tiles_x=bins.tiles_x, width=width, height=height,
             features=features if features is not None else np.zeros(8, np.int32),
             out_id=out_id, out_depth=out_depth, out_bary=out_bary,
-            plane_stride=np.int32(plane_stride), **(cutout or {}),
+            plane_stride=plane_stride, **(cutout or {}),
             **(peel or {}))
         if serial_tiles:
             items = min(listed, STAMP_ITEMS_PER_UNIT * ctx.device.max_compute_units)

@@ -95,8 +95,8 @@ def _write_outputs(ctx: Context, frags: DeviceFragments, key: VariantKey,
     lanes = key.vector_width
     record = WriteOutputsVecArgs if lanes > 1 else WriteOutputsArgs
     args = record(
-        tri_id=frags.tri_id, bary=frags.bary, depth=frags.depth, factor=np.int32(factor),
-        width=np.int32(width), n_pixels=np.int32(n), faces=named("faces"),
+        tri_id=frags.tri_id, bary=frags.bary, depth=frags.depth, factor=factor,
+        width=width, n_pixels=n, faces=named("faces"),
         face_mesh=named("face_mesh"),
         positions=named("positions_f32x4") if uses & {"normal", "position"} else None,
         normals=named("normals_f32x4") if key.smooth_normals else None,
@@ -129,8 +129,8 @@ def run_resolve(ctx: Context, color: cl.Buffer | None, frags: DeviceFragments,
         device["color"] = color
         if factor > 1:
             args = ResolveColorArgs(
-                color_in=color, factor=np.int32(factor), width=np.int32(width),
-                height=np.int32(height),
+                color_in=color, factor=factor, width=width,
+                height=height,
                 color_out=ctx.lend_writable(into["color"]) if into is not None
                 else ctx.frame_buffer(16 * height * width))
             ctx.launch(args, (), *ctx.work_range((width, height)))

@@ -145,15 +145,16 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
         args = SetupArgs(
             faces=faces, **vertices,
             skip=None if geo.skip is None else ctx.upload(geo.skip),
-            has_skip=np.int32(geo.skip is not None), piece_orig=ctx.upload(geo.piece_orig),
-            n_input=np.int32(geo.n_input_faces), count=np.int32(n_faces),
-            width=np.int32(width), height=np.int32(height),
-            cull=np.int32(CULL_MODES.index(key.cull)), face_cull=face_cull,
-            has_face_cull=np.int32(face_cull is not None),
-            tile_shift=np.int32(key.tile_shift), tiles_x=np.int32(tiles_x),
-            n_tiles=np.int32(n_tiles), use_local=np.int32(use_local),
-            sample_dx=np.int32(sample_offset[0]), sample_dy=np.int32(sample_offset[1]),
-            sample_margin=np.int32(sample_margin), out=tris,
+            has_skip=int(geo.skip is not None),
+            # nothing clipped: the kernel reads the placeholder's first and drops it
+            piece_orig=ctx.upload(geo.piece_orig) if geo.piece_orig.size else None,
+            n_input=geo.n_input_faces, count=n_faces, width=width, height=height,
+            cull=CULL_MODES.index(key.cull), face_cull=face_cull,
+            has_face_cull=int(face_cull is not None),
+            tile_shift=key.tile_shift, tiles_x=tiles_x,
+            n_tiles=n_tiles, use_local=int(use_local),
+            sample_dx=sample_offset[0], sample_dy=sample_offset[1],
+            sample_margin=sample_margin, out=tris,
             tile_span=tile_span, counts=counts_buffer, tile_slot=tile_slot,
             local_counts=cl.LocalMemory(4 * n_tiles if use_local else 4))
         lanes = setup_lanes(ctx)
@@ -193,7 +194,7 @@ def offset_setup(ctx: Context, setup: SetupTriangles, sample_offset: tuple[int, 
         return setup
     tris = ctx.scratch("setup.offset_tris", RASTER_TRI_DTYPE.itemsize * setup.count)
     ctx.launch(OffsetTrisArgs(tris=setup.tris, tile_span=setup.tile_span,
-                              count=np.int32(setup.count), sample_dx=np.int32(sample_offset[0]),
-                              sample_dy=np.int32(sample_offset[1]), out=tris), setup_options(ctx),
+                              count=setup.count, sample_dx=sample_offset[0],
+                              sample_dy=sample_offset[1], out=tris), setup_options(ctx),
                *ctx.work_range((setup.count,), (SETUP_GROUP_MIN,)))
     return dataclasses.replace(setup, tris=tris)

@@ -108,8 +108,8 @@ class SamplePlaneIds:
 
     def args(self) -> dict:
         lists, counts = self.later or (None, None)
-        return dict(plane_ids=self.ids, plane_stride=np.int32(self.stride),
-                    plane_sample=np.int32(self.sample), later_lists=lists,
+        return dict(plane_ids=self.ids, plane_stride=self.stride,
+                    plane_sample=self.sample, later_lists=lists,
                     later_counts=counts)
 
     def options(self, frags: DeviceFragments) -> tuple[str, ...]:
@@ -142,8 +142,8 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                 positions=named("face_centroids"),
                 normals=named("face_normals"),
                 material_index=named("face_mesh"),
-                colors=_colors(buffers, key, "face_colors"), count=np.int32(n),
-                stride=np.int32(1), offset=np.int32(0), normal_sign=f32(1.0), orient=np.int32(1),
+                colors=_colors(buffers, key, "face_colors"), count=n,
+                stride=1, offset=0, normal_sign=f32(1.0), orient=1,
                 out=out, **common), options, *ctx.work_range((n,))))
         return out
     if key.shading != "gouraud":
@@ -157,9 +157,9 @@ def _light_records(ctx: Context, buffers: SceneBuffers, key: VariantKey,
                 positions=named("positions_f32"),
                 normals=named("normals_f32"),
                 material_index=named("vertex_mesh"),
-                colors=_colors(buffers, key, "colors"), count=np.int32(n),
-                stride=np.int32(2 if both else 1), offset=np.int32(side - 1 if both else 0),
-                normal_sign=f32(sign), orient=np.int32(0), out=out, **common), options,
+                colors=_colors(buffers, key, "colors"), count=n,
+                stride=2 if both else 1, offset=side - 1 if both else 0,
+                normal_sign=f32(sign), orient=0, out=out, **common), options,
                 *ctx.work_range((n,))))
     return out
 
@@ -272,8 +272,8 @@ def run_shade(ctx: Context, inputs: dict, frags: DeviceFragments, key: VariantKe
 
 def _shade_args(inputs: dict, frags: DeviceFragments, n_pixels: int, out: cl.Buffer
                 ) -> dict:
-    return dict(inputs, tri_id=frags.tri_id, bary=frags.bary, width=np.int32(frags.width),
-                n_pixels=np.int32(n_pixels),
+    return dict(inputs, tri_id=frags.tri_id, bary=frags.bary, width=frags.width,
+                n_pixels=n_pixels,
                 ndc_per_pixel=np.array([2.0 / frags.width, -2.0 / frags.height], np.float32),
                 out=out)
 
@@ -284,7 +284,7 @@ def _shade_listed(ctx: Context, inputs: dict, frags: DeviceFragments, key: Varia
     """run_shade of the `count` pixels of `pixel_list` alone (`extra` build options)."""
     if count:
         args = dict(_shade_args(inputs, frags, frags.height * frags.width, out),
-                    pixel_list=pixel_list, n_listed=np.int32(count))
+                    pixel_list=pixel_list, n_listed=count)
         _launch_shade(ctx, args, key, key.shade_options + ("-DPIXEL_LIST",) + extra, 0,
                       -(-count // key.vector_width) * key.vector_width, clock)
     return out
@@ -295,7 +295,7 @@ def _launch_shade(ctx: Context, args: dict, key: VariantKey, options: tuple[str,
     """The shading kernel over pixels [start, end) (start a multiple of the vector
     width): vector_width pixels a work-item where it is above 1."""
     step = key.vector_width
-    args = dict(args, first_pixel=np.int32(start))
+    args = dict(args, first_pixel=start)
     if key.vector_width > 1:
         # Work-groups of SHADE_GROUP_PIXELS pixels: left to itself PoCL makes groups so
         # small that their scheduling costs as much as the shading of a small frame

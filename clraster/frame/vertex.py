@@ -20,7 +20,7 @@ from ..context import Context, KernelArgs, kernel_args
 from ..modes import EYE_ROW, MAPPING_ROWS, SUBPIXEL
 from ..scene.model import Scene, look_at
 from .assemble import FrameArrays, SceneBuffers
-from .clip import ScreenGeometry, box_inside, box_rows, guard_band
+from .clip import ScreenGeometry, box_screen, guard_band
 from .clock import StageClock
 
 
@@ -164,26 +164,28 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
     n = len(buffers.arrays.flat.positions)
     if not n or "cl_khr_fp64" not in ctx.device.extensions:
         return None
-    inside = box_inside(buffers.arrays.bounds, view_proj, height, width)
+    rows = box_screen(buffers.arrays.box_corners, view_proj, height, width)
+    inside = rows is not None
     if not inside and n < min_vertices:
         return None
-    outside = ctx.upload(np.zeros(1, np.int32), writable=True)
+    outside = ctx.scratch("vertex.outside", 4)  # counted into only where not inside
+    if not inside:
+        cl.enqueue_fill_buffer(ctx.queue, outside, np.int32(0), 0, 4)
     # Read only within the frame (setup, shading): a Context's buffers, reused.
     out = {name: ctx.scratch(f"vertex.{name}", nbytes * n) for name, nbytes in (
         ("clip", 16), ("vx", 4), ("vy", 4), ("depth_hi", 4), ("depth_lo", 4), ("inv_w", 4))}
     guard_x, guard_y = guard_band(height, width)
     event = ctx.launch(ProjectArgs(
         positions=buffers.named("positions_f64"),
-        m=np.ascontiguousarray(view_proj, np.float64).reshape(16), count=np.int32(n),
-        guard_x=np.float64(guard_x), guard_y=np.float64(guard_y),
-        scale_x=np.float64(0.5 * width * SUBPIXEL), scale_y=np.float64(0.5 * height * SUBPIXEL),
+        m=np.ascontiguousarray(view_proj, np.float64).reshape(16), count=n,
+        guard_x=guard_x, guard_y=guard_y,
+        scale_x=0.5 * width * SUBPIXEL, scale_y=0.5 * height * SUBPIXEL,
         outside=outside, **out), (), *ctx.work_range((n,)))
     # The kernel's count is read, a wait for the device, only where the box leaves it open.
     if not inside and ctx.read(outside, (1,), np.int32)[0]:
         return None
     if inside and clock is not None:  # it runs while the frame waits at its read-back
         clock.kernel("vertex", event)
-    rows = box_rows(buffers.arrays.bounds, view_proj, height) if inside else None
     return DeviceProjection(clip=out["clip"], screen=ScreenGeometry.unclipped(
         out["vx"], out["vy"], out["depth_hi"], out["depth_lo"], out["inv_w"], faces,
         rows=rows))

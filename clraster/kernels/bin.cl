@@ -43,9 +43,12 @@ __kernel void bin_scatter(__global const RasterTri *tris, __global const short4 
  * work-group: each work-item sums a run of tiles, the first scans the runs' sums. */
 __kernel void bin_layout(__global const int *counts, const int n_tiles,
                          __global int *tile_offsets, __global int *tile_cursor,
-                         __global int *nonempty, __global int *summary,
-                         __local long *run_pairs, __local int *run_listed)
+                         __global int *nonempty, __global int *summary)
 {
+    /* LAYOUT_GROUP (a build option): the most work-items a launch's group has. Sized
+     * here, not by local-memory arguments, which cost pyopencl 4 us each to set. */
+    __local long run_pairs[LAYOUT_GROUP];
+    __local int run_listed[LAYOUT_GROUP];
     const int lid = get_local_id(0), lsize = get_local_size(0);
     const int run = (n_tiles + lsize - 1) / lsize;
     const int first = MIN_OF(lid * run, n_tiles), end = MIN_OF(first + run, n_tiles);
