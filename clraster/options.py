@@ -130,6 +130,18 @@ class RenderOptions:
             return dataclasses.replace(options or cls(), **overrides)
         return _options_of(options, key)
 
+    def __hash__(self) -> int:
+        """The fields' hash, kept: a frame's job is looked up by its options (hashing
+        some 25 fields each frame cost about 5 us)."""
+        held = self.__dict__.get("_hash")
+        if held is None:
+            held = self.__dict__["_hash"] = hash(tuple(getattr(self, name) for name in NAMES))
+        return held
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled without the kept hash: a string's hash differs between processes."""
+        return {k: v for k, v in self.__dict__.items() if k != "_hash"}
+
     def changed(self) -> dict[str, Any]:
         """The options that differ from the defaults, by name."""
         default = RenderOptions()

@@ -183,13 +183,13 @@ class VariantKey:
         """Samples per pixel along each axis (spp is its square)."""
         return math.isqrt(self.spp)
 
-    @property
+    @functools.cached_property
     def raster_outputs(self) -> tuple[str, ...]:
         """The channels read straight from the raster's buffers: depth and tri_id, when
         a sample is a pixel."""
         return tuple(o for o in self.outputs if o in RASTER_CHANNELS and self.spp == 1)
 
-    @property
+    @functools.cached_property
     def written_outputs(self) -> tuple[str, ...]:
         """The channels kernels/outputs.cl writes: every channel but colour that the
         raster's buffers do not give (with supersampling, depth and tri_id of the
