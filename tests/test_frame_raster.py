@@ -471,7 +471,8 @@ def test_the_rows_bounded_from_geometry_hold_every_covered_pixel(ctx):
         assert covered.size
         bounds = [screen_geometry(clip, mesh.faces.astype(np.int32), 90, 120).pixel_rows(90)]
         box = np.stack([mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)])
-        rows = box_screen(box_corners(box), view_proj, 90, 120)
+        corners = box_corners(box)
+        rows = box_screen(corners, np.abs(corners).max(), view_proj, 90, 120)
         if rows is not None:
             bounds.append(rows)
             boxed += 1
@@ -550,14 +551,15 @@ def test_a_box_inside_the_clip_planes_holds_only_points_inside():
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                             for z in (lo[2], hi[2])])
         points = np.vstack([corners, lo + rng.random((100, 3)) * (hi - lo)])
-        inside = box_screen(box_corners(np.stack([lo, hi])), view_proj, 90, 130) is not None
+        box = box_corners(np.stack([lo, hi]))
+        inside = box_screen(box, np.abs(box).max(), view_proj, 90, 130) is not None
         said_inside += inside
         assert not inside or _all_inside(to_clip(points, view_proj), 90, 130)
     assert 100 < said_inside < 400  # both answers were tried
     # A box reaching behind the eye is never inside.
     cam = cr.Camera(eye=(0, 0, 4), target=(0, 0, 0), near=0.1, far=50.0, fov_y=50.0)
-    assert box_screen(box_corners(np.array([[-1.0, -1, -1], [1, 1, 5]])),
-                      cam.view_proj((90, 130)), 90, 130) is None
+    box = box_corners(np.array([[-1.0, -1, -1], [1, 1, 5]]))
+    assert box_screen(box, np.abs(box).max(), cam.view_proj((90, 130)), 90, 130) is None
 
 
 def test_the_device_projection_waits_only_where_the_box_leaves_it_open(ctx, monkeypatch):

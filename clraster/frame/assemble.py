@@ -30,7 +30,7 @@ from ..modes import (
     UV_ROWS,
     WRAP_MODES,
 )
-from ..scene.flatten import FlatScene, flatten, mapping_needs_normals
+from ..scene.flatten import FlatScene, flatten
 from ..scene.mapping import Mapping, compose
 from ..scene.meshes import edge_opposites
 from ..scene.model import Material, Scene
@@ -157,6 +157,11 @@ class FrameArrays:
             return box_corners(np.zeros((2, 3)))
         return box_corners(np.stack([positions.min(axis=0), positions.max(axis=0)]))
 
+    @functools.cached_property
+    def box_reach(self) -> float:
+        """The largest magnitude of box_corners' coordinates (clip.box_screen's reach)."""
+        return float(np.abs(self.box_corners).max())
+
 
 def emission_rows(scene: Scene) -> np.ndarray:
     """(K, 4) float32 per mesh: its material's emissive rgb and normal_scale."""
@@ -228,13 +233,6 @@ def assemble(scene: Scene, key: VariantKey) -> FrameArrays:
         mappings=np.concatenate(map_rows).astype(np.float32),
         mapping_kinds=np.array(map_kinds, np.int32),
         material_maps=np.array(mat_maps, np.int32), material_emission=emission_rows(scene))
-
-
-def _static_key(scene: Scene, key: VariantKey) -> tuple:
-    """What assemble()'s result depends on besides the meshes themselves."""
-    return (key.needs_normals, key.needs_uv, key.textured, bool(key.pixel_mappings),
-            key.filters, key.face_cull, bool(key.layers), key.polygon_weights, key.normal_maps,
-            tuple(mapping_needs_normals(m) for m in scene.meshes))
 
 
 def _f32x4(array: np.ndarray) -> np.ndarray:
@@ -343,7 +341,8 @@ def scene_buffers(ctx: Context, scene: Scene, key: VariantKey) -> tuple[SceneBuf
     """The cached SceneBuffers of these meshes for this variant, or new ones; and
     whether they came from the cache."""
     cache = ctx.caches.setdefault("scenes", {})
-    ident = (tuple(id(m) for m in scene.meshes), _static_key(scene, key))
+    # the meshes by identity: frozen, each with its material and mapping
+    ident = (tuple(id(m) for m in scene.meshes), key.assembly)
     entry = cache.get(ident)
     if entry is not None and all(a is b for a, b in zip(entry.meshes, scene.meshes)):
         cache[ident] = cache.pop(ident)  # most recently used last

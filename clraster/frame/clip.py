@@ -307,21 +307,23 @@ def box_corners(bounds: np.ndarray) -> np.ndarray:
     return corners
 
 
-def box_screen(corners: np.ndarray, view_proj: np.ndarray, height: int, width: int
-               ) -> tuple[int, int] | None:
-    """For a box given by its box_corners: None unless every world point in it lies
-    inside every clip plane (clip_planes), by a margin (then so does every vertex in it,
-    without looking at one); else the rows [first, end) of a `height`-row raster
-    outside which none of its points' pixels lie (ScreenGeometry.rows). A plane's value
-    is affine in the world point, so its least over the box is at a corner; a
-    projection maps the box to the hull of its corners' images, so their rows bound
-    every vertex's. One product, then Python floats over eight points: a frame pays this
-    (11 us; two passes over the box, per axis and then per corner, had cost 47)."""
+def box_screen(corners: np.ndarray, reach: float, view_proj: np.ndarray, height: int,
+               width: int) -> tuple[int, int] | None:
+    """For a box given by its box_corners and `reach`, the largest magnitude of their
+    coordinates (1 at least: the homogeneous 1 counts): None unless every world point in
+    it lies inside every clip plane (clip_planes), by a margin (then so does every
+    vertex in it, without looking at one); else the rows [first, end) of a `height`-row
+    raster outside which none of its points' pixels lie (ScreenGeometry.rows). A
+    plane's value is affine in the world point, so its least over the box is at a
+    corner; a projection maps the box to the hull of its corners' images, so their rows
+    bound every vertex's. One product, then Python floats over eight points: a frame
+    pays this (11 us warm; two passes over the box, per axis and then per corner, had
+    cost 47)."""
     gx, gy = guard_band(height, width)
-    # Bounds every plane's sum of |coefficient x coordinate| (the homogeneous 1 counts
-    # in the corners' largest magnitude): the plane coefficients are 0, 1 or a guard band.
-    slack = BOX_INSIDE_MARGIN * max(1.0, gx, gy) * float(np.abs(corners).max()) \
-        * float(np.abs(view_proj).sum())
+    # Bounds every plane's sum of |coefficient x coordinate|: the plane coefficients
+    # are 0, 1 or a guard band.
+    slack = BOX_INSIDE_MARGIN * max(1.0, gx, gy) * reach \
+        * sum(map(abs, itertools.chain.from_iterable(view_proj.tolist())))
     heights = []
     for x, y, z, w in (corners @ view_proj.T).tolist():
         if not (z + w > slack and w - MIN_W > slack and gx * w - abs(x) > slack

@@ -248,6 +248,15 @@ class VariantKey:
         return self.interpolation in POLYGON_INTERPOLATIONS and self.shading != "flat"
 
     @functools.cached_property
+    def assembly(self) -> tuple:
+        """What frame/assemble.py's arrays of a scene depend on besides its meshes
+        themselves (the scene cache's key with the meshes' identities; made once, as a
+        frame looks it up)."""
+        return (self.needs_normals, self.needs_uv, self.textured, bool(self.pixel_mappings),
+                self.filters, self.face_cull, bool(self.layers), self.polygon_weights,
+                self.normal_maps)
+
+    @functools.cached_property
     def raster(self) -> RasterKey:
         """The raster stages' key (made once per key, as the build options below: a
         frame asks at every launch)."""

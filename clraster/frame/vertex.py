@@ -160,11 +160,12 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
     scene's bounding box lies inside the planes the frame goes on without waiting for
     the kernel's count (nothing can be outside), and the kernel's time is charged to
     "vertex" on `clock`."""
-    faces = buffers.arrays.flat.faces
-    n = len(buffers.arrays.flat.positions)
+    arrays = buffers.arrays
+    faces = arrays.flat.faces
+    n = len(arrays.flat.positions)
     if not n or "cl_khr_fp64" not in ctx.device.extensions:
         return None
-    rows = box_screen(buffers.arrays.box_corners, view_proj, height, width)
+    rows = box_screen(arrays.box_corners, arrays.box_reach, view_proj, height, width)
     inside = rows is not None
     if not inside and n < min_vertices:
         return None
