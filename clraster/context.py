@@ -379,6 +379,7 @@ class Context:
         self._programs: dict[tuple[str, tuple[str, ...]], cl.Program] = {}
         self._kernels: dict[tuple[str, tuple[str, ...], str], cl.Kernel] = {}
         self._typed_kernels: set[tuple[str, tuple[str, ...], str]] = set()
+        self._work_ranges: dict[tuple, tuple[tuple[int, ...], tuple[int, ...]]] = {}
         # Caches of other stages that live as long as the context, by name (assemble
         # keeps each scene's device buffers under "scenes").
         self.caches: dict[str, dict] = {}
@@ -455,11 +456,17 @@ class Context:
         its own bounds: work-groups of `local` (None: FIXED_GROUP's, for 1 or 2
         dimensions), the first dimension narrowed where the device allows fewer, and
         `sizes` rounded up to them."""
-        local = local or FIXED_GROUP[len(sizes)]
-        rest = math.prod(local[1:])
-        local = (max(1, min(local[0], self.device.max_work_group_size // rest)),
-                 *local[1:])
-        return tuple(-(-max(n, 1) // g) * g for n, g in zip(sizes, local)), local
+        held = self._work_ranges.get((sizes, local))
+        if held is not None:  # a frame's launches repeat the last frame's (5 us each)
+            return held
+        group = local or FIXED_GROUP[len(sizes)]
+        rest = math.prod(group[1:])
+        group = (max(1, min(group[0], self.device.max_work_group_size // rest)), *group[1:])
+        held = tuple(-(-max(n, 1) // g) * g for n, g in zip(sizes, group)), group
+        if len(self._work_ranges) >= 1024:  # sizes that change every frame: keep it small
+            self._work_ranges.clear()
+        self._work_ranges[(sizes, local)] = held
+        return held
 
     @property
     def placeholder(self) -> cl.Buffer:

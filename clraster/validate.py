@@ -98,6 +98,9 @@ def _check_shape(name: str, arr: np.ndarray, shape: Sequence[int | None]) -> Non
 
 def resolution(value: object, name: str = "resolution") -> tuple[int, int]:
     """(H, W), each a whole number from 1 to MAX_RESOLUTION."""
+    if type(value) is tuple and len(value) == 2 and type(value[0]) is type(value[1]) is int \
+            and 1 <= value[0] <= MAX_RESOLUTION and 1 <= value[1] <= MAX_RESOLUTION:
+        return value  # the usual form, checked in one test (a frame asks: 6 us otherwise)
     if (not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2
             or not all(isinstance(v, int | np.integer) and not isinstance(v, bool)
                        for v in value)):
