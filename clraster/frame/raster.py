@@ -191,6 +191,17 @@ CLEAR_GROUP = 64
 CLEAR_BY_KERNEL_BYTES = 4 << 20
 
 
+def new_planes(ctx: Context, n_pixels: int, *, weights_internal: bool = False
+               ) -> VisibilityPlane:
+    """Uncleared buffers for a raster pass's ids, depths and weights: frame buffers, as
+    a frame may hand them out. `weights_internal`: the weights in a buffer reused by
+    every frame, for a frame that reads them on the device only (render's, whose "bary"
+    channel kernels/outputs.cl writes from them: a buffer fewer to make, about 10 us)."""
+    return (ctx.frame_buffer(4 * n_pixels), ctx.frame_buffer(4 * n_pixels),
+            ctx.scratch("raster.weights", 8 * n_pixels) if weights_internal
+            else ctx.frame_buffer(8 * n_pixels))
+
+
 def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
                  planes: VisibilityPlane | None = None, plane_stride: int = 0
                  ) -> VisibilityPlane:
@@ -202,9 +213,7 @@ def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
     empty pixels itself had taken 8-11 ms at 1920x1080). The weights of empty pixels
     are left undefined: every kernel reads them only where tri_id >= 0. Enqueued before
     the frame's setup, the clearing runs while the host prepares it."""
-    out_id, out_depth, out_bary = planes if planes is not None else (
-        ctx.frame_buffer(4 * n_pixels), ctx.frame_buffer(4 * n_pixels),
-        ctx.frame_buffer(8 * n_pixels))
+    out_id, out_depth, out_bary = planes if planes is not None else new_planes(ctx, n_pixels)
     cleared = plane_stride * (key.samples - 1) + n_pixels  # every plane, and between
     # the later planes' depths, where unwritten, are read by nothing either
     depth_cleared = cleared if key.sample_weights else n_pixels

@@ -31,6 +31,7 @@ from .clock import StageClock
 from .msaa import rasterize_samples, run_msaa_shade
 from .raster import (
     RASTER_BYTES_PER_PIXEL,
+    new_planes,
     raster_surface,
     rasterize_samples_to_device,
     rasterize_to_device,
@@ -292,6 +293,7 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
     opaque = raster_surface(buffers, key, "face_cull_opaque" if key.layers else "face_cull")
 
     def raster(planes=None, surface=opaque, raster_key=key.raster, on_device=False):
+        planes = planes or new_planes(ctx, samples_h * samples_w, weights_internal=True)
         return rasterize_to_device(
             ctx, vertex.clip, faces, samples_h, samples_w, raster_key, clock,
             features=key.runtime_features, faces_buffer=buffers.named("faces"),
