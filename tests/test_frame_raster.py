@@ -274,6 +274,8 @@ def test_empty_input_gives_empty_fragments(ctx):
     ({"resolution": (0, 8)}, "resolution: height and width must be from 1 to 16384"),
     ({"resolution": (8, 16385)}, "resolution"),
     ({"resolution": (8.0, 8)}, "resolution: expected"),
+    ({"resolution": (True, 8)}, "resolution: expected"),  # an int to Python, not a size
+    ({"resolution": (8, np.int64(8), 8)}, "resolution: expected"),
     ({"tile_size": 12}, "tile_size: 12 is not a power of two"),
     ({"tile_size": 256}, "tile_size"),
     ({"tile_size": 2}, "tile_size"),
