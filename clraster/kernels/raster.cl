@@ -197,28 +197,27 @@ INLINE float pixel_depth(__global const RasterTri *r, const int px, const int py
 #else
 #define CLEAR_CHUNK 1
 #endif
+/* Words [first, first + CLEAR_CHUNK) of p's first n set to `value`. */
+INLINE void clear_run(__global int *p, const int n, const int first, const int value)
+{
+#if CLEAR_CHUNK > 1
+    if (first + CLEAR_CHUNK <= n) {
+        __global int4 *run = (__global int4 *)(p + first);
+        for (int k = 0; k < CLEAR_CHUNK / 4; ++k)
+            run[k] = (int4)(value);
+        return;
+    }
+#endif
+    for (int k = first; k < MIN_OF(first + CLEAR_CHUNK, n); ++k)
+        p[k] = value;
+}
+
 __kernel void clear_planes(__global int *ids, __global float *depth, const int n_ids,
                            const int n_depth)
 {
     const int first = get_global_id(0) * CLEAR_CHUNK;
-#if CLEAR_CHUNK > 1
-    if (first + CLEAR_CHUNK <= n_ids) {
-        __global int4 *run = (__global int4 *)(ids + first);
-        for (int k = 0; k < CLEAR_CHUNK / 4; ++k)
-            run[k] = (int4)(-1);
-    } else
-#endif
-        for (int k = first; k < MIN_OF(first + CLEAR_CHUNK, n_ids); ++k)
-            ids[k] = -1;
-#if CLEAR_CHUNK > 1
-    if (first + CLEAR_CHUNK <= n_depth) {
-        __global float4 *run = (__global float4 *)(depth + first);
-        for (int k = 0; k < CLEAR_CHUNK / 4; ++k)
-            run[k] = (float4)(INFINITY);
-    } else
-#endif
-        for (int k = first; k < MIN_OF(first + CLEAR_CHUNK, n_depth); ++k)
-            depth[k] = INFINITY;
+    clear_run(ids, n_ids, first, -1);
+    clear_run((__global int *)depth, n_depth, first, as_int(INFINITY));  /* +inf's bits */
 }
 
 __kernel __attribute__((reqd_work_group_size(GROUP, GROUP, 1)))
