@@ -66,6 +66,25 @@ INLINE int FN(hmax)(const intL v)
 #endif
 }
 
+/* The smallest lane. */
+INLINE int FN(hmin)(const intL v)
+{
+#if LW == 1
+    return v;
+#else
+#if LW == 16
+    const int8 a = MIN_OF(v.lo, v.hi);
+    const int4 b = MIN_OF(a.lo, a.hi);
+#elif LW == 8
+    const int4 b = MIN_OF(v.lo, v.hi);
+#else
+    const int4 b = v;
+#endif
+    const int2 c = MIN_OF(b.lo, b.hi);
+    return MIN_OF(c.x, c.y);
+#endif
+}
+
 /* The row and column of each lane's pixel `pix` (any pixels) in a frame `width` wide:
  * the float quotient's truncation, within one row of the exact one (its relative error
  * is under 2^-22) for frames of fewer than 4 million rows, corrected once each way:

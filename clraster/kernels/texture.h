@@ -48,19 +48,18 @@ INLINE vec4L FN(level_lookup)(__global const float4 *texels, __global const int4
                               const intL row, const int4 tex, const floatL fs,
                               const floatL ft, const bool bilinear)
 {
-    /* the level of each lane: one load where every lane reads the same (neighbouring
-     * pixels mostly do) */
-    intL first, w, h;
-    if (FN(all_lanes)(row == LANEL(row, 0))) {
-        const int4 level = levels4[LANEL(row, 0)];
-        first = (intL)(level.x);
-        w = (intL)(level.y);
-        h = (intL)(level.z);
-    } else {
-        __global const int *levels = (__global const int *)levels4;
-        first = FN(gather_int)(levels, 4 * row);
-        w = FN(gather_int)(levels, 4 * row + 1);
-        h = FN(gather_int)(levels, 4 * row + 2);
+    /* the level of each lane: the rows its lanes read lie close together (neighbouring
+     * pixels share a level or the next), so each row of that range is loaded once and
+     * selected into its lanes; the range is one row where every lane reads the same */
+    const int lowest = FN(hmin)(row), highest = FN(hmax)(row);
+    int4 level = levels4[lowest];
+    intL first = (intL)(level.x), w = (intL)(level.y), h = (intL)(level.z);
+    for (int r = lowest + 1; r <= highest; ++r) {
+        level = levels4[r];
+        const intL here = row == r;
+        first = SELECT(first, (intL)(level.x), here);
+        w = SELECT(w, (intL)(level.y), here);
+        h = SELECT(h, (intL)(level.z), here);
     }
     if (!bilinear) {
         const intL x = convert_intL(FN(floor)(fs * convert_floatL(w)));
