@@ -96,6 +96,20 @@ RASTER_TRI_DTYPE = np.dtype([
     ("frac", np.int32),        # bits 9e to 9e + 8: edge e's value less 256 (a px + ...)
 ], align=True)
 
+# A snapped vertex as setup reads it (frame/clip.py ScreenGeometry.vertices; written
+# by kernels/vertex.cl or the host's clip stage): one 32-byte record, so a face's corner
+# is one load of one cache line (five arrays apart it had been five loads of five
+# lines: the icosphere's setup kernel at 480x270 about a fifth faster). setup.cl reads
+# it as an int8 in this order (tests/test_modes.py).
+SCREEN_VERTEX_DTYPE = np.dtype([
+    ("x", np.int32),           # fixed-point screen x, y (y down, SUBPIXEL_BITS fraction)
+    ("y", np.int32),
+    ("depth_hi", np.float32),  # NDC z mapped to [0, 1] (at most DEPTH_CAP) as a float64
+    ("depth_lo", np.float32),  # split in two float32: depth = hi + lo
+    ("inv_w", np.float32),     # 1 / w
+    ("pad", np.int32, 3),      # to 32 bytes: a record never straddles two cache lines
+], align=True)
+
 # A material as the shading kernels read it: one float8.
 MATERIAL_FIELDS = ("base_r", "base_g", "base_b", "ambient", "diffuse", "specular",
                    "shininess", "alpha_cutoff")
@@ -159,5 +173,6 @@ def header() -> str:
     out += [f"#define MAX_POLYGON_CORNERS {MAX_POLYGON_CORNERS}", ""]
     out += [f"#define MAPPING_ROWS {MAPPING_ROWS}", f"#define UV_ROW_S {UV_ROWS[0]}",
             f"#define UV_ROW_T {UV_ROWS[1]}", ""]
-    out += [c_struct("RasterTri", RASTER_TRI_DTYPE), "", "#endif", ""]
+    out += [c_struct("RasterTri", RASTER_TRI_DTYPE), "",
+            c_struct("ScreenVertex", SCREEN_VERTEX_DTYPE), "", "#endif", ""]
     return "\n".join(out)

@@ -641,6 +641,7 @@ def test_device_projection_rounds_halves_to_even_as_numpy(ctx):
     from clraster.frame.clip import screen_geometry
     from clraster.frame.variant import variant_for
     from clraster.frame.vertex import project_on_device, to_clip
+    from clraster.modes import SCREEN_VERTEX_DTYPE
 
     if "cl_khr_fp64" not in ctx.device.extensions:
         pytest.skip("the device has no float64: frames take the host path")
@@ -655,7 +656,7 @@ def test_device_projection_rounds_halves_to_even_as_numpy(ctx):
     projected = project_on_device(ctx, buffers, identity, 2, 2, min_vertices=0)
     host = screen_geometry(to_clip(buffers.arrays.flat.positions, identity),
                            buffers.arrays.flat.faces, 2, 2)
-    x = ctx.read(projected.screen.x, (len(verts),), np.int32)
-    assert np.array_equal(x, host.x)
+    x = ctx.read(projected.screen.vertices, (len(verts),), SCREEN_VERTEX_DTYPE)["x"]
+    assert np.array_equal(x, host.vertices["x"])
     assert np.array_equal(x, np.rint(n + 0.5).astype(np.int32))  # ties went to even
     assert set(x % 2) == {0}

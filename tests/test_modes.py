@@ -50,19 +50,29 @@ def test_mode_numbers_as_the_device_compiles_them(ctx):
     assert out.tolist() == expected
 
 
-def test_raster_tri_layout_matches_device(ctx):
-    """Size and every field offset of RasterTri, as the device compiles the struct."""
-    dtype = modes.RASTER_TRI_DTYPE
+@pytest.mark.parametrize("struct, dtype", [("RasterTri", modes.RASTER_TRI_DTYPE),
+                                           ("ScreenVertex", modes.SCREEN_VERTEX_DTYPE)])
+def test_struct_layout_matches_device(ctx, struct, dtype):
+    """Size and every field offset of each shared struct, as the device compiles it."""
     body = "\n".join(f"    out[{i + 1}] = (int)((__private char *)&r.{name} - base);"
                      for i, name in enumerate(dtype.names))
     program = _build(ctx, '#include "modes.h"\n__kernel void k(__global int *out) {\n'
-                          "    RasterTri r;\n    __private char *base = (__private char *)&r;\n"
-                          f"    out[0] = sizeof(RasterTri);\n{body}\n}}")
+                          f"    {struct} r;\n    __private char *base = (__private char *)&r;\n"
+                          f"    out[0] = sizeof({struct});\n{body}\n}}")
     out = np.zeros(len(dtype.names) + 1, np.int32)
     buf = cl.Buffer(ctx.cl_context, cl.mem_flags.WRITE_ONLY, out.nbytes)
     program.k(ctx.queue, (1,), None, buf)
     cl.enqueue_copy(ctx.queue, out, buf)
     assert out.tolist() == [dtype.itemsize] + [dtype.fields[n][1] for n in dtype.names]
+
+
+def test_screen_vertex_is_the_int8_setup_loads():
+    """setup.cl loads a ScreenVertex as one int8 and takes its lanes 0-4 as x, y,
+    depth_hi, depth_lo and inv_w: the record must be 32 bytes with those fields there."""
+    dtype = modes.SCREEN_VERTEX_DTYPE
+    assert dtype.itemsize == 32
+    assert [dtype.fields[n][1] for n in ("x", "y", "depth_hi", "depth_lo", "inv_w")] == \
+        [0, 4, 8, 12, 16]
 
 
 def test_raster_tri_bounds_are_aligned_for_vector_loads():

@@ -27,6 +27,7 @@ from ..frame.raster import rasterize
 from ..frame.sample import sample
 from ..frame.variant import variant_for
 from ..frame.vertex import project_on_device, to_clip
+from ..modes import SCREEN_VERTEX_DTYPE
 from ..options import RenderOptions
 from ..scene.meshes import MeshData, uv_sphere
 from ..scene.model import Camera, Material, Mesh, Scene
@@ -128,10 +129,9 @@ def vertex_kernel_mismatches(ctx: Context, scene: Scene, resolution: tuple[int, 
     host = screen_geometry(clip, buffers.arrays.flat.faces, *resolution)
     n = len(clip)
     wrong = 0
-    for name, dtype in (("x", np.int32), ("y", np.int32), ("depth_hi", np.float32),
-                        ("depth_lo", np.float32), ("inv_w", np.float32)):
-        wrong += int((ctx.read(getattr(device.screen, name), (n,), dtype)
-                      != getattr(host, name)).sum())
+    screen = ctx.read(device.screen.vertices, (n,), SCREEN_VERTEX_DTYPE)
+    for name in ("x", "y", "depth_hi", "depth_lo", "inv_w"):  # the padding is no value
+        wrong += int((screen[name] != host.vertices[name]).sum())
     wrong += int((ctx.read(device.clip, (n, 4), np.float32) != clip.astype(np.float32)).sum())
     return wrong, 9 * n
 

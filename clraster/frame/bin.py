@@ -241,7 +241,8 @@ def _spanning_pairs(multi_tri: np.ndarray, count: np.ndarray, span_x: np.ndarray
     sx = span_x[tri]
     tx = tx0[tri] + local % sx
     ty = ty0[tri] + local // sx
-    a, b, e_c, top_left = edge_functions(geometry.x, geometry.y, geometry.faces[multi_tri])
+    a, b, e_c, top_left = edge_functions(geometry.vertices["x"], geometry.vertices["y"],
+                                         geometry.faces[multi_tri])
     where = np.repeat(np.arange(multi_tri.size), count)
     xs0 = tx * tile_size
     xs1 = np.minimum(xs0 + tile_size - 1, width - 1)

@@ -29,7 +29,7 @@ from fractions import Fraction
 import numpy as np
 import pyopencl as cl
 
-from ..modes import DEPTH_CAP, SUBPIXEL
+from ..modes import DEPTH_CAP, SCREEN_VERTEX_DTYPE, SUBPIXEL
 
 GUARD_BAND_PX = 2**16
 # Points must stay strictly in front of the eye; this is far below any near plane.
@@ -195,15 +195,13 @@ _VIEW_PLANES = np.array([
 class ScreenGeometry:
     """Snapped vertices and the faces the device setup turns into triangles.
 
-    x, y: (V,) int32 fixed-point screen coordinates (y down, 8 fractional bits) of
-        the N input vertices, then of the 3 vertices of each clipped piece. An input
-        vertex outside a clip plane holds 0: no face that setup keeps uses it.
-    depth_hi, depth_lo: (V,) float32 NDC z mapped to [0, 1] (at most modes.DEPTH_CAP),
-        as a float64 split in two float32 (depth = hi + lo), so depth differences keep
-        float64 accuracy.
-    inv_w: (V,) float32 1 / w.
-    (These five are device buffers of the same layout where the device projected
-    the vertices: vertex.project_on_device.)
+    vertices: (V,) modes.SCREEN_VERTEX_DTYPE records of the N input vertices, then of
+        the 3 vertices of each clipped piece: fixed-point screen x, y (y down, 8
+        fractional bits), NDC z mapped to [0, 1] (at most modes.DEPTH_CAP) as a float64
+        split in two float32 (depth_hi + depth_lo, so depth differences keep float64
+        accuracy), and 1 / w. An input vertex outside a clip plane holds x = y = 0: no
+        face that setup keeps uses it. (A device buffer of the same records where the
+        device projected the vertices: vertex.project_on_device.)
     faces: (T, 3) int32: the M input faces, then one per clipped piece.
     skip: (M,) uint8 where setup must drop an input face (wholly outside a plane, or
         replaced by its pieces), or None when it drops none.
@@ -211,11 +209,7 @@ class ScreenGeometry:
         row k the weights of piece vertex k with respect to that input face.
     """
 
-    x: np.ndarray | cl.Buffer
-    y: np.ndarray | cl.Buffer
-    depth_hi: np.ndarray | cl.Buffer
-    depth_lo: np.ndarray | cl.Buffer
-    inv_w: np.ndarray | cl.Buffer
+    vertices: np.ndarray | cl.Buffer
     faces: np.ndarray
     skip: np.ndarray | None
     piece_orig: np.ndarray
@@ -225,11 +219,11 @@ class ScreenGeometry:
     rows: tuple[int, int] | None = None
 
     @classmethod
-    def unclipped(cls, x, y, depth_hi, depth_lo, inv_w, faces: np.ndarray,
+    def unclipped(cls, vertices: np.ndarray | cl.Buffer, faces: np.ndarray,
                   skip: np.ndarray | None = None, rows: tuple[int, int] | None = None
                   ) -> ScreenGeometry:
         """The geometry of a frame with nothing cut into pieces."""
-        return cls(x, y, depth_hi, depth_lo, inv_w, faces, skip, np.zeros(0, np.int32),
+        return cls(vertices, faces, skip, np.zeros(0, np.int32),
                    np.zeros((0, 3, 3), np.float32), rows)
 
     @property
@@ -242,12 +236,12 @@ class ScreenGeometry:
         where they are on the host, else every row."""
         if self.rows is not None:
             return self.rows
-        if not isinstance(self.y, np.ndarray):
+        if not isinstance(self.vertices, np.ndarray):
             return 0, height
-        if not self.y.size:
+        if not self.vertices.size:
             return 0, 0
-        return _row_span(float(self.y.min()) / SUBPIXEL, float(self.y.max()) / SUBPIXEL,
-                         height)
+        y = self.vertices["y"]
+        return _row_span(float(y.min()) / SUBPIXEL, float(y.max()) / SUBPIXEL, height)
 
 
 def _row_span(top: float, bottom: float, height: int) -> tuple[int, int]:
@@ -256,9 +250,20 @@ def _row_span(top: float, bottom: float, height: int) -> tuple[int, int]:
     return max(0, math.floor(top) - 1), min(height, math.ceil(bottom) + 1)
 
 
-def _project(pos: np.ndarray, height: int, width: int):
-    """Clip-space points (..., 4) with w > 0 to fixed-point x, y (int32), depth split
-    in two float32, and 1 / w (float32)."""
+def screen_vertices(x: np.ndarray, y: np.ndarray, depth: np.ndarray, inv_w: np.ndarray
+                    ) -> np.ndarray:
+    """ScreenGeometry's records of snapped x, y (int32), depth (float64, split here in
+    two float32) and 1 / w."""
+    out = np.zeros(len(x), SCREEN_VERTEX_DTYPE)
+    out["x"], out["y"] = x, y
+    out["depth_hi"] = depth
+    out["depth_lo"] = depth - out["depth_hi"]
+    out["inv_w"] = inv_w
+    return out
+
+
+def _project(pos: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Clip-space points (..., 4) with w > 0 as ScreenGeometry's vertex records."""
     with np.errstate(all="ignore"):
         inv_w = 1.0 / pos[..., 3]
         sx = (pos[..., 0] * inv_w + 1.0) * (0.5 * width * SUBPIXEL)
@@ -269,9 +274,7 @@ def _project(pos: np.ndarray, height: int, width: int):
     limit = 2.0**26
     x = np.rint(np.clip(np.nan_to_num(sx), -limit, limit)).astype(np.int32)
     y = np.rint(np.clip(np.nan_to_num(sy), -limit, limit)).astype(np.int32)
-    hi = depth.astype(np.float32)
-    lo = (depth - hi).astype(np.float32)
-    return x, y, hi, lo, inv_w.astype(np.float32)
+    return screen_vertices(x, y, depth, inv_w)
 
 
 def _outcodes(pos: np.ndarray, planes: np.ndarray) -> np.ndarray:
@@ -348,15 +351,12 @@ def _project_inside(clip: np.ndarray, height: int, width: int):
         t *= scale
         return np.rint(t, out=t).astype(np.int32)
 
-    x = snapped(clip[:, 0], 1.0, 0.5 * width * SUBPIXEL)
-    y = snapped(clip[:, 1], -1.0, 0.5 * height * SUBPIXEL)
     depth = clip[:, 2] * inv_w
     depth *= 0.5
     depth += 0.5
     np.minimum(depth, DEPTH_CAP, out=depth)
-    hi = depth.astype(np.float32)
-    depth -= hi
-    return x, y, hi, depth.astype(np.float32), inv_w.astype(np.float32)
+    return screen_vertices(snapped(clip[:, 0], 1.0, 0.5 * width * SUBPIXEL),
+                           snapped(clip[:, 1], -1.0, 0.5 * height * SUBPIXEL), depth, inv_w)
 
 
 def screen_geometry(clip: np.ndarray, faces: np.ndarray, height: int, width: int
@@ -366,29 +366,26 @@ def screen_geometry(clip: np.ndarray, faces: np.ndarray, height: int, width: int
     clip = clip.astype(np.float64, copy=False)
     if _all_inside(clip, height, width):
         # Setup culls what lies off the screen itself; nothing needs cutting.
-        return ScreenGeometry.unclipped(*_project_inside(clip, height, width), faces)
+        return ScreenGeometry.unclipped(_project_inside(clip, height, width), faces)
     planes = clip_planes(height, width)
     clip_mask = (1 << len(planes)) - 1
     code = _outcodes(clip, np.concatenate([planes, _VIEW_PLANES])).astype(np.uint16)
     outside_clip = (code & clip_mask) != 0
     safe = np.where(outside_clip[:, None], [0.0, 0.0, 0.0, 1.0], clip) \
         if outside_clip.any() else clip
-    x, y, hi, lo, inv_w = _project(safe, height, width)
+    vertices = _project(safe, height, width)
     c0, c1, c2 = code[faces[:, 0]], code[faces[:, 1]], code[faces[:, 2]]
     culled = (c0 & c1 & c2) != 0                      # all three outside one plane
     needs_clip = (((c0 | c1 | c2) & clip_mask) != 0) & ~culled
     skip = (culled | needs_clip).astype(np.uint8)
     clipped = np.flatnonzero(needs_clip)
     if not clipped.size:
-        return ScreenGeometry.unclipped(x, y, hi, lo, inv_w, faces, skip)
+        return ScreenGeometry.unclipped(vertices, faces, skip)
     pieces = clip_triangles(clip[faces[clipped]], planes)
-    px, py, phi, plo, pinv_w = _project(pieces.pos.reshape(-1, 4), height, width)
     n = len(clip)
     piece_faces = n + np.arange(3 * len(pieces.source), dtype=np.int32).reshape(-1, 3)
     return ScreenGeometry(
-        x=np.concatenate([x, px]), y=np.concatenate([y, py]),
-        depth_hi=np.concatenate([hi, phi]), depth_lo=np.concatenate([lo, plo]),
-        inv_w=np.concatenate([inv_w, pinv_w]),
+        vertices=np.concatenate([vertices, _project(pieces.pos.reshape(-1, 4), height, width)]),
         faces=np.concatenate([faces, piece_faces]), skip=skip,
         piece_orig=clipped[pieces.source].astype(np.int32),
         clip_weights=pieces.weights.astype(np.float32))

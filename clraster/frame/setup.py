@@ -30,11 +30,7 @@ GROUPS_PER_UNIT = 4
 @kernel_args("setup.cl", "setup_triangles")
 class SetupArgs(KernelArgs):
     faces: cl.Buffer          # (T, 3) int32: input faces, then clipped pieces
-    vx: cl.Buffer             # (V,) int32 fixed-point x
-    vy: cl.Buffer             # (V,) int32 fixed-point y
-    depth_hi: cl.Buffer       # (V,) float32, depth = hi + lo
-    depth_lo: cl.Buffer
-    inv_w: cl.Buffer          # (V,) float32
+    vertices: cl.Buffer       # (V,) modes.SCREEN_VERTEX_DTYPE: ScreenGeometry.vertices
     skip: cl.Buffer | None    # (M,) uint8 input faces to drop (None: drop none)
     has_skip: np.int32
     piece_orig: cl.Buffer     # (P,) int32 input face of each piece
@@ -138,12 +134,10 @@ def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, hei
         # With the counts read below, geo outlives the wait for them and the device may
         # read it in place; without, nothing here waits: it is copied.
         share = ctx.lend if read_counts else ctx.upload
-        vertices = {name: array if isinstance(array, cl.Buffer) else share(array)
-                    for name, array in (("vx", geo.x), ("vy", geo.y),
-                                        ("depth_hi", geo.depth_hi),
-                                        ("depth_lo", geo.depth_lo), ("inv_w", geo.inv_w))}
+        vertices = geo.vertices if isinstance(geo.vertices, cl.Buffer) \
+            else share(geo.vertices)
         args = SetupArgs(
-            faces=faces, **vertices,
+            faces=faces, vertices=vertices,
             skip=None if geo.skip is None else ctx.upload(geo.skip),
             has_skip=int(geo.skip is not None),
             # nothing clipped: the kernel reads the placeholder's first and drops it

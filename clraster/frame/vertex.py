@@ -17,7 +17,7 @@ import numpy as np
 import pyopencl as cl
 
 from ..context import Context, KernelArgs, kernel_args
-from ..modes import EYE_ROW, MAPPING_ROWS, SUBPIXEL
+from ..modes import EYE_ROW, MAPPING_ROWS, SCREEN_VERTEX_DTYPE, SUBPIXEL
 from ..scene.model import Scene, look_at
 from .assemble import FrameArrays, SceneBuffers
 from .clip import ScreenGeometry, box_screen, guard_band
@@ -121,11 +121,7 @@ class ProjectArgs(KernelArgs):
     scale_x: np.float64       # NDC to fixed point: half the raster's width in units
     scale_y: np.float64
     clip: cl.Buffer           # (N,) float4 out
-    vx: cl.Buffer             # (N,) int32 out: ScreenGeometry's arrays
-    vy: cl.Buffer
-    depth_hi: cl.Buffer
-    depth_lo: cl.Buffer
-    inv_w: cl.Buffer
+    screen: cl.Buffer         # (N,) modes.SCREEN_VERTEX_DTYPE out: ScreenGeometry.vertices
     outside: cl.Buffer        # int32 count of vertices outside a clip plane, zeroed
 
 
@@ -173,20 +169,19 @@ def project_on_device(ctx: Context, buffers: SceneBuffers, view_proj: np.ndarray
     if not inside:
         cl.enqueue_fill_buffer(ctx.queue, outside, np.int32(0), 0, 4)
     # Read only within the frame (setup, shading): a Context's buffers, reused.
-    out = {name: ctx.scratch(f"vertex.{name}", nbytes * n) for name, nbytes in (
-        ("clip", 16), ("vx", 4), ("vy", 4), ("depth_hi", 4), ("depth_lo", 4), ("inv_w", 4))}
+    clip = ctx.scratch("vertex.clip", 16 * n)
+    screen = ctx.scratch("vertex.screen", SCREEN_VERTEX_DTYPE.itemsize * n)
     guard_x, guard_y = guard_band(height, width)
     event = ctx.launch(ProjectArgs(
         positions=buffers.named("positions_f64"),
         m=np.ascontiguousarray(view_proj, np.float64).reshape(16), count=n,
         guard_x=guard_x, guard_y=guard_y,
         scale_x=0.5 * width * SUBPIXEL, scale_y=0.5 * height * SUBPIXEL,
-        outside=outside, **out), (), *ctx.work_range((n,)))
+        clip=clip, screen=screen, outside=outside), (), *ctx.work_range((n,)))
     # The kernel's count is read, a wait for the device, only where the box leaves it open.
     if not inside and ctx.read(outside, (1,), np.int32)[0]:
         return None
     if inside and clock is not None:  # it runs while the frame waits at its read-back
         clock.kernel("vertex", event)
-    return DeviceProjection(clip=out["clip"], screen=ScreenGeometry.unclipped(
-        out["vx"], out["vy"], out["depth_hi"], out["depth_lo"], out["inv_w"], faces,
-        rows=rows))
+    return DeviceProjection(clip=clip, screen=ScreenGeometry.unclipped(screen, faces,
+                                                                      rows=rows))

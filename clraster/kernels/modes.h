@@ -92,4 +92,13 @@ typedef struct {
     int frac;
 } RasterTri;
 
+typedef struct {
+    int x;
+    int y;
+    float depth_hi;
+    float depth_lo;
+    float inv_w;
+    int pad[3];
+} ScreenVertex;
+
 #endif

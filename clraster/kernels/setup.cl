@@ -15,6 +15,26 @@
 #define LW VW
 #include "lane_ops.h"
 
+/* Each lane's vertex `index` of `vertices` (ScreenVertex, modes.SCREEN_VERTEX_DTYPE):
+ * one 32-byte load a lane, its fields in the record's order (x, y, depth_hi,
+ * depth_lo, inv_w; tests/test_modes.py checks the layout), then split into lanes. */
+#define VERTEX_LANE(k) const int8 v##k = vload8(LANEL(index, k), (__global const int *)vertices);
+#define VERTEX_X(k) v##k.s0
+#define VERTEX_Y(k) v##k.s1
+#define VERTEX_HI(k) v##k.s2
+#define VERTEX_LO(k) v##k.s3
+#define VERTEX_INV_W(k) v##k.s4
+INLINE void FN(gather_vertex)(__global const ScreenVertex *vertices, const intL index,
+                              intL *x, intL *y, floatL *hi, floatL *lo, floatL *inv_w)
+{
+    EACH_LANEL(VERTEX_LANE)
+    *x = (intL)(LANESL(VERTEX_X));
+    *y = (intL)(LANESL(VERTEX_Y));
+    *hi = as_floatL((intL)(LANESL(VERTEX_HI)));
+    *lo = as_floatL((intL)(LANESL(VERTEX_LO)));
+    *inv_w = as_floatL((intL)(LANESL(VERTEX_INV_W)));
+}
+
 /* Edge e of r, a px + b py + d in fixed point with d its value at pixel (0, 0): stores
  * a, b and the fill rule's k (fill_rule_steps); returns the 9 bits of r->frac for edge
  * e (d - 256 k, what FIXED_EDGE adds back). */
@@ -39,9 +59,7 @@ INLINE int store_edge(__global RasterTri *r, const int e, const long a, const lo
  * resolution). The arithmetic runs on the lanes; the loads gather per lane, and the
  * stores go lane by lane. */
 INLINE void setup_faces(const int i0, const int count, __global const int *faces,
-                        __global const int *vx, __global const int *vy,
-                        __global const float *depth_hi, __global const float *depth_lo,
-                        __global const float *inv_w, __global const uchar *skip,
+                        __global const ScreenVertex *vertices, __global const uchar *skip,
                         const int has_skip, __global const int *piece_orig, const int n_input,
                         const int width, const int height, const int cull,
                         __global const uchar *face_cull, const int has_face_cull,
@@ -57,14 +75,17 @@ INLINE void setup_faces(const int i0, const int count, __global const int *faces
     const intL orig = SELECT(at, FN(gather_int)(piece_orig, piece), at >= n_input);
     const intL f0 = FN(gather_int)(faces, 3 * at), f1 = FN(gather_int)(faces, 3 * at + 1),
                f2 = FN(gather_int)(faces, 3 * at + 2);
+    intL sx0, sx1, sx2, sy0, sy1, sy2;
+    floatL h0, h1, h2, l0, l1, l2, w0, w1, w2;
+    FN(gather_vertex)(vertices, f0, &sx0, &sy0, &h0, &l0, &w0);
+    FN(gather_vertex)(vertices, f1, &sx1, &sy1, &h1, &l1, &w1);
+    FN(gather_vertex)(vertices, f2, &sx2, &sy2, &h2, &l2, &w2);
     /* moved by minus the sample's offset from the pixel centre: the pixel centres of
      * the moved triangle are that sample's points of the frame (multisampling) */
-    const longL x0 = convert_longL(FN(gather_int)(vx, f0) - sample_dx),
-                x1 = convert_longL(FN(gather_int)(vx, f1) - sample_dx),
-                x2 = convert_longL(FN(gather_int)(vx, f2) - sample_dx);
-    const longL y0 = convert_longL(FN(gather_int)(vy, f0) - sample_dy),
-                y1 = convert_longL(FN(gather_int)(vy, f1) - sample_dy),
-                y2 = convert_longL(FN(gather_int)(vy, f2) - sample_dy);
+    const longL x0 = convert_longL(sx0 - sample_dx), x1 = convert_longL(sx1 - sample_dx),
+                x2 = convert_longL(sx2 - sample_dx);
+    const longL y0 = convert_longL(sy0 - sample_dy), y1 = convert_longL(sy1 - sample_dy),
+                y2 = convert_longL(sy2 - sample_dy);
     /* Screen y points down, so a counter-clockwise (front) triangle has area2 < 0. */
     const longL area2 = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
     const intL back = convert_intL(area2 < 0), front = convert_intL(area2 > 0);
@@ -105,10 +126,6 @@ INLINE void setup_faces(const int i0, const int count, __global const int *faces
      * >= 0 and nothing cancels, however far off-screen a vertex lies (a plane through
      * one vertex lost all accuracy there: issue 21's triangle). Vertex depths are at
      * most DEPTH_CAP (the clip stage), so no term overflows. */
-    const floatL h0 = FN(gather)(depth_hi, f0), h1 = FN(gather)(depth_hi, f1),
-                 h2 = FN(gather)(depth_hi, f2);
-    const floatL l0 = FN(gather)(depth_lo, f0), l1 = FN(gather)(depth_lo, f1),
-                 l2 = FN(gather)(depth_lo, f2);
     const floatL z0 = h0 + l0, z1 = h1 + l1, z2 = h2 + l2;
     const intL least1 = (z1 < z0) & !(z2 < z1), least2 = z1 < z0 ? z2 < z1 : z2 < z0;
     const intL least0 = !least1 & !least2;
@@ -118,8 +135,6 @@ INLINE void setup_faces(const int i0, const int count, __global const int *faces
     const floatL dz0 = SELECT(((h0 - hb) + (l0 - lb)) * inv_area, (floatL)0.0f, least0);
     const floatL dz1 = SELECT(((h1 - hb) + (l1 - lb)) * inv_area, (floatL)0.0f, least1);
     const floatL dz2 = SELECT(((h2 - hb) + (l2 - lb)) * inv_area, (floatL)0.0f, least2);
-    const floatL w0 = FN(gather)(inv_w, f0), w1 = FN(gather)(inv_w, f1),
-                 w2 = FN(gather)(inv_w, f2);
     const floatL scale = 1.0f / MAX_OF(MAX_OF(w0, w1), w2);
 #define STORE_FACE(k) \
     if (LANEL(in_range, k)) { \
@@ -160,10 +175,8 @@ INLINE void setup_faces(const int i0, const int count, __global const int *faces
  * (single_counts says where those begin). With use_local, a work-group counts its
  * single-tile faces in local memory and reserves each tile's run of slots with one
  * global atomic; the few faces spanning several tiles count globally. */
-__kernel void setup_triangles(__global const int *faces, __global const int *vx,
-                              __global const int *vy, __global const float *depth_hi,
-                              __global const float *depth_lo, __global const float *inv_w,
-                              __global const uchar *skip, const int has_skip,
+__kernel void setup_triangles(__global const int *faces,
+                              __global const ScreenVertex *vertices, __global const uchar *skip, const int has_skip,
                               __global const int *piece_orig, const int n_input,
                               const int count, const int width, const int height,
                               const int cull, __global const uchar *face_cull,
@@ -187,7 +200,7 @@ __kernel void setup_triangles(__global const int *faces, __global const int *vx,
             local_counts[b] = 0;
     barrier(CLK_LOCAL_MEM_FENCE);
     if (i0 < count)
-        setup_faces(i0, count, faces, vx, vy, depth_hi, depth_lo, inv_w, skip, has_skip,
+        setup_faces(i0, count, faces, vertices, skip, has_skip,
                     piece_orig, n_input, width, height, cull, face_cull, has_face_cull,
                     tile_shift, sample_dx, sample_dy, sample_margin, out, tile_span);
     for (int i = i0; i < end; ++i) {

@@ -9,7 +9,7 @@
 #pragma OPENCL FP_CONTRACT OFF
 
 #include "inline_ops.h"
-#include "modes.h"  /* DEPTH_CAP */
+#include "modes.h"  /* DEPTH_CAP, ScreenVertex */
 
 /* frame/clip.py's MIN_W: points must lie strictly in front of the eye. */
 #define MIN_W 1e-20
@@ -26,9 +26,8 @@ INLINE double round_even(const double v)
 __kernel void project_vertices(__global const double *positions, const double16 m,
                                const int count, const double guard_x, const double guard_y,
                                const double scale_x, const double scale_y,
-                               __global float4 *clip, __global int *vx, __global int *vy,
-                               __global float *depth_hi, __global float *depth_lo,
-                               __global float *inv_w, volatile __global int *outside)
+                               __global float4 *clip, __global ScreenVertex *screen,
+                               volatile __global int *outside)
 {
     const int i = get_global_id(0);
     if (i >= count)
@@ -48,12 +47,13 @@ __kernel void project_vertices(__global const double *positions, const double16 
     }
     /* clip._project_inside */
     const double rw = 1.0 / w;
-    vx[i] = (int)round_even((x * rw + 1.0) * scale_x);
-    vy[i] = (int)round_even((1.0 - y * rw) * scale_y);
+    __global ScreenVertex *v = &screen[i];
+    v->x = (int)round_even((x * rw + 1.0) * scale_x);
+    v->y = (int)round_even((1.0 - y * rw) * scale_y);
     const double d = z * rw * 0.5 + 0.5;
     const double depth = d < DEPTH_CAP ? d : DEPTH_CAP;  /* clip.DEPTH_CAP */
     const float hi = (float)depth;
-    depth_hi[i] = hi;
-    depth_lo[i] = (float)(depth - hi);
-    inv_w[i] = (float)rw;
+    v->depth_hi = hi;
+    v->depth_lo = (float)(depth - hi);
+    v->inv_w = (float)rw;
 }
