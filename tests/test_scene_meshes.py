@@ -216,3 +216,44 @@ def test_gltf_vertex_colors_come_with_the_meshes(tmp_path):
     (mesh,) = cr.load_gltf(tmp_path / "red.glb")
     assert mesh.data.colors is not None and np.allclose(mesh.data.colors, [1, 0, 0])
     assert mesh.material.texture is None
+
+
+def test_first_use_order_names_vertices_as_the_faces_first_do_then_the_unused():
+    from clraster.scene.flatten import first_use_order
+
+    faces = np.array([[3, 1, 4], [1, 5, 9], [2, 6, 5]])
+    assert first_use_order(faces, 10).tolist() == [3, 1, 4, 5, 9, 2, 6, 0, 7, 8]
+    assert first_use_order(np.zeros((0, 3), np.int32), 3).tolist() == [0, 1, 2]
+
+
+def test_flatten_renumbers_each_mesh_by_first_use_and_keeps_what_every_face_means():
+    """flatten numbers a mesh's vertices in the order its faces first name them (their
+    corners' memory then lies together), and every face, vertex colour, UV and polygon
+    corner still names what the mesh's did; meshes stay in order, each its own block."""
+    from clraster.scene.flatten import first_use_order, flatten
+    from clraster.scene.polygons import triangulate
+
+    rng = np.random.default_rng(3)
+    sphere = PRIMITIVES["icosphere"](subdivisions=2)
+    shuffle = rng.permutation(len(sphere.vertices))
+    back = np.argsort(shuffle)
+    shuffled = cr.MeshData(sphere.vertices[shuffle], back[sphere.faces],
+                           colors=rng.random((len(sphere.vertices), 3)),
+                           uv=rng.random((len(sphere.vertices), 2)))
+    grid = np.array([[x, y, 0.0] for y in range(3) for x in range(3)], float)
+    quads = [[4, 5, 8, 7], [0, 1, 4, 3], [1, 2, 5, 4], [3, 4, 7, 6]]
+    quad_faces, polygons = triangulate(grid, quads)
+    quad_mesh = cr.MeshData(grid, quad_faces, polygons=polygons)
+    scene = cr.Scene((cr.Mesh(shuffled), cr.Mesh(quad_mesh)))
+    flat = flatten(scene, normals=False, uv=True, polygons=True)
+    n0 = len(shuffled.vertices)
+    assert flat.vertex_mesh.tolist() == [0] * n0 + [1] * len(grid)
+    own = (flat.faces[:len(shuffled.faces)], flat.faces[len(shuffled.faces):] - n0)
+    for faces, offset, data in ((own[0], 0, shuffled), (own[1], n0, quad_mesh)):
+        assert first_use_order(faces, len(data.vertices)).tolist() == \
+            list(range(len(data.vertices)))
+        assert np.array_equal(flat.positions[faces + offset], data.vertices[data.faces])
+    assert np.array_equal(flat.colors[own[0]], shuffled.colors[shuffled.faces])
+    assert np.array_equal(flat.uv[own[0]], shuffled.uv[shuffled.faces])
+    first_quad = flat.polygon_corners[len(shuffled.faces) * 3:]
+    assert np.array_equal(flat.positions[first_quad], grid[polygons.corners])

@@ -30,6 +30,22 @@ def surface_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return (p.mean(axis=1) * area[:, None]).sum(axis=0) / area.sum()
 
 
+def first_use_order(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """The n_vertices vertex indices in the order `faces` first name them, then those no
+    face names, in their own order: a renumbering that keeps the corners of neighbouring
+    faces near each other in memory, as meshoptimizer's optimizeVertexFetch does (setup
+    and shading load every face's corners: the icosphere primitive's setup at 480x270
+    about a sixth faster). Linear time: each vertex's first corner, then those
+    corners' order."""
+    corners = faces.reshape(-1)
+    first = np.full(n_vertices, len(corners), np.int64)
+    np.minimum.at(first, corners, np.arange(len(corners)))
+    named = first < len(corners)
+    by_corner = np.full(len(corners), -1, np.int64)
+    by_corner[first[named]] = np.flatnonzero(named)
+    return np.concatenate([by_corner[by_corner >= 0], np.flatnonzero(~named)])
+
+
 def mapping_needs_normals(mesh: Mesh) -> bool:
     """Whether the mesh's texture mapping casts rays along its normals."""
     mapping = mesh.material.mapping
@@ -135,6 +151,14 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
                 mesh_uv = apply_st(material.uv_matrix(), mesh_uv)
         elif uv and mesh.data.uv is not None:  # untextured: the mesh's own, for outputs
             mesh_uv = mesh.data.uv[source]
+        # the mesh's vertices numbered by first use (polygon corners are renumbered
+        # where they are appended)
+        order = first_use_order(faces, len(obj_p))
+        renumbered = np.empty(len(order), np.int32)
+        renumbered[order] = np.arange(len(order), dtype=np.int32)
+        obj_p, faces, source = obj_p[order], renumbered[faces], source[order]
+        obj_n = obj_n[order] if obj_n is not None else None
+        mesh_uv = mesh_uv[order] if mesh_uv is not None else None
         if tangents:
             frames = np.zeros((len(obj_p), 4))
             if material.normal_texture is not None:
@@ -149,8 +173,8 @@ def flatten(scene: Scene, *, normals: bool, uv: bool, object_space: bool = False
                 record = mirrored(record)
                 corners = None if corners is None else corners[mirror_order(record)]
             parts["poly_sizes"].append(np.diff(record.offsets))
-            parts["poly_corners"].append((record.corners if corners is None else corners)
-                                         + offset)
+            parts["poly_corners"].append(
+                renumbered[record.corners if corners is None else corners] + offset)
             parts["face_polygon"].append(record.face_polygon + n_polygons)
             n_polygons += len(record.offsets) - 1
         world_p, world_faces, world_n = place(mesh.transform, obj_p, faces, obj_n)
