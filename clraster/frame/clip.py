@@ -199,9 +199,10 @@ class ScreenGeometry:
         the 3 vertices of each clipped piece: fixed-point screen x, y (y down, 8
         fractional bits), NDC z mapped to [0, 1] (at most modes.DEPTH_CAP) as a float64
         split in two float32 (depth_hi + depth_lo, so depth differences keep float64
-        accuracy), and 1 / w. An input vertex outside a clip plane holds x = y = 0: no
-        face that setup keeps uses it. (A device buffer of the same records where the
-        device projected the vertices: vertex.project_on_device.)
+        accuracy), and 1 / w. An input vertex outside a clip plane holds the point
+        (0, 0, 0, 1) projected, the screen's centre: no face that setup keeps uses it.
+        (A device buffer of the same records where the device projected the
+        vertices: vertex.project_on_device.)
     faces: (T, 3) int32: the M input faces, then one per clipped piece.
     skip: (M,) uint8 where setup must drop an input face (wholly outside a plane, or
         replaced by its pieces), or None when it drops none.
