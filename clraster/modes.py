@@ -99,8 +99,8 @@ RASTER_TRI_DTYPE = np.dtype([
 # A snapped vertex as setup reads it (frame/clip.py ScreenGeometry.vertices; written
 # by kernels/vertex.cl or the host's clip stage): one 32-byte record, so a face's corner
 # is one load of one cache line (five arrays apart it had been five loads of five
-# lines: the icosphere's setup kernel at 480x270 about a fifth faster). setup.cl reads
-# it as an int8 in this order (tests/test_modes.py).
+# lines: the icosphere's setup kernel at 480x270 22.8-26.4 -> 18.6-25.8 ms, three
+# alternating pairs). setup.cl reads it as an int8 in this order (tests/test_modes.py).
 SCREEN_VERTEX_DTYPE = np.dtype([
     ("x", np.int32),           # fixed-point screen x, y (y down, SUBPIXEL_BITS fraction)
     ("y", np.int32),

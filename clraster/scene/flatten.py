@@ -34,9 +34,9 @@ def first_use_order(faces: np.ndarray, n_vertices: int) -> np.ndarray:
     """The n_vertices vertex indices in the order `faces` first name them, then those no
     face names, in their own order: a renumbering that keeps the corners of neighbouring
     faces near each other in memory, as meshoptimizer's optimizeVertexFetch does (setup
-    and shading load every face's corners: the icosphere primitive's setup at 480x270
-    about a sixth faster). Linear time: each vertex's first corner, then those
-    corners' order."""
+    and shading load every face's corners: the icosphere primitive's setup kernel at
+    480x270 22.7-28.4 -> 19.7-20.9 ms). Linear time: each vertex's first corner, then
+    those corners' order."""
     corners = faces.reshape(-1)
     first = np.full(n_vertices, len(corners), np.int64)
     np.minimum.at(first, corners, np.arange(len(corners)))
