@@ -18,7 +18,8 @@
 /* Each lane's vertex `index` of `vertices` (ScreenVertex, modes.SCREEN_VERTEX_DTYPE):
  * one 32-byte load a lane, its fields in the record's order (x, y, depth_hi,
  * depth_lo, inv_w; tests/test_modes.py checks the layout), then split into lanes. */
-#define VERTEX_LANE(k) const int8 v##k = vload8(LANEL(index, k), (__global const int *)vertices);
+#define VERTEX_LANE(k) \
+    const int8 v##k = vload8(LANEL(index, k), (__global const int *)vertices);
 #define VERTEX_X(k) v##k.s0
 #define VERTEX_Y(k) v##k.s1
 #define VERTEX_HI(k) v##k.s2
@@ -176,7 +177,8 @@ INLINE void setup_faces(const int i0, const int count, __global const int *faces
  * single-tile faces in local memory and reserves each tile's run of slots with one
  * global atomic; the few faces spanning several tiles count globally. */
 __kernel void setup_triangles(__global const int *faces,
-                              __global const ScreenVertex *vertices, __global const uchar *skip, const int has_skip,
+                              __global const ScreenVertex *vertices,
+                              __global const uchar *skip, const int has_skip,
                               __global const int *piece_orig, const int n_input,
                               const int count, const int width, const int height,
                               const int cull, __global const uchar *face_cull,
