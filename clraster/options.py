@@ -72,7 +72,8 @@ class RenderOptions:
     layers: int = _option(4, "transparent surfaces (alpha_mode blend) kept a pixel, nearest "
                           "first, laid over the opaque ones in depth order; farther ones are "
                           f"dropped and counted (Frame.dropped_layers); 1 to {MAX_LAYERS}")
-    tile_size: int = _option(16, "binning tile side in pixels", validate.TILE_SIZES)
+    tile_size: int = _option(validate.DEFAULT_TILE_SIZE, "binning tile side in pixels",
+                             validate.TILE_SIZES)
     cull: str = _option("none", "faces not drawn", CULL_MODES)
     specular_model: str = _option("phong", "R.V (phong) or N.H (blinn)", SPECULAR_MODELS)
     filter: str | None = _option(None, "texture filter for every textured material (None: "

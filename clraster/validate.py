@@ -12,6 +12,14 @@ import numpy as np
 
 MAX_RESOLUTION = 16384
 TILE_SIZES = (4, 8, 16, 32, 64, 128)
+# The binning tile side every renderer and rasterize() take by default. 32 against 16
+# on a Zen 5 (AVX-512, 16 lanes; one process alternating the two): dense meshes 4-10%
+# faster (the icosphere at 1920x1080 91.2 -> 82.7 ms, its binning 12.1 -> 7.9; the
+# bunny 14.4 -> 13.3; twelve layers of overdraw at 480x270 7.8 -> 6.9; the textured
+# spot at 480x270 2.51 -> 2.37 and 1.89 -> 1.81), multisampled and supersampled frames
+# 1-5%, the two-triangle grazing plane 4% slower at 1920x1080 (its raster 6.9 -> 9.0
+# ms, a shading-bound frame); every tile size gives the same image.
+DEFAULT_TILE_SIZE = 32
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)

@@ -18,7 +18,7 @@ from clraster.options import FIELDS, NAMES, RenderOptions
 def test_defaults_and_normalized_values():
     options = RenderOptions()
     assert (options.shading, options.spp, options.tile_size, options.outputs) == (
-        "phong", 1, 16, ("color", "depth", "tri_id"))
+        "phong", 1, 32, ("color", "depth", "tri_id"))
     # outputs come back distinct, in the canonical order
     assert RenderOptions(outputs=["tri_id", "color"]).outputs == ("color", "tri_id")
     assert RenderOptions(spp=9).changed() == {"spp": 9}

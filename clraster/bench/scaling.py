@@ -11,6 +11,7 @@ from typing import Any
 
 from ..frame.render import render
 from ..scene.toml import load_scene
+from ..validate import DEFAULT_TILE_SIZE
 from .charts import scaling_chart
 from .config import Settings
 from .text import fmt
@@ -29,7 +30,7 @@ def scaling_section(ctx, gl, settings: Settings, out: Path, progress_bars: bool)
     base = load_scene((settings.config_dir / sc["scene"]).resolve())
     runs = max(2, settings.runs // 2)
 
-    def measure(scene, resolution, tile_size=16):
+    def measure(scene, resolution, tile_size=DEFAULT_TILE_SIZE, peer=True):
         render(ctx, scene, resolution=resolution, tile_size=tile_size)
         ours = []
         for _ in range(runs):
@@ -37,7 +38,7 @@ def scaling_section(ctx, gl, settings: Settings, out: Path, progress_bars: bool)
             render(ctx, scene, resolution=resolution, tile_size=tile_size)
             ours.append(time.perf_counter() - start)
         theirs = None
-        if gl is not None and tile_size == 16:
+        if gl is not None and peer:
             renderer = LlvmpipeRenderer(gl, scene, resolution=resolution, shading="phong")
             theirs = time_peer(renderer, runs, NullBar())["median_s"]
             renderer.release()
@@ -66,7 +67,7 @@ def scaling_section(ctx, gl, settings: Settings, out: Path, progress_bars: bool)
                                          "llvmpipe_mpix": theirs and px / theirs / 1e6})
             bar.update(1)
         for tile in sc["tile_sizes"]:
-            ours, _ = measure(base, (1080, 1920), tile)
+            ours, _ = measure(base, (1080, 1920), tile, peer=False)
             result["tile_size"].append({"tile_size": tile, "ours_ms": 1e3 * ours})
             bar.update(1)
     result["chart"] = scaling_chart(out, result)

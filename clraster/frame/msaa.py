@@ -107,7 +107,8 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
 
 
 def rasterize_at_samples(ctx: Context, clip: object, faces: object,
-                         resolution: tuple[int, int], msaa: int, *, tile_size: int = 16
+                         resolution: tuple[int, int], msaa: int, *,
+                         tile_size: int = validate.DEFAULT_TILE_SIZE
                          ) -> list[Fragments]:
     """clraster.rasterize at every one of the `msaa` standard sample positions, as a
     multisampled frame makes them (one setup and binning; on a CPU one raster pass for

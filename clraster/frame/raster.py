@@ -393,7 +393,7 @@ def check_geometry(clip: object, faces: object) -> tuple[np.ndarray, np.ndarray]
 
 
 def rasterize(ctx: Context, clip: object, faces: object, resolution: tuple[int, int], *,
-              tile_size: int = 16, cull: str = "none",
+              tile_size: int = validate.DEFAULT_TILE_SIZE, cull: str = "none",
               sample_offset: tuple[float, float] = (0.0, 0.0)) -> Fragments:
     """Rasterize clip-space triangles (OpenGL conventions) into a visibility buffer.
 
@@ -427,7 +427,8 @@ def fixed_offset(sample_offset: object) -> tuple[int, int]:
 
 
 def rasterize_ids(ctx: Context, clip: object, faces: object, resolution: tuple[int, int], *,
-                  tile_size: int = 16, cull: str = "none") -> np.ndarray:
+                  tile_size: int = validate.DEFAULT_TILE_SIZE, cull: str = "none"
+                  ) -> np.ndarray:
     """rasterize()'s tri_id alone (H, W) int32, the only buffer read back (clraster.torch
     makes the rest itself)."""
     frags = _rasterized(ctx, clip, faces, resolution, tile_size, cull)

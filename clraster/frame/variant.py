@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import validate
 from ..context import DevicePolicy
 from ..modes import (
     DEFAULT_OUTPUTS,
@@ -55,7 +56,7 @@ class RasterKey:
         frame solves their weights and reads no depth of theirs).
     """
 
-    tile_size: int = 16
+    tile_size: int = validate.DEFAULT_TILE_SIZE
     cull: str = "none"
     screen_weights: bool = False
     ubershader: bool = False
