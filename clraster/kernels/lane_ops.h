@@ -66,23 +66,10 @@ INLINE int FN(hmax)(const intL v)
 #endif
 }
 
-/* The smallest lane. */
+/* The smallest lane (of lanes above INT_MIN: the largest of their negations). */
 INLINE int FN(hmin)(const intL v)
 {
-#if LW == 1
-    return v;
-#else
-#if LW == 16
-    const int8 a = MIN_OF(v.lo, v.hi);
-    const int4 b = MIN_OF(a.lo, a.hi);
-#elif LW == 8
-    const int4 b = MIN_OF(v.lo, v.hi);
-#else
-    const int4 b = v;
-#endif
-    const int2 c = MIN_OF(b.lo, b.hi);
-    return MIN_OF(c.x, c.y);
-#endif
+    return -FN(hmax)(-v);
 }
 
 /* The row and column of each lane's pixel `pix` (any pixels) in a frame `width` wide:
