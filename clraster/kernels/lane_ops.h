@@ -66,6 +66,25 @@ INLINE int FN(hmax)(const intL v)
 #endif
 }
 
+/* The sum of the lanes. */
+INLINE int FN(hsum)(const intL v)
+{
+#if LW == 1
+    return v;
+#else
+#if LW == 16
+    const int8 a = v.lo + v.hi;
+    const int4 b = a.lo + a.hi;
+#elif LW == 8
+    const int4 b = v.lo + v.hi;
+#else
+    const int4 b = v;
+#endif
+    const int2 c = b.lo + b.hi;
+    return c.x + c.y;
+#endif
+}
+
 /* The smallest lane (of lanes above INT_MIN: the largest of their negations). */
 INLINE int FN(hmin)(const intL v)
 {
@@ -201,6 +220,22 @@ INLINE floatL FN(load_aligned)(__global const float *p)
     return *(__global const floatL *)p;
 }
 
+/* The two components of LW consecutive float2 records from p (aligned as above): two
+ * vector loads split into their even and odd elements, where a gather is a load and
+ * an insert a lane. */
+INLINE vec2L FN(load2_aligned)(__global const float2 *p)
+{
+#if LW == 1
+    const float2 r = *p;
+    vec2L v = {r.x, r.y};
+#else
+    __global const floatL *q = (__global const floatL *)p;
+    const floatL a = q[0], b = q[1];
+    vec2L v = {(floatL)(a.even, b.even), (floatL)(a.odd, b.odd)};
+#endif
+    return v;
+}
+
 /* Per-lane loads: lane k reads base[index of lane k]. */
 #define GATHER_LANE(k) base[LANEL(index, k)]
 INLINE floatL FN(gather)(__global const float *base, const intL index)
@@ -252,6 +287,146 @@ INLINE vec2L FN(gather2)(__global const float2 *base, const intL index)
 INLINE vec3L FN(gather3)(__global const float *a, const intL i)
 {
     vec3L v = {FN(gather)(a, 3 * i), FN(gather)(a, 3 * i + 1), FN(gather)(a, 3 * i + 2)};
+    return v;
+}
+
+/* The triangles of a vector's lanes for reads of their vertices' data: where the lanes
+ * change triangle fewer than RUNS_MAX times (consecutive pixels of large triangles),
+ * each distinct triangle's data is read once and blended into its lanes, a load and a
+ * blend a triangle where a gather is a load and an insert a lane; elsewhere (a dense
+ * mesh's small triangles) the lanes gather, as finding each one would cost more than
+ * it saves. The textured spot's shading, 16 lanes, frames alternating: 1920x1080
+ * 11.8 -> 9.8 ms, 480x270 1.56 -> 1.44; the bunny at 512x512 1.53 -> 1.28. */
+#define RUNS_MAX (LW / 4 > 1 ? LW / 4 : 1)
+typedef struct {
+    int n;                  /* distinct triangles, 1 to RUNS_MAX; 0: the lanes gather */
+    int tri[RUNS_MAX];
+    int vertex[3][RUNS_MAX];  /* faces[3 tri + c] */
+    intL lanes[RUNS_MAX];   /* the mask of tri[j]'s lanes */
+    intL t, f[3];           /* each lane's triangle and vertices, where n is 0 */
+} FN(Corners);
+
+/* How many lanes hold another triangle than the lane before: the distinct triangles
+ * less one, or more (a triangle may come back). */
+INLINE int FN(triangle_changes)(const intL t)
+{
+#if LW == 1
+    return 0;
+#else
+#if LW == 16
+    const intL before = (intL)(t.s0, t.s0, t.s12, t.s3456, t.s789a, t.sbcde);
+#elif LW == 8
+    const intL before = (intL)(t.s0, t.s0, t.s12, t.s3456);
+#else
+    const intL before = (intL)(t.s0, t.s0, t.s12);
+#endif
+    return -FN(hsum)(t != before);
+#endif
+}
+
+/* The corners of the lanes' triangles t (all valid indices of faces). */
+INLINE void FN(corners_of)(const intL t, __global const int *faces, FN(Corners) *k)
+{
+    if (FN(triangle_changes)(t) >= RUNS_MAX) {
+        k->n = 0;
+        k->t = t;
+        for (int c = 0; c < 3; ++c)
+            k->f[c] = FN(gather_int)(faces, 3 * t + c);
+        return;
+    }
+    intL todo = (intL)(-1);
+    int n = 0;
+    do {
+        const int u = FN(hmax)(SELECT((intL)(INT_MIN), t, todo));
+        const intL lanes = t == u;
+        k->tri[n] = u;
+        for (int c = 0; c < 3; ++c)
+            k->vertex[c][n] = faces[3 * u + c];
+        k->lanes[n] = lanes;
+        ++n;
+        todo = todo & !lanes;
+    } while (FN(any_lane)(todo));
+    k->n = n;
+}
+
+/* Each lane's vertex at corner c (0, 1, 2) of its triangle. */
+INLINE intL FN(corner_vertex)(const FN(Corners) *k, const int c)
+{
+    if (k->n == 0)
+        return k->f[c];
+    intL v = (intL)(k->vertex[c][0]);
+    for (int j = 1; j < k->n; ++j)
+        v = SELECT(v, (intL)(k->vertex[c][j]), k->lanes[j]);
+    return v;
+}
+
+/* base[tri] of each lane's triangle (per-face data). */
+INLINE intL FN(face_int)(__global const int *base, const FN(Corners) *k)
+{
+    if (k->n == 0)
+        return FN(gather_int)(base, k->t);
+    intL v = (intL)(base[k->tri[0]]);
+    for (int j = 1; j < k->n; ++j)
+        v = SELECT(v, (intL)(base[k->tri[j]]), k->lanes[j]);
+    return v;
+}
+
+/* A vertex array's value at corner c (0, 1, 2) of each lane's triangle. */
+INLINE floatL FN(corner1)(__global const float *base, const FN(Corners) *k, const int c)
+{
+    if (k->n == 0)
+        return FN(gather)(base, k->f[c]);
+    floatL v = (floatL)(base[k->vertex[c][0]]);
+    for (int j = 1; j < k->n; ++j)
+        v = SELECT(v, (floatL)(base[k->vertex[c][j]]), k->lanes[j]);
+    return v;
+}
+
+/* The same for a vertex array of records. */
+INLINE vec4L FN(corner4)(__global const float4 *base, const FN(Corners) *k, const int c)
+{
+    if (k->n == 0)
+        return FN(gather4)(base, k->f[c]);
+    const float4 r = base[k->vertex[c][0]];
+    vec4L v = {(floatL)(r.x), (floatL)(r.y), (floatL)(r.z), (floatL)(r.w)};
+    for (int j = 1; j < k->n; ++j) {
+        const float4 s = base[k->vertex[c][j]];
+        const intL m = k->lanes[j];
+        v.x = SELECT(v.x, (floatL)(s.x), m);
+        v.y = SELECT(v.y, (floatL)(s.y), m);
+        v.z = SELECT(v.z, (floatL)(s.z), m);
+        v.w = SELECT(v.w, (floatL)(s.w), m);
+    }
+    return v;
+}
+
+INLINE vec2L FN(corner2)(__global const float2 *base, const FN(Corners) *k, const int c)
+{
+    if (k->n == 0)
+        return FN(gather2)(base, k->f[c]);
+    const float2 r = base[k->vertex[c][0]];
+    vec2L v = {(floatL)(r.x), (floatL)(r.y)};
+    for (int j = 1; j < k->n; ++j) {
+        const float2 s = base[k->vertex[c][j]];
+        v.x = SELECT(v.x, (floatL)(s.x), k->lanes[j]);
+        v.y = SELECT(v.y, (floatL)(s.y), k->lanes[j]);
+    }
+    return v;
+}
+
+/* corner4's for a vertex array of three floats (x, y, z at 3 i + 0, 1, 2). */
+INLINE vec3L FN(corner3)(__global const float *base, const FN(Corners) *k, const int c)
+{
+    if (k->n == 0)
+        return FN(gather3)(base, k->f[c]);
+    __global const float *r = base + 3 * k->vertex[c][0];
+    vec3L v = {(floatL)(r[0]), (floatL)(r[1]), (floatL)(r[2])};
+    for (int j = 1; j < k->n; ++j) {
+        __global const float *s = base + 3 * k->vertex[c][j];
+        v.x = SELECT(v.x, (floatL)(s[0]), k->lanes[j]);
+        v.y = SELECT(v.y, (floatL)(s[1]), k->lanes[j]);
+        v.z = SELECT(v.z, (floatL)(s[2]), k->lanes[j]);
+    }
     return v;
 }
 

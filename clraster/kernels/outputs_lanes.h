@@ -94,20 +94,26 @@ __kernel void OUTPUTS_KERNEL(OUTPUTS_PARAMS)
      * sample's weights are undefined: the frame does not clear them), so that every
      * lane reads valid data; their channels get the background's values. */
     const intL t = SELECT((intL)(FN(hmax)(t_raw)), t_raw, covered);
-    const intL f0 = FN(gather_int)(faces, 3 * t), f1 = FN(gather_int)(faces, 3 * t + 1),
-               f2 = FN(gather_int)(faces, 3 * t + 2);
-    __global const float *bary_f = (__global const float *)bary;
-    const floatL w1 = SELECT(zero, FN(gather)(bary_f, 2 * sample), covered);
-    const floatL w2 = SELECT(zero, FN(gather)(bary_f, 2 * sample + 1), covered);
+    FN(Corners) tri;
+    FN(corners_of)(t, faces, &tri);
+    vec2L w;
+    if (in_order) {
+        w = FN(load2_aligned)(bary + p0);
+    } else {
+        __global const float *bary_f = (__global const float *)bary;
+        w.x = FN(gather)(bary_f, 2 * sample);
+        w.y = FN(gather)(bary_f, 2 * sample + 1);
+    }
+    const floatL w1 = SELECT(zero, w.x, covered), w2 = SELECT(zero, w.y, covered);
     const floatL w0 = 1.0f - w1 - w2;
 #ifdef OUT_MESH_ID
     FN(store_int)(mesh_id_out, p0, n_pixels,
-                  SELECT((intL)(-1), FN(gather_int)(face_mesh, t), covered));
+                  SELECT((intL)(-1), FN(face_int)(face_mesh, &tri), covered));
 #endif
 #if defined(OUT_NORMAL) || defined(OUT_POSITION)
-    const vec3L q0 = FN(xyz)(FN(gather4)(positions, f0)),
-                q1 = FN(xyz)(FN(gather4)(positions, f1)),
-                q2 = FN(xyz)(FN(gather4)(positions, f2));
+    const vec3L q0 = FN(xyz)(FN(corner4)(positions, &tri, 0)),
+                q1 = FN(xyz)(FN(corner4)(positions, &tri, 1)),
+                q2 = FN(xyz)(FN(corner4)(positions, &tri, 2));
     const vec3L pos = FN(interp3)(q0, q1, q2, w0, w1, w2);
 #endif
 #ifdef OUT_POSITION
@@ -117,8 +123,9 @@ __kernel void OUTPUTS_KERNEL(OUTPUTS_PARAMS)
     /* the geometric normal: the side the camera sees, and the fallback normal */
     const vec3L g = FN(cross3)(FN(sub3)(q1, q0), FN(sub3)(q2, q0));
 #ifdef SMOOTH_NORMALS
-    vec3L n = FN(interp3)(FN(xyz)(FN(gather4)(normals, f0)), FN(xyz)(FN(gather4)(normals, f1)),
-                          FN(xyz)(FN(gather4)(normals, f2)), w0, w1, w2);
+    vec3L n = FN(interp3)(FN(xyz)(FN(corner4)(normals, &tri, 0)),
+                          FN(xyz)(FN(corner4)(normals, &tri, 1)),
+                          FN(xyz)(FN(corner4)(normals, &tri, 2)), w0, w1, w2);
     const floatL len = FN(sqrt_of)(FN(dot3)(n, n));
     /* opposite vertex normals can cancel: the face normal then, as the shading does */
     const vec3L unit = {n.x / len, n.y / len, n.z / len};
@@ -132,10 +139,13 @@ __kernel void OUTPUTS_KERNEL(OUTPUTS_PARAMS)
     FN(store3)(normal_out, p0, n_pixels, FN(select3)(zero3, n, covered));
 #endif
 #ifdef OUT_UV
-    const vec2L a0 = FN(gather2)(uvs, f0), a1 = FN(gather2)(uvs, f1), a2 = FN(gather2)(uvs, f2);
+    const vec2L a0 = FN(corner2)(uvs, &tri, 0), a1 = FN(corner2)(uvs, &tri, 1),
+                a2 = FN(corner2)(uvs, &tri, 2);
     vec2L st = {w0 * a0.x + w1 * a1.x + w2 * a2.x, w0 * a0.y + w1 * a1.y + w2 * a2.y};
 #ifdef PIXEL_MAPPING
     /* a per-pixel mapping's coordinates, lane by lane (the one-pixel mapping code) */
+    const intL f0 = FN(corner_vertex)(&tri, 0), f1 = FN(corner_vertex)(&tri, 1),
+               f2 = FN(corner_vertex)(&tri, 2);
 #define MAP_LANE(k) if (LANEL(covered, k)) { \
         const float2 mapped = mapped_uv( \
             (int3)(LANEL(f0, k), LANEL(f1, k), LANEL(f2, k)), \
@@ -157,9 +167,9 @@ __kernel void OUTPUTS_KERNEL(OUTPUTS_PARAMS)
     FN(store2)(bary_out, p0, n_pixels, b12);
 #endif
 #ifdef OUT_VIEW_DEPTH
-    const floatL vd = w0 * FN(gather)(vertex_view_depth, f0)
-                      + w1 * FN(gather)(vertex_view_depth, f1)
-                      + w2 * FN(gather)(vertex_view_depth, f2);
+    const floatL vd = w0 * FN(corner1)(vertex_view_depth, &tri, 0)
+                      + w1 * FN(corner1)(vertex_view_depth, &tri, 1)
+                      + w2 * FN(corner1)(vertex_view_depth, &tri, 2);
     FN(store_float)(view_depth_out, p0, n_pixels, SELECT((floatL)(INFINITY), vd, covered));
 #endif
 }

@@ -232,11 +232,10 @@ INLINE void FN(move_to_centroid)(const intL *sample_ids, const int plane_sample,
 INLINE vec3L FN(vertex_uv_texture)(__global const float4 *texels,
                                    __global const int4 *tex_levels, const int4 tex,
                                    const int filter, const float4 sampling,
-                                   __global const float2 *uvs, const intL f0, const intL f1,
-                                   const intL f2, const floatL w0, const floatL w1,
-                                   const floatL w2, const vec3L dw_dx, const vec3L dw_dy)
+                                   const vec2L t0, const vec2L t1, const vec2L t2,
+                                   const floatL w0, const floatL w1, const floatL w2,
+                                   const vec3L dw_dx, const vec3L dw_dy)
 {
-    const vec2L t0 = FN(gather2)(uvs, f0), t1 = FN(gather2)(uvs, f1), t2 = FN(gather2)(uvs, f2);
     const vec4L c = FN(sample_texture)(
         texels, tex_levels, tex, w0 * t0.x + w1 * t1.x + w2 * t2.x,
         w0 * t0.y + w1 * t1.y + w2 * t2.y,
@@ -322,10 +321,11 @@ INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const in
     }
 #endif
 #ifdef VERTEX_UV
+    const vec2_1 uv0 = gather2_1(uvs, f.x), uv1 = gather2_1(uvs, f.y), uv2 = gather2_1(uvs, f.z);
 #ifdef NORMAL_MAP
     if (mm.x >= 0) {
         *tangent_normal = map_normal_1(vertex_uv_texture_1(
-            texels, tex_levels, textures[mm.x], TEXTURE_FILTER_OF(mt), ms, uvs, f.x, f.y, f.z,
+            texels, tex_levels, textures[mm.x], TEXTURE_FILTER_OF(mt), ms, uv0, uv1, uv2,
             w.x, w.y, w.z, dw_dx, dw_dy), mat_emission[mat].w);
         *normal_mapped = -1;
     }
@@ -333,11 +333,11 @@ INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const in
 #ifdef EMISSIVE_MAP
     if (mm.y >= 0)
         *emitted = vertex_uv_texture_1(texels, tex_levels, textures[mm.y], TEXTURE_FILTER_OF(mt),
-                                       ms, uvs, f.x, f.y, f.z, w.x, w.y, w.z, dw_dx, dw_dy);
+                                       ms, uv0, uv1, uv2, w.x, w.y, w.z, dw_dx, dw_dy);
 #endif
     if (mt.x >= 0)
         return vertex_uv_texture_1(texels, tex_levels, textures[mt.x], TEXTURE_FILTER_OF(mt),
-                                   ms, uvs, f.x, f.y, f.z, w.x, w.y, w.z, dw_dx, dw_dy);
+                                   ms, uv0, uv1, uv2, w.x, w.y, w.z, dw_dx, dw_dy);
 #endif
     return splat3_1((float3)(1.0f));
 }
@@ -487,28 +487,43 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         /* Empty lanes take a covered lane's triangle (then are masked): every lane reads
          * valid data, and a one-material vector stays one material. */
         const intL t = SELECT((intL)(FN(hmax)(t_raw)), t_raw, covered);
-        const intL mat = FN(gather_int)(face_material, t);
+        FN(Corners) tri;
+        FN(corners_of)(t, faces, &tri);
+        const intL mat = FN(face_int)(face_material, &tri);
         const bool same_material = FN(all_lanes)(mat == LANEL(mat, 0));
-        const intL f0 = FN(gather_int)(faces, 3 * t), f1 = FN(gather_int)(faces, 3 * t + 1),
-                   f2 = FN(gather_int)(faces, 3 * t + 2);
+        const intL f0 = FN(corner_vertex)(&tri, 0),
+                   f1 = FN(corner_vertex)(&tri, 1),
+                   f2 = FN(corner_vertex)(&tri, 2);
+#if defined(TEXTURED) || defined(CENTROID_OF)
+        const vec4L k0 = FN(corner4)(clip, &tri, 0), k1 = FN(corner4)(clip, &tri, 1),
+                    k2 = FN(corner4)(clip, &tri, 2);
+#endif
         /* An empty pixel's weights are undefined (the frame does not clear them): its
          * lane takes vertex 0's, so it still reads valid data. */
 #ifdef CENTROID_SOLVED
         floatL w1, w2;
-        FN(solve_at_centroid)(sample_ids, t, FN(gather4)(clip, f0),
-                              FN(gather4)(clip, f1), FN(gather4)(clip, f2), PIXEL_NDC,
-                              ndc_per_pixel, &w1, &w2);
+        FN(solve_at_centroid)(sample_ids, t, k0, k1, k2, PIXEL_NDC, ndc_per_pixel, &w1, &w2);
         w1 = SELECT(zero, w1, covered);
         w2 = SELECT(zero, w2, covered);
 #else
+#ifdef PIXEL_LIST
         __global const float *bary_f = (__global const float *)bary;
         floatL w1 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix), covered);
         floatL w2 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix + 1), covered);
+#else
+        vec2L w;
+        if (p0 + LW <= n_pixels) {
+            w = FN(load2_aligned)(bary + p0);
+        } else {
+            __global const float *bary_f = (__global const float *)bary;
+            w.x = FN(gather)(bary_f, 2 * safe_pix);
+            w.y = FN(gather)(bary_f, 2 * safe_pix + 1);
+        }
+        floatL w1 = SELECT(zero, w.x, covered), w2 = SELECT(zero, w.y, covered);
+#endif
 #ifdef CENTROID_OF
-        FN(move_to_centroid)(sample_ids, plane_sample, t,
-                             FN(gather4)(clip, f0), FN(gather4)(clip, f1),
-                             FN(gather4)(clip, f2), PIXEL_NDC, ndc_per_pixel, SCREEN_NOW,
-                             &w1, &w2);
+        FN(move_to_centroid)(sample_ids, plane_sample, t, k0, k1, k2, PIXEL_NDC,
+                             ndc_per_pixel, SCREEN_NOW, &w1, &w2);
 #endif
 #endif
         const floatL w0 = 1.0f - w1 - w2;
@@ -528,27 +543,27 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         if (same_material && maps && mt.z < 0) {
 #ifdef VERTEX_UV
             vec3L dw_dx, dw_dy;
-            FN(weight_derivatives)(FN(gather4)(clip, f0), FN(gather4)(clip, f1),
-                                   FN(gather4)(clip, f2),
-                                   PIXEL_NDC, ndc_per_pixel,
-                                   w0, w1, w2, SCREEN_NOW, &dw_dx, &dw_dy);
+            FN(weight_derivatives)(k0, k1, k2, PIXEL_NDC, ndc_per_pixel, w0, w1, w2,
+                                   SCREEN_NOW, &dw_dx, &dw_dy);
+            const vec2L uv0 = FN(corner2)(uvs, &tri, 0), uv1 = FN(corner2)(uvs, &tri, 1),
+                        uv2 = FN(corner2)(uvs, &tri, 2);
             const float4 ms = mat_sampling[LANEL(mat, 0)];
             if (mt.x >= 0)
                 albedo = FN(vertex_uv_texture)(texels, tex_levels, textures[mt.x],
-                                               TEXTURE_FILTER_OF(mt), ms, uvs, f0, f1, f2, w0,
+                                               TEXTURE_FILTER_OF(mt), ms, uv0, uv1, uv2, w0,
                                                w1, w2, dw_dx, dw_dy);
 #ifdef NORMAL_MAP
             if (mm.x >= 0) {
                 tangent_normal = FN(map_normal)(FN(vertex_uv_texture)(
-                    texels, tex_levels, textures[mm.x], TEXTURE_FILTER_OF(mt), ms, uvs, f0, f1,
-                    f2, w0, w1, w2, dw_dx, dw_dy), (floatL)(mat_emission[LANEL(mat, 0)].w));
+                    texels, tex_levels, textures[mm.x], TEXTURE_FILTER_OF(mt), ms, uv0, uv1,
+                    uv2, w0, w1, w2, dw_dx, dw_dy), (floatL)(mat_emission[LANEL(mat, 0)].w));
                 normal_mapped = (intL)(-1);
             }
 #endif
 #ifdef EMISSIVE_MAP
             if (mm.y >= 0)
                 emitted = FN(vertex_uv_texture)(texels, tex_levels, textures[mm.y],
-                                                TEXTURE_FILTER_OF(mt), ms, uvs, f0, f1, f2, w0,
+                                                TEXTURE_FILTER_OF(mt), ms, uv0, uv1, uv2, w0,
                                                 w1, w2, dw_dx, dw_dy);
 #endif
 #endif
@@ -610,9 +625,9 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
 #endif
 #if HAS_SHADING(SHADE_GOURAUD) || HAS_SHADING(SHADE_PHONG)
         if (SHADING_NOW != SHADE_FLAT) {
-            const vec3L q0 = FN(xyz)(FN(gather4)(positions, f0)),
-                        q1 = FN(xyz)(FN(gather4)(positions, f1)),
-                        q2 = FN(xyz)(FN(gather4)(positions, f2));
+            const vec3L q0 = FN(xyz)(FN(corner4)(positions, &tri, 0)),
+                        q1 = FN(xyz)(FN(corner4)(positions, &tri, 1)),
+                        q2 = FN(xyz)(FN(corner4)(positions, &tri, 2));
             const vec3L pos = FN(interp3)(q0, q1, q2, w0, w1, w2);
             /* the geometric normal: the back-facing test and the fallback normal */
             const vec3L g = FN(cross3)(FN(sub3)(q1, q0), FN(sub3)(q2, q0));
@@ -654,9 +669,9 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
                 vec3L n = corner_sum4(normals, n_corners, corner_v, corner_w);
                 const vec3L at = corner_sum4(positions, n_corners, corner_v, corner_w);
 #else
-                vec3L n = FN(interp3)(FN(xyz)(FN(gather4)(normals, f0)),
-                                      FN(xyz)(FN(gather4)(normals, f1)),
-                                      FN(xyz)(FN(gather4)(normals, f2)), w0, w1, w2);
+                vec3L n = FN(interp3)(FN(xyz)(FN(corner4)(normals, &tri, 0)),
+                                      FN(xyz)(FN(corner4)(normals, &tri, 1)),
+                                      FN(xyz)(FN(corner4)(normals, &tri, 2)), w0, w1, w2);
                 const vec3L at = pos;
 #endif
                 const floatL len = FN(sqrt_of)(FN(dot3)(n, n));
@@ -668,8 +683,9 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
                     /* the tangent frame: the interpolated tangent made orthogonal to n,
                      * the bitangent w n x t; the map's normal in it. Before the turn to
                      * the back side, which turns the whole bent normal. */
-                    const vec4L a0 = FN(gather4)(tangents, f0), a1 = FN(gather4)(tangents, f1),
-                                a2 = FN(gather4)(tangents, f2);
+                    const vec4L a0 = FN(corner4)(tangents, &tri, 0),
+                                a1 = FN(corner4)(tangents, &tri, 1),
+                                a2 = FN(corner4)(tangents, &tri, 2);
                     vec3L tg = FN(interp3)(FN(xyz)(a0), FN(xyz)(a1), FN(xyz)(a2), w0, w1, w2);
                     tg = FN(sub3)(tg, FN(scale3)(FN(dot3)(n, tg), n));
                     const intL framed = normal_mapped & (FN(dot3)(tg, tg) > 1e-20f);
@@ -695,8 +711,9 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
                     vc += corner_w[k] * load3(colors, corner_v[k]);
                 const vec3L vcl = splat3_1(vc);
 #else
-                const vec3L vcl = FN(interp3)(FN(gather3)(colors, f0), FN(gather3)(colors, f1),
-                                              FN(gather3)(colors, f2), w0, w1, w2);
+                const vec3L vcl = FN(interp3)(FN(corner3)(colors, &tri, 0),
+                                              FN(corner3)(colors, &tri, 1),
+                                              FN(corner3)(colors, &tri, 2), w0, w1, w2);
 #endif
                 albedo.x *= vcl.x;
                 albedo.y *= vcl.y;
