@@ -97,7 +97,7 @@ def setup_lanes(ctx: Context) -> int:
 def setup_options(ctx: Context) -> tuple[str, ...]:
     """setup.cl's build options (its lanes)."""
     lanes = setup_lanes(ctx)
-    return (f"-DVW={lanes}",) if lanes > 1 else ()
+    return (f"-DVW={lanes}", "-DGROUP_COUNTED_IN_ORDER") if lanes > 1 else ()
 
 
 def run_setup(ctx: Context, geo: ScreenGeometry, key: RasterKey, width: int, height: int,

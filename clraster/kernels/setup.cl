@@ -169,6 +169,37 @@ INLINE void setup_faces(const int i0, const int count, __global const int *faces
 #undef STORE_FACE
 }
 
+/* Face i's part of the counts (setup_triangles): a single-tile face's slot among its
+ * tile's (with use_local the group's, in local memory), else a count in each tile it
+ * may touch. `plain`: the local counts by plain increments, for a work-item that
+ * counts its whole group alone. */
+INLINE void count_face(const int i, __global const short4 *tile_span,
+                       __global const RasterTri *out, const int tiles_x, const int tile_shift,
+                       const int width, const int height, const int sample_margin,
+                       const int use_local, volatile __local int *local_counts,
+                       volatile __global int *tile_counts, volatile __global int *single_counts,
+                       __global int *tile_slot, const bool plain)
+{
+    const short4 t = tile_span[i];
+    if (t.x == t.z && t.y == t.w) {  /* a single tile (never a dropped face's span) */
+        const int tile = t.y * tiles_x + t.x;
+        if (use_local) {  /* the slot among the group's, until its run is known */
+            if (plain)
+                tile_slot[i] = local_counts[tile]++;
+            else
+                tile_slot[i] = ATOMIC_INC(&local_counts[tile]);
+        } else {
+            tile_slot[i] = ATOMIC_INC(&single_counts[tile]);
+            ATOMIC_INC(&tile_counts[tile]);
+        }
+    } else {
+        for (int ty = t.y; ty <= t.w; ++ty)
+            for (int tx = t.x; tx <= t.z; ++tx)
+                if (tile_may_hold(&out[i], tx, ty, tile_shift, width, height, sample_margin))
+                    ATOMIC_INC(&tile_counts[ty * tiles_x + tx]);
+    }
+}
+
 /* Count each kept face in every tile it may touch (bin.cl then fills the lists), and
  * give each face that lies in a single tile (most of a dense mesh's) its slot among
  * that tile's single-tile faces, so the lists fill without an atomic for them: a
@@ -205,24 +236,24 @@ __kernel void setup_triangles(__global const int *faces,
         setup_faces(i0, count, faces, vertices, skip, has_skip,
                     piece_orig, n_input, width, height, cull, face_cull, has_face_cull,
                     tile_shift, sample_dx, sample_dy, sample_margin, out, tile_span);
-    for (int i = i0; i < end; ++i) {
-        const short4 t = tile_span[i];
-        if (t.x == t.z && t.y == t.w) {  /* a single tile (never a dropped face's span) */
-            const int tile = t.y * tiles_x + t.x;
-            if (use_local) {  /* the slot among the group's, until its run is known */
-                tile_slot[i] = ATOMIC_INC(&local_counts[tile]);
-            } else {
-                tile_slot[i] = ATOMIC_INC(&single_counts[tile]);
-                ATOMIC_INC(&tile_counts[tile]);
-            }
-        } else {
-            for (int ty = t.y; ty <= t.w; ++ty)
-                for (int tx = t.x; tx <= t.z; ++tx)
-                    if (tile_may_hold(&out[i], tx, ty, tile_shift, width, height,
-                                      sample_margin))
-                        ATOMIC_INC(&tile_counts[ty * tiles_x + tx]);
-        }
+#ifdef GROUP_COUNTED_IN_ORDER
+    /* CPUs (frame/setup.py): the group's first work-item counts all its faces, in
+     * order, its local counts by plain increments (PoCL runs a group's work-items one
+     * after another on one thread anyway): each locked add was a full fence behind the
+     * records' stores. */
+    barrier(CLK_GLOBAL_MEM_FENCE);
+    if (lid == 0) {
+        const int first = get_group_id(0) * lsize * LW;
+        const int last = MIN_OF(first + lsize * LW, count);
+        for (int i = first; i < last; ++i)
+            count_face(i, tile_span, out, tiles_x, tile_shift, width, height, sample_margin,
+                       use_local, local_counts, tile_counts, single_counts, tile_slot, true);
     }
+#else
+    for (int i = i0; i < end; ++i)
+        count_face(i, tile_span, out, tiles_x, tile_shift, width, height, sample_margin,
+                   use_local, local_counts, tile_counts, single_counts, tile_slot, false);
+#endif
     barrier(CLK_LOCAL_MEM_FENCE);
     /* each tile's run of this group's single-tile faces: its first slot replaces the
      * count */
