@@ -298,7 +298,7 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
                         surface: RasterSurface | None = None,
                         screen: ScreenGeometry | None = None,
                         sample_offset: tuple[int, int] = (0, 0),
-                        planes: VisibilityPlane | None = None,
+                        planes: VisibilityPlane | None = None, cleared: bool = False,
                         lists_on_device: bool = False) -> DeviceFragments:
     """Clip, setup, bin and raster (arguments already checked), each timed on `clock`.
     `host_binning`: bin in numpy (bin.bin_triangles, the reference) instead of on the
@@ -306,13 +306,14 @@ def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, heigh
     cut-outs (RasterSurface). `screen`: the clip stage's result already made on the
     device (vertex.project_on_device; then `clip` is unused). `sample_offset`: the
     sample of each pixel rasterized, in fixed point from its centre (run_setup), and
-    `planes` the buffers it goes to (frame/msaa.py). `lists_on_device`: the tile lists
+    `planes` the buffers it goes to (frame/msaa.py; `cleared`: they are cleared already,
+    clear_planes' work enqueued before). `lists_on_device`: the tile lists
     laid out on the device, with no wait for the host (bin_on_device): the caller then
     owes bin.check_lists on the result's `lists` once it has waited for the frame."""
     return rasterize_samples_to_device(
         ctx, clip, faces, height, width, key, clock, [sample_offset], [planes],
         features=features, faces_buffer=faces_buffer, host_binning=host_binning,
-        surface=surface, screen=screen, lists_on_device=lists_on_device)[0]
+        surface=surface, screen=screen, cleared=cleared, lists_on_device=lists_on_device)[0]
 
 
 def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray,
@@ -325,7 +326,7 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                                 surface: RasterSurface | None = None,
                                 screen: ScreenGeometry | None = None,
                                 shared: tuple[VisibilityPlane, int] | None = None,
-                                lists_on_device: bool = False,
+                                cleared: bool = False, lists_on_device: bool = False,
                                 first_plane_weights: bool = False
                                 ) -> list[DeviceFragments]:
     """rasterize_to_device at each of `offsets` (fixed point, multisampling's samples)
@@ -340,7 +341,7 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     `lists_on_device` (rasterize_to_device). `first_plane_weights`: the one pass may
     leave the later planes' weights and depths unwritten (their DeviceFragments' bary
     and depth None; a multisampled frame's shading solves the weights where it needs
-    them and reads only their ids)."""
+    them and reads only their ids). `cleared`: rasterize_to_device's."""
     single = len(offsets) == 1
     if (host_binning or lists_on_device) and not single:
         raise ValueError("host_binning, lists_on_device: one sample a pass")
@@ -354,7 +355,8 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                                        sample_weights=not first_plane_weights)
         buffers = clear_planes(ctx, pass_key, n_pixels, buffers, stride)
     else:
-        planes = [clear_planes(ctx, key, n_pixels, plane) for plane in planes]
+        planes = [plane if cleared else clear_planes(ctx, key, n_pixels, plane)
+                  for plane in planes]
     geo = screen if screen is not None else screen_geometry(clip, faces, height, width)
     clock.lap("clip")
     setup = run_setup(ctx, geo, key, width, height, faces_buffer, surface.face_cull,

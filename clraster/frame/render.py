@@ -31,6 +31,7 @@ from .clock import StageClock
 from .msaa import rasterize_samples, run_msaa_shade
 from .raster import (
     RASTER_BYTES_PER_PIXEL,
+    clear_planes,
     new_planes,
     raster_surface,
     rasterize_samples_to_device,
@@ -39,7 +40,7 @@ from .raster import (
 from .resolve import CHANNELS, channel_bytes, channel_shape, run_resolve
 from .shade import run_shade, shade_inputs
 from .variant import VariantKey, variant_for, warn_unshown_maps
-from .vertex import project_on_device, run_vertex
+from .vertex import VertexOutput, project_on_device, run_vertex
 
 # Device bytes per sample beyond the visibility buffer: the shaded colour.
 COLOR_BYTES_PER_PIXEL = 16
@@ -278,26 +279,37 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
     clock = StageClock()
     buffers, cached = scene_buffers(ctx, scene, key)
     factor = key.spp_factor
-    projected = project_on_device(ctx, buffers, scene.camera.view_proj((height, width)),
-                                  height * factor, width * factor, clock=clock)
-    vertex = run_vertex(scene, buffers.arrays, (height, width),
-                        view_depth="view_depth" in key.outputs,
-                        device_clip=projected.clip if projected else None)
-    clock.lap("vertex")
-    faces = buffers.arrays.flat.faces
     samples_h, samples_w = height * factor, width * factor
+    # The first raster pass's buffers are cleared first, so that the device clears them
+    # while the host prepares the frame (it had waited behind the clearing).
+    first_planes = None if key.msaa > 1 else clear_planes(
+        ctx, key.raster, samples_h * samples_w,
+        new_planes(ctx, samples_h * samples_w, weights_internal=True))
+    projected = project_on_device(ctx, buffers, scene.camera.view_proj((height, width)),
+                                  samples_h, samples_w, clock=clock)
+
+    def vertex_stage() -> VertexOutput:
+        return run_vertex(scene, buffers.arrays, (height, width),
+                          view_depth="view_depth" in key.outputs,
+                          device_clip=projected.clip if projected else None)
+    # Where the device projected the vertices, the rest of the vertex stage (the eye,
+    # lights and mappings the shading takes) waits until the raster is on its queue.
+    vertex = None if projected else vertex_stage()
+    clock.lap("vertex")
+    host_clip = vertex.clip if vertex is not None else None
+    faces = buffers.arrays.flat.faces
     screen = projected.screen if projected else None
     if (key.msaa > 1 or key.layers) and screen is None:  # one clip stage for every pass
-        screen = screen_geometry(vertex.clip, faces, samples_h, samples_w)
+        screen = screen_geometry(host_clip, faces, samples_h, samples_w)
     # with transparency, the opaque pass drops the blended faces (frame/blend.py)
     opaque = raster_surface(buffers, key, "face_cull_opaque" if key.layers else "face_cull")
 
-    def raster(planes=None, surface=opaque, raster_key=key.raster, on_device=False):
-        planes = planes or new_planes(ctx, samples_h * samples_w, weights_internal=True)
+    def raster(planes, surface=opaque, raster_key=key.raster, on_device=False, cleared=False):
         return rasterize_to_device(
-            ctx, vertex.clip, faces, samples_h, samples_w, raster_key, clock,
+            ctx, host_clip, faces, samples_h, samples_w, raster_key, clock,
             features=key.runtime_features, faces_buffer=buffers.named("faces"),
-            surface=surface, screen=screen, planes=planes, lists_on_device=on_device)
+            surface=surface, screen=screen, planes=planes, cleared=cleared,
+            lists_on_device=on_device)
 
     def layer_raster(planes, floor, ceiling):
         surface = dataclasses.replace(
@@ -310,14 +322,18 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
         # the later planes' weights are solved by the shading, where perspective-correct
         # (screen-space ones of a clipped piece need the raster's mapping)
         return rasterize_samples_to_device(
-            ctx, vertex.clip, faces, samples_h, samples_w, key.raster, clock, offsets, planes,
+            ctx, host_clip, faces, samples_h, samples_w, key.raster, clock, offsets, planes,
             features=key.runtime_features, faces_buffer=buffers.named("faces"),
             surface=opaque, screen=screen, shared=shared,
             first_plane_weights=key.shaded and not (key.screen_weights or key.ubershader))
 
     samples = rasterize_samples(ctx, key.msaa, samples_h, samples_w, raster_samples,
                                 key.shaded) if key.msaa > 1 else None
-    frags = samples.planes[0] if samples else raster(on_device=lists_on_device)
+    frags = samples.planes[0] if samples else raster(first_planes, on_device=lists_on_device,
+                                                     cleared=True)
+    if vertex is None:
+        vertex = vertex_stage()
+        clock.lap("vertex")
     color = None
     lent: tuple[str, ...] = ()
     if key.shaded:
