@@ -39,12 +39,15 @@
  * at pixel (0, 0)): that is 256 (a px + b py + q) + rem with 0 <= rem < 256, and inside
  * means > 0, or == 0 on a top or left edge (which owns its pixels); so a px + b py + q -
  * thr >= 0, an integer test in pixel steps, with thr = 1 exactly where rem + owns is 0.
- * Returns k = q - thr (RasterTri.k); d - 256 k is what FIXED_EDGE adds back. */
+ * Returns k = q - thr (RasterTri.k); d - 256 k is what FIXED_EDGE adds back.
+ * FILL_RULE_STEPS is the same over values of type T, a long or a vector of longs (setup
+ * folds its lanes' edges at once), with rem + owns > 0 read as rem > 0 or owns. */
+#define FILL_RULE_STEPS(T, a, b, d) \
+    (((d) >> SUBPIXEL_BITS) \
+     - ((((d) & (SUBPIXEL - 1)) > 0 | (a) > 0 | ((a) == 0 & (b) > 0)) ? (T)(0) : (T)(1)))
 INLINE long fill_rule_steps(const long a, const long b, const long d)
 {
-    const long rem = d & (SUBPIXEL - 1);
-    const int owns = a > 0 || (a == 0 && b > 0);
-    return (d >> SUBPIXEL_BITS) - (rem + owns > 0 ? 0 : 1);
+    return FILL_RULE_STEPS(long, a, b, d);
 }
 
 /* Edge e's exact value at the centre of pixel (px, py), in fixed point. */

@@ -137,32 +137,51 @@ INLINE void setup_faces(const int i0, const int count, __global const int *faces
     const floatL dz1 = SELECT(((h1 - hb) + (l1 - lb)) * inv_area, (floatL)0.0f, least1);
     const floatL dz2 = SELECT(((h2 - hb) + (l2 - lb)) * inv_area, (floatL)0.0f, least2);
     const floatL scale = 1.0f / MAX_OF(MAX_OF(w0, w1), w2);
-#define STORE_FACE(k) \
-    if (LANEL(in_range, k)) { \
-        const int i = i0 + 0x##k; \
-        if (!LANEL(keep, k)) { \
+    /* The fill rule folded into each edge on the lanes at once (as store_edge does one):
+     * the lane by lane stores below only store. */
+    const longL k0 = FILL_RULE_STEPS(longL, a0, b0, d0), k1 = FILL_RULE_STEPS(longL, a1, b1, d1),
+                k2 = FILL_RULE_STEPS(longL, a2, b2, d2);
+    const intL frac = convert_intL(d0 - (k0 << SUBPIXEL_BITS))
+                      | convert_intL(d1 - (k1 << SUBPIXEL_BITS)) << 9
+                      | convert_intL(d2 - (k2 << SUBPIXEL_BITS)) << 18;
+    const intL ia0 = convert_intL(a0), ia1 = convert_intL(a1), ia2 = convert_intL(a2);
+    const intL ib0 = convert_intL(b0), ib1 = convert_intL(b1), ib2 = convert_intL(b2);
+    const floatL iw0 = w0 * scale, iw1 = w1 * scale, iw2 = w2 * scale;
+    const intL tx0 = px0 >> tile_shift, ty0 = py0 >> tile_shift, tx1 = px1 >> tile_shift,
+               ty1 = py1 >> tile_shift;
+    const intL clip_index = SELECT(face - n_input, (intL)(-1), face < n_input);
+#define STORE_FACE(L) \
+    if (LANEL(in_range, L)) { \
+        const int i = i0 + 0x##L; \
+        if (!LANEL(keep, L)) { \
             tile_span[i] = EMPTY_SPAN; \
         } else { \
             __global RasterTri *r = &out[i]; \
-            r->frac = store_edge(r, 0, LANEL(a0, k), LANEL(b0, k), LANEL(d0, k)) \
-                      | store_edge(r, 1, LANEL(a1, k), LANEL(b1, k), LANEL(d1, k)) \
-                      | store_edge(r, 2, LANEL(a2, k), LANEL(b2, k), LANEL(d2, k)); \
-            r->bbox[0] = LANEL(px0, k); \
-            r->bbox[1] = LANEL(py0, k); \
-            r->bbox[2] = LANEL(px1, k); \
-            r->bbox[3] = LANEL(py1, k); \
-            r->inv_area = LANEL(inv_area, k); \
-            r->zb = LANEL(zb, k); \
-            r->dz[0] = LANEL(dz0, k); \
-            r->dz[1] = LANEL(dz1, k); \
-            r->dz[2] = LANEL(dz2, k); \
-            r->inv_w[0] = LANEL(w0, k) * LANEL(scale, k); \
-            r->inv_w[1] = LANEL(w1, k) * LANEL(scale, k); \
-            r->inv_w[2] = LANEL(w2, k) * LANEL(scale, k); \
-            r->orig_id = LANEL(orig, k); \
-            r->clip_index = i < n_input ? -1 : i - n_input; \
-            tile_span[i] = (short4)(LANEL(px0, k) >> tile_shift, LANEL(py0, k) >> tile_shift, \
-                                    LANEL(px1, k) >> tile_shift, LANEL(py1, k) >> tile_shift); \
+            r->a[0] = LANEL(ia0, L); \
+            r->a[1] = LANEL(ia1, L); \
+            r->a[2] = LANEL(ia2, L); \
+            r->b[0] = LANEL(ib0, L); \
+            r->b[1] = LANEL(ib1, L); \
+            r->b[2] = LANEL(ib2, L); \
+            r->k[0] = LANEL(k0, L); \
+            r->k[1] = LANEL(k1, L); \
+            r->k[2] = LANEL(k2, L); \
+            r->frac = LANEL(frac, L); \
+            r->bbox[0] = LANEL(px0, L); \
+            r->bbox[1] = LANEL(py0, L); \
+            r->bbox[2] = LANEL(px1, L); \
+            r->bbox[3] = LANEL(py1, L); \
+            r->inv_area = LANEL(inv_area, L); \
+            r->zb = LANEL(zb, L); \
+            r->dz[0] = LANEL(dz0, L); \
+            r->dz[1] = LANEL(dz1, L); \
+            r->dz[2] = LANEL(dz2, L); \
+            r->inv_w[0] = LANEL(iw0, L); \
+            r->inv_w[1] = LANEL(iw1, L); \
+            r->inv_w[2] = LANEL(iw2, L); \
+            r->orig_id = LANEL(orig, L); \
+            r->clip_index = LANEL(clip_index, L); \
+            tile_span[i] = (short4)(LANEL(tx0, L), LANEL(ty0, L), LANEL(tx1, L), LANEL(ty1, L)); \
         } \
     }
     EACH_LANEL(STORE_FACE)
