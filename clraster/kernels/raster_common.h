@@ -34,6 +34,10 @@
 /* Edge e's exact value in fixed point at a pixel centre where it is `steps` in pixel
  * steps (a px + b py + k). */
 #define FIXED_EDGE(r, e, steps) ((steps) * SUBPIXEL + (((r)->frac >> (9 * (e))) & 511))
+/* Edge e's bits of RasterTri.frac for an edge value d with fill-rule steps k: what
+ * FIXED_EDGE adds back, d - 256 k (9 bits), converted to int by CONVERT (a cast, or a
+ * vector conversion over setup's lanes). */
+#define EDGE_FRAC(CONVERT, d, k, e) (CONVERT((d) - ((k) << SUBPIXEL_BITS)) << (9 * (e)))
 
 /* The top-left fill rule folded into an edge a px + b py + d (fixed point, d its value
  * at pixel (0, 0)): that is 256 (a px + b py + q) + rem with 0 <= rem < 256, and inside

@@ -46,7 +46,7 @@ INLINE int store_edge(__global RasterTri *r, const int e, const long a, const lo
     r->b[e] = (int)b;
     const long k = fill_rule_steps(a, b, d);
     r->k[e] = k;
-    return (int)(d - (k << SUBPIXEL_BITS)) << (9 * e);
+    return EDGE_FRAC((int), d, k, e);
 }
 
 /* Faces i0 to i0 + LW - 1 (those below count), one a lane (LW = VW faces a work-item on
@@ -141,9 +141,8 @@ INLINE void setup_faces(const int i0, const int count, __global const int *faces
      * the lane by lane stores below only store. */
     const longL k0 = FILL_RULE_STEPS(longL, a0, b0, d0), k1 = FILL_RULE_STEPS(longL, a1, b1, d1),
                 k2 = FILL_RULE_STEPS(longL, a2, b2, d2);
-    const intL frac = convert_intL(d0 - (k0 << SUBPIXEL_BITS))
-                      | convert_intL(d1 - (k1 << SUBPIXEL_BITS)) << 9
-                      | convert_intL(d2 - (k2 << SUBPIXEL_BITS)) << 18;
+    const intL frac = EDGE_FRAC(convert_intL, d0, k0, 0) | EDGE_FRAC(convert_intL, d1, k1, 1)
+                      | EDGE_FRAC(convert_intL, d2, k2, 2);
     const intL ia0 = convert_intL(a0), ia1 = convert_intL(a1), ia2 = convert_intL(a2);
     const intL ib0 = convert_intL(b0), ib1 = convert_intL(b1), ib2 = convert_intL(b2);
     const floatL iw0 = w0 * scale, iw1 = w1 * scale, iw2 = w2 * scale;

@@ -494,7 +494,7 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         const intL f0 = FN(corner_vertex)(&tri, 0),
                    f1 = FN(corner_vertex)(&tri, 1),
                    f2 = FN(corner_vertex)(&tri, 2);
-#if defined(TEXTURED) || defined(CENTROID_OF)
+#ifdef CENTROID_OF  /* the clip-space corners: every plane's weights need them */
         const vec4L k0 = FN(corner4)(clip, &tri, 0), k1 = FN(corner4)(clip, &tri, 1),
                     k2 = FN(corner4)(clip, &tri, 2);
 #endif
@@ -542,6 +542,10 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
 #endif
         if (same_material && maps && mt.z < 0) {
 #ifdef VERTEX_UV
+#ifndef CENTROID_OF  /* else read above */
+            const vec4L k0 = FN(corner4)(clip, &tri, 0), k1 = FN(corner4)(clip, &tri, 1),
+                        k2 = FN(corner4)(clip, &tri, 2);
+#endif
             vec3L dw_dx, dw_dy;
             FN(weight_derivatives)(k0, k1, k2, PIXEL_NDC, ndc_per_pixel, w0, w1, w2,
                                    SCREEN_NOW, &dw_dx, &dw_dy);
