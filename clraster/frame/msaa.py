@@ -6,7 +6,11 @@ standard positions of Direct3D 11 and Vulkan, in sixteenths of a pixel: whole st
 of the raster's fixed point, so each sample is rasterized exactly, as the same setup,
 bin and raster kernels do the triangles moved by minus the offset; on a CPU the stamp
 kernel tests every sample in one pass). Each sample gets a visibility plane of its
-own; the planes share buffers, plane s at s * stride. Then:
+own; the planes share buffers, plane s at s * stride. Where one raster pass tests
+every sample, it flags the pixels whose samples do not all see one face (a byte a
+pixel): only those read the later planes (and where the shading solves the later
+planes' weights, only those have their ids written; the rest is not even cleared).
+Then:
 
   shade: plane 0 as a frame without multisampling, into the frame's colour, listing
       the pixels whose sample s (s >= 1) is the first of the pixel's samples to see
@@ -43,6 +47,7 @@ from .raster import (
     Fragments,
     VisibilityPlane,
     check_geometry,
+    mixed_bytes,
     rasterize_samples_to_device,
 )
 from .shade import SamplePlaneIds
@@ -84,14 +89,14 @@ def plane_stride(ctx: Context, n_pixels: int) -> int:
 
 def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
                       raster: Callable[[list[tuple[int, int]], list[VisibilityPlane],
-                                        tuple[VisibilityPlane, int]],
+                                        tuple[VisibilityPlane, int, cl.Buffer]],
                                        list[DeviceFragments]],
                       every_sample: bool = True) -> SamplePlanes:
     """The visibility planes of `msaa` samples a pixel; `raster(offsets, planes, shared)`
     is the raster stages for those samples (raster.rasterize_samples_to_device: one
-    setup for all; `shared`: the planes' whole buffers and the elements between planes,
-    for the kernel that tests every sample in one pass). `every_sample` False: only the
-    first (all a frame without colour reads)."""
+    setup for all; `shared`: the planes' whole buffers, the elements between planes and
+    the flags of mixed pixels, for the kernel that tests every sample in one pass).
+    `every_sample` False: only the first (all a frame without colour reads)."""
     offsets = sample_offsets(msaa)[:msaa if every_sample else 1]
     n_pixels = height * width
     stride = plane_stride(ctx, n_pixels)
@@ -99,10 +104,12 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
     # as a frame's raster writes; the weights live within the frame: scratch.
     ids, depth = (ctx.frame_buffer(4 * stride * len(offsets)) for _ in range(2))
     bary = ctx.scratch("msaa.bary", 8 * stride * len(offsets))
+    mixed = ctx.scratch("msaa.mixed", mixed_bytes(n_pixels))
     planes = [tuple(ctx.sub_buffer(buffer, size * stride * s, size * n_pixels)
                     for buffer, size in ((ids, 4), (depth, 4), (bary, 8)))
               for s in range(len(offsets))]
-    return SamplePlanes(planes=tuple(raster(offsets, planes, ((ids, depth, bary), stride))),
+    return SamplePlanes(planes=tuple(raster(offsets, planes, ((ids, depth, bary), stride,
+                                                               mixed))),
                         tri_id=ids, stride=stride)
 
 
@@ -145,7 +152,8 @@ def run_msaa_shade(ctx: Context, samples: SamplePlanes, shade_plane: Callable[..
     # Plane 0 is shaded into the frame's colour, already each pixel's whose samples all
     # see one triangle, and lists the later planes' pixels, whose counts then come home.
     color = shade_plane(first, out, None, SamplePlaneIds(samples.tri_id, stride, count, 0,
-                                                         later=(lists, counts)))
+                                                         later=(lists, counts),
+                                                         mixed=first.mixed))
     with clock.waiting():  # the raster's and plane 0's kernels
         cl.enqueue_copy(ctx.queue, listed, counts)
     for s, plane in enumerate(samples.planes[1:], 1):

@@ -57,7 +57,11 @@ class DeviceFragments:
     tile lists out, their summary and capacity (TileBins), for bin.check_lists once the
     frame has been waited for; None where they were sized on the host. `bary` and
     `depth` None: a multisampled frame's later plane whose weights and depths the
-    raster did not write (rasterize_samples_to_device's first_plane_weights)."""
+    raster did not write (rasterize_samples_to_device's first_plane_weights).
+    `mixed`: a multisampled frame's first plane where one pass rasterized every sample:
+    a byte a pixel (mixed_bytes), 1 where the pixel's samples do not all see one input
+    face (or nothing); where the later planes' weights are not written, their ids are
+    written at those pixels alone."""
 
     height: int
     width: int
@@ -66,6 +70,7 @@ class DeviceFragments:
     depth: cl.Buffer | None
     rows: tuple[int, int]
     lists: tuple[cl.Buffer, int] | None = None
+    mixed: cl.Buffer | None = None
 
     def read(self, ctx: Context) -> Fragments:
         h, w = self.height, self.width
@@ -104,6 +109,7 @@ class _RasterArgs(KernelArgs):
     out_depth: cl.Buffer
     out_bary: cl.Buffer
     plane_stride: np.int32     # elements between the output planes (RasterKey.samples)
+    out_mixed: cl.Buffer | None = None  # with samples > 1: DeviceFragments.mixed
     # the alpha test (RasterKey.cutouts; None otherwise): RasterSurface's buffers
     faces: cl.Buffer | None = None
     face_material: cl.Buffer | None = None
@@ -176,8 +182,10 @@ class PixelRasterArgs(_RasterArgs):
 class ClearPlanesArgs(KernelArgs):
     ids: cl.Buffer
     depth: cl.Buffer
+    mixed: cl.Buffer | None
     n_ids: np.int32    # elements set to -1
     n_depth: np.int32  # elements set to +inf
+    n_mixed: np.int32  # words of `mixed` set to 0
 
 
 # Elements a work-item of clear_planes sets: a run of vector stores on CPUs (the stamp
@@ -189,6 +197,14 @@ CLEAR_GROUP = 64
 # the host about 10 us more than two fills' (an empty frame at 480x270: 0.64 against
 # 0.63 ms), and a small fill runs while the host prepares setup anyway (its 150-220 us).
 CLEAR_BY_KERNEL_BYTES = 4 << 20
+# Bytes the flags of mixed pixels (DeviceFragments.mixed) are padded to a multiple of:
+# the shading loads a vector's flags at once, the last vector's too.
+MIXED_ALIGN = 64
+
+
+def mixed_bytes(n_pixels: int) -> int:
+    """The size of a frame's flags of mixed pixels (DeviceFragments.mixed)."""
+    return -(-n_pixels // MIXED_ALIGN) * MIXED_ALIGN
 
 
 def new_planes(ctx: Context, n_pixels: int, *, weights_internal: bool = False
@@ -203,28 +219,31 @@ def new_planes(ctx: Context, n_pixels: int, *, weights_internal: bool = False
 
 
 def clear_planes(ctx: Context, key: RasterKey, n_pixels: int,
-                 planes: VisibilityPlane | None = None, plane_stride: int = 0
-                 ) -> VisibilityPlane:
+                 planes: VisibilityPlane | None = None, plane_stride: int = 0,
+                 mixed: cl.Buffer | None = None) -> VisibilityPlane:
     """The buffers a raster pass writes (`planes`, else new frame buffers; with
-    key.samples > 1 every sample's, plane s at s * plane_stride elements), cleared: ids
-    -1 and depths +inf, by raster.cl's clear_planes (on a CPU both threads, twice the
+    key.samples > 1 every sample's, plane s at s * plane_stride elements, and the flags
+    of mixed pixels `mixed`), cleared: ids -1, depths +inf and flags 0 (the later
+    planes' only where key.sample_weights: else they are read at flagged pixels alone),
+    by raster.cl's clear_planes (on a CPU both threads, twice the
     driver's fill) or, for small frames, the driver's fills; the raster kernels visit
     only the tiles that some triangle reaches (the stamp kernel writing every tile's
     empty pixels itself had taken 8-11 ms at 1920x1080). The weights of empty pixels
     are left undefined: every kernel reads them only where tri_id >= 0. Enqueued before
     the frame's setup, the clearing runs while the host prepares it."""
     out_id, out_depth, out_bary = planes if planes is not None else new_planes(ctx, n_pixels)
-    cleared = plane_stride * (key.samples - 1) + n_pixels  # every plane, and between
-    # the later planes' depths, where unwritten, are read by nothing either
-    depth_cleared = cleared if key.sample_weights else n_pixels
-    if 4 * (cleared + depth_cleared) < CLEAR_BY_KERNEL_BYTES:
+    # every plane and between, or the first alone
+    cleared = plane_stride * (key.samples - 1) + n_pixels if key.sample_weights else n_pixels
+    mixed_words = mixed_bytes(n_pixels) // 4 if mixed is not None else 0
+    if 4 * (2 * cleared + mixed_words) < CLEAR_BY_KERNEL_BYTES:
         cl.enqueue_fill_buffer(ctx.queue, out_id, np.int32(-1), 0, 4 * cleared)
-        cl.enqueue_fill_buffer(ctx.queue, out_depth, np.float32(np.inf), 0,
-                               4 * depth_cleared)
+        cl.enqueue_fill_buffer(ctx.queue, out_depth, np.float32(np.inf), 0, 4 * cleared)
+        if mixed is not None:
+            cl.enqueue_fill_buffer(ctx.queue, mixed, np.int32(0), 0, 4 * mixed_words)
     else:
         chunk = CLEAR_CHUNK_STAMPS if key.stamps else 1
-        ctx.launch(ClearPlanesArgs(ids=out_id, depth=out_depth, n_ids=cleared,
-                                   n_depth=depth_cleared), key.build_options,
+        ctx.launch(ClearPlanesArgs(ids=out_id, depth=out_depth, mixed=mixed, n_ids=cleared,
+                                   n_depth=cleared, n_mixed=mixed_words), key.build_options,
                    *ctx.work_range((-(-cleared // chunk),), (CLEAR_GROUP,)))
     return out_id, out_depth, out_bary
 
@@ -235,14 +254,15 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
                features: np.ndarray | None = None,
                cutout: dict[str, cl.Buffer] | None = None,
                peel: dict[str, cl.Buffer] | None = None,
-               plane_stride: int = 0, rows: tuple[int, int] | None = None
-               ) -> DeviceFragments:
+               plane_stride: int = 0, mixed: cl.Buffer | None = None,
+               rows: tuple[int, int] | None = None) -> DeviceFragments:
     """The visibility buffer of the binned triangles, by the kernel key.stamp_lanes
     names: one work-item per tile walking each triangle's own stamps (on CPU devices,
     where it visits far fewer pixels, a stamp's at once), or one work-item per pixel
     (on GPUs). Both give identical results. `planes`: the buffers to write, cleared
     (clear_planes; one sample's of a multisampled frame; with key.samples > 1 every
-    sample's, plane s at s * plane_stride elements). The result names the first plane.
+    sample's, plane s at s * plane_stride elements, and `mixed` DeviceFragments.mixed,
+    cleared). The result names the first plane.
     `rows`:
     rows outside which no triangle covers a pixel (ScreenGeometry.pixel_rows), for lists
     laid out on the device, whose non-empty tiles the host does not know.
@@ -275,7 +295,7 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             tiles_x=bins.tiles_x, width=width, height=height,
             features=features if features is not None else np.zeros(8, np.int32),
             out_id=out_id, out_depth=out_depth, out_bary=out_bary,
-            plane_stride=plane_stride, **(cutout or {}),
+            plane_stride=plane_stride, out_mixed=mixed, **(cutout or {}),
             **(peel or {}))
         if serial_tiles:
             items = min(listed, STAMP_ITEMS_PER_UNIT * ctx.device.max_compute_units)
@@ -287,7 +307,7 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
                                (group * per_tile * listed, group), (group, group))
         clock.kernel("raster", event)
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
-                           depth=out_depth, rows=rows, lists=lists)
+                           depth=out_depth, rows=rows, lists=lists, mixed=mixed)
 
 
 def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, height: int,
@@ -325,18 +345,20 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                                 host_binning: bool = False,
                                 surface: RasterSurface | None = None,
                                 screen: ScreenGeometry | None = None,
-                                shared: tuple[VisibilityPlane, int] | None = None,
+                                shared: tuple[VisibilityPlane, int, cl.Buffer] | None = None,
                                 cleared: bool = False, lists_on_device: bool = False,
                                 first_plane_weights: bool = False
                                 ) -> list[DeviceFragments]:
     """rasterize_to_device at each of `offsets` (fixed point, multisampling's samples)
     into `planes`, with one clip, setup and bin for all. One offset: setup moves the
     triangles itself. Several: setup grows the bounds and tile tests by the largest;
-    where `shared` gives the planes' whole buffers and the elements between planes
-    (`offsets` then the standard positions of their count) and the stamp kernel runs,
+    where `shared` gives the planes' whole buffers, the elements between planes and a
+    buffer of mixed_bytes for the flags of mixed pixels (`offsets` then the standard
+    positions of their count) and the stamp kernel runs,
     it tests every sample in one pass (RasterKey.samples, up to ONE_PASS_TILE_SAMPLES
-    a tile), else each sample's raster reads setup's triangles as that sample sees them
-    (setup.offset_setup). Either way the planes are those of a whole pass a sample
+    a tile; the first plane's DeviceFragments then has `mixed`), else each sample's
+    raster reads setup's triangles as that sample sees them (setup.offset_setup).
+    Either way the planes are those of a whole pass a sample
     (tests/test_frame_msaa.py checks it bit for bit); `host_binning` with one only, as
     `lists_on_device` (rasterize_to_device). `first_plane_weights`: the one pass may
     leave the later planes' weights and depths unwritten (their DeviceFragments' bary
@@ -350,10 +372,10 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     one_pass = (shared is not None and not single and key.stamps
                 and key.tile_size ** 2 * len(offsets) <= ONE_PASS_TILE_SAMPLES)
     if one_pass:  # every sample in one pass over the planes' whole buffers
-        buffers, stride = shared
+        buffers, stride, mixed = shared
         pass_key = dataclasses.replace(key, samples=len(offsets),
                                        sample_weights=not first_plane_weights)
-        buffers = clear_planes(ctx, pass_key, n_pixels, buffers, stride)
+        buffers = clear_planes(ctx, pass_key, n_pixels, buffers, stride, mixed)
     else:
         planes = [plane if cleared else clear_planes(ctx, key, n_pixels, plane)
                   for plane in planes]
@@ -372,9 +394,10 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     if one_pass:
         first = run_raster(ctx, setup, bins, geo.clip_weights, pass_key, height, width, clock,
                            buffers, features=features, cutout=surface.cutout,
-                           plane_stride=stride)
-        frags = [dataclasses.replace(first, tri_id=plane[0], depth=plane[1], bary=plane[2])
-                 for plane in planes]
+                           plane_stride=stride, mixed=mixed)
+        frags = [dataclasses.replace(first, tri_id=plane[0], depth=plane[1], bary=plane[2],
+                                     mixed=None if s else mixed)
+                 for s, plane in enumerate(planes)]
     else:
         frags = [run_raster(ctx, setup if single else offset_setup(ctx, setup, offset),
                             bins, geo.clip_weights, key, height, width, clock, plane,

@@ -215,6 +215,12 @@ INLINE intL FN(load_int_aligned)(__global const int *p)
     return *(__global const intL *)p;
 }
 
+/* LW bytes from p (aligned to their size) as ints. */
+INLINE intL FN(load_uchar_aligned)(__global const uchar *p)
+{
+    return convert_intL(*(__global const ucharL *)p);
+}
+
 INLINE floatL FN(load_aligned)(__global const float *p)
 {
     return *(__global const floatL *)p;

@@ -39,6 +39,10 @@
 #define AS_INT_4 as_int4
 #define AS_INT_8 as_int8
 #define AS_INT_16 as_int16
+#define UCHAR_1 uchar
+#define UCHAR_4 uchar4
+#define UCHAR_8 uchar8
+#define UCHAR_16 uchar16
 #define CONVERT_LONG_1 convert_long
 #define CONVERT_LONG_4 convert_long4
 #define CONVERT_LONG_8 convert_long8
@@ -81,6 +85,7 @@
 #define floatL CAT(FLOAT_, LW)
 #define intL CAT(INT_, LW)
 #define longL CAT(LONG_, LW)
+#define ucharL CAT(UCHAR_, LW)
 #define convert_floatL CAT(CONVERT_FLOAT_, LW)
 #define convert_intL CAT(CONVERT_INT_, LW)
 #define convert_longL CAT(CONVERT_LONG_, LW)

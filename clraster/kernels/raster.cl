@@ -187,7 +187,8 @@ INLINE float pixel_depth(__global const RasterTri *r, const int px, const int py
 }
 
 /* The buffers a raster pass writes, cleared before it (frame/raster.py clear_planes):
- * ids -1 over n_ids elements, depths +inf over n_depth, CLEAR_CHUNK consecutive
+ * ids -1 over n_ids elements, depths +inf over n_depth, multisampling's flags of mixed
+ * pixels 0 over n_mixed words, CLEAR_CHUNK consecutive
  * elements a work-item: on a CPU (VW) a run of 16-byte stores, both threads at once,
  * where PoCL's fill runs on one (16 MB at 1920x1080: 1.05 -> 0.46 ms); elsewhere one
  * element, neighbouring work-items writing neighbouring words. A chunk starts at a
@@ -212,12 +213,13 @@ INLINE void clear_run(__global int *p, const int n, const int first, const int v
         p[k] = value;
 }
 
-__kernel void clear_planes(__global int *ids, __global float *depth, const int n_ids,
-                           const int n_depth)
+__kernel void clear_planes(__global int *ids, __global float *depth, __global int *mixed,
+                           const int n_ids, const int n_depth, const int n_mixed)
 {
     const int first = get_global_id(0) * CLEAR_CHUNK;
     clear_run(ids, n_ids, first, -1);
     clear_run((__global int *)depth, n_depth, first, as_int(INFINITY));  /* +inf's bits */
+    clear_run(mixed, n_mixed, first, 0);  /* multisampling's flags, four a word */
 }
 
 __kernel __attribute__((reqd_work_group_size(GROUP, GROUP, 1)))
@@ -231,6 +233,7 @@ void raster_tiles(__global const int *tiles,
                   const int tiles_x, const int width, const int height, const int8 features,
                   __global int *out_id, __global float *out_depth, __global float2 *out_bary,
                   const int plane_stride,  /* the stamp kernel's (SAMPLES); unused here */
+                  __global uchar *out_mixed,  /* the stamp kernel's (SAMPLES); unused here */
                   /* the alpha test (MASK_PARAMS) */
                   __global const int *faces, __global const int *face_material,
                   __global const int4 *mat_texture, __global const float8 *materials,
@@ -363,7 +366,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                                   const int tiles_x, const int width, const int height,
                                   const int8 features, __global int *out_id,
                                   __global float *out_depth, __global float2 *out_bary,
-                                  const int plane_stride,
+                                  const int plane_stride, __global uchar *out_mixed,
                                   /* the alpha test (MASK_PARAMS) */
                                   __global const int *faces, __global const int *face_material,
                                   __global const int4 *mat_texture, __global const float8 *materials,
@@ -574,7 +577,11 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                 row2 += b2 * STAMP_H;
             }
         }
-        for (int s = 0; s < SAMPLES; ++s)
+        for (int s = 0; s < SAMPLES; ++s) {
+#ifdef FIRST_PLANE_WEIGHTS
+            if (s > 0)  /* the later planes' ids at the mixed pixels alone, below */
+                break;
+#endif
             for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j) {
                 const int py = y0 + j;
                 for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
@@ -583,17 +590,47 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                     const int best = winner[at];
                     if (best < 0)  /* the frame was cleared before the launch */
                         continue;
-#ifdef FIRST_PLANE_WEIGHTS
-                    if (s > 0) {  /* the shade stage solves these weights itself */
-                        out_id[s * plane_stride + py * width + px] = tris[best].orig_id;
-                        continue;
-                    }
-#endif
                     write_fragment(tris, clip_weights, best, depth[at], px, py, sample_dx[s],
                                    sample_dy[s], width, features, out_id + s * plane_stride,
                                    out_depth + s * plane_stride, out_bary + s * plane_stride);
                 }
             }
+        }
+#if SAMPLES > 1
+        /* The pixels whose samples see more than one input face (or one and nothing)
+         * are flagged in out_mixed (cleared before the launch): the shading reads the
+         * later planes' ids there alone, so where their weights are not written, nor
+         * are their ids elsewhere. The stamps' winners compared a vector at a time first
+         * (most pixels' samples all see one). */
+        intL mixed_v[TILE_STAMPS];
+        for (int st = 0; st < TILE_STAMPS; ++st) {
+            intL m = (intL)(0);
+            for (int s = 1; s < SAMPLES; ++s)
+                m |= winner_v[s * TILE_STAMPS + st] != winner_v[st];
+            mixed_v[st] = m;
+        }
+        const int *mixed_at = (const int *)mixed_v;
+        for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j)
+            for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
+                if (!mixed_at[STAMP_AT(i, j)])
+                    continue;
+                int face[SAMPLES];
+                bool mixed = false;
+                for (int s = 0; s < SAMPLES; ++s) {
+                    const int best = winner[s * TILE_SIZE * TILE_SIZE + STAMP_AT(i, j)];
+                    face[s] = best < 0 ? -1 : tris[best].orig_id;
+                    mixed |= face[s] != face[0];
+                }
+                if (!mixed)  /* pieces of one clipped face */
+                    continue;
+                const int p = (y0 + j) * width + x0 + i;
+                out_mixed[p] = 1;
+#ifdef FIRST_PLANE_WEIGHTS
+                for (int s = 1; s < SAMPLES; ++s)  /* the shade stage solves their weights */
+                    out_id[s * plane_stride + p] = face[s];
+#endif
+            }
+#endif
     }  /* the next tile */
 #undef PEELED_AT
 #undef PEELED_STAMP

@@ -455,6 +455,18 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     /* every plane's triangle at the lanes' pixels: a vector load each where they are
      * consecutive (plane 0, the frame in order), else gathered */
     intL sample_ids[CENTROID_OF];
+#ifdef MIXED_FLAGS
+    /* The later planes hold ids at the mixed pixels alone (the raster's flags: padded,
+     * so the last vector's load is whole too); every sample elsewhere is plane 0's. Most
+     * vectors' pixels see one triangle (or nothing) in every sample: no plane read. */
+    const intL mixed = FN(load_uchar_aligned)(mixed_flags + p0) != 0;
+    const bool edge = FN(any_lane)(mixed);
+    sample_ids[0] = t_raw;
+    for (int s = 1; s < CENTROID_OF; ++s)
+        sample_ids[s] = !edge ? t_raw : SELECT(t_raw, p0 + LW <= n_pixels
+            ? FN(load_int_aligned)(plane_ids + s * plane_stride + p0)
+            : FN(gather_int)(plane_ids, s * plane_stride + safe_pix), mixed);
+#else
     for (int s = 0; s < CENTROID_OF; ++s) {
 #ifdef PIXEL_LIST
         sample_ids[s] = FN(gather_int)(plane_ids, s * plane_stride + pix);
@@ -470,6 +482,7 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     for (int s = 1; s < CENTROID_OF; ++s)
         differ |= sample_ids[s] != sample_ids[0];
     const bool edge = FN(any_lane)(differ);
+#endif
 #ifndef PIXEL_LIST
     __local int group_count[CENTROID_OF - 1], group_base[CENTROID_OF - 1];
     FN(list_later_pixels)(sample_ids, edge, inside, p0, plane_stride, later_lists,
