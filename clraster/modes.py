@@ -163,7 +163,8 @@ def header() -> str:
             values = ", ".join(str(p[axis] * step) for p in positions)
             out.append(f"#define SAMPLE_D{name}_{count} {values}")
     out += ["#define SAMPLE_TABLE_(axis, n) SAMPLE_##axis##_##n",
-            "#define SAMPLE_TABLE(axis, n) SAMPLE_TABLE_(axis, n)", ""]
+            "#define SAMPLE_TABLE(axis, n) SAMPLE_TABLE_(axis, n)",
+            f"#define SAMPLES_MOST {max(MSAA_COUNTS)}", ""]
     # Component selectors of a material's float8, e.g. m.MAT_AMBIENT.
     out += [f"#define MAT_{f.upper()} s{i}" for i, f in enumerate(MATERIAL_FIELDS[3:], 3)]
     out += ["#define MAT_BASE s012", ""]

@@ -179,13 +179,17 @@ def test_one_setup_for_every_sample_is_a_pass_a_sample_bit_for_bit(ctx, tile_siz
     tile tests; offset_tris moves each sample's edges, or the stamp kernel tests every
     sample in one pass): every plane equals the raster of its sample alone, ids,
     weights and depth, on both raster kernels and both multisampled forms, with
-    triangles crossing the near plane (clipped pieces) among them. The one pass flags
-    the pixels whose samples differ; leaving the later planes' weights unwritten, it
-    writes their ids at those pixels (the shading reads them nowhere else)."""
+    triangles crossing the near plane (clipped pieces) among them. Either way, given
+    the buffers over every plane, the pixels whose samples differ are flagged and each
+    later plane's pixels to shade listed (the one pass writes them, classify_samples
+    after a pass a sample); leaving the later planes' weights unwritten, the one pass
+    writes their ids at the flagged pixels alone (the shading reads them nowhere
+    else)."""
     from clraster.frame.clock import StageClock
     from clraster.frame.msaa import plane_stride, sample_offsets
     from clraster.frame.raster import (
         ONE_PASS_TILE_SAMPLES,
+        SampleOutputs,
         mixed_bytes,
         rasterize_samples_to_device,
         rasterize_to_device,
@@ -203,37 +207,49 @@ def test_one_setup_for_every_sample_is_a_pass_a_sample_bit_for_bit(ctx, tile_siz
     h, wd = 37, 53
     for lanes in (0, ctx.policy.stamp_lanes or 8):
         key = RasterKey(tile_size=tile_size, stamp_lanes=lanes)
-        for msaa, one_pass, first_weights in ((4, False, False), (4, True, False),
-                                              (16, False, False), (16, True, False),
-                                              (4, True, True), (16, True, True)):
+        for msaa, given, first_weights in ((4, False, False), (4, True, False),
+                                           (16, False, False), (16, True, False),
+                                           (4, True, True), (16, True, True)):
             offsets = sample_offsets(msaa)
             stride = plane_stride(ctx, h * wd)
             whole = tuple(ctx.buffer(size * stride * msaa) for size in (4, 4, 8))
             # stale ids in the later planes: where the one pass writes them alone, it
             # must write every pixel the shading reads there
             cl.enqueue_fill_buffer(ctx.queue, whole[0], np.int32(12345), 0, 4 * stride * msaa)
-            mixed = ctx.buffer(mixed_bytes(h * wd))
+            outputs = SampleOutputs(planes=whole, stride=stride,
+                                    mixed=ctx.buffer(mixed_bytes(h * wd)),
+                                    lists=ctx.buffer(4 * stride * (msaa - 1)),
+                                    counts=ctx.upload(np.zeros(msaa - 1, np.int32),
+                                                      writable=True))
             planes = [tuple(ctx.sub_buffer(b, size * stride * s, size * h * wd)
                             for b, size in zip(whole, (4, 4, 8))) for s in range(msaa)]
             clock = StageClock()
             shared = rasterize_samples_to_device(
                 ctx, pos, tris, h, wd, key, clock, offsets, planes,
-                shared=(whole, stride, mixed) if one_pass else None,
-                first_plane_weights=first_weights)
+                shared=outputs if given else None, first_plane_weights=first_weights)
             # the stamp kernel takes every sample in one launch where asked and the tile's
-            # samples fit its arrays; otherwise a launch a sample
+            # samples fit its arrays; otherwise a launch a sample, then the classification
             rasters = sum(stage == "raster" for stage, _ in clock._kernels)
-            fits = tile_size ** 2 * msaa <= ONE_PASS_TILE_SAMPLES
-            assert rasters == (1 if one_pass and lanes and fits else msaa), (lanes, msaa)
-            assert (shared[0].mixed is not None) == (rasters == 1 < msaa)
+            one_pass = given and lanes and tile_size ** 2 * msaa <= ONE_PASS_TILE_SAMPLES
+            assert rasters == (1 if one_pass else msaa + given), (lanes, msaa)
             alone = [rasterize_to_device(ctx, pos, tris, h, wd, key, StageClock(),
                                          sample_offset=offset).read(ctx) for offset in offsets]
-            differ = np.any([a.tri_id != alone[0].tri_id for a in alone[1:]], axis=0)
+            ids = np.array([a.tri_id for a in alone])
+            differ = np.any(ids[1:] != ids[0], axis=0)
             assert differ.mean() > 0.05
-            if shared[0].mixed is not None:
+            if given:
                 flags = np.empty(mixed_bytes(h * wd), np.uint8)
-                cl.enqueue_copy(ctx.queue, flags, mixed)
+                counts = np.empty(msaa - 1, np.int32)
+                lists = np.empty((msaa - 1) * stride, np.int32)
+                for host, device in ((flags, outputs.mixed), (counts, outputs.counts),
+                                     (lists, outputs.lists)):
+                    cl.enqueue_copy(ctx.queue, host, device)
                 assert np.array_equal(flags[:h * wd].reshape(h, wd), differ.astype(np.uint8))
+                for s in range(1, msaa):  # the first of a pixel's samples to see its face
+                    first = (ids[s] >= 0) & np.all(ids[:s] != ids[s], axis=0)
+                    assert first.sum() > 0
+                    listed = lists[(s - 1) * stride:][:counts[s - 1]]
+                    assert np.array_equal(np.sort(listed), np.flatnonzero(first)), s
             for s, (frags, sample) in enumerate(zip(shared, alone)):
                 assert (sample.tri_id >= 0).mean() > 0.2
                 if s and frags.bary is None:  # the ids at the flagged pixels alone

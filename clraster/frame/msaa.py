@@ -6,15 +6,16 @@ standard positions of Direct3D 11 and Vulkan, in sixteenths of a pixel: whole st
 of the raster's fixed point, so each sample is rasterized exactly, as the same setup,
 bin and raster kernels do the triangles moved by minus the offset; on a CPU the stamp
 kernel tests every sample in one pass). Each sample gets a visibility plane of its
-own; the planes share buffers, plane s at s * stride. Where one raster pass tests
-every sample, it flags the pixels whose samples do not all see one face (a byte a
-pixel): only those read the later planes (and where the shading solves the later
-planes' weights, only those have their ids written; the rest is not even cleared).
-Then:
+own; the planes share buffers, plane s at s * stride. The raster also flags the
+mixed pixels, whose samples do not all see one face (a byte a pixel), and lists in
+plane s's list the pixels whose sample s (s >= 1) is the first of the pixel's samples
+to see its face (raster.SampleOutputs): the one pass over every sample as it writes
+the planes out, a pass a sample by a kernel after (classify_samples). Only the mixed
+pixels read the later planes (where the shading solves the later planes' weights,
+only they have their ids written; the rest is not even cleared). Then:
 
-  shade: plane 0 as a frame without multisampling, into the frame's colour, listing
-      the pixels whose sample s (s >= 1) is the first of the pixel's samples to see
-      its triangle in plane s's list; then planes 1.. only their listed pixels, packed
+  shade: plane 0 as a frame without multisampling, into the frame's colour (while the
+      lists' lengths come home); then planes 1.. only their listed pixels, packed
       vector_width a work-item whichever pixels they are (a later plane's samples to
       shade lie along the edges, a tenth to a third of a dense mesh's pixels); each
       pixel at the centroid of the samples its triangle covers there, the centre where
@@ -45,6 +46,7 @@ from .clock import StageClock
 from .raster import (
     DeviceFragments,
     Fragments,
+    SampleOutputs,
     VisibilityPlane,
     check_geometry,
     mixed_bytes,
@@ -63,11 +65,11 @@ def sample_offsets(msaa: int) -> list[tuple[int, int]]:
 @dataclass(frozen=True)
 class SamplePlanes:
     """The visibility planes of a multisampled frame: `planes[s]` sample s's, views
-    into shared buffers (`tri_id` holds every plane's ids, plane s at s * stride)."""
+    into the buffers of `outputs` (every plane's, with the flags of mixed pixels and the
+    later planes' lists of the pixels they shade)."""
 
     planes: tuple[DeviceFragments, ...]
-    tri_id: cl.Buffer
-    stride: int
+    outputs: SampleOutputs
 
     @property
     def samples(self) -> int:
@@ -89,13 +91,11 @@ def plane_stride(ctx: Context, n_pixels: int) -> int:
 
 def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
                       raster: Callable[[list[tuple[int, int]], list[VisibilityPlane],
-                                        tuple[VisibilityPlane, int, cl.Buffer]],
-                                       list[DeviceFragments]],
+                                        SampleOutputs], list[DeviceFragments]],
                       every_sample: bool = True) -> SamplePlanes:
     """The visibility planes of `msaa` samples a pixel; `raster(offsets, planes, shared)`
     is the raster stages for those samples (raster.rasterize_samples_to_device: one
-    setup for all; `shared`: the planes' whole buffers, the elements between planes and
-    the flags of mixed pixels, for the kernel that tests every sample in one pass).
+    setup for all; `shared`: the buffers over every plane, SampleOutputs).
     `every_sample` False: only the first (all a frame without colour reads)."""
     offsets = sample_offsets(msaa)[:msaa if every_sample else 1]
     n_pixels = height * width
@@ -104,13 +104,15 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
     # as a frame's raster writes; the weights live within the frame: scratch.
     ids, depth = (ctx.frame_buffer(4 * stride * len(offsets)) for _ in range(2))
     bary = ctx.scratch("msaa.bary", 8 * stride * len(offsets))
-    mixed = ctx.scratch("msaa.mixed", mixed_bytes(n_pixels))
+    outputs = SampleOutputs(
+        planes=(ids, depth, bary), stride=stride,
+        mixed=ctx.scratch("msaa.mixed", mixed_bytes(n_pixels)),
+        lists=ctx.scratch("msaa.pixel_lists", 4 * stride * max(len(offsets) - 1, 1)),
+        counts=ctx.upload(np.zeros(max(len(offsets) - 1, 1), np.int32), writable=True))
     planes = [tuple(ctx.sub_buffer(buffer, size * stride * s, size * n_pixels)
                     for buffer, size in ((ids, 4), (depth, 4), (bary, 8)))
               for s in range(len(offsets))]
-    return SamplePlanes(planes=tuple(raster(offsets, planes, ((ids, depth, bary), stride,
-                                                               mixed))),
-                        tri_id=ids, stride=stride)
+    return SamplePlanes(planes=tuple(raster(offsets, planes, outputs)), outputs=outputs)
 
 
 def rasterize_at_samples(ctx: Context, clip: object, faces: object,
@@ -144,20 +146,20 @@ def run_msaa_shade(ctx: Context, samples: SamplePlanes, shade_plane: Callable[..
     (None: a new buffer), with `pixels` (list, count) only those pixels, at the
     centroids `centroid` gives, weighted by their shares of the samples, and returns
     it."""
-    first = samples.planes[0]
-    n_pixels, stride, count = first.height * first.width, samples.stride, samples.samples
-    lists = ctx.scratch("msaa.pixel_lists", 4 * stride * (count - 1))
-    listed = np.zeros(count - 1, np.int32)
-    counts = ctx.upload(listed, writable=True)
-    # Plane 0 is shaded into the frame's colour, already each pixel's whose samples all
-    # see one triangle, and lists the later planes' pixels, whose counts then come home.
-    color = shade_plane(first, out, None, SamplePlaneIds(samples.tri_id, stride, count, 0,
-                                                         later=(lists, counts),
-                                                         mixed=first.mixed))
-    with clock.waiting():  # the raster's and plane 0's kernels
-        cl.enqueue_copy(ctx.queue, listed, counts)
+    first, shared = samples.planes[0], samples.outputs
+    n_pixels, stride, count = first.height * first.width, shared.stride, samples.samples
+    ids = shared.planes[0]
+    # The raster listed the later planes' pixels: their lengths come home while plane 0
+    # is shaded into the frame's colour (already each pixel's whose samples all see
+    # one triangle).
+    listed = np.empty(count - 1, np.int32)
+    counted = cl.enqueue_copy(ctx.queue, listed, shared.counts, is_blocking=False)
+    color = shade_plane(first, out, None, SamplePlaneIds(ids, stride, count, 0,
+                                                         mixed=shared.mixed))
+    with clock.waiting():  # the raster's kernels
+        counted.wait()
     for s, plane in enumerate(samples.planes[1:], 1):
-        shade_plane(plane, color, (ctx.sub_buffer(lists, 4 * stride * (s - 1), 4 * n_pixels),
-                                   int(listed[s - 1])),
-                    SamplePlaneIds(samples.tri_id, stride, count, s))
+        shade_plane(plane, color, (ctx.sub_buffer(shared.lists, 4 * stride * (s - 1),
+                                                  4 * n_pixels), int(listed[s - 1])),
+                    SamplePlaneIds(ids, stride, count, s))
     return color

@@ -57,11 +57,8 @@ class DeviceFragments:
     tile lists out, their summary and capacity (TileBins), for bin.check_lists once the
     frame has been waited for; None where they were sized on the host. `bary` and
     `depth` None: a multisampled frame's later plane whose weights and depths the
-    raster did not write (rasterize_samples_to_device's first_plane_weights).
-    `mixed`: a multisampled frame's first plane where one pass rasterized every sample:
-    a byte a pixel (mixed_bytes), 1 where the pixel's samples do not all see one input
-    face (or nothing); where the later planes' weights are not written, their ids are
-    written at those pixels alone."""
+    raster did not write (rasterize_samples_to_device's first_plane_weights; their ids
+    then hold at SampleOutputs' mixed pixels alone)."""
 
     height: int
     width: int
@@ -70,7 +67,6 @@ class DeviceFragments:
     depth: cl.Buffer | None
     rows: tuple[int, int]
     lists: tuple[cl.Buffer, int] | None = None
-    mixed: cl.Buffer | None = None
 
     def read(self, ctx: Context) -> Fragments:
         h, w = self.height, self.width
@@ -87,6 +83,22 @@ class DeviceFragments:
 
 # A visibility buffer's (tri_id, depth, bary) buffers.
 VisibilityPlane = tuple[cl.Buffer, cl.Buffer, cl.Buffer]
+
+
+@dataclass(frozen=True)
+class SampleOutputs:
+    """What a multisampled raster writes over all its planes (frame/msaa.py): the
+    planes' whole buffers (plane s at s * stride elements); `mixed`, a byte a pixel
+    (mixed_bytes), 1 where the pixel's samples do not all see one input face (or one and
+    nothing); and each later plane s's list of the pixels whose sample s is the first of
+    theirs to see its face, at (s - 1) * stride in `lists` (int32), their lengths in
+    `counts` (int32, zeroed before)."""
+
+    planes: VisibilityPlane
+    stride: int
+    mixed: cl.Buffer
+    lists: cl.Buffer
+    counts: cl.Buffer
 
 
 @dataclass(kw_only=True)
@@ -109,7 +121,10 @@ class _RasterArgs(KernelArgs):
     out_depth: cl.Buffer
     out_bary: cl.Buffer
     plane_stride: np.int32     # elements between the output planes (RasterKey.samples)
-    out_mixed: cl.Buffer | None = None  # with samples > 1: DeviceFragments.mixed
+    # with samples > 1 (SampleOutputs; None otherwise)
+    out_mixed: cl.Buffer | None = None
+    later_lists: cl.Buffer | None = None
+    later_counts: cl.Buffer | None = None
     # the alpha test (RasterKey.cutouts; None otherwise): RasterSurface's buffers
     faces: cl.Buffer | None = None
     face_material: cl.Buffer | None = None
@@ -178,6 +193,17 @@ class PixelRasterArgs(_RasterArgs):
     pass
 
 
+@kernel_args("raster.cl", "classify_samples")
+class ClassifySamplesArgs(KernelArgs):
+    plane_ids: cl.Buffer
+    plane_stride: np.int32
+    samples: np.int32
+    n_pixels: np.int32
+    out_mixed: cl.Buffer
+    later_lists: cl.Buffer
+    later_counts: cl.Buffer
+
+
 @kernel_args("raster.cl", "clear_planes")
 class ClearPlanesArgs(KernelArgs):
     ids: cl.Buffer
@@ -197,13 +223,13 @@ CLEAR_GROUP = 64
 # the host about 10 us more than two fills' (an empty frame at 480x270: 0.64 against
 # 0.63 ms), and a small fill runs while the host prepares setup anyway (its 150-220 us).
 CLEAR_BY_KERNEL_BYTES = 4 << 20
-# Bytes the flags of mixed pixels (DeviceFragments.mixed) are padded to a multiple of:
+# Bytes the flags of mixed pixels (SampleOutputs.mixed) are padded to a multiple of:
 # the shading loads a vector's flags at once, the last vector's too.
 MIXED_ALIGN = 64
 
 
 def mixed_bytes(n_pixels: int) -> int:
-    """The size of a frame's flags of mixed pixels (DeviceFragments.mixed)."""
+    """The size of a frame's flags of mixed pixels (SampleOutputs.mixed)."""
     return -(-n_pixels // MIXED_ALIGN) * MIXED_ALIGN
 
 
@@ -254,15 +280,15 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
                features: np.ndarray | None = None,
                cutout: dict[str, cl.Buffer] | None = None,
                peel: dict[str, cl.Buffer] | None = None,
-               plane_stride: int = 0, mixed: cl.Buffer | None = None,
+               samples: SampleOutputs | None = None,
                rows: tuple[int, int] | None = None) -> DeviceFragments:
     """The visibility buffer of the binned triangles, by the kernel key.stamp_lanes
     names: one work-item per tile walking each triangle's own stamps (on CPU devices,
     where it visits far fewer pixels, a stamp's at once), or one work-item per pixel
     (on GPUs). Both give identical results. `planes`: the buffers to write, cleared
     (clear_planes; one sample's of a multisampled frame; with key.samples > 1 every
-    sample's, plane s at s * plane_stride elements, and `mixed` DeviceFragments.mixed,
-    cleared). The result names the first plane.
+    sample's, `samples.planes`, with its flags and lists; cleared). The result names
+    the first plane.
     `rows`:
     rows outside which no triangle covers a pixel (ScreenGeometry.pixel_rows), for lists
     laid out on the device, whose non-empty tiles the host does not know.
@@ -295,7 +321,10 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
             tiles_x=bins.tiles_x, width=width, height=height,
             features=features if features is not None else np.zeros(8, np.int32),
             out_id=out_id, out_depth=out_depth, out_bary=out_bary,
-            plane_stride=plane_stride, out_mixed=mixed, **(cutout or {}),
+            plane_stride=samples.stride if samples else 0,
+            **(dict(out_mixed=samples.mixed, later_lists=samples.lists,
+                    later_counts=samples.counts) if samples else {}),
+            **(cutout or {}),
             **(peel or {}))
         if serial_tiles:
             items = min(listed, STAMP_ITEMS_PER_UNIT * ctx.device.max_compute_units)
@@ -307,7 +336,7 @@ def run_raster(ctx: Context, setup: SetupTriangles, bins: TileBins, clip_weights
                                (group * per_tile * listed, group), (group, group))
         clock.kernel("raster", event)
     return DeviceFragments(height=height, width=width, tri_id=out_id, bary=out_bary,
-                           depth=out_depth, rows=rows, lists=lists, mixed=mixed)
+                           depth=out_depth, rows=rows, lists=lists)
 
 
 def rasterize_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarray, height: int,
@@ -345,19 +374,19 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                                 host_binning: bool = False,
                                 surface: RasterSurface | None = None,
                                 screen: ScreenGeometry | None = None,
-                                shared: tuple[VisibilityPlane, int, cl.Buffer] | None = None,
+                                shared: SampleOutputs | None = None,
                                 cleared: bool = False, lists_on_device: bool = False,
                                 first_plane_weights: bool = False
                                 ) -> list[DeviceFragments]:
     """rasterize_to_device at each of `offsets` (fixed point, multisampling's samples)
     into `planes`, with one clip, setup and bin for all. One offset: setup moves the
     triangles itself. Several: setup grows the bounds and tile tests by the largest;
-    where `shared` gives the planes' whole buffers, the elements between planes and a
-    buffer of mixed_bytes for the flags of mixed pixels (`offsets` then the standard
-    positions of their count) and the stamp kernel runs,
-    it tests every sample in one pass (RasterKey.samples, up to ONE_PASS_TILE_SAMPLES
-    a tile; the first plane's DeviceFragments then has `mixed`), else each sample's
-    raster reads setup's triangles as that sample sees them (setup.offset_setup).
+    where `shared` gives the buffers over all planes (SampleOutputs; `offsets` then the
+    standard positions of their count) and the stamp kernel runs, it tests every sample
+    in one pass (RasterKey.samples, up to ONE_PASS_TILE_SAMPLES a tile), else each
+    sample's raster reads setup's triangles as that sample sees them
+    (setup.offset_setup), and with `shared` classify_samples then writes its flags and
+    lists.
     Either way the planes are those of a whole pass a sample
     (tests/test_frame_msaa.py checks it bit for bit); `host_binning` with one only, as
     `lists_on_device` (rasterize_to_device). `first_plane_weights`: the one pass may
@@ -372,10 +401,9 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     one_pass = (shared is not None and not single and key.stamps
                 and key.tile_size ** 2 * len(offsets) <= ONE_PASS_TILE_SAMPLES)
     if one_pass:  # every sample in one pass over the planes' whole buffers
-        buffers, stride, mixed = shared
         pass_key = dataclasses.replace(key, samples=len(offsets),
                                        sample_weights=not first_plane_weights)
-        buffers = clear_planes(ctx, pass_key, n_pixels, buffers, stride, mixed)
+        clear_planes(ctx, pass_key, n_pixels, shared.planes, shared.stride, shared.mixed)
     else:
         planes = [plane if cleared else clear_planes(ctx, key, n_pixels, plane)
                   for plane in planes]
@@ -393,17 +421,22 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
     clock.lap("bin")
     if one_pass:
         first = run_raster(ctx, setup, bins, geo.clip_weights, pass_key, height, width, clock,
-                           buffers, features=features, cutout=surface.cutout,
-                           plane_stride=stride, mixed=mixed)
-        frags = [dataclasses.replace(first, tri_id=plane[0], depth=plane[1], bary=plane[2],
-                                     mixed=None if s else mixed)
-                 for s, plane in enumerate(planes)]
+                           shared.planes, features=features, cutout=surface.cutout,
+                           samples=shared)
+        frags = [dataclasses.replace(first, tri_id=plane[0], depth=plane[1], bary=plane[2])
+                 for plane in planes]
     else:
         frags = [run_raster(ctx, setup if single else offset_setup(ctx, setup, offset),
                             bins, geo.clip_weights, key, height, width, clock, plane,
                             features=features, cutout=surface.cutout, peel=surface.peel,
                             rows=geo.pixel_rows(height) if lists_on_device else None)
                  for offset, plane in zip(offsets, planes)]
+        if shared is not None and not single:
+            clock.kernel("raster", ctx.launch(ClassifySamplesArgs(
+                plane_ids=shared.planes[0], plane_stride=shared.stride, samples=len(offsets),
+                n_pixels=n_pixels, out_mixed=shared.mixed, later_lists=shared.lists,
+                later_counts=shared.counts), key.build_options,
+                *ctx.work_range((n_pixels,), (CLEAR_GROUP,))))
     clock.lap("raster")
     if first_plane_weights:  # a pass a sample wrote them all: treated alike all the same
         frags[1:] = [dataclasses.replace(f, bary=None, depth=None) for f in frags[1:]]

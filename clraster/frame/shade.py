@@ -86,9 +86,7 @@ class ShadePixelsArgs(KernelArgs):
     plane_ids: cl.Buffer | None = None
     plane_stride: np.int32 = np.int32(0)
     plane_sample: np.int32 = np.int32(0)
-    later_lists: cl.Buffer | None = None   # (samples - 1, stride) int32 out (plane 0)
-    later_counts: cl.Buffer | None = None  # (samples - 1,) int32, zeroed: their lengths
-    mixed_flags: cl.Buffer | None = None   # (MIXED_FLAGS) DeviceFragments.mixed
+    mixed_flags: cl.Buffer | None = None   # plane 0's: DeviceFragments.mixed
     out: cl.Buffer
 
 
@@ -98,30 +96,25 @@ class SamplePlaneIds:
     triangle ids (plane s at s * stride), how many planes, and which is shaded. Its
     pixels are shaded at the centroid of the samples their triangle covers (the centre
     where it covers all), not at the plane's own sample, their colours weighted by
-    those samples' share of the pixel's. `later`: plane 0's, the buffers it lists the
-    later planes' pixels to shade in, and their lengths (zeroed), frame/msaa.py; `mixed`:
-    plane 0's DeviceFragments.mixed where the raster wrote it (then the later planes
-    are read at those pixels alone)."""
+    those samples' share of the pixel's. `mixed`: plane 0's, DeviceFragments.mixed (it
+    reads the later planes at those pixels alone); the later planes shade the pixels
+    listed for them (frame/msaa.py)."""
 
     ids: cl.Buffer
     stride: int
     samples: int
     sample: int
-    later: tuple[cl.Buffer, cl.Buffer] | None = None
     mixed: cl.Buffer | None = None
 
     def args(self) -> dict:
-        lists, counts = self.later or (None, None)
         return dict(plane_ids=self.ids, plane_stride=self.stride,
-                    plane_sample=self.sample, later_lists=lists,
-                    later_counts=counts, mixed_flags=self.mixed)
+                    plane_sample=self.sample, mixed_flags=self.mixed)
 
     def options(self, frags: DeviceFragments) -> tuple[str, ...]:
         """The build options for shading plane `frags` (its weights solved where the
         raster did not write them)."""
         return (f"-DCENTROID_OF={self.samples}",) + (
-            ("-DCENTROID_SOLVED",) if frags.bary is None else ()) + (
-            ("-DMIXED_FLAGS",) if self.mixed is not None else ())
+            ("-DCENTROID_SOLVED",) if frags.bary is None else ())
 
 
 @kernel_args("shade.cl", "shade_pixels_vec")

@@ -59,6 +59,7 @@
 #define SAMPLE_DY_16 16, -48, 32, -16, -32, 80, 48, -80, 96, -112, -96, 64, 0, -64, 112, -128
 #define SAMPLE_TABLE_(axis, n) SAMPLE_##axis##_##n
 #define SAMPLE_TABLE(axis, n) SAMPLE_TABLE_(axis, n)
+#define SAMPLES_MOST 16
 
 #define MAT_AMBIENT s3
 #define MAT_DIFFUSE s4

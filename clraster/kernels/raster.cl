@@ -186,6 +186,45 @@ INLINE float pixel_depth(__global const RasterTri *r, const int px, const int py
                           (float)EDGE_STEP(r, 2, i, j));
 }
 
+/* Whether sample s of a pixel whose samples see faces face[0..s] (-1: none) is the
+ * first of them to see its face: multisampling's later plane s shades the pixel for
+ * that face (frame/msaa.py). */
+INLINE bool first_to_see(const int *face, const int s)
+{
+    if (face[s] < 0)
+        return false;
+    for (int r = 0; r < s; ++r)
+        if (face[r] == face[s])
+            return false;
+    return true;
+}
+
+/* Multisampling's planes rasterized a pass a sample (GPUs' kernel, large tiles), what
+ * the stamp kernel's one pass writes beside them: each pixel's flag of mixed samples
+ * (they do not all see one face) and the later planes' lists of the pixels they shade,
+ * plane s's at (s - 1) * plane_stride, their lengths counted in later_counts (zeroed).
+ * A work-item a pixel. */
+__kernel void classify_samples(__global const int *plane_ids, const int plane_stride,
+                               const int samples, const int n_pixels,
+                               __global uchar *out_mixed, __global int *later_lists,
+                               volatile __global int *later_counts)
+{
+    const int p = get_global_id(0);
+    if (p >= n_pixels)
+        return;
+    int face[SAMPLES_MOST];
+    bool mixed = false;
+    for (int s = 0; s < samples; ++s) {
+        face[s] = plane_ids[s * plane_stride + p];
+        mixed |= face[s] != face[0];
+    }
+    out_mixed[p] = mixed;
+    if (mixed)
+        for (int s = 1; s < samples; ++s)
+            if (first_to_see(face, s))
+                later_lists[(s - 1) * plane_stride + ATOMIC_INC(&later_counts[s - 1])] = p;
+}
+
 /* The buffers a raster pass writes, cleared before it (frame/raster.py clear_planes):
  * ids -1 over n_ids elements, depths +inf over n_depth, multisampling's flags of mixed
  * pixels 0 over n_mixed words, CLEAR_CHUNK consecutive
@@ -233,7 +272,9 @@ void raster_tiles(__global const int *tiles,
                   const int tiles_x, const int width, const int height, const int8 features,
                   __global int *out_id, __global float *out_depth, __global float2 *out_bary,
                   const int plane_stride,  /* the stamp kernel's (SAMPLES); unused here */
-                  __global uchar *out_mixed,  /* the stamp kernel's (SAMPLES); unused here */
+                  /* the stamp kernel's (SAMPLES); unused here */
+                  __global uchar *out_mixed, __global int *later_lists,
+                  volatile __global int *later_counts,
                   /* the alpha test (MASK_PARAMS) */
                   __global const int *faces, __global const int *face_material,
                   __global const int4 *mat_texture, __global const float8 *materials,
@@ -367,6 +408,8 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                                   const int8 features, __global int *out_id,
                                   __global float *out_depth, __global float2 *out_bary,
                                   const int plane_stride, __global uchar *out_mixed,
+                                  __global int *later_lists,
+                                  volatile __global int *later_counts,
                                   /* the alpha test (MASK_PARAMS) */
                                   __global const int *faces, __global const int *face_material,
                                   __global const int4 *mat_texture, __global const float8 *materials,
@@ -601,7 +644,8 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
          * are flagged in out_mixed (cleared before the launch): the shading reads the
          * later planes' ids there alone, so where their weights are not written, nor
          * are their ids elsewhere. The stamps' winners compared a vector at a time first
-         * (most pixels' samples all see one). */
+         * (most pixels' samples all see one). Then each later plane's list of the
+         * pixels it shades (first_to_see), the tile's places taken at once. */
         intL mixed_v[TILE_STAMPS];
         for (int st = 0; st < TILE_STAMPS; ++st) {
             intL m = (intL)(0);
@@ -609,27 +653,54 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                 m |= winner_v[s * TILE_STAMPS + st] != winner_v[st];
             mixed_v[st] = m;
         }
-        const int *mixed_at = (const int *)mixed_v;
+        int *firsts_at = (int *)mixed_v;  /* then a pixel's listed samples, a bit each */
+        int listed[SAMPLES];
+        for (int s = 0; s < SAMPLES; ++s)
+            listed[s] = 0;
         for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j)
             for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
-                if (!mixed_at[STAMP_AT(i, j)])
+                const int at = STAMP_AT(i, j);
+                if (!firsts_at[at])
                     continue;
                 int face[SAMPLES];
                 bool mixed = false;
                 for (int s = 0; s < SAMPLES; ++s) {
-                    const int best = winner[s * TILE_SIZE * TILE_SIZE + STAMP_AT(i, j)];
+                    const int best = winner[s * TILE_SIZE * TILE_SIZE + at];
                     face[s] = best < 0 ? -1 : tris[best].orig_id;
                     mixed |= face[s] != face[0];
                 }
-                if (!mixed)  /* pieces of one clipped face */
-                    continue;
-                const int p = (y0 + j) * width + x0 + i;
-                out_mixed[p] = 1;
+                int firsts = 0;
+                if (mixed) {  /* else pieces of one clipped face */
+                    const int p = (y0 + j) * width + x0 + i;
+                    out_mixed[p] = 1;
+                    for (int s = 1; s < SAMPLES; ++s) {
 #ifdef FIRST_PLANE_WEIGHTS
-                for (int s = 1; s < SAMPLES; ++s)  /* the shade stage solves their weights */
-                    out_id[s * plane_stride + p] = face[s];
+                        out_id[s * plane_stride + p] = face[s];  /* their weights: shading's */
 #endif
+                        if (first_to_see(face, s)) {
+                            firsts |= 1 << s;
+                            ++listed[s];
+                        }
+                    }
+                }
+                firsts_at[at] = firsts;
             }
+        int place[SAMPLES], any_listed = 0;
+        for (int s = 1; s < SAMPLES; ++s) {
+            place[s] = listed[s] ? ATOMIC_ADD(&later_counts[s - 1], listed[s]) : 0;
+            any_listed |= listed[s];
+        }
+        if (any_listed)
+            for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j)
+                for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
+                    const int firsts = firsts_at[STAMP_AT(i, j)];
+                    if (!firsts)
+                        continue;
+                    const int p = (y0 + j) * width + x0 + i;
+                    for (int s = 1; s < SAMPLES; ++s)
+                        if (firsts & (1 << s))
+                            later_lists[(s - 1) * plane_stride + place[s]++] = p;
+                }
 #endif
     }  /* the next tile */
 #undef PEELED_AT

@@ -20,9 +20,8 @@
  * layers) and PIXEL_LIST to shade only the listed pixels, LW a work-item whichever
  * they are (multisampling's later planes); CENTROID_OF (the sample count) to shade a
  * multisampled plane at the centroid of the samples its triangle covers, weighted by
- * their share of the pixel's samples (plane 0 also lists the later planes' pixels to
- * shade); MIXED_FLAGS (plane 0, where one raster pass flagged the mixed pixels) to read
- * the later planes at those pixels alone. */
+ * their share of the pixel's samples (the raster's flags of mixed pixels saying where
+ * plane 0 reads the later planes, and its lists which pixels those shade). */
 #include "features.h"  /* first: an UBERSHADER build defines TEXTURED and the rest */
 #include "lanes.h"
 #include "interpolate.h"
@@ -66,10 +65,8 @@
     /* PIXEL_LIST: the pixels to shade, and how many */ \
     __global const int *pixel_list, const int n_listed, \
     /* CENTROID_OF: multisampling's planes' ids, elements between planes, which plane \
-     * this is, and (plane 0) the later planes' pixel lists and their lengths, out, and \
-     * (MIXED_FLAGS) the flags of mixed pixels; placeholders otherwise */ \
+     * this is, and (plane 0) the flags of mixed pixels; placeholders otherwise */ \
     __global const int *plane_ids, const int plane_stride, const int plane_sample, \
-    __global int *later_lists, volatile __global int *later_counts, \
     __global const uchar *mixed_flags, \
     __global float4 *out
 

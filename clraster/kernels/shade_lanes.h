@@ -130,54 +130,6 @@ INLINE void FN(sample_shares)(const intL *sample_ids, const intL t, floatL *seen
     }
 }
 
-/* Plane 0 lists the later planes' pixels to shade: those of the lanes (pixels p0 +
- * lane, in the frame) whose sample s is the first of the pixel's samples to see its
- * triangle, in plane s's list. Every work-item of the group calls it (it holds
- * barriers), past the frame's end too. The group's work-items take their places in
- * `group_count` (local atomics, uncontended), then one work-item takes the group's in
- * the global lists: one contended atomic a group and plane instead of one a vector
- * (the bunny's plane 0 at 1920x1080 with msaa 4: 10.1-10.9 -> 8.6-8.9 ms; the barriers
- * cost the textured spot, whose vectors rarely list, 0.5 ms of 12.6). The lists'
- * order is free: each plane adds to distinct pixels. */
-INLINE void FN(list_later_pixels)(const intL *ids, const bool edge, const intL inside,
-                                  const int p0, const int plane_stride,
-                                  __global int *later_lists, volatile __global int *later_counts,
-                                  volatile __local int *group_count, __local int *group_base)
-{
-    if (get_local_id(0) == 0)
-        for (int s = 0; s < CENTROID_OF - 1; ++s)
-            group_count[s] = 0;
-    barrier(CLK_LOCAL_MEM_FENCE);
-    intL first[CENTROID_OF - 1];
-    int place[CENTROID_OF - 1];
-    for (int s = 1; s < CENTROID_OF; ++s) {
-        intL f = edge ? inside & (ids[s] >= 0) : (intL)(0);
-        for (int r = 0; r < s; ++r)
-            f &= ids[r] != ids[s];
-        first[s - 1] = f;
-        int n = 0;
-#define COUNT_LANE(k) n += LANEL(f, k) != 0;
-        EACH_LANEL(COUNT_LANE)
-#undef COUNT_LANE
-        place[s - 1] = n ? ATOMIC_ADD(&group_count[s - 1], n) : 0;
-    }
-    barrier(CLK_LOCAL_MEM_FENCE);
-    if (get_local_id(0) == 0)
-        for (int s = 0; s < CENTROID_OF - 1; ++s)
-            group_base[s] = group_count[s] ? ATOMIC_ADD(&later_counts[s], group_count[s]) : 0;
-    barrier(CLK_LOCAL_MEM_FENCE);
-    for (int s = 1; s < CENTROID_OF; ++s) {
-        const intL f = first[s - 1];
-        if (!FN(any_lane)(f))
-            continue;
-        __global int *list = later_lists + (s - 1) * plane_stride + group_base[s - 1]
-                             + place[s - 1];
-#define LIST_LANE(k) if (LANEL(f, k)) *list++ = p0 + 0x##k;
-        EACH_LANEL(LIST_LANE)
-#undef LIST_LANE
-    }
-}
-
 #ifdef CENTROID_SOLVED
 /* The perspective-correct weights (w1, w2) of the lane's triangle (clip-space vertices
  * a, b, c) at its centroid (centroid_offset) from the pixel centre at NDC point ndc:
@@ -438,10 +390,8 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     /* from first_pixel (a multiple of LW), not a global offset: PoCL builds a kernel
      * again for launches with and without one */
     const int p0 = first_pixel + get_global_id(0) * LW;
-#ifndef CENTROID_OF  /* else every work-item lists (barriers), past the frame's end too */
     if (p0 >= n_pixels)
         return;
-#endif
     const intL pix = p0 + LANE_IDSL;
     const intL inside = pix < n_pixels;
     const intL safe_pix = MIN_OF(pix, n_pixels - 1);
@@ -455,10 +405,16 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
     /* every plane's triangle at the lanes' pixels: a vector load each where they are
      * consecutive (plane 0, the frame in order), else gathered */
     intL sample_ids[CENTROID_OF];
-#ifdef MIXED_FLAGS
-    /* The later planes hold ids at the mixed pixels alone (the raster's flags: padded,
-     * so the last vector's load is whole too); every sample elsewhere is plane 0's. Most
-     * vectors' pixels see one triangle (or nothing) in every sample: no plane read. */
+#ifdef PIXEL_LIST
+    /* a later plane's listed pixels: mixed, every plane's id written */
+    for (int s = 0; s < CENTROID_OF; ++s)
+        sample_ids[s] = FN(gather_int)(plane_ids, s * plane_stride + pix);
+    const bool edge = true;
+#else
+    /* The later planes hold ids at the mixed pixels alone, by the raster's flags (padded,
+     * so the last vector's load is whole too; aligned: frame/msaa.py's plane_stride, p0
+     * a multiple of LW); every sample elsewhere is plane 0's. Most vectors' pixels see
+     * one triangle (or nothing) in every sample: no plane read. */
     const intL mixed = FN(load_uchar_aligned)(mixed_flags + p0) != 0;
     const bool edge = FN(any_lane)(mixed);
     sample_ids[0] = t_raw;
@@ -466,29 +422,6 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         sample_ids[s] = !edge ? t_raw : SELECT(t_raw, p0 + LW <= n_pixels
             ? FN(load_int_aligned)(plane_ids + s * plane_stride + p0)
             : FN(gather_int)(plane_ids, s * plane_stride + safe_pix), mixed);
-#else
-    for (int s = 0; s < CENTROID_OF; ++s) {
-#ifdef PIXEL_LIST
-        sample_ids[s] = FN(gather_int)(plane_ids, s * plane_stride + pix);
-#else
-        /* aligned: frame/msaa.py's plane_stride, p0 a multiple of LW */
-        sample_ids[s] = p0 + LW <= n_pixels
-            ? FN(load_int_aligned)(plane_ids + s * plane_stride + p0)
-            : FN(gather_int)(plane_ids, s * plane_stride + safe_pix);
-#endif
-    }
-    /* most vectors' pixels see one triangle (or nothing) in every sample */
-    intL differ = (intL)(0);
-    for (int s = 1; s < CENTROID_OF; ++s)
-        differ |= sample_ids[s] != sample_ids[0];
-    const bool edge = FN(any_lane)(differ);
-#endif
-#ifndef PIXEL_LIST
-    __local int group_count[CENTROID_OF - 1], group_base[CENTROID_OF - 1];
-    FN(list_later_pixels)(sample_ids, edge, inside, p0, plane_stride, later_lists,
-                          later_counts, group_count, group_base);
-    if (p0 >= n_pixels)
-        return;
 #endif
     floatL share = (floatL)(1.0f), empty_share = SELECT((floatL)(1.0f), (floatL)(0.0f), covered);
     if (edge)
