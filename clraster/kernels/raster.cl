@@ -186,18 +186,14 @@ INLINE float pixel_depth(__global const RasterTri *r, const int px, const int py
                           (float)EDGE_STEP(r, 2, i, j));
 }
 
-/* Whether sample s of a pixel whose samples see faces face[0..s] (-1: none) is the
- * first of them to see its face: multisampling's later plane s shades the pixel for
- * that face (frame/msaa.py). */
-INLINE bool first_to_see(const int *face, const int s)
-{
-    if (face[s] < 0)
-        return false;
-    for (int r = 0; r < s; ++r)
-        if (face[r] == face[s])
-            return false;
-    return true;
-}
+/* Whether sample s of a pixel, whose samples see faces FACE(0), FACE(1), ... (-1: none),
+ * is the first of them to see its face, into `first`: multisampling's later plane s
+ * shades the pixel for that face (frame/msaa.py). Scalars or lanes alike. */
+#define FIRST_TO_SEE(first, FACE, s) do { \
+        first = FACE(s) >= 0; \
+        for (int r_ = 0; r_ < (s); ++r_) \
+            first &= FACE(r_) != FACE(s); \
+    } while (0)
 
 /* Multisampling's planes rasterized a pass a sample (GPUs' kernel, large tiles), what
  * the stamp kernel's one pass writes beside them: each pixel's flag of mixed samples
@@ -220,9 +216,14 @@ __kernel void classify_samples(__global const int *plane_ids, const int plane_st
     }
     out_mixed[p] = mixed;
     if (mixed)
-        for (int s = 1; s < samples; ++s)
-            if (first_to_see(face, s))
+        for (int s = 1; s < samples; ++s) {
+            bool first;
+#define FACE_OF(r) face[r]
+            FIRST_TO_SEE(first, FACE_OF, s);
+#undef FACE_OF
+            if (first)
                 later_lists[(s - 1) * plane_stride + ATOMIC_INC(&later_counts[s - 1])] = p;
+        }
 }
 
 /* The buffers a raster pass writes, cleared before it (frame/raster.py clear_planes):
@@ -643,64 +644,71 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
         /* The pixels whose samples see more than one input face (or one and nothing)
          * are flagged in out_mixed (cleared before the launch): the shading reads the
          * later planes' ids there alone, so where their weights are not written, nor
-         * are their ids elsewhere. The stamps' winners compared a vector at a time first
-         * (most pixels' samples all see one). Then each later plane's list of the
-         * pixels it shades (first_to_see), the tile's places taken at once. */
-        intL mixed_v[TILE_STAMPS];
-        for (int st = 0; st < TILE_STAMPS; ++st) {
-            intL m = (intL)(0);
-            for (int s = 1; s < SAMPLES; ++s)
-                m |= winner_v[s * TILE_STAMPS + st] != winner_v[st];
-            mixed_v[st] = m;
-        }
-        int *firsts_at = (int *)mixed_v;  /* then a pixel's listed samples, a bit each */
+         * are their ids elsewhere. Then each later plane's list of the pixels it shades
+         * (FIRST_TO_SEE), the tile's places taken at once. A stamp's samples are
+         * classified on its lanes (most stamps' winners all agree: nothing to do), its
+         * pixels written one by one. */
+        __global const int *orig_id_of = &tris->orig_id;
+        const int record_ints = (int)(sizeof(RasterTri) / sizeof(int));
+        intL classes_v[TILE_STAMPS];  /* bit 0: mixed; bit s: sample s listed */
         int listed[SAMPLES];
         for (int s = 0; s < SAMPLES; ++s)
             listed[s] = 0;
-        for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j)
-            for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
-                const int at = STAMP_AT(i, j);
-                if (!firsts_at[at])
-                    continue;
-                int face[SAMPLES];
-                bool mixed = false;
-                for (int s = 0; s < SAMPLES; ++s) {
-                    const int best = winner[s * TILE_SIZE * TILE_SIZE + at];
-                    face[s] = best < 0 ? -1 : tris[best].orig_id;
-                    mixed |= face[s] != face[0];
-                }
-                int firsts = 0;
-                if (mixed) {  /* else pieces of one clipped face */
-                    const int p = (y0 + j) * width + x0 + i;
-                    out_mixed[p] = 1;
-                    for (int s = 1; s < SAMPLES; ++s) {
-#ifdef FIRST_PLANE_WEIGHTS
-                        out_id[s * plane_stride + p] = face[s];  /* their weights: shading's */
-#endif
-                        if (first_to_see(face, s)) {
-                            firsts |= 1 << s;
-                            ++listed[s];
-                        }
-                    }
-                }
-                firsts_at[at] = firsts;
+        for (int st = 0; st < TILE_STAMPS; ++st) {
+            intL differ = (intL)(0);
+            for (int s = 1; s < SAMPLES; ++s)
+                differ |= winner_v[s * TILE_STAMPS + st] != winner_v[st];
+            classes_v[st] = (intL)(0);
+            if (!FN(any_lane)(differ))
+                continue;
+            intL face[SAMPLES];
+            for (int s = 0; s < SAMPLES; ++s) {
+                const intL w = winner_v[s * TILE_STAMPS + st];
+                face[s] = SELECT((intL)(-1), FN(gather_int)(orig_id_of, MAX_OF(w, (intL)(0))
+                                                            * record_ints), w >= 0);
             }
+            /* the stamp's pixels in the frame (a tile may reach past its edges), where
+             * the samples see more than one face (pieces of a clipped one are one) */
+            intL mixed = (x0 + (st % STAMPS_X) * STAMP_W + lane_x < width)
+                         & (y0 + (st / STAMPS_X) * STAMP_H + lane_y < height);
+            intL several = (intL)(0);
+            for (int s = 1; s < SAMPLES; ++s)
+                several |= face[s] != face[0];
+            mixed &= several;
+            intL classes = mixed & (intL)(1);
+            for (int s = 1; s < SAMPLES; ++s) {
+                intL first;
+#define FACE_OF(r) face[r]
+                FIRST_TO_SEE(first, FACE_OF, s);
+#undef FACE_OF
+                first &= mixed;
+                classes |= first & (intL)(1 << s);
+                listed[s] -= FN(hsum)(first);
+            }
+            classes_v[st] = classes;
+        }
+        const int *classes_at = (const int *)classes_v;
         int place[SAMPLES], any_listed = 0;
         for (int s = 1; s < SAMPLES; ++s) {
             place[s] = listed[s] ? ATOMIC_ADD(&later_counts[s - 1], listed[s]) : 0;
             any_listed |= listed[s];
         }
-        if (any_listed)
-            for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j)
-                for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
-                    const int firsts = firsts_at[STAMP_AT(i, j)];
-                    if (!firsts)
-                        continue;
-                    const int p = (y0 + j) * width + x0 + i;
-                    for (int s = 1; s < SAMPLES; ++s)
-                        if (firsts & (1 << s))
-                            later_lists[(s - 1) * plane_stride + place[s]++] = p;
+        for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j)
+            for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
+                const int at = STAMP_AT(i, j), classes = classes_at[at];
+                if (!classes)
+                    continue;
+                const int p = (y0 + j) * width + x0 + i;
+                out_mixed[p] = 1;
+                for (int s = 1; s < SAMPLES; ++s) {
+#ifdef FIRST_PLANE_WEIGHTS  /* the shade stage solves their weights */
+                    const int best = winner[s * TILE_SIZE * TILE_SIZE + at];
+                    out_id[s * plane_stride + p] = best < 0 ? -1 : tris[best].orig_id;
+#endif
+                    if (classes & (1 << s))
+                        later_lists[(s - 1) * plane_stride + place[s]++] = p;
                 }
+            }
 #endif
     }  /* the next tile */
 #undef PEELED_AT
