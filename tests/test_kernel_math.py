@@ -87,3 +87,46 @@ def test_sqrt_and_rsqrt(ctx, lw):
     exact = 1.0 / exact[POSITIVE < 1e37]
     assert _ulps(got, exact).max() <= 2.0  # OpenCL's bound for rsqrt
     assert _run(ctx, "rsqrt_of", lw, np.array([0.0], np.float32))[0] == np.inf
+
+
+REDUCTIONS = """
+#define LW {lw}
+#include "lane_ops.h"
+__kernel void k(__global const int *x, __global int *out)
+{{
+    const int i = get_global_id(0);
+    const intL v = *(__global const intL *)(x + i * LW);
+    out[4 * i] = FN(any_lane)(v < 0);
+    out[4 * i + 1] = FN(all_lanes)(v < 0);
+    out[4 * i + 2] = FN(hmax)(v);
+    out[4 * i + 3] = FN(hsum)(v);
+}}
+"""
+
+
+@pytest.mark.parametrize("lw", [4, 8, 16])
+@pytest.mark.parametrize("portable", [False, True])
+def test_lane_reductions(ctx, lw, portable):
+    """A mask's any and all, a vector's largest lane and sum, by clang's reductions
+    where the compiler has them and by the operators (LANE_OPERATORS, the form other
+    compilers take), against numpy: vectors with no, some and every lane negative."""
+    rng = np.random.default_rng(lw)
+    rows = 60
+    x = rng.integers(-1000, 1000, (rows, lw)).astype(np.int32)
+    x[:20] = np.abs(x[:20])        # no lane negative
+    x[20:40] = -np.abs(x[20:40]) - 1  # every lane negative
+    x[40:, 0] = -5                 # some
+    x[40:, 1] = 7
+    options = ["-I", str(KERNEL_DIR)] + (["-DLANE_OPERATORS"] if portable else [])
+    program = cl.Program(ctx.cl_context, REDUCTIONS.format(lw=lw)).build(options=options)
+    src = cl.Buffer(ctx.cl_context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                    hostbuf=x)
+    dst = cl.Buffer(ctx.cl_context, cl.mem_flags.WRITE_ONLY, 16 * rows)
+    program.k(ctx.queue, (rows,), None, src, dst)
+    out = np.empty((rows, 4), np.int32)
+    cl.enqueue_copy(ctx.queue, out, dst)
+    negative = x < 0
+    assert np.array_equal(out[:, 0] != 0, negative.any(axis=1))
+    assert np.array_equal(out[:, 1] != 0, negative.all(axis=1))
+    assert np.array_equal(out[:, 2], x.max(axis=1))
+    assert np.array_equal(out[:, 3], x.sum(axis=1))

@@ -30,6 +30,16 @@
 #define PREFETCH(p) ((void)0)
 #endif
 #define ATOMIC_INC(p) ATOMIC_ADD(p, 1)
+/* LANE_REDUCTIONS where the compiler has clang's vector reductions: a mask's "any" and
+ * "all", a vector's sum and largest lane as one each (lane_ops.h; a mask's "any" had
+ * been a halving tree of extracts and shuffles: the bunny's raster at 1920x1080,
+ * msaa 4, 10% faster with the builtin, twelve layers of overdraw 11%). */
+#if defined(__has_builtin) && !defined(LANE_OPERATORS)  /* the operators forced: tests */
+#if __has_builtin(__builtin_reduce_or) && __has_builtin(__builtin_reduce_and) \
+    && __has_builtin(__builtin_reduce_add) && __has_builtin(__builtin_reduce_max)
+#define LANE_REDUCTIONS
+#endif
+#endif
 /* isnan and isfinite as masks (-1 true in vector lanes). */
 #define IS_NAN(x) ((x) != (x))
 #define IS_FINITE(x) ((x) - (x) == 0.0f)

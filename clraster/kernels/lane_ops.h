@@ -10,11 +10,14 @@ typedef struct { floatL x, y; } vec2L;
 typedef struct { floatL x, y, z; } vec3L;
 typedef struct { floatL x, y, z, w; } vec4L;
 
-/* Whether some or every lane of a mask is set, with operators only. */
+/* Whether some or every lane of a mask is set (clang's reductions where the compiler
+ * has them, inline_ops.h's LANE_REDUCTIONS, else operators). */
 INLINE bool FN(any_lane)(const intL m)
 {
 #if LW == 1
     return m != 0;
+#elif defined(LANE_REDUCTIONS)
+    return __builtin_reduce_or(m < 0) != 0;
 #else
 #if LW == 16
     const int8 a = m.lo | m.hi;
@@ -33,6 +36,8 @@ INLINE bool FN(all_lanes)(const intL m)
 {
 #if LW == 1
     return m != 0;
+#elif defined(LANE_REDUCTIONS)
+    return __builtin_reduce_and(m < 0) != 0;
 #else
 #if LW == 16
     const int8 a = m.lo & m.hi;
@@ -52,6 +57,8 @@ INLINE int FN(hmax)(const intL v)
 {
 #if LW == 1
     return v;
+#elif defined(LANE_REDUCTIONS)
+    return __builtin_reduce_max(v);
 #else
 #if LW == 16
     const int8 a = MAX_OF(v.lo, v.hi);
@@ -71,6 +78,8 @@ INLINE int FN(hsum)(const intL v)
 {
 #if LW == 1
     return v;
+#elif defined(LANE_REDUCTIONS)
+    return __builtin_reduce_add(v);
 #else
 #if LW == 16
     const int8 a = v.lo + v.hi;
