@@ -1,7 +1,7 @@
 """The kernels' own square roots, logarithms and powers (kernels/lane_ops.h: PoCL's
 library functions are calls there, so the hot code has inline forms), at every lane
 width the kernels are built for, against float64 numpy, with the special values OpenCL
-defines."""
+defines; and its lane reductions, in both their forms."""
 
 from __future__ import annotations
 

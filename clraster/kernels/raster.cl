@@ -688,11 +688,9 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
             classes_v[st] = classes;
         }
         const int *classes_at = (const int *)classes_v;
-        int place[SAMPLES], any_listed = 0;
-        for (int s = 1; s < SAMPLES; ++s) {
+        int place[SAMPLES];
+        for (int s = 1; s < SAMPLES; ++s)
             place[s] = listed[s] ? ATOMIC_ADD(&later_counts[s - 1], listed[s]) : 0;
-            any_listed |= listed[s];
-        }
         for (int j = 0; j < TILE_SIZE && y0 + j < height; ++j)
             for (int i = 0; i < TILE_SIZE && x0 + i < width; ++i) {
                 const int at = STAMP_AT(i, j), classes = classes_at[at];
