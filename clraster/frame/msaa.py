@@ -104,11 +104,12 @@ def rasterize_samples(ctx: Context, msaa: int, height: int, width: int,
     # as a frame's raster writes; the weights live within the frame: scratch.
     ids, depth = (ctx.frame_buffer(4 * stride * len(offsets)) for _ in range(2))
     bary = ctx.scratch("msaa.bary", 8 * stride * len(offsets))
+    later = max(len(offsets) - 1, 1)  # the later planes' lists (one, unused, without)
     outputs = SampleOutputs(
         planes=(ids, depth, bary), stride=stride,
         mixed=ctx.scratch("msaa.mixed", mixed_bytes(n_pixels)),
-        lists=ctx.scratch("msaa.pixel_lists", 4 * stride * max(len(offsets) - 1, 1)),
-        counts=ctx.upload(np.zeros(max(len(offsets) - 1, 1), np.int32), writable=True))
+        lists=ctx.scratch("msaa.pixel_lists", 4 * stride * later),
+        counts=ctx.upload(np.zeros(later, np.int32), writable=True))
     planes = [tuple(ctx.sub_buffer(buffer, size * stride * s, size * n_pixels)
                     for buffer, size in ((ids, 4), (depth, 4), (bary, 8)))
               for s in range(len(offsets))]

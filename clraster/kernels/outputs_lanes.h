@@ -96,14 +96,7 @@ __kernel void OUTPUTS_KERNEL(OUTPUTS_PARAMS)
     const intL t = SELECT((intL)(FN(hmax)(t_raw)), t_raw, covered);
     FN(Corners) tri;
     FN(corners_of)(t, faces, &tri);
-    vec2L w;
-    if (in_order) {
-        w = FN(load2_aligned)(bary + p0);
-    } else {
-        __global const float *bary_f = (__global const float *)bary;
-        w.x = FN(gather)(bary_f, 2 * sample);
-        w.y = FN(gather)(bary_f, 2 * sample + 1);
-    }
+    const vec2L w = in_order ? FN(load2_aligned)(bary + p0) : FN(gather2)(bary, sample);
     const floatL w1 = SELECT(zero, w.x, covered), w2 = SELECT(zero, w.y, covered);
     const floatL w0 = 1.0f - w1 - w2;
 #ifdef OUT_MESH_ID

@@ -453,20 +453,12 @@ __kernel void SHADE_KERNEL(SHADE_PARAMS)
         w2 = SELECT(zero, w2, covered);
 #else
 #ifdef PIXEL_LIST
-        __global const float *bary_f = (__global const float *)bary;
-        floatL w1 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix), covered);
-        floatL w2 = SELECT(zero, FN(gather)(bary_f, 2 * safe_pix + 1), covered);
+        const vec2L w = FN(gather2)(bary, safe_pix);
 #else
-        vec2L w;
-        if (p0 + LW <= n_pixels) {
-            w = FN(load2_aligned)(bary + p0);
-        } else {
-            __global const float *bary_f = (__global const float *)bary;
-            w.x = FN(gather)(bary_f, 2 * safe_pix);
-            w.y = FN(gather)(bary_f, 2 * safe_pix + 1);
-        }
-        floatL w1 = SELECT(zero, w.x, covered), w2 = SELECT(zero, w.y, covered);
+        const vec2L w = p0 + LW <= n_pixels ? FN(load2_aligned)(bary + p0)
+                                            : FN(gather2)(bary, safe_pix);
 #endif
+        floatL w1 = SELECT(zero, w.x, covered), w2 = SELECT(zero, w.y, covered);
 #ifdef CENTROID_OF
         FN(move_to_centroid)(sample_ids, plane_sample, t, k0, k1, k2, PIXEL_NDC,
                              ndc_per_pixel, SCREEN_NOW, &w1, &w2);
