@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -39,6 +40,7 @@ groups = ["m"]
 [peer]
 resolutions = [[64, 36], [32, 18]]
 msaa = 4
+seconds = 0.2
 
 [[peer.scenes]]
 name = "spot"
@@ -202,6 +204,10 @@ def test_tiny_bench_writes_the_whole_report(tiny_report):
         assert spot["llvmpipe_msaa"]["samples"] == 4 and spot["llvmpipe_msaa"]["edge_rmse"] > 0
         assert "llvmpipe with GL's MSAA 4x" in text
         assert peer_rows[0]["ratio"] > 0
+        for row in peer_rows + [r["msaa"] for r in peer_rows]:
+            assert row["paired_q1"] <= row["paired_ratio"] <= row["paired_q3"]
+            assert row["pairs"] >= 2  # the runs at least, more while the seconds last
+        assert "| paired | pairs |" in text
         assert peer_rows[0]["llvmpipe_min_ms"] <= peer_rows[0]["llvmpipe_ms"]
         assert "llvmpipe" in spot and spot["llvmpipe"]["rmse"] > 0
         assert "side by side" in text and "indexed triangles" in text
@@ -423,3 +429,38 @@ def test_the_antialiasing_subset_keeps_the_full_configs_group_and_settings():
     assert set(subset.peer_resolutions) <= set(full.peer_resolutions)
     full_peers = {sc["name"]: sc for sc in full.peer_scenes}
     assert all(full_peers[sc["name"]] == sc for sc in subset.peer_scenes)
+
+
+def test_peer_frames_alternate_for_the_runs_and_the_seconds():
+    from clraster.bench.peer_section import PEER_MOST_RUNS, alternate
+
+    calls = []
+
+    class Bar:
+        def update(self, n):
+            calls.append(n)
+
+    def ours():
+        calls.append("ours")
+        return SimpleNamespace(timings={"shade": 0.0})
+
+    def theirs():
+        calls.append("theirs")
+
+    mine, peers, stages = alternate(ours, theirs, 3, 0.0, Bar())
+    assert calls == ["ours", "theirs", 1] * 3  # alternating, no seconds to fill
+    assert len(mine) == len(peers) == len(stages) == 3
+    # frames that take no time fill a long span only up to the cap
+    mine, peers, _ = alternate(ours, None, 2, 3600.0, Bar())
+    assert len(mine) == PEER_MOST_RUNS * 2 and peers == []
+
+
+def test_peer_row_gives_the_ratio_of_medians_and_of_each_pair():
+    from clraster.bench.peer_section import times_row
+
+    row = times_row([1.0, 2.0, 3.0], [6.0, 2.0, 3.0])
+    assert row["ratio"] == pytest.approx(1.5)  # median 3 over median 2
+    # each pair's ratio: 6, 1, 1 -> median 1, quartiles (exclusive) 1 and 6
+    assert (row["paired_q1"], row["paired_ratio"], row["paired_q3"]) == (1.0, 1.0, 6.0)
+    assert row["pairs"] == 3 and row["ours_min_ms"] == 1000.0
+    assert "ratio" not in times_row([1.0], [])  # clraster alone: no peer figures

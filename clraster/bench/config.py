@@ -126,6 +126,8 @@ class Settings:
     peer_msaa: int                       # also both with multisampling at this count (1: not)
     scaling: dict
     config_dir: Path
+    # the peer's frames alternate at least this long a scene (past peer_runs pairs)
+    peer_seconds: float = 0.0
     batch: dict = field(default_factory=dict)
     # the cube fit of clraster.torch against PyTorch3D and plain PyTorch ([torch]: size,
     # steps, rounds, pytorch3d_steps)
@@ -176,6 +178,7 @@ def load_config(path: str | Path, quick: bool) -> Settings:
         peer_scenes=tuple(peer_scenes),
         peer_runs=int(q.get("runs", peer.get("runs", s.get("runs", 5)))),
         peer_msaa=int(peer.get("msaa", 1)),
+        peer_seconds=float(q.get("peer_seconds", peer.get("seconds", 0.0))),
         scaling=scaling, config_dir=path.parent, batch=_batch_settings(doc, q),
         torch=_torch_settings(doc, q), transparency=_transparency_settings(doc, q),
         conformance={"cases": int(q.get("conformance_cases", doc.get("conformance", {}).get(

@@ -4,6 +4,7 @@ machine's limit, and the vector and scalar kernel forms."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import statistics
 import sys
 import time
@@ -33,6 +34,50 @@ def _peer_render_options(ps: dict, resolution: tuple[int, int]) -> dict:
             **({"filter": ps["filter"]} if "filter" in ps else {})}
 
 
+# Pairs of frames a peer scene takes at most, as a multiple of the config's runs, however
+# short its frames are against peer_seconds.
+PEER_MOST_RUNS = 10
+
+
+def alternate(ours, theirs, runs: int, seconds: float, bar) -> tuple[list, list, list]:
+    """Frames of clraster (`ours()`, returning a Frame) and of the peer (`theirs()`;
+    None: clraster's alone) alternating: `runs` pairs, and more until `seconds` have
+    passed (at most PEER_MOST_RUNS x runs); a 3 ms frame's 31 pairs are 0.3 s, and
+    twelve such samples in a row put the textured spot at 480x270 at 1.41 to 2.74.
+    Each side's frame times, and clraster's frames' stage timings."""
+    mine, peers, stages = [], [], []
+    began = time.perf_counter()
+    while len(mine) < runs or (time.perf_counter() - began < seconds
+                               and len(mine) < PEER_MOST_RUNS * runs):
+        start = time.perf_counter()
+        frame = ours()
+        mine.append(time.perf_counter() - start)
+        stages.append(frame.timings)
+        if theirs is not None:
+            start = time.perf_counter()
+            theirs()
+            peers.append(time.perf_counter() - start)
+        bar.update(1)
+    return mine, peers, stages
+
+
+def times_row(ours: list[float], theirs: list[float]) -> dict:
+    """Medians, min and max of each side's frame times (ms) and the ratio of the
+    medians, llvmpipe / clraster; with the peer, also the median and quartiles of each
+    pair's ratio (a frame and the peer's next to it share the machine's phase), and
+    how many pairs."""
+    row = {"ours_ms": 1e3 * statistics.median(ours), "ours_min_ms": 1e3 * min(ours),
+           "ours_max_ms": 1e3 * max(ours), "pairs": len(ours)}
+    if theirs:
+        ratios = [t / o for t, o in zip(theirs, ours)]
+        q1, paired, q3 = statistics.quantiles(ratios, n=4) if len(ratios) > 1 else ratios * 3
+        row.update(llvmpipe_ms=1e3 * statistics.median(theirs),
+                   llvmpipe_min_ms=1e3 * min(theirs), llvmpipe_max_ms=1e3 * max(theirs),
+                   ratio=statistics.median(theirs) / statistics.median(ours),
+                   paired_ratio=paired, paired_q1=q1, paired_q3=q3)
+    return row
+
+
 def peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: float,
                   flops: float) -> list[dict]:
     """The peer scenes at each peer resolution: both renderers, frames alternating."""
@@ -52,35 +97,23 @@ def peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: fl
                                             filter=ps.get("filter", "trilinear"))
                 renderer.render()
             frame = render(ctx, scene, **kwargs)  # warm-up
-            ours, theirs, stages = [], [], []
             with tqdm(total=settings.peer_runs, desc=f"peer: {ps['name']} {w}x{h}",
                       disable=not progress_bars, file=sys.stderr) as bar:
-                for _ in range(settings.peer_runs):
-                    start = time.perf_counter()
-                    frame = render(ctx, scene, **kwargs)
-                    ours.append(time.perf_counter() - start)
-                    stages.append(frame.timings)
-                    if renderer is not None:
-                        start = time.perf_counter()
-                        renderer.render()
-                        theirs.append(time.perf_counter() - start)
-                    bar.update(1)
+                ours, theirs, stages = alternate(
+                    functools.partial(render, ctx, scene, **kwargs),
+                    renderer.render if renderer is not None else None,
+                    settings.peer_runs, settings.peer_seconds, bar)
             memory = frame_bytes(scene, (h, w)) / bandwidth
             arithmetic = frame_flops(scene, (h, w), int((frame.tri_id >= 0).sum())) / flops
             limit = max(memory, arithmetic)
             row = {"scene": ps["name"], "resolution": [w, h], "triangles": int(
                        sum(len(m.data.faces) for m in scene.meshes)),
-                   "ours_ms": 1e3 * statistics.median(ours), "ours_min_ms": 1e3 * min(ours),
-                   "ours_max_ms": 1e3 * max(ours), "memory_ms": 1e3 * memory,
+                   **times_row(ours, theirs), "memory_ms": 1e3 * memory,
                    "arithmetic_ms": 1e3 * arithmetic, "limit_ms": 1e3 * limit,
                    "of_limit": statistics.median(ours) / limit,
                    "stages_ms": {k: 1e3 * statistics.median(s[k] for s in stages)
                                  for k in stages[0]}}
-            if theirs:
-                row.update(llvmpipe_ms=1e3 * statistics.median(theirs),
-                           llvmpipe_min_ms=1e3 * min(theirs),
-                           llvmpipe_max_ms=1e3 * max(theirs),
-                           ratio=statistics.median(theirs) / statistics.median(ours))
+            if renderer is not None:
                 renderer.release()
             if settings.peer_msaa > 1:
                 row["msaa"] = _peer_msaa(ctx, gl, settings, ps, scene, kwargs, progress_bars)
@@ -91,7 +124,7 @@ def peer_section(ctx, gl, settings: Settings, progress_bars: bool, bandwidth: fl
 def _peer_msaa(ctx, gl, settings: Settings, ps: dict, scene, kwargs: dict,
                progress_bars: bool) -> dict:
     """A peer scene with multisampling on both sides (clraster's msaa, GL's on
-    llvmpipe), frames alternating: medians, min and max, ratio."""
+    llvmpipe), frames alternating: times_row's figures."""
     from tqdm import tqdm
 
     from .peer import LlvmpipeRenderer
@@ -104,26 +137,14 @@ def _peer_msaa(ctx, gl, settings: Settings, ps: dict, scene, kwargs: dict,
                                     filter=ps.get("filter", "trilinear"), samples=samples)
         renderer.render()
     render(ctx, scene, msaa=samples, **kwargs)  # warm-up
-    ours, theirs = [], []
     with tqdm(total=settings.peer_runs, desc=f"peer msaa-{samples}: {ps['name']} {w}x{h}",
               disable=not progress_bars, file=sys.stderr) as bar:
-        for _ in range(settings.peer_runs):
-            start = time.perf_counter()
-            render(ctx, scene, msaa=samples, **kwargs)
-            ours.append(time.perf_counter() - start)
-            if renderer is not None:
-                start = time.perf_counter()
-                renderer.render()
-                theirs.append(time.perf_counter() - start)
-            bar.update(1)
-    row = {"samples": samples, "ours_ms": 1e3 * statistics.median(ours),
-           "ours_min_ms": 1e3 * min(ours), "ours_max_ms": 1e3 * max(ours)}
-    if theirs:
-        row.update(llvmpipe_ms=1e3 * statistics.median(theirs),
-                   llvmpipe_min_ms=1e3 * min(theirs), llvmpipe_max_ms=1e3 * max(theirs),
-                   ratio=statistics.median(theirs) / statistics.median(ours))
+        ours, theirs, _ = alternate(functools.partial(render, ctx, scene, msaa=samples, **kwargs),
+                                    renderer.render if renderer is not None else None,
+                                    settings.peer_runs, settings.peer_seconds, bar)
+    if renderer is not None:
         renderer.release()
-    return row
+    return {"samples": samples, **times_row(ours, theirs)}
 
 
 # The kernel forms the "Vector and scalar kernels" section times: DevicePolicy fields
@@ -181,7 +202,11 @@ def md_peer(report: dict) -> list[str]:
                   "Both renderers with the same threads, read-back included, their frames "
                   "alternating; medians (min-max) of the frames; ratio = llvmpipe time / "
                   "clraster time (above 1: clraster is faster); `of 2x` is the ratio over 2, "
-                  "how far each scene is from twice llvmpipe's speed.", "",
+                  "how far each scene is from twice llvmpipe's speed. `paired` is the median "
+                  "(quartiles) of each pair's own ratio, a frame and the peer's next to it, "
+                  "which share the shared machine's phase: how far one run's ratio can be "
+                  "read; `pairs` how many (the config's runs, and more until its seconds "
+                  "have passed).", "",
                   "The peer is written as an expert would write it with moderngl: one program "
                   "per scene variant (shading mode, light counts, specular model and texture "
                   "use as `#define`s), indexed triangles from one shared vertex buffer "
@@ -203,9 +228,10 @@ def md_peer(report: dict) -> list[str]:
                   f"extra probes not counted, so a lower bound), over the rate a kernel of "
                   f"independent multiply-adds measures ({fmt(peer.get('peak_gflops'), 0)} "
                   f"GFLOP/s). `x limit` is clraster's time over the larger.", "",
-                  "| scene | resolution | triangles | clraster ms | llvmpipe ms | ratio | of 2x "
-                  "| memory ms | arithmetic ms | x limit | largest stage | clraster stages (ms) |",
-                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|"]
+                  "| scene | resolution | triangles | clraster ms | llvmpipe ms | ratio | "
+                  "paired | pairs | of 2x | memory ms | arithmetic ms | x limit | largest stage "
+                  "| clraster stages (ms) |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|"]
         for r in rows:
             stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
             top = max(r["stages_ms"], key=r["stages_ms"].get)
@@ -216,6 +242,7 @@ def md_peer(report: dict) -> list[str]:
             lines.append(f"| {r['scene']} | {r['resolution'][0]}x{r['resolution'][1]} | "
                          f"{r['triangles']} | {fmt(r['ours_ms'])} ({fmt(r['ours_min_ms'])}-"
                          f"{fmt(r['ours_max_ms'])}) | {theirs} | {fmt(ratio)} | "
+                         f"{_paired(r)} | {r.get('pairs', '-')} | "
                          f"{fmt(ratio / 2 if ratio else None)} | {fmt(r['memory_ms'])} | "
                          f"{fmt(r['arithmetic_ms'])} | {fmt(r['of_limit'], 1)} | "
                          f"{top} ({share:.0%}) | {stages} |")
@@ -228,17 +255,26 @@ def md_peer(report: dict) -> list[str]:
                       f"once per pixel and triangle) and GL's MSAA {n}x on llvmpipe "
                       "(multisampled colour and depth buffers, resolved by a blit, then "
                       "read back), frames alternating:", "",
-                      "| scene | resolution | clraster ms | llvmpipe ms | ratio |",
-                      "|---|---|---:|---:|---:|"]
+                      "| scene | resolution | clraster ms | llvmpipe ms | ratio | paired "
+                      "| pairs |",
+                      "|---|---|---:|---:|---:|---:|---:|"]
             for r in multisampled:
                 m = r["msaa"]
                 theirs = (f"{fmt(m['llvmpipe_ms'])} ({fmt(m['llvmpipe_min_ms'])}-"
                           f"{fmt(m['llvmpipe_max_ms'])})" if "ratio" in m else "not measured")
                 lines.append(f"| {r['scene']} | {r['resolution'][0]}x{r['resolution'][1]} | "
                              f"{fmt(m['ours_ms'])} ({fmt(m['ours_min_ms'])}-"
-                             f"{fmt(m['ours_max_ms'])}) | {theirs} | {fmt(m.get('ratio'))} |")
+                             f"{fmt(m['ours_max_ms'])}) | {theirs} | {fmt(m.get('ratio'))} | "
+                             f"{_paired(m)} | {m.get('pairs', '-')} |")
             lines.append("")
     return lines
+
+
+def _paired(row: dict) -> str:
+    """A peer row's paired ratio and its quartiles (times_row), or a dash."""
+    if "paired_ratio" not in row:
+        return "-"
+    return f"{fmt(row['paired_ratio'])} ({fmt(row['paired_q1'])}-{fmt(row['paired_q3'])})"
 
 
 def md_kernel_forms(report: dict) -> list[str]:
