@@ -245,11 +245,13 @@ def test_level_of_detail_follows_the_coordinates_actually_sampled(ctx, scalar_ct
 FACING = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])  # y-up -> z
 
 
-def fence_scene(alpha_mode: str = "mask") -> cr.Scene:
+def fence_scene(alpha_mode: str = "mask", eight_bit: bool = False) -> cr.Scene:
     """A fence (a texture whose alpha is 1 on every other band of 4 texels, 0 between)
-    in front of a red wall."""
+    in front of a red wall; `eight_bit`: the texture as uint8 (16-bit unorm texels)."""
     fence = np.ones((16, 16, 4), np.float32)
     fence[:, :, 3] = (np.arange(16)[None, :] // 4) % 2
+    if eight_bit:
+        fence = (fence * 255).astype(np.uint8)
     front = cr.Mesh(cr.meshes.plane((2.0, 2.0)), cr.Material(
         base_color=(1, 1, 1), texture=cr.Texture(fence, wrap="clamp"), filter="bilinear",
         alpha_mode=alpha_mode, alpha_cutoff=0.5), transform=FACING, name="fence")
@@ -261,11 +263,14 @@ def fence_scene(alpha_mode: str = "mask") -> cr.Scene:
                     lights=(cr.Light(direction=(0, 0, -1)),))
 
 
-def test_cut_outs_show_what_lies_behind_as_the_reference_does(ctx):
+@pytest.mark.parametrize("eight_bit", [False, True])
+def test_cut_outs_show_what_lies_behind_as_the_reference_does(ctx, eight_bit):
     res = (48, 64)
-    got = cr.render(ctx, fence_scene(), resolution=res, outputs=("color", "tri_id", "mesh_id"))
-    ref = reference.render(fence_scene(), resolution=res)
-    assert got.variant.cutouts
+    got = cr.render(ctx, fence_scene(eight_bit=eight_bit), resolution=res,
+                    outputs=("color", "tri_id", "mesh_id"))
+    ref = reference.render(fence_scene(eight_bit=eight_bit), resolution=res)
+    assert got.variant.cutouts and got.variant.unorm_texels == eight_bit
+    assert ("-DTEXELS_UNORM16" in got.variant.raster.build_options) == eight_bit
     fence = got.mesh_id == 0
     wall = got.mesh_id == 1
     # inside the fence's square both show: bands of fence, the wall between them
@@ -400,3 +405,57 @@ def test_cut_outs_need_per_vertex_coordinates():
     with pytest.raises(ValueError, match="'mask' needs per-vertex texture coordinates"):
         cr.Material(texture=cr.Texture(np.ones((2, 2, 4))), alpha_mode="mask",
                     mapping=Mapping.projection("spherical"))
+
+
+def tilted_plane(*textures: cr.Texture, filter: str = "trilinear") -> cr.Scene:
+    """Planes side by side under ambient light alone, one a texture, seen at a slant so
+    that a frame reads every level of their pyramids."""
+    meshes = []
+    for k, texture in enumerate(textures):
+        place = np.eye(4)
+        place[0, 3] = 2.2 * k - 1.1 * (len(textures) - 1)
+        meshes.append(cr.Mesh(cr.meshes.plane((2.0, 8.0)), cr.Material(
+            base_color=(1, 1, 1), ambient=1.0, diffuse=0.0, specular=0.0, texture=texture,
+            filter=filter, uv_scale=(4.0, 16.0)), transform=place))
+    return cr.Scene(tuple(meshes), camera=cr.Camera(eye=(0.0, 0.8, 4.5), target=(0.0, 0.0, -2.0),
+                                                    fov_y=55))
+
+
+@pytest.mark.parametrize("filter", ["nearest", "bilinear", "trilinear", "aniso"])
+def test_8bit_textures_are_read_as_16bit_unorm_as_exactly_as_their_source(ctx, filter):
+    image = np.random.default_rng(5).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    eight = cr.Texture(image)
+    floats = cr.Texture(image.astype(np.float32) / 255)
+    assert eight.source_bits == 8 and eight.unorm16_exact
+    assert floats.source_bits is None and not floats.unorm16_exact
+    fast = cr.render(ctx, tilted_plane(eight, filter=filter), resolution=(60, 80))
+    kept = cr.render(ctx, tilted_plane(floats, filter=filter), resolution=(60, 80))
+    assert fast.variant.unorm_texels and not kept.variant.unorm_texels
+    covered = fast.tri_id >= 0
+    assert covered.mean() > 0.3 and np.array_equal(fast.tri_id, kept.tri_id)
+    error = np.abs(fast.color - kept.color)[covered].max()
+    if filter in ("nearest", "bilinear"):
+        # level 0 alone: an 8-bit linear value k / 255 is 257 k / 65535, the same number;
+        # the two float32 roundings of it and the filter's sums differ by a few ulps
+        assert error < 5e-7
+    else:
+        # the levels above are averages, rounded to the nearest 1 / 65535: at most half
+        # of that (7.6e-6) in any filter's weighted mean of them
+        assert 1e-7 < error < 8e-6
+
+
+def test_float_textures_and_pyramids_past_0_to_1_keep_float_texels(ctx):
+    checker = (cr.textures.checkerboard(64, 8, ((1, 1, 1), (0, 0, 0))) * 255).astype(np.uint8)
+    eight = cr.Texture(checker)
+    # an 8-bit level 0 with levels above given as floats, one of them past 1
+    levels = [lv.copy() for lv in eight.levels]
+    levels[2][0, 0] = 1.5
+    authored = cr.Texture(checker, levels=tuple(levels))
+    assert authored.source_bits == 8 and not authored.unorm16_exact
+    hdr = cr.Texture(np.full((8, 8, 3), 4.0, np.float32))
+    for scene in (tilted_plane(authored), tilted_plane(eight, hdr)):
+        frame = cr.render(ctx, scene, resolution=(30, 40), outputs=("color", "mesh_id"))
+        assert not frame.variant.unorm_texels  # one texture past [0, 1]: every one float
+    # the float atlas keeps the HDR texels' 4.0 (unorm would have clamped them to 1)
+    assert np.allclose(frame.color[frame.mesh_id == 1][:, :3], 4.0, rtol=1e-6)
+    assert cr.render(ctx, tilted_plane(eight), resolution=(30, 40)).variant.unorm_texels

@@ -93,7 +93,8 @@ def test_second_frame_with_a_moved_camera_uploads_only_what_changed(ctx):
     first = cr.render(ctx, scene, resolution=(24, 32))
     buffers, _ = scene_buffers(ctx, scene, first.variant)
     uploaded = list(buffers.uploads)
-    assert "texels" in uploaded and "faces" in uploaded
+    # the 8-bit PNG's texels as 16-bit unorm alone (VariantKey.unorm_texels)
+    assert "texels_unorm16" in uploaded and "texels" not in uploaded and "faces" in uploaded
     moved = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera,
                                                                    eye=(2.0, 1.5, 1.0)))
     second = cr.render(ctx, moved, resolution=(24, 32))

@@ -57,7 +57,7 @@ def apply_variant(scene: Scene, v: Variant, *, for_reference: bool = False) -> S
         if texture is not None and v.texture and not for_reference:
             texture = Texture(texture.levels[0], wrap=texture.wrap,
                               mip_filter=v.texture.get("mip_filter", texture.mip_filter),
-                              source=texture.source)
+                              source=texture.source, source_bits=texture.source_bits)
         mapping = material.mapping
         if mapping is not None:
             overrides = v.content() if for_reference else dict(v.mapping)

@@ -86,13 +86,13 @@ def run_transparency(ctx: Context, buffers: SceneBuffers, key: VariantKey,
         shade_plane(layer, ctx.sub_buffer(colors, 16 * stride * k, 16 * n_pixels))
     alpha_from: dict[str, cl.Buffer] = {}
     if key.textured:  # the tables a texture's alpha is read from, as the cut-outs'
-        tables = alpha_tables(buffers)
+        tables = alpha_tables(buffers, key)
         alpha_from = {name: tables[name] for name in ("faces", "mat_texture", "uvs", "texels",
                                                       "tex_levels", "textures")}
     if key.vertex_alpha:
         alpha_from.update(faces=buffers.named("faces"),
                           vertex_alpha=buffers.named("vertex_alpha"))
-    options = (("-DTEXTURED",) if key.textured else ()) + (
+    options = (("-DTEXTURED", *key.texel_options) if key.textured else ()) + (
         ("-DVERTEX_ALPHA",) if key.vertex_alpha else ())
     group = min(BLEND_GROUP, ctx.device.max_work_group_size)
     clock.kernel("shade", ctx.launch(BlendArgs(

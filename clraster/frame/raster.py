@@ -164,7 +164,7 @@ def raster_surface(buffers: SceneBuffers, key: VariantKey, face_cull: str = "fac
         return None
     cutout = None
     if key.cutouts:  # the cutoffs, and what the alpha test multiplies
-        cutout = alpha_tables(buffers) if key.cutout_textures else {
+        cutout = alpha_tables(buffers, key) if key.cutout_textures else {
             "face_material": buffers.named("face_mesh"), "materials": buffers.named("materials")}
         if key.cutout_vertex_alpha:
             cutout.update(faces=buffers.named("faces"),
@@ -173,13 +173,14 @@ def raster_surface(buffers: SceneBuffers, key: VariantKey, face_cull: str = "fac
                          cutout=cutout)
 
 
-def alpha_tables(buffers: SceneBuffers) -> dict[str, cl.Buffer]:
+def alpha_tables(buffers: SceneBuffers, key: VariantKey) -> dict[str, cl.Buffer]:
     """The tables a face's texture alpha is read from at a fragment (the cut-outs' alpha
-    test here, transparency's alpha in frame/blend.py), by their kernel names."""
+    test here, transparency's alpha in frame/blend.py), by their kernel names; the
+    texels in key's format."""
     named = buffers.named
     return {"faces": named("faces"), "face_material": named("face_mesh"),
             "mat_texture": named("material_texture"), "materials": named("materials"),
-            "uvs": named("uv"), "texels": named("texels"), "tex_levels": named("levels"),
+            "uvs": named("uv"), "texels": named(key.texels_array), "tex_levels": named("levels"),
             "textures": named("textures")}
 
 

@@ -194,7 +194,7 @@ def _texturing(ctx: Context, buffers: SceneBuffers, key: VariantKey,
     return dict(
         mat_maps=named("material_maps"),
         tangents=named("tangents_f32x4") if key.normal_maps else None, **emission,
-        texels=named("texels"), tex_levels=named("levels"), textures=named("textures"),
+        texels=named(key.texels_array), tex_levels=named("levels"), textures=named("textures"),
         mat_texture=named("material_texture"), mat_sampling=named("material_sampling"),
         uvs=named("uv"), obj_positions=named("obj_positions") if pixel_mapped else None,
         obj_normals=named("obj_normals") if pixel_mapped else None,

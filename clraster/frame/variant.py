@@ -67,6 +67,7 @@ class RasterKey:
     peel: bool = False
     samples: int = 1
     sample_weights: bool = True
+    unorm_texels: bool = False
 
     @property
     def stamps(self) -> bool:
@@ -87,6 +88,7 @@ class RasterKey:
         """Build options of kernels/raster.cl (made once per key: every launch asks)."""
         cutouts = tuple(option for option, wanted in (
             ("-DCUTOUTS", self.cutouts), ("-DCUTOUT_TEXTURES", self.cutout_textures),
+            ("-DTEXELS_UNORM16", self.cutout_textures and self.unorm_texels),
             ("-DCUTOUT_VERTEX_ALPHA", self.cutout_vertex_alpha)) if wanted)
         peel = ("-DPEEL",) if self.peel else ()
         samples = (f"-DSAMPLES={self.samples}",) + (
@@ -174,6 +176,7 @@ class VariantKey:
     emission: bool = False
     emissive_maps: bool = False
     vertex_alpha: bool = False
+    unorm_texels: bool = False
 
     @property
     def shaded(self) -> bool:
@@ -265,7 +268,7 @@ class VariantKey:
                          screen_weights=self.screen_weights, ubershader=self.ubershader,
                          cutouts=self.cutouts, cutout_textures=self.cutout_textures,
                          cutout_vertex_alpha=self.cutout_vertex_alpha,
-                         stamp_lanes=self.stamp_lanes)
+                         stamp_lanes=self.stamp_lanes, unorm_texels=self.unorm_texels)
 
     @functools.cached_property
     def texture_options(self) -> tuple[str, ...]:
@@ -282,7 +285,17 @@ class VariantKey:
             options.append("-DNORMAL_MAP")
         if self.emissive_maps:
             options.append("-DEMISSIVE_MAP")
-        return tuple(options)
+        return tuple(options) + self.texel_options
+
+    @property
+    def texel_options(self) -> tuple[str, ...]:
+        """The build option of the atlas's texel format (kernels/texture.h's TEXEL)."""
+        return ("-DTEXELS_UNORM16",) if self.unorm_texels else ()
+
+    @property
+    def texels_array(self) -> str:
+        """The scene buffers' name of the atlas in that format (frame/assemble.py)."""
+        return "texels_unorm16" if self.unorm_texels else "texels"
 
     @functools.cached_property
     def shade_options(self) -> tuple[str, ...]:
@@ -362,7 +375,15 @@ def variant_for(scene: Scene, options: RenderOptions, policy: DevicePolicy | Non
         emissive_maps=any(m.material.emissive_texture is not None for m in emitting),
         vertex_alpha="color" in options.outputs and any(
             m.material.alpha_mode == "blend" and m.data.alpha is not None
-            for m in scene.meshes))
+            for m in scene.meshes),
+        # Textures from images of at most 8 bits a channel as four 16-bit unorm channels
+        # (Texture.unorm16_exact): half float4's bytes and one 64-bit load a lane (the
+        # textured spot's shading at 480x270 0.94 -> 0.84 ms, at 1920x1080 8.97 ->
+        # 8.02; the grazing plane's 66.9 -> 42.4). The ubershader keeps float4.
+        unorm_texels=bool(filters) and not ubershader and all(
+            t.unorm16_exact for m in scene.meshes for t in (
+                m.material.sampled_texture, m.material.normal_texture,
+                m.material.emissive_texture) if t is not None))
 
 
 def warn_unshown_maps(scene: Scene, options: RenderOptions) -> None:

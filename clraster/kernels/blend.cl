@@ -21,7 +21,7 @@ __kernel void blend_layers(__global const int *ids, __global const float2 *bary,
                            __global const int *face_material, __global const float *opacity,
                            /* a texture's alpha (placeholders without TEXTURED) */
                            __global const int *faces, __global const int4 *mat_texture,
-                           __global const float2 *uvs, __global const float4 *texels,
+                           __global const float2 *uvs, __global const TEXEL *texels,
                            __global const int4 *tex_levels, __global const int4 *textures,
                            /* (N,) each vertex's alpha (a placeholder without VERTEX_ALPHA) */
                            __global const float *vertex_alpha, __global float4 *color)

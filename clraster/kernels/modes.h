@@ -79,6 +79,17 @@
 #define UV_ROW_S 7
 #define UV_ROW_T 8
 
+/* A texel of the atlas: float4 RGBA, or with TEXELS_UNORM16 (every value of the
+ * scene's textures in [0, 1]: frame/variant.py's unorm_texels) four 16-bit unorm
+ * channels in a ulong, red in the lowest bits: half the bytes, one 64-bit load
+ * a lane (kernels/texture.h). */
+#ifdef TEXELS_UNORM16
+#define TEXEL ulong
+#else
+#define TEXEL float4
+#endif
+#define TEXEL_UNORM_MAX 65535
+
 typedef struct {
     long k[3];
     int a[3];

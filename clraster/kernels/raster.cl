@@ -51,7 +51,7 @@
  * CUTOUT_VERTEX_ALPHA). */
 #define MASK_PARAMS __global const int *faces, __global const int *face_material, \
     __global const int4 *mat_texture, __global const float8 *materials, \
-    __global const float2 *uvs, __global const float4 *texels, \
+    __global const float2 *uvs, __global const TEXEL *texels, \
     __global const int4 *tex_levels, __global const int4 *textures, \
     __global const float *vertex_alpha
 #define MASK_VALUES faces, face_material, mat_texture, materials, uvs, texels, tex_levels, \
@@ -279,7 +279,7 @@ void raster_tiles(__global const int *tiles,
                   /* the alpha test (MASK_PARAMS) */
                   __global const int *faces, __global const int *face_material,
                   __global const int4 *mat_texture, __global const float8 *materials,
-                  __global const float2 *uvs, __global const float4 *texels,
+                  __global const float2 *uvs, __global const TEXEL *texels,
                   __global const int4 *tex_levels, __global const int4 *textures,
                   __global const float *vertex_alpha,
                   /* a layer of transparency (PEEL; placeholders otherwise) */
@@ -414,7 +414,7 @@ __kernel void raster_tiles_stamps(__global const int *tiles,
                                   /* the alpha test (MASK_PARAMS) */
                                   __global const int *faces, __global const int *face_material,
                                   __global const int4 *mat_texture, __global const float8 *materials,
-                                  __global const float2 *uvs, __global const float4 *texels,
+                                  __global const float2 *uvs, __global const TEXEL *texels,
                                   __global const int4 *tex_levels, __global const int4 *textures,
                                   __global const float *vertex_alpha,
                                   /* a layer of transparency (PEEL; placeholders otherwise) */

@@ -4,7 +4,7 @@
 #include "lane_ops.h"
 #include "texture.h"
 
-__kernel void sample_points(__global const float4 *texels, __global const int4 *levels,
+__kernel void sample_points(__global const TEXEL *texels, __global const int4 *levels,
                             const int4 tex, __global const float2 *st,
                             __global const float2 *dst_dx, __global const float2 *dst_dy,
                             const int count, const float max_aniso, const float lod_bias,

@@ -50,7 +50,7 @@
     __global const float4 *lights, const float4 eye, const float4 background, \
     const int width, const int n_pixels, const int first_pixel, \
     /* texturing; 1-element placeholders when unused */ \
-    __global const float4 *texels, __global const int4 *tex_levels, \
+    __global const TEXEL *texels, __global const int4 *tex_levels, \
     __global const int4 *textures, __global const int4 *mat_texture, \
     __global const float4 *mat_sampling, __global const float2 *uvs, \
     __global const float *obj_positions, __global const float *obj_normals, \

@@ -181,7 +181,7 @@ INLINE void FN(move_to_centroid)(const intL *sample_ids, const int plane_sample,
 #ifdef TEXTURED
 /* The texture factor of lanes on one textured material with per-vertex coordinates:
  * coordinates and their derivatives interpolated, then the material's filter. */
-INLINE vec3L FN(vertex_uv_texture)(__global const float4 *texels,
+INLINE vec3L FN(vertex_uv_texture)(__global const TEXEL *texels,
                                    __global const int4 *tex_levels, const int4 tex,
                                    const int filter, const float4 sampling,
                                    const vec2L t0, const vec2L t1, const vec2L t2,
@@ -225,7 +225,7 @@ INLINE vec3L FN(map_normal)(const vec3L texel, const floatL scale)
  * there is one) and the emissive texture's factor (left as they are where none). */
 INLINE vec3_1 texture_at_pixel(const int p, const int t, const int mat, const int width,
                                const float2 ndc_per_pixel, __global const int *faces,
-                               const float b1, const float b2, __global const float4 *texels,
+                               const float b1, const float b2, __global const TEXEL *texels,
                                __global const int4 *tex_levels,
                                __global const int4 *textures, __global const int4 *mat_texture,
                                __global const float4 *mat_sampling,

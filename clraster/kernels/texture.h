@@ -42,9 +42,28 @@ INLINE intL FN(wrap_texel)(const intL i, const intL n, const int mode)
     return SELECT(2 * n - 1 - p, p, p < n);
 }
 
+/* The texels at `index` of every lane (modes.h's TEXEL), the 16-bit form's channels
+ * scaled to [0, 1]. */
+INLINE vec4L FN(texel_gather)(__global const TEXEL *texels, const intL index)
+{
+#ifdef TEXELS_UNORM16
+#define TEXEL_LANE(k) (long)texels[LANEL(index, k)]
+    const longL v = (longL)(LANESL(TEXEL_LANE));
+#undef TEXEL_LANE
+    const floatL unit = (floatL)(1.0f / TEXEL_UNORM_MAX);
+    vec4L c = {convert_floatL(convert_intL(v & TEXEL_UNORM_MAX)) * unit,
+               convert_floatL(convert_intL((v >> 16) & TEXEL_UNORM_MAX)) * unit,
+               convert_floatL(convert_intL((v >> 32) & TEXEL_UNORM_MAX)) * unit,
+               convert_floatL(convert_intL((v >> 48) & TEXEL_UNORM_MAX)) * unit};
+    return c;
+#else
+    return FN(gather4)(texels, index);
+#endif
+}
+
 /* One level (atlas row `row` of each lane) at coordinates folded by reduce_coord: the
  * nearest texel, or bilinear (each of the two columns and rows wrapped once). */
-INLINE vec4L FN(level_lookup)(__global const float4 *texels, __global const int4 *levels4,
+INLINE vec4L FN(level_lookup)(__global const TEXEL *texels, __global const int4 *levels4,
                               const intL row, const int4 tex, const floatL fs,
                               const floatL ft, const bool bilinear)
 {
@@ -64,8 +83,8 @@ INLINE vec4L FN(level_lookup)(__global const float4 *texels, __global const int4
     if (!bilinear) {
         const intL x = convert_intL(FN(floor)(fs * convert_floatL(w)));
         const intL y = convert_intL(FN(floor)(ft * convert_floatL(h)));
-        return FN(gather4)(texels, first + FN(wrap_texel)(y, h, tex.w) * w
-                                   + FN(wrap_texel)(x, w, tex.z));
+        return FN(texel_gather)(texels, first + FN(wrap_texel)(y, h, tex.w) * w
+                                        + FN(wrap_texel)(x, w, tex.z));
     }
     const floatL x = fs * convert_floatL(w) - 0.5f, y = ft * convert_floatL(h) - 0.5f;
     const floatL fx0 = FN(floor)(x), fy0 = FN(floor)(y);
@@ -74,9 +93,9 @@ INLINE vec4L FN(level_lookup)(__global const float4 *texels, __global const int4
     const intL c0 = FN(wrap_texel)(x0, w, tex.z), c1 = FN(wrap_texel)(x0 + 1, w, tex.z);
     const intL r0 = first + FN(wrap_texel)(y0, h, tex.w) * w;
     const intL r1 = first + FN(wrap_texel)(y0 + 1, h, tex.w) * w;
-    return FN(mix4)(FN(mix4)(FN(gather4)(texels, r0 + c0), FN(gather4)(texels, r0 + c1), ax),
-                    FN(mix4)(FN(gather4)(texels, r1 + c0), FN(gather4)(texels, r1 + c1), ax),
-                    ay);
+    return FN(mix4)(
+        FN(mix4)(FN(texel_gather)(texels, r0 + c0), FN(texel_gather)(texels, r0 + c1), ax),
+        FN(mix4)(FN(texel_gather)(texels, r1 + c0), FN(texel_gather)(texels, r1 + c1), ax), ay);
 }
 
 /* Level of detail in [0, n_levels - 1] from log2 of a footprint in level-0 texels.
@@ -92,7 +111,7 @@ INLINE floatL FN(clamp_lod)(const floatL log2_rho, const float bias, const int n
  * lookups at (s, t) + ((i + 0.5) / probes - 1/2) (as, at), averaged (1 probe: plain
  * trilinear). Lanes that need fewer probes than the most are masked on the rest; the
  * finer level alone is read where no lane lies between two. */
-INLINE vec4L FN(trilinear_probes)(__global const float4 *texels, __global const int4 *levels,
+INLINE vec4L FN(trilinear_probes)(__global const TEXEL *texels, __global const int4 *levels,
                                   const int4 tex, const floatL s, const floatL t,
                                   const floatL lod, const floatL as, const floatL at,
                                   const intL probes)
@@ -128,7 +147,7 @@ INLINE vec4L FN(trilinear_probes)(__global const float4 *texels, __global const 
 
 /* The filtered colour at st with screen derivatives (dsx, dtx) along x and (dsy,
  * dty) along y; `filter` (a FILTER_* number) is the same on every lane. */
-INLINE vec4L FN(sample_texture)(__global const float4 *texels, __global const int4 *levels,
+INLINE vec4L FN(sample_texture)(__global const TEXEL *texels, __global const int4 *levels,
                                 const int4 tex, const floatL s, const floatL t,
                                 const floatL dsx, const floatL dtx, const floatL dsy,
                                 const floatL dty, const int filter, const float max_aniso,

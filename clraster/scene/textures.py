@@ -170,16 +170,23 @@ class Texture:
     wrap: "repeat", "clamp" or "mirror", or one per axis as (s mode, t mode).
     mip_filter: "box" or "lanczos" (see the module docstring).
     levels: tuple of (h, w, C) float32 arrays, level 0 first, down to 1x1.
+    source_bits: the bits of a channel of the image as given or stored (an integer
+        array's, a file's integer format: 8 for a PNG or JPEG), None for float images;
+        `source_bits` given overrides the dtype's (a file decoded to float).
     """
 
     levels: tuple[np.ndarray, ...]
     wrap: tuple[str, str]
     mip_filter: str
     source: str = ""
+    source_bits: int | None = None
 
     def __init__(self, image: object, *, wrap: Wrap = "repeat", mip_filter: str = "box",
                  colorspace: str = "linear", levels: tuple[np.ndarray, ...] | None = None,
-                 source: str = "") -> None:
+                 source: str = "", source_bits: int | None = None) -> None:
+        kind = getattr(image, "dtype", np.dtype(np.float32))
+        if source_bits is None and kind.kind in "ui":
+            source_bits = 8 * kind.itemsize
         wrap_pair = _wrap_pair(wrap)
         validate.choice("mip_filter", mip_filter, MIP_FILTERS)
         validate.choice("colorspace", colorspace, COLORSPACES)
@@ -198,6 +205,7 @@ class Texture:
         object.__setattr__(self, "wrap", wrap_pair)
         object.__setattr__(self, "mip_filter", mip_filter)
         object.__setattr__(self, "source", source)
+        object.__setattr__(self, "source_bits", source_bits)
         object.__setattr__(self, "_authored", authored)
 
     def __repr__(self) -> str:
@@ -222,6 +230,21 @@ class Texture:
         """Whether the last channel is alpha (grey + alpha, or RGBA)."""
         return self.channels in (2, 4)
 
+    @property
+    def unorm16_exact(self) -> bool:
+        """Whether 16-bit unorm texels hold this texture as well as its source does: an
+        image of at most 8 bits a channel, every level within [0, 1] (levels given
+        as floats may not be). Its linear values then change by at most 0.5 /
+        65535, 40 times below an 8-bit sRGB image's least step in linear light (3e-4),
+        and an 8-bit linear image's (k / 255 = 257 k / 65535) not at all; float images
+        keep their float32. Found once and kept."""
+        found = self.__dict__.get("_unorm16_exact")
+        if found is None:
+            found = self.source_bits is not None and self.source_bits <= 8 and all(
+                float(lv.min()) >= 0.0 and float(lv.max()) <= 1.0 for lv in self.levels)
+            object.__setattr__(self, "_unorm16_exact", found)
+        return found
+
     def colour_only(self) -> Texture:
         """This texture without its alpha channel (itself if it has none), every level
         averaged from the colour alone: what an opaque material samples. (The pyramid of
@@ -236,7 +259,8 @@ class Texture:
             made = Texture(self.levels[0][..., :colour], wrap=self.wrap,
                            mip_filter=self.mip_filter,
                            levels=tuple(lv[..., :colour] for lv in self.levels)
-                           if self._authored else None, source=self.source)
+                           if self._authored else None, source=self.source,
+                           source_bits=self.source_bits)
             object.__setattr__(self, "_colour_only", made)
         return made
 
@@ -287,7 +311,7 @@ class Texture:
                 raise ValueError(f"{name}: cannot be read as an image "
                                  f"({_one_line(oiio.geterror(), *printed())})")
             try:
-                levels, space = _read_levels(inp, name, colorspace, printed)
+                levels, space, bits = _read_levels(inp, name, colorspace, printed)
             finally:
                 inp.close()
             warning = _one_line(*printed())
@@ -295,12 +319,13 @@ class Texture:
             warnings.warn(f"{name}: {warning}", stacklevel=3)
         stored = tuple(levels) if len(levels) > 1 else None
         return cls(levels[0], wrap=wrap, mip_filter=mip_filter, colorspace=space,
-                   levels=stored, source=name)
+                   levels=stored, source=name, source_bits=bits)
 
 
 def _read_levels(inp: oiio.ImageInput, path: str, colorspace: str | None,
-                 printed: Callable[[], list[str]]) -> tuple[list[np.ndarray], str]:
-    """Every stored mip level of an open image, as float32, and its colour space."""
+                 printed: Callable[[], list[str]]) -> tuple[list[np.ndarray], str, int | None]:
+    """Every stored mip level of an open image, as float32, its colour space and the
+    bits of its integer channels (None: a float format)."""
     spec = inp.spec()
     if spec.nchannels > 4:
         raise ValueError(f"{path}: has {spec.nchannels} channels; at most 4 allowed")
@@ -314,7 +339,8 @@ def _read_levels(inp: oiio.ImageInput, path: str, colorspace: str | None,
                              f"({_one_line(inp.geterror(), *printed())})")
         levels.append(np.asarray(pixels, np.float32).reshape(
             inp.spec().height, inp.spec().width, spec.nchannels))
-    return levels, colorspace or ("srgb" if integer else "linear")
+    bits = 8 if spec.format.basetype in (oiio.UINT8, oiio.INT8) else 16 if integer else None
+    return levels, colorspace or ("srgb" if integer else "linear"), bits
 
 
 @contextlib.contextmanager
