@@ -54,6 +54,8 @@ class RasterKey:
     sample_weights: with samples > 1, every sample's weights and depths written;
         False, the first's alone, the others' ids only (the shading of a multisampled
         frame solves their weights and reads no depth of theirs).
+    unorm_texels: the atlas the alpha test reads holds 16-bit unorm texels
+        (VariantKey's).
     """
 
     tile_size: int = validate.DEFAULT_TILE_SIZE
@@ -146,6 +148,9 @@ class VariantKey:
         mode that lights per pixel).
     emission: some material gives off light (Material.emissive); emissive_maps: some
         emitting material has an emissive texture.
+    unorm_texels: every texture comes from an image of at most 8 bits a channel
+        (Texture.unorm16_exact): the atlas holds 16-bit unorm texels (modes.h's
+        TEXEL), else float4.
     """
 
     shading: str
