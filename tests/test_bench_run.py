@@ -432,7 +432,7 @@ def test_the_antialiasing_subset_keeps_the_full_configs_group_and_settings():
 
 
 def test_peer_frames_alternate_for_the_runs_and_the_seconds():
-    from clraster.bench.peer_section import PEER_MOST_RUNS, alternate
+    from clraster.bench.timing import MOST_RUNS_FACTOR, alternate
 
     calls = []
 
@@ -452,7 +452,7 @@ def test_peer_frames_alternate_for_the_runs_and_the_seconds():
     assert len(mine) == len(peers) == len(stages) == 3
     # frames that take no time fill a long span only up to the cap
     mine, peers, _ = alternate(ours, None, 2, 3600.0, Bar())
-    assert len(mine) == PEER_MOST_RUNS * 2 and peers == []
+    assert len(mine) == MOST_RUNS_FACTOR * 2 and peers == []
 
 
 def test_peer_row_gives_the_ratio_of_medians_and_of_each_pair():

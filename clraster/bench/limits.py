@@ -3,6 +3,7 @@ rate, a frame's bytes and operations, and the fixed cost of a frame."""
 
 from __future__ import annotations
 
+import functools
 import statistics
 import time
 
@@ -11,6 +12,7 @@ import numpy as np
 from ..frame.render import render
 from ..scene.model import Scene
 from .text import fmt
+from .timing import alternate
 
 
 def copy_bandwidth(ctx, nbytes: int = 1 << 27, runs: int = 5) -> float:
@@ -115,9 +117,12 @@ def frame_bytes(scene: Scene, resolution: tuple[int, int]) -> int:
     return h * w * (16 + 4 + 4) + vertices * 24 + faces * 12 + texels
 
 
-def fixed_cost(ctx, runs: int, resolution: tuple[int, int] = (270, 480)) -> dict:
+def fixed_cost(ctx, runs: int, seconds: float = 0.0, resolution: tuple[int, int] = (270, 480)
+               ) -> dict:
     """What a frame costs whatever it draws (Python, launches, the wait, read-back): the
-    frame time of one sub-pixel triangle, median with min and max."""
+    frame time of one sub-pixel triangle, median with min and max, over `runs` frames
+    and more until `seconds` have passed (timing.alternate: 155 frames of 0.3 ms are a
+    twentieth of a second, one phase of the shared machine)."""
     from ..scene.meshes import MeshData
     from ..scene.model import Mesh
 
@@ -125,15 +130,12 @@ def fixed_cost(ctx, runs: int, resolution: tuple[int, int] = (270, 480)) -> dict
                     np.array([[0, 1, 2]]))
     scene = Scene((Mesh(tiny),))
     render(ctx, scene, resolution=resolution)
-    times = []
-    for _ in range(runs):
-        start = time.perf_counter()
-        frame = render(ctx, scene, resolution=resolution)
-        times.append(time.perf_counter() - start)
+    times, _, stages = alternate(functools.partial(render, ctx, scene, resolution=resolution),
+                                 None, runs, seconds)
     return {"resolution": [resolution[1], resolution[0]],
             "median_ms": 1e3 * statistics.median(times), "min_ms": 1e3 * min(times),
-            "max_ms": 1e3 * max(times), "runs": runs,
-            "stages_ms": {k: 1e3 * v for k, v in frame.timings.items()}}
+            "max_ms": 1e3 * max(times), "runs": len(times),
+            "stages_ms": {k: 1e3 * v for k, v in stages[-1].items()}}
 
 
 def md_fixed_cost(report: dict) -> list[str]:

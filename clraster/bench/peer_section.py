@@ -7,7 +7,6 @@ import dataclasses
 import functools
 import statistics
 import sys
-import time
 
 import numpy as np
 
@@ -25,40 +24,13 @@ from .limits import (
     frame_flops,
 )
 from .text import fmt
-from .timing import time_frames
+from .timing import alternate, time_frames
 
 
 def _peer_render_options(ps: dict, resolution: tuple[int, int]) -> dict:
     """render()'s options for a peer scene of the config at `resolution` (H, W)."""
     return {"resolution": resolution, "shading": ps.get("shading", "phong"),
             **({"filter": ps["filter"]} if "filter" in ps else {})}
-
-
-# Pairs of frames a peer scene takes at most, as a multiple of the config's runs, however
-# short its frames are against peer_seconds.
-PEER_MOST_RUNS = 10
-
-
-def alternate(ours, theirs, runs: int, seconds: float, bar) -> tuple[list, list, list]:
-    """Frames of clraster (`ours()`, returning a Frame) and of the peer (`theirs()`;
-    None: clraster's alone) alternating: `runs` pairs, and more until `seconds` have
-    passed (at most PEER_MOST_RUNS x runs); a 3 ms frame's 31 pairs are 0.3 s, and
-    twelve such samples in a row put the textured spot at 480x270 at 1.41 to 2.74.
-    Each side's frame times, and clraster's frames' stage timings."""
-    mine, peers, stages = [], [], []
-    began = time.perf_counter()
-    while len(mine) < runs or (time.perf_counter() - began < seconds
-                               and len(mine) < PEER_MOST_RUNS * runs):
-        start = time.perf_counter()
-        frame = ours()
-        mine.append(time.perf_counter() - start)
-        stages.append(frame.timings)
-        if theirs is not None:
-            start = time.perf_counter()
-            theirs()
-            peers.append(time.perf_counter() - start)
-        bar.update(1)
-    return mine, peers, stages
 
 
 def times_row(ours: list[float], theirs: list[float]) -> dict:

@@ -113,7 +113,8 @@ def run(config: str | Path, *, quick: bool, out: str | Path, command: str,
     report["peer"]["peak_gflops"] = flops / 1e9
     report["peer"]["scenes"] = peer_section(ctx, gl, settings, progress_bars, bandwidth,
                                              flops)
-    report["fixed_cost"] = fixed_cost(ctx, runs=max(settings.peer_runs, 5) * 5)
+    report["fixed_cost"] = fixed_cost(ctx, runs=max(settings.peer_runs, 5) * 5,
+                                      seconds=settings.peer_seconds)
     report["kernel_forms"] = kernel_forms_section(ctx, settings, progress_bars)
     report["scaling"] = scaling_section(ctx, gl, settings, out, progress_bars)
     report["batch"] = batch_section(ctx, gl, settings) if settings.batch else {}

@@ -10,6 +10,34 @@ import time
 
 from ..frame.render import render
 
+# Frames (pairs, with a peer) a measurement takes at most, as a multiple of its runs,
+# however short its frames are against its seconds.
+MOST_RUNS_FACTOR = 10
+
+
+def alternate(ours, theirs, runs: int, seconds: float, bar=None) -> tuple[list, list, list]:
+    """Frames of clraster (`ours()`, returning a Frame) and of the peer (`theirs()`;
+    None: clraster's alone) alternating: `runs` pairs, and more until `seconds` have
+    passed (at most MOST_RUNS_FACTOR x runs); a 3 ms frame's 31 pairs are 0.3 s, and
+    twelve such samples in a row put the textured spot at 480x270 at 1.41 to 2.74.
+    Each side's frame times, and clraster's frames' stage timings; `bar` (tqdm) counts
+    the pairs."""
+    mine, peers, stages = [], [], []
+    began = time.perf_counter()
+    while len(mine) < runs or (time.perf_counter() - began < seconds
+                               and len(mine) < MOST_RUNS_FACTOR * runs):
+        start = time.perf_counter()
+        frame = ours()
+        mine.append(time.perf_counter() - start)
+        stages.append(frame.timings)
+        if theirs is not None:
+            start = time.perf_counter()
+            theirs()
+            peers.append(time.perf_counter() - start)
+        if bar is not None:
+            bar.update(1)
+    return mine, peers, stages
+
 
 def set_threads(threads: int) -> None:
     """Give PoCL and llvmpipe the same number of threads (before either starts)."""
