@@ -126,7 +126,8 @@ class Settings:
     peer_msaa: int                       # also both with multisampling at this count (1: not)
     scaling: dict
     config_dir: Path
-    # the peer's frames alternate at least this long a scene (past peer_runs pairs)
+    # the peer's frames alternate at least this long a scene (past peer_runs pairs), and
+    # the fixed cost's frames run as long
     peer_seconds: float = 0.0
     batch: dict = field(default_factory=dict)
     # the cube fit of clraster.torch against PyTorch3D and plain PyTorch ([torch]: size,

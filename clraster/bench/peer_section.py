@@ -176,7 +176,7 @@ def md_peer(report: dict) -> list[str]:
                   "clraster time (above 1: clraster is faster); `of 2x` is the ratio over 2, "
                   "how far each scene is from twice llvmpipe's speed. `paired` is the median "
                   "(quartiles) of each pair's own ratio, a frame and the peer's next to it, "
-                  "which share the shared machine's phase: how far one run's ratio can be "
+                  "which share the machine's phase: how far one run's ratio can be "
                   "read; `pairs` how many (the config's runs, and more until its seconds "
                   "have passed).", "",
                   "The peer is written as an expert would write it with moderngl: one program "
