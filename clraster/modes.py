@@ -110,8 +110,9 @@ SCREEN_VERTEX_DTYPE = np.dtype([
     ("pad", np.int32, 3),      # to 32 bytes: a record never straddles two cache lines
 ], align=True)
 
-# A 16-bit unorm texel channel's largest value (1.0): the atlas's form where every texel
-# lies in [0, 1] (frame/variant.py's unorm_texels; modes.h's TEXEL).
+# A 16-bit unorm texel channel's largest value (1.0): the atlas's form where every
+# texture comes from at most 8 bits a channel (frame/variant.py's unorm_texels; modes.h's
+# TEXEL).
 TEXEL_UNORM_MAX = 65535
 
 # A material as the shading kernels read it: one float8.
@@ -178,10 +179,10 @@ def header() -> str:
     out += [f"#define MAX_POLYGON_CORNERS {MAX_POLYGON_CORNERS}", ""]
     out += [f"#define MAPPING_ROWS {MAPPING_ROWS}", f"#define UV_ROW_S {UV_ROWS[0]}",
             f"#define UV_ROW_T {UV_ROWS[1]}", ""]
-    out += ["/* A texel of the atlas: float4 RGBA, or with TEXELS_UNORM16 (every value of the",
-            " * scene's textures in [0, 1]: frame/variant.py's unorm_texels) four 16-bit unorm",
-            " * channels in a ulong, red in the lowest bits: half the bytes, one 64-bit load",
-            " * a lane (kernels/texture.h). */",
+    out += ["/* A texel of the atlas: float4 RGBA, or with TEXELS_UNORM16 (every texture of",
+            " * the scene from an image of at most 8 bits a channel: frame/variant.py's",
+            " * unorm_texels) four 16-bit unorm channels in a ulong, red in the lowest bits:",
+            " * half the bytes, one 64-bit load a lane (kernels/texture.h). */",
             "#ifdef TEXELS_UNORM16", "#define TEXEL ulong", "#else", "#define TEXEL float4",
             "#endif", f"#define TEXEL_UNORM_MAX {TEXEL_UNORM_MAX}", ""]
     out += [c_struct("RasterTri", RASTER_TRI_DTYPE), "",

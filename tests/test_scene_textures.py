@@ -83,6 +83,8 @@ def test_srgb_is_decoded_before_filtering(tmp_path):
     # The 1x1 level averages linear light: 1/4, not the sRGB value's quarter.
     assert np.allclose(tex.levels[-1], 0.25, atol=1e-6)
     assert np.allclose(srgb_to_linear(np.float32(128 / 255)), 0.21586, atol=1e-5)
+    # the file's 8 bits a channel are kept (OpenImageIO hands floats): 16-bit unorm texels
+    assert tex.source_bits == 8 and tex.unorm16_exact and tex.colour_only() is tex
 
 
 def test_maketx_levels_are_used(tmp_path):
@@ -100,6 +102,7 @@ def test_maketx_levels_are_used(tmp_path):
     inp.close()
     assert np.array_equal(tex.levels[3], stored)
     assert not np.allclose(tex.levels[3], Texture(img).levels[3], atol=1e-4)
+    assert tex.source_bits is None and not tex.unorm16_exact  # a float file: float texels
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
@@ -109,6 +112,7 @@ def test_maketx_levels_are_used(tmp_path):
     ({"image": np.zeros((2, 2)), "wrap": ("clamp",)}, "wrap: expected a mode or"),
     ({"image": np.zeros((2, 2)), "mip_filter": "gauss"}, "mip_filter"),
     ({"image": np.zeros((2, 2)), "colorspace": "rec2020"}, "colorspace"),
+    ({"image": np.zeros((2, 2)), "source_bits": 0}, "source_bits: expected a positive int"),
 ])
 def test_texture_rejects_bad_input(kwargs, message):
     with pytest.raises((ValueError, TypeError), match=message):

@@ -284,7 +284,8 @@ DEVICE_ARRAYS: dict[str, Callable[[FrameArrays], np.ndarray]] = {
     "material_emission": lambda a: a.material_emission,
     "mapping_kinds": lambda a: a.mapping_kinds,
     "texels": lambda a: a.atlas.texels,
-    # as 16-bit unorm (VariantKey.unorm_texels: every value in [0, 1]), red lowest
+    # as 16-bit unorm (VariantKey.unorm_texels: every texture from at most 8 bits a
+    # channel, every value in [0, 1]), red lowest
     "texels_unorm16": lambda a: np.rint(
         np.clip(a.atlas.texels, 0.0, 1.0) * TEXEL_UNORM_MAX).astype(np.uint16),
     "levels": lambda a: a.atlas.levels,

@@ -79,10 +79,10 @@
 #define UV_ROW_S 7
 #define UV_ROW_T 8
 
-/* A texel of the atlas: float4 RGBA, or with TEXELS_UNORM16 (every value of the
- * scene's textures in [0, 1]: frame/variant.py's unorm_texels) four 16-bit unorm
- * channels in a ulong, red in the lowest bits: half the bytes, one 64-bit load
- * a lane (kernels/texture.h). */
+/* A texel of the atlas: float4 RGBA, or with TEXELS_UNORM16 (every texture of
+ * the scene from an image of at most 8 bits a channel: frame/variant.py's
+ * unorm_texels) four 16-bit unorm channels in a ulong, red in the lowest bits:
+ * half the bytes, one 64-bit load a lane (kernels/texture.h). */
 #ifdef TEXELS_UNORM16
 #define TEXEL ulong
 #else

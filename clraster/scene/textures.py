@@ -187,6 +187,9 @@ class Texture:
         kind = getattr(image, "dtype", np.dtype(np.float32))
         if source_bits is None and kind.kind in "ui":
             source_bits = 8 * kind.itemsize
+        if source_bits is not None and (not isinstance(source_bits, int) or source_bits < 1):
+            raise ValueError(f"source_bits: expected a positive int or None, got "
+                             f"{source_bits!r}")
         wrap_pair = _wrap_pair(wrap)
         validate.choice("mip_filter", mip_filter, MIP_FILTERS)
         validate.choice("colorspace", colorspace, COLORSPACES)
