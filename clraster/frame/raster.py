@@ -437,7 +437,7 @@ def rasterize_samples_to_device(ctx: Context, clip: np.ndarray, faces: np.ndarra
                 plane_ids=shared.planes[0], plane_stride=shared.stride, samples=len(offsets),
                 n_pixels=n_pixels, out_mixed=shared.mixed, later_lists=shared.lists,
                 later_counts=shared.counts), key.build_options,
-                *ctx.work_range((n_pixels,), (CLEAR_GROUP,))))
+                *ctx.work_range((n_pixels,))))
     clock.lap("raster")
     if first_plane_weights:  # a pass a sample wrote them all: treated alike all the same
         frags[1:] = [dataclasses.replace(f, bary=None, depth=None) for f in frags[1:]]

@@ -86,7 +86,7 @@ class ShadePixelsArgs(KernelArgs):
     plane_ids: cl.Buffer | None = None
     plane_stride: np.int32 = np.int32(0)
     plane_sample: np.int32 = np.int32(0)
-    mixed_flags: cl.Buffer | None = None   # plane 0's: DeviceFragments.mixed
+    mixed_flags: cl.Buffer | None = None   # plane 0's: SampleOutputs.mixed
     out: cl.Buffer
 
 
@@ -96,7 +96,7 @@ class SamplePlaneIds:
     triangle ids (plane s at s * stride), how many planes, and which is shaded. Its
     pixels are shaded at the centroid of the samples their triangle covers (the centre
     where it covers all), not at the plane's own sample, their colours weighted by
-    those samples' share of the pixel's. `mixed`: plane 0's, DeviceFragments.mixed (it
+    those samples' share of the pixel's. `mixed`: plane 0's, SampleOutputs.mixed (it
     reads the later planes at those pixels alone); the later planes shade the pixels
     listed for them (frame/msaa.py)."""
 

@@ -272,9 +272,8 @@ void raster_tiles(__global const int *tiles,
                   __global const float *clip_weights,
                   const int tiles_x, const int width, const int height, const int8 features,
                   __global int *out_id, __global float *out_depth, __global float2 *out_bary,
-                  const int plane_stride,  /* the stamp kernel's (SAMPLES); unused here */
                   /* the stamp kernel's (SAMPLES); unused here */
-                  __global uchar *out_mixed, __global int *later_lists,
+                  const int plane_stride, __global uchar *out_mixed, __global int *later_lists,
                   volatile __global int *later_counts,
                   /* the alpha test (MASK_PARAMS) */
                   __global const int *faces, __global const int *face_material,
