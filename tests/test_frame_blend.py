@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +19,8 @@ from clraster import reference
 from clraster.conformance.harness import SNAP_MARGIN_PX
 from clraster.frame.render import check_memory
 from clraster.scene.flatten import flatten
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def quad(z_left: float, z_right: float, color, opacity: float, *, x=(-0.8, 0.8),
@@ -180,6 +183,48 @@ def test_a_gltf_blend_material_blends_its_texture_alpha(ctx, tmp_path):
     row = got.color[16]
     opaque_side, thin_side = row[12], row[20]
     assert opaque_side[0] > thin_side[0] and opaque_side[1] < thin_side[1]
+
+
+KHRONOS_ALPHA_TEST = ROOT / "data" / "alpha_blend_mode_test" / "AlphaBlendModeTest.glb"
+
+
+def _red_and_green(color: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels of the sample's red crosses and of its green checks: both are pure
+    hues (red about (0.8, 0.05, 0.05), green (0.05, 0.6, 0.05) lit); the marble, the
+    grey labels and the black text have no channel that far above the others."""
+    r, g, b = color[..., 0], color[..., 1], color[..., 2]
+    return (r > 0.4) & (g < 0.2) & (b < 0.2), (g > 0.3) & (r < 0.2) & (b < 0.2)
+
+
+def test_khronos_alpha_blend_mode_test_shows_both_checks(ctx):
+    """Khronos's AlphaBlendModeTest as its author made it (data/alpha_blend_mode_test):
+    beside "Opaque" a green check of alpha 0 covers a red cross (an opaque material
+    ignores alpha), beside "Blend" a red cross of alpha 0 covers a green check (a
+    blended one lets it through). A camera on the two labels sees two checks and no
+    cross, in clraster and in the reference; with either decal's mode swapped the
+    cross shows, so the counts see what they claim to."""
+    with pytest.warns(UserWarning, match="metallic-roughness"):
+        meshes = cr.load_gltf(KHRONOS_ALPHA_TEST)
+    modes = {m.name.rsplit("/", 1)[-1]: m.material.alpha_mode for m in meshes}
+    assert modes["DecalBlend"] == "blend" and modes["DecalOpaque"] == "opaque"
+    res = (96, 384)  # the labels at x -3.3 to -0.9 on the model's front ledge
+
+    def labels(swapped: str = "") -> cr.Scene:
+        own = tuple(dataclasses.replace(m, material=dataclasses.replace(
+            m.material, alpha_mode={"blend": "opaque", "opaque": "blend"}[m.material.alpha_mode]))
+            if swapped and m.name.endswith(swapped) else m for m in meshes)
+        camera = cr.Camera(eye=(-2.1, 1.6, 2.2), target=(-2.1, 0.0, 0.42), fov_y=14)
+        return cr.Scene(own, camera=camera, lights=(cr.Light(direction=(0.2, -0.3, -1)),))
+
+    for color in (cr.render(ctx, labels(), resolution=res).color,
+                  reference.render(labels(), resolution=res).color):
+        red, green = _red_and_green(np.asarray(color))
+        assert not red.any()
+        # each check is some 200 pixels at this size
+        assert green[:, :192].sum() > 100 and green[:, 192:].sum() > 100
+    for decal, half in (("DecalOpaque", slice(0, 192)), ("DecalBlend", slice(192, 384))):
+        red, green = _red_and_green(cr.render(ctx, labels(decal), resolution=res).color)
+        assert red[:, half].sum() > 100 and green[:, half].sum() < 20
 
 
 @pytest.mark.parametrize(("factor_alpha", "corner_alpha", "seen"), [
