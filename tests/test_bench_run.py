@@ -35,6 +35,8 @@ groups = ["g"]
 [[scenes]]
 name = "teapot_two_part"
 file = "{root}/configs/scenes/teapot_two_part.toml"
+resolution = [40, 30]
+exr = false
 groups = ["m"]
 
 [peer]
@@ -79,6 +81,7 @@ variants = [
   {{ name = "lanczos", texture = {{ mip_filter = "lanczos" }} }},
   {{ name = "tile-8", render = {{ tile_size = 8 }}, speed_only = true }},
   {{ name = "msaa-4", render = {{ msaa = 4 }} }},
+  {{ name = "spp-4", render = {{ spp = 4 }} }},
 ]
 
 [groups.m]
@@ -122,7 +125,7 @@ def test_tiny_bench_writes_the_whole_report(tiny_report):
     assert machine["vector_width"] in {1, 4, 8, 16} and machine["stamp_lanes"] in {0, 4, 8, 16}
     assert f"{machine['vector_width']} pixels per work-item" in (out / "report.md").read_text()
     names = [r["variant"] for r in spot["rows"]]
-    assert names == ["default", "flat", "aniso-4", "lanczos", "tile-8", "msaa-4"]
+    assert names == ["default", "flat", "aniso-4", "lanczos", "tile-8", "msaa-4", "spp-4"]
     for r in spot["rows"]:
         assert r["min_ms"] <= r["median_ms"] <= r["max_ms"]
         assert set(r["stages_ms"]) >= {"vertex", "clip", "bin", "raster", "shade"}
@@ -133,8 +136,15 @@ def test_tiny_bench_writes_the_whole_report(tiny_report):
             assert r["rmse"] > 0 and np.isfinite(r["psnr"])
     assert any(r.get("pareto") for r in spot["rows"])
     assert (out / spot["chart"]).is_file() and (out / report["scaling"]["chart"]).is_file()
-    # The mapping variants of the teapot each have their own reference.
+    # The mapping variants of the teapot each have their own reference, at the scene's own
+    # size (its `resolution`), and no EXR images (`exr = false`).
     assert len(list((out / "teapot_two_part").glob("reference-*.png"))) == 2
+    teapot = saved["scenes"][1]
+    assert spot["resolution"] == [48, 27] and teapot["resolution"] == [40, 30]
+    for r in teapot["rows"]:
+        assert "exr" not in r["images"] and "diff" in r["images"]
+        assert cr.io.read_image(out / r["images"]["png"])[0].shape[:2] == (30, 40)
+    assert not list((out / "teapot_two_part").glob("*.exr"))
     uber = saved["ubershader"][0]
     # The ubershader rounds as the scalar kernel (tests/test_frame_variant.py's bound).
     assert uber["same_ids"] and uber["max_color_difference"] < 1e-4
@@ -142,6 +152,11 @@ def test_tiny_bench_writes_the_whole_report(tiny_report):
     assert saved["programs_built"] >= 4
     text = (out / "report.md").read_text()
     assert "## spot_textured" in text and "ubershader" in text and "## Scaling" in text
+    assert "## teapot_two_part at 40x30" in text and "## spot_textured at" not in text
+    by_name = {r["variant"]: r for r in spot["rows"]}
+    ms, ss = by_name["msaa-4"], by_name["spp-4"]
+    assert (f"msaa-4 against spp-4: frame time x{ms['median_ms'] / ss['median_ms']:.2f}, "
+            f"edge RMSE x{ms['edge_rmse'] / ss['edge_rmse']:.2f}.") in text
     peer_rows = saved["peer"]["scenes"]
     assert [r["resolution"] for r in peer_rows] == [[64, 36], [32, 18]]
     for r in peer_rows:
@@ -241,7 +256,8 @@ def test_missing_peer_is_reported_not_hidden(tmp_path, monkeypatch):
     text = TINY.format(root=ROOT)
     for part in ("[conformance]\ncases = 12\nseed = 3\n",
                  '[[scenes]]\nname = "teapot_two_part"\n'
-                 f'file = "{ROOT}/configs/scenes/teapot_two_part.toml"\ngroups = ["m"]\n'):
+                 f'file = "{ROOT}/configs/scenes/teapot_two_part.toml"\n'
+                 'resolution = [40, 30]\nexr = false\ngroups = ["m"]\n'):
         assert part in text
         text = text.replace(part, "")
     config_path = tmp_path / "bench.toml"
@@ -264,6 +280,12 @@ def test_bad_config(tmp_path):
     bad.write_text('[[scenes]]\nname = "x"\nfile = "x.toml"\ngroups = ["nope"]\n')
     with pytest.raises(ValueError, match="unknown group 'nope'"):
         config.load_config(bad, quick=False)
+    for size, message in (("[640]", r"scenes\.x\.resolution: expected \[width, height\]"),
+                          ("[640, 0]", r"scenes\.x\.resolution: height and width")):
+        bad.write_text(f'[[scenes]]\nname = "x"\nfile = "x.toml"\nresolution = {size}\n'
+                       'groups = []\n')
+        with pytest.raises(ValueError, match=message):
+            config.load_config(bad, quick=False)
 
 
 

@@ -114,7 +114,7 @@ def distinct_variants(scene: Scene, variants: list[Variant]) -> dict[str, list[s
 
 @dataclass(frozen=True)
 class Settings:
-    resolution: tuple[int, int]          # (H, W)
+    resolution: tuple[int, int]          # (H, W); each of `scenes` has its own "resolution"
     reference_spp: int
     runs: int
     threads: int
@@ -141,6 +141,9 @@ class Settings:
 
 
 def _hw(value: Any, name: str) -> tuple[int, int]:
+    """A config's [W, H] as (H, W), checked."""
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise ValueError(f"{name}: expected [width, height], got {value!r}")
     w, h = value
     return validate.resolution((h, w), name)
 
@@ -154,8 +157,13 @@ def load_config(path: str | Path, quick: bool) -> Settings:
     q = doc.get("quick", {}) if quick else {}
     groups = {name: tuple(Variant(group=name, **v) for v in g["variants"])
               for name, g in doc.get("groups", {}).items()}
+    resolution = _hw(q.get("resolution", s.get("resolution", [480, 270])), "resolution")
     scenes = [sc for sc in doc.get("scenes", []) if not q or sc["name"] in q.get("scenes", [])]
     for sc in scenes:
+        # a scene's own size (W x H) where the table's question needs one (antialiasing
+        # at 1920x1080), as (H, W); else [settings]'
+        sc["resolution"] = (_hw(sc["resolution"], f"scenes.{sc['name']}.resolution")
+                            if "resolution" in sc else resolution)
         if q:
             sc["groups"] = [g for g in sc["groups"] if g in q.get("groups", sc["groups"])]
         for g in sc["groups"]:
@@ -169,7 +177,7 @@ def load_config(path: str | Path, quick: bool) -> Settings:
         scaling.update(subdivisions=q["scaling_subdivisions"],
                        resolutions=q["scaling_resolutions"], tile_sizes=q["scaling_tile_sizes"])
     return Settings(
-        resolution=_hw(q.get("resolution", s.get("resolution", [480, 270])), "resolution"),
+        resolution=resolution,
         reference_spp=int(q.get("reference_spp", s.get("reference_spp", 64))),
         runs=int(q.get("runs", s.get("runs", 5))),
         threads=int(s.get("threads", os.cpu_count() or 1)),

@@ -60,17 +60,17 @@ def prefetch_references(settings: Settings, cache_dir: Path, client) -> int:
     task each, and store them in the cache; the number rendered. Timings stay local."""
     from distributed import as_completed
 
-    h, w = settings.resolution
-    wanted: dict[Path, tuple[Path, Variant]] = {}
+    wanted: dict[Path, tuple[Path, Variant, tuple[int, int]]] = {}
     for sc in settings.scenes:
         scene_path = (settings.config_dir / sc["file"]).resolve()
         for v in [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]:
-            path = _reference_path(scene_path, v, (h, w), settings.reference_spp, cache_dir)
+            path = _reference_path(scene_path, v, sc["resolution"], settings.reference_spp,
+                                   cache_dir)
             if not path.is_file():
-                wanted.setdefault(path, (scene_path, v))
-    futures = {client.submit(render_reference, scene_path, v, (h, w),
+                wanted.setdefault(path, (scene_path, v, sc["resolution"]))
+    futures = {client.submit(render_reference, scene_path, v, size,
                              settings.reference_spp, pure=False): path
-               for path, (scene_path, v) in wanted.items()}
+               for path, (scene_path, v, size) in wanted.items()}
     cache_dir.mkdir(parents=True, exist_ok=True)
     for future in as_completed(futures):
         io.write_image(futures[future], future.result())

@@ -21,10 +21,13 @@ from .text import fmt
 from .timing import time_frames, time_peer
 
 
-def _save_images(folder: Path, name: str, color: np.ndarray, ref: np.ndarray | None) -> dict:
+def _save_images(folder: Path, name: str, color: np.ndarray, ref: np.ndarray | None,
+                 exr: bool = True) -> dict:
+    """NAME.png, NAME.exr unless not `exr` (a scene's `exr = false`: a 1920x1080 float
+    image is some 4 MB, too many for the committed report) and NAME-diff.png."""
     folder.mkdir(parents=True, exist_ok=True)
     files = {}
-    for ext in (".png", ".exr"):
+    for ext in (".png", ".exr") if exr else (".png",):
         io.write_image(folder / f"{name}{ext}", color)
         files[ext[1:]] = f"{folder.name}/{name}{ext}"
     if ref is not None:
@@ -41,7 +44,7 @@ def scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: P
     reference, the ubershader baseline, and llvmpipe on the scene's default."""
     from tqdm import tqdm
 
-    h, w = settings.resolution
+    h, w = sc["resolution"]
     scene_path = (settings.config_dir / sc["file"]).resolve()
     base = load_scene(scene_path)
     listed = [BASELINE] + [v for g in sc["groups"] for v in settings.groups[g]]
@@ -67,7 +70,7 @@ def scene_section(ctx, gl, settings: Settings, sc: dict, out: Path, cache_dir: P
                                         timed["default"]["frame"].tri_id)),
         "max_color_difference": float(np.abs(uber["frame"].color
                                              - timed["default"]["frame"].color).max())}
-    entry = {"scene": sc["name"], "file": sc["file"], "rows": rows}
+    entry = {"scene": sc["name"], "file": sc["file"], "resolution": [w, h], "rows": rows}
     peer_lacks = [what for what, present in (
         ("normal maps", any(m.material.normal_texture is not None for m in base.meshes)),
         ("emission", any(m.material.emits for m in base.meshes))) if present]
@@ -96,7 +99,7 @@ def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
     """Each variant's row (times, stages, images, errors) and the references by content."""
     from tqdm import tqdm
 
-    h, w = settings.resolution
+    h, w = sc["resolution"]
     rows = []
     refs: dict[str, np.ndarray] = {}
     default = timed["default"]["frame"]
@@ -108,7 +111,8 @@ def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
             if key not in refs:
                 refs[key], _ = cached_reference(scene_path, base, v, (h, w),
                                                 settings.reference_spp, cache_dir)
-                _save_images(out / sc["name"], f"reference-{len(refs)}", refs[key], None)
+                _save_images(out / sc["name"], f"reference-{len(refs)}", refs[key], None,
+                             sc.get("exr", True))
             t = timed[v.name]
             color = t["frame"].color
             row = {"variant": v.name, "group": v.group, "speed_only": v.speed_only,
@@ -116,7 +120,8 @@ def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
                    "max_ms": 1e3 * t["max_s"], "build_ms": 1e3 * t["build_s"],
                    "builds": t["builds"],
                    "stages_ms": {k: 1e3 * x for k, x in t["stage_median_s"].items()},
-                   "images": _save_images(out / sc["name"], v.name, color, refs[key])}
+                   "images": _save_images(out / sc["name"], v.name, color, refs[key],
+                                          sc.get("exr", True))}
             row["images"]["reference"] = \
                 f"{sc['name']}/reference-{list(refs).index(key) + 1}.png"
             if not v.speed_only:
@@ -139,7 +144,7 @@ def _scene_llvmpipe(gl, base: Scene, settings: Settings, sc: dict, ref: np.ndarr
     from .peer import LlvmpipeRenderer
 
     textured = [m.material for m in base.meshes if m.material.texture is not None]
-    renderer = LlvmpipeRenderer(gl, base, resolution=settings.resolution, shading="phong",
+    renderer = LlvmpipeRenderer(gl, base, resolution=sc["resolution"], shading="phong",
                                 filter=textured[0].filter if textured else "trilinear",
                                 max_aniso=textured[0].max_aniso if textured else 16,
                                 samples=samples)
@@ -153,22 +158,26 @@ def _scene_llvmpipe(gl, base: Scene, settings: Settings, sc: dict, ref: np.ndarr
             "edge_rmse": metrics.rmse(p["image"], ref, edges),
             "psnr": metrics.psnr(p["image"], ref), "flip": metrics.flip(p["image"], ref),
             "ratio": 1e3 * p["median_s"] / ours_ms,
-            "images": _save_images(out / sc["name"], name, p["image"], ref)}
+            "images": _save_images(out / sc["name"], name, p["image"], ref,
+                                   sc.get("exr", True))}
 
 
 def md_scenes(report: dict) -> list[str]:
     """One table and chart per scene."""
     lines: list[str] = []
+    h, w = report["settings"]["resolution"]
     for entry in report["scenes"]:
-        lines += [f"## {entry['scene']}", "", f"![error against time]({entry['chart']})", "",
+        size = entry.get("resolution", [w, h])  # reports before scenes had their own
+        at = f" at {size[0]}x{size[1]}" if size != [w, h] else ""
+        lines += [f"## {entry['scene']}{at}", "", f"![error against time]({entry['chart']})", "",
                   "| variant | group | median ms | min-max ms | build ms | RMSE | edge RMSE | "
                   "PSNR dB | FLIP | stages (ms) | images |",
                   "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|"]
         for r in entry["rows"]:
             stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages_ms"].items())
             img = r["images"]
-            links = f"[png]({img['png']}) [exr]({img['exr']})" + (
-                f" [diff]({img['diff']})" if "diff" in img else "")
+            links = " ".join(f"[{kind}]({img[kind]})" for kind in ("png", "exr", "diff")
+                             if kind in img)
             mark = "*" if r.get("pareto") else ""
             also = f" (= {', '.join(r['aliases'])})" if r.get("aliases") else ""
             lines.append(
@@ -177,6 +186,12 @@ def md_scenes(report: dict) -> list[str]:
                 f"{fmt(r.get('rmse'), 5)} | {fmt(r.get('edge_rmse'), 5)} | "
                 f"{fmt(r.get('psnr'), 1)} | "
                 f"{fmt(r.get('flip'), 4)} | {stages} | {links} |")
+        by_name = {r["variant"]: r for r in entry["rows"]}
+        if {"msaa-4", "spp-4"} <= by_name.keys() and by_name["spp-4"].get("edge_rmse"):
+            ms, ss = by_name["msaa-4"], by_name["spp-4"]
+            lines += ["", "msaa-4 against spp-4: frame time "
+                      f"x{fmt(ms['median_ms'] / ss['median_ms'])}, edge RMSE "
+                      f"x{fmt(ms['edge_rmse'] / ss['edge_rmse'])}."]
         if "llvmpipe_skipped" in entry:
             lines += ["", f"llvmpipe: not compared on this scene ({entry['llvmpipe_skipped']})."]
         if "llvmpipe" in entry:
