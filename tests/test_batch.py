@@ -154,6 +154,30 @@ orbit = {{ views = 2 }}
                                                                       tmp_path / "x.png")
 
 
+def test_a_frame_lost_after_it_finished_is_waited_for_not_failed(client, tmp_path,
+                                                                 monkeypatch):
+    """A worker that dies after as_completed saw its frame finish takes the result with
+    it: the future says "lost" while the scheduler computes it again. The engine waits
+    for it (a kill in test_a_worker_killed_mid_batch_loses_no_frame had, rarely, a frame
+    reported failed with no error). Here every future says "lost" as the engine gets
+    it from as_completed."""
+    real, status = engine.as_completed, distributed.Future.status
+    lost = {"now": False}
+    monkeypatch.setattr(distributed.Future, "status", property(
+        lambda future: "lost" if lost["now"] else status.fget(future)))
+
+    def completed(futures):
+        for future in real(futures):
+            lost["now"] = True
+            yield future
+            lost["now"] = False
+    monkeypatch.setattr(engine, "as_completed", completed)
+    jobs = load_jobs(write_jobs(tmp_path, JOBS))
+    summary = engine.run(jobs, tmp_path / "out", client, progress=False)
+    assert summary.ok and summary.rendered == 6
+    assert all(e["status"] == "ok" for e in manifest(tmp_path / "out"))
+
+
 def test_a_worker_killed_mid_batch_loses_no_frame(tmp_path):
     text = f"""
 [[jobs]]
@@ -274,13 +298,21 @@ name = "spot"
 file = "{SPOT}"
 groups = ["g"]
 
+[[scenes]]
+name = "spot_small"
+file = "{SPOT}"
+resolution = [20, 12]
+groups = ["g"]
+
 [groups.g]
 variants = [{{ name = "flat", render = {{ shading = "flat" }} }}]
 """)
     settings = bench.load_config(config, quick=False)
     cache = tmp_path / "refs"
-    assert bench.prefetch_references(settings, cache, client) == 1  # flat shares the default's
-    assert len(list(cache.glob("*.exr"))) == 1
+    # flat shares the default's; a scene of its own size has its own
+    assert bench.prefetch_references(settings, cache, client) == 2
+    sizes = {cr.io.read_image(p)[0].shape[:2] for p in cache.glob("*.exr")}
+    assert sizes == {(16, 24), (12, 20)}
     assert bench.prefetch_references(settings, cache, client) == 0
 
 

@@ -267,11 +267,14 @@ def run(jobs: tuple[Job, ...], out: str | Path, client=None, *, force: bool = Fa
                                                disable=not progress) as bar:
             for future in as_completed(futures):
                 group = futures[future]
-                results = future.result() if future.status == "finished" else None
-                message = None
-                if results is None:
-                    error = future.exception()
-                    message = f"{type(error).__name__}: {error}".splitlines()[0]
+                # result(), not the status: a frame whose result lived on a worker that
+                # died after as_completed saw it finish is lost, then recomputed, and
+                # result() waits for that (its status said "lost": a frame reported
+                # failed with no error, "NoneType: None")
+                try:
+                    results, message = future.result(), None
+                except Exception as error:  # the frame's own, or the cluster's
+                    results, message = None, f"{type(error).__name__}: {error}".splitlines()[0]
                 for i, task in enumerate(group):
                     entry: dict[str, Any] = {"job": task.job, "view": task.view,
                                              "input_hash": task.input_hash, "path": task.path}
