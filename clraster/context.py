@@ -220,6 +220,10 @@ def kernel_args(kernel_file: str, kernel_name: str) -> Callable[[type], type[Ker
         record = dataclass(kw_only=True)(cls)
         record.kernel_file, record.kernel_name = kernel_file, kernel_name
         record.field_names = tuple(f.name for f in dataclasses.fields(record))
+        hidden = [name for name in record.field_names if hasattr(KernelArgs, name)]
+        if hidden:  # a field named `values` had hidden the method launch calls
+            raise TypeError(f"{cls.__name__}: field {hidden[0]!r} hides KernelArgs."
+                            f"{hidden[0]}; name the kernel's parameter otherwise")
         hints = typing.get_type_hints(record)
         record.field_dtypes = tuple(_declared_dtype(hints[name]) for name in record.field_names)
         if len(record.field_names) < 2:  # attrgetter of one name gives no tuple

@@ -242,6 +242,22 @@ class AntialiasForwardArgs(_AntialiasArgs):
     out: cl.Buffer            # (B H W, C) out
 
 
+@kernel_args("diff.cl", "antialias_changes")
+class AntialiasChangesArgs(_AntialiasArgs):
+    count: cl.Buffer          # int32, zeroed: how many pixels change
+    changed: cl.Buffer        # (B H W,) int32 out: those pixels, the first `count`
+    new_values: cl.Buffer     # (B H W, C) out: their antialiased values (C <= 4)
+
+
+@kernel_args("diff.cl", "antialias_write")
+class AntialiasWriteArgs(KernelArgs):
+    count: cl.Buffer          # antialias_changes'
+    changed: cl.Buffer
+    new_values: cl.Buffer
+    channels: np.int32
+    color: cl.Buffer          # (B H W, C) the values written over it
+
+
 @kernel_args("diff.cl", "antialias_backward")
 class AntialiasBackwardArgs(_AntialiasArgs):
     g_out: cl.Buffer          # (B H W, C)

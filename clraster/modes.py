@@ -115,6 +115,10 @@ SCREEN_VERTEX_DTYPE = np.dtype([
 # TEXEL).
 TEXEL_UNORM_MAX = 65535
 
+# Pixels of a row one work-item of the frame's analytic antialias tests at once
+# (kernels/diff.cl antialias_changes; frame/antialias.py launches a work-item each).
+AA_SPAN = 16
+
 # A material as the shading kernels read it: one float8.
 MATERIAL_FIELDS = ("base_r", "base_g", "base_b", "ambient", "diffuse", "specular",
                    "shininess", "alpha_cutoff")
@@ -184,7 +188,8 @@ def header() -> str:
             " * unorm_texels) four 16-bit unorm channels in a ulong, red in the lowest bits:",
             " * half the bytes, one 64-bit load a lane (kernels/texture.h). */",
             "#ifdef TEXELS_UNORM16", "#define TEXEL ulong", "#else", "#define TEXEL float4",
-            "#endif", f"#define TEXEL_UNORM_MAX {TEXEL_UNORM_MAX}", ""]
+            "#endif", f"#define TEXEL_UNORM_MAX {TEXEL_UNORM_MAX}", "",
+            f"#define AA_SPAN {AA_SPAN}", ""]
     out += [c_struct("RasterTri", RASTER_TRI_DTYPE), "",
             c_struct("ScreenVertex", SCREEN_VERTEX_DTYPE), "", "#endif", ""]
     return "\n".join(out)

@@ -10,6 +10,8 @@ import pytest
 from helpers import sphere_scene
 
 import clraster as cr
+from clraster import diff
+from clraster.scene.flatten import flatten
 from clraster.scene.meshes import edge_opposites
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
@@ -49,6 +51,33 @@ def test_analytic_antialiasing_approaches_the_supersampled_edges(ctx, name):
     assert np.array_equal(smooth.tri_id, plain.tri_id)
     assert np.array_equal(smooth.depth, plain.depth)
     assert smooth.variant.aa == "analytic" and plain.variant.aa == "none"
+
+
+@pytest.mark.parametrize("name", ["sphere", "spot"])
+def test_the_frames_antialias_is_the_differentiable_operation_bit_for_bit(ctx, name):
+    """render's aa="analytic", in place (the pixels it changes listed with their values,
+    then written), is clraster.diff.antialias, nvdiffrast's operation as clraster.torch
+    runs it out of place, on the frame's own colour, ids and depth (rows flipped: that
+    one's rows run up) and the scene's clip-space positions."""
+    scene, size = _scenes()[name], (270, 480)
+    plain = cr.render(ctx, scene, resolution=size)
+    smooth = cr.render(ctx, scene, resolution=size, aa="analytic")
+    flat = flatten(scene, normals=False, uv=False)
+    clip = (np.column_stack([flat.positions, np.ones(len(flat.positions))])
+            @ scene.camera.view_proj(size).T).astype(np.float32)
+    faces = flat.faces.astype(np.int32)
+    edges = diff.silhouettes(ctx, clip, 0, 1, faces, edge_opposites(faces, flat.positions))
+
+    def rows_up(a):
+        return np.ascontiguousarray(a[::-1])
+    ours = diff.antialias(ctx, rows_up(plain.color)[None], rows_up(plain.tri_id).reshape(-1),
+                          rows_up(plain.depth).reshape(-1).astype(np.float32), clip, 0, faces,
+                          edges).reshape(*size, 4)[::-1]
+    assert (np.abs(smooth.color - plain.color).max(-1) > 0).sum() > 20
+    # the same arithmetic; but the clip-space positions here are numpy's float64 product,
+    # the frame's the vertex kernel's, an ulp apart at a few vertices: where an edge's
+    # crossing moves by that, a colour moves by some 1e-9 (one pixel of the spot here)
+    assert np.abs(ours - smooth.color).max() < 1e-6
 
 
 def test_coverage_becomes_fractional_alpha(ctx):

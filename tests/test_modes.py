@@ -130,6 +130,16 @@ def test_every_argument_record_follows_its_kernel(compiled_kernels):
                     f"{record.__name__}.{name}: {type_name}"
 
 
+def test_a_record_field_may_not_hide_what_launch_reads():
+    from clraster.context import KernelArgs, kernel_args
+
+    class Values(KernelArgs):
+        color: object
+        values: object
+    with pytest.raises(TypeError, match="field 'values' hides KernelArgs.values"):
+        kernel_args("diff.cl", "nothing")(Values)
+
+
 def test_every_launched_kernel_has_a_record(compiled_kernels):
     records = {(r.kernel_file, r.kernel_name) for r in KERNEL_RECORDS}
     for file, kernels in compiled_kernels.items():

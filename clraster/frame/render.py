@@ -350,14 +350,14 @@ def _draw_view(ctx: Context, scene: Scene, job: _Job, into: dict[str, np.ndarray
         if samples:
             color = run_msaa_shade(ctx, samples, shade, clock, out)
         else:
-            color = shade(frags, None if analytic else out)
+            color = shade(frags, out)
         if key.layers:
             beyond = run_transparency(ctx, buffers, key, frags, color, layer_raster,
                                       lambda plane, buffer: shade(plane, buffer, shaded_only=True),
                                       clock)
         clock.lap("shade")
-        if analytic:
-            color = run_antialias(ctx, color, frags, buffers, vertex, clock, out)
+        if analytic:  # in place
+            color = run_antialias(ctx, color, frags, buffers, vertex, clock)
             clock.lap("antialias")
     channels = run_resolve(ctx, color, frags, key, buffers, vertex, height, width, into,
                            lent)

@@ -19,6 +19,7 @@ typedef float4 REAL4;
 #endif
 
 #include "inline_ops.h"  /* INLINE, CLAMP_TO: PoCL's builtins are calls (see there) */
+#include "modes.h"  /* AA_SPAN */
 
 /* Records of four, element by element (vload4 / vstore4 are calls in PoCL too). */
 #define LOAD4(i, p) ((REAL4)((p)[4 * (i)], (p)[4 * (i) + 1], (p)[4 * (i) + 2], (p)[4 * (i) + 3]))
@@ -382,6 +383,81 @@ __kernel void antialias_forward(AA_PARAMS, __global REAL *out)
                                                      - color[a_ * channels + c]);
         }
     })
+}
+
+/* The render path's antialias (frame/antialias.py), in place: antialias_changes lists
+ * each pixel a pair changes with antialias_forward's value there (the same arithmetic,
+ * in the same order), and antialias_write puts the values over `color` once all are
+ * known (the pairs read their pixels unchanged). The rest of the frame, most of it, is
+ * neither copied nor, past its ids, read. A work-item takes AA_SPAN pixels of a row
+ * (range (ceil(W / AA_SPAN), H, B)): away from the frame's border a branch-free pass
+ * over their ids finds the few with another id beside them, where a work-item a pixel
+ * had spent some 25 cycles a pixel in the tests of EACH_PAIR_OF. At most four channels
+ * (clraster's frames: RGBA). */
+INLINE void antialias_change(const int p, const int x, const int y, AA_PARAMS,
+                             volatile __global int *count, __global int *changed,
+                             __global REAL *new_values)
+{
+    REAL value[4];
+    bool blended = false;
+    EACH_PAIR_OF(p, {
+        const Pair pr = pair_at(a_, down_, PAIR_ARGS);
+        if (pr.valid && pr.target == p) {
+            const int b_ = down_ ? a_ + width : a_ + 1;
+            for (int c = 0; c < channels; ++c) {
+                if (!blended)
+                    value[c] = color[p * channels + c];
+                value[c] += pr.alpha * (color[b_ * channels + c] - color[a_ * channels + c]);
+            }
+            blended = true;
+        }
+    })
+    if (blended) {
+        const int k = ATOMIC_INC(count);
+        changed[k] = p;
+        for (int c = 0; c < channels; ++c)
+            new_values[k * channels + c] = value[c];
+    }
+}
+
+__kernel void antialias_changes(AA_PARAMS, volatile __global int *count,
+                                __global int *changed, __global REAL *new_values)
+{
+    const int x0 = get_global_id(0) * AA_SPAN, y = get_global_id(1);
+    if (x0 >= width)
+        return;
+    const int row = ((int)get_global_id(2) * height + y) * width;
+    if (x0 > 0 && x0 + AA_SPAN < width && y > 0 && y + 1 < height) {
+        /* inside the border: every neighbour exists */
+        __global const int *at = ids + row + x0;
+        uint beside = 0;  /* bit i: pixel x0 + i has another id beside it */
+        for (int i = 0; i < AA_SPAN; ++i)
+            beside |= (uint)((at[i] != at[i + 1]) | (at[i] != at[i - 1])
+                             | (at[i] != at[i + width]) | (at[i] != at[i - width])) << i;
+        for (int i = 0; beside; ++i, beside >>= 1) {  /* no ctz: OpenCL 1.2 has none */
+            if (!(beside & 1))
+                continue;
+            antialias_change(row + x0 + i, x0 + i, y, color, channels, ids, depth, pos,
+                             vertices_per_view, faces, silhouettes, n_faces, width, height,
+                             y_sign, count, changed, new_values);
+        }
+        return;
+    }
+    for (int x = x0; x < MIN_OF(x0 + AA_SPAN, width); ++x)
+        antialias_change(row + x, x, y, color, channels, ids, depth, pos, vertices_per_view,
+                         faces, silhouettes, n_faces, width, height, y_sign, count, changed,
+                         new_values);
+}
+
+/* antialias_changes' values over `color`, the work-items striding over them. */
+__kernel void antialias_write(__global const int *count, __global const int *changed,
+                              __global const REAL *new_values, const int channels,
+                              __global REAL *color)
+{
+    const int n = *count;
+    for (int k = get_global_id(0); k < n; k += get_global_size(0))
+        for (int c = 0; c < channels; ++c)
+            color[changed[k] * channels + c] = new_values[k * channels + c];
 }
 
 /* antialias_forward's gradient: to each pixel's colour, and from each pixel's pairs

@@ -90,6 +90,8 @@
 #endif
 #define TEXEL_UNORM_MAX 65535
 
+#define AA_SPAN 16
+
 typedef struct {
     long k[3];
     int a[3];
