@@ -280,10 +280,11 @@ def test_bad_config(tmp_path):
     bad.write_text('[[scenes]]\nname = "x"\nfile = "x.toml"\ngroups = ["nope"]\n')
     with pytest.raises(ValueError, match="unknown group 'nope'"):
         config.load_config(bad, quick=False)
-    for size, message in (("[640]", r"scenes\.x\.resolution: expected \[width, height\]"),
-                          ("[640, 0]", r"scenes\.x\.resolution: height and width")):
-        bad.write_text(f'[[scenes]]\nname = "x"\nfile = "x.toml"\nresolution = {size}\n'
-                       'groups = []\n')
+    for line, message in (
+            ("resolution = [640]", r"scenes\.x\.resolution: expected \[width, height\]"),
+            ("resolution = [640, 0]", r"scenes\.x\.resolution: height and width"),
+            ('exr = "no"', r"scenes\.x\.exr: expected true or false, got 'no'")):
+        bad.write_text(f'[[scenes]]\nname = "x"\nfile = "x.toml"\n{line}\ngroups = []\n')
         with pytest.raises(ValueError, match=message):
             config.load_config(bad, quick=False)
 
