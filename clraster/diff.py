@@ -267,11 +267,29 @@ class AntialiasBackwardArgs(_AntialiasArgs):
     grad: cl.Buffer           # (B H W, 2, 2, 4) out: ... and their gradients
 
 
+def _check_indices(name: str, indices: np.ndarray, count: int, shape: tuple[int, ...] | None = None,
+                  least: int = 0) -> None:
+    """`indices` (of the given shape, if any) each from `least` to count - 1: a clear
+    error before a kernel would read past the arrays they index."""
+    if shape is not None and indices.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {indices.shape}")
+    if indices.size and (int(indices.min()) < least or int(indices.max()) >= count):
+        raise ValueError(f"{name}: indices from {int(indices.min())} to {int(indices.max())}"
+                         f", outside {least} to {count - 1}")
+
+
+def _vertices_a_view(pos: np.ndarray, vertices_per_view: int) -> int:
+    return vertices_per_view or len(pos)
+
+
 def silhouettes(ctx: Context, pos: np.ndarray, vertices_per_view: int, views: int,
                 faces: np.ndarray, opposite: np.ndarray) -> np.ndarray:
     """(views, T) uint8: bit k where edge k of a face is a silhouette in that view. pos
     the clip-space positions, (B V, 4) rows (vertices_per_view V) or (V, 4) shared by
     every view (0); opposite scene.meshes.edge_opposites of the faces."""
+    n = _vertices_a_view(pos, vertices_per_view)
+    _check_indices("faces", faces, n)
+    _check_indices("opposite (the topology)", opposite, n, faces.shape, least=-1)
     edges = np.zeros((views, len(faces)), np.uint8)
     outputs = [_written(ctx, edges)]
     if faces.size:
@@ -288,6 +306,8 @@ def _antialias_args(ctx: Context, color: np.ndarray, ids: np.ndarray, depth: np.
                     pos: np.ndarray, vertices_per_view: int, faces: np.ndarray,
                     edges: np.ndarray) -> dict:
     """The arguments both passes share."""
+    _check_indices("faces", faces, _vertices_a_view(pos, vertices_per_view))
+    _check_indices("ids (the triangle at each pixel)", ids, len(faces), least=-1)
     h, w, c = color.shape[1:]
     return {"color": ctx.lend(color), "channels": np.int32(c), "ids": ctx.lend(ids),
             "depth": ctx.lend(depth), "pos": ctx.lend(pos),

@@ -80,6 +80,29 @@ def test_the_frames_antialias_is_the_differentiable_operation_bit_for_bit(ctx, n
     assert np.abs(ours - smooth.color).max() < 1e-6
 
 
+def test_the_antialias_kernels_refuse_indices_past_their_arrays(ctx):
+    """clraster.diff (under clraster.torch) checks every index a kernel would follow:
+    a topology of another mesh (nvdiffrast's topology_hash for other triangles) had
+    read past the positions and crashed the process."""
+    pos = np.array([[0, 0, 0, 1], [1, 0, 0, 1], [0, 1, 0, 1], [1, 1, 0, 1]], np.float32)
+    faces = np.array([[0, 1, 2], [2, 1, 3]], np.int32)
+    good = edge_opposites(faces)
+    assert diff.silhouettes(ctx, pos, 0, 1, faces, good).shape == (1, 2)
+    for bad_faces, opposite, message in (
+            (faces, good[:1], r"opposite \(the topology\): expected shape \(2, 3\)"),
+            (faces, good + 7, r"opposite \(the topology\): indices from 6 to 10, outside -1 to 3"),
+            (faces + 1, good, r"faces: indices from 1 to 4, outside 0 to 3")):
+        with pytest.raises(ValueError, match=message):
+            diff.silhouettes(ctx, pos, 0, 1, bad_faces, opposite)
+    color = np.zeros((1, 2, 2, 4), np.float32)
+    depth = np.zeros(4, np.float32)
+    edges = diff.silhouettes(ctx, pos, 0, 1, faces, good)
+    with pytest.raises(ValueError, match=r"ids \(the triangle at each pixel\): indices from "
+                                         r"-1 to 2, outside -1 to 1"):
+        diff.antialias(ctx, color, np.array([-1, 0, 1, 2], np.int32), depth, pos, 0, faces,
+                       edges)
+
+
 def test_coverage_becomes_fractional_alpha(ctx):
     """The colour is premultiplied with alpha as coverage: at the silhouette against an
     empty background, blended pixels take alpha strictly between 0 and 1."""
