@@ -6,7 +6,7 @@ antialias), on the samples before they are resolved.
 Wherever two neighbouring samples see different triangles (or a triangle and the
 background), the front triangle's edge that crosses the segment between their centres,
 if it is a silhouette (the face across it turns away, or there is none), moves colour
-from one to the other by how far from the midpoint it crosses. The kernel is
+from one to the other by how far from the midpoint it crosses. The arithmetic is
 clraster.torch's antialias (kernels/diff.cl, in float), reading the visibility buffer,
 the shaded colour and the clip-space positions, after a pass over the faces that
 marks their silhouette edges in this view; the edge adjacency is the scene's, by
