@@ -103,6 +103,23 @@ def test_the_antialias_kernels_refuse_indices_past_their_arrays(ctx):
                        edges)
 
 
+def test_the_changed_pixels_list_counts_in_the_memory_a_frame_needs():
+    """The pass lists at most every sample, an index and a value (20 bytes): a frame that
+    fits in a device's memory without it (48 bytes a pixel by the estimate) may not
+    with it."""
+    from types import SimpleNamespace
+
+    from clraster.frame.render import check_memory
+
+    gib = 2 ** 30
+    device = SimpleNamespace(device=SimpleNamespace(global_mem_size=gib,
+                                                    max_mem_alloc_size=gib))
+    side = int((0.8 * gib / 58) ** 0.5)  # 48 bytes a pixel fit in 80%, 68 do not
+    check_memory(device, side, side, 1)
+    with pytest.raises(MemoryError, match="needs about"):
+        check_memory(device, side, side, 1, aa="analytic")
+
+
 def test_coverage_becomes_fractional_alpha(ctx):
     """The colour is premultiplied with alpha as coverage: at the silhouette against an
     empty background, blended pixels take alpha strictly between 0 and 1."""

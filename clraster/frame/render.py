@@ -110,9 +110,10 @@ class Frame(_Channels):
 
 def check_memory(ctx: Context, height: int, width: int, spp: int,
                  outputs: tuple[str, ...] = DEFAULT_OUTPUTS, msaa: int = 1,
-                 layers: int = 0) -> None:
+                 layers: int = 0, aa: str = "none") -> None:
     """Refuse, with the estimate, a frame whose buffers the device cannot hold
-    (`layers`: transparency's, 0 without it)."""
+    (`layers`: transparency's, 0 without it; `aa`: "analytic" lists as many changed
+    samples as there are, at most, frame/antialias.py)."""
     samples = height * width * spp * msaa
     # with msaa, the planes' shaded colours and which samples shade (4 bytes each)
     need = samples * (RASTER_BYTES_PER_PIXEL + COLOR_BYTES_PER_PIXEL + 4 * (msaa > 1))
@@ -121,6 +122,8 @@ def check_memory(ctx: Context, height: int, width: int, spp: int,
     # transparency: a visibility plane a layer and one more, a colour plane a layer
     need += height * width * spp * ((layers + 1) * RASTER_BYTES_PER_PIXEL
                                     + layers * COLOR_BYTES_PER_PIXEL)
+    if aa == "analytic":  # each changed sample's index and value
+        need += samples * (4 + COLOR_BYTES_PER_PIXEL)
     largest = samples * COLOR_BYTES_PER_PIXEL * max(1, layers)
     limit = ctx.device.global_mem_size
     if need > 0.8 * limit or largest > ctx.device.max_mem_alloc_size:
@@ -231,7 +234,8 @@ def _job(ctx: Context, scene: Scene, resolution: object, options: RenderOptions)
     if options.interpolation in POLYGON_INTERPOLATIONS:
         _check_polygon_interpolation(scene, options.interpolation, options.ubershader)
     key = variant_for(scene, options, ctx.policy)
-    check_memory(ctx, height, width, options.spp, options.outputs, key.msaa, key.layers)
+    check_memory(ctx, height, width, options.spp, options.outputs, key.msaa, key.layers,
+                 key.aa)
     job = _Job(height, width, key, options)
     cache[ident] = (scene.meshes, job)  # the meshes held: their ids stay theirs
     if len(cache) > _CACHE_JOBS:
