@@ -26,6 +26,7 @@ pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="the browser tests need
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMERA = "[camera]\neye = [2.2, 0.9, 2.4]\ntarget = [0.0, 0.05, 0.15]\nfov_y = 38.0\n"
+HOME_EYE = CAMERA.splitlines()[1]  # the page's camera until it orbits, and after a reset
 REST = f"""
 [[lights]]
 type = "directional"
@@ -118,7 +119,7 @@ def test_the_page_renders_orbits_switches_and_compares(browser, server, tmp_path
     page = open_page(browser, server.url, errors)
     wait_for_frames(page, 1)
     settled(page)
-    assert page.inner_text("#camera-toml").startswith("[camera]\neye = [2.2, 0.9, 2.4]")
+    assert page.inner_text("#camera-toml").startswith(f"[camera]\n{HOME_EYE}")
     first_src = page.get_attribute("#picture-a", "src")
 
     # a drag orbits: the camera and the picture change
@@ -129,8 +130,10 @@ def test_the_page_renders_orbits_switches_and_compares(browser, server, tmp_path
     for step in range(1, 8):
         page.mouse.move(x + 15 * step, y + 3 * step)
     page.mouse.up()
+    # the orbit's frames may take longer than settled's half second on a loaded machine
+    page.wait_for_function("!document.getElementById('camera-toml').textContent"
+                           f".includes({HOME_EYE!r})", timeout=60000)
     settled(page)
-    assert "eye = [2.2, 0.9, 2.4]" not in page.inner_text("#camera-toml")
     assert page.get_attribute("#picture-a", "src") != first_src
 
     # Gouraud and back to Phong: the variant key shown follows
@@ -171,8 +174,10 @@ def test_the_page_renders_orbits_switches_and_compares(browser, server, tmp_path
     wait_for_frames(page, shown + 2)
     page.locator("#stage").focus()
     page.keyboard.press("r")
-    settled(page)
-    assert page.inner_text("#camera-toml").startswith("[camera]\neye = [2.2, 0.9, 2.4]")
+    # waited for, not asserted after settled: a CI run's reset frame came after its half
+    # second (the camera shown is the last frame's)
+    page.wait_for_function("document.getElementById('camera-toml').textContent"
+                           f".includes({HOME_EYE!r})", timeout=60000)
     assert errors == []
 
 
