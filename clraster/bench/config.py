@@ -164,7 +164,8 @@ def load_config(path: str | Path, quick: bool) -> Settings:
         # at 1920x1080), as (H, W); else [settings]'
         sc["resolution"] = (_hw(sc["resolution"], f"scenes.{sc['name']}.resolution")
                             if "resolution" in sc else resolution)
-        if not isinstance(sc.get("exr", True), bool):
+        sc.setdefault("exr", True)  # EXR images beside the PNGs (bench/scenes.py)
+        if not isinstance(sc["exr"], bool):
             raise ValueError(f"scenes.{sc['name']}.exr: expected true or false, got "
                              f"{sc['exr']!r}")
         if q:

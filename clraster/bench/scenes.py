@@ -112,7 +112,7 @@ def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
                 refs[key], _ = cached_reference(scene_path, base, v, (h, w),
                                                 settings.reference_spp, cache_dir)
                 _save_images(out / sc["name"], f"reference-{len(refs)}", refs[key], None,
-                             sc.get("exr", True))
+                             sc["exr"])
             t = timed[v.name]
             color = t["frame"].color
             row = {"variant": v.name, "group": v.group, "speed_only": v.speed_only,
@@ -121,7 +121,7 @@ def _variant_rows(settings: Settings, sc: dict, scene_path: Path, base: Scene,
                    "builds": t["builds"],
                    "stages_ms": {k: 1e3 * x for k, x in t["stage_median_s"].items()},
                    "images": _save_images(out / sc["name"], v.name, color, refs[key],
-                                          sc.get("exr", True))}
+                                          sc["exr"])}
             row["images"]["reference"] = \
                 f"{sc['name']}/reference-{list(refs).index(key) + 1}.png"
             if not v.speed_only:
@@ -159,7 +159,7 @@ def _scene_llvmpipe(gl, base: Scene, settings: Settings, sc: dict, ref: np.ndarr
             "psnr": metrics.psnr(p["image"], ref), "flip": metrics.flip(p["image"], ref),
             "ratio": 1e3 * p["median_s"] / ours_ms,
             "images": _save_images(out / sc["name"], name, p["image"], ref,
-                                   sc.get("exr", True))}
+                                   sc["exr"])}
 
 
 def md_scenes(report: dict) -> list[str]:

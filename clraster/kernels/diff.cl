@@ -354,6 +354,15 @@ INLINE Pair pair_at(const int a, const int down, const int width, const int heig
 #define PAIR_ARGS width, height, width * height, ids, depth, pos, vertices_per_view, faces, \
     silhouettes, n_faces, y_sign
 
+/* BODY for each pair of EACH_PAIR_OF that blends into pixel p (its target), with the
+ * pair pr and its two pixels a_ and b_: the forward passes' one rule. */
+#define EACH_BLEND_INTO(p, BODY) EACH_PAIR_OF(p, { \
+        const Pair pr = pair_at(a_, down_, PAIR_ARGS); \
+        if (pr.valid && pr.target == (p)) { \
+            const int b_ = down_ ? a_ + width : a_ + 1; \
+            BODY \
+        } })
+
 /* A work-item per pixel (x, y) of view b, the range (W, H, B) (an integer division a
  * pixel, to find x and y from a flat index, had cost more than the rest). */
 #define AA_PIXEL \
@@ -368,20 +377,18 @@ INLINE Pair pair_at(const int a, const int down, const int width, const int heig
     __global const REAL *depth, __global const REAL *pos, const int vertices_per_view, \
     __global const int *faces, __global const uchar *silhouettes, const int n_faces, \
     const int width, const int height, const REAL y_sign
+#define AA_ARGS color, channels, ids, depth, pos, vertices_per_view, faces, silhouettes, \
+    n_faces, width, height, y_sign
 
 __kernel void antialias_forward(AA_PARAMS, __global REAL *out)
 {
     AA_PIXEL
     for (int c = 0; c < channels; ++c)
         out[p * channels + c] = color[p * channels + c];
-    EACH_PAIR_OF(p, {
-        const Pair pr = pair_at(a_, down_, PAIR_ARGS);
-        if (pr.valid && pr.target == p) {
-            const int b_ = down_ ? a_ + width : a_ + 1;
-            for (int c = 0; c < channels; ++c)
-                out[p * channels + c] += pr.alpha * (color[b_ * channels + c]
-                                                     - color[a_ * channels + c]);
-        }
+    EACH_BLEND_INTO(p, {
+        for (int c = 0; c < channels; ++c)
+            out[p * channels + c] += pr.alpha * (color[b_ * channels + c]
+                                                 - color[a_ * channels + c]);
     })
 }
 
@@ -400,17 +407,13 @@ INLINE void antialias_change(const int p, const int x, const int y, AA_PARAMS,
 {
     REAL value[4];
     bool blended = false;
-    EACH_PAIR_OF(p, {
-        const Pair pr = pair_at(a_, down_, PAIR_ARGS);
-        if (pr.valid && pr.target == p) {
-            const int b_ = down_ ? a_ + width : a_ + 1;
-            for (int c = 0; c < channels; ++c) {
-                if (!blended)
-                    value[c] = color[p * channels + c];
-                value[c] += pr.alpha * (color[b_ * channels + c] - color[a_ * channels + c]);
-            }
-            blended = true;
+    EACH_BLEND_INTO(p, {
+        for (int c = 0; c < channels; ++c) {
+            if (!blended)
+                value[c] = color[p * channels + c];
+            value[c] += pr.alpha * (color[b_ * channels + c] - color[a_ * channels + c]);
         }
+        blended = true;
     })
     if (blended) {
         const int k = ATOMIC_INC(count);
@@ -437,16 +440,12 @@ __kernel void antialias_changes(AA_PARAMS, volatile __global int *count,
         for (int i = 0; beside; ++i, beside >>= 1) {  /* no ctz: OpenCL 1.2 has none */
             if (!(beside & 1))
                 continue;
-            antialias_change(row + x0 + i, x0 + i, y, color, channels, ids, depth, pos,
-                             vertices_per_view, faces, silhouettes, n_faces, width, height,
-                             y_sign, count, changed, new_values);
+            antialias_change(row + x0 + i, x0 + i, y, AA_ARGS, count, changed, new_values);
         }
         return;
     }
     for (int x = x0; x < MIN_OF(x0 + AA_SPAN, width); ++x)
-        antialias_change(row + x, x, y, color, channels, ids, depth, pos, vertices_per_view,
-                         faces, silhouettes, n_faces, width, height, y_sign, count, changed,
-                         new_values);
+        antialias_change(row + x, x, y, AA_ARGS, count, changed, new_values);
 }
 
 /* antialias_changes' values over `color`, the work-items striding over them. */
